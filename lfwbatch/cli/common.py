@@ -1,0 +1,100 @@
+"""Shared command-line plumbing: option types, error handling, consoles, exit codes."""
+
+from __future__ import annotations
+
+import sys
+import traceback
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Annotated
+
+import typer
+from rich.console import Console
+
+from lfwbatch.errors import LfwError
+
+EXIT_OK = 0
+EXIT_FOUND = 1  # the command's answer is "found something" (a fault, a problem)
+EXIT_BAD_INPUT = 2
+
+#: Results, tables and --json go to stdout; progress and logs to stderr.
+out = Console()
+err = Console(stderr=True)
+
+
+@dataclass
+class _State:
+    debug: bool = False
+
+
+STATE = _State()
+
+
+def run(app: typer.Typer) -> int:
+    """Run the Typer app, turning project errors into messages and exit code 2."""
+    try:
+        app(standalone_mode=False)
+    except LfwError as exc:
+        if STATE.debug:
+            traceback.print_exc()
+        err.print(f"[bold red]error:[/] {exc}", highlight=False, markup=True, soft_wrap=True)
+        return EXIT_BAD_INPUT
+    except typer.Exit as exc:
+        return int(exc.exit_code or 0)
+    except SystemExit as exc:
+        return int(exc.code or 0) if not isinstance(exc.code, str) else EXIT_BAD_INPUT
+    except KeyboardInterrupt:
+        err.print("interrupted")
+        return 130
+    except Exception as exc:  # click usage errors and anything unexpected
+        import click
+
+        if isinstance(exc, click.exceptions.UsageError):
+            exc.show()
+            return EXIT_BAD_INPUT
+        if isinstance(exc, click.exceptions.Abort):
+            return EXIT_BAD_INPUT
+        if STATE.debug:
+            traceback.print_exc()
+        err.print(
+            f"[bold red]internal error:[/] {type(exc).__name__}: {exc} "
+            "(run with --debug for the traceback and report it)",
+            highlight=False,
+        )
+        return EXIT_BAD_INPUT
+    return EXIT_OK
+
+
+def progress_enabled() -> bool:
+    """Progress bars only on a terminal (never in cron or pipes)."""
+    return sys.stderr.isatty()
+
+
+MachineOpt = Annotated[
+    Path | None,
+    typer.Option(
+        "--machine",
+        help="Machine parameter sheet (TOML); default: the packaged LF60 sheet.",
+        dir_okay=False,
+    ),
+]
+ChannelsOpt = Annotated[
+    Path | None,
+    typer.Option("--channels", help="Channel map (TOML) for exports with other names or units."),
+]
+MetaOpt = Annotated[
+    list[str] | None,
+    typer.Option("--meta", help="Metadata default KEY=VALUE for exports that carry none."),
+]
+RepairOpt = Annotated[
+    bool, typer.Option("--repair", help="Interpolate NaN runs up to --repair-max-gap on read.")
+]
+RepairGapOpt = Annotated[
+    float, typer.Option("--repair-max-gap", help="Longest NaN run --repair fills [s].")
+]
+ResampleOpt = Annotated[
+    float | None,
+    typer.Option("--resample", help="Resample onto a uniform grid at this rate [Hz] on read."),
+]
+JobsOpt = Annotated[int, typer.Option("--jobs", "-j", help="Parallel worker processes.")]
+JsonOpt = Annotated[bool, typer.Option("--json", help="Print machine-readable JSON on stdout.")]

@@ -1,0 +1,30 @@
+"""The project's exception hierarchy.
+
+Every error a user can cause derives from :class:`LfwError`, a ``ValueError``, so the
+command line turns it into a message and exit code 2 instead of a traceback. The classes
+take one message string, which keeps them picklable across joblib's process boundary.
+"""
+
+
+class LfwError(ValueError):
+    """Base class of every error lfwbatch raises on bad input or usage."""
+
+
+class MachineSheetError(LfwError):
+    """A machine parameter sheet is malformed: names the key and what is allowed."""
+
+
+class RecordingError(LfwError):
+    """A recording cannot be read or breaks the data contract."""
+
+
+class ChannelMapError(LfwError):
+    """A channel map (TOML) is malformed or names an unknown unit."""
+
+
+class SimulationError(LfwError):
+    """A simulation failed numerically (NaN, inf, pressures out of range)."""
+
+
+class LimitsError(LfwError):
+    """A residual-limits database is missing, incompatible or cannot be built."""
