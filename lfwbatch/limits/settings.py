@@ -1,0 +1,108 @@
+"""Settings of residual-limit building and fault detection, stored in the limits database.
+
+One frozen :class:`LimitSettings` travels explicitly from the caller to every function of
+``lfwbatch.limits``; the database keeps the values it was built with in its manifest. The
+fields of :data:`BUILD_FIELDS` shape the stored envelopes, so they must be the same to use
+or extend a database; the others (margin, persistence, screening, isolation) are defaults
+that a caller may override at use with :func:`dataclasses.replace`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+from typing import Any
+
+from lfwbatch.errors import LimitsError
+
+
+@dataclass(frozen=True)
+class LimitSettings:
+    """Residual-limit and detection settings (SI units).
+
+    Envelopes (thesis Appendix 6): ``hold_s`` [s] is how long the peak-hold keeps a peak of
+    |r| before it decays with time constant ``decay_s`` [s]; ``points_per_phase`` is the
+    number of points of each phase on the phase-aligned time base; ``margin`` [1] multiplies
+    the maximum over welds when the limit is used.
+
+    Detection (thesis 6.3): a trip becomes a fault when it lasts ``persistence_s`` [s]. The
+    spike detector (6.3.4) differentiates the residual and high-passes it at
+    ``spike_highpass_hz`` [Hz] (Butterworth of ``spike_order``, run forward and backward);
+    its own envelope is used with ``spike_margin`` [1] and ``spike_persistence_s`` [s]
+    (0 = one sample over the limit is a spike). Fault runs closer than ``episode_gap_s`` [s]
+    form one episode (isolation features).
+
+    Screening: a weld whose per-phase residual statistic lies more than ``screen_z`` robust
+    standard deviations above the median of the welds (in log scale, spread at least
+    ``screen_min_spread``) is left out; a component needs ``min_welds`` accepted welds.
+    Isolation reports "unknown fault pattern" when the best signature scores below
+    ``min_score`` [0..1].
+    """
+
+    hold_s: float = 0.025
+    decay_s: float = 0.05
+    points_per_phase: int = 256
+    spike_highpass_hz: float = 100.0
+    spike_order: int = 4
+    margin: float = 1.25
+    spike_margin: float = 2.0
+    persistence_s: float = 0.003
+    spike_persistence_s: float = 0.0
+    episode_gap_s: float = 0.25
+    min_welds: int = 8
+    screen_z: float = 5.0
+    screen_min_spread: float = 0.1
+    min_score: float = 0.6
+
+    def __post_init__(self) -> None:
+        problems = []
+        positive = ("decay_s", "spike_highpass_hz", "margin", "spike_margin", "screen_z")
+        positive += ("screen_min_spread",)
+        for name in positive:
+            value = getattr(self, name)
+            if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
+                problems.append(f"{name} must be a finite number > 0, got {value!r}")
+        for name in ("hold_s", "persistence_s", "spike_persistence_s", "episode_gap_s"):
+            value = getattr(self, name)
+            if not (isinstance(value, int | float) and math.isfinite(value) and value >= 0):
+                problems.append(f"{name} must be a finite number >= 0, got {value!r}")
+        for name, low in (("points_per_phase", 2), ("spike_order", 1), ("min_welds", 3)):
+            value = getattr(self, name)
+            if not (isinstance(value, int) and not isinstance(value, bool) and value >= low):
+                problems.append(f"{name} must be an integer >= {low}, got {value!r}")
+        if self.margin < 1 or self.spike_margin < 1:
+            problems.append("margin and spike_margin must be >= 1 (a limit below the learnt one)")
+        if not 0 <= self.min_score <= 1:
+            problems.append(f"min_score must lie in [0, 1], got {self.min_score!r}")
+        if problems:
+            raise LimitsError("invalid limit settings: " + "; ".join(problems))
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain JSON-able dict of every field."""
+        return dataclasses.asdict(self)
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any], where: str = "limit settings") -> LimitSettings:
+        """Settings from a dict; an unknown key is an error naming the allowed ones."""
+        allowed = {f.name for f in dataclasses.fields(cls)}
+        unknown = sorted(set(data) - allowed)
+        if unknown:
+            raise LimitsError(
+                f"{where}: unknown key(s) {', '.join(unknown)}; allowed: {', '.join(sorted(allowed))}"
+            )
+        return cls(**data)
+
+    def build_key(self) -> dict[str, Any]:
+        """The fields that shape stored envelopes (must match to use or extend a database)."""
+        return {name: getattr(self, name) for name in BUILD_FIELDS}
+
+
+#: Fields fixed when a database is built: changing them needs ``lfwbatch limits rebuild``.
+BUILD_FIELDS: tuple[str, ...] = (
+    "hold_s",
+    "decay_s",
+    "points_per_phase",
+    "spike_highpass_hz",
+    "spike_order",
+)

@@ -1,0 +1,60 @@
+"""The spike detector's signal (thesis 6.3.4): differentiated residual through a high-pass.
+
+A short spike hides in a residual that is large at the weld frequency: its level stays
+under a limit learnt from that oscillation. Differentiating the residual and high-passing
+it at 100 Hz attenuates the oscillation and passes the spike's steep edges; this signal
+then gets its own envelope, built exactly as the level envelope.
+
+Filter choice: Butterworth high-pass as second-order sections, run forward and backward
+(``scipy.signal.sosfiltfilt``). The analysis is offline over a whole recording, so the
+zero-phase filter costs nothing and keeps the spike where it happened in time: its trip
+time is the spike's time, and its envelope lines up with the level envelope on the
+aligned time base. A causal ``sosfilt`` would delay the spike by the filter's group delay
+(several ms at 100 Hz) and smear it. Running the filter twice squares its magnitude
+response: order 4 gives about -48 dB at 50 Hz, -36 dB at 60 Hz and -6 dB at the corner.
+"""
+
+from __future__ import annotations
+
+from functools import lru_cache
+
+import numpy as np
+from scipy.signal import butter, sosfiltfilt
+
+from lfwbatch.errors import LimitsError
+
+
+@lru_cache(maxsize=32)
+def _highpass(order: int, corner_hz: float, sample_rate_hz: float) -> np.ndarray:
+    if not 0 < corner_hz < sample_rate_hz / 2:
+        raise LimitsError(
+            f"spike high-pass corner {corner_hz} Hz must lie below the Nyquist frequency "
+            f"{sample_rate_hz / 2} Hz of this recording; lower spike_highpass_hz"
+        )
+    return butter(order, corner_hz, btype="highpass", fs=sample_rate_hz, output="sos")
+
+
+def spike_signal(residual: np.ndarray, sample_rate_hz: float, corner_hz: float = 100.0, order: int = 4) -> np.ndarray:
+    """|high-pass(d r / dt)| [residual unit / s] of a residual sampled at ``sample_rate_hz`` [Hz].
+
+    NaN samples (lost data) are bridged by linear interpolation before filtering and are
+    0 in the result, so they never trip.
+    """
+    r = np.asarray(residual, dtype=np.float64)
+    if r.ndim != 1:
+        raise LimitsError(f"spike detector needs a 1-D residual, got shape {r.shape}")
+    lost = ~np.isfinite(r)
+    if lost.all():
+        return np.zeros_like(r)
+    if lost.any():
+        idx = np.arange(r.size)
+        r = r.copy()
+        r[lost] = np.interp(idx[lost], idx[~lost], r[~lost])
+    sos = _highpass(int(order), float(corner_hz), float(sample_rate_hz))
+    padlen = 3 * (2 * len(sos) + 1)
+    if r.size <= padlen:
+        raise LimitsError(f"spike detector needs more than {padlen} samples, got {r.size}")
+    derivative = np.gradient(r, 1.0 / sample_rate_hz)
+    out = np.abs(sosfiltfilt(sos, derivative))
+    out[lost] = 0.0
+    return out
