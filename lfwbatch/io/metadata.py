@@ -101,12 +101,13 @@ def check_metadata(
     problems: Problems,
     defaults_used: Iterable[str] = (),
     absent_reason: str | None = None,
+    absent_kind: str = "missing_metadata",
 ) -> None:
     """Add every metadata problem of a weld to ``problems``.
 
     ``origin`` names where the metadata came from (``sidecar W.json``); ``absent_reason``
     says why there was none (no sidecar, no ``lfw`` key), turning missing keys into one
-    problem about the missing source.
+    problem of kind ``absent_kind`` about the missing source.
     """
     from_defaults = set(defaults_used)
 
@@ -116,7 +117,7 @@ def check_metadata(
     missing = [k for k in REQUIRED_METADATA if k not in metadata]
     if missing and absent_reason is not None:
         problems.add(
-            "missing_sidecar" if "sidecar" in absent_reason else "missing_metadata",
+            absent_kind,
             f"{absent_reason}, and no metadata defaults give {', '.join(missing)}",
             f"write the contract's metadata object there, or give the keys in the channel "
             f"map's [metadata] table or with --meta KEY=VALUE",

@@ -29,7 +29,9 @@ from lfwbatch.errors import LimitsError
 _TINY = np.finfo(np.float64).tiny
 
 
-def forward_capture(magnitude: np.ndarray, sample_rate_hz: float, hold_s: float, decay_s: float) -> np.ndarray:
+def forward_capture(
+    magnitude: np.ndarray, sample_rate_hz: float, hold_s: float, decay_s: float
+) -> np.ndarray:
     """Forward peak-hold-then-decay capture of a non-negative signal (same unit).
 
     ``magnitude`` is |r| (NaN counts as 0), ``sample_rate_hz`` [Hz], ``hold_s`` [s] the hold
@@ -55,7 +57,9 @@ def forward_capture(magnitude: np.ndarray, sample_rate_hz: float, hold_s: float,
     return out
 
 
-def envelope(magnitude: np.ndarray, sample_rate_hz: float, hold_s: float, decay_s: float) -> np.ndarray:
+def envelope(
+    magnitude: np.ndarray, sample_rate_hz: float, hold_s: float, decay_s: float
+) -> np.ndarray:
     """Forward and reverse capture of |r| combined by maximum (the thesis's residual limit).
 
     Same arguments and unit as :func:`forward_capture`.

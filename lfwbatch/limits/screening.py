@@ -104,7 +104,9 @@ def screen(
             f"{int(counts[worst])} welds (robust z {z_max:.1f} > {settings.screen_z:g})"
         )
         if others > 0:
-            reason += f"; {others} other signal/phase statistic{'s' if others > 1 else ''} also stand out"
+            reason += (
+                f"; {others} other signal/phase statistic{'s' if others > 1 else ''} also stand out"
+            )
         verdicts.append(
             ScreenVerdict(
                 weld.weld_id,

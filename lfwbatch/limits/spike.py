@@ -34,7 +34,9 @@ def _highpass(order: int, corner_hz: float, sample_rate_hz: float) -> np.ndarray
     return butter(order, corner_hz, btype="highpass", fs=sample_rate_hz, output="sos")
 
 
-def spike_signal(residual: np.ndarray, sample_rate_hz: float, corner_hz: float = 100.0, order: int = 4) -> np.ndarray:
+def spike_signal(
+    residual: np.ndarray, sample_rate_hz: float, corner_hz: float = 100.0, order: int = 4
+) -> np.ndarray:
     """|high-pass(d r / dt)| [residual unit / s] of a residual sampled at ``sample_rate_hz`` [Hz].
 
     NaN samples (lost data) are bridged by linear interpolation before filtering and are

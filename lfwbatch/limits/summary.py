@@ -68,7 +68,9 @@ def sample_rate(time_s: np.ndarray, where: str = "time_s") -> float:
     return 1.0 / step
 
 
-def detector_signals(residual: np.ndarray, sample_rate_hz: float, settings: LimitSettings) -> dict[str, np.ndarray]:
+def detector_signals(
+    residual: np.ndarray, sample_rate_hz: float, settings: LimitSettings
+) -> dict[str, np.ndarray]:
     """The non-negative signal each detector compares with its limit, by kind."""
     r = np.asarray(residual, dtype=np.float64)
     return {
@@ -115,4 +117,3 @@ def summarise(weld: WeldResiduals, settings: LimitSettings) -> WeldSummary:
         peak=peak,
         build_key=settings.build_key(),
     )
-

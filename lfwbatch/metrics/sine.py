@@ -37,8 +37,10 @@ from lfwbatch.metrics._arrays import paired
 METHODS: tuple[str, ...] = ("fit", "fft")
 #: Fewest valid samples a segment needs for AR, PD and frequencies.
 MIN_SAMPLES = 8
-#: Gauss-Newton stops when the frequency step is below this fraction of the frequency.
-_REL_TOL = 1e-13
+#: Gauss-Newton stops when the frequency step is below this fraction of one bin (1/T).
+_STEP_TOL = 1e-10
+#: ... or below this fraction of the frequency's standard error (noisy or imperfect sine).
+_SE_TOL = 1e-3
 _MAX_ITER = 40
 #: An amplitude below this fraction of the signal's largest magnitude counts as zero.
 _ZERO_AMPLITUDE = 1e-10
@@ -105,7 +107,7 @@ def _by_fit(
 ) -> AmplitudePhase:
     idx = np.flatnonzero(valid)
     t = (idx - 0.5 * (idx[0] + idx[-1])) / fs  # centred time [s]: better conditioned
-    xa, xm = a[idx], m[idx]
+    xa, xm = a[idx] - np.mean(a[idx]), m[idx] - np.mean(m[idx])  # offsets kept small
     span = fs / (idx[-1] - idx[0] + 1)  # one bin of the segment's resolution [Hz]
     if f0 is None:
         seed_a, seed_m = _spectral_peak(a, valid, fs), _spectral_peak(m, valid, fs)
@@ -129,27 +131,44 @@ def _by_fit(
     )
 
 
+def _lsq(design: np.ndarray, x: np.ndarray) -> np.ndarray | None:
+    """Least-squares coefficients by column-scaled normal equations (a handful of columns
+    that are near-orthogonal over many cycles); None when the design is singular."""
+    scale = np.sqrt(np.einsum("ij,ij->j", design, design))
+    if not np.all(scale > 0.0):
+        return None
+    scaled = design / scale
+    try:
+        coef = np.linalg.solve(scaled.T @ scaled, scaled.T @ x)
+    except np.linalg.LinAlgError:
+        return None
+    return coef / (scale[:, None] if coef.ndim == 2 else scale)
+
+
 def _linear_fit(t: np.ndarray, x: np.ndarray, f_hz: float) -> np.ndarray:
-    """Coefficients (a, b, c) of ``a·cos ωt + b·sin ωt + c`` for each column of ``x``."""
+    """Coefficients (a, b, c) of ``a·cos ωt + b·sin ωt + c`` for each column of ``x``
+    (NaN when the fit is singular)."""
     wt = 2.0 * math.pi * f_hz * t
     design = np.column_stack([np.cos(wt), np.sin(wt), np.ones_like(t)])
-    coef, *_ = np.linalg.lstsq(design, x, rcond=None)
-    return coef
+    coef = _lsq(design, x)
+    return np.full((3,) + x.shape[1:], np.nan) if coef is None else coef
 
 
 def _residual(t: np.ndarray, x: np.ndarray, f_hz: float) -> float:
     coef = _linear_fit(t, x, f_hz)
     wt = 2.0 * math.pi * f_hz * t
     r = x - (coef[0] * np.cos(wt) + coef[1] * np.sin(wt) + coef[2])
-    return float(r @ r)
+    value = float(r @ r)
+    return value if math.isfinite(value) else math.inf
 
 
 def refine_frequency(t: np.ndarray, x: np.ndarray, seed_hz: float, span_hz: float) -> float:
     """The frequency [Hz] of the sine that best fits ``x`` at times ``t`` [s], near ``seed_hz``.
 
-    Four-parameter Gauss-Newton (IEEE 1057) from the seed; if it leaves ``seed ± span``
-    or does not converge, a bounded Brent search over that interval on the three-parameter
-    residual, then Gauss-Newton again from there. NaN when ``x`` has no oscillation there.
+    Four-parameter Gauss-Newton (IEEE 1057) from the seed, until the step is below 1e-10
+    of ``span_hz`` (one bin) or 1e-3 of the estimate's standard error; if it leaves ``seed ± span`` or does not converge, a bounded
+    Brent search over that interval on the three-parameter residual, then Gauss-Newton
+    again from there. NaN when ``x`` has no oscillation there.
     """
     if not math.isfinite(seed_hz) or seed_hz <= 0.0:
         return math.nan
@@ -167,23 +186,40 @@ def refine_frequency(t: np.ndarray, x: np.ndarray, seed_hz: float, span_hz: floa
     return f if math.isfinite(f) else float(best.x)
 
 
-def _gauss_newton(t: np.ndarray, x: np.ndarray, start_hz: float, seed_hz: float, span: float):
-    w = 2.0 * math.pi * start_hz
+def _gauss_newton(
+    t: np.ndarray, x: np.ndarray, start_hz: float, seed_hz: float, span_hz: float
+) -> float:
+    """IEEE 1057 four-parameter fit; stops when the step is below ``_STEP_TOL`` of a bin
+    or below ``_SE_TOL`` of the frequency's own standard error (noise or misfit)."""
     a, b, _ = _linear_fit(t, x, start_hz)
     scale = np.max(np.abs(x))
-    if not scale > 0.0 or math.hypot(a, b) <= _ZERO_AMPLITUDE * scale:
+    if not (scale > 0.0 and math.hypot(a, b) > _ZERO_AMPLITUDE * scale):
         return math.nan
+    w = 2.0 * math.pi * start_hz
+    floor = 2.0 * math.pi * span_hz * _STEP_TOL
     ones = np.ones_like(t)
+    dof = max(t.size - 4, 1)
     for _ in range(_MAX_ITER):
         wt = w * t
         c, s = np.cos(wt), np.sin(wt)
-        jac = np.column_stack([c, s, ones, t * (b * c - a * s)])
-        (a, b, _, dw), *_ = np.linalg.lstsq(jac, x, rcond=None)
+        design = np.column_stack([c, s, ones, t * (b * c - a * s)])
+        col = np.sqrt(np.einsum("ij,ij->j", design, design))
+        if not np.all(col > 0.0):
+            return math.nan
+        scaled = design / col
+        try:
+            inv = np.linalg.inv(scaled.T @ scaled)
+        except np.linalg.LinAlgError:
+            return math.nan
+        coef = (inv @ (scaled.T @ x)) / col
+        a, b, _, dw = coef
+        r = x - design @ coef
+        se_w = math.sqrt(max(float(r @ r) / dof * inv[3, 3], 0.0)) / col[3]
         w += dw
         f = w / (2.0 * math.pi)
-        if not math.isfinite(f) or abs(f - seed_hz) > span:
+        if not math.isfinite(f) or abs(f - seed_hz) > span_hz:
             return math.nan
-        if abs(dw) <= _REL_TOL * abs(w):
+        if abs(dw) <= max(floor, _SE_TOL * se_w):
             return float(f)
     return math.nan
 

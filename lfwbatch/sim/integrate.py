@@ -8,10 +8,11 @@ method would need a 34x34 Jacobian solve per step; instead the outer loop is dig
 zero-order hold (the sheet: controller at 8192 Hz), so the drive is constant over each
 controller interval, and the plant is integrated over that interval with classical RK4 on
 ``substeps`` equal sub-steps. RK4's stability boundary (|h*lambda| < 2.78 on the negative
-real axis, 2.83 on the imaginary) then only needs h below about 60 us; the default 4
-sub-steps (30.5 us) keep every channel within 0.5 % of its standard deviation of a
-solve_ivp Radau reference at rtol 1e-9 (tests/sim/test_reference.py) and the 3rd-stage
-ring (the fastest lightly damped mode) well resolved. Every parameter is a run-time array
+real axis, 2.83 on the imaginary) then needs h below about 80 us, so one step per
+controller sample (122 us) is unstable (the Pade poles) and the default is 2 sub-steps
+(61 us). Measured against a solve_ivp Radau reference at rtol 1e-9 over 0.6 s of contact
+and ramp up (tests/sim/test_reference.py), the worst channel's RMS error is 2.3e-5 of its
+standard deviation with 2 sub-steps (5e-6 with 4): 200 times inside the 0.5 % target. Every parameter is a run-time array
 entry, so calibration never recompiles.
 
 Blow-up (NaN, inf, pressures below absolute zero or above three times supply) stops the

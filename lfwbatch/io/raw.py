@@ -1,0 +1,232 @@
+"""Raw file access: a Parquet or CSV recording's columns and metadata, as stored.
+
+Nothing here interprets the columns; it only finds out whether the file can be read at all
+(empty, truncated, corrupt, duplicated columns, sidecar) and reports why not.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import polars as pl
+import pyarrow.parquet as pq
+
+from lfwbatch.io.problems import Problems
+
+PARQUET_SUFFIXES = (".parquet", ".pq")
+CSV_SUFFIXES = (".csv",)
+#: Schema metadata key of a Parquet recording (contract "Metadata").
+PARQUET_METADATA_KEY = b"lfw"
+
+_REEXPORT = "copy or export the file again"
+
+
+@dataclass(frozen=True)
+class RawRecording:
+    """Columns as stored (CSV: all text) and the metadata object, if any."""
+
+    frame: pl.DataFrame
+    metadata: dict[str, Any] | None
+    origin: str  # where the metadata lives, for messages
+    absent_reason: str | None  # why there is no metadata (None: there is)
+    absent_kind: str
+    csv: bool
+
+
+def sidecar_path(path: Path) -> Path:
+    """``NAME.json`` beside ``NAME.csv``."""
+    return path.with_suffix(".json")
+
+
+def is_csv(path: Path) -> bool:
+    return path.suffix.lower() in CSV_SUFFIXES
+
+
+def _parse_metadata(text: bytes | str, origin: str, problems: Problems) -> dict[str, Any] | None:
+    kind = "bad_sidecar" if origin.startswith("sidecar") else "bad_metadata"
+    try:
+        obj = json.loads(text)
+    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
+        problems.add(kind, f"{origin} is not valid JSON: {exc}", "write it as a JSON object", where="metadata")
+        return None
+    if not isinstance(obj, dict):
+        problems.add(
+            kind,
+            f"{origin} holds a JSON {type(obj).__name__}, not an object",
+            'write the metadata as one JSON object {"weld_id": ..., ...}',
+            where="metadata",
+        )
+        return None
+    return obj
+
+
+def _read_parquet(path: Path, problems: Problems) -> RawRecording | None:
+    try:
+        table = pq.ParquetFile(path).read()
+    except Exception as exc:  # pyarrow raises many types on damaged files
+        problems.add(
+            "corrupt_file",
+            f"cannot be read as Parquet, it is truncated or corrupt ({type(exc).__name__}: {exc})",
+            _REEXPORT,
+        )
+        return None
+    names = table.column_names
+    seen: dict[str, int] = {}
+    for i, name in enumerate(names):
+        if name in seen:
+            problems.add(
+                "duplicate_column",
+                f"column {name!r} appears more than once; the first is used",
+                "export each column once",
+                where=f"column {name}",
+            )
+        else:
+            seen[name] = i
+    table = table.select(list(seen.values()))
+    origin = f"the Parquet metadata key {PARQUET_METADATA_KEY.decode()!r}"
+    raw_meta = (table.schema.metadata or {}).get(PARQUET_METADATA_KEY)
+    metadata = None if raw_meta is None else _parse_metadata(raw_meta, origin, problems)
+    try:
+        frame = pl.from_arrow(table)
+    except Exception as exc:  # nested or extension types polars cannot hold
+        problems.add("corrupt_file", f"has columns of unsupported types ({exc})", "export plain float64 columns")
+        return None
+    assert isinstance(frame, pl.DataFrame)
+    return RawRecording(
+        frame=frame,
+        metadata=metadata,
+        origin=origin,
+        absent_reason=(
+            f"the Parquet file has no {PARQUET_METADATA_KEY.decode()!r} schema metadata"
+            if raw_meta is None
+            else (f"{origin} is unusable" if metadata is None else None)
+        ),
+        absent_kind="missing_metadata",
+        csv=False,
+    )
+
+
+def _check_fields(data: bytes, separator: str, n_fields: int, problems: Problems) -> None:
+    """Lines with another number of fields than the header (unquoted CSV only)."""
+    if b'"' in data:
+        return
+    b = np.frombuffer(data, dtype=np.uint8)
+    ends = np.flatnonzero(b == ord("\n"))
+    if len(b) and b[-1] != ord("\n"):
+        ends = np.append(ends, len(b))
+    seps = np.concatenate(([0], np.cumsum(b == ord(separator))))
+    starts = np.concatenate(([0], ends[:-1] + 1))
+    counts = seps[ends] - seps[starts] + 1
+    blank = (ends - starts) <= 1  # empty line or a lone '\r'
+    bad = (counts != n_fields) & ~blank
+    if not bad.any():
+        return
+    lines = np.flatnonzero(bad)
+    last = len(counts) - 1
+    if len(lines) == 1 and lines[0] == last and counts[last] < n_fields:
+        problems.add(
+            "truncated_file",
+            f"the last line (line {last + 1}) has {counts[last]} of {n_fields} fields: the "
+            "file is cut off",
+            _REEXPORT,
+            where=f"line {last + 1}",
+            row=last - 1,
+        )
+    else:
+        first = int(lines[0])
+        problems.add(
+            "corrupt_file",
+            f"{len(lines)} line(s) have another number of fields than the header ({n_fields}), "
+            f"the first line {first + 1} with {counts[first]}",
+            _REEXPORT,
+            where=f"line {first + 1}",
+            row=first - 1 if first else None,
+        )
+
+
+def _read_csv(path: Path, separator: str, problems: Problems) -> RawRecording | None:
+    data = path.read_bytes()
+    if data.startswith(b"\xef\xbb\xbf"):
+        data = data[3:]
+    if not data.strip():
+        problems.add("empty_file", "the file is empty", _REEXPORT)
+        return None
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        problems.add(
+            "corrupt_file",
+            f"is not UTF-8 text (bad byte at offset {exc.start}): corrupt or not a CSV file",
+            _REEXPORT,
+        )
+        return None
+    header = next(csv.reader(io.StringIO(text.split("\n", 1)[0]), delimiter=separator), [])
+    for name in sorted({n for n in header if header.count(n) > 1}):
+        problems.add(
+            "duplicate_column",
+            f"column {name!r} appears more than once; the first is used",
+            "export each column once",
+            where=f"column {name}",
+        )
+    _check_fields(data, separator, len(header), problems)
+    if not text.endswith("\n"):
+        problems.warn(
+            "truncated_file",
+            "the file does not end with a line break; its last row may be cut off",
+            "check the end of the file, or export it again",
+            where="end of file",
+        )
+    try:
+        frame = pl.read_csv(
+            data,
+            infer_schema=False,
+            separator=separator,
+            truncate_ragged_lines=True,
+            raise_if_empty=False,
+        )
+    except Exception as exc:  # polars raises ComputeError and friends on malformed text
+        problems.add("corrupt_file", f"cannot be parsed as CSV ({exc})", _REEXPORT)
+        return None
+    side = sidecar_path(path)
+    origin = f"sidecar {side.name}"
+    metadata, reason, kind = None, None, "missing_metadata"
+    try:
+        side_text = side.read_bytes()
+    except FileNotFoundError:
+        reason, kind = f"the CSV has no sidecar {side.name}", "missing_sidecar"
+    except OSError as exc:
+        problems.add("bad_sidecar", f"{origin} cannot be read: {exc.strerror}", "check its permissions")
+        reason = f"{origin} cannot be read"
+    else:
+        metadata = _parse_metadata(side_text, origin, problems)
+        if metadata is None:
+            reason = f"{origin} is unusable"
+    return RawRecording(frame, metadata, origin, reason, kind, csv=True)
+
+
+def load_raw(path: Path, problems: Problems, separator: str = ",") -> RawRecording | None:
+    """The stored columns and metadata of ``path``, or None when the file cannot be read
+    (every reason added to ``problems``)."""
+    try:
+        size = path.stat().st_size
+    except OSError as exc:
+        problems.add("corrupt_file", f"cannot be read: {exc.strerror}", "check the path and permissions")
+        return None
+    if size == 0:
+        problems.add("empty_file", "the file is empty (0 bytes)", _REEXPORT)
+        return None
+    try:
+        raw = _read_csv(path, separator, problems) if is_csv(path) else _read_parquet(path, problems)
+    except OSError as exc:
+        problems.add("corrupt_file", f"cannot be read: {exc.strerror or exc}", "check the path and permissions")
+        return None
+    if raw is not None and raw.frame.height == 0:
+        problems.add("empty_file", "the file has columns but no samples", _REEXPORT)
+        return None
+    return raw

@@ -1,0 +1,94 @@
+"""Repair on read: fill short NaN runs, resample onto a uniform grid (vectorised numpy).
+
+Neither touches the user's files; :mod:`lfwbatch.io.recording` records both in
+``Weld.processing`` (``repair:max_gap_s=0.02:filled=12``, ``resample:rate_hz=2048``).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def runs(mask: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Start indices and lengths [samples] of the runs of True in a boolean array."""
+    padded = np.concatenate(([False], np.asarray(mask, dtype=bool), [False]))
+    edges = np.flatnonzero(padded[1:] != padded[:-1])
+    starts, ends = edges[0::2], edges[1::2]
+    return starts, ends - starts
+
+
+def max_run_samples(max_gap_s: float, sample_rate_hz: float) -> int:
+    """Longest NaN run [samples] that is at most ``max_gap_s`` [s] long at the rate [Hz]."""
+    return int(np.floor(max_gap_s * sample_rate_hz + 1e-9))
+
+
+def fill_gaps(values: np.ndarray, max_samples: int) -> tuple[np.ndarray, int]:
+    """Linear interpolation across interior NaN runs of at most ``max_samples`` samples.
+
+    Runs touching the first or last sample have only one neighbour and stay NaN, as do
+    longer runs. Returns the repaired copy and the number of samples filled.
+    """
+    nan = np.isnan(values)
+    if not nan.any() or max_samples < 1:
+        return values, 0
+    starts, lengths = runs(nan)
+    interior = (starts > 0) & (starts + lengths < len(values)) & (lengths <= max_samples)
+    if not interior.any():
+        return values, 0
+    fill = np.zeros(len(values) + 1, dtype=np.int64)
+    np.add.at(fill, starts[interior], 1)
+    np.add.at(fill, starts[interior] + lengths[interior], -1)
+    fill_mask = np.cumsum(fill[:-1]) > 0
+    index = np.arange(len(values))
+    good = ~nan
+    out = values.copy()
+    out[fill_mask] = np.interp(index[fill_mask], index[good], values[good])
+    return out, int(fill_mask.sum())
+
+
+def repair_channels(
+    channels: dict[str, np.ndarray], max_gap_s: float, sample_rate_hz: float
+) -> tuple[dict[str, np.ndarray], int]:
+    """:func:`fill_gaps` on every channel; runs up to ``max_gap_s`` [s]. Returns the
+    repaired channels and the total number of samples filled."""
+    limit = max_run_samples(max_gap_s, sample_rate_hz)
+    out, total = {}, 0
+    for name, values in channels.items():
+        out[name], filled = fill_gaps(values, limit)
+        total += filled
+    return out, total
+
+
+#: Channels resampled by holding the previous sample instead of interpolating (states).
+HOLD_CHANNELS: tuple[str, ...] = ("control_mode",)
+
+
+def uniform_grid(duration_s: float, rate_hz: float) -> np.ndarray:
+    """``0, 1/rate, ...`` up to ``duration_s`` [s] inclusive (within 1e-9 of a step)."""
+    n = int(np.floor(duration_s * rate_hz + 1e-9)) + 1
+    return np.arange(n, dtype=np.float64) / rate_hz
+
+
+def resample(
+    time_s: np.ndarray, channels: dict[str, np.ndarray], rate_hz: float
+) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+    """Channels on a uniform grid at ``rate_hz`` [Hz] from 0 to the last time stamp.
+
+    Linear interpolation between the two neighbouring samples; a new sample is NaN when a
+    neighbour it depends on is NaN (a sample landing exactly on an old one takes its value).
+    ``control_mode`` holds the previous sample. ``time_s`` must increase strictly.
+    """
+    grid = uniform_grid(float(time_s[-1] - time_s[0]), rate_hz) + time_s[0]
+    left = np.clip(np.searchsorted(time_s, grid, side="right") - 1, 0, len(time_s) - 1)
+    right = np.minimum(left + 1, len(time_s) - 1)
+    span = time_s[right] - time_s[left]
+    frac = np.divide(grid - time_s[left], span, out=np.zeros_like(grid), where=span > 0)
+    exact = frac <= 0.0
+    out = {}
+    for name, values in channels.items():
+        if name in HOLD_CHANNELS:
+            out[name] = values[left]
+            continue
+        v0, v1 = values[left], values[right]
+        out[name] = np.where(exact, v0, v0 + frac * (v1 - v0))
+    return grid - time_s[0], out

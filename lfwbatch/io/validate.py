@@ -1,0 +1,273 @@
+"""Contract checks on a recording's samples: time base, rate, NaN runs, physical range.
+
+Each check adds every problem it finds to a :class:`~lfwbatch.io.problems.Problems` (it does
+not stop at the first) and is vectorised, since it runs on every weld that is read.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass
+from functools import lru_cache
+from typing import Any
+
+import numpy as np
+
+from lfwbatch.channels import PRESSURE_CHANNELS
+from lfwbatch.io.channel_map import ChannelMap, describe_column
+from lfwbatch.io.options import MIN_SAMPLE_RATE_HZ
+from lfwbatch.io.problems import Problems
+from lfwbatch.io.repair import max_run_samples, runs
+from lfwbatch.machine.sheet import Machine, load_machine
+
+#: Allowed deviation of one sample interval from the median interval [1].
+UNIFORM_TOLERANCE = 0.01
+#: Allowed disagreement of metadata sample_rate_hz with time_s [1].
+RATE_TOLERANCE = 0.01
+#: Pressures above this multiple of the sheet's supply pressure are out of range [1].
+SUPPLY_FACTOR = 1.5
+#: Channels limited by the actuator's stroke.
+STROKE_CHANNELS: tuple[str, ...] = ("command_position_m", "position_m", "stroke_m")
+
+
+@lru_cache(maxsize=1)
+def default_machine() -> Machine:
+    """The packaged LF60 sheet (loaded once; it is immutable)."""
+    return load_machine()
+
+
+@dataclass(frozen=True)
+class PhysicalLimits:
+    """Physical range of the recorded channels [SI], from a machine sheet."""
+
+    pressure_min_pa: float
+    pressure_max_pa: float
+    stroke_limit_m: float
+
+    @classmethod
+    def from_machine(cls, machine: Machine | None = None) -> PhysicalLimits:
+        """Pressure between absolute zero and 1.5 × supply; |position| within the actuator's
+        working stroke / 2 + buffer length."""
+        m = machine if machine is not None else default_machine()
+        return cls(
+            pressure_min_pa=-m.fluid.atmospheric_pressure,
+            pressure_max_pa=SUPPLY_FACTOR * m.supply.supply_pressure,
+            stroke_limit_m=m.actuator.working_stroke / 2 + m.actuator.buffer_length,
+        )
+
+
+def _first(mask: np.ndarray) -> int:
+    return int(np.argmax(mask))
+
+
+def check_time(
+    t: np.ndarray, problems: Problems, resampling: bool = False
+) -> tuple[np.ndarray | None, float | None]:
+    """Check the time base [s]; returns the time shifted to start at 0 (None when unusable)
+    and the measured sample rate [Hz] (None when it cannot be measured)."""
+    where = "column time_s"
+    if len(t) < 2:
+        problems.add(
+            "too_few_samples",
+            f"the recording has {len(t)} sample(s)",
+            "export the whole weld cycle (at least two samples)",
+            where="samples",
+        )
+        return None, None
+    bad = ~np.isfinite(t)
+    if bad.any():
+        i = _first(bad)
+        problems.add(
+            "time_not_increasing",
+            f"{int(bad.sum())} time stamp(s) are missing or not finite",
+            "every sample needs a time stamp; re-export the time column",
+            where=where,
+            row=i,
+        )
+        return None, None
+    dt = np.diff(t)
+    positive = dt > 0
+    if not positive.any():
+        problems.add(
+            "time_not_increasing",
+            "time_s never increases",
+            "time_s must increase strictly from sample to sample",
+            where=where,
+        )
+        return None, None
+    usable = True
+    for mask, what in ((dt == 0, "duplicated time stamp(s)"), (dt < 0, "time stamp(s) going back")):
+        if mask.any():
+            i = _first(mask) + 1
+            problems.add(
+                "time_not_increasing",
+                f"{int(mask.sum())} {what}, the first {t[i]:.9g} s after {t[i - 1]:.9g} s",
+                "time_s must increase strictly: remove duplicated rows or sort by time",
+                where=where,
+                row=i,
+                time_s=t[i],
+            )
+            usable = False
+    median = float(np.median(dt[positive]))
+    rate = 1.0 / median
+    if rate < MIN_SAMPLE_RATE_HZ:
+        problems.add(
+            "low_sample_rate",
+            f"the sample rate {rate:.6g} Hz is below the contract's minimum {MIN_SAMPLE_RATE_HZ:g} Hz",
+            "re-export at 500 Hz or more (archives use 2048 Hz); resampling adds no information",
+            where=where,
+        )
+    off = positive & (np.abs(dt - median) > UNIFORM_TOLERANCE * median)
+    if off.any() and not resampling:
+        i = _first(off) + 1
+        problems.add(
+            "non_uniform_sampling",
+            f"{int(off.sum())} of {len(dt)} sample intervals differ from the median "
+            f"{median * 1e3:.6g} ms by more than {UNIFORM_TOLERANCE:.0%}, the first "
+            f"{dt[i - 1] * 1e3:.6g} ms",
+            "resample on read with --resample HZ, or re-export with uniform sampling",
+            where=where,
+            row=i,
+            time_s=t[i],
+        )
+    if not usable:
+        return None, rate
+    if t[0] != 0.0:
+        problems.warn(
+            "time_offset",
+            f"time_s starts at {t[0]:.9g} s, not 0; it is shifted to start at 0",
+            "export time since the weld cycle started",
+            where=where,
+            row=0,
+        )
+    return t - t[0], rate
+
+
+def check_values(
+    channels: Mapping[str, np.ndarray],
+    problems: Problems,
+    limits: PhysicalLimits,
+    time_s: np.ndarray | None = None,
+    cmap: ChannelMap | None = None,
+) -> None:
+    """Infinite values, control_mode outside {0, 1}, pressures outside absolute zero ..
+    1.5 × supply, positions beyond the actuator's stroke."""
+
+    def add(name: str, mask: np.ndarray, message: str, fix: str, kind: str = "out_of_range") -> None:
+        i = _first(mask)
+        problems.add(
+            kind,
+            f"{int(mask.sum())} sample(s) {message}",
+            fix,
+            where=describe_column(name, cmap),
+            row=i,
+            time_s=None if time_s is None else time_s[i],
+        )
+
+    for name, x in channels.items():
+        inf = np.isinf(x)
+        if inf.any():
+            add(name, inf, "are infinite", "write lost samples as NaN or an empty cell", "bad_value")
+        finite = np.isfinite(x)
+        if name == "control_mode":
+            bad = finite & (x != 0.0) & (x != 1.0)
+            if bad.any():
+                add(
+                    name,
+                    bad,
+                    f"are not 0 or 1 (e.g. {x[_first(bad)]:g})",
+                    "write 0 for position control and 1 for load control",
+                    "bad_value",
+                )
+        if name in PRESSURE_CHANNELS:
+            low = finite & (x < limits.pressure_min_pa)
+            if low.any():
+                add(
+                    name,
+                    low,
+                    f"are below absolute zero ({limits.pressure_min_pa:.6g} Pa gauge), min "
+                    f"{x[finite].min():.6g} Pa",
+                    "pressures are gauge Pa: check the column's unit in the channel map "
+                    "(absolute units such as bar(a) or psia convert to gauge)",
+                )
+            high = finite & (x > limits.pressure_max_pa)
+            if high.any():
+                add(
+                    name,
+                    high,
+                    f"are above {SUPPLY_FACTOR:g} x the supply pressure "
+                    f"({limits.pressure_max_pa:.6g} Pa), max {x[finite].max():.6g} Pa",
+                    "check the column's unit in the channel map (Pa expected) and the supply "
+                    "pressure of the machine sheet (--machine)",
+                )
+        if name in STROKE_CHANNELS:
+            beyond = finite & (np.abs(x) > limits.stroke_limit_m)
+            if beyond.any():
+                add(
+                    name,
+                    beyond,
+                    f"lie beyond the actuator's stroke +-{limits.stroke_limit_m:.6g} m "
+                    f"(working stroke / 2 + buffer), max |x| {np.abs(x[finite]).max():.6g} m",
+                    "positions are in m: check the column's unit in the channel map (mm → 'mm')",
+                )
+
+
+def check_nan_runs(
+    channels: Mapping[str, np.ndarray],
+    sample_rate_hz: float,
+    limit_s: float,
+    problems: Problems,
+    repairing: bool,
+    time_s: np.ndarray | None = None,
+    cmap: ChannelMap | None = None,
+) -> None:
+    """NaN runs longer than ``limit_s`` [s] are errors; shorter ones are warnings."""
+    limit = max_run_samples(limit_s, sample_rate_hz)
+    for name, x in channels.items():
+        starts, lengths = runs(np.isnan(x))
+        if not len(starts):
+            continue
+        where = describe_column(name, cmap)
+        long = lengths > limit
+        if long.any():
+            k = _first(long)
+            longest = int(lengths.max())
+            problems.add(
+                "nan_run",
+                f"{int(long.sum())} NaN run(s) longer than the repair limit {limit_s * 1e3:g} ms, "
+                f"the longest {longest} samples ({longest / sample_rate_hz * 1e3:.4g} ms)",
+                "the channel lost too many samples to repair: re-export it, or raise "
+                "--repair-max-gap if interpolating across such a gap is acceptable",
+                where=where,
+                row=starts[k],
+                time_s=None if time_s is None else time_s[starts[k]],
+            )
+        short = ~long
+        if short.any():
+            k = _first(short)
+            problems.warn(
+                "short_nan_runs",
+                f"{int(short.sum())} short NaN run(s), {int(lengths[short].sum())} lost sample(s)"
+                + (" at the start or end, where they cannot be interpolated" if repairing else ""),
+                "they stay NaN" if repairing else f"--repair interpolates runs up to {limit_s * 1e3:g} ms",
+                where=where,
+                row=starts[k],
+                time_s=None if time_s is None else time_s[starts[k]],
+            )
+
+
+def check_rate_metadata(
+    metadata: Mapping[str, Any], sample_rate_hz: float, origin: str, problems: Problems
+) -> None:
+    """Metadata ``sample_rate_hz`` must agree with the rate of ``time_s`` within 1 %."""
+    value = metadata.get("sample_rate_hz")
+    if isinstance(value, bool) or not isinstance(value, int | float) or not value > 0:
+        return  # absent, or already reported by the metadata check
+    if abs(value - sample_rate_hz) > RATE_TOLERANCE * sample_rate_hz:
+        problems.add(
+            "sample_rate_mismatch",
+            f"sample_rate_hz {value:g} Hz in {origin} disagrees with time_s "
+            f"({sample_rate_hz:.6g} Hz)",
+            f"correct sample_rate_hz in {origin}, or the time column's unit",
+            where="metadata sample_rate_hz",
+        )

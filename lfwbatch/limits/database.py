@@ -1,0 +1,681 @@
+"""The residual-limits database: Parquet tables plus a JSON manifest, in one folder.
+
+Layout (see docs/limits.md)::
+
+    DB/manifest.json              what the database holds, per component
+    DB/envelopes-<hash>.parquet   component, signal, kind, phase, position, limit
+    DB/welds-<hash>.parquet       per-weld aligned envelopes and statistics (parts)
+
+``limit`` is the maximum over the component's accepted welds of their un-margined
+forward/reverse envelopes on the phase-aligned grid; the margin is applied on use
+(:meth:`ComponentLimits.limit`). Every weld's own aligned envelope is kept (float32, one
+row per weld, signal and kind) so that extending never recomputes old welds (new maximum
+= max(stored maximum, new welds)) and removing a weld is a maximum over the remaining
+rows. The stored maximum is computed from the same float32 values, so extending and
+building from scratch give identical limits.
+
+Parquet files are named after a hash of their content and written atomically; the
+manifest, written atomically last, names the files in use, so a crash part-way leaves the
+previous database intact. Files the manifest no longer names are then deleted. One writer
+at a time: the database is not locked.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import io
+import json
+from collections.abc import Collection, Iterable, Mapping
+from dataclasses import dataclass, field
+from datetime import UTC, datetime
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import polars as pl
+import pyarrow as pa
+import pyarrow.parquet as pq
+
+from lfwbatch.channels import PHASES
+from lfwbatch.errors import LimitsError
+from lfwbatch.io.store import PARQUET_COMPRESSION, atomic_write_bytes, write_json
+from lfwbatch.limits.phase_time import PhaseGrid, PhaseTimes
+from lfwbatch.limits.screening import screen
+from lfwbatch.limits.settings import LimitSettings
+from lfwbatch.limits.summary import KINDS, WeldSummary
+
+MANIFEST = "manifest.json"
+FORMAT = "lfwbatch-limits"
+SCHEMA_VERSION = 1
+_REMOVED_REASON = "removed by the user (lfwbatch limits remove)"
+_EXCLUDED_REASON = "excluded by the user (--exclude)"
+
+
+@dataclass(frozen=True, eq=False)
+class ComponentLimits:
+    """The learnt limits of one component, ready for detection.
+
+    ``envelopes[(signal, kind)]`` is the un-margined aligned envelope [signal unit, or
+    signal unit / s for kind ``spike``]; ``weld_counts`` how many welds each signal's
+    envelope was learnt from; ``signals`` the monitored ones (learnt from at least
+    ``settings.min_welds`` welds).
+    """
+
+    component: str
+    settings: LimitSettings
+    sheet_sha256: str
+    model_sha256: str
+    n_welds: int
+    weld_counts: Mapping[str, int]
+    envelopes: Mapping[tuple[str, str], np.ndarray]
+
+    @property
+    def grid(self) -> PhaseGrid:
+        return PhaseGrid(self.settings.points_per_phase)
+
+    @property
+    def signals(self) -> tuple[str, ...]:
+        need = self.settings.min_welds
+        return tuple(s for s in sorted(self.weld_counts) if self.weld_counts[s] >= need)
+
+    def limit(
+        self,
+        signal: str,
+        kind: str,
+        time_s: np.ndarray,
+        phases: PhaseTimes,
+        margin: float | None = None,
+    ) -> np.ndarray:
+        """The limit of ``signal`` for detector ``kind`` on a weld's time base [signal unit].
+
+        ``margin`` defaults to the settings' ``margin`` (level) or ``spike_margin`` (spike).
+        """
+        key = (signal, kind)
+        if key not in self.envelopes:
+            raise LimitsError(
+                f"component {self.component!r} has no {kind} limits for signal {signal!r}; "
+                f"it has: {', '.join(self.signals) or 'none'}"
+            )
+        if margin is None:
+            margin = self.settings.margin if kind == "level" else self.settings.spike_margin
+        return margin * self.grid.to_weld(self.envelopes[key], time_s, phases)
+
+
+@dataclass
+class BuildReport:
+    """What a build, extension or rebuild did for one component."""
+
+    path: Path
+    component: str
+    added: list[str] = field(default_factory=list)
+    already_present: list[str] = field(default_factory=list)
+    screened_out: list[tuple[str, str]] = field(default_factory=list)
+    excluded: list[str] = field(default_factory=list)
+    unmatched: list[str] = field(default_factory=list)  # --exclude/--include ids not seen
+    n_welds: int = 0
+    written: bool = False
+
+
+class LimitsDatabase:
+    """An opened limits database (read-only view of its manifest and envelopes)."""
+
+    def __init__(self, path: Path, manifest: dict[str, Any]) -> None:
+        self.path = path
+        self.manifest = manifest
+        self._envelopes: pl.DataFrame | None = None
+
+    @classmethod
+    def open(cls, path: str | Path) -> LimitsDatabase:
+        """Open the database folder ``path``; missing or malformed is a LimitsError."""
+        path = Path(path)
+        file = path / MANIFEST
+        if not file.is_file():
+            raise LimitsError(
+                f"no limits database at {path} ({MANIFEST} not found): build one with "
+                f"`lfwbatch limits build ARCHIVE --out {path}`"
+            )
+        try:
+            manifest = json.loads(file.read_text(encoding="utf-8"))
+        except (OSError, ValueError) as exc:
+            raise LimitsError(f"limits database {file} cannot be read: {exc}") from None
+        if not isinstance(manifest, dict) or manifest.get("format") != FORMAT:
+            raise LimitsError(f"{file} is not a lfwbatch limits manifest (format {FORMAT!r})")
+        if manifest.get("schema_version") != SCHEMA_VERSION:
+            raise LimitsError(
+                f"{file} has schema version {manifest.get('schema_version')!r}, this lfwbatch "
+                f"reads {SCHEMA_VERSION}: recompute it with `lfwbatch limits rebuild {path} ARCHIVE`"
+            )
+        return cls(path, manifest)
+
+    @property
+    def components(self) -> tuple[str, ...]:
+        return tuple(sorted(self.manifest.get("components", {})))
+
+    def entry(self, component: str) -> dict[str, Any]:
+        """The manifest entry of ``component``; a LimitsError naming the ones it holds."""
+        entries = self.manifest.get("components", {})
+        if component not in entries:
+            raise LimitsError(
+                f"limits database {self.path} has no limits for component {component!r} "
+                f"(it holds: {', '.join(self.components) or 'none'}); build them with "
+                f"`lfwbatch limits build ARCHIVE --out {self.path} --component {component}`"
+            )
+        return entries[component]
+
+    def check_compatible(
+        self, component: str, sheet_sha256: str | None, model_sha256: str | None
+    ) -> None:
+        """Raise a LimitsError naming ``rebuild`` when the sheet or model hash differs."""
+        entry = self.entry(component)
+        for what, stored, given in (
+            ("machine sheet", entry["sheet_sha256"], sheet_sha256),
+            ("model", entry["model_sha256"], model_sha256),
+        ):
+            if given is not None and given != stored:
+                raise LimitsError(
+                    f"limits for component {component!r} in {self.path} were built with "
+                    f"{what} {stored[:12]}, this run uses {what} {given[:12]}: they do not fit "
+                    f"any more; recompute them with `lfwbatch limits rebuild {self.path} ARCHIVE`"
+                )
+
+    def component_limits(
+        self,
+        component: str,
+        *,
+        sheet_sha256: str | None = None,
+        model_sha256: str | None = None,
+    ) -> ComponentLimits:
+        """The limits of ``component``, checked against the run's sheet and model hashes."""
+        self.check_compatible(component, sheet_sha256, model_sha256)
+        entry = self.entry(component)
+        settings = LimitSettings.from_dict(entry["settings"], f"{self.path / MANIFEST} settings")
+        n_welds = len(entry["welds"])
+        if n_welds < settings.min_welds:
+            raise LimitsError(
+                f"component {component!r} in {self.path} has {n_welds} accepted welds, "
+                f"{settings.min_welds} are needed: add {settings.min_welds - n_welds} more "
+                f"fault-free welds with `lfwbatch limits build ARCHIVE --out {self.path} "
+                f"--component {component}`"
+            )
+        envelopes = {k: v.astype(np.float64) for k, v in self.maxima(component).items()}
+        return ComponentLimits(
+            component=component,
+            settings=settings,
+            sheet_sha256=entry["sheet_sha256"],
+            model_sha256=entry["model_sha256"],
+            n_welds=n_welds,
+            weld_counts=dict(entry["signals"]),
+            envelopes=envelopes,
+        )
+
+    def describe(self) -> dict[str, Any]:
+        """A JSON-able summary of what the database holds (for ``lfwbatch limits show``)."""
+        out: dict[str, Any] = {"path": str(self.path), "components": {}}
+        for name in self.components:
+            e = self.entry(name)
+            out["components"][name] = {
+                "welds": len(e["welds"]),
+                "screened_out": e["screened_out"],
+                "signals": e["signals"],
+                "sheet_sha256": e["sheet_sha256"],
+                "model_sha256": e["model_sha256"],
+                "settings": e["settings"],
+                "created_at": e["created_at"],
+                "updated_at": e["updated_at"],
+            }
+        return out
+
+    def maxima(self, component: str) -> dict[tuple[str, str], np.ndarray]:
+        """The stored un-margined maximum over welds per (signal, kind), aligned, float32."""
+        grid = _check_grid(self.entry(component), self.path)
+        rows = self._envelope_table().filter(pl.col("component") == component)
+        out: dict[tuple[str, str], np.ndarray] = {}
+        for (signal, kind), part in rows.group_by(["signal", "kind"], maintain_order=True):
+            values = part.sort(["phase_index", "position"])["limit"].to_numpy()
+            if values.size != grid.size:
+                raise LimitsError(
+                    f"limits database {self.path}: {signal}/{kind} of {component!r} has "
+                    f"{values.size} points, expected {grid.size}; recompute it with "
+                    f"`lfwbatch limits rebuild {self.path} ARCHIVE`"
+                )
+            out[(str(signal), str(kind))] = values.astype(np.float32)
+        return out
+
+    def weld_summaries(self, component: str, *, statistics_only: bool = False) -> list[WeldSummary]:
+        """The stored welds of ``component``: aligned envelopes and statistics
+        (``statistics_only`` skips reading the envelopes, which are then empty)."""
+        entry = self.entry(component)
+        grid = _check_grid(entry, self.path)
+        columns = ["component", "weld_id", "sha256", "signal", "kind", "rms", "peak"]
+        if not statistics_only:
+            columns.append("envelope")
+        frames = [self._read(name, columns) for name in entry["parts"]]
+        if not frames:
+            return []
+        return _summaries_from_rows(pl.concat(frames), grid)
+
+    # ------------------------------------------------------------------ internals
+    def _envelope_table(self) -> pl.DataFrame:
+        if self._envelopes is None:
+            self._envelopes = self._read(self.manifest["files"]["envelopes"])
+        return self._envelopes
+
+    def _read(self, name: str, columns: list[str] | None = None) -> pl.DataFrame:
+        file = self.path / name
+        try:
+            return pl.read_parquet(file, columns=columns)
+        except (OSError, pl.exceptions.PolarsError) as exc:
+            raise LimitsError(
+                f"limits database {self.path} is incomplete or damaged ({name}: {exc}); "
+                f"recompute it with `lfwbatch limits rebuild {self.path} ARCHIVE`"
+            ) from None
+
+
+def open_limits(path: str | Path) -> LimitsDatabase:
+    """Open a limits database folder (see :meth:`LimitsDatabase.open`)."""
+    return LimitsDatabase.open(path)
+
+
+# ---------------------------------------------------------------------- build / extend
+def build_limits(
+    path: str | Path,
+    summaries: Iterable[WeldSummary],
+    *,
+    component: str,
+    sheet_sha256: str,
+    model_sha256: str,
+    settings: LimitSettings | None = None,
+    exclude: Collection[str] = (),
+    include: Collection[str] = (),
+    replace: bool = False,
+) -> BuildReport:
+    """Build or extend the limits of ``component`` in the database folder ``path``.
+
+    New welds are screened against the component's accepted ones (and each other); the
+    accepted ones raise the stored maximum, old welds are not recomputed. A weld already
+    in the database (same ``weld_id`` and content hash, accepted or screened out) is not
+    counted twice; the same id with other content is an error. ``exclude`` ids are left
+    out (reported), ``include`` ids are accepted whatever the screening says.
+    ``replace=True`` (rebuild) discards the component's stored welds and limits first,
+    keeping the user's exclusions and, unless ``settings`` is given, the stored settings.
+    Fewer than ``settings.min_welds`` accepted welds is a LimitsError saying how many more
+    are needed; nothing is written then.
+    """
+    path = Path(path)
+    manifest = _load_or_new(path)
+    old = manifest["components"].get(component)
+    exclude, include = set(exclude), set(include)
+    user_records: dict[str, dict[str, Any]] = {}
+    if old is not None and replace:
+        user_records = {r["weld_id"]: r for r in old["screened_out"] if r.get("by") == "user"}
+        settings = settings or LimitSettings.from_dict(old["settings"])
+        old = None
+    settings = _resolve_settings(old, settings, component, path)
+    db = LimitsDatabase(path, manifest)
+    if old is not None:
+        db.check_compatible(component, sheet_sha256, model_sha256)
+        _check_grid(old, path)
+    report = BuildReport(path=path, component=component)
+    accepted_old = {w["weld_id"]: w for w in (old or {}).get("welds", [])}
+    rejected_old = {w["weld_id"]: w for w in (old or {}).get("screened_out", [])}
+    rejected_old.update({w: r for w, r in user_records.items() if w not in include})
+    conflict = sorted(exclude & set(accepted_old))
+    if conflict:
+        raise LimitsError(
+            f"weld(s) {', '.join(conflict)} are already in the limits of {component!r}; "
+            f"take them out with `lfwbatch limits remove {path} {' '.join(conflict)}`"
+        )
+    candidates: list[WeldSummary] = []
+    new_rejected: list[dict[str, Any]] = []
+    seen: dict[str, str] = {}
+    for s in summaries:
+        _check_summary(s, component, settings)
+        known = (accepted_old.get(s.weld_id) or rejected_old.get(s.weld_id) or {}).get("sha256")
+        for other in (seen.get(s.weld_id), None if s.weld_id in user_records else known):
+            if other is not None and other != s.sha256:
+                raise LimitsError(
+                    f"weld {s.weld_id!r} appears with two different contents (hashes "
+                    f"{other[:12]} and {s.sha256[:12]}); weld ids must be unique per component"
+                )
+        if s.weld_id in seen:
+            continue
+        seen[s.weld_id] = s.sha256
+        if s.weld_id in accepted_old:
+            report.already_present.append(s.weld_id)
+        elif s.weld_id in rejected_old and s.weld_id not in include:
+            by_user = rejected_old[s.weld_id].get("by") == "user"
+            (report.excluded if by_user else report.already_present).append(s.weld_id)
+        elif s.weld_id in exclude:
+            new_rejected.append(_record(s, _EXCLUDED_REASON, "user"))
+            report.excluded.append(s.weld_id)
+        else:
+            candidates.append(s)
+    report.unmatched = sorted(
+        (exclude | include) - set(seen) - set(accepted_old) - set(rejected_old)
+    )
+    report.n_welds = len(accepted_old)
+    if not candidates and not new_rejected and old is not None:
+        return report
+    need = settings.min_welds
+    reference = db.weld_summaries(component, statistics_only=True) if old is not None else []
+    have = len(reference) + len(candidates)
+    if have < need:
+        raise LimitsError(
+            f"component {component!r} has {have} welds to learn limits from "
+            f"({len(reference)} in the database, {len(candidates)} new), {need} are needed: "
+            f"add {need - have} more fault-free welds"
+        )
+    accepted = []
+    for s, v in zip(candidates, screen(candidates, reference, settings, component), strict=True):
+        if v.accepted or s.weld_id in include:
+            accepted.append(s)
+        else:
+            new_rejected.append(_record(s, v.reason, "screening"))
+            report.screened_out.append((s.weld_id, v.reason))
+    total = len(reference) + len(accepted)
+    if total < need:
+        listed = "; ".join(f"{w}: {r}" for w, r in report.screened_out[:5])
+        raise LimitsError(
+            f"component {component!r} would have {total} accepted fault-free welds, {need} are "
+            f"needed: add {need - total} more (screened out: {listed or 'none'})"
+        )
+    now = _now()
+    start = db.maxima(component) if old is not None else {}
+    maxima, counts = _maxima(accepted, start, (old or {}).get("signals"))
+    added = {s.weld_id for s in accepted}
+    entry = {
+        "component": component,
+        "sheet_sha256": sheet_sha256,
+        "model_sha256": model_sha256,
+        "settings": settings.to_dict(),
+        "grid": {"phases": list(PHASES), "points_per_phase": settings.points_per_phase},
+        "signals": counts,
+        "welds": list(accepted_old.values()) + [_record(s, added_at=now) for s in accepted],
+        "screened_out": [r for w, r in rejected_old.items() if w not in added] + new_rejected,
+        "parts": list((old or {}).get("parts", [])),
+        "created_at": (old or {}).get("created_at", now),
+        "updated_at": now,
+    }
+    if accepted:
+        entry["parts"].append(_write_table(path, "welds", _part_table(component, accepted)))
+    _write_manifest(path, manifest, entry, maxima)
+    report.added = [s.weld_id for s in accepted]
+    report.n_welds = total
+    report.written = True
+    return report
+
+
+def rebuild_limits(
+    path: str | Path,
+    summaries: Iterable[WeldSummary],
+    *,
+    component: str,
+    sheet_sha256: str,
+    model_sha256: str,
+    settings: LimitSettings | None = None,
+    exclude: Collection[str] = (),
+    include: Collection[str] = (),
+) -> BuildReport:
+    """Recompute ``component`` from scratch (after a model, sheet or settings change),
+    keeping the user's exclusions and, unless ``settings`` is given, the stored settings."""
+    return build_limits(
+        path,
+        summaries,
+        component=component,
+        sheet_sha256=sheet_sha256,
+        model_sha256=model_sha256,
+        settings=settings,
+        exclude=exclude,
+        include=include,
+        replace=True,
+    )
+
+
+def remove_welds(path: str | Path, component: str, weld_ids: Collection[str]) -> list[str]:
+    """Take welds out of ``component``'s limits and recompute the maximum over the rest.
+
+    Removed welds are recorded as excluded by the user, so a later build from the same
+    archive does not add them again. Returns the removed ids; an unknown id is an error.
+    A component left with fewer than ``min_welds`` welds stays in the database but cannot
+    be used until welds are added.
+    """
+    path = Path(path)
+    db = LimitsDatabase.open(path)
+    entry = dict(db.entry(component))
+    _check_grid(entry, path)
+    known = {w["weld_id"]: w for w in entry["welds"]}
+    drop = set(weld_ids)
+    unknown = sorted(drop - set(known))
+    if unknown:
+        raise LimitsError(
+            f"weld(s) {', '.join(unknown)} are not among the {len(known)} welds of component "
+            f"{component!r} in {path} (see `lfwbatch limits show {path}`)"
+        )
+    remaining = [s for s in db.weld_summaries(component) if s.weld_id not in drop]
+    maxima, counts = _maxima(remaining)
+    removed = [
+        {"weld_id": w, "sha256": known[w]["sha256"], "reason": _REMOVED_REASON, "by": "user"}
+        for w in sorted(drop)
+    ]
+    entry.update(
+        signals=counts,
+        welds=[w for w in entry["welds"] if w["weld_id"] not in drop],
+        screened_out=entry["screened_out"] + removed,
+        parts=[_write_table(path, "welds", _part_table(component, remaining))] if remaining else [],
+        updated_at=_now(),
+    )
+    _write_manifest(path, db.manifest, entry, maxima)
+    return sorted(drop)
+
+
+# ---------------------------------------------------------------------- writing
+def _write_manifest(
+    path: Path,
+    manifest: dict[str, Any],
+    entry: dict[str, Any],
+    maxima: Mapping[tuple[str, str], np.ndarray],
+) -> None:
+    """Write the envelopes of every component with ``entry``'s new maxima, then the
+    manifest naming them, then delete the files no longer named."""
+    component = entry["component"]
+    grid = PhaseGrid(entry["grid"]["points_per_phase"])
+    mine = _envelope_frame(component, maxima, grid)
+    if manifest["files"]:
+        others = LimitsDatabase(path, manifest)._envelope_table()
+        mine = pl.concat([others.filter(pl.col("component") != component), mine])
+    table = mine.sort(["component", "signal", "kind", "phase_index", "position"]).to_arrow()
+    manifest["files"] = {"envelopes": _write_table(path, "envelopes", table)}
+    manifest["components"][component] = entry
+    manifest["components"] = dict(sorted(manifest["components"].items()))
+    manifest["updated_at"] = entry["updated_at"]
+    write_json(manifest, path / MANIFEST)
+    _collect_garbage(path, manifest)
+
+
+def _record(
+    s: WeldSummary, reason: str | None = None, by: str | None = None, added_at: str | None = None
+) -> dict[str, Any]:
+    rec: dict[str, Any] = {"weld_id": s.weld_id, "sha256": s.sha256}
+    if added_at is not None:
+        rec["added_at"] = added_at
+    if reason is not None:
+        rec.update(reason=reason, by=by)
+    return rec
+
+
+def _now() -> str:
+    return datetime.now(UTC).isoformat(timespec="seconds")
+
+
+def _write_table(path: Path, prefix: str, table: pa.Table) -> str:
+    """Write ``table`` as ``prefix-<content hash>.parquet`` (atomically); returns the name."""
+    path.mkdir(parents=True, exist_ok=True)
+    buffer = io.BytesIO()
+    pq.write_table(table, buffer, compression=PARQUET_COMPRESSION)
+    data = buffer.getvalue()
+    name = f"{prefix}-{hashlib.sha256(data).hexdigest()[:20]}.parquet"
+    if not (path / name).is_file():
+        atomic_write_bytes(path / name, data)
+    return name
+
+
+def _collect_garbage(path: Path, manifest: dict[str, Any]) -> None:
+    used = {manifest["files"]["envelopes"]}
+    for entry in manifest["components"].values():
+        used.update(entry["parts"])
+    for prefix in ("envelopes", "welds"):
+        for file in path.glob(f"{prefix}-*.parquet"):
+            if file.name not in used:
+                file.unlink(missing_ok=True)
+
+
+def _part_table(component: str, welds: list[WeldSummary]) -> pa.Table:
+    rows = [(s, i, j) for s in welds for i in range(len(s.signals)) for j in range(len(KINDS))]
+    size = welds[0].envelopes.shape[-1]
+    env = np.stack([s.envelopes[i, j] for s, i, j in rows]).astype(np.float32)
+    rms = np.stack([s.rms[i, j] for s, i, j in rows])
+    peak = np.stack([s.peak[i, j] for s, i, j in rows])
+    return pa.table(
+        {
+            "component": pa.array([component] * len(rows)),
+            "weld_id": pa.array([s.weld_id for s, _, _ in rows]),
+            "sha256": pa.array([s.sha256 for s, _, _ in rows]),
+            "signal": pa.array([s.signals[i] for s, i, _ in rows]),
+            "kind": pa.array([KINDS[j] for _, _, j in rows]),
+            "envelope": pa.FixedSizeListArray.from_arrays(pa.array(env.ravel()), size),
+            "rms": pa.FixedSizeListArray.from_arrays(pa.array(rms.ravel()), len(PHASES)),
+            "peak": pa.FixedSizeListArray.from_arrays(pa.array(peak.ravel()), len(PHASES)),
+        }
+    )
+
+
+def _summaries_from_rows(rows: pl.DataFrame, grid: PhaseGrid) -> list[WeldSummary]:
+    out = []
+    kind_index = {k: j for j, k in enumerate(KINDS)}
+    for (weld_id,), part in rows.group_by(["weld_id"], maintain_order=True):
+        signals = tuple(sorted(set(part["signal"].to_list())))
+        index = {s: i for i, s in enumerate(signals)}
+        with_env = "envelope" in part.columns
+        env = np.zeros((len(signals), len(KINDS), grid.size if with_env else 0), dtype=np.float32)
+        rms = np.full((len(signals), len(KINDS), len(PHASES)), np.nan)
+        peak = np.full_like(rms, np.nan)
+        e = part["envelope"].to_numpy() if with_env else None
+        r, p = part["rms"].to_numpy(), part["peak"].to_numpy()
+        for n, (signal, kind) in enumerate(zip(part["signal"], part["kind"], strict=True)):
+            i, j = index[signal], kind_index[kind]
+            rms[i, j], peak[i, j] = r[n], p[n]
+            if e is not None:
+                env[i, j] = e[n]
+        out.append(
+            WeldSummary(
+                str(weld_id),
+                str(part["component"][0]),
+                str(part["sha256"][0]),
+                signals,
+                env,
+                rms,
+                peak,
+            )
+        )
+    return out
+
+
+def _maxima(
+    welds: list[WeldSummary],
+    maxima: dict[tuple[str, str], np.ndarray] | None = None,
+    counts: dict[str, int] | None = None,
+) -> tuple[dict[tuple[str, str], np.ndarray], dict[str, int]]:
+    """Fold welds into a running maximum per (signal, kind) and a weld count per signal."""
+    maxima = dict(maxima or {})
+    counts = dict(counts or {})
+    for s in welds:
+        for i, signal in enumerate(s.signals):
+            counts[signal] = counts.get(signal, 0) + 1
+            for j, kind in enumerate(KINDS):
+                env = np.asarray(s.envelopes[i, j], dtype=np.float32)
+                key = (signal, kind)
+                maxima[key] = env.copy() if key not in maxima else np.maximum(maxima[key], env)
+    return maxima, dict(sorted(counts.items()))
+
+
+def _envelope_frame(
+    component: str, maxima: Mapping[tuple[str, str], np.ndarray], grid: PhaseGrid
+) -> pl.DataFrame:
+    n = grid.points_per_phase
+    phase_index = np.repeat(np.arange(len(grid.phases), dtype=np.int32), n)
+    position = np.tile(np.arange(n, dtype=np.int32), len(grid.phases))
+    frames = [
+        pl.DataFrame(
+            {
+                "component": [component] * grid.size,
+                "signal": [signal] * grid.size,
+                "kind": [kind] * grid.size,
+                "phase": [grid.phases[k] for k in phase_index],
+                "phase_index": phase_index,
+                "position": position,
+                "limit": values.astype(np.float64),
+            }
+        )
+        for (signal, kind), values in sorted(maxima.items())
+    ]
+    if not frames:
+        return pl.DataFrame(
+            schema={
+                "component": pl.String, "signal": pl.String, "kind": pl.String, "phase": pl.String,
+                "phase_index": pl.Int32, "position": pl.Int32, "limit": pl.Float64,
+            }
+        )  # fmt: skip
+    return pl.concat(frames)
+
+
+# ---------------------------------------------------------------------- checks
+def _load_or_new(path: Path) -> dict[str, Any]:
+    if (path / MANIFEST).is_file():
+        return LimitsDatabase.open(path).manifest
+    if path.exists() and not path.is_dir():
+        raise LimitsError(f"limits database path {path} is a file; give a folder")
+    return {"format": FORMAT, "schema_version": SCHEMA_VERSION, "files": {}, "components": {}}
+
+
+def _resolve_settings(
+    old: dict[str, Any] | None, settings: LimitSettings | None, component: str, path: Path
+) -> LimitSettings:
+    if old is None:
+        return settings or LimitSettings()
+    stored = LimitSettings.from_dict(old["settings"], f"{path / MANIFEST} settings")
+    if settings is None:
+        return stored
+    if settings.build_key() != stored.build_key():
+        diff = ", ".join(
+            f"{k} {stored.build_key()[k]} -> {v}"
+            for k, v in settings.build_key().items()
+            if stored.build_key()[k] != v
+        )
+        raise LimitsError(
+            f"limits of component {component!r} in {path} were built with other envelope "
+            f"settings ({diff}); recompute them with `lfwbatch limits rebuild {path} ARCHIVE`"
+        )
+    return settings
+
+
+def _check_summary(s: WeldSummary, component: str, settings: LimitSettings) -> None:
+    if s.component != component:
+        raise LimitsError(
+            f"weld {s.weld_id!r} is of component {s.component!r}, not {component!r}: limits "
+            "are kept per component (select the welds of one component)"
+        )
+    if s.build_key != settings.build_key():
+        raise LimitsError(
+            f"weld {s.weld_id!r} was summarised with envelope settings {s.build_key}, the "
+            f"database uses {settings.build_key()}: summarise it with the database's settings"
+        )
+
+
+def _check_grid(entry: Mapping[str, Any], path: Path) -> PhaseGrid:
+    grid = entry.get("grid", {})
+    if list(grid.get("phases", [])) != list(PHASES):
+        raise LimitsError(
+            f"limits database {path} uses phases {grid.get('phases')}, this lfwbatch uses "
+            f"{list(PHASES)}: recompute it with `lfwbatch limits rebuild {path} ARCHIVE`"
+        )
+    return PhaseGrid(int(grid["points_per_phase"]))

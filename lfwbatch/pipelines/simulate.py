@@ -1,0 +1,215 @@
+"""Batch simulation: the model beside every recording, in parallel, through the results store.
+
+Each weld is one task (read, simulate, write), so a batch's memory does not grow with the
+number of welds. Results are independent of the worker count and backend: every task is a
+pure function of its file, the machine sheet and the options, and the summary is sorted.
+A weld that cannot be read or simulated is a row with its status and reason, never dropped.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from collections.abc import Callable, Iterable, Iterator
+from dataclasses import dataclass, field
+from functools import cache
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import polars as pl
+import pyarrow as pa
+import pyarrow.parquet as pq
+
+from lfwbatch.channels import MODEL_OUTPUTS, TIME
+from lfwbatch.errors import LfwError
+from lfwbatch.io.fingerprint import content_hash
+from lfwbatch.io.options import ReadOptions
+from lfwbatch.io.phases import detect_phases
+from lfwbatch.io.recording import read_weld
+from lfwbatch.io.store import weld_file, write_parquet
+from lfwbatch.io.weld import Weld
+from lfwbatch.machine import Machine, load_machine
+from lfwbatch.sim.run import DEFAULT_SUBSTEPS, SimResult, simulate_weld
+from lfwbatch.sim.version import model_key, model_version
+
+#: Columns of a model result file: the contract's own names, so recording and model line up.
+MODEL_COLUMNS: tuple[str, ...] = (
+    TIME, "command_position_m", *MODEL_OUTPUTS, "forge_force_n", "supply_pressure_pa",
+)  # fmt: skip
+SUMMARY_FILE = "simulation_summary.parquet"
+MODEL_DIR = "model"
+META_KEY = b"lfw_model"
+
+
+@dataclass(frozen=True)
+class SimulateOptions:
+    """What a batch simulation needs besides the files (picklable for worker processes)."""
+
+    machine_path: str | None = None
+    read: ReadOptions = field(default_factory=ReadOptions)
+    measured_supply: bool = False
+    substeps: int = DEFAULT_SUBSTEPS
+    reuse: bool = True
+
+
+@cache
+def machine_for(path: str | None) -> Machine:
+    """The machine sheet, loaded once per worker process."""
+    return load_machine(path)
+
+
+def forging_start(weld: Weld) -> float | None:
+    """Start of forging [s] from the recording's phases (when it carries no control_mode)."""
+    if weld.has("control_mode"):
+        return None
+    return detect_phases(weld).start("forging")
+
+
+def result_table(weld: Weld, result: SimResult, key: str, weld_hash: str) -> pa.Table:
+    """A model result as a Parquet table: contract columns plus metadata naming its model."""
+    columns = {TIME: result.time_s, **{c: result.channels[c] for c in MODEL_COLUMNS[1:]}}
+    table = pa.table(
+        {name: pa.array(np.asarray(v, dtype=np.float64)) for name, v in columns.items()}
+    )
+    meta = {
+        "model_key": key,
+        "model_version": model_version(),
+        "weld_hash": weld_hash,
+        "weld_id": weld.weld_id,
+        "component": weld.component,
+        "processing": list(weld.processing),
+    }
+    return table.replace_schema_metadata(
+        {b"lfw": json.dumps(weld.metadata).encode(), META_KEY: json.dumps(meta).encode()}
+    )
+
+
+def stored_result(path: Path, key: str, weld_hash: str) -> bool:
+    """True when ``path`` holds the result of this model for this weld's content."""
+    if not path.exists():
+        return False
+    try:
+        meta = pq.read_schema(path).metadata or {}
+        info = json.loads(meta.get(META_KEY, b"{}"))
+    except (OSError, ValueError, pa.ArrowException):
+        return False
+    return info.get("model_key") == key and info.get("weld_hash") == weld_hash
+
+
+def read_model(path: str | Path) -> dict[str, np.ndarray]:
+    """A stored model result as {column: array}."""
+    table = pq.read_table(path)
+    return {name: table.column(name).to_numpy() for name in table.column_names}
+
+
+def simulate_file(path: str, out_dir: str, options: SimulateOptions) -> dict[str, Any]:
+    """Read, simulate and store one weld; returns its summary row (never raises LfwError).
+
+    ``status`` is ``ok``, ``cached`` (an identical result was already stored), ``failed``
+    (the simulation blew up; ``reason`` says how and when) or ``unreadable`` (bad input).
+    """
+    t0 = time.perf_counter()
+    row: dict[str, Any] = {
+        "source": str(path), "weld_id": None, "component": None, "status": "failed",
+        "reason": "", "model_file": None, "sim_wall_s": 0.0, "duration_s": 0.0,
+        "processing": "",
+    }  # fmt: skip
+    try:
+        machine = machine_for(options.machine_path)
+        weld = read_weld(path, options.read)
+        row.update(weld_id=weld.weld_id, component=weld.component, duration_s=weld.duration_s)
+        row["processing"] = ";".join(weld.processing)
+        machine.component(weld.component)
+        key = model_key(machine.sha256, options.substeps, options.measured_supply)
+        weld_hash = content_hash(weld)
+        target = weld_file(Path(out_dir) / MODEL_DIR, weld)
+        row["model_file"] = str(target)
+        if options.reuse and stored_result(target, key, weld_hash):
+            row.update(status="cached")
+        else:
+            result = simulate_weld(
+                weld,
+                machine,
+                forging_start_s=forging_start(weld),
+                measured_supply=options.measured_supply,
+                substeps=options.substeps,
+            )
+            row["sim_wall_s"] = result.wall_time_s
+            if result.ok:
+                write_parquet(result_table(weld, result, key, weld_hash), target)
+                row["status"] = "ok"
+            else:
+                row.update(reason=f"simulation failed: {result.reason}", model_file=None)
+    except LfwError as exc:
+        row.update(status="unreadable", reason=str(exc))
+    row["wall_s"] = time.perf_counter() - t0
+    return row
+
+
+SUMMARY_SCHEMA = {
+    "source": pl.String, "weld_id": pl.String, "component": pl.String, "status": pl.String,
+    "reason": pl.String, "model_file": pl.String, "sim_wall_s": pl.Float64,
+    "duration_s": pl.Float64, "processing": pl.String, "wall_s": pl.Float64,
+}  # fmt: skip
+
+
+def run_tasks(
+    paths: list[str],
+    task: Callable[..., dict[str, Any]],
+    args: tuple[Any, ...],
+    jobs: int = 1,
+    backend: str = "loky",
+    scheduler: str | None = None,
+) -> Iterator[dict[str, Any]]:
+    """Run ``task(path, *args)`` over ``paths``, yielding rows as they finish.
+
+    ``backend`` is ``loky`` (processes on this machine, the default), ``threading`` or
+    ``dask`` (a dask.distributed cluster at ``scheduler``, through joblib's dask backend).
+    """
+    if jobs == 1 and backend != "dask":
+        for path in paths:
+            yield task(path, *args)
+        return
+    from joblib import Parallel, delayed, parallel_config
+
+    if backend == "dask":
+        try:
+            from dask.distributed import Client
+        except ImportError:
+            raise LfwError(
+                "--backend dask needs dask.distributed: pip install 'lfwbatch[cluster]'"
+            ) from None
+        if not scheduler:
+            raise LfwError("--backend dask needs --scheduler ADDRESS (tcp://host:8786)")
+        with Client(scheduler), parallel_config(backend="dask"):
+            yield from Parallel(return_as="generator_unordered")(
+                delayed(task)(p, *args) for p in paths
+            )
+        return
+    if backend not in ("loky", "threading"):
+        raise LfwError(f"unknown --backend {backend!r}; use loky, threading or dask")
+    yield from Parallel(n_jobs=jobs, backend=backend, return_as="generator_unordered")(
+        delayed(task)(p, *args) for p in paths
+    )
+
+
+def simulate_batch(
+    paths: Iterable[str | Path],
+    out_dir: str | Path,
+    options: SimulateOptions,
+    jobs: int = 1,
+    backend: str = "loky",
+    scheduler: str | None = None,
+    on_row: Callable[[dict[str, Any]], None] | None = None,
+) -> pl.DataFrame:
+    """Simulate every weld file into ``out_dir``; writes and returns the summary table."""
+    files = [str(p) for p in paths]
+    rows = []
+    for row in run_tasks(files, simulate_file, (str(out_dir), options), jobs, backend, scheduler):
+        rows.append(row)
+        if on_row is not None:
+            on_row(row)
+    summary = pl.DataFrame(rows, schema=SUMMARY_SCHEMA).sort("source")
+    write_parquet(summary, Path(out_dir) / SUMMARY_FILE)
+    return summary

@@ -1,0 +1,129 @@
+"""Matplotlib figures for reports, embedded as ``data:`` URIs (no files, no network).
+
+Figures are made with :class:`matplotlib.figure.Figure` directly, never through pyplot,
+so nothing global is touched and figures are freed when dropped. Text that comes from a
+recording goes through :func:`mpl_text` so that a ``$`` is not read as mathtext.
+"""
+
+from __future__ import annotations
+
+import base64
+import io
+from dataclasses import dataclass
+
+import numpy as np
+from matplotlib.axes import Axes
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+from PIL import Image
+
+from lfwbatch.report.units import axis_label, display_scale
+
+#: Line colours: recording, model, and a third for limits or residuals.
+RECORDING = "#1f4e9c"
+MODEL = "#d95f02"
+LIMIT = "#2a9d3a"
+ALARM = "#c0262d"
+DPI = 96
+#: Colours in an embedded PNG's palette.
+PALETTE = 128
+
+
+@dataclass(frozen=True)
+class Plot:
+    """One embedded picture: ``src`` a data URI, ``alt`` its text, size in CSS pixels."""
+
+    src: str
+    alt: str
+    width_px: int
+    height_px: int
+    caption: str = ""
+
+
+def mpl_text(text: object, limit: int = 60) -> str:
+    """``text`` made safe for a matplotlib label: ``$`` escaped, shortened to ``limit``."""
+    s = str(text)
+    if len(s) > limit:
+        s = s[: limit - 1] + "…"
+    return s.replace("$", r"\$")
+
+
+def new_figure(
+    width_in: float = 11.0,
+    height_in: float = 3.2,
+    nrows: int = 1,
+    ncols: int = 1,
+    sharex: bool = False,
+) -> tuple[Figure, np.ndarray]:
+    """A figure with a grid of styled axes (always returned as a 2-D array)."""
+    fig = Figure(figsize=(width_in, height_in), dpi=DPI, layout="constrained", facecolor="white")
+    axes = fig.subplots(nrows, ncols, sharex=sharex, squeeze=False)
+    for ax in axes.flat:
+        style_axes(ax)
+    return fig, axes
+
+
+def style_axes(ax: Axes) -> None:
+    """The house style: light grid below the data, no top/right frame."""
+    ax.grid(True, color="#d9dde3", linewidth=0.6)
+    ax.set_axisbelow(True)
+    for side in ("top", "right"):
+        ax.spines[side].set_visible(False)
+    ax.tick_params(labelsize=8)
+
+
+def embed(fig: Figure, alt: str, caption: str = "", fmt: str = "png") -> Plot:
+    """Render ``fig`` to a data URI: a PNG with an adaptive palette of ``PALETTE`` colours
+    (a quarter of the size of a full-colour one, no visible difference on line plots),
+    or an SVG (``fmt="svg"``, for figures with few points)."""
+    if fmt == "png":
+        canvas = FigureCanvasAgg(fig)
+        canvas.draw()
+        rgb = Image.fromarray(np.asarray(canvas.buffer_rgba())[..., :3])
+        buf = io.BytesIO()
+        rgb.quantize(colors=PALETTE, method=Image.Quantize.FASTOCTREE).save(buf, format="PNG")
+        mime = "image/png"
+    elif fmt == "svg":
+        buf = io.BytesIO()
+        fig.savefig(buf, format="svg", facecolor="white")
+        mime = "image/svg+xml"
+    else:
+        raise ValueError(f"figure format must be 'png' or 'svg', got {fmt!r}")
+    data = base64.b64encode(buf.getvalue()).decode("ascii")
+    width, height = fig.get_size_inches() * fig.dpi
+    return Plot(f"data:{mime};base64,{data}", alt, int(round(width)), int(round(height)), caption)
+
+
+def overlay(
+    ax: Axes,
+    time_s: np.ndarray,
+    actual: np.ndarray,
+    model: np.ndarray,
+    channel: str,
+    window: tuple[float, float] | None = None,
+) -> None:
+    """Recording and model of ``channel`` against time [s], in display units, with legend.
+
+    ``window`` (start, end) [s] limits the plot to that span.
+    """
+    scale, _ = display_scale(channel)
+    t = np.asarray(time_s, dtype=float)
+    a = np.asarray(actual, dtype=float)
+    m = np.asarray(model, dtype=float)
+    if window is not None:
+        keep = (t >= window[0]) & (t <= window[1])
+        t, a, m = t[keep], a[keep], m[keep]
+        if t.size:
+            ax.set_xlim(window)
+    ax.plot(t, a * scale, color=RECORDING, linewidth=0.9, label="recording")
+    ax.plot(t, m * scale, color=MODEL, linewidth=0.9, linestyle="--", label="model")
+    ax.set_xlabel("time [s]", fontsize=9)
+    ax.set_ylabel(mpl_text(axis_label(channel), 45), fontsize=9)
+    ax.legend(loc="upper right", fontsize=8, framealpha=0.85)
+
+
+def band(ax: Axes, low: float, high: float, label: str) -> None:
+    """A shaded horizontal band (a limit) with dashed edges, labelled once in the legend."""
+    ax.axhspan(low, high, color=LIMIT, alpha=0.12, linewidth=0, label=label)
+    for y in (low, high):
+        ax.axhline(y, color=LIMIT, linewidth=0.9, linestyle="--")
