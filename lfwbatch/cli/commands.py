@@ -8,7 +8,11 @@ import typer
 
 #: (module under lfwbatch.cli, kind, name): kind "command" adds the module's ``command``
 #: function; kind "group" adds the module's Typer ``app`` as a sub-command group.
-COMMANDS: tuple[tuple[str, str, str], ...] = ()
+COMMANDS: tuple[tuple[str, str, str], ...] = (
+    ("check", "command", "check"),
+    ("simulate", "command", "simulate"),
+    ("validate", "command", "validate"),
+)
 
 
 def register(app: typer.Typer) -> None:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import sys
 from pathlib import Path
 from typing import Annotated
 
@@ -64,7 +65,7 @@ def command(
         summary = simulate_batch(files, out, options, jobs, backend, scheduler, on_row=advance)
     if json_out:
         for row in summary.to_dicts():
-            common.out.print_json(json.dumps(row))
+            sys.stdout.write(json.dumps(row) + "\n")
     else:
         table = Table("weld", "component", "status", "wall [s]", "reason", title="simulate")
         for row in summary.iter_rows(named=True):

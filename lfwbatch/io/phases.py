@@ -280,7 +280,7 @@ def detect_phases(weld: Weld) -> WeldPhases:
         return float(min(max(x, lo), end))
 
     ru0, ru1 = _ramp(t, env, amp, rising=True)
-    rd0, rd1 = _ramp(t, env, amp, rising=False)
+    rd1, rd0 = _ramp(t, env, amp, rising=False)
     ru0 = clip(ru0, start)
     ru1 = clip(ru1, ru0)
     rd0 = clip(rd0, ru1)

@@ -120,9 +120,9 @@ def _check_fields(data: bytes, separator: str, n_fields: int, problems: Problems
     ends = np.flatnonzero(b == ord("\n"))
     if len(b) and b[-1] != ord("\n"):
         ends = np.append(ends, len(b))
-    seps = np.concatenate(([0], np.cumsum(b == ord(separator))))
+    seps = np.flatnonzero(b == ord(separator))
     starts = np.concatenate(([0], ends[:-1] + 1))
-    counts = seps[ends] - seps[starts] + 1
+    counts = np.searchsorted(seps, ends) - np.searchsorted(seps, starts) + 1
     blank = (ends - starts) <= 1  # empty line or a lone '\r'
     bad = (counts != n_fields) & ~blank
     if not bad.any():

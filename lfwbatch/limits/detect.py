@@ -101,7 +101,9 @@ def persist(trip: np.ndarray, n_required: int) -> tuple[np.ndarray, np.ndarray, 
     return np.cumsum(counter[:-1]) > 0, starts, ends
 
 
-def episodes_of(starts: np.ndarray, ends: np.ndarray, time_s: np.ndarray, gap_s: float) -> np.ndarray:
+def episodes_of(
+    starts: np.ndarray, ends: np.ndarray, time_s: np.ndarray, gap_s: float
+) -> np.ndarray:
     """Merge fault runs closer than ``gap_s`` [s] into episodes, rows (start_s, end_s) [s]."""
     if starts.size == 0:
         return np.empty((0, 2))
@@ -185,6 +187,7 @@ def detect(
         )
     monitored = [s for s in limits.signals if s in residuals]
     unmonitored = tuple(sorted((set(residuals) | set(limits.signals)) - set(monitored)))
-    detections = {s: detect_signal(s, residuals[s], time_s, phases, limits, settings) for s in monitored}
+    detections = {
+        s: detect_signal(s, residuals[s], time_s, phases, limits, settings) for s in monitored
+    }
     return detections, unmonitored
-

@@ -39,8 +39,9 @@ def spike_signal(
 ) -> np.ndarray:
     """|high-pass(d r / dt)| [residual unit / s] of a residual sampled at ``sample_rate_hz`` [Hz].
 
-    NaN samples (lost data) are bridged by linear interpolation before filtering and are
-    0 in the result, so they never trip.
+    The derivative is the central difference (``np.gradient``; at the two end samples the
+    neighbouring one). NaN samples (lost data) are bridged by linear interpolation before
+    filtering and are 0 in the result, so they never trip.
     """
     r = np.asarray(residual, dtype=np.float64)
     if r.ndim != 1:
@@ -57,6 +58,8 @@ def spike_signal(
     if r.size <= padlen:
         raise LimitsError(f"spike detector needs more than {padlen} samples, got {r.size}")
     derivative = np.gradient(r, 1.0 / sample_rate_hz)
+    # one-sided differences at the ends carry twice the noise of the central ones
+    derivative[0], derivative[-1] = derivative[1], derivative[-2]
     out = np.abs(sosfiltfilt(sos, derivative))
     out[lost] = 0.0
     return out

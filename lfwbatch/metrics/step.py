@@ -51,7 +51,9 @@ def step_metrics(
     """Rise time, settling time and overshoot of the response ``y`` sampled at times ``t`` [s]."""
     t_arr, y_arr = as_signal(t, "t"), as_signal(y, "y")
     if t_arr.shape != y_arr.shape:
-        raise LfwError(f"t and y must have the same number of samples, got {t_arr.size} and {y_arr.size}")
+        raise LfwError(
+            f"t and y must have the same number of samples, got {t_arr.size} and {y_arr.size}"
+        )
     lo, hi = rise_limits
     if not 0.0 <= lo < hi <= 1.0:
         raise LfwError(f"rise_limits must satisfy 0 <= low < high <= 1, got {rise_limits!r}")

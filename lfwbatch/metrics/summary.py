@@ -20,7 +20,15 @@ from lfwbatch.metrics.thesis import THESIS_TABLE6
 AR_LIMIT = 0.10
 PD_LIMIT_DEG = 36.0
 
-_NEEDED = ("weld_id", "signal", "phase", "nrmse", "nrmse_std", "amplitude_ratio", "phase_difference_deg")
+_NEEDED = (
+    "weld_id",
+    "signal",
+    "phase",
+    "nrmse",
+    "nrmse_std",
+    "amplitude_ratio",
+    "phase_difference_deg",
+)
 
 
 def check_table(table: pl.DataFrame, needed: tuple[str, ...] = _NEEDED) -> None:
@@ -39,7 +47,9 @@ def phase_rows(table: pl.DataFrame, phase: str = OSCILLATION) -> pl.DataFrame:
     rows = table.filter(pl.col("phase") == phase)
     if rows.height == 0:
         present = sorted(table["phase"].unique().to_list())
-        raise LfwError(f"validation table has no rows for phase {phase!r}; phases present: {present}")
+        raise LfwError(
+            f"validation table has no rows for phase {phase!r}; phases present: {present}"
+        )
     dup = rows.group_by("weld_id", "signal").len().filter(pl.col("len") > 1)
     if dup.height:
         first = dup.row(0, named=True)

@@ -37,7 +37,9 @@ VALIDATION_SCHEMA: dict[str, pl.DataType] = {
 }
 
 
-def compared_signals(actual: Mapping[str, np.ndarray], model: Mapping[str, np.ndarray]) -> list[str]:
+def compared_signals(
+    actual: Mapping[str, np.ndarray], model: Mapping[str, np.ndarray]
+) -> list[str]:
     """Signals present in both, model outputs in contract order first, then the rest sorted."""
     both = set(actual) & set(model)
     ordered = [s for s in MODEL_OUTPUTS if s in both]

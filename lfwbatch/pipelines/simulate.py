@@ -63,7 +63,7 @@ def forging_start(weld: Weld) -> float | None:
     """Start of forging [s] from the recording's phases (when it carries no control_mode)."""
     if weld.has("control_mode"):
         return None
-    return detect_phases(weld).start("forging")
+    return detect_phases(weld).span("forging")[0]
 
 
 def result_table(weld: Weld, result: SimResult, key: str, weld_hash: str) -> pa.Table:
@@ -103,44 +103,60 @@ def read_model(path: str | Path) -> dict[str, np.ndarray]:
     return {name: table.column(name).to_numpy() for name in table.column_names}
 
 
+def new_row(path: str | Path) -> dict[str, Any]:
+    """A summary row for ``path`` before anything is known (status ``unreadable``)."""
+    return {
+        "source": str(path), "weld_id": None, "component": None, "status": "unreadable",
+        "reason": "", "model_file": None, "sim_wall_s": 0.0, "duration_s": 0.0,
+        "processing": "", "wall_s": 0.0,
+    }  # fmt: skip
+
+
+def simulate_loaded(
+    weld: Weld, out_dir: str | Path, options: SimulateOptions, row: dict[str, Any]
+) -> dict[str, np.ndarray] | None:
+    """Simulate a weld already read (or reuse its stored result); fills ``row`` and returns
+    the model's channels, or None when the simulation failed.
+
+    ``status`` becomes ``ok``, ``cached`` (an identical result was already stored) or
+    ``failed`` (the simulation blew up; ``reason`` says how and when).
+    """
+    machine = machine_for(options.machine_path)
+    row.update(weld_id=weld.weld_id, component=weld.component, duration_s=weld.duration_s)
+    row["processing"] = ";".join(weld.processing)
+    machine.component(weld.component)
+    key = model_key(machine.sha256, options.substeps, options.measured_supply)
+    weld_hash = content_hash(weld)
+    target = weld_file(Path(out_dir) / MODEL_DIR, weld)
+    if options.reuse and stored_result(target, key, weld_hash):
+        row.update(status="cached", model_file=str(target))
+        return read_model(target)
+    result = simulate_weld(
+        weld,
+        machine,
+        forging_start_s=forging_start(weld),
+        measured_supply=options.measured_supply,
+        substeps=options.substeps,
+    )
+    row["sim_wall_s"] = result.wall_time_s
+    if not result.ok:
+        row.update(status="failed", reason=f"simulation failed: {result.reason}")
+        return None
+    write_parquet(result_table(weld, result, key, weld_hash), target)
+    row.update(status="ok", model_file=str(target))
+    return {TIME: result.time_s, **{c: result.channels[c] for c in MODEL_COLUMNS[1:]}}
+
+
 def simulate_file(path: str, out_dir: str, options: SimulateOptions) -> dict[str, Any]:
     """Read, simulate and store one weld; returns its summary row (never raises LfwError).
 
-    ``status`` is ``ok``, ``cached`` (an identical result was already stored), ``failed``
-    (the simulation blew up; ``reason`` says how and when) or ``unreadable`` (bad input).
+    A file that cannot be read or names an unknown component is ``unreadable`` with the
+    reason.
     """
     t0 = time.perf_counter()
-    row: dict[str, Any] = {
-        "source": str(path), "weld_id": None, "component": None, "status": "failed",
-        "reason": "", "model_file": None, "sim_wall_s": 0.0, "duration_s": 0.0,
-        "processing": "",
-    }  # fmt: skip
+    row = new_row(path)
     try:
-        machine = machine_for(options.machine_path)
-        weld = read_weld(path, options.read)
-        row.update(weld_id=weld.weld_id, component=weld.component, duration_s=weld.duration_s)
-        row["processing"] = ";".join(weld.processing)
-        machine.component(weld.component)
-        key = model_key(machine.sha256, options.substeps, options.measured_supply)
-        weld_hash = content_hash(weld)
-        target = weld_file(Path(out_dir) / MODEL_DIR, weld)
-        row["model_file"] = str(target)
-        if options.reuse and stored_result(target, key, weld_hash):
-            row.update(status="cached")
-        else:
-            result = simulate_weld(
-                weld,
-                machine,
-                forging_start_s=forging_start(weld),
-                measured_supply=options.measured_supply,
-                substeps=options.substeps,
-            )
-            row["sim_wall_s"] = result.wall_time_s
-            if result.ok:
-                write_parquet(result_table(weld, result, key, weld_hash), target)
-                row["status"] = "ok"
-            else:
-                row.update(reason=f"simulation failed: {result.reason}", model_file=None)
+        simulate_loaded(read_weld(path, options.read), out_dir, options, row)
     except LfwError as exc:
         row.update(status="unreadable", reason=str(exc))
     row["wall_s"] = time.perf_counter() - t0

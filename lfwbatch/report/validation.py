@@ -75,7 +75,9 @@ def write_validation_report(
     """Write the validation report of ``table`` (rows of :func:`lfwbatch.metrics.validation_rows`)
     to ``path`` atomically; ``examples`` are the worst welds' signals to plot. Returns the path.
     """
-    return write_html("validation.html", path, **validation_context(table, examples, title, machine_note, phase))
+    return write_html(
+        "validation.html", path, **validation_context(table, examples, title, machine_note, phase)
+    )
 
 
 def validation_context(
@@ -91,13 +93,17 @@ def validation_context(
     by_signal = {e.signal: _checked(e) for e in examples}
     unknown = sorted(set(by_signal) - set(stats["signal"].to_list()))
     if unknown:
-        raise LfwError(f"report examples name signal(s) {unknown} that the validation table does not hold")
+        raise LfwError(
+            f"report examples name signal(s) {unknown} that the validation table does not hold"
+        )
     weld_order = rows["weld_id"].unique(maintain_order=True).to_list()
     summary, sections = [], []
     for s in stats.iter_rows(named=True):
         signal = s["signal"]
         thesis = THESIS_TABLE6.get(signal)
-        summary.append({**s, "label": signal_label(signal), "thesis": thesis, "worse": _worse(s, thesis)})
+        summary.append(
+            {**s, "label": signal_label(signal), "thesis": thesis, "worse": _worse(s, thesis)}
+        )
         sig_rows = _aligned(rows.filter(pl.col("signal") == signal), weld_order)
         plots = [_nrmse_plot(signal, sig_rows, s, thesis), _ar_pd_plot(signal, sig_rows)]
         if signal in by_signal:
@@ -136,13 +142,19 @@ def _checked(e: SignalExample) -> SignalExample:
 
 
 def _worse(s: dict, thesis) -> bool:
-    return thesis is not None and s["nrmse_mean"] is not None and s["nrmse_mean"] > thesis.nrmse_mean
+    return (
+        thesis is not None and s["nrmse_mean"] is not None and s["nrmse_mean"] > thesis.nrmse_mean
+    )
 
 
 def _counts(rows: pl.DataFrame, column: str) -> list[tuple[str, int]]:
     if column not in rows.columns:
         return []
-    per = rows.group_by(column).agg(pl.col("weld_id").n_unique().alias("n")).sort(column, nulls_last=True)
+    per = (
+        rows.group_by(column)
+        .agg(pl.col("weld_id").n_unique().alias("n"))
+        .sort(column, nulls_last=True)
+    )
     return [("unknown" if v is None else str(v), int(n)) for v, n in per.iter_rows()]
 
 
@@ -158,7 +170,9 @@ def _values(frame: pl.DataFrame, column: str) -> np.ndarray:
 def _weld_axis(ax, weld_ids: list[str]) -> np.ndarray:
     x = np.arange(1, len(weld_ids) + 1)
     if len(weld_ids) <= _NAMED_TICKS:
-        ax.set_xticks(x, [fg.mpl_text(w, 18) for w in weld_ids], rotation=60, ha="right", fontsize=7)
+        ax.set_xticks(
+            x, [fg.mpl_text(w, 18) for w in weld_ids], rotation=60, ha="right", fontsize=7
+        )
         ax.set_xlabel("weld", fontsize=9)
     else:
         ax.set_xlabel("weld (archive order)", fontsize=9)
@@ -172,14 +186,29 @@ def _nrmse_plot(signal: str, sig_rows: pl.DataFrame, s: dict, thesis) -> fg.Plot
     weld_ids = sig_rows["weld_id"].to_list()
     x = _weld_axis(ax, weld_ids)
     ax.bar(x, 100.0 * _values(sig_rows, "nrmse"), color=fg.RECORDING, width=0.7, label="NRMSE")
-    ax.plot(x, 100.0 * _values(sig_rows, "nrmse_std"), "o", color="#222222", markersize=3,
-            label="NRMSE over std")
+    ax.plot(
+        x,
+        100.0 * _values(sig_rows, "nrmse_std"),
+        "o",
+        color="#222222",
+        markersize=3,
+        label="NRMSE over std",
+    )
     if s["nrmse_mean"] is not None:
-        ax.axhline(100.0 * s["nrmse_mean"], color=fg.MODEL, linewidth=1.2,
-                   label=f"mean {100.0 * s['nrmse_mean']:.1f} %")
+        ax.axhline(
+            100.0 * s["nrmse_mean"],
+            color=fg.MODEL,
+            linewidth=1.2,
+            label=f"mean {100.0 * s['nrmse_mean']:.1f} %",
+        )
     if thesis is not None:
-        ax.axhline(100.0 * thesis.nrmse_mean, color=fg.ALARM, linewidth=1.2, linestyle="--",
-                   label=f"{THESIS_LABEL} mean {100.0 * thesis.nrmse_mean:.0f} %")
+        ax.axhline(
+            100.0 * thesis.nrmse_mean,
+            color=fg.ALARM,
+            linewidth=1.2,
+            linestyle="--",
+            label=f"{THESIS_LABEL} mean {100.0 * thesis.nrmse_mean:.0f} %",
+        )
     ax.set_ylabel("NRMSE [%]", fontsize=9)
     ax.set_ylim(bottom=0.0)
     ax.set_title(fg.mpl_text(f"{signal_label(signal)}: NRMSE per weld"), fontsize=10, loc="left")
@@ -200,7 +229,9 @@ def _ar_pd_plot(signal: str, sig_rows: pl.DataFrame) -> fg.Plot:
         fg.band(ax, centre - lim, centre + lim, "limits" if unit == "deg" else "limits ±10 %")
         out = np.abs(values - centre) > lim
         inside = np.isfinite(values) & ~out
-        ax.plot(x[inside], values[inside], "o", color=fg.RECORDING, markersize=4, label="within limits")
+        ax.plot(
+            x[inside], values[inside], "o", color=fg.RECORDING, markersize=4, label="within limits"
+        )
         ax.plot(x[out], values[out], "s", color=fg.ALARM, markersize=4, label="outside limits")
         if not np.isfinite(values).any():
             ax.text(0.5, 0.5, "no oscillation to compare", transform=ax.transAxes, ha="center")
@@ -209,7 +240,9 @@ def _ar_pd_plot(signal: str, sig_rows: pl.DataFrame) -> fg.Plot:
         ax.set_ylim(centre - span, centre + span)
         ax.set_ylabel(f"{name} [{unit}]", fontsize=9)
         ax.legend(loc="upper right", fontsize=7, framealpha=0.85)
-    axes[0, 0].set_title(fg.mpl_text(f"{signal_label(signal)}: AR and PD per weld"), fontsize=10, loc="left")
+    axes[0, 0].set_title(
+        fg.mpl_text(f"{signal_label(signal)}: AR and PD per weld"), fontsize=10, loc="left"
+    )
     alt = f"AR and PD of {signal_label(signal)} ({signal}) for each weld, with limit bands"
     return fg.embed(fig, alt)
 
@@ -218,7 +251,9 @@ def _example_plot(e: SignalExample, rows: pl.DataFrame) -> fg.Plot:
     fig, axes = fg.new_figure(11.0, 5.6, nrows=2)
     fg.overlay(axes[0, 0], e.time_s, e.actual, e.model, e.signal)
     axes[0, 0].axvspan(e.zoom_start_s, e.zoom_end_s, color="#999999", alpha=0.18, linewidth=0)
-    fg.overlay(axes[1, 0], e.time_s, e.actual, e.model, e.signal, window=(e.zoom_start_s, e.zoom_end_s))
+    fg.overlay(
+        axes[1, 0], e.time_s, e.actual, e.model, e.signal, window=(e.zoom_start_s, e.zoom_end_s)
+    )
     hit = rows.filter((pl.col("signal") == e.signal) & (pl.col("weld_id") == e.weld_id))
     score = hit["nrmse"][0] if hit.height and hit["nrmse"][0] is not None else None
     head = f"{signal_label(e.signal)}: weld {e.weld_id}"
@@ -238,10 +273,12 @@ def _weld_table(rows: pl.DataFrame, signals: list[str]) -> dict:
     signals = signal_order([s for s in signals if s in wide.columns])
     records = []
     for r in wide.iter_rows(named=True):
-        records.append({
-            "weld_id": r["weld_id"],
-            "component": r.get("component"),
-            "weld_kind": r.get("weld_kind"),
-            "nrmse": [r[s] for s in signals],
-        })
+        records.append(
+            {
+                "weld_id": r["weld_id"],
+                "component": r.get("component"),
+                "weld_kind": r.get("weld_kind"),
+                "nrmse": [r[s] for s in signals],
+            }
+        )
     return {"signals": signals, "labels": [signal_label(s) for s in signals], "rows": records}

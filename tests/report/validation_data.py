@@ -96,5 +96,7 @@ def synthetic_validation(
     for signal, weld_id in worst_welds(table).items():
         t, actual, model, masks = arrays[weld_id]
         start, end = zoom_window(t, masks["conditioning"], 1.0)
-        examples.append(SignalExample(signal, weld_id, t, actual[signal], model[signal], start, end))
+        examples.append(
+            SignalExample(signal, weld_id, t, actual[signal], model[signal], start, end)
+        )
     return table, examples

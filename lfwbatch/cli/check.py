@@ -1,0 +1,118 @@
+"""``lfwbatch check``: list every problem of weld recordings; exit 0 only if all are usable."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Annotated
+
+import typer
+from rich.markup import escape
+
+from lfwbatch.cli.common import (
+    EXIT_BAD_INPUT,
+    ChannelsOpt,
+    JsonOpt,
+    MachineOpt,
+    MetaOpt,
+    RepairGapOpt,
+    RepairOpt,
+    ResampleOpt,
+    out,
+)
+from lfwbatch.io.check import FileReport, check_paths
+from lfwbatch.io.options import DEFAULT_REPAIR_MAX_GAP_S, read_options
+from lfwbatch.machine.sheet import load_machine
+
+PathsArg = Annotated[
+    list[Path],
+    typer.Argument(
+        help="Weld files (.parquet, .csv) or folders searched for them.", show_default=False
+    ),
+]
+PhasesOpt = Annotated[
+    bool, typer.Option("--phases", help="Also print the weld-cycle phase boundaries found.")
+]
+
+
+def _print_report(report: FileReport, show_phases: bool) -> None:
+    path = escape(report.path)
+    if report.usable:
+        out.print(
+            f"[green]ok[/]  {path}: weld {escape(report.weld_id or '')}, {report.samples} samples "
+            f"at {report.sample_rate_hz:.6g} Hz, {report.duration_s:.4g} s",
+            soft_wrap=True,
+        )
+    else:
+        n_err, n_warn = len(report.errors), len(report.warnings)
+        out.print(
+            f"[bold red]NOT USABLE[/]  {path}: {n_err} error(s), {n_warn} warning(s)",
+            soft_wrap=True,
+        )
+    for p in report.problems:
+        style = "red" if p.is_error else "yellow"
+        where = p.location()
+        out.print(
+            f"    [{style}]{p.severity}[/] {escape(where + ': ' if where else '')}"
+            f"{escape(p.message)}.\n      what to do: {escape(p.fix)}",
+            soft_wrap=True,
+        )
+    if report.processing:
+        out.print(f"    applied on read: {escape(', '.join(report.processing))}", soft_wrap=True)
+    if show_phases and report.phases is not None:
+        ph = report.phases
+        out.print(
+            f"    phases (f = {ph.frequency_hz:.4g} Hz, amplitude {ph.amplitude_m:.4g} m):",
+            soft_wrap=True,
+        )
+        for name, (start, end) in ph.boundaries.items():
+            out.print(
+                f"      {name:<13} {start:9.4f} s .. {end:9.4f} s  ({end - start:.4f} s)",
+                soft_wrap=True,
+            )
+        for note in ph.notes:
+            out.print(f"      note: {escape(note)}", soft_wrap=True)
+
+
+def command(
+    paths: PathsArg,
+    phases: PhasesOpt = False,
+    json_out: JsonOpt = False,
+    channels: ChannelsOpt = None,
+    meta: MetaOpt = None,
+    repair: RepairOpt = False,
+    repair_max_gap: RepairGapOpt = DEFAULT_REPAIR_MAX_GAP_S,
+    resample: ResampleOpt = None,
+    machine: MachineOpt = None,
+) -> None:
+    """Check weld recordings against the data contract and list every problem per file.
+
+    Exits 0 when every file is usable, 2 otherwise. Pressures are checked against the
+    machine sheet's supply pressure, positions against the actuator's stroke.
+
+    Example: lfwbatch check archive/welds --phases
+
+    Example: lfwbatch check export.csv --channels plant.toml --meta component=blisk-a --json
+    """
+    options = read_options(channels, meta, repair, repair_max_gap, resample)
+    sheet = load_machine(machine)
+    reports = check_paths(paths, options, sheet)
+    usable = sum(r.usable for r in reports)
+    if json_out:
+        doc = {
+            "total": len(reports),
+            "usable": usable,
+            "files": [r.to_dict() for r in reports],
+        }
+        if not phases:
+            for f in doc["files"]:
+                f.pop("phases")
+        out.print(
+            json.dumps(doc, indent=2), markup=False, highlight=False, emoji=False, soft_wrap=True
+        )
+    else:
+        for report in reports:
+            _print_report(report, phases)
+        out.print(f"{usable} of {len(reports)} file(s) usable", soft_wrap=True)
+    if usable < len(reports):
+        raise SystemExit(EXIT_BAD_INPUT)

@@ -1,0 +1,79 @@
+"""``lfwbatch validate``: the thesis's accuracy measures over an archive, with an HTML report."""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+from typing import Annotated
+
+import typer
+from rich.table import Table
+
+from lfwbatch.cli import common
+from lfwbatch.cli.progress import weld_progress
+from lfwbatch.cli.simulate import BackendOpt, MeasuredSupplyOpt, SchedulerOpt
+from lfwbatch.io.options import read_options
+from lfwbatch.io.recording import find_weld_files
+from lfwbatch.pipelines.simulate import SimulateOptions
+from lfwbatch.pipelines.validate import validate_archive
+
+
+def _pct(value: float | None) -> str:
+    return "" if value is None else f"{100 * value:.1f} %"
+
+
+def command(
+    archive: Annotated[list[Path], typer.Argument(help="Weld files or folders of them.")],
+    out: Annotated[Path, typer.Option("--out", "-o", help="Results folder.")],
+    jobs: common.JobsOpt = 1,
+    machine: common.MachineOpt = None,
+    channels: common.ChannelsOpt = None,
+    meta: common.MetaOpt = None,
+    repair: common.RepairOpt = False,
+    repair_max_gap: common.RepairGapOpt = 0.02,
+    resample: common.ResampleOpt = None,
+    measured_supply: MeasuredSupplyOpt = False,
+    backend: BackendOpt = "loky",
+    scheduler: SchedulerOpt = None,
+    json_out: common.JsonOpt = False,
+) -> None:
+    """Validate the model against recordings: NRMSE, amplitude ratio and phase difference
+    per weld, signal and phase (thesis chapter 5), like the thesis's Table 6.
+
+    Writes OUT/validation.parquet, OUT/validation_summary.json and OUT/validation.html;
+    reuses simulation results already in OUT. --json prints the summary on stdout.
+
+    Example: lfwbatch validate archive/welds --out results --jobs 2 --json
+    """
+    files = find_weld_files(archive)
+    options = SimulateOptions(
+        machine_path=str(machine) if machine else None,
+        read=read_options(channels, meta, repair, repair_max_gap, resample),
+        measured_supply=measured_supply,
+    )
+    with weld_progress(len(files), "validate") as advance:
+        result = validate_archive(files, out, options, jobs, backend, scheduler, on_row=advance)
+    if json_out:
+        sys.stdout.write(json.dumps(result.summary) + "\n")
+    else:
+        table = Table(
+            "signal", "NRMSE mean", "NRMSE max", "NRMSE/std", "AR out", "PD out",
+            "thesis NRMSE (real LF60)", title=f"validation over {result.summary['welds']} welds",
+        )  # fmt: skip
+        for name, s in result.summary["signals"].items():
+            table.add_row(
+                name, _pct(s["nrmse_mean"]), _pct(s["nrmse_max"]), _pct(s["nrmse_std_mean"]),
+                _pct(s["ar_out_of_limits"]), _pct(s["pd_out_of_limits"]),
+                _pct(s.get("thesis_nrmse")),
+            )  # fmt: skip
+        common.out.print(table)
+        if result.report:
+            common.err.print(f"report: {result.report}")
+    bad = result.simulation.filter(result.simulation["status"].is_in(["unreadable", "failed"]))
+    for row in bad.iter_rows(named=True):
+        common.err.print(f"[yellow]{row['status']}:[/] {row['source']}: {row['reason']}")
+    if "unreadable" in bad["status"].to_list():
+        raise typer.Exit(common.EXIT_BAD_INPUT)
+    if bad.height:
+        raise typer.Exit(common.EXIT_FOUND)

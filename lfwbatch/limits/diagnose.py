@@ -1,0 +1,177 @@
+"""Diagnose one weld from its residuals: detection, isolation and the operator's message.
+
+:func:`diagnose_residuals` is the library behind ``lfwbatch diagnose``: residuals
+(recording − model per signal on the weld's time base; ``supply_pressure_pa`` against the
+machine sheet's supply pressure) in, a :class:`Diagnosis` out, with the fields of the
+command's ``--json`` (:meth:`Diagnosis.to_record`) and, per signal, the arrays of the
+thesis's four panels (residual, limit, limit trips, fault detection).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass
+from functools import lru_cache
+from typing import Any
+
+import numpy as np
+
+from lfwbatch.limits.database import ComponentLimits
+from lfwbatch.limits.detect import SignalDetection, detect
+from lfwbatch.limits.isolate import Candidate, SignatureTable, isolate, load_signatures
+from lfwbatch.limits.phase_time import PhaseTimes
+from lfwbatch.limits.settings import LimitSettings
+
+#: Operator words for each residual signal (thesis Tables 10-12 where they name it).
+SIGNAL_LABELS: Mapping[str, str] = {
+    "position_m": "in-plane position",
+    "force_n": "in-plane force",
+    "acceleration_m_s2": "in-plane acceleration",
+    "actuator_p1_pa": "actuator C1 pressure",
+    "actuator_p2_pa": "actuator C2 pressure",
+    "resonator_load_n": "resonator load",
+    "resonator_p1_pa": "resonator C1 pressure",
+    "resonator_p2_pa": "resonator C2 pressure",
+    "resonator_x1_m": "resonator C1 position",
+    "resonator_x2_m": "resonator C2 position",
+    "stroke_m": "in-plane stroke",
+    "valve_a_spool_m": "valve A spool",
+    "valve_b_spool_m": "valve B spool",
+    "servo_drive": "in-plane servo drive",
+    "supply_pressure_pa": "supply pressure",
+}
+
+
+def label(signal: str) -> str:
+    """Operator name of a signal (the channel name where none is known)."""
+    return SIGNAL_LABELS.get(signal, signal)
+
+
+@dataclass(frozen=True, eq=False)
+class Diagnosis:
+    """The diagnosis of one weld.
+
+    ``status`` is ``healthy`` or ``fault``; ``tripped`` the faulted signals in order of
+    their first trip, ``first_trip_s`` [s] their first trip times; ``spike`` whether the
+    spike detector fired; ``candidates`` every signature's score, best first;
+    ``signals`` the per-signal detections (arrays for plotting on ``time_s``);
+    ``unmonitored`` signals with a residual but no limits, or limits but no residual.
+    """
+
+    component: str
+    status: str
+    fault_detected: bool
+    fault_case: str | None
+    diagnosis: str
+    action: str
+    tripped: tuple[str, ...]
+    first_trip_s: Mapping[str, float]
+    spike: bool
+    candidates: tuple[Candidate, ...]
+    signals: Mapping[str, SignalDetection]
+    unmonitored: tuple[str, ...]
+    time_s: np.ndarray
+
+    def to_record(self, weld_id: str | None = None) -> dict[str, Any]:
+        """The JSON object of ``lfwbatch diagnose --json`` (JSON-able types only)."""
+        record: dict[str, Any] = {} if weld_id is None else {"weld_id": weld_id}
+        record.update(
+            component=self.component,
+            status=self.status,
+            fault_detected=self.fault_detected,
+            fault_case=self.fault_case,
+            diagnosis=self.diagnosis,
+            action=self.action,
+            tripped=list(self.tripped),
+            first_trip_s={s: float(t) for s, t in self.first_trip_s.items()},
+            spike=self.spike,
+            candidates=[{"fault_case": c.fault_case, "score": round(c.score, 4)} for c in self.candidates],
+        )
+        return record
+
+    def trip_table(self) -> list[dict[str, Any]]:
+        """One row per monitored signal, like thesis Table 10 (for reports)."""
+        return [
+            {
+                "signal": s,
+                "label": label(s),
+                "tripped": d.tripped,
+                "level": d.level_fault,
+                "spike": d.spike_detected,
+                "first_trip_s": d.first_trip_s,
+                "phase": d.first_trip_phase,
+                "peak_ratio": d.peak_ratio,
+                "spike_peak_ratio": d.spike_peak_ratio,
+            }
+            for s, d in sorted(self.signals.items())
+        ]
+
+
+@lru_cache(maxsize=1)
+def default_signatures() -> SignatureTable:
+    """The shipped fault signatures (read once per process)."""
+    return load_signatures()
+
+
+def diagnose_residuals(
+    residuals: Mapping[str, np.ndarray],
+    time_s: np.ndarray,
+    phases: PhaseTimes,
+    db_component_limits: ComponentLimits,
+    settings: LimitSettings | None = None,
+    signatures: SignatureTable | None = None,
+) -> Diagnosis:
+    """Detect faults in one weld's residuals and isolate them.
+
+    ``residuals`` [signal units] and ``time_s`` [s] share the weld's time base, ``phases``
+    maps each phase id to (start_s, end_s); ``settings`` defaults to the database's
+    (margin, persistence and scoring may differ, envelope settings may not).
+    """
+    limits = db_component_limits
+    settings = settings or limits.settings
+    table = signatures or default_signatures()
+    detections, unmonitored = detect(residuals, time_s, phases, limits, settings)
+    faulted = sorted((d for d in detections.values() if d.tripped), key=lambda d: (d.first_trip_s, d.signal))
+    tripped = tuple(d.signal for d in faulted)
+    first = {d.signal: float(d.first_trip_s) for d in faulted if d.first_trip_s is not None}
+    spike = any(d.spike_detected for d in detections.values())
+    iso = isolate(detections, time_s, phases, table, settings.min_score)
+    if not faulted:
+        text = f"Healthy: all {len(detections)} monitored signals stayed within their limits."
+        status, case, action = "healthy", None, "None: carry on welding."
+    else:
+        lead = faulted[0]
+        where = f"{label(lead.signal)} at {lead.first_trip_s:.3f} s ({_phase_words(lead.first_trip_phase)})"
+        status = "fault"
+        if iso.chosen is not None:
+            sig = iso.chosen
+            case, action = sig.id, sig.action
+            text = f"{sig.diagnosis}: {sig.name.lower()}, likely because {sig.cause}. First out of limits: {where}."
+        else:
+            best = iso.candidates[0]
+            name = table.get(best.fault_case).name.lower()
+            case, action = None, table.unknown_action
+            text = (
+                f"{table.unknown_diagnosis}: {', '.join(label(s) for s in tripped)} out of limits, "
+                f"first the {where}; the closest known fault, {best.fault_case} ({name}), "
+                f"scores only {best.score:.2f}."
+            )
+    return Diagnosis(
+        component=limits.component,
+        status=status,
+        fault_detected=bool(faulted),
+        fault_case=case,
+        diagnosis=text,
+        action=action,
+        tripped=tripped,
+        first_trip_s=first,
+        spike=spike,
+        candidates=iso.candidates,
+        signals=detections,
+        unmonitored=unmonitored,
+        time_s=np.asarray(time_s, dtype=np.float64),
+    )
+
+
+def _phase_words(phase: str | None) -> str:
+    return "" if phase is None else phase.replace("_", " ")

@@ -1,0 +1,150 @@
+"""Validation over an archive: thesis chapter 5's measures per weld, signal and phase.
+
+Each weld is simulated (or its stored result reused), then NRMSE, NRMSE over std,
+amplitude ratio and phase difference are computed per signal and phase
+(:func:`lfwbatch.metrics.validation.validation_rows`). Outputs: ``validation.parquet``,
+``validation_summary.json`` (the ``--json`` object), ``validation.html`` and the
+simulation summary.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import polars as pl
+
+from lfwbatch.channels import MODEL_OUTPUTS, OSCILLATION, PHASES
+from lfwbatch.errors import LfwError
+from lfwbatch.io.phases import detect_phases
+from lfwbatch.io.recording import read_weld
+from lfwbatch.io.store import write_json, write_parquet
+from lfwbatch.io.weld import Weld
+from lfwbatch.metrics.summary import summarize, worst_welds
+from lfwbatch.metrics.validation import validation_frame, validation_rows
+from lfwbatch.pipelines.simulate import (
+    SUMMARY_FILE,
+    SUMMARY_SCHEMA,
+    SimulateOptions,
+    new_row,
+    read_model,
+    run_tasks,
+    simulate_loaded,
+)
+from lfwbatch.report.validation import SignalExample, write_validation_report, zoom_window
+
+VALIDATION_FILE = "validation.parquet"
+SUMMARY_JSON = "validation_summary.json"
+REPORT_FILE = "validation.html"
+#: Signals compared with the model: its outputs, and the supply pressure where recorded.
+VALIDATED_SIGNALS: tuple[str, ...] = (*MODEL_OUTPUTS, "supply_pressure_pa")
+
+
+@dataclass(frozen=True)
+class ValidationResult:
+    """What ``validate`` produced: the tables, the --json summary and the files written."""
+
+    table: pl.DataFrame
+    simulation: pl.DataFrame
+    summary: dict[str, Any]
+    report: Path | None
+
+
+def weld_rows(weld: Weld, model: dict[str, np.ndarray]) -> list[dict[str, Any]]:
+    """Validation rows of one weld against its model result (all phases and oscillation)."""
+    phases = detect_phases(weld)
+    masks = {ph: phases.mask(ph, weld.time_s) for ph in (*PHASES, OSCILLATION)}
+    actual = {s: weld[s] for s in VALIDATED_SIGNALS if weld.has(s)}
+    return validation_rows(
+        weld.weld_id,
+        weld.component,
+        weld.metadata.get("weld_kind"),
+        weld.time_s,
+        actual,
+        {s: model[s] for s in actual if s in model},
+        masks,
+        weld.sample_rate_hz,
+        weld.metadata.get("frequency_hz"),
+    )
+
+
+def validate_file(path: str, out_dir: str, options: SimulateOptions) -> dict[str, Any]:
+    """Simulate one weld and compute its rows; never raises the project's errors."""
+    t0 = time.perf_counter()
+    row = new_row(path)
+    rows: list[dict[str, Any]] = []
+    try:
+        weld = read_weld(path, options.read)
+        model = simulate_loaded(weld, out_dir, options, row)
+        if model is not None:
+            rows = weld_rows(weld, model)
+    except LfwError as exc:
+        row.update(status="unreadable", reason=str(exc))
+    row["wall_s"] = time.perf_counter() - t0
+    return {"row": row, "rows": rows}
+
+
+def examples(
+    table: pl.DataFrame, simulation: pl.DataFrame, options: SimulateOptions
+) -> list[SignalExample]:
+    """Recording vs model of the worst weld (highest oscillation NRMSE) of each signal."""
+    files = {r["weld_id"]: r for r in simulation.iter_rows(named=True) if r["model_file"]}
+    out = []
+    cache: dict[str, tuple[Weld, dict[str, np.ndarray]]] = {}
+    for signal, weld_id in worst_welds(table).items():
+        if weld_id not in files:
+            continue
+        if weld_id not in cache:
+            info = files[weld_id]
+            cache[weld_id] = (
+                read_weld(info["source"], options.read),
+                read_model(info["model_file"]),
+            )
+        weld, model = cache[weld_id]
+        phases = detect_phases(weld)
+        start, end = zoom_window(weld.time_s, phases.mask("conditioning", weld.time_s))
+        out.append(
+            SignalExample(signal, weld_id, weld.time_s, weld[signal], model[signal], start, end)
+        )
+    return out
+
+
+def validate_archive(
+    paths: Iterable[str | Path],
+    out_dir: str | Path,
+    options: SimulateOptions,
+    jobs: int = 1,
+    backend: str = "loky",
+    scheduler: str | None = None,
+    report: bool = True,
+    on_row: Callable[[dict[str, Any]], None] | None = None,
+) -> ValidationResult:
+    """Validate every weld file; writes the tables, the summary and the HTML report."""
+    out = Path(out_dir)
+    files = [str(p) for p in paths]
+    sim_rows, rows = [], []
+    for item in run_tasks(files, validate_file, (str(out), options), jobs, backend, scheduler):
+        sim_rows.append(item["row"])
+        rows.extend(item["rows"])
+        if on_row is not None:
+            on_row(item["row"])
+    simulation = pl.DataFrame(sim_rows, schema=SUMMARY_SCHEMA).sort("source")
+    table = validation_frame(rows).sort("weld_id", "signal", "phase")
+    write_parquet(simulation, out / SUMMARY_FILE)
+    write_parquet(table, out / VALIDATION_FILE)
+    summary = summarize(table) if table.height else {"welds": 0, "signals": {}}
+    write_json(summary, out / SUMMARY_JSON)
+    path = None
+    if report and table.height:
+        machine = options.machine_path or "packaged LF60 sheet"
+        path = write_validation_report(
+            table,
+            examples(table, simulation, options),
+            out / REPORT_FILE,
+            machine_note=f"machine sheet: {machine}",
+        )
+    return ValidationResult(table, simulation, summary, path)
