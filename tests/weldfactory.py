@@ -42,7 +42,9 @@ class Cycle:
 
     def scaled(self, factors: tuple[float, ...]) -> Cycle:
         """Each duration times its factor (six factors, in phase order)."""
-        return Cycle(*(getattr(self, f.name) * k for f, k in zip(fields(self), factors, strict=True)))
+        return Cycle(
+            *(getattr(self, f.name) * k for f, k in zip(fields(self), factors, strict=True))
+        )
 
 
 def make_weld(
@@ -81,7 +83,9 @@ def make_weld(
     acceleration = -gain * env * w**2 * np.sin(theta - lag)
     seat, friction, forge = 15e3, 110e3, 180e3
     forge_force = np.interp(
-        t, [0, 0.4 * e[1], e[1], e[2], e[4], e[5], e[6]], [0, seat, seat, friction, friction, forge, forge]
+        t,
+        [0, 0.4 * e[1], e[1], e[2], e[4], e[5], e[6]],
+        [0, seat, seat, friction, friction, forge, forge],
     )
     resonator_load = MOVING_MASS_KG * w**2 * position
     force = 0.4 * forge_force * np.tanh(velocity / 0.05) * (env > 0) + resonator_load
@@ -140,7 +144,9 @@ def make_weld(
     if ramp_metadata:
         metadata["ramp_up_s"] = cyc.ramp_up_s
         metadata["ramp_down_s"] = cyc.ramp_down_s
-    return Weld(time_s=t, channels=channels, metadata=metadata, sample_rate_hz=float(sample_rate_hz))
+    return Weld(
+        time_s=t, channels=channels, metadata=metadata, sample_rate_hz=float(sample_rate_hz)
+    )
 
 
 def write_pair(weld: Weld, folder: Path, stem: str = "weld") -> tuple[Path, Path]:

@@ -87,8 +87,7 @@ def command(
 ) -> None:
     """Check weld recordings against the data contract and list every problem per file.
 
-    Exits 0 when every file is usable, 2 otherwise. Pressures are checked against the
-    machine sheet's supply pressure, positions against the actuator's stroke.
+    Exits 0 when every file is usable, 2 otherwise. Pressures are checked against the machine sheet's supply pressure, positions against the actuator's stroke.
 
     Example: lfwbatch check archive/welds --phases
 

@@ -106,7 +106,12 @@ VOLT = "V"
 #: Relative time units → seconds per unit.
 TIME_UNITS: dict[str, float] = {"s": 1.0, "ms": 1e-3, "us": 1e-6, "µs": 1e-6}
 #: Absolute time: epoch numbers (seconds per unit) or ISO 8601 text / date-time columns.
-EPOCH_UNITS: dict[str, float] = {"epoch_s": 1.0, "epoch_ms": 1e-3, "epoch_us": 1e-6, "epoch_ns": 1e-9}
+EPOCH_UNITS: dict[str, float] = {
+    "epoch_s": 1.0,
+    "epoch_ms": 1e-3,
+    "epoch_us": 1e-6,
+    "epoch_ns": 1e-9,
+}
 ISO = "iso"
 
 _CHANNEL_KEYS = ("column", "unit", "scale", "offset", "sign")
@@ -194,7 +199,9 @@ def _parse_channel(name: str, entry: Any, problems: list[str]) -> ChannelSpec | 
         problems.append(f"{where}.column: the source column name (a string) is required")
     dimension = DIMENSIONS[ALL_CHANNELS[name]]
     if not isinstance(unit, str):
-        problems.append(f"{where}.unit: required; known {dimension} units: {_known_units(dimension)}")
+        problems.append(
+            f"{where}.unit: required; known {dimension} units: {_known_units(dimension)}"
+        )
     elif unit == VOLT:
         if "scale" not in entry:
             problems.append(
@@ -299,13 +306,13 @@ def column_to_float(
     series: pl.Series, where: str, problems: Problems, csv: bool = False
 ) -> np.ndarray | None:
     """A raw column as float64 (null and empty cells → NaN), or None with a ``wrong_type``
-    problem when it is not numeric."""
+    problem when it is not numeric (text is parsed as numbers in CSV files only)."""
     dtype = series.dtype
     if dtype == pl.Null:
         return np.full(len(series), np.nan)
     if dtype.is_numeric():
         return series.cast(pl.Float64).fill_null(np.nan).to_numpy().astype(np.float64, copy=False)
-    if dtype != pl.String:
+    if dtype != pl.String or not csv:  # numbers as text only in CSV
         problems.add(
             "wrong_type",
             f"has type {dtype}, expected float64 numbers",
@@ -442,4 +449,3 @@ def apply_channel_map(
         if values is not None:
             channels[name] = spec.to_si(values) if spec is not None else values
     return time, channels
-

@@ -119,8 +119,8 @@ def check_metadata(
         problems.add(
             absent_kind,
             f"{absent_reason}, and no metadata defaults give {', '.join(missing)}",
-            f"write the contract's metadata object there, or give the keys in the channel "
-            f"map's [metadata] table or with --meta KEY=VALUE",
+            "write the contract's metadata object there, or give the keys in the channel "
+            "map's [metadata] table or with --meta KEY=VALUE",
             where="metadata",
         )
     else:

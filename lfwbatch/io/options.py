@@ -35,7 +35,9 @@ class ReadOptions:
 
     def __post_init__(self) -> None:
         gap = self.repair_max_gap_s
-        if gap is not None and not (isinstance(gap, int | float) and math.isfinite(gap) and gap > 0):
+        if gap is not None and not (
+            isinstance(gap, int | float) and math.isfinite(gap) and gap > 0
+        ):
             raise LfwError(f"--repair-max-gap must be a positive number of seconds, got {gap!r}")
         rate = self.resample_hz
         if rate is not None and not (
@@ -49,7 +51,9 @@ class ReadOptions:
     @property
     def nan_limit_s(self) -> float:
         """Longest NaN run accepted in a usable weld [s]."""
-        return self.repair_max_gap_s if self.repair_max_gap_s is not None else DEFAULT_REPAIR_MAX_GAP_S
+        return (
+            self.repair_max_gap_s if self.repair_max_gap_s is not None else DEFAULT_REPAIR_MAX_GAP_S
+        )
 
     def defaults(self) -> dict[str, Any]:
         """Metadata defaults: the channel map's, overridden by ``meta_defaults``."""

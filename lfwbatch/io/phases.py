@@ -229,7 +229,9 @@ def _burn_off_start(
     i0, i1 = np.searchsorted(t, hold, side="left")
     lo, hi = max(int(i0), h), min(int(i1), len(t) - h)
     if hi - lo < 4:
-        notes.append("the full-amplitude hold is too short to find the burn-off start: " + COMBINED_NOTE)
+        notes.append(
+            "the full-amplitude hold is too short to find the burn-off start: " + COMBINED_NOTE
+        )
         return None
     idx = np.arange(lo, hi)
     rate = (u[idx + h] - u[idx - h]) / (t[idx + h] - t[idx - h])

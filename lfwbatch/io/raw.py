@@ -53,7 +53,12 @@ def _parse_metadata(text: bytes | str, origin: str, problems: Problems) -> dict[
     try:
         obj = json.loads(text)
     except (UnicodeDecodeError, json.JSONDecodeError) as exc:
-        problems.add(kind, f"{origin} is not valid JSON: {exc}", "write it as a JSON object", where="metadata")
+        problems.add(
+            kind,
+            f"{origin} is not valid JSON: {exc}",
+            "write it as a JSON object",
+            where="metadata",
+        )
         return None
     if not isinstance(obj, dict):
         problems.add(
@@ -95,7 +100,11 @@ def _read_parquet(path: Path, problems: Problems) -> RawRecording | None:
     try:
         frame = pl.from_arrow(table)
     except Exception as exc:  # nested or extension types polars cannot hold
-        problems.add("corrupt_file", f"has columns of unsupported types ({exc})", "export plain float64 columns")
+        problems.add(
+            "corrupt_file",
+            f"has columns of unsupported types ({exc})",
+            "export plain float64 columns",
+        )
         return None
     assert isinstance(frame, pl.DataFrame)
     return RawRecording(
@@ -201,7 +210,9 @@ def _read_csv(path: Path, separator: str, problems: Problems) -> RawRecording | 
     except FileNotFoundError:
         reason, kind = f"the CSV has no sidecar {side.name}", "missing_sidecar"
     except OSError as exc:
-        problems.add("bad_sidecar", f"{origin} cannot be read: {exc.strerror}", "check its permissions")
+        problems.add(
+            "bad_sidecar", f"{origin} cannot be read: {exc.strerror}", "check its permissions"
+        )
         reason = f"{origin} cannot be read"
     else:
         metadata = _parse_metadata(side_text, origin, problems)
@@ -216,15 +227,23 @@ def load_raw(path: Path, problems: Problems, separator: str = ",") -> RawRecordi
     try:
         size = path.stat().st_size
     except OSError as exc:
-        problems.add("corrupt_file", f"cannot be read: {exc.strerror}", "check the path and permissions")
+        problems.add(
+            "corrupt_file", f"cannot be read: {exc.strerror}", "check the path and permissions"
+        )
         return None
     if size == 0:
         problems.add("empty_file", "the file is empty (0 bytes)", _REEXPORT)
         return None
     try:
-        raw = _read_csv(path, separator, problems) if is_csv(path) else _read_parquet(path, problems)
+        raw = (
+            _read_csv(path, separator, problems) if is_csv(path) else _read_parquet(path, problems)
+        )
     except OSError as exc:
-        problems.add("corrupt_file", f"cannot be read: {exc.strerror or exc}", "check the path and permissions")
+        problems.add(
+            "corrupt_file",
+            f"cannot be read: {exc.strerror or exc}",
+            "check the path and permissions",
+        )
         return None
     if raw is not None and raw.frame.height == 0:
         problems.add("empty_file", "the file has columns but no samples", _REEXPORT)

@@ -26,7 +26,13 @@ from lfwbatch.io.channel_map import apply_channel_map
 from lfwbatch.io.metadata import check_metadata, merge_metadata
 from lfwbatch.io.options import ReadOptions
 from lfwbatch.io.problems import Problems
-from lfwbatch.io.raw import CSV_SUFFIXES, PARQUET_METADATA_KEY, PARQUET_SUFFIXES, load_raw, sidecar_path
+from lfwbatch.io.raw import (
+    CSV_SUFFIXES,
+    PARQUET_METADATA_KEY,
+    PARQUET_SUFFIXES,
+    load_raw,
+    sidecar_path,
+)
 from lfwbatch.io.repair import repair_channels, resample
 from lfwbatch.io.validate import (
     PhysicalLimits,

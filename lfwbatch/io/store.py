@@ -38,7 +38,9 @@ SAFE_CHARACTERS = frozenset(string.ascii_letters + string.digits + "-_.")
 #: Longest file-name stem [characters]; longer ids are cut and end in a hash of the id.
 MAX_NAME_LENGTH = 200
 _WINDOWS_RESERVED = frozenset(
-    {"CON", "PRN", "AUX", "NUL"} | {f"COM{i}" for i in range(1, 10)} | {f"LPT{i}" for i in range(1, 10)}
+    {"CON", "PRN", "AUX", "NUL"}
+    | {f"COM{i}" for i in range(1, 10)}
+    | {f"LPT{i}" for i in range(1, 10)}
 )
 #: Parquet compression of every table the store writes.
 PARQUET_COMPRESSION = "zstd"
@@ -73,7 +75,9 @@ def safe_name(weld_id: str) -> str:
     :data:`MAX_NAME_LENGTH`, which are cut and end in ``~`` and a hash of the full id.
     """
     if not isinstance(weld_id, str) or weld_id == "":
-        raise LfwError(f"weld id {weld_id!r} cannot become a file name: it must be a non-empty string")
+        raise LfwError(
+            f"weld id {weld_id!r} cannot become a file name: it must be a non-empty string"
+        )
     chars = []
     last = len(weld_id) - 1
     for i, ch in enumerate(weld_id):

@@ -153,7 +153,9 @@ def check_values(
     """Infinite values, control_mode outside {0, 1}, pressures outside absolute zero ..
     1.5 × supply, positions beyond the actuator's stroke."""
 
-    def add(name: str, mask: np.ndarray, message: str, fix: str, kind: str = "out_of_range") -> None:
+    def add(
+        name: str, mask: np.ndarray, message: str, fix: str, kind: str = "out_of_range"
+    ) -> None:
         i = _first(mask)
         problems.add(
             kind,
@@ -167,7 +169,9 @@ def check_values(
     for name, x in channels.items():
         inf = np.isinf(x)
         if inf.any():
-            add(name, inf, "are infinite", "write lost samples as NaN or an empty cell", "bad_value")
+            add(
+                name, inf, "are infinite", "write lost samples as NaN or an empty cell", "bad_value"
+            )
         finite = np.isfinite(x)
         if name == "control_mode":
             bad = finite & (x != 0.0) & (x != 1.0)
@@ -249,7 +253,9 @@ def check_nan_runs(
                 "short_nan_runs",
                 f"{int(short.sum())} short NaN run(s), {int(lengths[short].sum())} lost sample(s)"
                 + (" at the start or end, where they cannot be interpolated" if repairing else ""),
-                "they stay NaN" if repairing else f"--repair interpolates runs up to {limit_s * 1e3:g} ms",
+                "they stay NaN"
+                if repairing
+                else f"--repair interpolates runs up to {limit_s * 1e3:g} ms",
                 where=where,
                 row=starts[k],
                 time_s=None if time_s is None else time_s[starts[k]],

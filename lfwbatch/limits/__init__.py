@@ -18,7 +18,14 @@ from lfwbatch.limits.database import (
 from lfwbatch.limits.detect import SignalDetection, detect
 from lfwbatch.limits.diagnose import SIGNAL_LABELS, Diagnosis, diagnose_residuals, label
 from lfwbatch.limits.envelope import envelope, forward_capture
-from lfwbatch.limits.isolate import Candidate, Isolation, Signature, SignatureTable, isolate, load_signatures
+from lfwbatch.limits.isolate import (
+    Candidate,
+    Isolation,
+    Signature,
+    SignatureTable,
+    isolate,
+    load_signatures,
+)
 from lfwbatch.limits.phase_time import PhaseGrid, PhaseTimes
 from lfwbatch.limits.screening import ScreenVerdict, screen
 from lfwbatch.limits.settings import LimitSettings

@@ -85,7 +85,9 @@ class Diagnosis:
             tripped=list(self.tripped),
             first_trip_s={s: float(t) for s, t in self.first_trip_s.items()},
             spike=self.spike,
-            candidates=[{"fault_case": c.fault_case, "score": round(c.score, 4)} for c in self.candidates],
+            candidates=[
+                {"fault_case": c.fault_case, "score": round(c.score, 4)} for c in self.candidates
+            ],
         )
         return record
 
@@ -131,7 +133,9 @@ def diagnose_residuals(
     settings = settings or limits.settings
     table = signatures or default_signatures()
     detections, unmonitored = detect(residuals, time_s, phases, limits, settings)
-    faulted = sorted((d for d in detections.values() if d.tripped), key=lambda d: (d.first_trip_s, d.signal))
+    faulted = sorted(
+        (d for d in detections.values() if d.tripped), key=lambda d: (d.first_trip_s, d.signal)
+    )
     tripped = tuple(d.signal for d in faulted)
     first = {d.signal: float(d.first_trip_s) for d in faulted if d.first_trip_s is not None}
     spike = any(d.spike_detected for d in detections.values())

@@ -26,7 +26,8 @@ from scipy.ndimage import maximum_filter1d
 
 from lfwbatch.errors import LimitsError
 
-_TINY = np.finfo(np.float64).tiny
+#: Values below this [signal unit] count as zero (the log-scale floor).
+_FLOOR = 1e-290
 
 
 def forward_capture(
@@ -51,10 +52,11 @@ def forward_capture(
     held = maximum_filter1d(x, size=width, origin=(width - 1) // 2, mode="constant", cval=0.0)
     c = 1.0 / (sample_rate_hz * decay_s)  # log decay per sample
     k = np.arange(x.size, dtype=np.float64) * c
-    log_held = np.log(np.maximum(held, _TINY))
+    log_held = np.log(np.maximum(held, _FLOOR))
     out = np.exp(np.maximum.accumulate(log_held + k) - k)
-    out[out <= _TINY] = 0.0
-    return out
+    out[out <= 2.0 * _FLOOR] = 0.0  # what decayed from nothing is nothing
+    # y[k] >= m[k] exactly (the j = k term); the log/exp round trip may lose an ulp
+    return np.maximum(out, held)
 
 
 def envelope(

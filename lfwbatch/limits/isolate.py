@@ -7,12 +7,13 @@ already disagree), so an exact-set rule breaks as soon as limits change. Here ea
 signature (``signatures.toml``) says where and how its fault appears and every signature is
 scored in [0, 1] as a weighted mean of four parts (docs/limits.md):
 
-- leading: ½·(any leading signal faulted in the signature's phases) + ½·(weighted share of
-  the leading signals that did);
+- leading: for each leading signal the share h of its fault time that lies in the
+  signature's phases; ½·max h + ½·(weight-averaged h);
 - phases: the share of all fault-episode time that lies in the signature's phases (and,
   with ``onset_phases``, whether the first fault starts there);
-- character: measured on the faulted leading signal of highest weight: each range given
+- character: measured on the leading signal of highest weight × h: each range given
   scores 1 inside and falls off as the ratio outside (halving per octave for ``band_hz``);
+  the mean is scaled by that signal's h;
 - table: the share of the thesis trip table's signals whose tripped state matches.
 
 Parts that a signature does not define, or that no monitored signal can show, drop out of
@@ -283,12 +284,13 @@ def _score(
     parts: dict[str, float] = {}
 
     leading = {s: w for s, w in sig.leading.items() if s in dets}
+    # how much of each leading signal's fault time lies in the signature's phases
+    hit = {s: inside[s] / _duration(eps[s]) if inside[s] > 0 else 0.0 for s in leading}
     if leading and sum(leading.values()) > 0:
-        hit = {s: inside[s] > 0 for s in leading}
-        share = sum(w for s, w in leading.items() if hit[s]) / sum(leading.values())
-        parts["leading"] = 0.5 * float(any(hit.values())) + 0.5 * share
+        share = sum(w * hit[s] for s, w in leading.items()) / sum(leading.values())
+        parts["leading"] = 0.5 * max(hit.values()) + 0.5 * share
 
-    total = sum(float(np.sum(e[:, 1] - e[:, 0])) for e in eps.values())
+    total = sum(_duration(e) for e in eps.values())
     if total > 0:
         phase_part = sum(inside.values()) / total
         if sig.onset_phases:
@@ -301,11 +303,12 @@ def _score(
 
     if sig.character:
         primary = max(
-            (s for s in leading if inside[s] > 0),
-            key=lambda s: (leading[s], dets[s].peak_ratio),
+            (s for s in leading if hit[s] > 0),
+            key=lambda s: (leading[s] * hit[s], dets[s].peak_ratio),
             default=None,
         )
-        parts["character"] = _character(sig, primary, dets, eps, spans, span_s, t)
+        weight = hit[primary] if primary is not None else 1.0  # weak presence, weak evidence
+        parts["character"] = weight * _character(sig, primary, dets, eps, spans, span_s, t)
 
     checked = [s for s in sig.table if s in dets]
     if checked:
@@ -403,6 +406,10 @@ def _clip(episodes: np.ndarray, spans: Sequence[tuple[float, float]]) -> np.ndar
         (max(a, lo), min(b, hi)) for a, b in episodes for lo, hi in spans if min(b, hi) > max(a, lo)
     ]
     return np.array(sorted(rows)) if rows else np.empty((0, 2))
+
+
+def _duration(episodes: np.ndarray) -> float:
+    return float(np.sum(episodes[:, 1] - episodes[:, 0])) if episodes.size else 0.0
 
 
 def _overlap(episodes: np.ndarray, spans: Sequence[tuple[float, float]]) -> float:

@@ -7,7 +7,7 @@ detector kind (``level`` |r|, ``spike``), phase and statistic (RMS, peak) the va
 across welds are taken in log scale (residual sizes are positive and skewed), and a weld
 whose value lies more than ``screen_z`` robust standard deviations above the median
 (1.4826 × median absolute deviation, at least ``screen_min_spread``, i.e. 10 % by default)
-is left out, with the statistic that stood out most as its reason. Only high values count:
+is left out (8 by default), with the statistic that stood out most as its reason. Only high values count:
 a weld that fits the model better than the others cannot mask a fault.
 
 Median and MAD tolerate up to half the welds being outliers; with fewer than

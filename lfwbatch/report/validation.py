@@ -250,6 +250,10 @@ def _ar_pd_plot(signal: str, sig_rows: pl.DataFrame) -> fg.Plot:
 def _example_plot(e: SignalExample, rows: pl.DataFrame) -> fg.Plot:
     fig, axes = fg.new_figure(11.0, 5.6, nrows=2)
     fg.overlay(axes[0, 0], e.time_s, e.actual, e.model, e.signal)
+    axes[0, 0].axvspan(
+        e.zoom_start_s, e.zoom_end_s, color="#8a8f98", alpha=0.25, linewidth=0, label="zoomed below"
+    )
+    axes[0, 0].legend(loc="upper right", fontsize=8, framealpha=0.85)
     axes[0, 0].axvspan(e.zoom_start_s, e.zoom_end_s, color="#999999", alpha=0.18, linewidth=0)
     fg.overlay(
         axes[1, 0], e.time_s, e.actual, e.model, e.signal, window=(e.zoom_start_s, e.zoom_end_s)

@@ -5,6 +5,8 @@ Flows are [m^3/s], pressures gauge [Pa], volumes [m^3].
 
 from __future__ import annotations
 
+import math
+
 import numba as nb
 
 
@@ -16,7 +18,7 @@ def signed_sqrt(dp: float, dp_reg: float) -> float:
     whose sign may change; the regularised form keeps the flow smooth (and the solver's
     Jacobian finite) through zero drop and equals sqrt(|dp|) within 1 % above 7*dp_reg.
     """
-    return dp / (dp * dp + dp_reg * dp_reg) ** 0.25
+    return dp / math.sqrt(math.sqrt(dp * dp + dp_reg * dp_reg))
 
 
 @nb.njit(cache=True, inline="always")

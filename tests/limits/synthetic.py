@@ -17,7 +17,14 @@ from lfwbatch.limits import WeldResiduals
 
 FS = 2048.0
 #: Nominal phase durations [s]; burn-off is varied per weld.
-DURATIONS = {"contact": 0.5, "ramp_up": 0.3, "conditioning": 1.2, "burn_off": 1.2, "ramp_down": 0.2, "forging": 1.5}
+DURATIONS = {
+    "contact": 0.5,
+    "ramp_up": 0.3,
+    "conditioning": 1.2,
+    "burn_off": 1.2,
+    "ramp_down": 0.2,
+    "forging": 1.5,
+}
 #: signal -> (noise rms, 50 Hz ripple amplitude during oscillation) [signal unit]
 SCALES = {
     "position_m": (0.5e-6, 4e-6),
@@ -32,15 +39,24 @@ SCALES = {
 }
 
 
-def weld(rng: np.random.Generator, index: int, component: str = "blisk-a", burn_off_s: float | None = None):
+def weld(
+    rng: np.random.Generator,
+    index: int,
+    component: str = "blisk-a",
+    burn_off_s: float | None = None,
+):
     """(time_s, phases, residuals) of one fault-free weld."""
     d = dict(DURATIONS)
-    d["burn_off"] = burn_off_s if burn_off_s is not None else DURATIONS["burn_off"] * rng.uniform(0.8, 1.2)
+    d["burn_off"] = (
+        burn_off_s if burn_off_s is not None else DURATIONS["burn_off"] * rng.uniform(0.8, 1.2)
+    )
     edges = np.concatenate([[0.0], np.cumsum([d[p] for p in PHASES])])
     t = np.arange(0.0, edges[-1], 1.0 / FS)
     phases = {p: (float(edges[k]), float(edges[k + 1])) for k, p in enumerate(PHASES)}
     osc = (t >= edges[1]) & (t < edges[5])
-    ramp = np.clip((t - edges[1]) / d["ramp_up"], 0, 1) * np.clip((edges[5] - t) / d["ramp_down"], 0, 1)
+    ramp = np.clip((t - edges[1]) / d["ramp_up"], 0, 1) * np.clip(
+        (edges[5] - t) / d["ramp_down"], 0, 1
+    )
     residuals = {}
     for name, (noise, ripple) in SCALES.items():
         amp = ripple * rng.uniform(0.9, 1.1)
@@ -56,7 +72,9 @@ def weld_residuals(t, phases, residuals, index: int, component: str = "blisk-a")
     return WeldResiduals(f"W{index:04d}", component, digest, t, residuals, phases)
 
 
-def healthy_welds(n: int, seed: int = 0, component: str = "blisk-a", start: int = 0) -> list[WeldResiduals]:
+def healthy_welds(
+    n: int, seed: int = 0, component: str = "blisk-a", start: int = 0
+) -> list[WeldResiduals]:
     rng = np.random.default_rng(seed)
     return [weld_residuals(*weld(rng, i), i, component) for i in range(start, start + n)]
 
@@ -81,7 +99,9 @@ def fc2(t, phases, r, magnitude: float = 1.0, onset_s: float = 0.3):
     t0 = phases["forging"][0] + onset_s
     on = t >= t0
     r["force_n"] = r["force_n"] + 3e3 * magnitude * np.sin(2 * np.pi * 80.0 * (t - t0)) * on
-    r["actuator_p1_pa"] = r["actuator_p1_pa"] + 1e5 * magnitude * np.sin(2 * np.pi * 80.0 * (t - t0)) * on
+    r["actuator_p1_pa"] = (
+        r["actuator_p1_pa"] + 1e5 * magnitude * np.sin(2 * np.pi * 80.0 * (t - t0)) * on
+    )
 
 
 def fc3(t, phases, r, magnitude: float = 1.0):

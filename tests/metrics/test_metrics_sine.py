@@ -45,7 +45,9 @@ def errors(result, f, amp_a, ph_a, amp_m, ph_m):
     off_m=st.floats(-50.0, 50.0),
     given_f0=st.booleans(),
 )
-def test_fit_is_exact_between_fft_bins(n, k, frac, amp_a, amp_m, ph_a, ph_m, off_a, off_m, given_f0):
+def test_fit_is_exact_between_fft_bins(
+    n, k, frac, amp_a, amp_m, ph_a, ph_m, off_a, off_m, given_f0
+):
     f = (k + frac) * FS / n  # between two bins of the segment's own FFT
     actual, model = pair(n, f, amp_a, ph_a, amp_m, ph_m, off_a, off_m)
     result = amplitude_phase(actual, model, FS, f0=f if given_f0 else None)

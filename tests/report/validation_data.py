@@ -45,6 +45,10 @@ SIGNALS: dict[str, tuple[float, float]] = {
 }
 
 
+#: The signals of the small report the tests render (one without a thesis figure).
+SMALL_SIGNALS: list[str] = ["position_m", "actuator_p1_pa", "supply_pressure_pa"]
+
+
 def phase_masks(t: np.ndarray) -> dict[str, np.ndarray]:
     masks = {name: (t >= lo) & (t < hi) for name, (lo, hi) in PHASE_SPANS.items()}
     masks["oscillation"] = (t >= PHASE_SPANS["ramp_up"][0]) & (t < PHASE_SPANS["ramp_down"][1])
@@ -64,8 +68,8 @@ def synthetic_weld(seed: int, signals: list[str]) -> tuple[np.ndarray, dict, dic
         phase = 0.7 * i
         wave = env * np.cos(2 * np.pi * F0_HZ * t + phase)
         harmonic = 0.08 * env * np.cos(4 * np.pi * F0_HZ * t + 2 * phase)
-        ar = 1.0 + rng.normal(0.0, 0.06)
-        pd = np.radians(rng.normal(-8.0, 15.0))
+        ar = 1.0 + rng.normal(0.0, 0.05)
+        pd = np.radians(rng.normal(-6.0, 12.0))
         noise = 0.03 * amp
         actual[name] = mean + amp * (wave + harmonic) + rng.normal(0, noise, t.size)
         model[name] = (

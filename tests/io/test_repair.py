@@ -1,0 +1,86 @@
+"""NaN-run repair and resampling, checked against scalar loops and exact linear signals."""
+
+from __future__ import annotations
+
+import numpy as np
+from hypothesis import given
+from hypothesis import strategies as st
+
+from lfwbatch.io.repair import (
+    fill_gaps,
+    max_run_samples,
+    repair_channels,
+    resample,
+    runs,
+    uniform_grid,
+)
+
+
+def _runs_loop(mask):
+    out, start = [], None
+    for i, m in enumerate(mask):
+        if m and start is None:
+            start = i
+        if not m and start is not None:
+            out.append((start, i - start))
+            start = None
+    if start is not None:
+        out.append((start, len(mask) - start))
+    return out
+
+
+@given(st.lists(st.booleans(), max_size=60))
+def test_runs_match_a_scalar_loop(mask):
+    starts, lengths = runs(np.array(mask, dtype=bool))
+    assert list(zip(starts.tolist(), lengths.tolist(), strict=True)) == _runs_loop(mask)
+
+
+def test_fill_gaps_interpolates_short_interior_runs_exactly():
+    x = np.linspace(0.0, 10.0, 101)
+    y = x.copy()
+    y[0] = np.nan  # edge: stays
+    y[10:13] = np.nan  # 3 samples: filled
+    y[40:50] = np.nan  # 10 samples: too long for max 5
+    y[-2:] = np.nan  # edge: stays
+    out, filled = fill_gaps(y, max_samples=5)
+    assert filled == 3
+    np.testing.assert_allclose(out[10:13], x[10:13], rtol=0, atol=1e-12)  # linear: exact
+    assert np.isnan(out[0]) and np.isnan(out[40:50]).all() and np.isnan(out[-2:]).all()
+    assert np.isnan(y[10:13]).all()  # the input is not modified
+
+
+def test_repair_limit_in_seconds():
+    assert max_run_samples(0.02, 2048.0) == 40  # 40 / 2048 = 19.5 ms <= 20 ms
+    assert max_run_samples(0.02, 1000.0) == 20
+    channels = {"a": np.r_[1.0, [np.nan] * 40, 2.0], "b": np.r_[1.0, [np.nan] * 41, 2.0]}
+    out, filled = repair_channels(channels, 0.02, 2048.0)
+    assert filled == 40 and not np.isnan(out["a"]).any() and np.isnan(out["b"]).sum() == 41
+
+
+def test_uniform_grid_includes_the_end():
+    grid = uniform_grid(1.0, 4.0)
+    np.testing.assert_array_equal(grid, [0.0, 0.25, 0.5, 0.75, 1.0])
+
+
+def test_resample_linear_signal_and_states():
+    rng = np.random.default_rng(0)
+    t = np.sort(np.r_[0.0, rng.uniform(0.0, 1.0, 300), 1.0])
+    t = np.unique(t)
+    line = 3.0 * t - 1.0
+    mode = (t >= 0.5).astype(float)
+    grid, out = resample(t, {"position_m": line, "control_mode": mode}, 1000.0)
+    np.testing.assert_allclose(np.diff(grid), 1e-3, rtol=0, atol=1e-12)  # [s]
+    np.testing.assert_allclose(out["position_m"], 3.0 * grid - 1.0, rtol=0, atol=1e-12)
+    assert set(np.unique(out["control_mode"])) <= {0.0, 1.0}
+    # held, not interpolated: switches at the first grid point at or after the first t >= 0.5
+    switch = t[np.argmax(mode)]
+    assert grid[np.argmax(out["control_mode"])] >= switch - 1e-12
+
+
+def test_resample_keeps_nan_local():
+    t = np.arange(11) / 10.0
+    x = np.arange(11.0)
+    x[5] = np.nan
+    grid, out = resample(t, {"force_n": x}, 20.0)
+    nan_at = grid[np.isnan(out["force_n"])]
+    np.testing.assert_allclose(nan_at, [0.45, 0.5, 0.55], rtol=0, atol=1e-12)  # only around t=0.5

@@ -1,0 +1,104 @@
+"""diagnose_residuals: the record behind ``lfwbatch diagnose --json`` and the plot arrays."""
+
+from __future__ import annotations
+
+import json
+import time
+
+import numpy as np
+
+from lfwbatch.limits import diagnose_residuals
+
+from . import synthetic as sy
+
+JSON_FIELDS = [
+    "weld_id", "component", "status", "fault_detected", "fault_case", "diagnosis", "action",
+    "tripped", "first_trip_s", "spike", "candidates",
+]  # fmt: skip
+
+
+def test_no_false_alarm_on_fault_free_welds(limits):
+    held_out = sy.healthy_welds(30, seed=31337, start=100)
+    training = sy.healthy_welds(12, seed=7)  # the welds the limits were learnt from
+    for w in held_out + training:
+        d = diagnose_residuals(w.residuals, w.time_s, w.phases, limits)
+        worst = max(d.signals.values(), key=lambda s: s.peak_ratio)
+        assert d.status == "healthy", (w.weld_id, d.tripped, worst.signal, worst.peak_ratio)
+        assert d.fault_case is None and d.candidates == () and d.tripped == ()
+
+
+def test_healthy_record(limits):
+    w = sy.healthy_welds(1, seed=5, start=300)[0]
+    d = diagnose_residuals(w.residuals, w.time_s, w.phases, limits)
+    record = d.to_record(w.weld_id)
+    assert list(record) == JSON_FIELDS
+    assert record == {
+        "weld_id": "W0300",
+        "component": "blisk-a",
+        "status": "healthy",
+        "fault_detected": False,
+        "fault_case": None,
+        "diagnosis": f"Healthy: all {len(sy.SCALES)} monitored signals stayed within their limits.",
+        "action": "None: carry on welding.",
+        "tripped": [],
+        "first_trip_s": {},
+        "spike": False,
+        "candidates": [],
+    }
+
+
+def test_fault_record_and_four_panel_arrays(limits):
+    rng = np.random.default_rng(8)
+    t, phases, r = sy.weld(rng, 0)
+    sy.fc2(t, phases, r)
+    d = diagnose_residuals(r, t, phases, limits)
+    record = d.to_record("W0001")
+    json.dumps(record, allow_nan=False)  # strict JSON
+    assert record["status"] == "fault" and record["fault_detected"] is True
+    assert record["fault_case"] == "fc2"
+    assert record["diagnosis"].startswith("Valve instabilities: force holding oscillation")
+    assert (
+        "First out of limits: in-plane force at" in record["diagnosis"]
+        and "(forging)" in record["diagnosis"]
+    )
+    assert record["action"].startswith("Stop welding and call the mechanical engineer")
+    assert record["tripped"][0] == "force_n"
+    assert set(record["first_trip_s"]) == set(record["tripped"])
+    onset = phases["forging"][0] + 0.3
+    assert 0 <= record["first_trip_s"]["force_n"] - onset < 0.05  # within 50 ms of the onset
+    assert [c["fault_case"] for c in record["candidates"]][0] == "fc2"
+    assert {c["fault_case"] for c in record["candidates"]} == {"fc1", "fc2", "fc3", "fc4"}
+    # the panels: residual, limit, trips and fault detection on the weld's time base
+    force = d.signals["force_n"]
+    for arr in (
+        force.residual,
+        force.limit,
+        force.trip,
+        force.fault,
+        force.spike_limit,
+        force.spike_fault,
+    ):
+        assert arr.shape == t.shape
+    assert force.trip.dtype == bool and force.fault.dtype == bool
+    np.testing.assert_array_equal(force.trip, np.abs(r["force_n"]) > force.limit)
+    assert not force.fault[force.trip == 0].any()  # a fault only where the limit is tripped
+    rows = {row["signal"]: row for row in d.trip_table()}
+    assert rows["force_n"]["tripped"] and rows["force_n"]["label"] == "in-plane force"
+    assert not rows["resonator_x1_m"]["tripped"]
+
+
+def test_missing_signals_are_reported_as_unmonitored(limits):
+    w = sy.healthy_welds(1, seed=6, start=400)[0]
+    residuals = {k: v for k, v in w.residuals.items() if k != "supply_pressure_pa"}
+    residuals["upset_m"] = np.zeros(w.time_s.size)
+    d = diagnose_residuals(residuals, w.time_s, w.phases, limits)
+    assert d.unmonitored == ("supply_pressure_pa", "upset_m")
+    assert "supply_pressure_pa" not in d.signals
+
+
+def test_diagnosis_is_fast_with_warm_caches(limits):
+    w = sy.healthy_welds(1, seed=9, start=500)[0]
+    diagnose_residuals(w.residuals, w.time_s, w.phases, limits)  # warm
+    start = time.perf_counter()
+    diagnose_residuals(w.residuals, w.time_s, w.phases, limits)
+    assert time.perf_counter() - start < 1.0  # issue target: under 1 s in-process
