@@ -12,6 +12,8 @@ COMMANDS: tuple[tuple[str, str, str], ...] = (
     ("check", "command", "check"),
     ("simulate", "command", "simulate"),
     ("validate", "command", "validate"),
+    ("limits", "group", "limits"),
+    ("diagnose", "command", "diagnose"),
 )
 
 

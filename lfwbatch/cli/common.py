@@ -33,7 +33,7 @@ STATE = _State()
 def run(app: typer.Typer) -> int:
     """Run the Typer app, turning project errors into messages and exit code 2."""
     try:
-        app(standalone_mode=False)
+        code = app(standalone_mode=False)  # click returns typer.Exit's code in this mode
     except LfwError as exc:
         if STATE.debug:
             traceback.print_exc()
@@ -62,7 +62,7 @@ def run(app: typer.Typer) -> int:
             highlight=False,
         )
         return EXIT_BAD_INPUT
-    return EXIT_OK
+    return code if isinstance(code, int) else EXIT_OK
 
 
 def progress_enabled() -> bool:
@@ -90,11 +90,11 @@ RepairOpt = Annotated[
     bool, typer.Option("--repair", help="Interpolate NaN runs up to --repair-max-gap on read.")
 ]
 RepairGapOpt = Annotated[
-    float, typer.Option("--repair-max-gap", help="Longest NaN run --repair fills [s].")
+    float, typer.Option("--repair-max-gap", help="Longest NaN run --repair fills \\[s].")
 ]
 ResampleOpt = Annotated[
     float | None,
-    typer.Option("--resample", help="Resample onto a uniform grid at this rate [Hz] on read."),
+    typer.Option("--resample", help="Resample onto a uniform grid at this rate \\[Hz] on read."),
 ]
 JobsOpt = Annotated[int, typer.Option("--jobs", "-j", help="Parallel worker processes.")]
 JsonOpt = Annotated[bool, typer.Option("--json", help="Print machine-readable JSON on stdout.")]

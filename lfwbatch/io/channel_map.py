@@ -338,7 +338,7 @@ def column_to_float(
 
 
 def _iso_seconds(series: pl.Series, where: str, problems: Problems) -> np.ndarray | None:
-    if series.dtype == pl.Datetime or isinstance(series.dtype, pl.Datetime):
+    if isinstance(series.dtype, pl.Datetime):
         ns = series.dt.epoch("ns").to_numpy().astype(np.float64)
         return ns * 1e-9
     if series.dtype != pl.String:

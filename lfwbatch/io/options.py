@@ -26,19 +26,24 @@ class ReadOptions:
     ``[metadata]``; the file's own metadata wins over both). ``repair_max_gap_s`` [s]: None
     leaves NaN runs alone, a number interpolates runs up to that length. ``resample_hz``
     [Hz]: None keeps the recorded grid, a number resamples onto a uniform grid.
+    ``max_nan_run_s`` [s] is the repair limit when not repairing: NaN runs longer than the
+    limit make a weld unusable, shorter ones are warnings.
     """
 
     channel_map: ChannelMap | None = None
     meta_defaults: Mapping[str, Any] = field(default_factory=dict)
     repair_max_gap_s: float | None = None
     resample_hz: float | None = None
+    max_nan_run_s: float = DEFAULT_REPAIR_MAX_GAP_S
 
     def __post_init__(self) -> None:
-        gap = self.repair_max_gap_s
-        if gap is not None and not (
-            isinstance(gap, int | float) and math.isfinite(gap) and gap > 0
-        ):
-            raise LfwError(f"--repair-max-gap must be a positive number of seconds, got {gap!r}")
+        for gap in (self.repair_max_gap_s, self.max_nan_run_s):
+            if gap is not None and not (
+                isinstance(gap, int | float) and math.isfinite(gap) and gap > 0
+            ):
+                raise LfwError(
+                    f"--repair-max-gap must be a positive number of seconds, got {gap!r}"
+                )
         rate = self.resample_hz
         if rate is not None and not (
             isinstance(rate, int | float) and math.isfinite(rate) and rate >= MIN_SAMPLE_RATE_HZ
@@ -50,10 +55,8 @@ class ReadOptions:
 
     @property
     def nan_limit_s(self) -> float:
-        """Longest NaN run accepted in a usable weld [s]."""
-        return (
-            self.repair_max_gap_s if self.repair_max_gap_s is not None else DEFAULT_REPAIR_MAX_GAP_S
-        )
+        """The repair limit [s]: the longest NaN run accepted in a usable weld."""
+        return self.repair_max_gap_s if self.repair_max_gap_s is not None else self.max_nan_run_s
 
     def defaults(self) -> dict[str, Any]:
         """Metadata defaults: the channel map's, overridden by ``meta_defaults``."""
@@ -76,4 +79,5 @@ def read_options(
         meta_defaults=parse_assignments(meta or ()),
         repair_max_gap_s=repair_max_gap_s if repair else None,
         resample_hz=resample_hz,
+        max_nan_run_s=repair_max_gap_s,
     )

@@ -59,6 +59,11 @@ def machine_for(path: str | None) -> Machine:
     return load_machine(path)
 
 
+def read_for(path: str | Path, options: SimulateOptions) -> Weld:
+    """Read a weld with the batch's read options, range-checked against its machine sheet."""
+    return read_weld(path, options.read, machine_for(options.machine_path))
+
+
 def forging_start(weld: Weld) -> float | None:
     """Start of forging [s] from the recording's phases (when it carries no control_mode)."""
     if weld.has("control_mode"):
@@ -156,7 +161,7 @@ def simulate_file(path: str, out_dir: str, options: SimulateOptions) -> dict[str
     t0 = time.perf_counter()
     row = new_row(path)
     try:
-        simulate_loaded(read_weld(path, options.read), out_dir, options, row)
+        simulate_loaded(read_for(path, options), out_dir, options, row)
     except LfwError as exc:
         row.update(status="unreadable", reason=str(exc))
     row["wall_s"] = time.perf_counter() - t0

@@ -21,7 +21,6 @@ import polars as pl
 from lfwbatch.channels import MODEL_OUTPUTS, OSCILLATION, PHASES
 from lfwbatch.errors import LfwError
 from lfwbatch.io.phases import detect_phases
-from lfwbatch.io.recording import read_weld
 from lfwbatch.io.store import write_json, write_parquet
 from lfwbatch.io.weld import Weld
 from lfwbatch.metrics.summary import summarize, worst_welds
@@ -31,6 +30,7 @@ from lfwbatch.pipelines.simulate import (
     SUMMARY_SCHEMA,
     SimulateOptions,
     new_row,
+    read_for,
     read_model,
     run_tasks,
     simulate_loaded,
@@ -78,7 +78,7 @@ def validate_file(path: str, out_dir: str, options: SimulateOptions) -> dict[str
     row = new_row(path)
     rows: list[dict[str, Any]] = []
     try:
-        weld = read_weld(path, options.read)
+        weld = read_for(path, options)
         model = simulate_loaded(weld, out_dir, options, row)
         if model is not None:
             rows = weld_rows(weld, model)
@@ -101,7 +101,7 @@ def examples(
         if weld_id not in cache:
             info = files[weld_id]
             cache[weld_id] = (
-                read_weld(info["source"], options.read),
+                read_for(info["source"], options),
                 read_model(info["model_file"]),
             )
         weld, model = cache[weld_id]

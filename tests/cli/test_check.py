@@ -263,6 +263,8 @@ def test_short_nan_runs_are_a_warning_and_repair_fills_them(invoke, small, tmp_p
 def test_repair_max_gap(invoke, small, tmp_path):
     path = write_weld(_nan_run(small, "force_n", 60), tmp_path / "w.parquet")  # 29.3 ms
     assert invoke(["check", "--repair", path])[0] == 2
+    code, out, _ = invoke(["check", "--repair-max-gap", "0.05", path])  # limit, no repair
+    assert code == 0 and "1 short NaN run(s), 60 lost sample(s)" in out
     code, out, _ = invoke(["check", "--repair", "--repair-max-gap", "0.05", path])
     assert code == 0 and "repair:max_gap_s=0.05:filled=60" in out
 

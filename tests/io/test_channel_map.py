@@ -9,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 import polars as pl
+import pyarrow.parquet as pq
 import pytest
 
 from lfwbatch.channels import ALL_CHANNELS, REQUIRED_METADATA
@@ -198,3 +199,17 @@ def test_the_documented_example_is_a_valid_map():
     assert cmap.separator == ";" and cmap.time.unit == "ms"
     assert cmap.spec("force_n").sign == -1.0 and cmap.spec("servo_drive").unit == "V"
     assert cmap.metadata["weld_id"] == "{stem}" and cmap.metadata["frequency_hz"] == 50.0
+
+
+def test_native_datetime_column_in_parquet(tmp_path, weld):
+    start = datetime.fromisoformat("2024-05-06T08:30:00+02:00")
+    stamps = pl.Series("Stamp", [start + timedelta(seconds=float(t)) for t in weld.time_s])
+    frame = pl.DataFrame({"Stamp": stamps, **weld.channels})
+    path = tmp_path / "w.parquet"
+    table = frame.to_arrow().replace_schema_metadata({"lfw": json.dumps(weld.metadata)})
+    pq.write_table(table, path)
+    cmap = tmp_path / "m.toml"
+    cmap.write_text('[time]\ncolumn = "Stamp"\nunit = "iso"\n')
+    got = read_weld(path, read_options(channels=cmap))
+    # date-times carry microseconds: within 1 us
+    np.testing.assert_allclose(got.time_s, weld.time_s, rtol=0, atol=1e-6)

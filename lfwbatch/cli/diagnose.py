@@ -1,0 +1,85 @@
+"""``lfwbatch diagnose``: is this weld healthy, and if not, what is wrong and what to do."""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+from typing import Annotated
+
+import typer
+from rich.table import Table
+
+from lfwbatch.cli import common
+from lfwbatch.cli.progress import weld_progress
+from lfwbatch.cli.simulate import BackendOpt, SchedulerOpt
+from lfwbatch.io.options import read_options
+from lfwbatch.io.recording import find_weld_files
+from lfwbatch.pipelines.diagnose import DiagnoseOptions, diagnose_batch
+from lfwbatch.pipelines.simulate import SimulateOptions
+from lfwbatch.report.diagnosis import write_diagnosis_report
+
+STYLE = {"healthy": "green", "fault": "bold red", "failed": "yellow"}
+
+
+def exit_code(statuses: list[str]) -> int:
+    """2 if any weld failed (bad input), else 1 if any fault, else 0."""
+    if "failed" in statuses:
+        return common.EXIT_BAD_INPUT
+    return common.EXIT_FOUND if "fault" in statuses else common.EXIT_OK
+
+
+def command(
+    welds: Annotated[list[Path], typer.Argument(help="Weld files or folders of them.")],
+    limits: Annotated[Path, typer.Option("--limits", "-l", help="Limits database folder.")],
+    report: Annotated[
+        Path | None, typer.Option("--report", help="Write an HTML fault report here.")
+    ] = None,
+    jobs: common.JobsOpt = 1,
+    machine: common.MachineOpt = None,
+    channels: common.ChannelsOpt = None,
+    meta: common.MetaOpt = None,
+    repair: common.RepairOpt = False,
+    repair_max_gap: common.RepairGapOpt = 0.02,
+    resample: common.ResampleOpt = None,
+    backend: BackendOpt = "loky",
+    scheduler: SchedulerOpt = None,
+    json_out: common.JsonOpt = False,
+) -> None:
+    """Diagnose welds against a limits database: residual trips, persistence, spikes, and
+    isolation to a named fault with the action to take.
+
+    Exit code 0 if every weld is healthy, 1 if a fault was found, 2 on bad input (a weld
+    that could not be diagnosed). --json prints one JSON object per weld (JSON Lines).
+
+    Example: lfwbatch diagnose weld.parquet --limits limits-db --report weld.html
+    """
+    files = find_weld_files(welds)
+    options = DiagnoseOptions(
+        limits=str(limits),
+        sim=SimulateOptions(
+            machine_path=str(machine) if machine else None,
+            read=read_options(channels, meta, repair, repair_max_gap, resample),
+        ),
+        keep_arrays=report is not None,
+    )
+    with weld_progress(len(files), "diagnose") as advance:
+        results = diagnose_batch(files, options, jobs, backend, scheduler, on_row=advance)
+    records = [r["record"] for r in results]
+    if json_out:
+        for rec in records:
+            sys.stdout.write(json.dumps(rec) + "\n")
+    else:
+        table = Table("weld", "status", "fault", "diagnosis", "action", title="diagnose")
+        for rec in records:
+            style = STYLE[rec["status"]]
+            table.add_row(
+                str(rec["weld_id"] or rec["source"]), f"[{style}]{rec['status']}[/]",
+                str(rec["fault_case"] or ""), rec["diagnosis"] or (rec.get("error") or ""),
+                rec["action"],
+            )  # fmt: skip
+        common.out.print(table)
+    if report is not None:
+        path = write_diagnosis_report([r["view"] for r in results], report)
+        common.err.print(f"report: {path}")
+    raise typer.Exit(exit_code([r["status"] for r in records]))

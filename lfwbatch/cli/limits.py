@@ -1,0 +1,228 @@
+"""``lfwbatch limits``: build, extend, show, correct and rebuild residual-limit databases."""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+from typing import Annotated
+
+import typer
+from rich.table import Table
+
+from lfwbatch.cli import common
+from lfwbatch.cli.progress import weld_progress
+from lfwbatch.cli.simulate import BackendOpt, SchedulerOpt
+from lfwbatch.io.options import read_options
+from lfwbatch.io.recording import find_weld_files
+from lfwbatch.limits import LimitSettings, open_limits, remove_welds
+from lfwbatch.pipelines.limits import BuildResult, build_from_archive
+from lfwbatch.pipelines.simulate import SimulateOptions
+
+app = typer.Typer(
+    help=(
+        "Residual-limit databases: forward/reverse adaptive envelopes per component, from "
+        "fault-free welds.\n\nExample: lfwbatch limits build archive/welds --out limits-db"
+    ),
+    no_args_is_help=True,
+)
+
+ArchiveArg = Annotated[list[Path], typer.Argument(help="Weld files or folders of them.")]
+ComponentOpt = Annotated[
+    str | None, typer.Option("--component", "-c", help="Only welds of this component.")
+]
+ExcludeOpt = Annotated[
+    list[str] | None, typer.Option("--exclude", help="Leave this weld id out (repeatable).")
+]
+IncludeOpt = Annotated[
+    list[str] | None,
+    typer.Option("--include", help="Accept this weld id whatever screening says (repeatable)."),
+]
+HoldOpt = Annotated[
+    float | None, typer.Option("--hold", help="Envelope peak-hold time \\[s] (new databases).")
+]
+DecayOpt = Annotated[
+    float | None, typer.Option("--decay", help="Envelope decay time constant \\[s].")
+]
+MarginOpt = Annotated[float | None, typer.Option("--margin", help="Limit = margin x envelope.")]
+MinWeldsOpt = Annotated[
+    int | None, typer.Option("--min-welds", help="Accepted welds a component needs (8).")
+]
+
+
+def _settings(
+    hold: float | None, decay: float | None, margin: float | None, min_welds: int | None
+) -> LimitSettings | None:
+    given = {
+        k: v
+        for k, v in (
+            ("hold_s", hold),
+            ("decay_s", decay),
+            ("margin", margin),
+            ("min_welds", min_welds),
+        )
+        if v is not None
+    }
+    return LimitSettings(**given) if given else None
+
+
+def _report(result: BuildResult, json_out: bool) -> None:
+    records = [
+        {
+            "component": r.component,
+            "welds": r.n_welds,
+            "added": r.added,
+            "already_present": r.already_present,
+            "screened_out": [{"weld_id": w, "reason": why} for w, why in r.screened_out],
+            "excluded": r.excluded,
+            "written": r.written,
+        }
+        for r in result.reports
+    ]
+    failed = result.simulation.filter(
+        result.simulation["status"].is_in(["unreadable", "failed"])
+    ).select("source", "status", "reason")
+    if json_out:
+        sys.stdout.write(json.dumps({"components": records, "not_used": failed.to_dicts()}) + "\n")
+        return
+    table = Table("component", "welds", "added", "already in", "screened out", "excluded")
+    for r in records:
+        table.add_row(
+            r["component"], str(r["welds"]), str(len(r["added"])),
+            str(len(r["already_present"])), str(len(r["screened_out"])), str(len(r["excluded"])),
+        )  # fmt: skip
+    common.out.print(table)
+    for r in records:
+        for s in r["screened_out"]:
+            common.out.print(f"screened out {s['weld_id']}: {s['reason']}", highlight=False)
+    for row in failed.iter_rows(named=True):
+        common.err.print(f"[yellow]{row['status']}:[/] {row['source']}: {row['reason']}")
+
+
+def _build(
+    archive: list[Path], db: Path, rebuild: bool, component: str | None,
+    exclude: list[str] | None, include: list[str] | None, settings: LimitSettings | None,
+    machine: Path | None, channels: Path | None, meta: list[str] | None, repair: bool,
+    repair_max_gap: float, resample: float | None, jobs: int, backend: str,
+    scheduler: str | None, json_out: bool,
+) -> None:  # fmt: skip
+    files = find_weld_files(archive)
+    options = SimulateOptions(
+        machine_path=str(machine) if machine else None,
+        read=read_options(channels, meta, repair, repair_max_gap, resample),
+    )
+    with weld_progress(len(files), "limits") as advance:
+        result = build_from_archive(
+            files, db, options, settings=settings, component=component,
+            exclude=exclude or (), include=include or (), rebuild=rebuild,
+            jobs=jobs, backend=backend, scheduler=scheduler, on_row=advance,
+        )  # fmt: skip
+    _report(result, json_out)
+
+
+@app.command("build")
+def build(
+    archive: ArchiveArg,
+    out: Annotated[Path, typer.Option("--out", "-o", help="Limits database folder.")],
+    component: ComponentOpt = None,
+    exclude: ExcludeOpt = None,
+    include: IncludeOpt = None,
+    hold: HoldOpt = None,
+    decay: DecayOpt = None,
+    margin: MarginOpt = None,
+    min_welds: MinWeldsOpt = None,
+    jobs: common.JobsOpt = 1,
+    machine: common.MachineOpt = None,
+    channels: common.ChannelsOpt = None,
+    meta: common.MetaOpt = None,
+    repair: common.RepairOpt = False,
+    repair_max_gap: common.RepairGapOpt = 0.02,
+    resample: common.ResampleOpt = None,
+    backend: BackendOpt = "loky",
+    scheduler: SchedulerOpt = None,
+    json_out: common.JsonOpt = False,
+) -> None:
+    """Build or extend a limits database from fault-free welds.
+
+    Welds whose residuals stand out from the others are screened out with the reason; welds
+    already in the database are not counted twice; old welds are not recomputed.
+
+    Example: lfwbatch limits build archive/welds --out limits-db --component blisk-a
+    """
+    _build(
+        archive, out, False, component, exclude, include,
+        _settings(hold, decay, margin, min_welds), machine, channels, meta, repair,
+        repair_max_gap, resample, jobs, backend, scheduler, json_out,
+    )  # fmt: skip
+
+
+@app.command("rebuild")
+def rebuild(
+    db: Annotated[Path, typer.Argument(help="Limits database folder.")],
+    archive: ArchiveArg,
+    component: ComponentOpt = None,
+    exclude: ExcludeOpt = None,
+    include: IncludeOpt = None,
+    hold: HoldOpt = None,
+    decay: DecayOpt = None,
+    margin: MarginOpt = None,
+    min_welds: MinWeldsOpt = None,
+    jobs: common.JobsOpt = 1,
+    machine: common.MachineOpt = None,
+    channels: common.ChannelsOpt = None,
+    meta: common.MetaOpt = None,
+    repair: common.RepairOpt = False,
+    repair_max_gap: common.RepairGapOpt = 0.02,
+    resample: common.ResampleOpt = None,
+    backend: BackendOpt = "loky",
+    scheduler: SchedulerOpt = None,
+    json_out: common.JsonOpt = False,
+) -> None:
+    """Recompute a database from an archive after a model, sheet or settings change
+    (keeps the engineers' exclusions).
+
+    Example: lfwbatch limits rebuild limits-db archive/welds --machine calibrated.toml
+    """
+    _build(
+        archive, db, True, component, exclude, include,
+        _settings(hold, decay, margin, min_welds), machine, channels, meta, repair,
+        repair_max_gap, resample, jobs, backend, scheduler, json_out,
+    )  # fmt: skip
+
+
+@app.command("show")
+def show(
+    db: Annotated[Path, typer.Argument(help="Limits database folder.")],
+    json_out: common.JsonOpt = False,
+) -> None:
+    """Print what a limits database holds: components, welds, screened-out welds, settings.
+
+    Example: lfwbatch limits show limits-db --json
+    """
+    info = open_limits(db).describe()
+    if json_out:
+        sys.stdout.write(json.dumps(info) + "\n")
+        return
+    table = Table(
+        "component", "welds", "screened out", "hold [s]", "margin", "updated", title=str(db)
+    )
+    for name, c in info["components"].items():
+        table.add_row(
+            name, str(c["welds"]), str(len(c["screened_out"])), str(c["settings"]["hold_s"]),
+            str(c["settings"]["margin"]), c["updated_at"],
+        )  # fmt: skip
+    common.out.print(table)
+
+
+@app.command("remove")
+def remove(
+    db: Annotated[Path, typer.Argument(help="Limits database folder.")],
+    weld_ids: Annotated[list[str], typer.Argument(help="Weld ids to take out.")],
+    component: Annotated[str, typer.Option("--component", "-c", help="Their component.")],
+) -> None:
+    """Take welds out of a component's limits (a fault screening missed) and recompute.
+
+    Example: lfwbatch limits remove limits-db LF60-1_20261201_0007 --component blisk-a
+    """
+    removed = remove_welds(db, component, weld_ids)
+    common.out.print(f"removed {len(removed)} weld(s) from {component}: {', '.join(removed)}")

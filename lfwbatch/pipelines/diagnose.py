@@ -1,0 +1,119 @@
+"""Diagnosis of welds against a limits database (thesis 6.2-6.3): residual trips,
+persistence, spikes, isolation to a named fault and an action.
+
+Each weld: read, simulate (in memory), residuals against the component's limits,
+:func:`lfwbatch.limits.diagnose_residuals`. A weld that cannot be read, simulated or
+matched to limits is a ``failed`` record with its error, never dropped.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass
+from functools import cache
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from lfwbatch.errors import LfwError
+from lfwbatch.io.phases import detect_phases
+from lfwbatch.limits import LimitsDatabase, diagnose_residuals, open_limits
+from lfwbatch.pipelines.limits import model_hash
+from lfwbatch.pipelines.residuals import model_view, residuals
+from lfwbatch.pipelines.simulate import (
+    SimulateOptions,
+    forging_start,
+    machine_for,
+    read_for,
+    run_tasks,
+)
+from lfwbatch.report.diagnosis import WeldView
+from lfwbatch.sim.run import simulate_weld
+
+#: --json fields, in order, of a weld that could not be diagnosed.
+FAILED_FIELDS = {
+    "status": "failed", "fault_detected": False, "fault_case": None, "diagnosis": "",
+    "action": "", "tripped": [], "first_trip_s": {}, "spike": False, "candidates": [],
+}  # fmt: skip
+
+
+@cache
+def database(path: str, stamp: float) -> LimitsDatabase:
+    """The limits database, opened once per process (``stamp``: manifest mtime)."""
+    return open_limits(path)
+
+
+def open_database(path: str | Path) -> LimitsDatabase:
+    manifest = Path(path) / "manifest.json"
+    return database(str(path), manifest.stat().st_mtime if manifest.exists() else 0.0)
+
+
+@dataclass(frozen=True)
+class DiagnoseOptions:
+    """A diagnosis run's inputs besides the files (picklable)."""
+
+    limits: str
+    sim: SimulateOptions
+    keep_arrays: bool = False  # for the HTML report
+
+
+def diagnose_file(path: str, options: DiagnoseOptions) -> dict[str, Any]:
+    """Diagnose one weld; returns ``{"record": --json object, "view": WeldView | None}``."""
+    record: dict[str, Any] = {"weld_id": None, "component": None, "source": str(path)}
+    view = None
+    try:
+        weld = read_for(path, options.sim)
+        record.update(weld_id=weld.weld_id, component=weld.component)
+        machine = machine_for(options.sim.machine_path)
+        limits = open_database(options.limits).component_limits(
+            weld.component, sheet_sha256=machine.sha256, model_sha256=model_hash(options.sim)
+        )
+        result = simulate_weld(
+            weld,
+            machine,
+            forging_start_s=forging_start(weld),
+            measured_supply=options.sim.measured_supply,
+            substeps=options.sim.substeps,
+        )
+        if not result.ok:
+            raise LfwError(f"simulation failed: {result.reason}")
+        phases = detect_phases(weld).boundaries
+        res = residuals(weld, result.channels, machine)
+        diagnosis = diagnose_residuals(res, weld.time_s, phases, limits)
+        record.update(diagnosis.to_record())
+        record["error"] = None
+        if options.keep_arrays:
+            view = WeldView(
+                weld.weld_id, weld.component, str(path), weld.time_s,
+                {s: weld[s] for s in res}, model_view(result.channels, machine, len(weld.time_s)),
+                diagnosis, phases,
+            )  # fmt: skip
+    except LfwError as exc:
+        record.update(FAILED_FIELDS)
+        record["error"] = str(exc)
+        if options.keep_arrays:
+            view = WeldView(
+                str(record["weld_id"] or path), str(record["component"] or ""), str(path),
+                np.zeros(0), {}, {}, None, {}, error=str(exc),
+            )  # fmt: skip
+    return {"record": record, "view": view}
+
+
+def diagnose_batch(
+    paths: Iterable[str | Path],
+    options: DiagnoseOptions,
+    jobs: int = 1,
+    backend: str = "loky",
+    scheduler: str | None = None,
+    on_row: Callable[[dict[str, Any]], None] | None = None,
+) -> list[dict[str, Any]]:
+    """Diagnose every file; results in file order (independent of ``jobs``)."""
+    files = [str(p) for p in paths]
+    out = []
+    for item in run_tasks(files, diagnose_file, (options,), jobs, backend, scheduler):
+        out.append(item)
+        if on_row is not None:
+            on_row(item["record"])
+    order = {f: i for i, f in enumerate(files)}
+    return sorted(out, key=lambda item: order[item["record"]["source"]])
