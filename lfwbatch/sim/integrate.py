@@ -1,6 +1,35 @@
 """The compiled runner: digital controller at the sheet's rate, plant integrated between samples.
 
-(docstring finalised below after measurements)
+Numerics. The outer loop is digital with a zero-order hold (the sheet: controller at
+8192 Hz), so the servo drive is constant over each controller interval and the plant is
+integrated over that interval. The stiffness lives in the pilot valve: its Pade delay has
+poles at -30e3 +- 17e3j 1/s (|s| = sqrt(12)/D, D = 0.1 ms), beyond any explicit method's
+reach at the controller interval h = 122 us (|h*lambda| = 4.2). Everything else has
+|h*lambda| <= 1.5 (the 3rd/4th-stage spools on their end-chamber oil springs ring near
+1.95 kHz and 680 Hz, the rest is slower; linearised along a weld), inside classical RK4's
+stability region (2.83 on the imaginary axis). The pilot block (Pade delay and 2nd-order
+spool, 4 states per valve, eqs 6-7) is linear with one input, the drive from the analog
+3rd/4th-stage loops: dz/dt = A z + b*drive(x). So the runner integrates
+dx/dt = L x + N(x), L the pilot blocks, N the rest of the unreduced right-hand side
+(N = f - L x), with the exponential Runge-Kutta method ETDRK4 of Cox & Matthews (J. Comput.
+Phys. 176, 2002): the pilot block is propagated exactly by e^{hA} and the phi-functions of
+hA (one augmented matrix exponential per parameter set, :func:`pilot_propagators`), and the
+other states follow classical RK4, to which ETDRK4 reduces where L = 0. N of the pilot
+rows is rank one (b times the drive), so each stage costs one right-hand side plus a few
+4x4 products. An implicit method would need a 34x34 Jacobian solve per step instead.
+
+Measured against solve_ivp Radau at rtol 1e-8 on the unreduced equations over 0.55 s of
+contact and ramp up (tests/sim/test_reference.py), the worst channel's RMS error as a share
+of its standard deviation is 2.9e-4 with one step per controller sample (2.0e-5 with 2,
+4.6e-6 with 4), 17 times inside the 0.5 % target; one step is the default (``substeps``
+in :mod:`lfwbatch.sim.run`). Integrating the pilot by an integrating factor (Lawson RK4)
+instead reaches only 5.6e-3 at one step: the phi-functions matter. Speed and the figures
+of the benchmark: docs/performance.md.
+
+Every parameter is a run-time array entry, so calibration never recompiles; the pilot
+propagators are recomputed (cached) when the pilot's parameters change. Blow-up (NaN, inf,
+pressures below absolute zero or above three times supply) stops the run and is reported
+with its time; the batch goes on with the next weld.
 """
 
 from __future__ import annotations
@@ -20,32 +49,29 @@ STATUS_OK = 0
 STATUS_NONFINITE = 1
 STATUS_PRESSURE_LOW = 2
 STATUS_PRESSURE_HIGH = 3
-STATUS_PILOT_LAYOUT = 4
 STATUS_TEXT = {
     STATUS_OK: "ok",
     STATUS_NONFINITE: "state became NaN or infinite",
     STATUS_PRESSURE_LOW: "a pressure fell below absolute zero",
     STATUS_PRESSURE_HIGH: "a pressure rose above three times the supply pressure",
-    STATUS_PILOT_LAYOUT: (
-        "the composition's pilot states do not follow lfwbatch.sim.valve.pilot at its "
-        "valve offsets (set the composition's valve_offsets)"
-    ),
 }
 
-#: Fast-math flags of the compiled loop: no 'nnan'/'ninf', so NaN and inf stay detectable.
-FASTMATH = frozenset({"contract", "arcp", "nsz", "afn", "reassoc"})
+#: Fast-math flags of the integrator's own arithmetic: no 'nnan'/'ninf', so NaN and inf
+#: stay detectable.
+FASTMATH = {"contract", "arcp", "nsz", "afn", "reassoc"}
 N_PILOT = 4
-SCHEME = "etdrk4"
+G, R1, R2, R3 = range(4)  # rows of the propagators' input vectors
 
 
 def valve_offsets(comp: Composition) -> np.ndarray:
-    """Offsets of the composition's servo-valve slices in its state vector (the thesis layout,
-    valve A then valve B, unless the composition carries ``valve_offsets``)."""
+    """Offsets of the composition's servo-valve slices in its state vector: the thesis layout
+    (valve A, valve B) unless the composition carries a ``valve_offsets`` attribute."""
     return np.asarray(getattr(comp, "valve_offsets", (VALVE_A, VALVE_B)), dtype=np.int64)
 
 
-def _phi_vectors(a: np.ndarray, b: np.ndarray, t: float) -> tuple[np.ndarray, np.ndarray]:
-    """(e^{tA}, [t*phi1(tA) b, t^2*phi2(tA) b, t^3*phi3(tA) b]) from one augmented exponential."""
+def _phi_columns(a: np.ndarray, b: np.ndarray, t: float) -> tuple[np.ndarray, np.ndarray]:
+    """(e^{tA}, rows t^k*phi_k(tA) b for k = 1..3) from one augmented exponential (Sidje 1998:
+    exp(t [[A, b, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1], [0, 0, 0, 0]]))."""
     n = a.shape[0]
     m = np.zeros((n + 3, n + 3))
     m[:n, :n] = a
@@ -57,37 +83,74 @@ def _phi_vectors(a: np.ndarray, b: np.ndarray, t: float) -> tuple[np.ndarray, np
 
 
 @lru_cache(maxsize=256)
-def _propagators(key: tuple[float, ...], h: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Exact-update matrices and input vectors of the pilot block for step ``h`` [s]."""
+def _propagators(key: tuple[float, ...], h: float) -> tuple[np.ndarray, np.ndarray]:
     p = np.zeros(P.N_PARAMS)
     p[list(PILOT_PARAMS)] = key
     a, b = pilot_matrix(p)
     b = b / b[PADE2]
-    e, c = _phi_vectors(a, b, h)
-    e2, c2 = _phi_vectors(a, b, 0.5 * h)
-    mats = np.stack([e2, e, a])
-    if SCHEME == "etdrk4":
-        # Cox & Matthews (2002): f1 = phi1-3phi2+4phi3, f2 = phi2-2phi3, f3 = -phi2+4phi3
-        g = c2[0]
-        r1 = c[0] - 3.0 * c[1] / h + 4.0 * c[2] / h**2
-        r2 = 2.0 * (c[1] / h - 2.0 * c[2] / h**2)
-        r3 = -c[1] / h + 4.0 * c[2] / h**2
-        vecs = np.stack([g, r1, r2, r3])
-    else:  # Lawson (integrating factor) RK4
-        vecs = np.stack([b, e2 @ b, e @ b, b])
-    return mats, vecs, b
+    e, c = _phi_columns(a, b, h)
+    e2, c2 = _phi_columns(a, b, 0.5 * h)
+    # ETDRK4 weights: h*f1 = h(phi1 - 3phi2 + 4phi3), 2h*f2 = 2h(phi2 - 2phi3),
+    # h*f3 = h(-phi2 + 4phi3), all of hA times b; g = (h/2) phi1(hA/2) b
+    r1 = c[0] - 3.0 * c[1] / h + 4.0 * c[2] / h**2
+    r2 = 2.0 * (c[1] / h - 2.0 * c[2] / h**2)
+    r3 = -c[1] / h + 4.0 * c[2] / h**2
+    return np.stack([e2, e, a]), np.stack([c2[0], r1, r2, r3])
 
 
-def pilot_propagators(p: np.ndarray, h: float):
-    """The pilot block's exact-update matrices for parameter vector ``p`` and step ``h`` [s]
-    (cached by the pilot parameters)."""
+def pilot_propagators(p: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray]:
+    """The pilot block's ETDRK4 operators for parameters ``p`` and step ``h`` [s]:
+    ``mats`` = (e^{hA/2}, e^{hA}, A) and ``vecs`` = (g, r1, r2, r3), the input vectors the
+    stage drives multiply. Cached by the pilot's parameters."""
     return _propagators(tuple(float(p[i]) for i in PILOT_PARAMS), float(h))
 
 
-def _fast(f):
-    """``f`` recompiled with :data:`FASTMATH` (a numba dispatcher), else ``f`` itself."""
-    py = getattr(f, "py_func", None)
-    return f if py is None else nb.njit(fastmath=set(FASTMATH))(py)
+def check_pilot_layout(
+    comp: Composition, p: np.ndarray, ep: np.ndarray, x0: np.ndarray, aux: np.ndarray
+) -> None:
+    """Check that ``comp``'s rates at its valve offsets are the pilot block A z + b*drive
+    (:func:`lfwbatch.sim.valve.pilot_matrix`), which the runner integrates exactly; ``aux``
+    is one row of the composition's per-sample inputs."""
+    a, b = pilot_matrix(p)
+    b = b / b[PADE2]
+    f0 = np.empty_like(x0)
+    fj = np.empty_like(x0)
+    comp.rhs(x0, 0.5, 0.0, 0.0, p[P.SUPPLY_PA], p, ep, aux, f0)
+    for o in valve_offsets(comp):
+        z = x0[o : o + N_PILOT]
+        lin = a @ z
+        drive = f0[o + PADE2] - lin[PADE2]
+        ok = np.allclose(f0[o : o + N_PILOT], lin + b * drive, rtol=1e-9, atol=1e-12)
+        for j in range(N_PILOT):
+            x = x0.copy()
+            x[o + j] += 1e-3
+            comp.rhs(x, 0.5, 0.0, 0.0, p[P.SUPPLY_PA], p, ep, aux, fj)
+            col = (fj[o : o + N_PILOT] - f0[o : o + N_PILOT]) / 1e-3
+            ok &= bool(np.all(np.abs(col - a[:, j]) <= 1e-6 * np.abs(a).max(axis=1)))
+        if not ok:
+            raise ValueError(
+                f"composition {comp.name!r}: the states at valve offset {o} do not follow "
+                "lfwbatch.sim.valve.pilot; give the composition a valve_offsets attribute"
+            )
+
+
+@nb.njit(cache=True, fastmath=FASTMATH)
+def _drive(k: np.ndarray, z: np.ndarray, o: int, a: np.ndarray) -> float:
+    """A valve's pilot input at a stage: its Pade state's rate minus that row of A z."""
+    acc = k[o + PADE2]
+    for i in range(N_PILOT):
+        acc -= a[PADE2, i] * z[o + i]
+    return acc
+
+
+@nb.njit(cache=True, fastmath=FASTMATH)
+def _affine(m: np.ndarray, z: np.ndarray, o: int, vec: np.ndarray, s: float, out: np.ndarray):
+    """out = m @ z[o:o+4] + vec*s."""
+    for r in range(N_PILOT):
+        acc = vec[r] * s
+        for i in range(N_PILOT):
+            acc += m[r, i] * z[o + i]
+        out[r] = acc
 
 
 @cache
@@ -95,129 +158,63 @@ def runner(comp: Composition):
     """Compile (once per composition) and return the run function for ``comp``.
 
     ``run(p, ep, x0, cmd, fz, mode, ps, aux, out_k, out_w, substeps)`` simulates
-    ``len(cmd)`` controller samples; inputs are per controller sample (position command [m],
-    forge force [N], control mode 0/1, supply pressure [Pa], and ``aux``, a 2-D array of
-    per-sample disturbance inputs whose columns the composition defines — none for the
-    thesis model; the synthetic plant's sensor and wiring faults); output row i blends samples
-    out_k[i] and out_k[i]+1 with weight out_w[i]. Returns (outputs, status, fail_time_s).
+    ``len(cmd)`` controller samples with ``substeps`` ETDRK4 steps each; inputs are per
+    controller sample (position command [m], forge force [N], control mode 0/1, supply
+    pressure [Pa], and ``aux``, a 2-D array of per-sample disturbance inputs whose columns
+    the composition defines — none for the thesis model; the synthetic plant's sensor and
+    wiring faults); output row i blends samples out_k[i] and out_k[i]+1 with weight out_w[i].
+    Returns (outputs, status, fail_time_s).
     """
-    rhs = _fast(comp.rhs)
-    feedback = _fast(comp.feedback)
-    measure = _fast(comp.measure)
+    rhs = comp.rhs
+    feedback = comp.feedback
+    measure = comp.measure
     pressure_states = comp.pressure_states
     vo = valve_offsets(comp)
-    nv = vo.shape[0]
-    etd = SCHEME == "etdrk4"
+    nv = len(vo)
 
-    @nb.njit(fastmath=set(FASTMATH))
-    def pilot_ok(x0, fz, ps, p, ep, aux, mats, b, dx, f0, tmp):
-        """Probe: the pilot rows are A z + b*drive at the valve offsets."""
-        a = mats[2]
-        rhs(x0, 0.5, fz, 0.0, ps, p, ep, aux, f0)
-        for v in range(nv):
-            o = vo[v]
-            drive = f0[o + PADE2]
-            for i in range(N_PILOT):
-                drive -= a[PADE2, i] * x0[o + i]
-            for r in range(N_PILOT):
-                lin = 0.0
-                for i in range(N_PILOT):
-                    lin += a[r, i] * x0[o + i]
-                if abs(f0[o + r] - lin - b[r] * drive) > 1e-9 * (abs(lin) + abs(b[r] * drive)) + 1e-12:
-                    return False
-            for j in range(N_PILOT):
-                for i in range(x0.shape[0]):
-                    tmp[i] = x0[i]
-                tmp[o + j] += 1e-3
-                rhs(tmp, 0.5, fz, 0.0, ps, p, ep, aux, dx)
-                for r in range(N_PILOT):
-                    col = (dx[o + r] - f0[o + r]) / 1e-3
-                    scale = 0.0
-                    for i in range(N_PILOT):
-                        scale = max(scale, abs(a[r, i]))
-                    if abs(col - a[r, j]) > 1e-6 * scale:
-                        return False
-        return True
-
-    @nb.njit(fastmath=set(FASTMATH), inline="always")
-    def drives(k, z, a, d, s):
-        """Pilot input of each valve at this stage: its Pade-state rate minus A z."""
-        for v in range(nv):
-            o = vo[v]
-            acc = k[o + PADE2]
-            for i in range(N_PILOT):
-                acc -= a[PADE2, i] * z[o + i]
-            d[v, s] = acc
-
-    @nb.njit(fastmath=set(FASTMATH), inline="always")
-    def matvec(m, x, o, out, v, extra_vec, extra_scale):
-        for r in range(N_PILOT):
-            acc = extra_vec[r] * extra_scale
-            for i in range(N_PILOT):
-                acc += m[r, i] * x[o + i]
-            out[v, r] = acc
-
-    @nb.njit(fastmath=set(FASTMATH))
-    def step(x, u, fz, x_max, ps, p, ep, aux, h, mats, vecs, k1, k2, k3, k4, tmp, d, za, zb):
+    @nb.njit(fastmath=FASTMATH)
+    def step(x, u, fz, x_max, ps, p, ep, aux, h, mats, vecs, k, tmp, d, za, zb):
+        """One ETDRK4 step of length h [s]; ``k`` (4 x n), ``tmp``, ``d``, ``za``, ``zb``
+        are work arrays."""
         n = x.shape[0]
         e2, e, a = mats[0], mats[1], mats[2]
+        k1, k2, k3, k4 = k[0], k[1], k[2], k[3]
         rhs(x, u, fz, x_max, ps, p, ep, aux, k1)
-        drives(k1, x, a, d, 0)
         for i in range(n):
             tmp[i] = x[i] + 0.5 * h * k1[i]
         for v in range(nv):
             o = vo[v]
-            if etd:
-                matvec(e2, x, o, za, v, vecs[0], d[v, 0])  # a = E2 z + g d1
-                matvec(e2, x, o, zb, v, vecs[0], 0.0)  # E2 z
-            else:
-                for r in range(N_PILOT):
-                    zb[v, r] = x[o + r] + 0.5 * h * vecs[0][r] * d[v, 0]
-                for r in range(N_PILOT):
-                    acc = 0.0
-                    for i in range(N_PILOT):
-                        acc += e2[r, i] * zb[v, i]
-                    za[v, r] = acc
-                matvec(e2, x, o, zb, v, vecs[0], 0.0)
+            d[v, 0] = _drive(k1, x, o, a)
+            _affine(e2, x, o, vecs[G], d[v, 0], za[v])  # a = e^{hA/2} z + g*d1
+            _affine(e2, x, o, vecs[G], 0.0, zb[v])  # e^{hA/2} z
             for r in range(N_PILOT):
                 tmp[o + r] = za[v, r]
         rhs(tmp, u, fz, x_max, ps, p, ep, aux, k2)
-        drives(k2, tmp, a, d, 1)
+        for v in range(nv):
+            d[v, 1] = _drive(k2, tmp, vo[v], a)
         for i in range(n):
             tmp[i] = x[i] + 0.5 * h * k2[i]
         for v in range(nv):
             o = vo[v]
             for r in range(N_PILOT):
-                gg = vecs[0][r] if etd else 0.5 * h * vecs[0][r]
-                tmp[o + r] = zb[v, r] + gg * d[v, 1]
+                tmp[o + r] = zb[v, r] + vecs[G, r] * d[v, 1]  # b = e^{hA/2} z + g*d2
         rhs(tmp, u, fz, x_max, ps, p, ep, aux, k3)
-        drives(k3, tmp, a, d, 2)
+        for v in range(nv):
+            d[v, 2] = _drive(k3, tmp, vo[v], a)
         for i in range(n):
             tmp[i] = x[i] + h * k3[i]
         for v in range(nv):
             o = vo[v]
+            _affine(e2, za[v], 0, vecs[G], 2.0 * d[v, 2] - d[v, 0], zb[v])  # c
             for r in range(N_PILOT):
-                if etd:
-                    acc = vecs[0][r] * (2.0 * d[v, 2] - d[v, 0])
-                    for i in range(N_PILOT):
-                        acc += e2[r, i] * za[v, i]
-                else:
-                    acc = h * vecs[1][r] * d[v, 2]
-                    for i in range(N_PILOT):
-                        acc += e[r, i] * x[o + i]
-                tmp[o + r] = acc
+                tmp[o + r] = zb[v, r]
         rhs(tmp, u, fz, x_max, ps, p, ep, aux, k4)
-        drives(k4, tmp, a, d, 3)
         for v in range(nv):
             o = vo[v]
+            d[v, 3] = _drive(k4, tmp, o, a)
+            _affine(e, x, o, vecs[R1], d[v, 0], za[v])
             for r in range(N_PILOT):
-                if etd:
-                    acc = vecs[1][r] * d[v, 0] + vecs[2][r] * (d[v, 1] + d[v, 2]) + vecs[3][r] * d[v, 3]
-                else:
-                    acc = h / 6.0 * (vecs[2][r] * d[v, 0] + 2.0 * vecs[1][r] * (d[v, 1] + d[v, 2]) + vecs[0][r] * d[v, 3])
-                for i in range(N_PILOT):
-                    acc += e[r, i] * x[o + i]
-                za[v, r] = acc
+                za[v, r] += vecs[R2, r] * (d[v, 1] + d[v, 2]) + vecs[R3, r] * d[v, 3]
         for i in range(n):
             x[i] += h / 6.0 * (k1[i] + 2.0 * (k2[i] + k3[i]) + k4[i])
         for v in range(nv):
@@ -225,15 +222,12 @@ def runner(comp: Composition):
             for r in range(N_PILOT):
                 x[o + r] = za[v, r]
 
-    @nb.njit(fastmath=set(FASTMATH))
-    def run_core(p, ep, x0, cmd, fz, mode, ps, aux, out_k, out_w, substeps, mats, vecs, b):
+    @nb.njit(fastmath=FASTMATH)
+    def run_core(p, ep, x0, cmd, fz, mode, ps, aux, out_k, out_w, substeps, mats, vecs):
         n = cmd.shape[0]
         n_states = x0.shape[0]
         x = x0.copy()
-        k1 = np.empty(n_states)
-        k2 = np.empty(n_states)
-        k3 = np.empty(n_states)
-        k4 = np.empty(n_states)
+        k = np.empty((4, n_states))
         tmp = np.empty(n_states)
         d = np.empty((nv, 4))
         za = np.empty((nv, N_PILOT))
@@ -241,8 +235,6 @@ def runner(comp: Composition):
         scratch = np.empty(n_states)
         row = np.empty(N_OUTPUTS)
         out = np.full((out_k.shape[0], N_OUTPUTS), np.nan)
-        if not pilot_ok(x0, fz[0], ps[0], p, ep, aux[0], mats, b, k1, k2, tmp):
-            return out, STATUS_PILOT_LAYOUT, 0.0
         fs = p[P.CTRL_RATE_HZ]
         h = 1.0 / fs / substeps
         cs = controller_initial(p)
@@ -251,42 +243,47 @@ def runner(comp: Composition):
         next_out = 0
         p_low = -p[P.ATM_PA]
         p_high = 3.0 * p[P.SUPPLY_PA]
-        for k in range(n):
-            pos, force = feedback(x, fz[k], cs[X_MAX], p, ep, aux[k])
-            u = control(k, cs, cmd_hist, pos_hist, cmd[k], mode[k], pos, force, p)
-            while next_out < out_k.shape[0] and out_k[next_out] <= k:
-                measure(x, u, fz[k], cs[X_MAX], ps[k], p, ep, aux[k], scratch, row)
-                if out_k[next_out] == k:
-                    for j in range(N_OUTPUTS):
-                        out[next_out, j] = row[j] * (1.0 - out_w[next_out])
+        for j in range(n):
+            pos, force = feedback(x, fz[j], cs[X_MAX], p, ep, aux[j])
+            u = control(j, cs, cmd_hist, pos_hist, cmd[j], mode[j], pos, force, p)
+            while next_out < out_k.shape[0] and out_k[next_out] <= j:
+                measure(x, u, fz[j], cs[X_MAX], ps[j], p, ep, aux[j], scratch, row)
+                if out_k[next_out] == j:
+                    for c in range(N_OUTPUTS):
+                        out[next_out, c] = row[c] * (1.0 - out_w[next_out])
                     if out_w[next_out] == 0.0:
                         next_out += 1
                     else:
                         break
                 else:  # second end of a blended output
-                    for j in range(N_OUTPUTS):
-                        out[next_out, j] += row[j] * out_w[next_out]
+                    for c in range(N_OUTPUTS):
+                        out[next_out, c] += row[c] * out_w[next_out]
                     next_out += 1
-            if k == n - 1:
+            if j == n - 1:
                 break
             for _ in range(substeps):
-                step(x, u, fz[k], cs[X_MAX], ps[k], p, ep, aux[k], h, mats, vecs,
-                     k1, k2, k3, k4, tmp, d, za, zb)  # fmt: skip
-            track(cs, feedback(x, fz[k], cs[X_MAX], p, ep, aux[k])[0], p)
-            total = 0.0
+                step(x, u, fz[j], cs[X_MAX], ps[j], p, ep, aux[j], h, mats, vecs, k, tmp, d, za, zb)
+            track(cs, feedback(x, fz[j], cs[X_MAX], p, ep, aux[j])[0], p)
+            total = 0.0  # NaN or inf in any state makes the sum non-finite
             for i in range(n_states):
                 total += x[i]
             if not np.isfinite(total):
-                return out, STATUS_NONFINITE, (k + 1) / fs
+                return out, STATUS_NONFINITE, (j + 1) / fs
             for i in pressure_states:
                 if x[i] < p_low:
-                    return out, STATUS_PRESSURE_LOW, (k + 1) / fs
+                    return out, STATUS_PRESSURE_LOW, (j + 1) / fs
                 if x[i] > p_high:
-                    return out, STATUS_PRESSURE_HIGH, (k + 1) / fs
+                    return out, STATUS_PRESSURE_HIGH, (j + 1) / fs
         return out, STATUS_OK, np.nan
 
+    checked: set[tuple[float, ...]] = set()
+
     def run(p, ep, x0, cmd, fz, mode, ps, aux, out_k, out_w, substeps):
-        mats, vecs, b = pilot_propagators(p, 1.0 / p[P.CTRL_RATE_HZ] / substeps)
-        return run_core(p, ep, x0, cmd, fz, mode, ps, aux, out_k, out_w, substeps, mats, vecs, b)
+        key = tuple(float(p[i]) for i in PILOT_PARAMS)
+        if key not in checked:
+            check_pilot_layout(comp, p, ep, x0, aux[0])
+            checked.add(key)
+        mats, vecs = pilot_propagators(p, 1.0 / p[P.CTRL_RATE_HZ] / substeps)
+        return run_core(p, ep, x0, cmd, fz, mode, ps, aux, out_k, out_w, substeps, mats, vecs)
 
     return run

@@ -21,7 +21,7 @@ from lfwbatch.sim.inputs import (
 from lfwbatch.sim.integrate import STATUS_OK, STATUS_TEXT, runner
 from lfwbatch.sim.model import OUTPUTS, THESIS_MODEL, Composition
 
-DEFAULT_SUBSTEPS = 2
+DEFAULT_SUBSTEPS = 1
 
 
 @dataclass(frozen=True, eq=False)

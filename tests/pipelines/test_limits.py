@@ -1,0 +1,90 @@
+"""`lfwbatch limits build/show/remove/rebuild` and `lfwbatch diagnose` on model recordings."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from lfwbatch.io.recording import write_weld
+from tests.cli.conftest import invoke
+from tests.modelwelds import model_weld, with_forging_oscillation, write_model_welds
+
+
+@pytest.fixture(scope="module")
+def database(tmp_path_factory):
+    root = tmp_path_factory.mktemp("limits")
+    write_model_welds(root / "train", 10, seed=1)
+    code, stdout, stderr = invoke(["limits", "build", root / "train", "--out", root / "db", "--json"])
+    assert code == 0, stderr
+    return root, json.loads(stdout)
+
+
+def test_build_accepts_healthy_welds_and_show_lists_them(database):
+    root, built = database
+    (comp,) = built["components"]
+    assert comp["component"] == "blisk-a" and comp["welds"] >= 8
+    code, stdout, _ = invoke(["limits", "show", root / "db", "--json"])
+    assert code == 0
+    assert json.loads(stdout)["components"]["blisk-a"]["welds"] == comp["welds"]
+
+
+def test_extending_does_not_count_a_weld_twice(database):
+    root, built = database
+    code, stdout, _ = invoke(["limits", "build", root / "train", "--out", root / "db", "--json"])
+    assert code == 0
+    (comp,) = json.loads(stdout)["components"]
+    assert comp["added"] == [] and comp["welds"] == built["components"][0]["welds"]
+
+
+def test_too_few_welds_is_refused_with_how_many_more(tmp_path):
+    write_model_welds(tmp_path / "few", 3, seed=2)
+    code, _, stderr = invoke(["limits", "build", tmp_path / "few", "--out", tmp_path / "db"])
+    assert code == 2
+    assert "8 are needed: add 5 more fault-free welds" in stderr
+
+
+def test_diagnose_healthy_and_faulty_welds(database, tmp_path):
+    root, _ = database
+    healthy = write_weld(model_weld(50, seed=3), tmp_path / "healthy.parquet")
+    faulty = write_weld(
+        with_forging_oscillation(model_weld(51, seed=3), 3000.0), tmp_path / "faulty.parquet"
+    )
+    code, stdout, _ = invoke(["diagnose", healthy, "--limits", root / "db", "--json"])
+    assert code == 0
+    (rec,) = [json.loads(line) for line in stdout.splitlines()]
+    assert rec["status"] == "healthy" and rec["fault_detected"] is False
+    code, stdout, _ = invoke(
+        ["diagnose", healthy, faulty, "--limits", root / "db", "--json",
+         "--report", tmp_path / "report.html"]
+    )  # fmt: skip
+    assert code == 1
+    recs = {r["weld_id"]: r for r in map(json.loads, stdout.splitlines())}
+    bad = recs[model_weld(51, seed=3).weld_id + "-f"]
+    assert bad["status"] == "fault" and "force_n" in bad["tripped"]
+    assert bad["first_trip_s"]["force_n"] > 0
+    assert set(bad) >= {"weld_id", "component", "status", "fault_detected", "fault_case",
+                        "diagnosis", "action", "tripped", "first_trip_s", "spike",
+                        "candidates"}  # fmt: skip
+    assert (tmp_path / "report.html").exists()
+
+
+def test_diagnose_of_an_unreadable_file_exits_2_and_says_why(database, tmp_path):
+    root, _ = database
+    (tmp_path / "bad.parquet").write_bytes(b"junk")
+    healthy = write_weld(model_weld(52, seed=3), tmp_path / "ok.parquet")
+    code, stdout, _ = invoke(["diagnose", healthy, tmp_path / "bad.parquet", "--limits",
+                              root / "db", "--json"])  # fmt: skip
+    assert code == 2
+    recs = [json.loads(line) for line in stdout.splitlines()]
+    failed = [r for r in recs if r["status"] == "failed"]
+    assert len(failed) == 1 and "bad.parquet" in failed[0]["error"]
+
+
+def test_remove_takes_a_weld_out(database):
+    root, built = database
+    weld_id = built["components"][0]["added"][0]
+    code, stdout, _ = invoke(["limits", "remove", root / "db", weld_id, "--component", "blisk-a"])
+    assert code == 0 and weld_id in stdout
+    code, stdout, _ = invoke(["limits", "show", root / "db", "--json"])
+    assert json.loads(stdout)["components"]["blisk-a"]["welds"] == built["components"][0]["welds"] - 1

@@ -1,0 +1,224 @@
+"""The fault report of ``lfwbatch diagnose``: content, escaping, failed welds, decimation,
+and the page in real headless Chromium.
+
+Diagnoses are real: limits learnt (tests/limits/synthetic.py, no simulator) from 8
+fault-free synthetic welds of 15 signals, then a faulty and a healthy weld diagnosed
+against them. Recording = model + residual, with a plausible model waveform per signal.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import re
+import time
+
+import numpy as np
+import pytest
+from test_report_validation import Page
+from validation_data import SIGNALS
+
+from lfwbatch.errors import LfwError
+from lfwbatch.limits import LimitSettings, build_limits, diagnose_residuals, open_limits, summarise
+from lfwbatch.report.browser import inspect_page
+from lfwbatch.report.diagnosis import WeldView, write_diagnosis_report
+from lfwbatch.report.figures import minmax_decimate
+from tests.limits import synthetic as sy
+
+SHEET, MODEL = "5" * 64, "m" * 64
+#: Signals the limits tests' generator lacks → the one whose residual recipe they borrow
+#: (from an independent draw of the same weld), so every weld has all 15 signals.
+BORROWED = {
+    "resonator_load_n": "force_n",
+    "resonator_p1_pa": "actuator_p1_pa",
+    "resonator_p2_pa": "actuator_p2_pa",
+    "resonator_x2_m": "resonator_x1_m",
+    "valve_a_spool_m": "stroke_m",
+    "valve_b_spool_m": "stroke_m",
+}
+N_SIGNALS = len(sy.SCALES) + len(BORROWED)
+SUPPLY_PA = 200e5
+
+
+def weld_15(rng: np.random.Generator, index: int):
+    """(time_s, phases, residuals) of one fault-free synthetic weld with 15 signals."""
+    t, phases, r = sy.weld(rng, index)
+    burn_off = phases["burn_off"][1] - phases["burn_off"][0]
+    _, _, other = sy.weld(rng, index, burn_off_s=burn_off)
+    r.update({name: other[source] for name, source in BORROWED.items()})
+    return t, phases, r
+
+
+def view(weld_id, t, phases, residuals, diagnosis, component="blisk-a") -> WeldView:
+    """The report's view of a weld: a model waveform per signal, recording = model + residual."""
+    ramp = np.clip((t - phases["ramp_up"][0]) / 0.3, 0, 1) * (t < phases["ramp_down"][1])
+    model, recording = {}, {}
+    for signal, r in residuals.items():
+        if signal == "supply_pressure_pa":
+            model[signal] = np.asarray(SUPPLY_PA)  # the sheet's constant
+            recording[signal] = SUPPLY_PA + r
+            continue
+        mean, amp = SIGNALS[signal]
+        model[signal] = mean + amp * ramp * np.sin(2 * np.pi * 50.0 * t)
+        recording[signal] = model[signal] + r
+    return WeldView(weld_id, component, f"/archive/{weld_id}.parquet", t, recording, model,
+                    diagnosis, dict(phases))  # fmt: skip
+
+
+@pytest.fixture(scope="module")
+def limits(tmp_path_factory):
+    settings = LimitSettings()
+    rng = np.random.default_rng(7)
+    welds = [sy.weld_residuals(*weld_15(rng, i), i) for i in range(8)]
+    path = tmp_path_factory.mktemp("limits") / "db"
+    build_limits(path, [summarise(w, settings) for w in welds], component="blisk-a",
+                 sheet_sha256=SHEET, model_sha256=MODEL)  # fmt: skip
+    return open_limits(path).component_limits("blisk-a", sheet_sha256=SHEET, model_sha256=MODEL)
+
+
+@pytest.fixture(scope="module")
+def views(limits):
+    """[fc2 fault, healthy, failed]."""
+    rng = np.random.default_rng(8)
+    t, phases, r = weld_15(rng, 100)
+    sy.fc2(t, phases, r)
+    fault = view("W-fc2", t, phases, r, diagnose_residuals(r, t, phases, limits))
+    t, phases, r = weld_15(rng, 101)
+    healthy = view("W-ok", t, phases, r, diagnose_residuals(r, t, phases, limits))
+    failed = WeldView("W-bad", "blisk-a", "/archive/W-bad.csv", np.array([]), {}, {}, None, {},
+                      error="W-bad.csv: column 'force_n' is missing; map it with --channels")  # fmt: skip
+    assert fault.diagnosis.fault_case == "fc2" and healthy.diagnosis.status == "healthy"
+    return [fault, healthy, failed]
+
+
+@pytest.fixture(scope="module")
+def report(tmp_path_factory, views):
+    path = tmp_path_factory.mktemp("diagnosis") / "faults.html"
+    start = time.perf_counter()
+    write_diagnosis_report(views, path)
+    return path, time.perf_counter() - start
+
+
+def test_contents_verdicts_and_trip_tables(report, views):
+    path, _ = report
+    html = path.read_text(encoding="utf-8")
+    page = Page(html)
+    assert page.rows == {"contents-table": 3, "trips-1": N_SIGNALS, "trips-2": N_SIGNALS}
+    assert len(page.imgs) == 2 * N_SIGNALS  # every signal of both diagnosed welds, none for the failed
+    assert all(i["src"].startswith("data:image/png;base64,") for i in page.imgs)
+    fault, healthy, failed = views
+    contents = html[html.index('id="contents-table"') : html.index("</table>")]
+    for w, status, headline in ((fault, "fault", "Fault found"), (healthy, "healthy", "Healthy"),
+                                (failed, "failed", "Not diagnosed")):  # fmt: skip
+        assert f'<span class="badge {status}">{headline}</span>' in contents
+    assert html.count('class="verdict fault"') == html.count('class="verdict healthy"') == 1
+    assert html.count('class="verdict failed"') == 1
+    # the operator's words (autoescaped: apostrophes etc. as entities)
+    for text in (fault.diagnosis.diagnosis, fault.diagnosis.action, healthy.diagnosis.action):
+        assert _escaped(text) in html
+    assert "W-bad.csv: column &#39;force_n&#39; is missing; map it with --channels" in html
+
+
+def test_tripped_signals_come_first_with_their_first_fault(report, views):
+    html = report[0].read_text(encoding="utf-8")
+    d = views[0].diagnosis
+    first = html[html.index('id="weld-1"') : html.index('id="weld-2"')]
+    table = first[first.index('id="trips-1"') : first.index("</table>")]
+    channels = re.findall(r"<td><code>([a-z0-9_]+)</code></td>", table)
+    assert channels[: len(d.tripped)] == list(d.tripped)
+    assert set(channels) == set(d.signals) and len(channels) == N_SIGNALS
+    force = table[table.index("force_n") :].split("</tr>")[0]
+    assert f"{d.first_trip_s['force_n']:.3f}" in force and "forging" in force
+    assert '<span class="over">yes</span> (level)' in force
+    # the per-signal sections follow the table's order; tripped ones drawn larger
+    sections = re.findall(r'<section class="signal( tripped)?" id="weld-1-sig-(\d+)">', first)
+    assert [bool(s) for s, _ in sections] == [True] * len(d.tripped) + [False] * (
+        N_SIGNALS - len(d.tripped)
+    )
+    widths = [int(i["width"]) for i in Page(first).imgs]
+    assert min(widths[: len(d.tripped)]) > max(widths[len(d.tripped) :])
+
+
+def test_report_renders_fast_and_small(report):
+    path, seconds = report
+    assert seconds < 10.0  # 30 signal figures; measured ≈ 3 s (2 shared cores)
+    assert path.stat().st_size < 3_000_000  # bytes
+
+
+def test_hostile_strings_are_escaped(tmp_path, views):
+    hostile = '<script>alert("id")</script> $5 $6'
+    d = views[0].diagnosis
+    one = {s: d.signals[s] for s in ("force_n", "position_m")}
+    small = dataclasses.replace(views[0], weld_id=hostile, component="<b>c</b>",
+                                source='"><img src=x onerror=alert(1)>',
+                                diagnosis=dataclasses.replace(d, signals=one))  # fmt: skip
+    failed = dataclasses.replace(views[2], weld_id="<i>w</i>", error="<script>bad()</script>")
+    html = write_diagnosis_report([small, failed], tmp_path / "x.html", title="<u>t</u>").read_text(
+        encoding="utf-8"
+    )
+    for raw in ("<script>alert", "<b>c</b>", "<img src=x", "<i>w</i>", "<script>bad", "<u>t</u>"):
+        assert raw not in html
+    assert "&lt;script&gt;alert(&#34;id&#34;)&lt;/script&gt; $5 $6" in html
+    assert "&lt;script&gt;bad()&lt;/script&gt;" in html
+    assert html.count("<script>") == 1  # only the report's own
+    page = Page(html)
+    assert len(page.imgs) == 2 and all(u.startswith(("data:", "#")) for u in page.urls)
+    assert not re.search(r'id="[^"]*[<>"$]', html)  # anchors never come from weld ids
+
+
+def test_bad_views_are_refused_and_nothing_written(tmp_path, views):
+    fault = views[0]
+    short = dataclasses.replace(fault, time_s=fault.time_s[:-1])
+    with pytest.raises(LfwError, match=r"weld 'W-fc2'.*time_s .* must be one 1-D array length"):
+        write_diagnosis_report([short], tmp_path / "a.html")
+    rec = {**fault.recording, "force_n": fault.recording["force_n"][:-3]}
+    with pytest.raises(LfwError, match=r"recording of force_n has shape \(\d+,\), expected"):
+        write_diagnosis_report([dataclasses.replace(fault, recording=rec)], tmp_path / "b.html")
+    with pytest.raises(LfwError, match="needs the error that stopped it"):
+        write_diagnosis_report([dataclasses.replace(views[2], error=None)], tmp_path / "c.html")
+    with pytest.raises(LfwError, match="at least one weld"):
+        write_diagnosis_report([], tmp_path / "d.html")
+    assert not list(tmp_path.iterdir())
+
+
+def test_overwrites_an_old_report_atomically(tmp_path, views):
+    target = tmp_path / "r.html"
+    target.write_text("old")
+    write_diagnosis_report([views[2]], target)
+    assert target.read_text(encoding="utf-8").rstrip().endswith("</html>")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["r.html"]
+
+
+def test_decimation_keeps_every_spike_and_extreme():
+    t = np.arange(100_000) / 2048.0
+    rng = np.random.default_rng(1)
+    y = rng.normal(0.0, 1.0, t.size)
+    y[54_321] = 50.0  # a one-sample spike
+    y[77_777] = -40.0
+    step = np.zeros(t.size)
+    step[12_345] = 1.0  # a one-sample trip
+    gap = y.copy()
+    gap[1000:3000] = np.nan
+    tt, (yy, ss, gg) = minmax_decimate(t, [y, step, gap], max_points=2000)
+    assert tt.size == yy.size <= 2000 and np.all(np.diff(tt) >= 0)
+    assert yy.max() == 50.0 and yy.min() == -40.0  # exact: samples are kept, not averaged
+    assert ss.max() == 1.0 and ss.sum() == 1.0
+    assert np.isnan(gg).any() and np.nanmax(gg) == 50.0
+    near = tt[np.argmax(yy)]
+    assert abs(near - t[54_321]) <= (t.size / 1000) / 2048.0  # within one bucket [s]
+    short_t, (short,) = minmax_decimate(t[:500], [y[:500]], max_points=2000)
+    np.testing.assert_array_equal(short, y[:500])  # short traces unchanged
+
+
+@pytest.mark.browser
+def test_report_renders_in_chromium(chromium, report):
+    page = inspect_page(report[0], width=1400, height=3000, chromium=chromium)
+    tables = {"contents-table": 3, "trips-1": N_SIGNALS, "trips-2": N_SIGNALS}
+    assert page.problems(tables=tables, images=2 * N_SIGNALS) == []
+    assert page.body_attributes["data-plots-decoded"] == str(2 * N_SIGNALS)
+    assert page.title == "lfwbatch fault diagnosis"
+
+
+def _escaped(text: str) -> str:
+    from markupsafe import escape
+
+    return str(escape(text))
