@@ -13,7 +13,7 @@ COMMANDS: tuple[tuple[str, str, str], ...] = (
     ("simulate", "command", "simulate"),
     ("validate", "command", "validate"),
     ("limits", "group", "limits"),
-    # ("diagnose", "command", "diagnose"),
+    ("diagnose", "command", "diagnose"),
 )
 
 

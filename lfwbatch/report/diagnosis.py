@@ -19,6 +19,7 @@ from pathlib import Path
 
 import numpy as np
 from matplotlib.axes import Axes
+from matplotlib.collections import PolyCollection
 from matplotlib.transforms import blended_transform_factory
 
 from lfwbatch.channels import PHASES
@@ -37,8 +38,11 @@ TRIPPED_SIZE = (11.0, 6.4)
 HEALTHY_SIZE = (8.0, 4.4)
 #: Extra height [in] of the spike detector's panel.
 SPIKE_PANEL_IN = 1.3
+#: Fixed margins [in]: left (tick labels, y label), right (legends), top (title, phase
+#: names), bottom (time axis). Fixed rather than constrained layout: twice as fast.
+MARGINS_IN = (0.85, 1.45, 0.55, 0.5)
 SPIKE = "#7b3294"
-_PHASE_SHADE = ("#eef1f6", "#ffffff")
+PHASE_SHADE = "#eceff4"
 
 #: How each status is put to the operator.
 HEADLINES = {
@@ -102,7 +106,7 @@ def _checked(v: WeldView) -> WeldView:
     if len(n) != 1 or np.shape(v.diagnosis.time_s) != n:
         raise LfwError(
             f"{where}: time_s {np.shape(v.time_s)} and the diagnosis's time base "
-            f"{np.shape(v.diagnosis.time_s)} must be one 1-D array length"
+            f"{np.shape(v.diagnosis.time_s)} must be 1-D arrays of one length"
         )
     for name, arrays in (("recording", v.recording), ("model", v.model)):
         for signal, values in arrays.items():
@@ -123,10 +127,15 @@ def _weld_context(k: int, v: WeldView) -> dict:
         "source": v.source,
         "status": v.status,
         "headline": HEADLINES[v.status],
+        "facts": _facts(v),
+        "error": v.error,
+        "tripped": [],
+        "rows": [],
+        "signals": [],
     }
     d = v.diagnosis
     if d is None:
-        return {**base, "error": v.error, "rows": [], "signals": [], "facts": _facts(v)}
+        return base
     order = _signal_order(d)
     rows, signals = [], []
     for i, signal in enumerate(order, start=1):
@@ -156,14 +165,12 @@ def _weld_context(k: int, v: WeldView) -> dict:
         "unmonitored": list(d.unmonitored),
         "rows": rows,
         "signals": signals,
-        "facts": _facts(v),
     }
 
 
 def _signal_order(d: Diagnosis) -> list[str]:
     """Tripped signals in order of their first trip, then the others in contract order."""
     first = [s for s in d.tripped if s in d.signals]
-    first += [s for s, det in d.signals.items() if det.tripped and s not in first]
     return first + [s for s in signal_order(list(d.signals)) if s not in first]
 
 
@@ -186,7 +193,7 @@ def _row(det: SignalDetection, anchor: str) -> dict:
 def _facts(v: WeldView) -> list[tuple[str, str]]:
     facts = [("component", v.component), ("source", v.source)]
     t = np.asarray(v.time_s, dtype=np.float64)
-    if t.ndim == 1 and t.size >= 2:
+    if t.ndim == 1 and t.size >= 2 and t[-1] > t[0]:
         facts.append(("duration", f"{t[-1] - t[0]:.2f} s"))
         facts.append(("samples", f"{t.size} at {(t.size - 1) / (t[-1] - t[0]):.0f} Hz"))
     return facts
@@ -196,57 +203,36 @@ def _facts(v: WeldView) -> list[tuple[str, str]]:
 def _signal_plot(v: WeldView, det: SignalDetection) -> fg.Plot:
     """The four panels (five with the spike detector) of one signal, on one time axis."""
     spike = det.spike_detected
+    signal = det.signal
     width, height = TRIPPED_SIZE if det.tripped else HEALTHY_SIZE
     ratios = [3.0, 3.0, 1.2, 1.2] + ([2.2] if spike else [])
+    height += SPIKE_PANEL_IN if spike else 0.0
     fig, axes = fg.new_figure(
-        width,
-        height + (SPIKE_PANEL_IN if spike else 0.0),
-        nrows=len(ratios),
-        sharex=True,
-        height_ratios=ratios,
+        width, height, nrows=len(ratios), sharex=True, height_ratios=ratios, layout=None
+    )
+    left, right, top, bottom = MARGINS_IN
+    fig.subplots_adjust(
+        left=left / width,
+        right=1.0 - right / width,
+        top=1.0 - top / height,
+        bottom=bottom / height,
+        hspace=0.2,
     )
     ax = axes[:, 0]
-    signal = det.signal
-    scale, unit = display_scale(signal)
     n = np.asarray(v.time_s).size
-    recorded = v.recording.get(signal)
-    modelled = v.model.get(signal)
     series = [det.residual, det.limit, det.trip, det.fault, det.spike_trip, det.spike_fault]
-    if spike:
-        series += [det.spike_value, det.spike_limit]
-    have_overlay = recorded is not None and modelled is not None
-    if have_overlay:
-        series += [np.broadcast_to(recorded, n), np.broadcast_to(modelled, n)]
+    series += [det.spike_value, det.spike_limit] if spike else []
+    overlay = signal in v.recording and signal in v.model
+    if overlay:
+        series += [np.broadcast_to(v.recording[signal], n), np.broadcast_to(v.model[signal], n)]
     t, thin = fg.minmax_decimate(v.time_s, series, MAX_POINTS)
-    residual, limit, trip, fault, s_trip, s_fault = thin[:6]
 
-    if have_overlay:
-        rec, mod = thin[-2:]
-        ax[0].plot(t, rec * scale, color=fg.RECORDING, linewidth=0.8, label="recording")
-        ax[0].plot(t, mod * scale, color=fg.MODEL, linewidth=0.8, linestyle="--", label="model")
-    else:
-        ax[0].text(0.5, 0.5, "recording or model not available", transform=ax[0].transAxes,
-                   ha="center", va="center", fontsize=9)
-    ax[0].set_ylabel(f"signal [{unit}]", fontsize=8)
-
-    ax[1].fill_between(t, -limit * scale, limit * scale, color=fg.LIMIT, alpha=0.18,
-                       linewidth=0, label="± limit")
-    ax[1].plot(t, limit * scale, color=fg.LIMIT, linewidth=0.7)
-    ax[1].plot(t, -limit * scale, color=fg.LIMIT, linewidth=0.7)
-    ax[1].plot(t, residual * scale, color="#222222", linewidth=0.6, label="residual")
-    ax[1].set_ylabel(f"residual [{unit}]", fontsize=8)
-
-    _step(ax[2], t, trip, s_trip, spike, "limit trip")
-    _step(ax[3], t, fault, s_fault, spike, "fault")
-
+    _signal_panel(ax[0], t, thin[-2:] if overlay else None, signal)
+    _residual_panel(ax[1], t, thin[0], thin[1], signal)
+    _step(ax[2], t, thin[2], thin[4], spike, "limit trip")
+    _step(ax[3], t, thin[3], thin[5], spike, "fault")
     if spike:
-        value, s_limit = thin[6:8]
-        ax[4].fill_between(t, 0, s_limit * scale, color=SPIKE, alpha=0.15, linewidth=0,
-                           label="spike limit")
-        ax[4].plot(t, value * scale, color=SPIKE, linewidth=0.6, label="spike detector")
-        ax[4].set_ylabel(f"[{unit}/s]" if unit not in ("–", "") else "[1/s]", fontsize=8)
-        ax[4].set_ylim(bottom=0.0)
-
+        _spike_panel(ax[4], t, thin[6], thin[7], signal)
     for a in ax:
         _shade_phases(a, v.phases)
         if det.first_trip_s is not None:
@@ -257,7 +243,8 @@ def _signal_plot(v: WeldView, det: SignalDetection) -> fg.Plot:
     for a in ax[:2].tolist() + ([ax[4]] if spike else []):
         a.legend(loc="upper left", bbox_to_anchor=(1.0, 1.0), fontsize=7, frameon=False)
     ax[-1].set_xlabel("time [s]", fontsize=9)
-    ax[-1].set_xlim(float(t[0]), float(t[-1]))
+    if t.size >= 2 and t[-1] > t[0]:
+        ax[-1].set_xlim(float(t[0]), float(t[-1]))
     state = "FAULT" if det.tripped else "within limits"
     fig.suptitle(
         fg.mpl_text(f"{signal_label(signal)} ({signal}): {state}, weld {v.weld_id}", 110),
@@ -274,8 +261,53 @@ def _signal_plot(v: WeldView, det: SignalDetection) -> fg.Plot:
     return fg.embed(fig, alt)
 
 
-def _step(ax: Axes, t: np.ndarray, level: np.ndarray, spike: np.ndarray, show_spike: bool,
-          name: str) -> None:
+def _signal_panel(ax: Axes, t: np.ndarray, pair: list[np.ndarray] | None, signal: str) -> None:
+    """Panel 1: recording vs model [display unit]."""
+    if pair is not None:
+        fg.overlay(ax, t, pair[0], pair[1], signal)
+        ax.set_xlabel("")
+    else:
+        ax.text(
+            0.5,
+            0.5,
+            "recording or model not available",
+            transform=ax.transAxes,
+            ha="center",
+            va="center",
+            fontsize=9,
+        )
+    ax.set_ylabel(f"signal [{display_scale(signal)[1]}]", fontsize=8)
+
+
+def _residual_panel(
+    ax: Axes, t: np.ndarray, residual: np.ndarray, limit: np.ndarray, signal: str
+) -> None:
+    """Panel 2: the residual within ± its limit [display unit]."""
+    scale, unit = display_scale(signal)
+    ax.fill_between(
+        t, -limit * scale, limit * scale, color=fg.LIMIT, alpha=0.18, linewidth=0, label="± limit"
+    )
+    ax.plot(t, limit * scale, color=fg.LIMIT, linewidth=0.7)
+    ax.plot(t, -limit * scale, color=fg.LIMIT, linewidth=0.7)
+    ax.plot(t, residual * scale, color="#222222", linewidth=0.6, label="residual")
+    ax.set_ylabel(f"residual [{unit}]", fontsize=8)
+
+
+def _spike_panel(
+    ax: Axes, t: np.ndarray, value: np.ndarray, limit: np.ndarray, signal: str
+) -> None:
+    """Panel 5: the spike detector's signal under its own limit [display unit / s]."""
+    scale, unit = display_scale(signal)
+    ax.fill_between(t, 0, limit * scale, color=SPIKE, alpha=0.15, linewidth=0, label="spike limit")
+    ax.plot(t, value * scale, color=SPIKE, linewidth=0.6, label="spike detector")
+    per_s = f"{unit}/s" if unit not in ("–", "") else "1/s"
+    ax.set_ylabel(f"spike detector [{per_s}]", fontsize=8)
+    ax.set_ylim(bottom=0.0)
+
+
+def _step(
+    ax: Axes, t: np.ndarray, level: np.ndarray, spike: np.ndarray, show_spike: bool, name: str
+) -> None:
     """A 0/1 panel: the level detector filled, the spike detector as a line."""
     ax.fill_between(t, 0, level, color=fg.ALARM, alpha=0.55, linewidth=0, label=f"{name} (level)")
     ax.plot(t, level, color=fg.ALARM, linewidth=0.6)
@@ -292,9 +324,20 @@ def _phase_spans(phases: dict[str, tuple[float, float]]) -> list[tuple[str, floa
 
 
 def _shade_phases(ax: Axes, phases: dict[str, tuple[float, float]]) -> None:
-    for i, (_, lo, hi) in enumerate(_phase_spans(phases)):
-        ax.axvspan(lo, hi, color=_PHASE_SHADE[i % 2], linewidth=0, zorder=0)
-        ax.axvline(lo, color="#aab2bd", linewidth=0.5, zorder=0.5)
+    """Every other phase shaded and each boundary drawn, as two artists (fast to draw)."""
+    spans = _phase_spans(phases)
+    if not spans:
+        return
+    where = blended_transform_factory(ax.transData, ax.transAxes)
+    shaded = [[(lo, 0), (hi, 0), (hi, 1), (lo, 1)] for _, lo, hi in spans[1::2]]
+    ax.add_collection(
+        PolyCollection(
+            shaded, facecolors=PHASE_SHADE, edgecolors="none", transform=where, zorder=0
+        ),
+        autolim=False,
+    )
+    edges = [lo for _, lo, _ in spans[1:]]
+    ax.vlines(edges, 0, 1, colors="#aab2bd", linewidth=0.5, transform=where, zorder=0.5)
 
 
 def _label_phases(ax: Axes, phases: dict[str, tuple[float, float]]) -> None:
@@ -309,5 +352,13 @@ def _label_phases(ax: Axes, phases: dict[str, tuple[float, float]]) -> None:
         text = name.replace("_", " ")
         if (hi - lo) / max(t1 - t0, 1e-12) * width_px < 5.5 * len(text):
             continue
-        ax.text((lo + hi) / 2, 1.02, text, transform=where, ha="center", va="bottom",
-                fontsize=7, color="#5b6573")
+        ax.text(
+            (lo + hi) / 2,
+            1.02,
+            text,
+            transform=where,
+            ha="center",
+            va="bottom",
+            fontsize=7,
+            color="#5b6573",
+        )

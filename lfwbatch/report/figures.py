@@ -56,13 +56,13 @@ def new_figure(
     ncols: int = 1,
     sharex: bool = False,
     height_ratios: list[float] | None = None,
+    layout: str | None = "constrained",
 ) -> tuple[Figure, np.ndarray]:
     """A figure with a grid of styled axes (always returned as a 2-D array);
-    ``height_ratios`` gives the rows' relative heights (equal by default)."""
-    fig = Figure(figsize=(width_in, height_in), dpi=DPI, layout="constrained", facecolor="white")
-    axes = fig.subplots(
-        nrows, ncols, sharex=sharex, squeeze=False, height_ratios=height_ratios
-    )
+    ``height_ratios`` gives the rows' relative heights (equal by default), ``layout`` the
+    matplotlib layout engine (None: fixed margins set by the caller, much faster to draw)."""
+    fig = Figure(figsize=(width_in, height_in), dpi=DPI, layout=layout, facecolor="white")
+    axes = fig.subplots(nrows, ncols, sharex=sharex, squeeze=False, height_ratios=height_ratios)
     for ax in axes.flat:
         style_axes(ax)
     return fig, axes

@@ -15,8 +15,8 @@ from lfwbatch.sim.pid import load_control, position_pid
 from lfwbatch.sim.weld import track_amplitude
 
 # controller state vector entries
-W0, W1, INTEG, E_PREV, LOAD_INTEG, DRIVE, MODE, X_OLD, CLIMBING, X_MAX = range(10)
-N_CONTROLLER = 10
+W0, W1, INTEG, E_PREV, LOAD_INTEG, DRIVE, MODE, X_OLD, CLIMBING, PEAK, X_MAX = range(11)
+N_CONTROLLER = 11
 HISTORY = 1024  # ring-buffer length for the APC's quarter-period delay [samples]
 
 
@@ -66,7 +66,7 @@ def control(
 @nb.njit(cache=True)
 def track(cs: np.ndarray, pos: float, p: np.ndarray) -> None:
     """Update the weld model's displacement-amplitude tracker after a sample (Appendix 1)."""
-    cs[X_OLD], climbing, cs[X_MAX] = track_amplitude(
-        pos, cs[X_OLD], cs[CLIMBING] > 0.5, cs[X_MAX], p[P.AMP_TRACKER_M]
+    cs[X_OLD], climbing, cs[PEAK], cs[X_MAX] = track_amplitude(
+        pos, cs[X_OLD], cs[CLIMBING] > 0.5, cs[PEAK], cs[X_MAX], p[P.AMP_TRACKER_M]
     )
     cs[CLIMBING] = 1.0 if climbing else 0.0

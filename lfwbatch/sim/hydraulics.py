@@ -29,30 +29,38 @@ def four_way_flows(
 
     ``opening`` is the normalised spool position in [-1, 1]; positive connects supply to
     port 1 and port 2 to return, negative the reverse. ``kv`` [m^3/s/Pa^0.5] per land.
+    Each land is ``kv*opening*signed_sqrt(drop)``; the two lands share one division.
     """
     if opening >= 0.0:
-        q1 = kv * opening * signed_sqrt(ps - p1, dp_reg)
-        q2 = kv * opening * signed_sqrt(p2 - pr, dp_reg)
+        d1 = ps - p1
+        d2 = p2 - pr
     else:
-        q1 = kv * opening * signed_sqrt(p1 - pr, dp_reg)
-        q2 = kv * opening * signed_sqrt(ps - p2, dp_reg)
-    return q1, q2
+        d1 = p1 - pr
+        d2 = ps - p2
+    r1 = math.sqrt(math.sqrt(d1 * d1 + dp_reg * dp_reg))
+    r2 = math.sqrt(math.sqrt(d2 * d2 + dp_reg * dp_reg))
+    g = kv * opening / (r1 * r2)
+    return g * d1 * r2, g * d2 * r1
+
+
+@nb.njit(cache=True, inline="always")
+def effective_bulk(bulk: float, pressure: float, cav_abs: float, atm: float) -> float:
+    """Bulk modulus [Pa] of oil at gauge ``pressure``: ``bulk``, falling linearly with absolute
+    pressure below the absolute cavitation pressure ``cav_abs`` (to 1 % at zero), the sheet's
+    numerical guard; normal welds never reach it."""
+    p_abs = pressure + atm
+    if p_abs < cav_abs:
+        return bulk * max(p_abs / cav_abs, 0.01)
+    return bulk
 
 
 @nb.njit(cache=True, inline="always")
 def chamber_rate(
     bulk: float, volume: float, net_inflow: float, pressure: float, cav_abs: float, atm: float
 ) -> float:
-    """dP/dt of a trapped volume [Pa/s] (eqs 12-15, 22-25, 33-36, 40): B/V * net inflow.
-
-    Below the absolute cavitation pressure ``cav_abs`` the effective bulk modulus falls
-    linearly with absolute pressure (to 1 % at zero), the sheet's numerical guard; normal
-    welds never reach it.
-    """
-    p_abs = pressure + atm
-    if p_abs < cav_abs:
-        bulk = bulk * max(p_abs / cav_abs, 0.01)
-    return bulk / volume * net_inflow
+    """dP/dt of a trapped volume [Pa/s] (eqs 12-15, 22-25, 33-36, 40): B/V * net inflow, with
+    the cavitation guard of :func:`effective_bulk`."""
+    return effective_bulk(bulk, pressure, cav_abs, atm) / volume * net_inflow
 
 
 @nb.njit(cache=True, inline="always")

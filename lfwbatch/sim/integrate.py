@@ -34,6 +34,8 @@ with its time; the batch goes on with the next weld.
 
 from __future__ import annotations
 
+import hashlib
+import types
 from functools import cache, lru_cache
 
 import numba as nb
@@ -56,9 +58,13 @@ STATUS_TEXT = {
     STATUS_PRESSURE_HIGH: "a pressure rose above three times the supply pressure",
 }
 
-#: Fast-math flags of the integrator's own arithmetic: no 'nnan'/'ninf', so NaN and inf
-#: stay detectable.
+#: Compile options of everything in the loop: fast-math without 'nnan'/'ninf' (NaN and inf
+#: stay detectable), and numpy's error model (a division by zero gives inf, caught as a
+#: blow-up, instead of raising; the raise paths also keep numba's reference counting alive,
+#: which doubled the cost of the right-hand side).
 FASTMATH = {"contract", "arcp", "nsz", "afn", "reassoc"}
+LOOP_OPTIONS = {"fastmath": FASTMATH, "error_model": "numpy"}
+_SUFFIX = "__loop_" + hashlib.sha256(f"{sorted(FASTMATH)}|numpy".encode()).hexdigest()[:8]
 N_PILOT = 4
 G, R1, R2, R3 = range(4)  # rows of the propagators' input vectors
 
@@ -134,7 +140,35 @@ def check_pilot_layout(
             )
 
 
-@nb.njit(cache=True, fastmath=FASTMATH)
+def loop_compiled(f, _memo: dict | None = None):
+    """The numba function ``f`` compiled again with :data:`LOOP_OPTIONS`, and so every
+    non-inlined numba function it calls (inlined ones take the caller's options).
+
+    The copy is cached on disk beside the original under a name carrying the options (numba's
+    cache key does not include them). Anything else is returned unchanged.
+    """
+    memo = {} if _memo is None else _memo
+    py = getattr(f, "py_func", None)
+    if py is None:
+        return f
+    if id(f) in memo:
+        return memo[id(f)]
+    globs = dict(py.__globals__)
+    for name in py.__code__.co_names:
+        g = globs.get(name)
+        if hasattr(g, "py_func") and g.targetoptions.get("inline", "never") == "never":
+            globs[name] = loop_compiled(g, memo)
+    copy = types.FunctionType(py.__code__, globs, py.__name__, py.__defaults__, py.__closure__)
+    copy.__qualname__ = py.__qualname__ + _SUFFIX
+    copy.__module__ = py.__module__
+    copy.__doc__ = py.__doc__
+    options = {k: v for k, v in f.targetoptions.items() if k in ("inline", "boundscheck")}
+    cached = type(getattr(f, "_cache", None)).__name__ not in ("NullCache", "NoneType")
+    memo[id(f)] = nb.njit(cache=cached, **options, **LOOP_OPTIONS)(copy)
+    return memo[id(f)]
+
+
+@nb.njit(cache=True, **LOOP_OPTIONS)
 def _drive(k: np.ndarray, z: np.ndarray, o: int, a: np.ndarray) -> float:
     """A valve's pilot input at a stage: its Pade state's rate minus that row of A z."""
     acc = k[o + PADE2]
@@ -143,7 +177,7 @@ def _drive(k: np.ndarray, z: np.ndarray, o: int, a: np.ndarray) -> float:
     return acc
 
 
-@nb.njit(cache=True, fastmath=FASTMATH)
+@nb.njit(cache=True, **LOOP_OPTIONS)
 def _affine(m: np.ndarray, z: np.ndarray, o: int, vec: np.ndarray, s: float, out: np.ndarray):
     """out = m @ z[o:o+4] + vec*s."""
     for r in range(N_PILOT):
@@ -165,14 +199,16 @@ def runner(comp: Composition):
     wiring faults); output row i blends samples out_k[i] and out_k[i]+1 with weight out_w[i].
     Returns (outputs, status, fail_time_s).
     """
-    rhs = comp.rhs
-    feedback = comp.feedback
-    measure = comp.measure
+    rhs = loop_compiled(comp.rhs)
+    feedback = loop_compiled(comp.feedback)
+    measure = loop_compiled(comp.measure)
+    control_ = loop_compiled(control)
+    track_ = loop_compiled(track)
     pressure_states = comp.pressure_states
     vo = valve_offsets(comp)
     nv = len(vo)
 
-    @nb.njit(fastmath=FASTMATH)
+    @nb.njit(**LOOP_OPTIONS)
     def step(x, u, fz, x_max, ps, p, ep, aux, h, mats, vecs, k, tmp, d, za, zb):
         """One ETDRK4 step of length h [s]; ``k`` (4 x n), ``tmp``, ``d``, ``za``, ``zb``
         are work arrays."""
@@ -222,7 +258,7 @@ def runner(comp: Composition):
             for r in range(N_PILOT):
                 x[o + r] = za[v, r]
 
-    @nb.njit(fastmath=FASTMATH)
+    @nb.njit(**LOOP_OPTIONS)
     def run_core(p, ep, x0, cmd, fz, mode, ps, aux, out_k, out_w, substeps, mats, vecs):
         n = cmd.shape[0]
         n_states = x0.shape[0]
@@ -245,7 +281,7 @@ def runner(comp: Composition):
         p_high = 3.0 * p[P.SUPPLY_PA]
         for j in range(n):
             pos, force = feedback(x, fz[j], cs[X_MAX], p, ep, aux[j])
-            u = control(j, cs, cmd_hist, pos_hist, cmd[j], mode[j], pos, force, p)
+            u = control_(j, cs, cmd_hist, pos_hist, cmd[j], mode[j], pos, force, p)
             while next_out < out_k.shape[0] and out_k[next_out] <= j:
                 measure(x, u, fz[j], cs[X_MAX], ps[j], p, ep, aux[j], scratch, row)
                 if out_k[next_out] == j:
@@ -263,7 +299,7 @@ def runner(comp: Composition):
                 break
             for _ in range(substeps):
                 step(x, u, fz[j], cs[X_MAX], ps[j], p, ep, aux[j], h, mats, vecs, k, tmp, d, za, zb)
-            track(cs, feedback(x, fz[j], cs[X_MAX], p, ep, aux[j])[0], p)
+            track_(cs, feedback(x, fz[j], cs[X_MAX], p, ep, aux[j])[0], p)
             total = 0.0  # NaN or inf in any state makes the sum non-finite
             for i in range(n_states):
                 total += x[i]

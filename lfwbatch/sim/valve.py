@@ -12,7 +12,7 @@ import numba as nb
 import numpy as np
 
 from lfwbatch.sim import params as P
-from lfwbatch.sim.hydraulics import chamber_rate, clip, end_stop_force, four_way_flows
+from lfwbatch.sim.hydraulics import clip, effective_bulk, end_stop_force, four_way_flows
 
 PADE1, PADE2, XS, VS, X3, V3, P31, P32, X4, V4, P41, P42 = range(12)
 N_VALVE = 12
@@ -25,9 +25,8 @@ def pilot(z1: float, z2: float, xs: float, vs: float, drive: float, p: np.ndarra
 
     Returns (dz1, dz2, dxs, dvs).
     """
-    d = p[P.PILOT_DELAY_S]
-    a1 = 6.0 / d
-    a0 = 12.0 / (d * d)
+    a1 = 6.0 / p[P.PILOT_DELAY_S]
+    a0 = a1 * a1 / 3.0  # 12/D^2
     delayed = drive - 2.0 * a1 * z2  # Pade: (s^2 - a1 s + a0)/(s^2 + a1 s + a0)
     wn = p[P.PILOT_WN]
     dvs = wn * wn * (delayed - xs) - 2.0 * p[P.PILOT_ZETA] * wn * vs
@@ -83,13 +82,19 @@ def spool_stage(
     """A hydraulically driven spool with two end chambers, eqs (12)-(16) / (22)-(26).
 
     ``q_in1`` flows into end chamber 1, ``q_out2`` out of end chamber 2 [m^3/s]. Chamber 1
-    grows with +x. Returns (dx, dv, dpc1, dpc2).
+    grows with +x. The chambers' B/V (eqs 12-15 as :func:`~lfwbatch.sim.hydraulics.chamber_rate`)
+    and the acceleration share one division. Returns (dx, dv, dpc1, dpc2).
     """
     leakage = leak * (pc1 - pc2)
-    dpc1 = chamber_rate(bulk, v_half + area * x, q_in1 - area * v - leakage, pc1, cav_abs, atm)
-    dpc2 = chamber_rate(bulk, v_half - area * x, -q_out2 + area * v + leakage, pc2, cav_abs, atm)
+    v1 = v_half + area * x
+    v2 = v_half - area * x
+    inv = 1.0 / (v1 * v2 * mass)
+    b1 = effective_bulk(bulk, pc1, cav_abs, atm) * mass * inv  # B/V1
+    b2 = effective_bulk(bulk, pc2, cav_abs, atm) * mass * inv  # B/V2
+    dpc1 = b1 * v2 * (q_in1 - area * v - leakage)
+    dpc2 = b2 * v1 * (-q_out2 + area * v + leakage)
     force = (pc1 - pc2) * area - visc * v + end_stop_force(x, v, half_stroke, stop_k, stop_c)
-    return v, force / mass, dpc1, dpc2
+    return v, force * (v1 * v2 * inv), dpc1, dpc2
 
 
 @nb.njit(cache=True, inline="always")
@@ -112,9 +117,12 @@ def valve_rates(
     atm = p[P.ATM_PA]
     s3 = p[P.S3_M]
     s4 = p[P.S4_M]
+    inv34 = 1.0 / (s3 * s4)
+    x3 = x[o + X3] * s4 * inv34  # normalised spool positions x/S
+    x4 = x[o + X4] * s3 * inv34
     # analog loops: 4th-stage position loop -> 3rd-stage demand -> 3rd-stage loop -> pilot drive
     demand3 = clip(p[P.KP4_1_M] * (servo_drive * s4 - p[P.LVDT4] * x[o + X4]), 1.0)
-    drive = clip(p[P.KP3] * (demand3 - x[o + X3] / s3), 1.0)
+    drive = clip(p[P.KP3] * (demand3 - x3), 1.0)
     dx[o + PADE1], dx[o + PADE2], dx[o + XS], dx[o + VS] = pilot(
         x[o + PADE1], x[o + PADE2], x[o + XS], x[o + VS], drive, p
     )
@@ -141,7 +149,7 @@ def valve_rates(
         atm,
     )
     qt1, qt2 = four_way_flows(
-        p[P.KV3], clip(x[o + X3] / s3, 1.0), x[o + P41], x[o + P42], ps, pr, reg
+        p[P.KV3], clip(x3, 1.0), x[o + P41], x[o + P42], ps, pr, reg
     )
     dx[o + X4], dx[o + V4], dx[o + P41], dx[o + P42] = spool_stage(
         qt1,
@@ -162,7 +170,7 @@ def valve_rates(
         cav,
         atm,
     )
-    return four_way_flows(p[P.KV4], clip(x[o + X4] / s4, 1.0), p1, p2, ps, pr, reg)
+    return four_way_flows(p[P.KV4], clip(x4, 1.0), p1, p2, ps, pr, reg)
 
 
 def valve_initial(p: np.ndarray) -> np.ndarray:

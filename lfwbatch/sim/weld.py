@@ -42,16 +42,27 @@ def external_load(
 
 @nb.njit(cache=True)
 def track_amplitude(
-    x: float, x_old: float, climbing: bool, x_max: float, threshold: float
-) -> tuple[float, bool, float]:
+    x: float, x_old: float, climbing: bool, peak: float, x_max: float, threshold: float
+) -> tuple[float, bool, float, float]:
     """Appendix 1's displacement-amplitude tracker with hysteresis ``threshold`` [m].
 
-    Returns the new (x_old, climbing, x_max): x_max is the last positive peak seen.
+    Returns the new (x_old, climbing, peak, x_max); x_max is the last positive peak.
+
+    Departure from Appendix 1: ``weldfric`` stores x_old, which only moves in steps of at
+    least the threshold, so its x_max lies anywhere up to 0.05 mm below the true peak. Two
+    runs that differ by a few newtons of forge force then pick x_max a whole step apart;
+    v1 and mu jump by about 3 % and F_weld by about 2 kN for one cycle, a residual that is
+    numerical, not physical. Here the hysteresis still decides when a peak has passed, but
+    x_max takes the true running maximum of the climb.
     """
     if x >= x_old + threshold:
-        return x, True, x_max
+        if not climbing:
+            peak = x
+        return x, True, max(peak, x), x_max
+    if climbing:
+        peak = max(peak, x)
     if x < x_old - threshold:
         if climbing:
-            return x, False, x_old
-        return x, False, x_max
-    return x_old, climbing, x_max
+            return x, False, peak, peak
+        return x, False, peak, x_max
+    return x_old, climbing, peak, x_max

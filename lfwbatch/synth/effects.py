@@ -103,6 +103,18 @@ def base_vector(machine: Machine) -> np.ndarray:
     return ep
 
 
+#: Entries that several sources (machine spread, effects, faults, wear) add up; the others
+#: are set by the last source.
+ADDITIVE = frozenset({"lap_a", "lap_b", "flow_gain_a", "flow_gain_b"})
+
+
+def merge(values: dict[str, float], more: Mapping[str, float]) -> dict[str, float]:
+    """Merge ``more`` into ``values`` in place (:data:`ADDITIVE` entries add up); returns it."""
+    for key, value in more.items():
+        values[key] = values.get(key, 0.0) + value if key in ADDITIVE else value
+    return values
+
+
 def with_values(ep: np.ndarray, values: Mapping[str, float]) -> np.ndarray:
     """A copy of ``ep`` with entries replaced by name; an unknown name is an error."""
     out = ep.copy()

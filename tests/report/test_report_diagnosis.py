@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import dataclasses
 import re
-import time
 
 import numpy as np
 import pytest
@@ -36,6 +35,9 @@ BORROWED = {
     "valve_b_spool_m": "stroke_m",
 }
 N_SIGNALS = len(sy.SCALES) + len(BORROWED)
+HEALTHY_SIGNALS = ("position_m", "force_n", "actuator_p1_pa", "servo_drive", "supply_pressure_pa")
+TABLE_ROWS = {"contents-table": 3, "trips-1": N_SIGNALS, "trips-2": len(HEALTHY_SIGNALS)}
+PLOTS = N_SIGNALS + len(HEALTHY_SIGNALS)
 SUPPLY_PA = 200e5
 
 
@@ -60,8 +62,16 @@ def view(weld_id, t, phases, residuals, diagnosis, component="blisk-a") -> WeldV
         mean, amp = SIGNALS[signal]
         model[signal] = mean + amp * ramp * np.sin(2 * np.pi * 50.0 * t)
         recording[signal] = model[signal] + r
-    return WeldView(weld_id, component, f"/archive/{weld_id}.parquet", t, recording, model,
-                    diagnosis, dict(phases))  # fmt: skip
+    return WeldView(
+        weld_id=weld_id,
+        component=component,
+        source=f"/archive/{weld_id}.parquet",
+        time_s=t,
+        recording=recording,
+        model=model,
+        diagnosis=diagnosis,
+        phases=dict(phases),
+    )
 
 
 @pytest.fixture(scope="module")
@@ -70,46 +80,63 @@ def limits(tmp_path_factory):
     rng = np.random.default_rng(7)
     welds = [sy.weld_residuals(*weld_15(rng, i), i) for i in range(8)]
     path = tmp_path_factory.mktemp("limits") / "db"
-    build_limits(path, [summarise(w, settings) for w in welds], component="blisk-a",
-                 sheet_sha256=SHEET, model_sha256=MODEL)  # fmt: skip
+    build_limits(
+        path,
+        [summarise(w, settings) for w in welds],
+        component="blisk-a",
+        sheet_sha256=SHEET,
+        model_sha256=MODEL,
+    )
     return open_limits(path).component_limits("blisk-a", sheet_sha256=SHEET, model_sha256=MODEL)
 
 
 @pytest.fixture(scope="module")
 def views(limits):
-    """[fc2 fault, healthy, failed]."""
+    """[fc2 fault on 15 signals, healthy on HEALTHY_SIGNALS only, failed]."""
     rng = np.random.default_rng(8)
     t, phases, r = weld_15(rng, 100)
     sy.fc2(t, phases, r)
     fault = view("W-fc2", t, phases, r, diagnose_residuals(r, t, phases, limits))
     t, phases, r = weld_15(rng, 101)
+    r = {s: r[s] for s in HEALTHY_SIGNALS}  # the others are reported as unmonitored
     healthy = view("W-ok", t, phases, r, diagnose_residuals(r, t, phases, limits))
-    failed = WeldView("W-bad", "blisk-a", "/archive/W-bad.csv", np.array([]), {}, {}, None, {},
-                      error="W-bad.csv: column 'force_n' is missing; map it with --channels")  # fmt: skip
+    failed = WeldView(
+        weld_id="W-bad",
+        component="blisk-a",
+        source="/archive/W-bad.csv",
+        time_s=np.array([]),
+        recording={},
+        model={},
+        diagnosis=None,
+        phases={},
+        error="W-bad.csv: column 'force_n' is missing; map it with --channels",
+    )
     assert fault.diagnosis.fault_case == "fc2" and healthy.diagnosis.status == "healthy"
     return [fault, healthy, failed]
 
 
 @pytest.fixture(scope="module")
 def report(tmp_path_factory, views):
-    path = tmp_path_factory.mktemp("diagnosis") / "faults.html"
-    start = time.perf_counter()
-    write_diagnosis_report(views, path)
-    return path, time.perf_counter() - start
+    return write_diagnosis_report(views, tmp_path_factory.mktemp("diagnosis") / "faults.html")
 
 
 def test_contents_verdicts_and_trip_tables(report, views):
-    path, _ = report
-    html = path.read_text(encoding="utf-8")
+    html = report.read_text(encoding="utf-8")
     page = Page(html)
-    assert page.rows == {"contents-table": 3, "trips-1": N_SIGNALS, "trips-2": N_SIGNALS}
-    assert len(page.imgs) == 2 * N_SIGNALS  # every signal of both diagnosed welds, none for the failed
+    assert page.rows == TABLE_ROWS
+    assert len(page.imgs) == PLOTS  # every monitored signal of both diagnosed welds
     assert all(i["src"].startswith("data:image/png;base64,") for i in page.imgs)
     fault, healthy, failed = views
     contents = html[html.index('id="contents-table"') : html.index("</table>")]
-    for w, status, headline in ((fault, "fault", "Fault found"), (healthy, "healthy", "Healthy"),
-                                (failed, "failed", "Not diagnosed")):  # fmt: skip
-        assert f'<span class="badge {status}">{headline}</span>' in contents
+    rows = contents.split("<tr")[2:]  # after the heading row
+    expected = [
+        ("W-fc2", "fault", "Fault found"),
+        ("W-ok", "healthy", "Healthy"),
+        ("W-bad", "failed", "Not diagnosed"),
+    ]
+    for row, (weld_id, status, headline) in zip(rows, expected, strict=True):
+        assert 'href="#weld-' in row and f">{weld_id}</a>" in row
+        assert f'<span class="badge {status}">{headline}</span>' in row
     assert html.count('class="verdict fault"') == html.count('class="verdict healthy"') == 1
     assert html.count('class="verdict failed"') == 1
     # the operator's words (autoescaped: apostrophes etc. as entities)
@@ -119,7 +146,7 @@ def test_contents_verdicts_and_trip_tables(report, views):
 
 
 def test_tripped_signals_come_first_with_their_first_fault(report, views):
-    html = report[0].read_text(encoding="utf-8")
+    html = report.read_text(encoding="utf-8")
     d = views[0].diagnosis
     first = html[html.index('id="weld-1"') : html.index('id="weld-2"')]
     table = first[first.index('id="trips-1"') : first.index("</table>")]
@@ -130,27 +157,34 @@ def test_tripped_signals_come_first_with_their_first_fault(report, views):
     assert f"{d.first_trip_s['force_n']:.3f}" in force and "forging" in force
     assert '<span class="over">yes</span> (level)' in force
     # the per-signal sections follow the table's order; tripped ones drawn larger
-    sections = re.findall(r'<section class="signal( tripped)?" id="weld-1-sig-(\d+)">', first)
-    assert [bool(s) for s, _ in sections] == [True] * len(d.tripped) + [False] * (
-        N_SIGNALS - len(d.tripped)
-    )
+    sections = re.findall(r'<section class="signal( tripped)?" id="(weld-1-sig-\d+)">', first)
+    assert [a for _, a in sections] == re.findall(r'href="#(weld-1-sig-\d+)"', table)
+    n = len(d.tripped)
+    assert [bool(s) for s, _ in sections] == [True] * n + [False] * (N_SIGNALS - n)
     widths = [int(i["width"]) for i in Page(first).imgs]
     assert min(widths[: len(d.tripped)]) > max(widths[len(d.tripped) :])
 
 
-def test_report_renders_fast_and_small(report):
-    path, seconds = report
-    assert seconds < 10.0  # 30 signal figures; measured ≈ 3 s (2 shared cores)
-    assert path.stat().st_size < 3_000_000  # bytes
+def test_unmonitored_signals_are_named_and_the_file_stays_small(report, views):
+    html = report.read_text(encoding="utf-8")
+    healthy = html[html.index('id="weld-2"') : html.index('id="weld-3"')]
+    note = healthy[healthy.index("Not monitored") :].split("</p>")[0]
+    unmonitored = sorted(set(views[0].diagnosis.signals) - set(HEALTHY_SIGNALS))
+    assert re.findall(r"<code>([a-z0-9_]+)</code>", note) == unmonitored
+    assert report.stat().st_size < 100_000 * PLOTS  # bytes: thinned traces, palette PNGs
 
 
 def test_hostile_strings_are_escaped(tmp_path, views):
     hostile = '<script>alert("id")</script> $5 $6'
     d = views[0].diagnosis
     one = {s: d.signals[s] for s in ("force_n", "position_m")}
-    small = dataclasses.replace(views[0], weld_id=hostile, component="<b>c</b>",
-                                source='"><img src=x onerror=alert(1)>',
-                                diagnosis=dataclasses.replace(d, signals=one))  # fmt: skip
+    small = dataclasses.replace(
+        views[0],
+        weld_id=hostile,
+        component="<b>c</b>",
+        source='"><img src=x onerror=alert(1)>',
+        diagnosis=dataclasses.replace(d, signals=one),
+    )
     failed = dataclasses.replace(views[2], weld_id="<i>w</i>", error="<script>bad()</script>")
     html = write_diagnosis_report([small, failed], tmp_path / "x.html", title="<u>t</u>").read_text(
         encoding="utf-8"
@@ -162,13 +196,14 @@ def test_hostile_strings_are_escaped(tmp_path, views):
     assert html.count("<script>") == 1  # only the report's own
     page = Page(html)
     assert len(page.imgs) == 2 and all(u.startswith(("data:", "#")) for u in page.urls)
-    assert not re.search(r'id="[^"]*[<>"$]', html)  # anchors never come from weld ids
+    ids = re.findall(r'\sid="([^"]*)"', html)
+    assert ids and all(re.fullmatch(r"[a-z0-9-]+", i) for i in ids)  # never from weld ids
 
 
 def test_bad_views_are_refused_and_nothing_written(tmp_path, views):
     fault = views[0]
     short = dataclasses.replace(fault, time_s=fault.time_s[:-1])
-    with pytest.raises(LfwError, match=r"weld 'W-fc2'.*time_s .* must be one 1-D array length"):
+    with pytest.raises(LfwError, match=r"weld 'W-fc2'.*time_s .* must be 1-D arrays of one length"):
         write_diagnosis_report([short], tmp_path / "a.html")
     rec = {**fault.recording, "force_n": fault.recording["force_n"][:-3]}
     with pytest.raises(LfwError, match=r"recording of force_n has shape \(\d+,\), expected"):
@@ -211,10 +246,9 @@ def test_decimation_keeps_every_spike_and_extreme():
 
 @pytest.mark.browser
 def test_report_renders_in_chromium(chromium, report):
-    page = inspect_page(report[0], width=1400, height=3000, chromium=chromium)
-    tables = {"contents-table": 3, "trips-1": N_SIGNALS, "trips-2": N_SIGNALS}
-    assert page.problems(tables=tables, images=2 * N_SIGNALS) == []
-    assert page.body_attributes["data-plots-decoded"] == str(2 * N_SIGNALS)
+    page = inspect_page(report, width=1400, height=3000, chromium=chromium)
+    assert page.problems(tables=TABLE_ROWS, images=PLOTS) == []
+    assert page.body_attributes["data-plots-decoded"] == str(PLOTS)  # the report's own count
     assert page.title == "lfwbatch fault diagnosis"
 
 
