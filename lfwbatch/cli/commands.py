@@ -14,6 +14,8 @@ COMMANDS: tuple[tuple[str, str, str], ...] = (
     ("validate", "command", "validate"),
     ("limits", "group", "limits"),
     ("diagnose", "command", "diagnose"),
+    ("demo", "command", "demo"),
+    ("synth", "command", "synth"),
 )
 
 

@@ -3,6 +3,8 @@
 One row per signal × phase, the layout of ``validation.parquet`` (issue 5 item 2). AR,
 PD and the frequencies are computed only in the oscillating phases (``oscillation`` and
 ``ramp_up`` … ``ramp_down``); elsewhere there is no fundamental to read and they are NaN.
+They are NaN too where the model holds a signal constant (the supply pressure, which the
+model takes from the sheet): a ratio of amplitudes means nothing there.
 """
 
 from __future__ import annotations
@@ -106,7 +108,7 @@ def _row(weld_id, component, weld_kind, signal, phase, a, m, mask, fs, f0) -> di
     row["n_samples"] = int(np.count_nonzero(~(np.isnan(seg_a) | np.isnan(seg_m))))
     row["nrmse"] = nrmse(seg_a, seg_m)
     row["nrmse_std"] = nrmse_std(seg_a, seg_m)
-    if phase in AR_PD_PHASES:
+    if phase in AR_PD_PHASES and np.nanstd(seg_m) > 0.0:
         ap = amplitude_phase(seg_a, seg_m, fs, f0=f0)
         row["amplitude_ratio"] = ap.amplitude_ratio
         row["phase_difference_deg"] = ap.phase_difference_deg

@@ -64,7 +64,10 @@ STATUS_TEXT = {
 #: which doubled the cost of the right-hand side).
 FASTMATH = {"contract", "arcp", "nsz", "afn", "reassoc"}
 LOOP_OPTIONS = {"fastmath": FASTMATH, "error_model": "numpy"}
-_SUFFIX = "__loop_" + hashlib.sha256(f"{sorted(FASTMATH)}|numpy".encode()).hexdigest()[:8]
+#: The loop's functions create no arrays (the caller allocates), so they run without numba's
+#: reference-counting runtime, whose atomic increments otherwise cost a quarter of the loop.
+NO_NRT = {"_nrt": False}
+_SUFFIX = "__loop_" + hashlib.sha256(f"{sorted(FASTMATH)}|numpy|nonrt".encode()).hexdigest()[:8]
 N_PILOT = 4
 G, R1, R2, R3 = range(4)  # rows of the propagators' input vectors
 
@@ -111,17 +114,19 @@ def pilot_propagators(p: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray]:
     return _propagators(tuple(float(p[i]) for i in PILOT_PARAMS), float(h))
 
 
-def check_pilot_layout(
+def check_composition(
     comp: Composition, p: np.ndarray, ep: np.ndarray, x0: np.ndarray, aux: np.ndarray
-) -> None:
-    """Check that ``comp``'s rates at its valve offsets are the pilot block A z + b*drive
-    (:func:`lfwbatch.sim.valve.pilot_matrix`), which the runner integrates exactly; ``aux``
-    is one row of the composition's per-sample inputs."""
+) -> bool:
+    """Check what the runner assumes of ``comp`` at its initial state ``x0`` (``aux``: one row
+    of its per-sample inputs): its rates at the valve offsets are the pilot block A z + b*drive
+    of :func:`lfwbatch.sim.valve.pilot_matrix` (ValueError if not). Returns whether its
+    ``measure`` leaves dx/dt in its ``dx`` argument, which the runner then reuses."""
     a, b = pilot_matrix(p)
     b = b / b[PADE2]
+    args = (0.5, 0.0, 0.0, p[P.SUPPLY_PA], p, ep, aux)
     f0 = np.empty_like(x0)
     fj = np.empty_like(x0)
-    comp.rhs(x0, 0.5, 0.0, 0.0, p[P.SUPPLY_PA], p, ep, aux, f0)
+    comp.rhs(x0, *args, f0)
     for o in valve_offsets(comp):
         z = x0[o : o + N_PILOT]
         lin = a @ z
@@ -130,7 +135,7 @@ def check_pilot_layout(
         for j in range(N_PILOT):
             x = x0.copy()
             x[o + j] += 1e-3
-            comp.rhs(x, 0.5, 0.0, 0.0, p[P.SUPPLY_PA], p, ep, aux, fj)
+            comp.rhs(x, *args, fj)
             col = (fj[o : o + N_PILOT] - f0[o : o + N_PILOT]) / 1e-3
             ok &= bool(np.all(np.abs(col - a[:, j]) <= 1e-6 * np.abs(a).max(axis=1)))
         if not ok:
@@ -138,6 +143,9 @@ def check_pilot_layout(
                 f"composition {comp.name!r}: the states at valve offset {o} do not follow "
                 "lfwbatch.sim.valve.pilot; give the composition a valve_offsets attribute"
             )
+    fj[:] = np.nan
+    comp.measure(x0, *args, fj, np.empty(N_OUTPUTS))
+    return bool(np.array_equal(fj, f0))
 
 
 def loop_compiled(f, _memo: dict | None = None):
@@ -164,11 +172,11 @@ def loop_compiled(f, _memo: dict | None = None):
     copy.__doc__ = py.__doc__
     options = {k: v for k, v in f.targetoptions.items() if k in ("inline", "boundscheck")}
     cached = type(getattr(f, "_cache", None)).__name__ not in ("NullCache", "NoneType")
-    memo[id(f)] = nb.njit(cache=cached, **options, **LOOP_OPTIONS)(copy)
+    memo[id(f)] = nb.njit(cache=cached, **options, **LOOP_OPTIONS, **NO_NRT)(copy)
     return memo[id(f)]
 
 
-@nb.njit(cache=True, **LOOP_OPTIONS)
+@nb.njit(inline="always", **LOOP_OPTIONS, **NO_NRT)
 def _drive(k: np.ndarray, z: np.ndarray, o: int, a: np.ndarray) -> float:
     """A valve's pilot input at a stage: its Pade state's rate minus that row of A z."""
     acc = k[o + PADE2]
@@ -177,14 +185,14 @@ def _drive(k: np.ndarray, z: np.ndarray, o: int, a: np.ndarray) -> float:
     return acc
 
 
-@nb.njit(cache=True, **LOOP_OPTIONS)
-def _affine(m: np.ndarray, z: np.ndarray, o: int, vec: np.ndarray, s: float, out: np.ndarray):
-    """out = m @ z[o:o+4] + vec*s."""
+@nb.njit(inline="always", **LOOP_OPTIONS, **NO_NRT)
+def _affine(m: np.ndarray, z: np.ndarray, vecs: np.ndarray, row: int, s: float, out: np.ndarray, o: int):
+    """out[o:o+4] = m @ z[o:o+4] + vecs[row]*s."""
     for r in range(N_PILOT):
-        acc = vec[r] * s
+        acc = vecs[row, r] * s
         for i in range(N_PILOT):
             acc += m[r, i] * z[o + i]
-        out[r] = acc
+        out[o + r] = acc
 
 
 @cache
@@ -208,23 +216,23 @@ def runner(comp: Composition):
     vo = valve_offsets(comp)
     nv = len(vo)
 
-    @nb.njit(**LOOP_OPTIONS)
-    def step(x, u, fz, x_max, ps, p, ep, aux, h, mats, vecs, k, tmp, d, za, zb):
-        """One ETDRK4 step of length h [s]; ``k`` (4 x n), ``tmp``, ``d``, ``za``, ``zb``
-        are work arrays."""
+    @nb.njit(inline="always", **LOOP_OPTIONS, **NO_NRT)
+    def step(x, u, fz, x_max, ps, p, ep, aux, h, e2, e, a, vecs, k1, k2, k3, k4, tmp, sa, sb, d, have_k1):
+        """One ETDRK4 step of length h [s]. Work arrays: the stages' rates k1..k4 (k1 already
+        holds dx/dt at x when ``have_k1``), the stage state tmp, pilot states sa (stage a)
+        and sb, drives d[valve, stage]."""
         n = x.shape[0]
-        e2, e, a = mats[0], mats[1], mats[2]
-        k1, k2, k3, k4 = k[0], k[1], k[2], k[3]
-        rhs(x, u, fz, x_max, ps, p, ep, aux, k1)
+        if not have_k1:
+            rhs(x, u, fz, x_max, ps, p, ep, aux, k1)
         for i in range(n):
             tmp[i] = x[i] + 0.5 * h * k1[i]
         for v in range(nv):
             o = vo[v]
             d[v, 0] = _drive(k1, x, o, a)
-            _affine(e2, x, o, vecs[G], d[v, 0], za[v])  # a = e^{hA/2} z + g*d1
-            _affine(e2, x, o, vecs[G], 0.0, zb[v])  # e^{hA/2} z
+            _affine(e2, x, vecs, G, 0.0, sb, o)  # e^{hA/2} z
             for r in range(N_PILOT):
-                tmp[o + r] = za[v, r]
+                sa[o + r] = sb[o + r] + vecs[G, r] * d[v, 0]  # a = e^{hA/2} z + g*d1
+                tmp[o + r] = sa[o + r]
         rhs(tmp, u, fz, x_max, ps, p, ep, aux, k2)
         for v in range(nv):
             d[v, 1] = _drive(k2, tmp, vo[v], a)
@@ -233,57 +241,55 @@ def runner(comp: Composition):
         for v in range(nv):
             o = vo[v]
             for r in range(N_PILOT):
-                tmp[o + r] = zb[v, r] + vecs[G, r] * d[v, 1]  # b = e^{hA/2} z + g*d2
+                tmp[o + r] = sb[o + r] + vecs[G, r] * d[v, 1]  # b = e^{hA/2} z + g*d2
         rhs(tmp, u, fz, x_max, ps, p, ep, aux, k3)
         for v in range(nv):
             d[v, 2] = _drive(k3, tmp, vo[v], a)
         for i in range(n):
             tmp[i] = x[i] + h * k3[i]
-        for v in range(nv):
-            o = vo[v]
-            _affine(e2, za[v], 0, vecs[G], 2.0 * d[v, 2] - d[v, 0], zb[v])  # c
-            for r in range(N_PILOT):
-                tmp[o + r] = zb[v, r]
+        for v in range(nv):  # c = e^{hA/2} a + g*(2 d3 - d1)
+            _affine(e2, sa, vecs, G, 2.0 * d[v, 2] - d[v, 0], tmp, vo[v])
         rhs(tmp, u, fz, x_max, ps, p, ep, aux, k4)
         for v in range(nv):
             o = vo[v]
             d[v, 3] = _drive(k4, tmp, o, a)
-            _affine(e, x, o, vecs[R1], d[v, 0], za[v])
+            _affine(e, x, vecs, R1, d[v, 0], sb, o)
             for r in range(N_PILOT):
-                za[v, r] += vecs[R2, r] * (d[v, 1] + d[v, 2]) + vecs[R3, r] * d[v, 3]
+                sb[o + r] += vecs[R2, r] * (d[v, 1] + d[v, 2]) + vecs[R3, r] * d[v, 3]
         for i in range(n):
             x[i] += h / 6.0 * (k1[i] + 2.0 * (k2[i] + k3[i]) + k4[i])
         for v in range(nv):
             o = vo[v]
             for r in range(N_PILOT):
-                x[o + r] = za[v, r]
+                x[o + r] = sb[o + r]
 
-    @nb.njit(**LOOP_OPTIONS)
-    def run_core(p, ep, x0, cmd, fz, mode, ps, aux, out_k, out_w, substeps, mats, vecs):
+    @nb.njit(**LOOP_OPTIONS, **NO_NRT)
+    def run_core(p, ep, x, cmd, fz, mode, ps, aux, out_k, out_w, substeps, ops, vecs, work, cs, hist, out, reuse):
+        """The sample loop; every array is allocated by the caller (``x`` is advanced in place,
+        ``out`` filled), so it runs without numba's reference counting. With ``reuse``, the
+        rates ``measure`` computes at a sample are the first stage of the step that follows."""
         n = cmd.shape[0]
-        n_states = x0.shape[0]
-        x = x0.copy()
-        k = np.empty((4, n_states))
-        tmp = np.empty(n_states)
-        d = np.empty((nv, 4))
-        za = np.empty((nv, N_PILOT))
-        zb = np.empty((nv, N_PILOT))
-        scratch = np.empty(n_states)
-        row = np.empty(N_OUTPUTS)
-        out = np.full((out_k.shape[0], N_OUTPUTS), np.nan)
+        n_states = x.shape[0]
+        k1, k2, k3, k4, tmp, sa, sb, scratch = work[0], work[1], work[2], work[3], work[4], work[5], work[6], work[7]
+        row = work[8, :N_OUTPUTS]
+        d = work[9, : 4 * nv].reshape((nv, 4))
+        e2, e, a = ops[0], ops[1], ops[2]
+        cmd_hist, pos_hist = hist[0], hist[1]
         fs = p[P.CTRL_RATE_HZ]
         h = 1.0 / fs / substeps
-        cs = controller_initial(p)
-        cmd_hist = np.zeros(HISTORY)
-        pos_hist = np.zeros(HISTORY)
         next_out = 0
         p_low = -p[P.ATM_PA]
         p_high = 3.0 * p[P.SUPPLY_PA]
+        if reuse:
+            scratch = k1
         for j in range(n):
-            pos, force = feedback(x, fz[j], cs[X_MAX], p, ep, aux[j])
+            auxj = aux[j]
+            have_k1 = False
+            pos, force = feedback(x, fz[j], cs[X_MAX], p, ep, auxj)
             u = control_(j, cs, cmd_hist, pos_hist, cmd[j], mode[j], pos, force, p)
             while next_out < out_k.shape[0] and out_k[next_out] <= j:
-                measure(x, u, fz[j], cs[X_MAX], ps[j], p, ep, aux[j], scratch, row)
+                measure(x, u, fz[j], cs[X_MAX], ps[j], p, ep, auxj, scratch, row)
+                have_k1 = reuse
                 if out_k[next_out] == j:
                     for c in range(N_OUTPUTS):
                         out[next_out, c] = row[c] * (1.0 - out_w[next_out])
@@ -298,28 +304,36 @@ def runner(comp: Composition):
             if j == n - 1:
                 break
             for _ in range(substeps):
-                step(x, u, fz[j], cs[X_MAX], ps[j], p, ep, aux[j], h, mats, vecs, k, tmp, d, za, zb)
-            track_(cs, feedback(x, fz[j], cs[X_MAX], p, ep, aux[j])[0], p)
+                step(x, u, fz[j], cs[X_MAX], ps[j], p, ep, auxj, h, e2, e, a, vecs,
+                     k1, k2, k3, k4, tmp, sa, sb, d, have_k1)  # fmt: skip
+                have_k1 = False
+            track_(cs, feedback(x, fz[j], cs[X_MAX], p, ep, auxj)[0], p)
             total = 0.0  # NaN or inf in any state makes the sum non-finite
             for i in range(n_states):
                 total += x[i]
             if not np.isfinite(total):
-                return out, STATUS_NONFINITE, (j + 1) / fs
+                return STATUS_NONFINITE, (j + 1) / fs
             for i in pressure_states:
                 if x[i] < p_low:
-                    return out, STATUS_PRESSURE_LOW, (j + 1) / fs
+                    return STATUS_PRESSURE_LOW, (j + 1) / fs
                 if x[i] > p_high:
-                    return out, STATUS_PRESSURE_HIGH, (j + 1) / fs
-        return out, STATUS_OK, np.nan
+                    return STATUS_PRESSURE_HIGH, (j + 1) / fs
+        return STATUS_OK, np.nan
 
-    checked: set[tuple[float, ...]] = set()
+    checked: dict[tuple[float, ...], bool] = {}
 
     def run(p, ep, x0, cmd, fz, mode, ps, aux, out_k, out_w, substeps):
         key = tuple(float(p[i]) for i in PILOT_PARAMS)
         if key not in checked:
-            check_pilot_layout(comp, p, ep, x0, aux[0])
-            checked.add(key)
-        mats, vecs = pilot_propagators(p, 1.0 / p[P.CTRL_RATE_HZ] / substeps)
-        return run_core(p, ep, x0, cmd, fz, mode, ps, aux, out_k, out_w, substeps, mats, vecs)
+            checked[key] = check_composition(comp, p, ep, x0, aux[0])
+        ops, vecs = pilot_propagators(p, 1.0 / p[P.CTRL_RATE_HZ] / substeps)
+        n_states = len(x0)
+        work = np.zeros((10, max(n_states, N_OUTPUTS, 4 * nv)))
+        out = np.full((len(out_k), N_OUTPUTS), np.nan)
+        status, fail_t = run_core(
+            p, ep, x0.copy(), cmd, fz, mode, ps, aux, out_k, out_w, substeps, ops, vecs, work,
+            controller_initial(p), np.zeros((2, HISTORY)), out, checked[key],
+        )  # fmt: skip
+        return out, status, fail_t
 
     return run

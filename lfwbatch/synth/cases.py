@@ -175,7 +175,7 @@ def case_specs(
     specs = []
     for i in range(n):
         while True:
-            weld_id = f"{machine_id}-{moments[i]:%Y%m%d}-{int(rng.integers(0, 2**32)):08x}"
+            weld_id = f"{machine_id}-{moments[i]:%Y%m%d}-{int(rng.integers(0, 10**8)):08d}"
             if weld_id not in used:
                 used.add(weld_id)
                 break

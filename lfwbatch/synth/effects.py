@@ -67,8 +67,8 @@ COMPLIANCE_M_N = 7
 COMPLIANCE_DAMPING = 8
 SEAL_COULOMB_N = 9
 SEAL_VISCOUS_N_S_M = 10
-SPOOL3_VISCOUS = 11
-SPOOL4_VISCOUS = 12
+SPOOL3_VISCOUS_N_S_M = 11
+SPOOL4_VISCOUS_N_S_M = 12
 LAP_A = 13
 LAP_B = 14
 FLOW_GAIN_A = 15
@@ -76,18 +76,21 @@ FLOW_GAIN_B = 16
 HYSTERESIS_A = 17
 HYSTERESIS_B = 18
 FLOW_FORCE_N_PA = 19
-BLEED = 20
-SUPPLY_DROP_K = 21
+BLEED_M3_S_PA05 = 20
+SUPPLY_DROP_PA_S2_M6 = 21
 SUPPLY_DROP_TAU_S = 22
 N2_FRICTION_N = 23
 RESONATOR_SEAL_N = 24
 WELD_LAG_S = 25
-RX1_OFFSET_M = 26
-RX2_OFFSET_M = 27
-PRESSURE_TAU_S = 28
+RESONATOR_X1_OFFSET_M = 26
+RESONATOR_X2_OFFSET_M = 27
+PRESSURE_SENSOR_TAU_S = 28
 
-#: Velocity scale of the Coulomb (tanh) friction laws the plant adds [m/s].
+#: Velocity scale of the Coulomb (tanh) friction of the actuator seals [m/s].
 COULOMB_VELOCITY_M_S = 2e-3
+#: Velocity scale of the resonator's Coulomb friction [m/s]: wider, so that near rest it
+#: damps instead of sticking (a sticking nitrogen piston makes the load loop hunt).
+RESONATOR_FRICTION_VELOCITY_M_S = 2e-2
 #: Time constant with which the valve-hysteresis play follows its input [s].
 PLAY_TAU_S = 1e-4
 
@@ -179,7 +182,7 @@ EFFECTS: dict[str, Effect] = {
             "valve-hysteresis",
             "hysteresis of the servo valves (a play on the valve input)",
             "Table 4 gives 0 % hysteresis; the valve input follows the servo drive through a play",
-            {"hysteresis_a": 0.006, "hysteresis_b": 0.006},
+            {"hysteresis_a": 0.002, "hysteresis_b": 0.002},
             "position_m",
         ),
         Effect(
@@ -201,7 +204,7 @@ EFFECTS: dict[str, Effect] = {
             "supply pressure drop under flow in the supply line",
             "thesis 4.2.3 takes P_s constant; the manifold loses k*Q^2 of the actuator flow "
             "through a 2 ms lag (accumulator and line)",
-            {"supply_drop_pa_s2_m6": 7.5e8},
+            {"supply_drop_pa_s2_m6": 6.0e8},
             "actuator_p1_pa",
         ),
         Effect(

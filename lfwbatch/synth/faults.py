@@ -80,15 +80,17 @@ FAULTS: dict[str, Fault] = {
 FC1_DIP_PA = 15e5
 FC1_FREQUENCY_HZ = (8.0, 15.0)
 #: FC2: (underlap as a fraction of the 4th-stage half stroke at magnitude 1, flow-gain rise)
-#: per component, from scans of the plant's load-control hold (docs/synth.md): the smallest
-#: flow-gain rise that destabilises the loop at half to twice the underlap, and an underlap
-#: giving a limit cycle of 2-4 kN. Components not listed use ``blisk-a``'s.
+#: per component, from scans of the plant's load-control hold over 10 welds each
+#: (docs/synth.md): the underlap bounds the limit cycle (a few kN), the flow-gain rise
+#: (enlarged clearances) is the smallest that destabilises the hold in (nearly) every weld.
+#: The plate's hold is the most robust: there FC2 shows in about 8 welds of 10.
+#: Components not listed use ``blisk-a``'s.
 FC2_WEAR: dict[str, tuple[float, float]] = {
-    "blisk-a": (4e-4, 0.30),
-    "blisk-b": (4e-4, 0.25),
-    "blisk-c": (2e-4, 0.25),
-    "cap": (2e-4, 0.25),
-    "plate": (4e-4, 1.00),
+    "blisk-a": (1.5e-4, 0.60),
+    "blisk-b": (2e-4, 0.45),
+    "blisk-c": (2e-4, 0.45),
+    "cap": (2e-4, 0.45),
+    "plate": (2e-4, 0.80),
 }
 #: FC3: valve-drive amplitude at magnitude 1 and 5 Hz [normalised drive], giving about
 #: 30 um of position on blisk-a; scaled by 5 Hz / f so the position amplitude stays similar.

@@ -140,7 +140,7 @@ def manifold_pressure(
     (exact for inputs linear between samples), since a composition's outputs are fixed.
     """
     supply = clean["supply_pressure_pa"]
-    if ep[E.SUPPLY_DROP_K] <= 0.0:
+    if ep[E.SUPPLY_DROP_PA_S2_M6] <= 0.0:
         return supply
     q1 = clean["valve_a_q1_m3_s"] + clean["valve_b_q1_m3_s"]
     q2 = clean["valve_a_q2_m3_s"] + clean["valve_b_q2_m3_s"]

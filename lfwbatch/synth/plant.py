@@ -110,8 +110,8 @@ def valve(
     """One servo valve (lfwbatch.sim.valve) with the plant's spool friction, flow force, lap
     and flow gain; returns its actuator flows (q1 into C1, q2 out of C2) [m^3/s]."""
     q1, q2 = valve_rates(x, o, drive, p1, p2, ps, p, dx)
-    dx[o + V3] -= ep[E.SPOOL3_VISCOUS] * x[o + V3] / p[P.M3_KG]
-    dx[o + V4] -= ep[E.SPOOL4_VISCOUS] * x[o + V4] / p[P.M4_KG]
+    dx[o + V3] -= ep[E.SPOOL3_VISCOUS_N_S_M] * x[o + V3] / p[P.M3_KG]
+    dx[o + V4] -= ep[E.SPOOL4_VISCOUS_N_S_M] * x[o + V4] / p[P.M4_KG]
     if ep[E.FLOW_FORCE_N_PA] != 0.0:
         opening = clip(x[o + X4] / p[P.S4_M], 1.0)
         pr = p[P.RETURN_PA]
@@ -129,7 +129,7 @@ def valve(
 def supply_drop_target(q1: float, q2: float, ep: np.ndarray) -> float:
     """Steady supply-line drop [Pa] for the actuator flow demand (|q1| + |q2|)/2 [m^3/s]."""
     q = 0.5 * (abs(q1) + abs(q2))
-    return ep[E.SUPPLY_DROP_K] * q * q
+    return ep[E.SUPPLY_DROP_PA_S2_M6] * q * q
 
 
 @nb.njit(cache=True, inline="always")
@@ -151,7 +151,7 @@ def loads(
     if ep[E.WELD_LAG_S] > 0.0:
         mu_lag = weld_friction_coefficient(x[VLAG], x_max, p)
         f_ext += (mu_lag - weld_friction_coefficient(vc, x_max, p)) * fz
-    f_ext += ep[E.RESONATOR_SEAL_N] * np.tanh(vc / E.COULOMB_VELOCITY_M_S)
+    f_ext += ep[E.RESONATOR_SEAL_N] * np.tanh(vc / E.RESONATOR_FRICTION_VELOCITY_M_S)
     seal = ep[E.SEAL_COULOMB_N] * np.tanh(vy / E.COULOMB_VELOCITY_M_S) + ep[E.SEAL_VISCOUS_N_S_M] * vy
     f_act = actuator_force(y, vy, x[P1], x[P2], p) - seal
     if rigid:
@@ -213,10 +213,10 @@ def rhs(
     q1 = q1a + q1b
     q2 = q2a + q2b
     dx[DROP] = 0.0
-    if ep[E.SUPPLY_DROP_K] > 0.0:
+    if ep[E.SUPPLY_DROP_PA_S2_M6] > 0.0:
         dx[DROP] = (supply_drop_target(q1, q2, ep) - x[DROP]) / ep[E.SUPPLY_DROP_TAU_S]
-    if ep[E.BLEED] != 0.0:
-        q_bleed = ep[E.BLEED] * signed_sqrt(p1 - p2, p[P.DP_REG_PA])
+    if ep[E.BLEED_M3_S_PA05] != 0.0:
+        q_bleed = ep[E.BLEED_M3_S_PA05] * signed_sqrt(p1 - p2, p[P.DP_REG_PA])
         q1 -= q_bleed
         q2 -= q_bleed
     y, vy = x[Y], x[VY]
@@ -228,15 +228,15 @@ def rhs(
     if ep[E.N2_FRICTION_N] != 0.0:
         m2 = p[P.RES_M2_KG]
         f_n2 = ep[E.N2_FRICTION_N]
-        dx[RES + VN1] -= f_n2 * np.tanh(x[RES + VN1] / E.COULOMB_VELOCITY_M_S) / m2
-        dx[RES + VN2] -= f_n2 * np.tanh(x[RES + VN2] / E.COULOMB_VELOCITY_M_S) / m2
+        dx[RES + VN1] -= f_n2 * np.tanh(x[RES + VN1] / E.RESONATOR_FRICTION_VELOCITY_M_S) / m2
+        dx[RES + VN2] -= f_n2 * np.tanh(x[RES + VN2] / E.RESONATOR_FRICTION_VELOCITY_M_S) / m2
     force, a_rod, a_cage = loads(x, fz, x_max, f_res, p, ep)
     dx[Y] = vy
     dx[VY] = a_rod
     dx[YC] = vc
     dx[VC] = a_cage
     dx[VLAG] = (vc - x[VLAG]) / ep[E.WELD_LAG_S] if ep[E.WELD_LAG_S] > 0.0 else 0.0
-    tau = ep[E.PRESSURE_TAU_S]
+    tau = ep[E.PRESSURE_SENSOR_TAU_S]
     if tau > 0.0:
         dx[PF1] = (p1 - x[PF1]) / tau
         dx[PF2] = (p2 - x[PF2]) / tau
@@ -275,7 +275,7 @@ def measure(
     out[M.O_STROKE] = x[Y]
     out[M.O_FORCE] = force
     out[M.O_ACC] = acc
-    if ep[E.PRESSURE_TAU_S] > 0.0:
+    if ep[E.PRESSURE_SENSOR_TAU_S] > 0.0:
         p1, p2, pr1, pr2 = x[PF1], x[PF2], x[PFR1], x[PFR2]
     else:
         p1, p2, pr1, pr2 = x[P1], x[P2], x[RES], x[RES + 1]
@@ -284,8 +284,8 @@ def measure(
     out[M.O_RP1] = pr1
     out[M.O_RP2] = pr2
     out[M.O_RLOAD] = p[P.RES_A1_M2] * (pr1 - pr2)
-    out[M.O_RX1] = x[RES + XN1] + ep[E.RX1_OFFSET_M]
-    out[M.O_RX2] = x[RES + XN2] + ep[E.RX2_OFFSET_M]
+    out[M.O_RX1] = x[RES + XN1] + ep[E.RESONATOR_X1_OFFSET_M]
+    out[M.O_RX2] = x[RES + XN2] + ep[E.RESONATOR_X2_OFFSET_M]
     out[M.O_SPA] = x[VALVE_A + X4]
     out[M.O_SPB] = x[VALVE_B + X4]
     out[M.O_DRIVE] = u
