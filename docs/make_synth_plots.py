@@ -44,7 +44,7 @@ def zoom(sim, window: str, base, other, channel: str) -> tuple[float, float]:
     d = np.abs(other[channel] - base[channel])
     d[(t < t0) | (t >= t1)] = 0.0
     centre = float(t[int(np.argmax(d))])
-    width = 0.25 if window == "forging" else 0.08
+    width = 0.6 if window == "forging" else 0.08
     return max(centre - width / 2, t0), min(centre + width / 2, t1)
 
 

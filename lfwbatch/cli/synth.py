@@ -36,7 +36,9 @@ def command(
         float | None,
         typer.Option("--onset", help="Fault onset [s from weld start] (default: its phase)."),
     ] = None,
-    fmt: Annotated[str, typer.Option("--format", help="parquet or csv (with sidecars).")] = "parquet",
+    fmt: Annotated[
+        str, typer.Option("--format", help="parquet or csv (with sidecars).")
+    ] = "parquet",
     machine: common.MachineOpt = None,
     jobs: common.JobsOpt = 1,
     list_cases: Annotated[bool, typer.Option("--list", help="List the cases and exit.")] = False,

@@ -1,35 +1,40 @@
 """The compiled runner: digital controller at the sheet's rate, plant integrated between samples.
 
 Numerics. The outer loop is digital with a zero-order hold (the sheet: controller at
-8192 Hz), so the servo drive is constant over each controller interval and the plant is
-integrated over that interval. The stiffness lives in the pilot valve: its Pade delay has
-poles at -30e3 +- 17e3j 1/s (|s| = sqrt(12)/D, D = 0.1 ms), beyond any explicit method's
-reach at the controller interval h = 122 us (|h*lambda| = 4.2). Everything else has
-|h*lambda| <= 1.5 (the 3rd/4th-stage spools on their end-chamber oil springs ring near
-1.95 kHz and 680 Hz, the rest is slower; linearised along a weld), inside classical RK4's
-stability region (2.83 on the imaginary axis). The pilot block (Pade delay and 2nd-order
-spool, 4 states per valve, eqs 6-7) is linear with one input, the drive from the analog
+8192 Hz), so the servo drive is constant over each controller interval h = 122 us and the
+plant is integrated over it. Linearised along a weld (contact, ramp up, hold), the stiffness
+sits in the pilot valve: its Pade delay has poles at -30e3 +- 17e3j 1/s (|s| = sqrt(12)/D,
+D = 0.1 ms; |h*lambda| = 4.2, beyond classical RK4's stability boundary of 2.8). Every
+other eigenvalue has |h*lambda| <= 1.5 (the 3rd/4th-stage spools ring on their end-chamber
+oil springs near 1.95 kHz), inside RK4's region. The pilot block (Pade delay and 2nd-order
+spool, eqs 6-7, 4 states per valve) is linear with one input, the drive of the analog
 3rd/4th-stage loops: dz/dt = A z + b*drive(x). So the runner integrates
-dx/dt = L x + N(x), L the pilot blocks, N the rest of the unreduced right-hand side
-(N = f - L x), with the exponential Runge-Kutta method ETDRK4 of Cox & Matthews (J. Comput.
-Phys. 176, 2002): the pilot block is propagated exactly by e^{hA} and the phi-functions of
-hA (one augmented matrix exponential per parameter set, :func:`pilot_propagators`), and the
-other states follow classical RK4, to which ETDRK4 reduces where L = 0. N of the pilot
-rows is rank one (b times the drive), so each stage costs one right-hand side plus a few
-4x4 products. An implicit method would need a 34x34 Jacobian solve per step instead.
+dx/dt = L x + N(x), L the pilot blocks and N = f - L x the rest of the unreduced right-hand
+side f, with the exponential Runge-Kutta method ETDRK4 (Cox & Matthews, J. Comput. Phys.
+176, 430, 2002): the pilot states are propagated exactly by e^{hA} and the phi-functions of
+hA (one augmented matrix exponential per pilot parameter set, :func:`pilot_propagators`),
+the other states by classical RK4, to which ETDRK4 reduces where L = 0. N's pilot rows are
+rank one (b times the drive), so a stage costs one right-hand side and a few 4x4 products.
+An implicit method would need a 34x34 Jacobian solve per step instead.
 
-Measured against solve_ivp Radau at rtol 1e-8 on the unreduced equations over 0.55 s of
-contact and ramp up (tests/sim/test_reference.py), the worst channel's RMS error as a share
-of its standard deviation is 2.9e-4 with one step per controller sample (2.0e-5 with 2,
-4.6e-6 with 4), 17 times inside the 0.5 % target; one step is the default (``substeps``
-in :mod:`lfwbatch.sim.run`). Integrating the pilot by an integrating factor (Lawson RK4)
-instead reaches only 5.6e-3 at one step: the phi-functions matter. Speed and the figures
-of the benchmark: docs/performance.md.
+Accuracy against solve_ivp Radau at rtol 1e-8 on the unreduced equations, 0.55 s of contact
+and ramp up (tests/sim/test_reference.py), worst channel's RMS error as a share of its
+standard deviation: 2.9e-4 with one step per controller sample (the default, ``substeps``
+= 1 in :mod:`lfwbatch.sim.run`), 1.8e-5 with two; the target is 5e-3, so one step keeps a
+17x margin. Measured alternatives: classical RK4 is unstable at one step (the Pade poles)
+and needs two (2.3e-5, twice the cost); Lawson RK4 (pilot by an integrating factor) reaches
+only 5.6e-3 at one step and ETDRK3 2.7e-3 (three right-hand sides, a 2x margin only).
 
-Every parameter is a run-time array entry, so calibration never recompiles; the pilot
-propagators are recomputed (cached) when the pilot's parameters change. Blow-up (NaN, inf,
-pressures below absolute zero or above three times supply) stops the run and is reported
-with its time; the batch goes on with the next weld.
+Speed (docs/performance.md, benchmarks/sim_speed.py): about 200x real time on one core for
+a 6 s weld. The loop has no Python in it and runs without numba's reference counting
+(:data:`NO_NRT`, the caller allocates every array); the composition's and the controller's
+functions are compiled again for it (:func:`loop_compiled`) with fast-math and numpy's error
+model (:data:`LOOP_OPTIONS`), and the rates ``measure`` computes at an output sample are
+the first stage of the next step. Parameters stay run-time array entries, so calibration
+never recompiles; the pilot propagators are cached per pilot parameter set.
+
+Blow-up (NaN, inf, pressures below absolute zero or above three times supply) stops the
+run and is reported with its time; the batch goes on with the next weld.
 """
 
 from __future__ import annotations
@@ -60,12 +65,12 @@ STATUS_TEXT = {
 
 #: Compile options of everything in the loop: fast-math without 'nnan'/'ninf' (NaN and inf
 #: stay detectable), and numpy's error model (a division by zero gives inf, caught as a
-#: blow-up, instead of raising; the raise paths also keep numba's reference counting alive,
-#: which doubled the cost of the right-hand side).
+#: blow-up, instead of raising ZeroDivisionError; the raise paths also kept numba's reference
+#: counting alive and doubled the cost of the right-hand side).
 FASTMATH = {"contract", "arcp", "nsz", "afn", "reassoc"}
 LOOP_OPTIONS = {"fastmath": FASTMATH, "error_model": "numpy"}
 #: The loop's functions create no arrays (the caller allocates), so they run without numba's
-#: reference-counting runtime, whose atomic increments otherwise cost a quarter of the loop.
+#: reference-counting runtime, whose atomic increments otherwise took a quarter of the loop.
 NO_NRT = {"_nrt": False}
 _SUFFIX = "__loop_" + hashlib.sha256(f"{sorted(FASTMATH)}|numpy|nonrt".encode()).hexdigest()[:8]
 N_PILOT = 4
@@ -148,32 +153,31 @@ def check_composition(
     return bool(np.array_equal(fj, f0))
 
 
-def loop_compiled(f, _memo: dict | None = None):
-    """The numba function ``f`` compiled again with :data:`LOOP_OPTIONS`, and so every
-    non-inlined numba function it calls (inlined ones take the caller's options).
+_LOOP_COPIES: dict = {}
 
-    The copy is cached on disk beside the original under a name carrying the options (numba's
-    cache key does not include them). Anything else is returned unchanged.
-    """
-    memo = {} if _memo is None else _memo
+
+def loop_compiled(f):
+    """The numba function ``f`` compiled again with :data:`LOOP_OPTIONS` and :data:`NO_NRT`,
+    and so every non-inlined numba function it calls (inlined ones take the caller's options);
+    anything else is returned unchanged. The copy is cached on disk beside the original under
+    a name carrying the options (numba's cache key does not include them)."""
     py = getattr(f, "py_func", None)
     if py is None:
         return f
-    if id(f) in memo:
-        return memo[id(f)]
-    globs = dict(py.__globals__)
-    for name in py.__code__.co_names:
-        g = globs.get(name)
-        if hasattr(g, "py_func") and g.targetoptions.get("inline", "never") == "never":
-            globs[name] = loop_compiled(g, memo)
-    copy = types.FunctionType(py.__code__, globs, py.__name__, py.__defaults__, py.__closure__)
-    copy.__qualname__ = py.__qualname__ + _SUFFIX
-    copy.__module__ = py.__module__
-    copy.__doc__ = py.__doc__
-    options = {k: v for k, v in f.targetoptions.items() if k in ("inline", "boundscheck")}
-    cached = type(getattr(f, "_cache", None)).__name__ not in ("NullCache", "NoneType")
-    memo[id(f)] = nb.njit(cache=cached, **options, **LOOP_OPTIONS, **NO_NRT)(copy)
-    return memo[id(f)]
+    if f not in _LOOP_COPIES:
+        globs = dict(py.__globals__)
+        for name in py.__code__.co_names:
+            g = globs.get(name)
+            if hasattr(g, "py_func") and g.targetoptions.get("inline", "never") == "never":
+                globs[name] = loop_compiled(g)
+        copy = types.FunctionType(py.__code__, globs, py.__name__, py.__defaults__, py.__closure__)
+        copy.__qualname__ = py.__qualname__ + _SUFFIX
+        copy.__module__ = py.__module__
+        copy.__doc__ = py.__doc__
+        options = {k: v for k, v in f.targetoptions.items() if k in ("inline", "boundscheck")}
+        cached = type(getattr(f, "_cache", None)).__name__ not in ("NullCache", "NoneType")
+        _LOOP_COPIES[f] = nb.njit(cache=cached, **options, **LOOP_OPTIONS, **NO_NRT)(copy)
+    return _LOOP_COPIES[f]
 
 
 @nb.njit(inline="always", **LOOP_OPTIONS, **NO_NRT)
@@ -186,7 +190,9 @@ def _drive(k: np.ndarray, z: np.ndarray, o: int, a: np.ndarray) -> float:
 
 
 @nb.njit(inline="always", **LOOP_OPTIONS, **NO_NRT)
-def _affine(m: np.ndarray, z: np.ndarray, vecs: np.ndarray, row: int, s: float, out: np.ndarray, o: int):
+def _affine(
+    m: np.ndarray, z: np.ndarray, vecs: np.ndarray, row: int, s: float, out: np.ndarray, o: int
+):
     """out[o:o+4] = m @ z[o:o+4] + vecs[row]*s."""
     for r in range(N_PILOT):
         acc = vecs[row, r] * s
@@ -206,6 +212,11 @@ def runner(comp: Composition):
     the composition defines — none for the thesis model; the synthetic plant's sensor and
     wiring faults); output row i blends samples out_k[i] and out_k[i]+1 with weight out_w[i].
     Returns (outputs, status, fail_time_s).
+
+    What the runner assumes of a composition, checked on its first run
+    (:func:`check_composition`): its servo valves sit at :func:`valve_offsets` and their
+    pilots follow :func:`lfwbatch.sim.valve.pilot`; its ``rhs``, ``feedback`` and ``measure``
+    create no arrays (they run compiled without reference counting).
     """
     rhs = loop_compiled(comp.rhs)
     feedback = loop_compiled(comp.feedback)
@@ -217,7 +228,9 @@ def runner(comp: Composition):
     nv = len(vo)
 
     @nb.njit(inline="always", **LOOP_OPTIONS, **NO_NRT)
-    def step(x, u, fz, x_max, ps, p, ep, aux, h, e2, e, a, vecs, k1, k2, k3, k4, tmp, sa, sb, d, have_k1):
+    def step(
+        x, u, fz, x_max, ps, p, ep, aux, h, e2, e, a, vecs, k1, k2, k3, k4, tmp, sa, sb, d, have_k1
+    ):
         """One ETDRK4 step of length h [s]. Work arrays: the stages' rates k1..k4 (k1 already
         holds dx/dt at x when ``have_k1``), the stage state tmp, pilot states sa (stage a)
         and sb, drives d[valve, stage]."""
@@ -264,13 +277,41 @@ def runner(comp: Composition):
                 x[o + r] = sb[o + r]
 
     @nb.njit(**LOOP_OPTIONS, **NO_NRT)
-    def run_core(p, ep, x, cmd, fz, mode, ps, aux, out_k, out_w, substeps, ops, vecs, work, cs, hist, out, reuse):
+    def run_core(
+        p,
+        ep,
+        x,
+        cmd,
+        fz,
+        mode,
+        ps,
+        aux,
+        out_k,
+        out_w,
+        substeps,
+        ops,
+        vecs,
+        work,
+        cs,
+        hist,
+        out,
+        reuse,
+    ):
         """The sample loop; every array is allocated by the caller (``x`` is advanced in place,
         ``out`` filled), so it runs without numba's reference counting. With ``reuse``, the
         rates ``measure`` computes at a sample are the first stage of the step that follows."""
         n = cmd.shape[0]
         n_states = x.shape[0]
-        k1, k2, k3, k4, tmp, sa, sb, scratch = work[0], work[1], work[2], work[3], work[4], work[5], work[6], work[7]
+        k1, k2, k3, k4, tmp, sa, sb, scratch = (
+            work[0],
+            work[1],
+            work[2],
+            work[3],
+            work[4],
+            work[5],
+            work[6],
+            work[7],
+        )
         row = work[8, :N_OUTPUTS]
         d = work[9, : 4 * nv].reshape((nv, 4))
         e2, e, a = ops[0], ops[1], ops[2]
@@ -325,7 +366,8 @@ def runner(comp: Composition):
     def run(p, ep, x0, cmd, fz, mode, ps, aux, out_k, out_w, substeps):
         key = tuple(float(p[i]) for i in PILOT_PARAMS)
         if key not in checked:
-            checked[key] = check_composition(comp, p, ep, x0, aux[0])
+            row = aux[0] if len(aux) else np.zeros(aux.shape[1])
+            checked[key] = check_composition(comp, p, ep, x0, row)
         ops, vecs = pilot_propagators(p, 1.0 / p[P.CTRL_RATE_HZ] / substeps)
         n_states = len(x0)
         work = np.zeros((10, max(n_states, N_OUTPUTS, 4 * nv)))

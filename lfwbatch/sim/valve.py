@@ -148,9 +148,7 @@ def valve_rates(
         cav,
         atm,
     )
-    qt1, qt2 = four_way_flows(
-        p[P.KV3], clip(x3, 1.0), x[o + P41], x[o + P42], ps, pr, reg
-    )
+    qt1, qt2 = four_way_flows(p[P.KV3], clip(x3, 1.0), x[o + P41], x[o + P42], ps, pr, reg)
     dx[o + X4], dx[o + V4], dx[o + P41], dx[o + P42] = spool_stage(
         qt1,
         qt2,

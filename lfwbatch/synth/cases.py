@@ -46,11 +46,6 @@ CASES: dict[str, str] = {
 }
 
 
-def case_names() -> list[str]:
-    """Every case, in the order ``--list`` shows them."""
-    return list(CASES)
-
-
 def _check_case(case: str) -> None:
     if case not in CASES:
         raise LfwError(f"unknown case {case!r}; valid: {', '.join(CASES)} (see --list)")
@@ -69,7 +64,9 @@ def uk_offset(moment: datetime) -> timedelta:
 
 def _schedule(n: int, blisk_starts: set[int], rng: np.random.Generator) -> list[datetime]:
     """Start times (aware, UK local) of ``n`` welds in day shifts."""
-    local = datetime.combine(FIRST_DAY + timedelta(days=int(rng.integers(0, 300))), datetime.min.time())
+    local = datetime.combine(
+        FIRST_DAY + timedelta(days=int(rng.integers(0, 300))), datetime.min.time()
+    )
     local = local.replace(hour=SHIFT_HOURS[0]) + timedelta(minutes=float(rng.uniform(5, 40)))
     out = []
     for i in range(n):
@@ -81,7 +78,7 @@ def _schedule(n: int, blisk_starts: set[int], rng: np.random.Generator) -> list[
             local = datetime.combine(day, datetime.min.time()).replace(hour=SHIFT_HOURS[0])
             local += timedelta(minutes=float(rng.uniform(5, 40)))
         offset = uk_offset(local - timedelta(hours=1))  # offset from the local time (close)
-        out.append((local).replace(tzinfo=timezone(offset), microsecond=0))
+        out.append(local.replace(tzinfo=timezone(offset), microsecond=0))
     return out
 
 
@@ -97,7 +94,11 @@ def _components(case: str, n: int, machine: Machine, component: str | None) -> l
         machine.component(component)  # raises with the valid names
         return [component] * n
     if case == "wear-trend":
-        name = WEAR_TREND_COMPONENT if WEAR_TREND_COMPONENT in machine.components else next(iter(machine.components))
+        name = (
+            WEAR_TREND_COMPONENT
+            if WEAR_TREND_COMPONENT in machine.components
+            else next(iter(machine.components))
+        )
         return [name] * n
     names = list(machine.components)
     block = -(-n // len(names))

@@ -150,7 +150,7 @@ EFFECTS: dict[str, Effect] = {
     for e in (
         Effect(
             "compliance",
-            "structural compliance between actuator rod and inner cage (a 1.3 kHz mode)",
+            "structural compliance between actuator rod and inner cage (a 1.1 kHz mode)",
             "thesis 4.2.5.3 takes the rods as rigid; a spring-damper joins the actuator rod "
             "(stroke_m, load cell) to the inner cage (position_m, accelerometer, resonator, weld)",
             {"compliance_m_n": 2.5e-10},

@@ -79,7 +79,7 @@ class Simulated:
     fault_truth: list[dict[str, Any]] = field(default_factory=list)
 
 
-def plant_vector(spec: WeldSpec, machine: Machine, spread: V.MachineSpread) -> dict[str, float]:
+def plant_vector(spec: WeldSpec, spread: V.MachineSpread) -> dict[str, float]:
     """The ep entries of ``spec``: the machine's spread, its effects and its wear."""
     values = dict(spread.ep_values)
     for name, magnitude in spec.effects:
@@ -105,7 +105,7 @@ def simulate(spec: WeldSpec, machine: Machine, substeps: int | None = None) -> S
     fi = plan_faults(faults, spec.component, plan.phases(), t_ctrl, fault_rng)
     p = P.pack(machine, component, sp.amplitude_m, sp.frequency_hz, sp.forge_force_n)
     p = V.apply_friction(spread.apply(p), plan.friction_factors)
-    values = plant_vector(spec, machine, spread)
+    values = plant_vector(spec, spread)
     E.merge(values, fi.ep_values)
     ep = E.with_values(E.base_vector(machine), values)
     inputs = setpoint_inputs(
@@ -225,9 +225,7 @@ def truth(sim: Simulated) -> dict[str, Any]:
         "machine_id": spec.machine_id,
         "entropy": list(spec.entropy),
         "phases": {k: [float(a), float(b)] for k, (a, b) in plan.phases().items()},
-        "set_points": {
-            k: float(v) for k, v in dataclasses.asdict(plan.set_points).items()
-        },
+        "set_points": {k: float(v) for k, v in dataclasses.asdict(plan.set_points).items()},
         "burnoff_rate_m_s": float(plan.burnoff_rate_m_s),
         "friction_factors": plan.friction_factors,
         "machine": sim.spread.to_dict(),

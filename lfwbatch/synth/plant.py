@@ -115,10 +115,8 @@ def valve(
     if ep[E.FLOW_FORCE_N_PA] != 0.0:
         opening = clip(x[o + X4] / p[P.S4_M], 1.0)
         pr = p[P.RETURN_PA]
-        if opening >= 0.0:
-            drop = abs(ps - p1) + abs(p2 - pr)
-        else:
-            drop = abs(p1 - pr) + abs(ps - p2)
+        forward = abs(ps - p1) + abs(p2 - pr)
+        drop = forward if opening >= 0.0 else abs(p1 - pr) + abs(ps - p2)
         dx[o + V4] -= ep[E.FLOW_FORCE_N_PA] * opening * drop / p[P.M4_KG]
     if lap != 0.0 or gain != 0.0:
         q1, q2, _ = valve_flows(x, o, p1, p2, ps, p, lap, gain)
@@ -152,7 +150,9 @@ def loads(
         mu_lag = weld_friction_coefficient(x[VLAG], x_max, p)
         f_ext += (mu_lag - weld_friction_coefficient(vc, x_max, p)) * fz
     f_ext += ep[E.RESONATOR_SEAL_N] * np.tanh(vc / E.RESONATOR_FRICTION_VELOCITY_M_S)
-    seal = ep[E.SEAL_COULOMB_N] * np.tanh(vy / E.COULOMB_VELOCITY_M_S) + ep[E.SEAL_VISCOUS_N_S_M] * vy
+    seal = (
+        ep[E.SEAL_COULOMB_N] * np.tanh(vy / E.COULOMB_VELOCITY_M_S) + ep[E.SEAL_VISCOUS_N_S_M] * vy
+    )
     f_act = actuator_force(y, vy, x[P1], x[P2], p) - seal
     if rigid:
         acc = (f_act - f_ext) / p[P.MOVING_MASS_KG]
@@ -178,9 +178,7 @@ def position_reading(x: np.ndarray, ep: np.ndarray, aux: np.ndarray) -> float:
     """The position feedback [m]: the cage position through the sensor's calibration plus
     the wiring disturbance of ``aux``."""
     yc = x[Y] if ep[E.COMPLIANCE_M_N] == 0.0 else x[YC]
-    return (
-        yc + ep[E.POSITION_GAIN] * yc + ep[E.POSITION_OFFSET_M] + aux[AUX_POSITION]
-    )
+    return yc + ep[E.POSITION_GAIN] * yc + ep[E.POSITION_OFFSET_M] + aux[AUX_POSITION]
 
 
 @nb.njit(cache=True)

@@ -38,8 +38,6 @@ SENSORS: dict[str, tuple[str | None, str | None]] = {
     "servo_drive": (None, None),  # digital: quantised over the drive limit
     "control_mode": (None, None),  # exact 0/1
 }
-#: Channels the machine computes from other recorded channels.
-DERIVED = ("force_n", "resonator_load_n")
 #: Channels that get a per-machine calibration gain and offset here.
 CALIBRATED: tuple[str, ...] = (
     "stroke_m", "actuator_p1_pa", "actuator_p2_pa", "resonator_p1_pa", "resonator_p2_pa",
@@ -59,7 +57,7 @@ def full_scale(machine: Machine, channel: str) -> float | None:
 def lsb(machine: Machine, channel: str) -> float:
     """One quantisation step of ``channel`` [its unit] (0 when it is not quantised)."""
     fs = full_scale(machine, channel)
-    return 0.0 if fs is None else 2.0 * fs / 2.0 ** machine.sensors.quantisation_bits
+    return 0.0 if fs is None else 2.0 * fs / 2.0**machine.sensors.quantisation_bits
 
 
 def quantise(x: np.ndarray, full_scale_value: float, bits: float) -> np.ndarray:

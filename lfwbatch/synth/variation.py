@@ -85,13 +85,17 @@ class MachineSpread:
             "parameter_factors": self.parameter_factors,
             "plant_parameters": self.ep_values,
             "supply_pressure_pa": self.supply_pa,
-            "sensor_calibration": {k: {"gain": g, "offset": o} for k, (g, o) in self.calibration.items()},
+            "sensor_calibration": {
+                k: {"gain": g, "offset": o} for k, (g, o) in self.calibration.items()
+            },
             "valve_temperature_offsets_c": list(self.valve_temp_offsets_c),
         }
 
 
 @lru_cache(maxsize=64)
-def _spread(machine_id: str, supply_pa: float, noise: tuple[tuple[str, float], ...]) -> MachineSpread:
+def _spread(
+    machine_id: str, supply_pa: float, noise: tuple[tuple[str, float], ...]
+) -> MachineSpread:
     rng = np.random.default_rng(machine_seed(machine_id))
     factors = {k: 1.0 + _normal(rng, s) for k, s in PARAMETER_SPREAD.items()}
     ep_values = {
@@ -105,7 +109,10 @@ def _spread(machine_id: str, supply_pa: float, noise: tuple[tuple[str, float], .
     supply = supply_pa + _normal(rng, SUPPLY_SETTING_SPREAD_PA)
     sigma = dict(noise)
     calibration = {
-        ch: (_normal(rng, CALIBRATION_GAIN_SPREAD), _normal(rng, CALIBRATION_OFFSET_NOISE * sigma[ch]))
+        ch: (
+            _normal(rng, CALIBRATION_GAIN_SPREAD),
+            _normal(rng, CALIBRATION_OFFSET_NOISE * sigma[ch]),
+        )
         for ch in CALIBRATED
     }
     calibration["upset_m"] = (calibration["upset_m"][0], 0.0)  # upset is zeroed each weld
@@ -197,7 +204,9 @@ def upset(t: np.ndarray, plan: WeldPlan, component: Component) -> np.ndarray:
     return u
 
 
-def forge_ripple(fz: np.ndarray, rate_hz: float, ripple: float, rng: np.random.Generator) -> np.ndarray:
+def forge_ripple(
+    fz: np.ndarray, rate_hz: float, ripple: float, rng: np.random.Generator
+) -> np.ndarray:
     """``fz`` [N] with a slow random fluctuation of relative rms ``ripple`` (below 3 Hz)."""
     sos = butter(2, RIPPLE_CUTOFF_HZ, fs=rate_hz, output="sos")
     noise = sosfilt(sos, rng.normal(size=len(fz) + int(rate_hz)))[int(rate_hz) :]

@@ -17,7 +17,7 @@ from lfwbatch.io.recording import read_weld
 from lfwbatch.synth.archive import synthesize
 from lfwbatch.synth.cases import CASES, case_specs
 from lfwbatch.synth.effects import EFFECTS, EP_NAMES
-from lfwbatch.synth.faults import FAULTS
+from lfwbatch.synth.faults import FAULTS, plan_faults
 from lfwbatch.synth.variation import machine_spread, plan_weld
 from tests.synth.conftest import SHORT
 
@@ -25,7 +25,9 @@ pytestmark = pytest.mark.filterwarnings("ignore::DeprecationWarning")
 
 
 def _files(root: Path) -> dict[str, bytes]:
-    return {str(p.relative_to(root)): p.read_bytes() for p in sorted(root.rglob("*")) if p.is_file()}
+    return {
+        str(p.relative_to(root)): p.read_bytes() for p in sorted(root.rglob("*")) if p.is_file()
+    }
 
 
 @pytest.fixture(scope="module")
@@ -88,7 +90,14 @@ def test_truth_records_phases_effects_and_faults(mixed):
             continue
         truth = json.loads(path.read_text())
         phases = truth["phases"]
-        assert list(phases) == ["contact", "ramp_up", "conditioning", "burn_off", "ramp_down", "forging"]
+        assert list(phases) == [
+            "contact",
+            "ramp_up",
+            "conditioning",
+            "burn_off",
+            "ramp_down",
+            "forging",
+        ]
         for fault in truth["faults"]:
             assert fault["name"] in FAULTS
             assert 0.0 <= fault["onset_s"] <= fault["end_s"] <= phases["forging"][1]
@@ -119,7 +128,7 @@ def test_fc3_grows_over_successive_welds(machine):
     specs = case_specs("fc3", machine, n=4, seed=1)
     magnitudes = [s.faults[0][1] for s in specs]
     assert magnitudes[0] == pytest.approx(0.5)  # tolerance: exact up to rounding
-    assert all(b > a for a, b in zip(magnitudes, magnitudes[1:]))
+    assert all(b > a for a, b in zip(magnitudes[:-1], magnitudes[1:], strict=True))
 
 
 def test_a_machine_keeps_its_spread_across_seeds(machine):
@@ -143,9 +152,20 @@ def test_wear_trend_mismatch_grows_and_names_the_unstable_weld(tmp_path, machine
     for w in case["welds"]:
         truth = json.loads((tmp_path / "truth" / (Path(w["file"]).stem + ".json")).read_text())
         mismatch.append(truth["observed"]["flow_mismatch_rms_m3_s"])
-    assert all(b > a for a, b in zip(mismatch, mismatch[1:]))
+    assert all(b > a for a, b in zip(mismatch[:-1], mismatch[1:], strict=True))
     index = case["instability"]["instability_weld_index"]
     assert index is not None and 0 < index < 5
     assert case["instability"]["instability_weld_id"] == case["welds"][index]["weld_id"]
     serials = [read_weld(tmp_path / w["file"]).metadata["blisk_serial"] for w in case["welds"]]
     assert serials[0] == serials[1] != serials[2]
+
+
+def test_fault_onset_moves_the_start_within_its_window():
+    phases = {"ramp_up": (0.5, 0.8), "ramp_down": (3.0, 3.2), "forging": (3.2, 5.0)}
+    t = np.arange(0, 5.0, 1 / 8192)
+    rng = np.random.default_rng(0)
+    planned = plan_faults({"fc1": (1.0, 1.25), "fc3": (1.0, 0.1)}, "blisk-a", phases, t, rng)
+    onsets = {f["name"]: f["onset_s"] for f in planned.truth}
+    assert onsets == {"fc1": 1.25, "fc3": 3.2}  # fc3 acts in forging only: clipped to it
+    assert np.all(planned.supply_delta_pa[t < 1.25] == 0.0)
+    assert np.min(planned.supply_delta_pa) < -10e5  # tolerance: most of the 15 bar dip

@@ -73,7 +73,9 @@ def test_fc2_force_oscillates_by_kilonewtons_in_the_hold(runs):
     late = sim.time_s >= t0 + 0.4 * (t1 - t0)
     amplitude = 0.5 * np.ptp(sim.clean["force_n"][late])
     assert 1e3 <= amplitude <= 10e3  # tolerance: "a few kN"
-    assert np.ptp(runs["nominal"].clean["force_n"][late]) < 0.02 * amplitude  # nominal hold is quiet
+    assert (
+        np.ptp(runs["nominal"].clean["force_n"][late]) < 0.02 * amplitude
+    )  # nominal hold is quiet
 
 
 def test_supply_drop_lowers_the_recorded_manifold_pressure(runs, machine):
