@@ -30,7 +30,8 @@ def command(
 
     Writes OUT/archive (welds and truth), OUT/validation/validation.html, OUT/limits,
     OUT/diagnosis.html, OUT/diagnosis.jsonl and OUT/demo_summary.json.
-    Exit code 0 when every weld was diagnosed as the plant's truth says, 1 otherwise.
+    The table at the end compares each diagnosis with the truth the plant recorded (the
+    tool itself never reads it). Exit code 0 when the chain ran.
 
     Example: lfwbatch demo --out lfwbatch-demo --jobs 2
     """
@@ -39,7 +40,9 @@ def command(
         say=lambda msg: common.err.print(f"[bold]>[/] {msg}", highlight=False),
     )  # fmt: skip
     if json_out:
-        sys.stdout.write(json.dumps({"outcomes": result.outcomes, "correct": result.correct}) + "\n")
+        sys.stdout.write(
+            json.dumps({"outcomes": result.outcomes, "correct": result.correct}) + "\n"
+        )
     else:
         pos = result.validation_summary["signals"].get("position_m", {})
         common.out.print(
@@ -49,16 +52,14 @@ def command(
         common.out.print(
             f"limits: {result.limits_welds} welds accepted, {len(result.screened_out)} screened out"
         )
-        table = Table("weld", "set", "truth", "diagnosed", "ok", "action", title="diagnosis vs truth")
+        table = Table("weld", "set", "truth", "diagnosed", "ok", title="diagnosis vs truth")
         for o in result.outcomes:
             table.add_row(
                 o["weld_id"], o["set"], o["truth"] or "healthy", o["fault_case"] or o["status"],
-                "yes" if o["correct"] else "[red]no[/]", o["action"],
+                "yes" if o["correct"] else "[red]no[/]",
             )  # fmt: skip
         common.out.print(table)
         common.out.print(
             f"{result.correct} of {len(result.outcomes)} welds diagnosed as the truth says; "
             f"fault report {result.out_dir / 'diagnosis.html'}"
         )
-    if result.correct != len(result.outcomes):
-        raise typer.Exit(common.EXIT_FOUND)
