@@ -44,7 +44,7 @@ RATE_HZ = 2048.0  # the archive's sample rate (contract)
 WINDOW_S = 0.1  # (b), (c): contact 0.03 s, then 0.07 s of ramp up
 CONTACT_S = 0.03
 METHODS = ("LSODA", "BDF", "Radau")
-RTOLS = (1e-3, 1e-4, 1e-5, 1e-6, 1e-7)
+RTOLS = (1e-2, 1e-3, 1e-4, 1e-5, 1e-6, 1e-7)
 BASELINE_BUDGET_S = 100.0  # wall time allowed for the whole solve_ivp sweep
 TARGETS = {"core_x": 200.0, "ratio": 1000.0, "accuracy": 5e-3, "end_to_end_x": 100.0}
 

@@ -215,9 +215,11 @@ def write_parquet(
         merged = dict(table.schema.metadata or {})
         merged.update({k.encode(): v.encode() for k, v in metadata.items()})
         table = table.replace_schema_metadata(merged)
+    # dictionary-encoding float signals costs three times the write and saves nothing
+    dictionary = [f.name for f in table.schema if not pa.types.is_floating(f.type)]
     try:
         with atomic_path(path) as tmp:
-            pq.write_table(table, tmp, compression=PARQUET_COMPRESSION)
+            pq.write_table(table, tmp, compression=PARQUET_COMPRESSION, use_dictionary=dictionary)
     except (OSError, pa.ArrowException) as exc:
         raise LfwError(f"cannot write Parquet file {path}: {exc}") from None
     return Path(path)

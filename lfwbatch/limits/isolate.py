@@ -26,7 +26,7 @@ from __future__ import annotations
 import math
 import tomllib
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
 from types import MappingProxyType
@@ -40,14 +40,15 @@ from lfwbatch.limits.detect import SignalDetection
 from lfwbatch.limits.phase_time import PhaseGrid, PhaseTimes
 
 DEFAULT_WEIGHTS: Mapping[str, float] = MappingProxyType(
-    {"leading": 0.35, "phases": 0.25, "character": 0.25, "table": 0.15}
+    {"leading": 0.35, "phases": 0.25, "character": 0.25, "table": 0.15, "quiet": 0.15}
 )
 CHARACTER_KEYS: tuple[str, ...] = ("duty", "band_hz", "episodes", "spike_signals", "offset")
 DETECTORS: tuple[str, ...] = ("level", "spike", "any")
 _FAULT_KEYS = {
     "name", "diagnosis", "cause", "action", "detector", "phases", "onset_phases", "leading",
-    "character", "table", "weights", "source",
+    "character", "table", "quiet", "weights", "source",
 }  # fmt: skip
+_LEADING_KEYS = ("weight", "phases")
 _REQUIRED = ("name", "diagnosis", "cause", "action", "detector", "phases", "leading")
 _BAND_PAD_S = 0.25  # residual taken this far either side of the episodes for the spectrum
 
@@ -69,6 +70,14 @@ class Signature:
     table: Mapping[str, bool]
     weights: Mapping[str, float]
     source: str = ""
+    leading_phases: Mapping[str, tuple[str, ...]] = field(
+        default_factory=lambda: MappingProxyType({})
+    )
+    quiet: tuple[str, ...] = ()
+
+    def phases_of(self, signal: str) -> tuple[str, ...]:
+        """Where leading ``signal`` shows the fault (its own phases, else the signature's)."""
+        return self.leading_phases.get(signal, self.phases)
 
 
 @dataclass(frozen=True)
@@ -175,7 +184,14 @@ def _signature(fid: str, t: Any, where: str, problems: list[str]) -> Signature |
     onset = _phase_list(
         t.get("onset_phases", []), f"{where} onset_phases", problems, allow_empty=True
     )
-    leading = _weights_of(t.get("leading"), f"{where} leading", problems, signals=True)
+    leading, leading_phases = _leading_of(t.get("leading"), f"{where} leading", problems)
+    quiet = t.get("quiet", [])
+    if not isinstance(quiet, list) or not all(isinstance(q, str) for q in quiet):
+        problems.append(f"{where} quiet: must be a list of signal names")
+        quiet = []
+    for q in quiet:
+        if q not in ALL_CHANNELS:
+            problems.append(f"{where} quiet: unknown signal {q!r}")
     table = t.get("table", {})
     if not isinstance(table, dict) or not all(isinstance(v, bool) for v in table.values()):
         problems.append(f"{where} table: must map signal names to true/false")
@@ -221,6 +237,8 @@ def _signature(fid: str, t: Any, where: str, problems: list[str]) -> Signature |
         table=MappingProxyType(dict(table)),
         weights=MappingProxyType(weights),
         source=str(t.get("source", "")),
+        leading_phases=MappingProxyType(leading_phases),
+        quiet=tuple(quiet),
     )
 
 
@@ -234,6 +252,32 @@ def _phase_list(
     if bad:
         problems.append(f"{where}: unknown phase(s) {bad}; allowed: {', '.join(PHASES)}")
     return tuple(p for p in PHASES if p in value)
+
+
+def _leading_of(
+    value: Any, where: str, problems: list[str]
+) -> tuple[dict[str, float], dict[str, tuple[str, ...]]]:
+    """Leading signals: ``signal = weight`` or ``signal = { weight = w, phases = [...] }``."""
+    if not isinstance(value, dict) or not value:
+        problems.append(f"{where}: must be a table of signal = weight")
+        return {}, {}
+    plain: dict[str, Any] = {}
+    phases: dict[str, tuple[str, ...]] = {}
+    for k, v in value.items():
+        if not isinstance(v, dict):
+            plain[k] = v
+            continue
+        extra = sorted(set(v) - set(_LEADING_KEYS))
+        if extra or "weight" not in v:
+            problems.append(
+                f"{where}.{k}: needs 'weight' and may have 'phases'"
+                + (f"; unknown key(s) {', '.join(extra)}" if extra else "")
+            )
+            continue
+        plain[k] = v["weight"]
+        if "phases" in v:
+            phases[k] = _phase_list(v["phases"], f"{where}.{k} phases", problems)
+    return _weights_of(plain, where, problems, signals=True), phases
 
 
 def _weights_of(
@@ -278,17 +322,16 @@ def _score(
     sig: Signature, dets: Mapping[str, SignalDetection], t: np.ndarray, bounds: np.ndarray
 ) -> Candidate:
     spans = _spans(sig.phases, bounds)
-    span_s = sum(b - a for a, b in spans)
     eps = {s: _episodes(d, sig.detector) for s, d in dets.items()}
     inside = {s: _overlap(e, spans) for s, e in eps.items()}
     parts: dict[str, float] = {}
 
     leading = {s: w for s, w in sig.leading.items() if s in dets}
-    # how much of each leading signal's fault time lies in the signature's phases
-    hit = {s: inside[s] / _duration(eps[s]) if inside[s] > 0 else 0.0 for s in leading}
+    own = {s: _spans(sig.phases_of(s), bounds) for s in leading}
+    # how much of each leading signal's fault time lies where that signal shows the fault
+    hit = {s: _share(eps[s], own[s]) for s in leading}
     if leading and sum(leading.values()) > 0:
-        share = sum(w * hit[s] for s, w in leading.items()) / sum(leading.values())
-        parts["leading"] = 0.5 * max(hit.values()) + 0.5 * share
+        parts["leading"] = sum(w * hit[s] for s, w in leading.items()) / sum(leading.values())
 
     total = sum(_duration(e) for e in eps.values())
     if total > 0:
@@ -308,11 +351,15 @@ def _score(
             default=None,
         )
         weight = hit[primary] if primary is not None else 1.0  # weak presence, weak evidence
-        parts["character"] = weight * _character(sig, primary, dets, eps, spans, span_s, t)
+        where = own[primary] if primary is not None else spans
+        parts["character"] = weight * _character(sig, primary, dets, eps, spans, where, t)
 
     checked = [s for s in sig.table if s in dets]
     if checked:
         parts["table"] = sum(dets[s].tripped == sig.table[s] for s in checked) / len(checked)
+    quiet = [s for s in sig.quiet if s in dets]
+    if quiet:
+        parts["quiet"] = sum(not dets[s].tripped for s in quiet) / len(quiet)
 
     weights = {k: sig.weights.get(k, 0.0) for k in parts}
     norm = sum(weights.values())
@@ -326,10 +373,13 @@ def _character(
     dets: Mapping[str, SignalDetection],
     eps: Mapping[str, np.ndarray],
     spans: Sequence[tuple[float, float]],
-    span_s: float,
+    where: Sequence[tuple[float, float]],
     t: np.ndarray,
 ) -> float:
+    """Mean range score of the signature's character; ``spike_signals`` counts over the
+    signature's ``spans``, the rest is measured on ``primary`` inside its own ``where``."""
     scores = []
+    where_s = sum(b - a for a, b in where)
     for key, (lo, hi) in sig.character.items():
         if key == "spike_signals":
             n = sum(_overlap(d.spike_episodes, spans) > 0 for d in dets.values())
@@ -338,14 +388,14 @@ def _character(
         if primary is None:
             scores.append(0.0)
             continue
-        clipped = _clip(eps[primary], spans)
+        clipped = _clip(eps[primary], where)
         if key == "duty":
-            duty = float(np.sum(clipped[:, 1] - clipped[:, 0])) / span_s if span_s > 0 else 0.0
+            duty = float(np.sum(clipped[:, 1] - clipped[:, 0])) / where_s if where_s > 0 else 0.0
             scores.append(_in_range(duty, lo, hi))
         elif key == "episodes":
             scores.append(_in_range(float(clipped.shape[0]), lo, hi))
         elif key == "band_hz":
-            f = dominant_frequency(dets[primary].residual, t, clipped, spans)
+            f = dominant_frequency(dets[primary].residual, t, clipped, where)
             scores.append(0.0 if f is None else _in_range(f, lo, hi))
         elif key == "offset":
             mask = _mask(t, clipped)
@@ -406,6 +456,12 @@ def _clip(episodes: np.ndarray, spans: Sequence[tuple[float, float]]) -> np.ndar
         (max(a, lo), min(b, hi)) for a, b in episodes for lo, hi in spans if min(b, hi) > max(a, lo)
     ]
     return np.array(sorted(rows)) if rows else np.empty((0, 2))
+
+
+def _share(episodes: np.ndarray, spans: Sequence[tuple[float, float]]) -> float:
+    """Share of the episodes' time that lies inside ``spans`` (0 without episodes)."""
+    total = _duration(episodes)
+    return _overlap(episodes, spans) / total if total > 0 else 0.0
 
 
 def _duration(episodes: np.ndarray) -> float:

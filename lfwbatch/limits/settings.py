@@ -48,14 +48,14 @@ class LimitSettings:
     points_per_phase: int = 256
     spike_highpass_hz: float = 100.0
     spike_order: int = 4
-    margin: float = 1.25
+    margin: float = 1.4
     spike_margin: float = 2.0
     persistence_s: float = 0.003
     spike_persistence_s: float = 0.0
     episode_gap_s: float = 0.25
     min_welds: int = 8
     screen_z: float = 8.0
-    screen_min_spread: float = 0.1
+    screen_min_spread: float = 0.3
     min_score: float = 0.6
 
     def __post_init__(self) -> None:

@@ -23,7 +23,9 @@ def actuator_pressure_rates(
     a = p[P.ACT_AREA_M2]
     v0 = p[P.ACT_V0_M3]
     bulk = p[P.BULK_MODULUS_PA]
-    leak = p[P.ACT_LEAK] * (p1 - p2) + p[P.ACT_BLEED] * signed_sqrt(p1 - p2, p[P.DP_REG_PA])
+    leak = p[P.ACT_LEAK] * (p1 - p2)
+    if p[P.ACT_BLEED] != 0.0:  # Table 5: 0; skipping the root saves 5 % of the run
+        leak += p[P.ACT_BLEED] * signed_sqrt(p1 - p2, p[P.DP_REG_PA])
     cav = p[P.CAV_ABS_PA]
     atm = p[P.ATM_PA]
     dp1 = chamber_rate(bulk, v0 + a * y, q1 - a * vy - leak, p1, cav, atm)
@@ -36,5 +38,7 @@ def actuator_force(y: float, vy: float, p1: float, p2: float, p: np.ndarray) -> 
     """Net hydraulic force on the piston [N]: (P1-P2)*A (eq 32) plus the end cushions beyond
     the working stroke and the actuator's Coulomb seal friction (Table 5: 0)."""
     cushion = end_stop_force(y, vy, p[P.ACT_HALF_STROKE_M], p[P.BUFFER_K], p[P.BUFFER_C])
-    seal = p[P.ACT_COULOMB_N] * np.tanh(vy / 1e-3)
-    return (p1 - p2) * p[P.ACT_AREA_M2] + cushion - seal
+    force = (p1 - p2) * p[P.ACT_AREA_M2] + cushion
+    if p[P.ACT_COULOMB_N] != 0.0:  # Table 5: 0; tanh is a tenth of the run's cost
+        force -= p[P.ACT_COULOMB_N] * np.tanh(vy / 1e-3)
+    return force

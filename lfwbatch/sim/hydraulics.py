@@ -18,7 +18,14 @@ def signed_sqrt(dp: float, dp_reg: float) -> float:
     whose sign may change; the regularised form keeps the flow smooth (and the solver's
     Jacobian finite) through zero drop and equals sqrt(|dp|) within 1 % above 7*dp_reg.
     """
-    return dp / math.sqrt(math.sqrt(dp * dp + dp_reg * dp_reg))
+    return dp / orifice_root(dp, dp_reg)
+
+
+@nb.njit(cache=True, inline="always")
+def orifice_root(dp: float, dp_reg: float) -> float:
+    """(dp^2 + dp_reg^2)^(1/4) [Pa^0.5], the denominator of :func:`signed_sqrt` (two square
+    roots: a fractional power is a libm pow call, several times slower)."""
+    return math.sqrt(math.sqrt(dp * dp + dp_reg * dp_reg))
 
 
 @nb.njit(cache=True, inline="always")
@@ -37,8 +44,8 @@ def four_way_flows(
     else:
         d1 = p1 - pr
         d2 = ps - p2
-    r1 = math.sqrt(math.sqrt(d1 * d1 + dp_reg * dp_reg))
-    r2 = math.sqrt(math.sqrt(d2 * d2 + dp_reg * dp_reg))
+    r1 = orifice_root(d1, dp_reg)
+    r2 = orifice_root(d2, dp_reg)
     g = kv * opening / (r1 * r2)
     return g * d1 * r2, g * d2 * r1
 

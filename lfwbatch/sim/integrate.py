@@ -25,12 +25,13 @@ standard deviation: 2.9e-4 with one step per controller sample (the default, ``s
 and needs two (2.3e-5, twice the cost); Lawson RK4 (pilot by an integrating factor) reaches
 only 5.6e-3 at one step and ETDRK3 2.7e-3 (three right-hand sides, a 2x margin only).
 
-Speed (docs/performance.md, benchmarks/sim_speed.py): about 200x real time on one core for
-a 6 s weld. The loop has no Python in it and runs without numba's reference counting
-(:data:`NO_NRT`, the caller allocates every array); the composition's and the controller's
-functions are compiled again for it (:func:`loop_compiled`) with fast-math and numpy's error
-model (:data:`LOOP_OPTIONS`), and the rates ``measure`` computes at an output sample are
-the first stage of the next step. Parameters stay run-time array entries, so calibration
+Speed (benchmarks/sim_speed.py, docs/performance.md): 189-197x real time on one core for
+a 6 s weld (0.63 us per controller sample), 2000-2350x the fastest solve_ivp set-up. The
+loop has no Python in it and runs without numba's reference counting (:data:`NO_NRT`; the
+caller allocates every array); the composition's and the controller's functions are
+compiled again for it (:func:`loop_compiled`) with fast-math and numpy's error model
+(:data:`LOOP_OPTIONS`); the rates ``measure`` computes at an output sample are the first
+stage of the next step. Parameters stay run-time array entries, so calibration
 never recompiles; the pilot propagators are cached per pilot parameter set.
 
 Blow-up (NaN, inf, pressures below absolute zero or above three times supply) stops the

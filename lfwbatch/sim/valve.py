@@ -40,23 +40,14 @@ PILOT_PARAMS = (P.PILOT_DELAY_S, P.PILOT_WN, P.PILOT_ZETA)
 def pilot_matrix(p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """The pilot of :func:`pilot` as a linear system: d(z1, z2, xs, vs)/dt = A z + b*drive.
 
-    Returns (A [4x4, 1/s], b [4]); b[PADE2] = 1, so the drive is the Pade state's rate minus
-    its row of A z. The runner integrates this block exactly (:mod:`lfwbatch.sim.integrate`).
+    Returns (A [4x4, 1/s], b [4]), read off :func:`pilot` itself (its rates at unit states
+    and at unit drive); b[PADE2] = 1, so the drive is the Pade state's rate minus its row of
+    A z. The runner integrates this block exactly (:mod:`lfwbatch.sim.integrate`).
     """
-    d = p[P.PILOT_DELAY_S]
-    a1 = 6.0 / d
-    a0 = 12.0 / (d * d)
-    wn = p[P.PILOT_WN]
-    w2 = wn * wn
-    a = np.array(
-        [
-            [0.0, 1.0, 0.0, 0.0],
-            [-a0, -a1, 0.0, 0.0],
-            [0.0, 0.0, 0.0, 1.0],
-            [0.0, -2.0 * a1 * w2, -w2, -2.0 * p[P.PILOT_ZETA] * wn],
-        ]
-    )
-    return a, np.array([0.0, 1.0, 0.0, w2])
+    unit = np.eye(4)
+    a = np.array([pilot(*unit[j], 0.0, p) for j in range(4)]).T
+    b = np.array(pilot(0.0, 0.0, 0.0, 0.0, 1.0, p))
+    return a, b
 
 
 @nb.njit(cache=True, inline="always")
