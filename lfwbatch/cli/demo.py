@@ -11,7 +11,6 @@ import typer
 from rich.table import Table
 
 from lfwbatch.cli import common
-from lfwbatch.pipelines.demo import DemoPlan, run_demo
 
 
 def command(
@@ -35,6 +34,8 @@ def command(
 
     Example: lfwbatch demo --out lfwbatch-demo --jobs 2
     """
+    from lfwbatch.pipelines.demo import DemoPlan, run_demo  # plotting: imported on use
+
     result = run_demo(
         out, DemoPlan(n_train=n_train, seed=seed), jobs=jobs,
         say=lambda msg: common.err.print(f"[bold]>[/] {msg}", highlight=False),

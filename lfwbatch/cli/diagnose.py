@@ -17,7 +17,6 @@ from lfwbatch.io.options import read_options
 from lfwbatch.io.recording import find_weld_files
 from lfwbatch.pipelines.diagnose import DiagnoseOptions, diagnose_batch
 from lfwbatch.pipelines.simulate import SimulateOptions
-from lfwbatch.report.diagnosis import write_diagnosis_report
 
 STYLE = {"healthy": "green", "fault": "bold red", "failed": "yellow"}
 
@@ -80,6 +79,8 @@ def command(
             )  # fmt: skip
         common.out.print(table)
     if report is not None:
+        from lfwbatch.report.diagnosis import write_diagnosis_report  # matplotlib, on demand
+
         path = write_diagnosis_report([r["view"] for r in results], report)
         common.err.print(f"report: {path}")
     raise typer.Exit(exit_code([r["status"] for r in records]))

@@ -16,7 +16,6 @@ from lfwbatch.cli.simulate import BackendOpt, MeasuredSupplyOpt, SchedulerOpt
 from lfwbatch.io.options import read_options
 from lfwbatch.io.recording import find_weld_files
 from lfwbatch.pipelines.simulate import SimulateOptions
-from lfwbatch.pipelines.validate import validate_archive
 
 
 def _pct(value: float | None) -> str:
@@ -46,6 +45,8 @@ def command(
 
     Example: lfwbatch validate archive/welds --out results --jobs 2 --json
     """
+    from lfwbatch.pipelines.validate import validate_archive  # plotting: imported on use
+
     files = find_weld_files(archive)
     options = SimulateOptions(
         machine_path=str(machine) if machine else None,

@@ -28,7 +28,6 @@ from lfwbatch.pipelines.simulate import (
     read_for,
     run_tasks,
 )
-from lfwbatch.report.diagnosis import WeldView
 from lfwbatch.sim.run import simulate_weld
 
 #: --json fields, in order, of a weld that could not be diagnosed.
@@ -84,7 +83,7 @@ def diagnose_file(path: str, options: DiagnoseOptions) -> dict[str, Any]:
         record.update(diagnosis.to_record())
         record["error"] = None
         if options.keep_arrays:
-            view = WeldView(
+            view = _view(
                 weld.weld_id, weld.component, str(path), weld.time_s,
                 {s: weld[s] for s in res}, model_view(result.channels, machine, len(weld.time_s)),
                 diagnosis, phases,
@@ -93,11 +92,18 @@ def diagnose_file(path: str, options: DiagnoseOptions) -> dict[str, Any]:
         record.update(FAILED_FIELDS)
         record["error"] = str(exc)
         if options.keep_arrays:
-            view = WeldView(
+            view = _view(
                 str(record["weld_id"] or path), str(record["component"] or ""), str(path),
                 np.zeros(0), {}, {}, None, {}, error=str(exc),
             )  # fmt: skip
     return {"record": record, "view": view}
+
+
+def _view(*args: Any, **kwargs: Any) -> Any:
+    """A report view of a weld (imports the plotting code only when a report is wanted)."""
+    from lfwbatch.report.diagnosis import WeldView
+
+    return WeldView(*args, **kwargs)
 
 
 def diagnose_batch(

@@ -25,11 +25,11 @@ standard deviation: 2.9e-4 with one step per controller sample (the default, ``s
 and needs two (2.3e-5, twice the cost); Lawson RK4 (pilot by an integrating factor) reaches
 only 5.6e-3 at one step and ETDRK3 2.7e-3 (three right-hand sides, a 2x margin only).
 
-Speed (benchmarks/sim_speed.py, docs/performance.md): 189-197x real time on one core for
-a 6 s weld (0.63 us per controller sample), 2000-2350x the fastest solve_ivp set-up. The
+Speed (benchmarks/sim_speed.py, docs/performance.md): 171-180x real time on one core for
+a 6 s weld (0.68 us per controller sample), about 1800x the fastest solve_ivp set-up. The
 loop has no Python in it and runs without numba's reference counting (:data:`NO_NRT`; the
 caller allocates every array); the composition's and the controller's functions are
-compiled again for it (:func:`loop_compiled`) with fast-math and numpy's error model
+compiled again for it (:func:`loop_compiled`) with numpy's error model
 (:data:`LOOP_OPTIONS`); the rates ``measure`` computes at an output sample are the first
 stage of the next step. Parameters stay run-time array entries, so calibration
 never recompiles; the pilot propagators are cached per pilot parameter set.
@@ -64,11 +64,14 @@ STATUS_TEXT = {
     STATUS_PRESSURE_HIGH: "a pressure rose above three times the supply pressure",
 }
 
-#: Compile options of everything in the loop: fast-math without 'nnan'/'ninf' (NaN and inf
-#: stay detectable), and numpy's error model (a division by zero gives inf, caught as a
-#: blow-up, instead of raising ZeroDivisionError; the raise paths also kept numba's reference
-#: counting alive and doubled the cost of the right-hand side).
-FASTMATH = {"contract", "arcp", "nsz", "afn", "reassoc"}
+#: Compile options of everything in the loop: numpy's error model (a division by zero gives
+#: inf, caught as a blow-up, instead of raising ZeroDivisionError; the raise paths also kept
+#: numba's reference counting alive and doubled the cost of the right-hand side) and only
+#: the fast-math flag that cannot change a value ('nsz'). Reassociation, FMA contraction and
+#: approximate reciprocals/functions ran 8 % faster but made the rounding depend on how numba
+#: compiled a function (a process compiling cold and one loading the disk cache gave results
+#: differing in the last bits), which broke "same result for any --jobs".
+FASTMATH = {"nsz"}
 LOOP_OPTIONS = {"fastmath": FASTMATH, "error_model": "numpy"}
 #: The loop's functions create no arrays (the caller allocates), so they run without numba's
 #: reference-counting runtime, whose atomic increments otherwise took a quarter of the loop.
@@ -202,6 +205,175 @@ def _affine(
         out[o + r] = acc
 
 
+# The loop's source, bound to a composition by :func:`_bind`: ``rhs``, ``feedback``,
+# ``measure``, ``control_``, ``track_``, ``pressure_states``, ``vo``, ``nv`` and ``_step`` are
+# globals of each bound copy, not closure cells, so numba can cache the copy on disk.
+# The module-level values below are placeholders that every bound copy replaces.
+rhs = feedback = measure = control_ = track_ = None
+pressure_states = vo = np.zeros(0, dtype=np.int64)
+nv = 0
+
+
+def _step(
+    x, u, fz, x_max, ps, p, ep, aux, h, e2, e, a, vecs, k1, k2, k3, k4, tmp, sa, sb, d, have_k1
+):
+    """One ETDRK4 step of length h [s]. Work arrays: the stages' rates k1..k4 (k1 already
+    holds dx/dt at x when ``have_k1``), the stage state tmp, pilot states sa (stage a)
+    and sb, drives d[valve, stage]."""
+    n = x.shape[0]
+    if not have_k1:
+        rhs(x, u, fz, x_max, ps, p, ep, aux, k1)
+    for i in range(n):
+        tmp[i] = x[i] + 0.5 * h * k1[i]
+    for v in range(nv):
+        o = vo[v]
+        d[v, 0] = _drive(k1, x, o, a)
+        _affine(e2, x, vecs, G, 0.0, sb, o)  # e^{hA/2} z
+        for r in range(N_PILOT):
+            sa[o + r] = sb[o + r] + vecs[G, r] * d[v, 0]  # a = e^{hA/2} z + g*d1
+            tmp[o + r] = sa[o + r]
+    rhs(tmp, u, fz, x_max, ps, p, ep, aux, k2)
+    for v in range(nv):
+        d[v, 1] = _drive(k2, tmp, vo[v], a)
+    for i in range(n):
+        tmp[i] = x[i] + 0.5 * h * k2[i]
+    for v in range(nv):
+        o = vo[v]
+        for r in range(N_PILOT):
+            tmp[o + r] = sb[o + r] + vecs[G, r] * d[v, 1]  # b = e^{hA/2} z + g*d2
+    rhs(tmp, u, fz, x_max, ps, p, ep, aux, k3)
+    for v in range(nv):
+        d[v, 2] = _drive(k3, tmp, vo[v], a)
+    for i in range(n):
+        tmp[i] = x[i] + h * k3[i]
+    for v in range(nv):  # c = e^{hA/2} a + g*(2 d3 - d1)
+        _affine(e2, sa, vecs, G, 2.0 * d[v, 2] - d[v, 0], tmp, vo[v])
+    rhs(tmp, u, fz, x_max, ps, p, ep, aux, k4)
+    for v in range(nv):
+        o = vo[v]
+        d[v, 3] = _drive(k4, tmp, o, a)
+        _affine(e, x, vecs, R1, d[v, 0], sb, o)
+        for r in range(N_PILOT):
+            sb[o + r] += vecs[R2, r] * (d[v, 1] + d[v, 2]) + vecs[R3, r] * d[v, 3]
+    for i in range(n):
+        x[i] += h / 6.0 * (k1[i] + 2.0 * (k2[i] + k3[i]) + k4[i])
+    for v in range(nv):
+        o = vo[v]
+        for r in range(N_PILOT):
+            x[o + r] = sb[o + r]
+
+
+def _run_core(
+    p,
+    ep,
+    x,
+    cmd,
+    fz,
+    mode,
+    ps,
+    aux,
+    out_k,
+    out_w,
+    substeps,
+    ops,
+    vecs,
+    work,
+    cs,
+    hist,
+    out,
+    reuse,
+):
+    """The sample loop; every array is allocated by the caller (``x`` is advanced in place,
+    ``out`` filled), so it runs without numba's reference counting. With ``reuse``, the
+    rates ``measure`` computes at a sample are the first stage of the step that follows."""
+    n = cmd.shape[0]
+    n_states = x.shape[0]
+    k1, k2, k3, k4, tmp, sa, sb, scratch = (
+        work[0],
+        work[1],
+        work[2],
+        work[3],
+        work[4],
+        work[5],
+        work[6],
+        work[7],
+    )
+    row = work[8, :N_OUTPUTS]
+    d = work[9, : 4 * nv].reshape((nv, 4))
+    e2, e, a = ops[0], ops[1], ops[2]
+    cmd_hist, pos_hist = hist[0], hist[1]
+    fs = p[P.CTRL_RATE_HZ]
+    h = 1.0 / fs / substeps
+    next_out = 0
+    p_low = -p[P.ATM_PA]
+    p_high = 3.0 * p[P.SUPPLY_PA]
+    if reuse:
+        scratch = k1
+    for j in range(n):
+        auxj = aux[j]
+        have_k1 = False
+        pos, force = feedback(x, fz[j], cs[X_MAX], p, ep, auxj)
+        u = control_(j, cs, cmd_hist, pos_hist, cmd[j], mode[j], pos, force, p)
+        while next_out < out_k.shape[0] and out_k[next_out] <= j:
+            measure(x, u, fz[j], cs[X_MAX], ps[j], p, ep, auxj, scratch, row)
+            have_k1 = reuse
+            if out_k[next_out] == j:
+                for c in range(N_OUTPUTS):
+                    out[next_out, c] = row[c] * (1.0 - out_w[next_out])
+                if out_w[next_out] == 0.0:
+                    next_out += 1
+                else:
+                    break
+            else:  # second end of a blended output
+                for c in range(N_OUTPUTS):
+                    out[next_out, c] += row[c] * out_w[next_out]
+                next_out += 1
+        if j == n - 1:
+            break
+        for _ in range(substeps):
+            _step(x, u, fz[j], cs[X_MAX], ps[j], p, ep, auxj, h, e2, e, a, vecs,
+                  k1, k2, k3, k4, tmp, sa, sb, d, have_k1)  # fmt: skip
+            have_k1 = False
+        track_(cs, feedback(x, fz[j], cs[X_MAX], p, ep, auxj)[0], p)
+        total = 0.0  # NaN or inf in any state makes the sum non-finite
+        for i in range(n_states):
+            total += x[i]
+        if not np.isfinite(total):
+            return STATUS_NONFINITE, (j + 1) / fs
+        for i in pressure_states:
+            if x[i] < p_low:
+                return STATUS_PRESSURE_LOW, (j + 1) / fs
+            if x[i] > p_high:
+                return STATUS_PRESSURE_HIGH, (j + 1) / fs
+    return STATUS_OK, np.nan
+
+
+def _bind(comp: Composition):
+    """The sample loop compiled for ``comp``: the template functions above copied with the
+    composition's functions as globals, under names carrying the composition, and cached on
+    disk like any numba function (a fresh process then loads instead of compiling)."""
+    tag = "__" + "".join(c if c.isalnum() else "_" for c in comp.name) + _SUFFIX
+    globs = dict(globals())
+    vo = valve_offsets(comp)
+    globs.update(
+        rhs=loop_compiled(comp.rhs), feedback=loop_compiled(comp.feedback),
+        measure=loop_compiled(comp.measure), control_=loop_compiled(control),
+        track_=loop_compiled(track), pressure_states=comp.pressure_states, vo=vo, nv=len(vo),
+    )  # fmt: skip
+    step = _copy(_step, globs, tag)
+    globs["_step"] = nb.njit(inline="always", cache=True, **LOOP_OPTIONS, **NO_NRT)(step)
+    return nb.njit(cache=True, **LOOP_OPTIONS, **NO_NRT)(_copy(_run_core, globs, tag))
+
+
+def _copy(f, globs: dict, tag: str):
+    """``f`` with other globals and a qualified name ending in ``tag``."""
+    copy = types.FunctionType(f.__code__, globs, f.__name__, f.__defaults__, f.__closure__)
+    copy.__qualname__ = f.__qualname__ + tag
+    copy.__module__ = f.__module__
+    copy.__doc__ = f.__doc__
+    return copy
+
+
 @cache
 def runner(comp: Composition):
     """Compile (once per composition) and return the run function for ``comp``.
@@ -219,149 +391,8 @@ def runner(comp: Composition):
     pilots follow :func:`lfwbatch.sim.valve.pilot`; its ``rhs``, ``feedback`` and ``measure``
     create no arrays (they run compiled without reference counting).
     """
-    rhs = loop_compiled(comp.rhs)
-    feedback = loop_compiled(comp.feedback)
-    measure = loop_compiled(comp.measure)
-    control_ = loop_compiled(control)
-    track_ = loop_compiled(track)
-    pressure_states = comp.pressure_states
-    vo = valve_offsets(comp)
-    nv = len(vo)
-
-    @nb.njit(inline="always", **LOOP_OPTIONS, **NO_NRT)
-    def step(
-        x, u, fz, x_max, ps, p, ep, aux, h, e2, e, a, vecs, k1, k2, k3, k4, tmp, sa, sb, d, have_k1
-    ):
-        """One ETDRK4 step of length h [s]. Work arrays: the stages' rates k1..k4 (k1 already
-        holds dx/dt at x when ``have_k1``), the stage state tmp, pilot states sa (stage a)
-        and sb, drives d[valve, stage]."""
-        n = x.shape[0]
-        if not have_k1:
-            rhs(x, u, fz, x_max, ps, p, ep, aux, k1)
-        for i in range(n):
-            tmp[i] = x[i] + 0.5 * h * k1[i]
-        for v in range(nv):
-            o = vo[v]
-            d[v, 0] = _drive(k1, x, o, a)
-            _affine(e2, x, vecs, G, 0.0, sb, o)  # e^{hA/2} z
-            for r in range(N_PILOT):
-                sa[o + r] = sb[o + r] + vecs[G, r] * d[v, 0]  # a = e^{hA/2} z + g*d1
-                tmp[o + r] = sa[o + r]
-        rhs(tmp, u, fz, x_max, ps, p, ep, aux, k2)
-        for v in range(nv):
-            d[v, 1] = _drive(k2, tmp, vo[v], a)
-        for i in range(n):
-            tmp[i] = x[i] + 0.5 * h * k2[i]
-        for v in range(nv):
-            o = vo[v]
-            for r in range(N_PILOT):
-                tmp[o + r] = sb[o + r] + vecs[G, r] * d[v, 1]  # b = e^{hA/2} z + g*d2
-        rhs(tmp, u, fz, x_max, ps, p, ep, aux, k3)
-        for v in range(nv):
-            d[v, 2] = _drive(k3, tmp, vo[v], a)
-        for i in range(n):
-            tmp[i] = x[i] + h * k3[i]
-        for v in range(nv):  # c = e^{hA/2} a + g*(2 d3 - d1)
-            _affine(e2, sa, vecs, G, 2.0 * d[v, 2] - d[v, 0], tmp, vo[v])
-        rhs(tmp, u, fz, x_max, ps, p, ep, aux, k4)
-        for v in range(nv):
-            o = vo[v]
-            d[v, 3] = _drive(k4, tmp, o, a)
-            _affine(e, x, vecs, R1, d[v, 0], sb, o)
-            for r in range(N_PILOT):
-                sb[o + r] += vecs[R2, r] * (d[v, 1] + d[v, 2]) + vecs[R3, r] * d[v, 3]
-        for i in range(n):
-            x[i] += h / 6.0 * (k1[i] + 2.0 * (k2[i] + k3[i]) + k4[i])
-        for v in range(nv):
-            o = vo[v]
-            for r in range(N_PILOT):
-                x[o + r] = sb[o + r]
-
-    @nb.njit(**LOOP_OPTIONS, **NO_NRT)
-    def run_core(
-        p,
-        ep,
-        x,
-        cmd,
-        fz,
-        mode,
-        ps,
-        aux,
-        out_k,
-        out_w,
-        substeps,
-        ops,
-        vecs,
-        work,
-        cs,
-        hist,
-        out,
-        reuse,
-    ):
-        """The sample loop; every array is allocated by the caller (``x`` is advanced in place,
-        ``out`` filled), so it runs without numba's reference counting. With ``reuse``, the
-        rates ``measure`` computes at a sample are the first stage of the step that follows."""
-        n = cmd.shape[0]
-        n_states = x.shape[0]
-        k1, k2, k3, k4, tmp, sa, sb, scratch = (
-            work[0],
-            work[1],
-            work[2],
-            work[3],
-            work[4],
-            work[5],
-            work[6],
-            work[7],
-        )
-        row = work[8, :N_OUTPUTS]
-        d = work[9, : 4 * nv].reshape((nv, 4))
-        e2, e, a = ops[0], ops[1], ops[2]
-        cmd_hist, pos_hist = hist[0], hist[1]
-        fs = p[P.CTRL_RATE_HZ]
-        h = 1.0 / fs / substeps
-        next_out = 0
-        p_low = -p[P.ATM_PA]
-        p_high = 3.0 * p[P.SUPPLY_PA]
-        if reuse:
-            scratch = k1
-        for j in range(n):
-            auxj = aux[j]
-            have_k1 = False
-            pos, force = feedback(x, fz[j], cs[X_MAX], p, ep, auxj)
-            u = control_(j, cs, cmd_hist, pos_hist, cmd[j], mode[j], pos, force, p)
-            while next_out < out_k.shape[0] and out_k[next_out] <= j:
-                measure(x, u, fz[j], cs[X_MAX], ps[j], p, ep, auxj, scratch, row)
-                have_k1 = reuse
-                if out_k[next_out] == j:
-                    for c in range(N_OUTPUTS):
-                        out[next_out, c] = row[c] * (1.0 - out_w[next_out])
-                    if out_w[next_out] == 0.0:
-                        next_out += 1
-                    else:
-                        break
-                else:  # second end of a blended output
-                    for c in range(N_OUTPUTS):
-                        out[next_out, c] += row[c] * out_w[next_out]
-                    next_out += 1
-            if j == n - 1:
-                break
-            for _ in range(substeps):
-                step(x, u, fz[j], cs[X_MAX], ps[j], p, ep, auxj, h, e2, e, a, vecs,
-                     k1, k2, k3, k4, tmp, sa, sb, d, have_k1)  # fmt: skip
-                have_k1 = False
-            track_(cs, feedback(x, fz[j], cs[X_MAX], p, ep, auxj)[0], p)
-            total = 0.0  # NaN or inf in any state makes the sum non-finite
-            for i in range(n_states):
-                total += x[i]
-            if not np.isfinite(total):
-                return STATUS_NONFINITE, (j + 1) / fs
-            for i in pressure_states:
-                if x[i] < p_low:
-                    return STATUS_PRESSURE_LOW, (j + 1) / fs
-                if x[i] > p_high:
-                    return STATUS_PRESSURE_HIGH, (j + 1) / fs
-        return STATUS_OK, np.nan
-
+    run_core = _bind(comp)
+    n_valves = len(valve_offsets(comp))
     checked: dict[tuple[float, ...], bool] = {}
 
     def run(p, ep, x0, cmd, fz, mode, ps, aux, out_k, out_w, substeps):
@@ -371,7 +402,7 @@ def runner(comp: Composition):
             checked[key] = check_composition(comp, p, ep, x0, row)
         ops, vecs = pilot_propagators(p, 1.0 / p[P.CTRL_RATE_HZ] / substeps)
         n_states = len(x0)
-        work = np.zeros((10, max(n_states, N_OUTPUTS, 4 * nv)))
+        work = np.zeros((10, max(n_states, N_OUTPUTS, 4 * n_valves)))
         out = np.full((len(out_k), N_OUTPUTS), np.nan)
         status, fail_t = run_core(
             p, ep, x0.copy(), cmd, fz, mode, ps, aux, out_k, out_w, substeps, ops, vecs, work,

@@ -15,7 +15,9 @@ from tests.modelwelds import model_weld, with_forging_oscillation, write_model_w
 def database(tmp_path_factory):
     root = tmp_path_factory.mktemp("limits")
     write_model_welds(root / "train", 10, seed=1)
-    code, stdout, stderr = invoke(["limits", "build", root / "train", "--out", root / "db", "--json"])
+    code, stdout, stderr = invoke(
+        ["limits", "build", root / "train", "--out", root / "db", "--json"]
+    )
     assert code == 0, stderr
     return root, json.loads(stdout)
 
@@ -87,4 +89,6 @@ def test_remove_takes_a_weld_out(database):
     code, stdout, _ = invoke(["limits", "remove", root / "db", weld_id, "--component", "blisk-a"])
     assert code == 0 and weld_id in stdout
     code, stdout, _ = invoke(["limits", "show", root / "db", "--json"])
-    assert json.loads(stdout)["components"]["blisk-a"]["welds"] == built["components"][0]["welds"] - 1
+    assert (
+        json.loads(stdout)["components"]["blisk-a"]["welds"] == built["components"][0]["welds"] - 1
+    )

@@ -27,9 +27,7 @@ def test_validate_on_model_recordings(tmp_path):
     assert summary["signals"]["position_m"]["ar_out_of_limits"] == 0.0
     table = pl.read_parquet(out / "validation.parquet")
     assert set(table["phase"]) == {*PHASES, OSCILLATION}
-    assert table.filter(pl.col("phase") == OSCILLATION).height == 2 * len(
-        set(table["signal"])
-    )
+    assert table.filter(pl.col("phase") == OSCILLATION).height == 2 * len(set(table["signal"]))
     assert {"component", "weld_kind", "frequency_actual_hz"} <= set(table.columns)
     html = (out / "validation.html").read_text()
     assert "position_m" in html and "<img" in html
