@@ -71,6 +71,7 @@ NEGATIVE_ALLOWED: frozenset[str] = frozenset(
     }
 )  # fmt: skip
 
+
 @dataclass(frozen=True)
 class Supply:
     """[supply] of the machine sheet, SI values."""
@@ -274,6 +275,7 @@ class Thermal:
 
     valve_temperature: float  # [degC]
     valve_temperature_rise: float  # [degC]
+
 
 @dataclass(frozen=True)
 class Component:
