@@ -1,0 +1,88 @@
+"""The machine sheet loader: the packaged LF60 sheet, and every kind of bad sheet."""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+import tomllib
+from importlib import resources
+from pathlib import Path
+
+import pytest
+
+from lfwbatch.errors import MachineSheetError
+from lfwbatch.machine import load_machine, parse_sheet
+
+
+@pytest.fixture
+def raw() -> dict:
+    text = resources.files("lfwbatch.machine").joinpath("lf60.toml").read_text("utf-8")
+    return tomllib.loads(text)
+
+
+def test_packaged_sheet_loads_with_si_values():
+    m = load_machine()
+    assert m.fluid.bulk_modulus == 0.9e9  # value_si of "0.9 GPa"
+    assert m.actuator.piston_area == pytest.approx(4.196e-2)  # value_si of "419.6 cm^2"
+    assert m.supply.supply_pressure == 200e5  # value already SI
+    assert set(m.components) == {"blisk-a", "blisk-b", "blisk-c", "cap", "plate"}
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        m.actuator.piston_area = 1.0  # type: ignore[misc]
+
+
+def test_shipped_sheet_is_the_shared_one():
+    """The packaged default is the project's shared sheet, unchanged (keys and sections kept)."""
+    shared = Path(__file__).resolve().parents[3] / "shared" / "machine" / "lf60.toml"
+    if not shared.exists():
+        pytest.skip(f"no shared sheet at {shared} (outside the project's workspace)")
+    packaged = resources.files("lfwbatch.machine").joinpath("lf60.toml").read_bytes()
+    assert packaged == shared.read_bytes()
+
+
+@pytest.mark.parametrize(
+    ("edit", "message"),
+    [
+        (lambda r: r["actuator"].update(bogus={"value": 1, "unit": "m"}), "actuator.bogus: unknown key"),
+        (lambda r: r["actuator"].pop("piston_mass"), "actuator.piston_mass: missing key"),
+        (lambda r: r["fluid"]["bulk_modulus"].update(unit_si="furlong"), "fluid.bulk_modulus: unknown unit_si 'furlong'"),
+        (lambda r: r["actuator"]["oil_volume_total"].update(value_si=-1.0), "actuator.oil_volume_total: negative value"),
+        (lambda r: r["resonator"]["piston_area"].update(value=0.0), "resonator.piston_area: zero is not physical"),
+        (lambda r: r["components"]["blisk-a"].update(frequency_hz=-5), "components.blisk-a.frequency_hz: must be a positive number"),
+        (lambda r: r.update(extra={}), "[extra]: unknown section"),
+    ],
+)  # fmt: skip
+def test_bad_sheets_name_the_key(raw, edit, message):
+    bad = copy.deepcopy(raw)
+    edit(bad)
+    with pytest.raises(MachineSheetError, match=None) as info:
+        parse_sheet(bad, source="bad.toml")
+    assert message in str(info.value)
+    assert "bad.toml" in str(info.value)
+
+
+def test_every_problem_is_reported_at_once(raw):
+    bad = copy.deepcopy(raw)
+    bad["actuator"].pop("piston_mass")
+    bad["pilot"]["delay"]["unit"] = "fortnight"
+    with pytest.raises(MachineSheetError) as info:
+        parse_sheet(bad)
+    assert "2 problem(s)" in str(info.value)
+
+
+def test_with_values_changes_si_values_and_the_hash():
+    m = load_machine()
+    m2 = m.with_values({"resonator.precharge_pressure": 1.6e6}, note="calibrated")
+    assert m2.resonator.precharge_pressure == 1.6e6
+    assert m2.sha256 != m.sha256
+    assert m2.raw["resonator"]["precharge_pressure"]["source"] == "calibrated"
+    with pytest.raises(MachineSheetError, match="no such entry"):
+        m.with_values({"resonator.nothing": 1.0})
+
+
+def test_unreadable_and_invalid_toml_files(tmp_path):
+    with pytest.raises(MachineSheetError, match="cannot read machine sheet"):
+        load_machine(tmp_path / "missing.toml")
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[supply\n")
+    with pytest.raises(MachineSheetError, match="not valid TOML"):
+        load_machine(bad)
