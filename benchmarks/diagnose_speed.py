@@ -22,13 +22,13 @@ from pathlib import Path
 
 from lfwbatch.io.recording import find_weld_files
 from lfwbatch.pipelines.diagnose import DiagnoseOptions, diagnose_file
-from lfwbatch.pipelines.limits import build_from_archive
+from lfwbatch.pipelines.limits import build_from_archive, model_hash
 from lfwbatch.pipelines.simulate import SimulateOptions
 from lfwbatch.synth.archive import synthesize
 
 
 def prepare(root: Path) -> tuple[Path, Path]:
-    db = root / "db"
+    db = root / f"db-{model_hash(SimulateOptions())}"  # a model change needs new limits
     if not (db / "manifest.json").exists():
         synthesize(root / "train", "nominal", n=10, seed=41, component="blisk-a", jobs=2)
         synthesize(root / "one", "nominal", n=1, seed=42, component="blisk-a")
@@ -55,6 +55,8 @@ def main() -> None:
     weld, db = prepare(root)
     options = DiagnoseOptions(str(db), SimulateOptions())
     record = diagnose_file(str(weld), options)["record"]
+    if record["status"] == "failed":
+        raise SystemExit(f"diagnosis failed, nothing to time: {record['error']}")
     best = float("inf")
     for _ in range(5):
         t0 = time.perf_counter()
