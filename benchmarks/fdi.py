@@ -1,8 +1,8 @@
 """FDI benchmark on synthetic archives, DAMADICS-style (issue 6, item 7).
 
-    python benchmarks/fdi.py --out /tmp/fdi            # ~10-15 min on 2 shared cores
-    python benchmarks/fdi.py --quick                   # ~2 min: a small run
-    python benchmarks/fdi.py --out /tmp/fdi --write-doc docs/fdi-benchmark.md
+    python benchmarks/fdi.py --write-doc docs/fdi-benchmark.md   # ~1 min on 2 cores
+    python benchmarks/fdi.py --quick                   # < 1 min: 20/30 fault-free, 3 per case
+    python benchmarks/fdi.py --out /tmp/fdi --records /tmp/fdi/records.jsonl   # keep, reuse
 
 Everything runs in-process through the library (``lfwbatch.synth.archive.synthesize``,
 ``lfwbatch.pipelines.limits.build_from_archive``, ``lfwbatch.limits.diagnose_residuals``)
@@ -47,7 +47,7 @@ from lfwbatch.io.phases import detect_phases
 from lfwbatch.io.store import write_json
 from lfwbatch.limits import LimitSettings, diagnose_residuals, open_limits
 from lfwbatch.pipelines.limits import build_from_archive, model_hash
-from lfwbatch.pipelines.residuals import residuals
+from lfwbatch.pipelines.residuals import residuals, resolution_floors
 from lfwbatch.pipelines.simulate import (
     SimulateOptions,
     machine_for,
@@ -64,8 +64,8 @@ DETECTED_SHARE = 0.9  # a magnitude counts as "still detected" at >= 90 % of its
 FC3_GRACE_S = 0.25  # a burst's detection may come this long after the burst ends [s]
 FC4_GRACE_S = 0.05  # a spike's detection may come this long after the spike ends [s]
 #: Detections this long before an event's start still belong to it [s]: the spike detector's
-#: zero-phase high-pass (sosfiltfilt) answers a step a few samples before it.
-EARLY_S = 0.01
+#: zero-phase high-pass (sosfiltfilt) answers a step up to ~10 ms before it.
+EARLY_S = 0.015
 DOC_BEGIN, DOC_END = "<!-- fdi-benchmark:begin -->", "<!-- fdi-benchmark:end -->"
 
 
@@ -187,6 +187,7 @@ def diagnose_one(weld_path: str, truth_path: str, db: str, cache_dir: str, setti
     d = diagnose_residuals(
         residuals(weld, model, machine), weld.time_s, phases, limits,
         settings=dataclasses.replace(limits.settings, **settings),
+        floors=resolution_floors(machine),
     )  # fmt: skip
     t = weld.time_s
     alarm = np.zeros(t.size, dtype=bool)
@@ -206,9 +207,15 @@ def diagnose_one(weld_path: str, truth_path: str, db: str, cache_dir: str, setti
         "fault_case": d.fault_case,
         "candidates": [(c.fault_case, round(c.score, 3), dict(c.parts)) for c in d.candidates[:3]],
         "tripped": {
-            s: {"t": x.first_trip_s, "phase": x.first_trip_phase, "ratio": round(x.peak_ratio, 2),
-                "level": x.episodes.round(4).tolist(), "spike": x.spike_episodes.round(4).tolist()}
-            for s, x in d.signals.items() if x.tripped
+            s: {
+                "t": x.first_trip_s,
+                "phase": x.first_trip_phase,
+                "ratio": round(x.peak_ratio, 2),
+                "level": x.episodes.round(4).tolist(),
+                "spike": x.spike_episodes.round(4).tolist(),
+            }
+            for s, x in d.signals.items()
+            if x.tripped
         },  # fmt: skip
         "worst": max((round(x.peak_ratio, 3), s) for s, x in d.signals.items()),
         "worst_spike": max((round(x.spike_peak_ratio, 3), s) for s, x in d.signals.items()),
@@ -238,7 +245,6 @@ def row_metrics(case: str, recs: list[dict]) -> dict[str, Any]:
     n = len(recs)
     delays = [x for r in recs for x in r["delays_s"]]
     found = [x for x in delays if x is not None]
-    first = [r["delays_s"][0] for r in recs if r["delays_s"] and r["delays_s"][0] is not None]
     return {
         "n": n,
         "detection": sum(r["status"] == "fault" for r in recs) / n,
@@ -247,10 +253,9 @@ def row_metrics(case: str, recs: list[dict]) -> dict[str, Any]:
         "events_found": len(found) / len(delays) if delays else math.nan,
         "mean_delay_s": float(np.mean(found)) if found else math.nan,
         "max_delay_s": float(np.max(found)) if found else math.nan,
-        "first_delay_s": float(np.mean(first)) if first else math.nan,
         "within_target": sum(x <= DELAY_TARGET_S for x in found) / len(delays) if delays else 0,
         "pre_onset": sum(r["pre_onset_alarm"] for r in recs) / n,
-        "confused": sorted({str(r["fault_case"]) for r in recs if r["fault_case"] != case}),
+        "confused": sorted({r["fault_case"] or "unknown" for r in recs if r["fault_case"] != case}),
     }
 
 
@@ -276,8 +281,10 @@ def table(results, plan: Plan) -> str:
     lines = [
         f"False alarm rate on {len(healthy)} held-out fault-free welds: **{_pct(fa)}** "
         f"({len(alarms)} welds)",
-        *(f"- false alarm {r['weld_id']}: {r['fault_case'] or 'unknown'}, {_trips(r)}"
-          for r in alarms),  # fmt: skip
+        *(
+            f"- false alarm {r['weld_id']}: {r['fault_case'] or 'unknown'}, {_trips(r)}"
+            for r in alarms
+        ),  # fmt: skip
         "",
         "| fault | magnitude | welds | detected | isolated | false alarms | events found | "
         "mean delay [ms] | max delay [ms] | within 50 ms | alarms before onset | isolated as |",
@@ -301,7 +308,9 @@ def table(results, plan: Plan) -> str:
                 iso_ok.append(m)
         smallest.append(
             f"- {case}: smallest magnitude detected in ≥ {DETECTED_SHARE:.0%} of welds: "
-            f"{min(det_ok):g} ×" if det_ok else f"- {case}: detected at no magnitude tried"
+            f"{min(det_ok):g} ×"
+            if det_ok
+            else f"- {case}: detected at no magnitude tried"
         )
         smallest[-1] += f", correctly isolated: {min(iso_ok):g} ×" if iso_ok else ", isolated: none"
     return "\n".join(lines + [""] + smallest)
@@ -319,7 +328,7 @@ def write_doc(path: Path, text: str) -> None:
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--out", type=Path, help="folder for archives and limits (reused); default temp")
-    p.add_argument("--quick", action="store_true", help="small run: 10/30 welds, 3 per case")
+    p.add_argument("--quick", action="store_true", help="small run: 20/30 welds, 3 per case")
     p.add_argument("--seed", type=int, default=2024)
     p.add_argument("--train", type=int, default=20)
     p.add_argument("--healthy", type=int, default=300)
@@ -334,8 +343,10 @@ def main() -> None:
     p.add_argument("--write-doc", type=Path, help="put the table into this markdown file")
     a = p.parse_args()
     if a.quick:
-        a.train, a.healthy, a.per_case, a.magnitudes = 10, 30, 3, "0.5,1"
-    overrides = {k: type(getattr(LimitSettings(), k))(v) for k, v in (s.split("=", 1) for s in a.set)}
+        a.train, a.healthy, a.per_case, a.magnitudes = 20, 30, 3, "0.5,1"
+    overrides = {
+        k: type(getattr(LimitSettings(), k))(v) for k, v in (s.split("=", 1) for s in a.set)
+    }
     plan = Plan(a.seed, a.train, a.healthy, a.per_case,
                 tuple(float(m) for m in a.magnitudes.split(",")), a.component, a.machine_id)  # fmt: skip
     t0 = time.perf_counter()
@@ -352,7 +363,9 @@ def main() -> None:
         screened = "; ".join(f"{w}: {why}" for w, why in built.screened_out) or "none"
         t2 = time.perf_counter()
         print(f"limits built ({t2 - t1:.0f} s)", file=sys.stderr, flush=True)
-        results = diagnose_all(groups, db, root / f"seed-{plan.seed}" / "model-cache", overrides, a.jobs)
+        results = diagnose_all(
+            groups, db, root / f"seed-{plan.seed}" / "model-cache", overrides, a.jobs
+        )
         t3 = time.perf_counter()
     command = "python benchmarks/fdi.py " + " ".join(sys.argv[1:])
     s = dataclasses.replace(LimitSettings(), **overrides)

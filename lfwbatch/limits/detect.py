@@ -125,8 +125,10 @@ def detect_signal(
     phases: PhaseTimes,
     limits: ComponentLimits,
     settings: LimitSettings,
+    floor: float = 0.0,
 ) -> SignalDetection:
-    """Run the level and the spike detector on one residual [signal unit]."""
+    """Run the level and the spike detector on one residual [signal unit]; the level limit
+    never falls below ``floor`` [signal unit] (the sensor's resolution)."""
     t = np.asarray(time_s, dtype=np.float64)
     r = np.asarray(residual, dtype=np.float64)
     if r.shape != t.shape:
@@ -139,6 +141,8 @@ def detect_signal(
         ("spike", settings.spike_margin, settings.spike_persistence_s),
     ):
         limit = limits.limit(signal, kind, t, phases, margin)
+        if kind == "level" and floor > 0.0:
+            limit = np.maximum(limit, floor)
         x = values[kind]
         trip = x > limit
         fault, starts, ends = persist(trip, required_samples(persistence, fs))
@@ -172,9 +176,13 @@ def detect(
     phases: PhaseTimes,
     limits: ComponentLimits,
     settings: LimitSettings | None = None,
+    floors: Mapping[str, float] | None = None,
 ) -> tuple[dict[str, SignalDetection], tuple[str, ...]]:
     """Detect on every signal that has both a residual and limits.
 
+    ``floors`` [signal unit] keep a signal's level limit at or above its recording's
+    resolution: where the model and the plant both sit still (a settled hold), the learnt
+    envelope can shrink below one quantisation step, and a single step would trip it.
     Returns the detections by signal and the signals that could not be monitored
     (a residual without limits, or limits without a residual), sorted.
     """
@@ -188,6 +196,9 @@ def detect(
     monitored = [s for s in limits.signals if s in residuals]
     unmonitored = tuple(sorted((set(residuals) | set(limits.signals)) - set(monitored)))
     detections = {
-        s: detect_signal(s, residuals[s], time_s, phases, limits, settings) for s in monitored
+        s: detect_signal(
+            s, residuals[s], time_s, phases, limits, settings, (floors or {}).get(s, 0.0)
+        )
+        for s in monitored
     }
     return detections, unmonitored

@@ -122,17 +122,19 @@ def diagnose_residuals(
     db_component_limits: ComponentLimits,
     settings: LimitSettings | None = None,
     signatures: SignatureTable | None = None,
+    floors: Mapping[str, float] | None = None,
 ) -> Diagnosis:
     """Detect faults in one weld's residuals and isolate them.
 
     ``residuals`` [signal units] and ``time_s`` [s] share the weld's time base, ``phases``
     maps each phase id to (start_s, end_s); ``settings`` defaults to the database's
-    (margin, persistence and scoring may differ, envelope settings may not).
+    (margin, persistence and scoring may differ, envelope settings may not); ``floors``
+    [signal unit] are the lowest level limits (see :func:`lfwbatch.limits.detect.detect`).
     """
     limits = db_component_limits
     settings = settings or limits.settings
     table = signatures or default_signatures()
-    detections, unmonitored = detect(residuals, time_s, phases, limits, settings)
+    detections, unmonitored = detect(residuals, time_s, phases, limits, settings, floors)
     faulted = sorted(
         (d for d in detections.values() if d.tripped), key=lambda d: (d.first_trip_s, d.signal)
     )

@@ -5,16 +5,17 @@ Appendix 6 code, which tests exact sets of tripped signals. Which *secondary* si
 depends on how tight each signal's limits are (the thesis's Tables 10–12 and its code
 already disagree), so an exact-set rule breaks as soon as limits change. Here each
 signature (``signatures.toml``) says where and how its fault appears and every signature is
-scored in [0, 1] as a weighted mean of four parts (docs/limits.md):
+scored in [0, 1] as a weighted mean of five parts (docs/limits.md):
 
-- leading: for each leading signal the share h of its fault time that lies in the
-  signature's phases; ½·max h + ½·(weight-averaged h);
+- leading: for each leading signal the share h of its fault time that lies where that
+  signal shows the fault (its own ``phases``, else the signature's); weight-averaged h;
 - phases: the share of all fault-episode time that lies in the signature's phases (and,
   with ``onset_phases``, whether the first fault starts there);
-- character: measured on the leading signal of highest weight × h: each range given
-  scores 1 inside and falls off as the ratio outside (halving per octave for ``band_hz``);
-  the mean is scaled by that signal's h;
-- table: the share of the thesis trip table's signals whose tripped state matches.
+- character: measured on the leading signal of highest weight × h, inside its phases:
+  each range given scores 1 inside and falls off as the ratio outside (halving per octave
+  for ``band_hz``); the mean is scaled by that signal's h;
+- table: the share of the thesis trip table's signals whose tripped state matches;
+- quiet: the share of the signals the fault cannot disturb (``quiet``) that did not trip.
 
 Parts that a signature does not define, or that no monitored signal can show, drop out of
 the mean. The best signature wins if it scores at least ``min_score``; otherwise the

@@ -37,14 +37,18 @@ class LimitSettings:
     standard deviations above the median of the welds (in log scale, spread at least
     ``screen_min_spread``) is left out; a component needs ``min_welds`` accepted welds. The
     threshold is high because some 200 statistics are tested per weld and a MAD taken from
-    8 welds is itself uncertain (on synthetic archives: no healthy weld of 1168 left out,
-    every fault case at a quarter of its magnitude caught).
+    8 welds is itself uncertain; the floor is high because fault-free welds differ by up to
+    9 times in their forging peaks, at the switch to load control.
+
+    Hold, decay, margin and the screening floor were set with ``benchmarks/fdi.py`` on the
+    synthetic plant (docs/fdi-benchmark.md): no false alarm in 300 held-out fault-free
+    welds, every thesis fault at its default magnitude detected and isolated.
     Isolation reports "unknown fault pattern" when the best signature scores below
     ``min_score`` [0..1].
     """
 
-    hold_s: float = 0.025
-    decay_s: float = 0.05
+    hold_s: float = 0.015
+    decay_s: float = 0.015
     points_per_phase: int = 256
     spike_highpass_hz: float = 100.0
     spike_order: int = 4

@@ -20,7 +20,7 @@ from lfwbatch.errors import LfwError
 from lfwbatch.io.phases import detect_phases
 from lfwbatch.limits import LimitsDatabase, diagnose_residuals, open_limits
 from lfwbatch.pipelines.limits import model_hash
-from lfwbatch.pipelines.residuals import model_view, residuals
+from lfwbatch.pipelines.residuals import model_view, residuals, resolution_floors
 from lfwbatch.pipelines.simulate import (
     SimulateOptions,
     forging_start,
@@ -79,7 +79,9 @@ def diagnose_file(path: str, options: DiagnoseOptions) -> dict[str, Any]:
             raise LfwError(f"simulation failed: {result.reason}")
         phases = detect_phases(weld).boundaries
         res = residuals(weld, result.channels, machine)
-        diagnosis = diagnose_residuals(res, weld.time_s, phases, limits)
+        diagnosis = diagnose_residuals(
+            res, weld.time_s, phases, limits, floors=resolution_floors(machine)
+        )
         record.update(diagnosis.to_record())
         record["error"] = None
         if options.keep_arrays:

@@ -104,6 +104,16 @@ def fc2(t, phases, r, magnitude: float = 1.0, onset_s: float = 0.3):
     )
 
 
+def fc2_null_pressures(t, phases, r, magnitude: float = 1.0):
+    """Worn valves as they also show: the force oscillation of :func:`fc2` and, while the
+    valves sit at null (contact and forging holds), the actuator chamber pressures offset
+    by 10 bar from where the model holds them."""
+    fc2(t, phases, r, magnitude=magnitude)
+    held = (t < phases["contact"][1]) | (t >= phases["forging"][0])
+    r["actuator_p1_pa"] = r["actuator_p1_pa"] - 10e5 * magnitude * held
+    r["actuator_p2_pa"] = r["actuator_p2_pa"] - 10e5 * magnitude * held
+
+
 def fc3(t, phases, r, magnitude: float = 1.0):
     """Loose wire: intermittent 4 Hz position oscillation (30 um) in the forging hold."""
     f0 = phases["forging"][0]

@@ -209,7 +209,7 @@ def test_incompatible_use_names_the_fix(tmp_path, summaries, settings):
     with pytest.raises(LimitsError, match="limits rebuild"):
         build(path, summaries[8:], model_sha256="1" * 64)
     other = dataclasses.replace(settings, hold_s=0.05)
-    with pytest.raises(LimitsError, match="hold_s 0.025 -> 0.05.*limits rebuild"):
+    with pytest.raises(LimitsError, match=f"hold_s {settings.hold_s:g} -> 0.05.*limits rebuild"):
         build(path, summaries[8:], settings=other)
     with pytest.raises(LimitsError, match="of component 'blisk-a', not 'blisk-b'"):
         build(path, summaries[8:], component="blisk-b")

@@ -62,7 +62,7 @@ def test_runs_and_persistence_filter():
 @pytest.mark.parametrize(("duration_s", "faulted"), [(0.002, False), (0.004, True)])
 def test_a_2_ms_trip_does_not_fault_a_4_ms_trip_does(duration_s, faulted):
     t, phases = cycle()
-    limits = flat_limits(level=1.0)  # limit = margin 1.25 x 1.0
+    limits = flat_limits(level=1.0)  # limit = margin x 1.0 (margin < 2, so 2.0 trips)
     r = np.zeros(t.size)
     i0 = np.searchsorted(t, 1.5)
     n = int(duration_s * FS)  # 4 or 8 samples
@@ -77,7 +77,7 @@ def test_a_2_ms_trip_does_not_fault_a_4_ms_trip_does(duration_s, faulted):
         assert np.flatnonzero(d.fault)[0] == i0 + 6  # confirmed on the 7th sample (3.4 ms)
     else:
         assert d.first_trip_s is None and d.first_trip_phase is None
-    assert d.peak_ratio == pytest.approx(2.0 / 1.25, rel=1e-12)
+    assert d.peak_ratio == pytest.approx(2.0 / limits.settings.margin, rel=1e-12)
 
 
 def test_persistence_is_configurable():

@@ -48,6 +48,7 @@ def fc1_without_supply_channel(t, phases, r, magnitude=1.0):
         (sy.fc1, 1.0, "fc1"),
         (fc1_without_supply_channel, 0.5, "fc1"),
         (sy.fc2, 1.0, "fc2"),
+        (sy.fc2_null_pressures, 1.0, "fc2"),
         (sy.fc3, 1.0, "fc3"),
         (sy.fc3, 0.5, "fc3"),  # the first, weak appearance
         (sy.fc4, 1.0, "fc4"),
@@ -108,6 +109,48 @@ def test_isolation_holds_when_secondary_signals_trip_differently_from_the_thesis
     if missing is not None:
         assert missing not in d.tripped and table[missing] is True
     assert d.fault_case == expected
+
+
+def test_a_leading_signal_counts_where_the_signature_says_it_shows(limits):
+    """FC2's actuator pressures lead in the holds (valves at null): the same offset during
+    conditioning is not worn-valve evidence."""
+    held = diagnose(limits, sy.fc2_null_pressures)
+
+    def offset_in_conditioning(t, phases, r, magnitude=1.0):
+        sy.fc2(t, phases, r)
+        on = (t >= phases["conditioning"][0]) & (t < phases["conditioning"][1])
+        r["actuator_p1_pa"] = r["actuator_p1_pa"] - 10e5 * on
+        r["actuator_p2_pa"] = r["actuator_p2_pa"] - 10e5 * on
+
+    moved = diagnose(limits, offset_in_conditioning)
+    parts = {d: {c.fault_case: c for c in d.candidates}["fc2"].parts for d in (held, moved)}
+    assert {"actuator_p1_pa", "actuator_p2_pa"} <= set(moved.tripped)
+    assert parts[held]["leading"] == pytest.approx(1.0, abs=0.02)
+    # force (weight 2 of 4) still leads in forging; of the pressures only C1's forging
+    # oscillation (sy.fc2) counts, not their offset in conditioning
+    assert 0.5 - 0.02 <= parts[moved]["leading"] <= 0.75
+
+
+def test_a_quiet_signal_that_trips_counts_against_the_signature(limits):
+    """A loose connection cannot move the supply pressure: FC4 with a supply disturbance
+    loses its quiet part (and nothing else)."""
+
+    def fc4_and_supply(t, phases, r, magnitude=1.0):
+        sy.fc4(t, phases, r)
+        start = phases["conditioning"][0]
+        on = (t >= start + 0.1) & (t < start + 0.3)
+        r["supply_pressure_pa"] = r["supply_pressure_pa"] - 5e5 * on
+
+    clean, disturbed = diagnose(limits, sy.fc4), diagnose(limits, fc4_and_supply)
+    assert "supply_pressure_pa" in disturbed.tripped and "supply_pressure_pa" not in clean.tripped
+    a, b = ({c.fault_case: c for c in d.candidates}["fc4"] for d in (clean, disturbed))
+    assert a.parts["quiet"] == 1.0 and b.parts["quiet"] == 0.0
+    assert {k: v for k, v in b.parts.items() if k != "quiet"} == pytest.approx(
+        {k: v for k, v in a.parts.items() if k != "quiet"}, abs=1e-12
+    )
+    weights = load_signatures().get("fc4").weights
+    norm = sum(weights[k] for k in a.parts)
+    assert a.score - b.score == pytest.approx(weights["quiet"] / norm, abs=1e-9)
 
 
 def resonator_only(t, phases, r, magnitude=1.0):
@@ -171,6 +214,22 @@ def test_a_site_adds_its_own_fault_without_code(limits, tmp_path):
         (SITE.replace('"level"', '"magic"'), "detector 'magic' must be one of level, spike, any"),
         ("[fault.x\n", "not valid TOML"),
         ("colour = 1\n" + SITE, "unknown top-level key\\(s\\) colour"),
+        (
+            SITE.replace(
+                "resonator_x1_m = 1.0", 'resonator_x1_m = { weight = 1.0, phase = ["contact"] }'
+            ),
+            "leading.resonator_x1_m: needs 'weight' and may have 'phases'; unknown key\\(s\\) phase",
+        ),
+        (
+            SITE.replace(
+                "resonator_x1_m = 1.0", 'resonator_x1_m = { weight = 1.0, phases = ["hold"] }'
+            ),
+            "leading.resonator_x1_m phases: unknown phase\\(s\\) \\['hold'\\]",
+        ),
+        (
+            SITE.replace('detector = "level"', 'detector = "level"\nquiet = ["supply_pressure"]'),
+            "quiet: unknown signal 'supply_pressure'",
+        ),
     ],
 )
 def test_a_malformed_signature_file_is_an_error_naming_the_key(tmp_path, text, message):

@@ -11,10 +11,15 @@ from lfwbatch.limits import screen, summarise
 from .synthetic import fc3, weld, weld_residuals
 
 
-def faulty_summary(settings, magnitude: float = 0.5, index: int = 500):
+def faulty_summary(settings, magnitude: float = 1.0, index: int = 500):
+    """A weld with FC3 at its default magnitude: its forging position RMS is 17 times the
+    median. (At half the magnitude, 8.7 times, it passes: the spread floor of 0.3 in log
+    scale accepts up to about 11 times the median, because healthy synthetic-plant welds
+    differ by up to 9 times in forging peaks, at the switch to load control; see
+    docs/fdi-benchmark.md.)"""
     rng = np.random.default_rng(1234)
     t, phases, r = weld(rng, index)
-    fc3(t, phases, r, magnitude=magnitude)  # half the default magnitude: the first, weak appearance
+    fc3(t, phases, r, magnitude=magnitude)
     return summarise(weld_residuals(t, phases, r, index), settings)
 
 
