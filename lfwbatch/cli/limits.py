@@ -13,6 +13,7 @@ from rich.table import Table
 from lfwbatch.cli import common
 from lfwbatch.cli.progress import weld_progress
 from lfwbatch.cli.simulate import BackendOpt, SchedulerOpt
+from lfwbatch.errors import LimitsError
 from lfwbatch.io.options import read_options
 from lfwbatch.io.recording import find_weld_files
 from lfwbatch.limits import LimitSettings, open_limits, remove_welds
@@ -218,11 +219,32 @@ def show(
 def remove(
     db: Annotated[Path, typer.Argument(help="Limits database folder.")],
     weld_ids: Annotated[list[str], typer.Argument(help="Weld ids to take out.")],
-    component: Annotated[str, typer.Option("--component", "-c", help="Their component.")],
+    component: Annotated[
+        str | None,
+        typer.Option("--component", "-c", help="Their component (default: found in DB)."),
+    ] = None,
 ) -> None:
     """Take welds out of a component's limits (a fault screening missed) and recompute.
 
-    Example: lfwbatch limits remove limits-db LF60-1_20261201_0007 --component blisk-a
+    Example: lfwbatch limits remove limits-db LF60-1_20261201_0007
     """
+    database = open_limits(db)
+    if component is None:
+        holders = {
+            c for c in database.components
+            for w in database.entry(c)["welds"] if _weld_id(w) in weld_ids
+        }  # fmt: skip
+        if len(holders) != 1:
+            found = ", ".join(sorted(holders)) or "none"
+            raise LimitsError(
+                f"cannot tell the component of {', '.join(weld_ids)} in {db} (found in: "
+                f"{found}); give --component"
+            )
+        component = holders.pop()
     removed = remove_welds(db, component, weld_ids)
     common.out.print(f"removed {len(removed)} weld(s) from {component}: {', '.join(removed)}")
+
+
+def _weld_id(entry: object) -> str:
+    """A manifest's weld entry is a record with ``weld_id`` (or the id itself)."""
+    return str(entry.get("weld_id")) if isinstance(entry, dict) else str(entry)

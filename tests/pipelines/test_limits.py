@@ -86,7 +86,7 @@ def test_diagnose_of_an_unreadable_file_exits_2_and_says_why(database, tmp_path)
 def test_remove_takes_a_weld_out(database):
     root, built = database
     weld_id = built["components"][0]["added"][0]
-    code, stdout, _ = invoke(["limits", "remove", root / "db", weld_id, "--component", "blisk-a"])
+    code, stdout, _ = invoke(["limits", "remove", root / "db", weld_id])  # component found
     assert code == 0 and weld_id in stdout
     code, stdout, _ = invoke(["limits", "show", root / "db", "--json"])
     assert (
