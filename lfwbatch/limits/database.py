@@ -158,7 +158,9 @@ class LimitsDatabase:
             raise LimitsError(
                 f"limits database {self.path} has no limits for component {component!r} "
                 f"(it holds: {', '.join(self.components) or 'none'}); build them with "
-                f"`lfwbatch limits build ARCHIVE --out {self.path} --component {component}`"
+                f"`lfwbatch limits build ARCHIVE --out {self.path} --component {component}`, "
+                f"or recompute the database from an archive with `lfwbatch limits rebuild "
+                f"{self.path} ARCHIVE`"
             )
         return entries[component]
 
