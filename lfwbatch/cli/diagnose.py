@@ -12,11 +12,9 @@ from rich.table import Table
 
 from lfwbatch.cli import common
 from lfwbatch.cli.progress import weld_progress
-from lfwbatch.cli.simulate import BackendOpt, SchedulerOpt
-from lfwbatch.io.options import read_options
+from lfwbatch.cli.simulate import BackendOpt, SchedulerOpt, simulate_options
 from lfwbatch.io.recording import find_weld_files
 from lfwbatch.pipelines.diagnose import DiagnoseOptions, diagnose_batch
-from lfwbatch.pipelines.simulate import SimulateOptions
 
 STYLE = {"healthy": "green", "fault": "bold red", "failed": "yellow"}
 
@@ -56,10 +54,7 @@ def command(
     files = find_weld_files(welds)
     options = DiagnoseOptions(
         limits=str(limits),
-        sim=SimulateOptions(
-            machine_path=str(machine) if machine else None,
-            read=read_options(channels, meta, repair, repair_max_gap, resample),
-        ),
+        sim=simulate_options(machine, channels, meta, repair, repair_max_gap, resample),
         keep_arrays=report is not None,
     )
     with weld_progress(len(files), "diagnose") as advance:

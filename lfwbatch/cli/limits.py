@@ -12,13 +12,11 @@ from rich.table import Table
 
 from lfwbatch.cli import common
 from lfwbatch.cli.progress import weld_progress
-from lfwbatch.cli.simulate import BackendOpt, SchedulerOpt
+from lfwbatch.cli.simulate import BackendOpt, SchedulerOpt, simulate_options
 from lfwbatch.errors import LimitsError
-from lfwbatch.io.options import read_options
 from lfwbatch.io.recording import find_weld_files
 from lfwbatch.limits import LimitSettings, open_limits, remove_welds
 from lfwbatch.pipelines.limits import BuildResult, build_from_archive
-from lfwbatch.pipelines.simulate import SimulateOptions
 
 app = typer.Typer(
     help=(
@@ -108,10 +106,7 @@ def _build(
     scheduler: str | None, json_out: bool,
 ) -> None:  # fmt: skip
     files = find_weld_files(archive)
-    options = SimulateOptions(
-        machine_path=str(machine) if machine else None,
-        read=read_options(channels, meta, repair, repair_max_gap, resample),
-    )
+    options = simulate_options(machine, channels, meta, repair, repair_max_gap, resample)
     with weld_progress(len(files), "limits") as advance:
         result = build_from_archive(
             files, db, options, settings=settings, component=component,

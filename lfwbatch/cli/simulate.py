@@ -31,6 +31,23 @@ MeasuredSupplyOpt = Annotated[
 ]
 
 
+def simulate_options(
+    machine: Path | None,
+    channels: Path | None,
+    meta: list[str] | None,
+    repair: bool,
+    repair_max_gap: float,
+    resample: float | None,
+    measured_supply: bool = False,
+) -> SimulateOptions:
+    """The batch options every simulating command builds from its command-line values."""
+    return SimulateOptions(
+        machine_path=str(machine) if machine else None,
+        read=read_options(channels, meta, repair, repair_max_gap, resample),
+        measured_supply=measured_supply,
+    )
+
+
 def command(
     paths: Annotated[list[Path], typer.Argument(help="Weld files or folders of them.")],
     out: Annotated[Path, typer.Option("--out", "-o", help="Results folder.")],
@@ -56,10 +73,8 @@ def command(
     Example: lfwbatch simulate archive/welds --out results --jobs 2
     """
     files = find_weld_files(paths)
-    options = SimulateOptions(
-        machine_path=str(machine) if machine else None,
-        read=read_options(channels, meta, repair, repair_max_gap, resample),
-        measured_supply=measured_supply,
+    options = simulate_options(
+        machine, channels, meta, repair, repair_max_gap, resample, measured_supply
     )
     with weld_progress(len(files), "simulate") as advance:
         summary = simulate_batch(files, out, options, jobs, backend, scheduler, on_row=advance)

@@ -12,10 +12,8 @@ from rich.table import Table
 
 from lfwbatch.cli import common
 from lfwbatch.cli.progress import weld_progress
-from lfwbatch.cli.simulate import BackendOpt, MeasuredSupplyOpt, SchedulerOpt
-from lfwbatch.io.options import read_options
+from lfwbatch.cli.simulate import BackendOpt, MeasuredSupplyOpt, SchedulerOpt, simulate_options
 from lfwbatch.io.recording import find_weld_files
-from lfwbatch.pipelines.simulate import SimulateOptions
 
 
 def _pct(value: float | None) -> str:
@@ -48,10 +46,8 @@ def command(
     from lfwbatch.pipelines.validate import validate_archive  # plotting: imported on use
 
     files = find_weld_files(archive)
-    options = SimulateOptions(
-        machine_path=str(machine) if machine else None,
-        read=read_options(channels, meta, repair, repair_max_gap, resample),
-        measured_supply=measured_supply,
+    options = simulate_options(
+        machine, channels, meta, repair, repair_max_gap, resample, measured_supply
     )
     with weld_progress(len(files), "validate") as advance:
         result = validate_archive(files, out, options, jobs, backend, scheduler, on_row=advance)
