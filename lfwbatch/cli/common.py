@@ -10,6 +10,7 @@ from typing import Annotated
 
 import typer
 from rich.console import Console
+from rich.markup import escape
 
 from lfwbatch.errors import LfwError
 
@@ -30,14 +31,29 @@ class _State:
 STATE = _State()
 
 
+def _click_errors() -> tuple[tuple[type, ...], tuple[type, ...]]:
+    """Usage-error and abort classes of click and of the copy Typer vendors."""
+    import click
+
+    usage, abort = [click.exceptions.UsageError], [click.exceptions.Abort]
+    try:
+        from typer._click import exceptions as vendored
+    except ImportError:
+        vendored = None
+    usage.append(getattr(vendored, "UsageError", click.exceptions.UsageError))
+    abort.append(getattr(vendored, "Abort", click.exceptions.Abort))
+    return tuple(usage), tuple(abort)
+
+
 def run(app: typer.Typer) -> int:
     """Run the Typer app, turning project errors into messages and exit code 2."""
+    usage, abort = _click_errors()
     try:
         code = app(standalone_mode=False)  # click returns typer.Exit's code in this mode
     except LfwError as exc:
         if STATE.debug:
             traceback.print_exc()
-        err.print(f"[bold red]error:[/] {exc}", highlight=False, markup=True, soft_wrap=True)
+        err.print(f"[bold red]error:[/] {escape(str(exc))}", highlight=False, soft_wrap=True)
         return EXIT_BAD_INPUT
     except typer.Exit as exc:
         return int(exc.exit_code or 0)
@@ -46,18 +62,16 @@ def run(app: typer.Typer) -> int:
     except KeyboardInterrupt:
         err.print("interrupted")
         return 130
-    except Exception as exc:  # click usage errors and anything unexpected
-        import click
-
-        if isinstance(exc, click.exceptions.UsageError):
-            exc.show()
-            return EXIT_BAD_INPUT
-        if isinstance(exc, click.exceptions.Abort):
-            return EXIT_BAD_INPUT
+    except usage as exc:
+        exc.show()
+        return EXIT_BAD_INPUT
+    except abort:
+        return EXIT_BAD_INPUT
+    except Exception as exc:  # anything unexpected
         if STATE.debug:
             traceback.print_exc()
         err.print(
-            f"[bold red]internal error:[/] {type(exc).__name__}: {exc} "
+            f"[bold red]internal error:[/] {type(exc).__name__}: {escape(str(exc))} "
             "(run with --debug for the traceback and report it)",
             highlight=False,
         )

@@ -8,6 +8,7 @@ from pathlib import Path
 from typing import Annotated
 
 import typer
+from rich.markup import escape
 from rich.table import Table
 
 from lfwbatch.cli import common
@@ -68,9 +69,9 @@ def command(
         for rec in records:
             style = STYLE[rec["status"]]
             table.add_row(
-                str(rec["weld_id"] or rec["source"]), f"[{style}]{rec['status']}[/]",
-                str(rec["fault_case"] or ""), rec["diagnosis"] or (rec.get("error") or ""),
-                rec["action"],
+                escape(str(rec["weld_id"] or rec["source"])), f"[{style}]{rec['status']}[/]",
+                str(rec["fault_case"] or ""),
+                escape(rec["diagnosis"] or (rec.get("error") or "")), escape(rec["action"]),
             )  # fmt: skip
         common.out.print(table)
     if report is not None:

@@ -8,6 +8,7 @@ from pathlib import Path
 from typing import Annotated
 
 import typer
+from rich.markup import escape
 from rich.table import Table
 
 from lfwbatch.cli import common
@@ -93,9 +94,15 @@ def _report(result: BuildResult, json_out: bool) -> None:
     common.out.print(table)
     for r in records:
         for s in r["screened_out"]:
-            common.out.print(f"screened out {s['weld_id']}: {s['reason']}", highlight=False)
+            common.out.print(
+                f"screened out {s['weld_id']}: {s['reason']}", highlight=False, markup=False
+            )
     for row in failed.iter_rows(named=True):
-        common.err.print(f"[yellow]{row['status']}:[/] {row['source']}: {row['reason']}")
+        common.err.print(
+            f"[yellow]{row['status']}:[/] {escape(row['source'])}: {escape(row['reason'])}"
+        )
+    if failed.height:  # nothing is dropped silently: an unusable input is exit code 2
+        raise typer.Exit(common.EXIT_BAD_INPUT)
 
 
 def _build(

@@ -8,6 +8,7 @@ from pathlib import Path
 from typing import Annotated
 
 import typer
+from rich.markup import escape
 from rich.table import Table
 
 from lfwbatch.cli import common
@@ -85,8 +86,8 @@ def command(
         table = Table("weld", "component", "status", "wall [s]", "reason", title="simulate")
         for row in summary.iter_rows(named=True):
             table.add_row(
-                str(row["weld_id"] or row["source"]), str(row["component"] or ""), row["status"],
-                f"{row['wall_s']:.3f}", row["reason"],
+                escape(str(row["weld_id"] or row["source"])), escape(str(row["component"] or "")),
+                row["status"], f"{row['wall_s']:.3f}", escape(row["reason"]),
             )  # fmt: skip
         common.out.print(table)
     statuses = set(summary["status"].to_list())

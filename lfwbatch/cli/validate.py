@@ -8,6 +8,7 @@ from pathlib import Path
 from typing import Annotated
 
 import typer
+from rich.markup import escape
 from rich.table import Table
 
 from lfwbatch.cli import common
@@ -69,7 +70,9 @@ def command(
             common.err.print(f"report: {result.report}")
     bad = result.simulation.filter(result.simulation["status"].is_in(["unreadable", "failed"]))
     for row in bad.iter_rows(named=True):
-        common.err.print(f"[yellow]{row['status']}:[/] {row['source']}: {row['reason']}")
+        common.err.print(
+            f"[yellow]{row['status']}:[/] {escape(row['source'])}: {escape(row['reason'])}"
+        )
     if "unreadable" in bad["status"].to_list():
         raise typer.Exit(common.EXIT_BAD_INPUT)
     if bad.height:

@@ -188,6 +188,10 @@ def run_tasks(
     ``backend`` is ``loky`` (processes on this machine, the default), ``threading`` or
     ``dask`` (a dask.distributed cluster at ``scheduler``, through joblib's dask backend).
     """
+    if backend not in ("loky", "threading", "dask"):
+        raise LfwError(f"unknown --backend {backend!r}; use loky, threading or dask")
+    if jobs == 0 or jobs < -1:
+        raise LfwError(f"--jobs must be 1 or more (or -1 for every core), got {jobs}")
     if jobs == 1 and backend != "dask":
         for path in paths:
             yield task(path, *args)
@@ -208,8 +212,6 @@ def run_tasks(
                 delayed(task)(p, *args) for p in paths
             )
         return
-    if backend not in ("loky", "threading"):
-        raise LfwError(f"unknown --backend {backend!r}; use loky, threading or dask")
     yield from Parallel(n_jobs=jobs, backend=backend, return_as="generator_unordered")(
         delayed(task)(p, *args) for p in paths
     )

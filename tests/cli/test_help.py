@@ -35,3 +35,37 @@ def test_root_help_lists_the_commands(invoke):
     assert code == 0
     for _, _, name in COMMANDS:
         assert name in out
+
+
+def test_usage_errors_exit_2_with_usage_not_internal_error():
+    from tests.cli.conftest import invoke
+
+    for args in (["check", ".", "--bogus"], ["nosuchcommand"], ["simulate"]):
+        code, out, err = invoke(args)
+        assert code == 2, args
+        assert "internal error" not in out + err, args
+
+
+def test_bad_jobs_and_backend_are_usage_errors(tmp_path):
+    from lfwbatch.io.recording import write_weld
+    from tests.cli.conftest import invoke
+    from tests.weldfactory import make_weld
+
+    write_weld(make_weld(), tmp_path / "w.parquet")
+    for extra, words in (
+        (["--jobs", "0"], "--jobs must be"),
+        (["--backend", "nonsense"], "--backend"),
+    ):
+        code, out, err = invoke(
+            ["simulate", tmp_path / "w.parquet", "--out", tmp_path / "o", *extra]
+        )
+        assert code == 2 and words in err and "internal error" not in err, extra
+
+
+def test_error_text_in_brackets_is_not_eaten_as_markup(tmp_path):
+    from tests.cli.conftest import invoke
+
+    bad = tmp_path / "map.toml"
+    bad.write_text("[nonsense]\nx = 1\n")
+    code, out, err = invoke(["check", tmp_path, "--channels", bad])
+    assert code == 2 and "nonsense" in out + err
