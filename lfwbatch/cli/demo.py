@@ -14,9 +14,10 @@ from lfwbatch.cli import common
 
 
 def command(
-    out: Annotated[Path, typer.Option("--out", "-o", help="Folder for everything.")] = Path(
-        "lfwbatch-demo"
-    ),
+    out_dir: Annotated[
+        Path | None, typer.Argument(help="Folder for everything (default lfwbatch-demo).")
+    ] = None,
+    out: Annotated[Path | None, typer.Option("--out", "-o", help="Same as DIR.")] = None,
     jobs: common.JobsOpt = 2,
     n_train: Annotated[
         int, typer.Option("--n-train", help="Fault-free welds to learn limits from.")
@@ -32,8 +33,9 @@ def command(
     The table at the end compares each diagnosis with the truth the plant recorded (the
     tool itself never reads it). Exit code 0 when the chain ran.
 
-    Example: lfwbatch demo --out lfwbatch-demo --jobs 2
+    Example: lfwbatch demo lfwbatch-demo --jobs 2
     """
+    out = out_dir or out or Path("lfwbatch-demo")
     from lfwbatch.pipelines.demo import DemoPlan, run_demo  # plotting: imported on use
 
     result = run_demo(
@@ -57,7 +59,7 @@ def command(
         for o in result.outcomes:
             table.add_row(
                 o["weld_id"], o["set"], o["truth"] or "healthy", o["fault_case"] or o["status"],
-                "yes" if o["correct"] else "[red]no[/]",
+                "yes" if o["correct"] else ("early" if o["early"] else "[red]no[/]"),
             )  # fmt: skip
         common.out.print(table)
         common.out.print(

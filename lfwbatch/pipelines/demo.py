@@ -1,17 +1,21 @@
 """The whole chain on a synthetic archive the tool makes itself (``lfwbatch demo``).
 
 1. ``synth``: fault-free welds of one component to learn from, held-out fault-free welds,
-   and one weld of each thesis fault (FC1-FC4), each set with its truth kept apart;
+   one weld of each thesis fault (FC1-FC4), a few fault-free welds of every other
+   component, and a short valve-wear trend, each set with its truth kept apart;
 2. ``check`` every weld against the data contract;
-3. ``validate`` the model on the fault-free welds (Parquet + HTML report);
+3. ``validate`` the model on the fault-free welds of every component (Parquet + HTML);
 4. ``limits build`` from the fault-free welds;
-5. ``diagnose`` the held-out and faulty welds (JSON Lines + HTML fault report);
-6. compare each diagnosis with the truth the plant recorded (the tool itself never reads it).
+5. ``diagnose`` the held-out, faulty and wearing welds (JSON Lines + HTML fault report);
+6. compare each diagnosis with the truth the plant recorded (the tool itself never reads
+   it). A wear-trend weld carries no fault, only wear: from the weld at which the plant's
+   forging hold goes unstable, finding FC2 (worn valves) is the right answer.
 """
 
 from __future__ import annotations
 
 import json
+import shutil
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -38,6 +42,8 @@ class DemoPlan:
     component: str = "blisk-a"
     n_train: int = 10
     n_held_out: int = 3
+    n_per_component: int = 2  # fault-free welds of each other component (validation)
+    n_wear: int = 4  # welds of the valve-wear trend (0: none)
     seed: int = 2026
 
 
@@ -57,10 +63,17 @@ class DemoResult:
 
 
 def truth_case(truth_dir: Path, weld_path: Path) -> str | None:
-    """The fault the plant put into a weld (None: fault-free), from its truth file."""
+    """The fault the plant put into a weld (None: fault-free), from its truth file; a
+    wear-trend weld at or past the plant's instability counts as FC2 (worn valves)."""
     truth = json.loads((truth_dir / f"{weld_path.stem}.json").read_text("utf-8"))
     faults = truth.get("faults") or []
-    return faults[0]["name"] if faults else None
+    if faults:
+        return faults[0]["name"]
+    case = json.loads((truth_dir / "case.json").read_text("utf-8"))
+    unstable = (case.get("instability") or {}).get("instability_weld_index")
+    if unstable is not None and truth.get("index", -1) >= unstable:
+        return "fc2"
+    return None
 
 
 def run_demo(
@@ -73,12 +86,18 @@ def run_demo(
     out = Path(out_dir)
     machine = load_machine()
     archive = out / "archive"
-    sets = {"train": ("nominal", plan.n_train), "held-out": ("nominal", plan.n_held_out)}
-    sets.update({case: (case, 1) for case in FAULT_CASES})
-    for i, (name, (case, n)) in enumerate(sets.items()):
-        say(f"synth: {n} {case} weld(s) of {plan.component} -> {archive / name}")
+    shutil.rmtree(archive, ignore_errors=True)  # the demo's own archive: never mix two runs
+    others = [c for c in machine.components if c != plan.component]
+    sets = {"train": ("nominal", plan.n_train, plan.component)}
+    sets["held-out"] = ("nominal", plan.n_held_out, plan.component)
+    sets.update({case: (case, 1, plan.component) for case in FAULT_CASES})
+    if plan.n_wear:
+        sets["wear-trend"] = ("wear-trend", plan.n_wear, plan.component)
+    sets.update({f"other-{c}": ("nominal", plan.n_per_component, c) for c in others})
+    for i, (name, (case, n, component)) in enumerate(sets.items()):
+        say(f"synth: {n} {case} weld(s) of {component} -> {archive / name}")
         synthesize(
-            archive / name, case, machine, n=n, seed=plan.seed + i, component=plan.component,
+            archive / name, case, machine, n=n, seed=plan.seed + i, component=component,
             jobs=jobs,
         )  # fmt: skip
     welds = find_weld_files([archive / name / "welds" for name in sets])
@@ -87,12 +106,19 @@ def run_demo(
     say(f"check: {len(reports)} files, {len(bad)} with problems")
     options = SimulateOptions()
     train = find_weld_files([archive / "train" / "welds"])
-    say(f"validate: {len(train)} fault-free welds -> {out / 'validation'}")
-    validation = validate_archive(train, out / "validation", options, jobs=jobs)
+    fault_free = train + find_weld_files(
+        [archive / name / "welds" for name in sets if name.startswith("other-")]
+    )
+    say(
+        f"validate: {len(fault_free)} fault-free welds of {1 + len(others)} components -> {out / 'validation'}"
+    )
+    validation = validate_archive(fault_free, out / "validation", options, jobs=jobs)
     say(f"limits build: {len(train)} welds -> {out / 'limits'}")
     built = build_from_archive(train, out / "limits", options, jobs=jobs)
     report = built.reports[0]
-    targets = find_weld_files([archive / name / "welds" for name in sets if name != "train"])
+    targets = find_weld_files(
+        [archive / n / "welds" for n in sets if n != "train" and not n.startswith("other-")]
+    )
     say(f"diagnose: {len(targets)} welds -> {out / 'diagnosis.html'}")
     results = diagnose_batch(
         targets, DiagnoseOptions(str(out / "limits"), options, keep_arrays=True), jobs=jobs
@@ -104,6 +130,8 @@ def run_demo(
     for rec in records:
         path = Path(rec["source"])
         expected = truth_case(path.parent.parent / "truth", path)
+        found = rec["status"] == "fault"
+        correct = (rec["fault_case"] == expected) if expected else rec["status"] == "healthy"
         outcomes.append(
             {
                 "weld_id": rec["weld_id"],
@@ -111,7 +139,9 @@ def run_demo(
                 "truth": expected,
                 "status": rec["status"],
                 "fault_case": rec["fault_case"],
-                "correct": rec["status"] != "failed" and rec["fault_case"] == expected,
+                "correct": correct,
+                # a worn valve flagged before the plant's hold goes unstable: early warning
+                "early": found and not expected and path.parent.parent.name == "wear-trend",
                 "action": rec["action"],
             }
         )

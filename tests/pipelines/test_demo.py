@@ -8,16 +8,19 @@ from lfwbatch.pipelines.demo import FAULT_CASES, DemoPlan, run_demo
 
 
 def test_demo_runs_the_whole_chain_and_writes_every_output(tmp_path):
-    result = run_demo(tmp_path, DemoPlan(n_train=8, n_held_out=1), jobs=2)
-    assert result.files_checked == 8 + 1 + len(FAULT_CASES)
+    plan = DemoPlan(n_train=8, n_held_out=1, n_per_component=1, n_wear=2)
+    result = run_demo(tmp_path, plan, jobs=2)
+    assert result.files_checked == 8 + 1 + len(FAULT_CASES) + 2 + 4  # + wear + 4 components
     assert result.files_with_problems == 0
     for name in ("validation/validation.html", "validation/validation.parquet",
                  "limits/manifest.json", "diagnosis.html", "diagnosis.jsonl",
                  "demo_summary.json"):  # fmt: skip
         assert (tmp_path / name).exists(), name
     records = [json.loads(line) for line in (tmp_path / "diagnosis.jsonl").read_text().splitlines()]
-    assert len(records) == 1 + len(FAULT_CASES)
-    assert {o["set"] for o in result.outcomes} == {"held-out", *FAULT_CASES}
+    assert len(records) == 1 + len(FAULT_CASES) + 2
+    assert {o["set"] for o in result.outcomes} == {"held-out", "wear-trend", *FAULT_CASES}
+    assert result.validation_summary["welds"] == 8 + 4  # every component validated
     # every thesis fault is at least detected (isolation accuracy is the benchmark's job)
     for o in result.outcomes:
-        assert (o["status"] == "fault") == (o["truth"] is not None), o
+        if o["set"] != "wear-trend":
+            assert (o["status"] == "fault") == (o["truth"] is not None), o
