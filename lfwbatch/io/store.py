@@ -17,6 +17,7 @@ import hashlib
 import json
 import os
 import string
+import threading
 import unicodedata
 from collections.abc import Iterator, Mapping
 from datetime import date, datetime
@@ -162,7 +163,8 @@ def atomic_path(path: str | Path) -> Iterator[Path]:
         final.parent.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise LfwError(f"cannot create folder {final.parent}: {exc.strerror}") from None
-    tmp = final.with_name(f".{final.name}.tmp-{os.getpid()}")
+    # unique per process and thread (the threading backend writes from several threads)
+    tmp = final.with_name(f".{final.name}.tmp-{os.getpid()}-{threading.get_ident()}")
     try:
         yield tmp
         with open(tmp, "rb+") as fh:

@@ -118,6 +118,8 @@ def diagnose_batch(
 ) -> list[dict[str, Any]]:
     """Diagnose every file; results in file order (independent of ``jobs``)."""
     files = [str(p) for p in paths]
+    machine_for(options.sim.machine_path)  # a broken sheet or a missing database is one
+    open_database(options.limits)  # error for the batch, not one per weld
     out = []
     for item in run_tasks(files, diagnose_file, (options,), jobs, backend, scheduler):
         out.append(item)

@@ -120,6 +120,7 @@ def build_from_archive(
     (or only ``component``). ``settings`` (None: those stored for the component, else the
     defaults) must keep a stored component's envelope settings unless rebuilding."""
     db = Path(db_path)
+    machine_for(options.machine_path)  # a broken sheet is one error, not one per weld
     stored = {} if settings is not None else stored_settings(db)
     default = settings or LimitSettings()
     files = [str(p) for p in paths]

@@ -228,6 +228,7 @@ def simulate_batch(
 ) -> pl.DataFrame:
     """Simulate every weld file into ``out_dir``; writes and returns the summary table."""
     files = [str(p) for p in paths]
+    machine_for(options.machine_path)  # a broken sheet is one error, not one per weld
     rows = []
     for row in run_tasks(files, simulate_file, (str(out_dir), options), jobs, backend, scheduler):
         rows.append(row)

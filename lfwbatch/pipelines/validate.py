@@ -29,6 +29,7 @@ from lfwbatch.pipelines.simulate import (
     SUMMARY_FILE,
     SUMMARY_SCHEMA,
     SimulateOptions,
+    machine_for,
     new_row,
     read_for,
     read_model,
@@ -126,6 +127,7 @@ def validate_archive(
     """Validate every weld file; writes the tables, the summary and the HTML report."""
     out = Path(out_dir)
     files = [str(p) for p in paths]
+    machine_for(options.machine_path)  # a broken sheet is one error, not one per weld
     sim_rows, rows = [], []
     for item in run_tasks(files, validate_file, (str(out), options), jobs, backend, scheduler):
         sim_rows.append(item["row"])

@@ -92,3 +92,10 @@ def test_remove_takes_a_weld_out(database):
     assert (
         json.loads(stdout)["components"]["blisk-a"]["welds"] == built["components"][0]["welds"] - 1
     )
+
+
+def test_a_missing_database_is_one_error_for_the_batch(tmp_path):
+    write_model_welds(tmp_path / "w", 2, seed=4)
+    code, stdout, stderr = invoke(["diagnose", tmp_path / "w", "--limits", tmp_path / "nope"])
+    assert code == 2
+    assert stderr.count("no limits database") == 1 and stdout == ""
