@@ -9,7 +9,6 @@ stored envelope with the rest.
 
 from __future__ import annotations
 
-import time
 from collections import defaultdict
 from collections.abc import Callable, Collection, Iterable
 from dataclasses import dataclass
@@ -18,7 +17,7 @@ from typing import Any
 
 import polars as pl
 
-from lfwbatch.errors import LfwError, LimitsError
+from lfwbatch.errors import LimitsError
 from lfwbatch.io.fingerprint import content_hash
 from lfwbatch.io.phases import detect_phases
 from lfwbatch.limits import (
@@ -35,10 +34,10 @@ from lfwbatch.pipelines.simulate import (
     SUMMARY_SCHEMA,
     SimulateOptions,
     machine_for,
-    new_row,
     read_for,
     run_tasks,
     simulate_loaded,
+    weld_row,
 )
 from lfwbatch.sim.version import model_key
 
@@ -60,10 +59,8 @@ def summarise_file(
 ) -> dict[str, Any]:
     """Simulate one weld and reduce its residuals to a :class:`WeldSummary` (in a worker),
     with the envelope settings of its component (``settings_for``, else ``default``)."""
-    t0 = time.perf_counter()
-    row = new_row(path)
     summary: WeldSummary | None = None
-    try:
+    with weld_row(path) as row:
         weld = read_for(path, options)
         model = simulate_loaded(weld, cache_dir, options, row)
         if model is not None:
@@ -77,9 +74,6 @@ def summarise_file(
                 detect_phases(weld).boundaries,
             )
             summary = summarise(w, settings_for.get(weld.component, default))
-    except LfwError as exc:
-        row.update(status="unreadable", reason=str(exc))
-    row["wall_s"] = time.perf_counter() - t0
     return {"row": row, "summary": summary}
 
 

@@ -11,6 +11,7 @@ from __future__ import annotations
 import json
 import time
 from collections.abc import Callable, Iterable, Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from functools import cache
 from pathlib import Path
@@ -117,6 +118,21 @@ def new_row(path: str | Path) -> dict[str, Any]:
     }  # fmt: skip
 
 
+@contextmanager
+def weld_row(path: str | Path) -> Iterator[dict[str, Any]]:
+    """The summary row of one weld task: a project error inside the block makes the weld
+    ``unreadable`` with the error as its reason (the batch goes on); ``wall_s`` [s] is the
+    block's wall time."""
+    t0 = time.perf_counter()
+    row = new_row(path)
+    try:
+        yield row
+    except LfwError as exc:
+        row.update(status="unreadable", reason=str(exc))
+    finally:
+        row["wall_s"] = time.perf_counter() - t0
+
+
 def simulate_loaded(
     weld: Weld, out_dir: str | Path, options: SimulateOptions, row: dict[str, Any]
 ) -> dict[str, np.ndarray] | None:
@@ -158,13 +174,8 @@ def simulate_file(path: str, out_dir: str, options: SimulateOptions) -> dict[str
     A file that cannot be read or names an unknown component is ``unreadable`` with the
     reason.
     """
-    t0 = time.perf_counter()
-    row = new_row(path)
-    try:
+    with weld_row(path) as row:
         simulate_loaded(read_for(path, options), out_dir, options, row)
-    except LfwError as exc:
-        row.update(status="unreadable", reason=str(exc))
-    row["wall_s"] = time.perf_counter() - t0
     return row
 
 

@@ -9,7 +9,6 @@ simulation summary.
 
 from __future__ import annotations
 
-import time
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from pathlib import Path
@@ -19,7 +18,6 @@ import numpy as np
 import polars as pl
 
 from lfwbatch.channels import MODEL_OUTPUTS, OSCILLATION, PHASES
-from lfwbatch.errors import LfwError
 from lfwbatch.io.phases import detect_phases
 from lfwbatch.io.store import write_json, write_parquet
 from lfwbatch.io.weld import Weld
@@ -30,11 +28,11 @@ from lfwbatch.pipelines.simulate import (
     SUMMARY_SCHEMA,
     SimulateOptions,
     machine_for,
-    new_row,
     read_for,
     read_model,
     run_tasks,
     simulate_loaded,
+    weld_row,
 )
 from lfwbatch.report.validation import SignalExample, write_validation_report, zoom_window
 
@@ -75,17 +73,12 @@ def weld_rows(weld: Weld, model: dict[str, np.ndarray]) -> list[dict[str, Any]]:
 
 def validate_file(path: str, out_dir: str, options: SimulateOptions) -> dict[str, Any]:
     """Simulate one weld and compute its rows; never raises the project's errors."""
-    t0 = time.perf_counter()
-    row = new_row(path)
     rows: list[dict[str, Any]] = []
-    try:
+    with weld_row(path) as row:
         weld = read_for(path, options)
         model = simulate_loaded(weld, out_dir, options, row)
         if model is not None:
             rows = weld_rows(weld, model)
-    except LfwError as exc:
-        row.update(status="unreadable", reason=str(exc))
-    row["wall_s"] = time.perf_counter() - t0
     return {"row": row, "rows": rows}
 
 
