@@ -31,18 +31,16 @@ class _State:
 STATE = _State()
 
 
-def _click_errors() -> tuple[tuple[type, ...], tuple[type, ...]]:
-    """Usage-error and abort classes of click and of the copy Typer vendors."""
-    import click
+def _click_errors() -> tuple[type, type]:
+    """The usage-error and abort classes Typer raises, found through Typer's public names.
 
-    usage, abort = [click.exceptions.UsageError], [click.exceptions.Abort]
-    try:
-        from typer._click import exceptions as vendored
-    except ImportError:
-        vendored = None
-    usage.append(getattr(vendored, "UsageError", click.exceptions.UsageError))
-    abort.append(getattr(vendored, "Abort", click.exceptions.Abort))
-    return tuple(usage), tuple(abort)
+    Typer 0.29 vendors its own click (``typer._click``) and no longer depends on click;
+    older Typer re-exports click's classes. ``typer.BadParameter`` derives from the usage
+    error and ``typer.Abort`` is the abort in both, so neither ``click`` nor a private module
+    is imported.
+    """
+    usage = next(c for c in typer.BadParameter.__mro__ if c.__name__ == "UsageError")
+    return usage, typer.Abort
 
 
 def run(app: typer.Typer) -> int:
