@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
-from typing import Annotated
+from typing import TYPE_CHECKING, Annotated
 
 import typer
 from rich.markup import escape
@@ -20,9 +20,9 @@ from lfwbatch.cli.common import (
     ResampleOpt,
     out,
 )
-from lfwbatch.io.check import FileReport, check_paths
-from lfwbatch.io.options import DEFAULT_REPAIR_MAX_GAP_S, read_options
-from lfwbatch.machine.sheet import load_machine
+
+if TYPE_CHECKING:
+    from lfwbatch.io.check import FileReport
 
 PathsArg = Annotated[
     list[Path],
@@ -81,18 +81,23 @@ def command(
     channels: ChannelsOpt = None,
     meta: MetaOpt = None,
     repair: RepairOpt = False,
-    repair_max_gap: RepairGapOpt = DEFAULT_REPAIR_MAX_GAP_S,
+    repair_max_gap: RepairGapOpt = 0.02,
     resample: ResampleOpt = None,
     machine: MachineOpt = None,
 ) -> None:
     """Check weld recordings against the data contract and list every problem per file.
 
-    Exits 0 when every file is usable, 2 otherwise. Pressures are checked against the machine sheet's supply pressure, positions against the actuator's stroke.
+    Exits 0 when every file is usable, 2 otherwise. Every other command reads welds through
+    the same gate, so what check accepts they can process. Pressures are checked against the machine sheet's supply pressure, positions against the actuator's stroke.
 
     Example: lfwbatch check archive/welds --phases
 
     Example: lfwbatch check export.csv --channels plant.toml --meta component=blisk-a --json
     """
+    from lfwbatch.io.check import check_paths
+    from lfwbatch.io.options import read_options
+    from lfwbatch.machine.sheet import load_machine
+
     options = read_options(channels, meta, repair, repair_max_gap, resample)
     sheet = load_machine(machine)
     reports = check_paths(paths, options, sheet)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import sys
 import traceback
+from collections.abc import Collection, Iterable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Annotated
@@ -17,6 +18,18 @@ from lfwbatch.errors import LfwError
 EXIT_OK = 0
 EXIT_FOUND = 1  # the command's answer is "found something" (a fault, a problem)
 EXIT_BAD_INPUT = 2
+EXIT_LOCKED = 75  # EX_TEMPFAIL: another writer holds the lock; try again later
+
+
+def batch_exit_code(statuses: Iterable[str], found: Collection[str], bad: Collection[str]) -> int:
+    """The exit code of a batch from its welds' statuses: 1 when any weld has a ``found``
+    status (a fault), whatever else happened; else 2 when any has a ``bad`` one (bad
+    input); else 0. The same with or without ``--json``."""
+    seen = set(statuses)
+    if seen & set(found):
+        return EXIT_FOUND
+    return EXIT_BAD_INPUT if seen & set(bad) else EXIT_OK
+
 
 #: Results, tables and --json go to stdout; progress and logs to stderr.
 out = Console()
@@ -52,14 +65,15 @@ def run(app: typer.Typer) -> int:
         if STATE.debug:
             traceback.print_exc()
         err.print(f"[bold red]error:[/] {escape(str(exc))}", highlight=False, soft_wrap=True)
-        return EXIT_BAD_INPUT
+        return EXIT_LOCKED if type(exc).__name__ == "LockHeld" else EXIT_BAD_INPUT
     except typer.Exit as exc:
         return int(exc.exit_code or 0)
     except SystemExit as exc:
         return int(exc.code or 0) if not isinstance(exc.code, str) else EXIT_BAD_INPUT
-    except KeyboardInterrupt:
-        err.print("interrupted")
-        return 130
+    except KeyboardInterrupt as exc:  # SIGINT, or SIGTERM during a batch (its workers gone)
+        signum = getattr(exc, "signum", 2)
+        err.print(f"interrupted ({exc})" if str(exc) else "interrupted")
+        return 128 + signum
     except usage as exc:
         exc.show()
         return EXIT_BAD_INPUT

@@ -14,17 +14,14 @@ from rich.table import Table
 from lfwbatch.cli import common
 from lfwbatch.cli.progress import weld_progress
 from lfwbatch.cli.simulate import BackendOpt, SchedulerOpt, simulate_options
-from lfwbatch.io.recording import find_weld_files
-from lfwbatch.pipelines.diagnose import DiagnoseOptions, diagnose_batch
 
-STYLE = {"healthy": "green", "fault": "bold red", "failed": "yellow"}
+STYLE = {"healthy": "green", "fault": "bold red", "failed": "yellow", "duplicate": "dim"}
 
 
 def exit_code(statuses: list[str]) -> int:
-    """2 if any weld failed (bad input), else 1 if any fault, else 0."""
-    if "failed" in statuses:
-        return common.EXIT_BAD_INPUT
-    return common.EXIT_FOUND if "fault" in statuses else common.EXIT_OK
+    """1 if any weld has a fault (whatever else happened), else 2 if any could not be
+    diagnosed (bad input), else 0: a cron job alerting on 1 never misses a fault."""
+    return common.batch_exit_code(statuses, ("fault",), ("failed",))
 
 
 def command(
@@ -47,11 +44,15 @@ def command(
     """Diagnose welds against a limits database: residual trips, persistence, spikes, and
     isolation to a named fault with the action to take.
 
-    Exit code 0 if every weld is healthy, 1 if a fault was found, 2 on bad input (a weld
-    that could not be diagnosed). --json prints one JSON object per weld (JSON Lines).
+    Exit code 1 if a fault was found in any weld (whatever else happened), else 2 if a weld
+    could not be diagnosed (bad input), else 0. --json prints one JSON object per weld
+    (JSON Lines), the same exit code.
 
     Example: lfwbatch diagnose weld.parquet --limits limits-db --report weld.html
     """
+    from lfwbatch.io.recording import find_weld_files
+    from lfwbatch.pipelines.diagnose import DiagnoseOptions, diagnose_batch
+
     files = find_weld_files(welds)
     options = DiagnoseOptions(
         limits=str(limits),

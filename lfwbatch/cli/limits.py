@@ -5,7 +5,7 @@ from __future__ import annotations
 import json
 import sys
 from pathlib import Path
-from typing import Annotated
+from typing import TYPE_CHECKING, Annotated
 
 import typer
 from rich.markup import escape
@@ -15,9 +15,10 @@ from lfwbatch.cli import common
 from lfwbatch.cli.progress import weld_progress
 from lfwbatch.cli.simulate import BackendOpt, SchedulerOpt, simulate_options
 from lfwbatch.errors import LimitsError
-from lfwbatch.io.recording import find_weld_files
-from lfwbatch.limits import LimitSettings, open_limits, remove_welds
-from lfwbatch.pipelines.limits import BuildResult, build_from_archive
+
+if TYPE_CHECKING:
+    from lfwbatch.limits import LimitSettings
+    from lfwbatch.pipelines.limits import BuildResult
 
 app = typer.Typer(
     help=(
@@ -45,6 +46,13 @@ DecayOpt = Annotated[
     float | None, typer.Option("--decay", help="Envelope decay time constant \\[s].")
 ]
 MarginOpt = Annotated[float | None, typer.Option("--margin", help="Limit = margin x envelope.")]
+WaitOpt = Annotated[
+    float,
+    typer.Option(
+        "--wait",
+        help="Seconds to wait for another writer of the database (then exit 75).",
+    ),
+]
 MinWeldsOpt = Annotated[
     int | None, typer.Option("--min-welds", help="Accepted welds a component needs (8).")
 ]
@@ -63,6 +71,8 @@ def _settings(
         )
         if v is not None
     }
+    from lfwbatch.limits import LimitSettings
+
     return LimitSettings(**given) if given else None
 
 
@@ -79,12 +89,20 @@ def _report(result: BuildResult, json_out: bool) -> None:
         }
         for r in result.reports
     ]
+    from lfwbatch.pipelines.batch import input_counts
+
     failed = result.simulation.filter(
-        result.simulation["status"].is_in(["unreadable", "failed"])
+        result.simulation["status"].is_in(["unreadable", "failed", "duplicate", "skipped"])
     ).select("source", "status", "reason")
+    code = common.batch_exit_code(result.simulation["status"], ("failed",), ("unreadable",))
     if json_out:
-        sys.stdout.write(json.dumps({"components": records, "not_used": failed.to_dicts()}) + "\n")
-        return
+        doc = {
+            "components": records,
+            "not_used": failed.to_dicts(),
+            "inputs": input_counts(result.simulation.to_dicts()),
+        }
+        sys.stdout.write(json.dumps(doc) + "\n")
+        raise typer.Exit(code)  # --json never changes the exit code
     table = Table("component", "welds", "added", "already in", "screened out", "excluded")
     for r in records:
         table.add_row(
@@ -101,8 +119,7 @@ def _report(result: BuildResult, json_out: bool) -> None:
         common.err.print(
             f"[yellow]{row['status']}:[/] {escape(row['source'])}: {escape(row['reason'])}"
         )
-    if failed.height:  # nothing is dropped silently: an unusable input is exit code 2
-        raise typer.Exit(common.EXIT_BAD_INPUT)
+    raise typer.Exit(code)  # nothing is dropped silently: an unusable input is exit code 2
 
 
 def _build(
@@ -110,8 +127,11 @@ def _build(
     exclude: list[str] | None, include: list[str] | None, settings: LimitSettings | None,
     machine: Path | None, channels: Path | None, meta: list[str] | None, repair: bool,
     repair_max_gap: float, resample: float | None, jobs: int, backend: str,
-    scheduler: str | None, json_out: bool,
+    scheduler: str | None, json_out: bool, lock_wait: float,
 ) -> None:  # fmt: skip
+    from lfwbatch.io.recording import find_weld_files
+    from lfwbatch.pipelines.limits import build_from_archive
+
     files = find_weld_files(archive)
     options = simulate_options(machine, channels, meta, repair, repair_max_gap, resample)
     with weld_progress(len(files), "limits") as advance:
@@ -119,6 +139,7 @@ def _build(
             files, db, options, settings=settings, component=component,
             exclude=exclude or (), include=include or (), rebuild=rebuild,
             jobs=jobs, backend=backend, scheduler=scheduler, on_row=advance,
+            lock_wait_s=lock_wait,
         )  # fmt: skip
     _report(result, json_out)
 
@@ -144,6 +165,7 @@ def build(
     backend: BackendOpt = "loky",
     scheduler: SchedulerOpt = None,
     json_out: common.JsonOpt = False,
+    lock_wait: WaitOpt = 0.0,
 ) -> None:
     """Build or extend a limits database from fault-free welds.
 
@@ -155,7 +177,7 @@ def build(
     _build(
         archive, out, False, component, exclude, include,
         _settings(hold, decay, margin, min_welds), machine, channels, meta, repair,
-        repair_max_gap, resample, jobs, backend, scheduler, json_out,
+        repair_max_gap, resample, jobs, backend, scheduler, json_out, lock_wait,
     )  # fmt: skip
 
 
@@ -180,6 +202,7 @@ def rebuild(
     backend: BackendOpt = "loky",
     scheduler: SchedulerOpt = None,
     json_out: common.JsonOpt = False,
+    lock_wait: WaitOpt = 0.0,
 ) -> None:
     """Recompute a database from an archive after a model, sheet or settings change
     (keeps the engineers' exclusions).
@@ -189,7 +212,7 @@ def rebuild(
     _build(
         archive, db, True, component, exclude, include,
         _settings(hold, decay, margin, min_welds), machine, channels, meta, repair,
-        repair_max_gap, resample, jobs, backend, scheduler, json_out,
+        repair_max_gap, resample, jobs, backend, scheduler, json_out, lock_wait,
     )  # fmt: skip
 
 
@@ -198,23 +221,35 @@ def show(
     db: Annotated[Path, typer.Argument(help="Limits database folder.")],
     json_out: common.JsonOpt = False,
 ) -> None:
-    """Print what a limits database holds: components, welds, screened-out welds, settings.
+    """Print what a limits database holds: components, settings, and every weld it knows
+    per component (accepted, screened out with the reason, excluded or removed by the user).
 
     Example: lfwbatch limits show limits-db --json
     """
+    from lfwbatch.limits import open_limits
+
     info = open_limits(db).describe()
     if json_out:
         sys.stdout.write(json.dumps(info) + "\n")
         return
     table = Table(
-        "component", "welds", "screened out", "hold [s]", "margin", "updated", title=str(db)
-    )
+        "component", "welds", "screened out", "rate [Hz]", "hold [s]", "margin", "updated",
+        title=str(db),
+    )  # fmt: skip
     for name, c in info["components"].items():
         table.add_row(
-            name, str(c["welds"]), str(len(c["screened_out"])), str(c["settings"]["hold_s"]),
-            str(c["settings"]["margin"]), c["updated_at"],
+            name, str(c["welds"]), str(len(c["screened_out"])), f"{c['sample_rate_hz']:g}",
+            str(c["settings"]["hold_s"]), str(c["settings"]["margin"]), c["updated_at"],
         )  # fmt: skip
     common.out.print(table)
+    for name, c in info["components"].items():
+        welds = Table("weld", "added", "state", "reason", title=f"welds of {name}")
+        for w in c["weld_list"]:
+            welds.add_row(
+                escape(w["weld_id"]), w["date"] or "", w["state"].replace("_", " "),
+                escape(w["reason"] or ""),
+            )  # fmt: skip
+        common.out.print(welds)
 
 
 @app.command("remove")
@@ -225,28 +260,35 @@ def remove(
         str | None,
         typer.Option("--component", "-c", help="Their component (default: found in DB)."),
     ] = None,
+    lock_wait: WaitOpt = 0.0,
 ) -> None:
     """Take welds out of a component's limits (a fault screening missed) and recompute.
+    An id the database does not hold is an error (exit 2) and nothing is removed.
 
-    Example: lfwbatch limits remove limits-db LF60-1_20261201_0007
+    Example: lfwbatch limits remove limits-db LF60-1-20240804-32020238
     """
+    from lfwbatch.limits import open_limits, remove_welds
+
     database = open_limits(db)
     if component is None:
-        holders = {
-            c for c in database.components
-            for w in database.entry(c)["welds"] if _weld_id(w) in weld_ids
-        }  # fmt: skip
-        if len(holders) != 1:
-            found = ", ".join(sorted(holders)) or "none"
+        holders: dict[str, set[str]] = {}
+        for c in database.components:
+            for w in database.weld_states(c):
+                if w["weld_id"] in weld_ids:
+                    holders.setdefault(w["weld_id"], set()).add(c)
+        missing = [w for w in weld_ids if w not in holders]
+        if missing:
+            raise LimitsError(
+                f"weld(s) {', '.join(missing)} are not in the limits database {db} (no "
+                f"component holds them; `lfwbatch limits show {db}` lists its welds); nothing "
+                "was removed"
+            )
+        found = set().union(*holders.values())
+        if len(found) != 1:
             raise LimitsError(
                 f"cannot tell the component of {', '.join(weld_ids)} in {db} (found in: "
-                f"{found}); give --component"
+                f"{', '.join(sorted(found))}); give --component"
             )
-        component = holders.pop()
-    removed = remove_welds(db, component, weld_ids)
+        component = found.pop()
+    removed = remove_welds(db, component, weld_ids, lock_wait_s=lock_wait)
     common.out.print(f"removed {len(removed)} weld(s) from {component}: {', '.join(removed)}")
-
-
-def _weld_id(entry: object) -> str:
-    """A manifest's weld entry is a record with ``weld_id`` (or the id itself)."""
-    return str(entry.get("weld_id")) if isinstance(entry, dict) else str(entry)

@@ -5,7 +5,7 @@ from __future__ import annotations
 import json
 import sys
 from pathlib import Path
-from typing import Annotated
+from typing import TYPE_CHECKING, Annotated
 
 import typer
 from rich.markup import escape
@@ -14,8 +14,9 @@ from rich.table import Table
 from lfwbatch.cli import common
 from lfwbatch.cli.progress import weld_progress
 from lfwbatch.io.options import read_options
-from lfwbatch.io.recording import find_weld_files
-from lfwbatch.pipelines.simulate import SimulateOptions, simulate_batch
+
+if TYPE_CHECKING:
+    from lfwbatch.pipelines.simulate import SimulateOptions
 
 BackendOpt = Annotated[
     str, typer.Option("--backend", help="loky (processes, default), threading, or dask.")
@@ -42,6 +43,8 @@ def simulate_options(
     measured_supply: bool = False,
 ) -> SimulateOptions:
     """The batch options every simulating command builds from its command-line values."""
+    from lfwbatch.pipelines.simulate import SimulateOptions
+
     return SimulateOptions(
         machine_path=str(machine) if machine else None,
         read=read_options(channels, meta, repair, repair_max_gap, resample),
@@ -69,10 +72,14 @@ def command(
     Writes OUT/model/component=C/date=D/WELD.parquet (the contract's columns, model values)
     and OUT/simulation_summary.parquet (weld, component, status, reason, wall time).
     Results already stored for the same weld, model and machine are reused.
-    Exit code 0 when every weld simulated, 1 when a simulation failed, 2 on unreadable input.
+    Exit code 1 when a simulation failed (whatever else happened), else 2 when an input was
+    unusable, else 0; a byte-identical copy of another file is a duplicate row, not run.
 
     Example: lfwbatch simulate archive/welds --out results --jobs 2
     """
+    from lfwbatch.io.recording import find_weld_files
+    from lfwbatch.pipelines.simulate import simulate_batch
+
     files = find_weld_files(paths)
     options = simulate_options(
         machine, channels, meta, repair, repair_max_gap, resample, measured_supply
@@ -90,8 +97,4 @@ def command(
                 row["status"], f"{row['wall_s']:.3f}", escape(row["reason"]),
             )  # fmt: skip
         common.out.print(table)
-    statuses = set(summary["status"].to_list())
-    if "unreadable" in statuses:
-        raise typer.Exit(common.EXIT_BAD_INPUT)
-    if "failed" in statuses:
-        raise typer.Exit(common.EXIT_FOUND)
+    raise typer.Exit(common.batch_exit_code(summary["status"], ("failed",), ("unreadable",)))

@@ -14,7 +14,6 @@ from rich.table import Table
 from lfwbatch.cli import common
 from lfwbatch.cli.progress import weld_progress
 from lfwbatch.cli.simulate import BackendOpt, MeasuredSupplyOpt, SchedulerOpt, simulate_options
-from lfwbatch.io.recording import find_weld_files
 
 
 def _pct(value: float | None) -> str:
@@ -40,10 +39,13 @@ def command(
     per weld, signal and phase (thesis chapter 5), like the thesis's Table 6.
 
     Writes OUT/validation.parquet, OUT/validation_summary.json and OUT/validation.html;
-    reuses simulation results already in OUT. --json prints the summary on stdout.
+    reuses simulation results already in OUT. --json prints the summary on stdout (its
+    "inputs" count and list every file with its state). Exit code 1 when a simulation
+    failed, else 2 when an input was unusable, else 0.
 
     Example: lfwbatch validate archive/welds --out results --jobs 2 --json
     """
+    from lfwbatch.io.recording import find_weld_files
     from lfwbatch.pipelines.validate import validate_archive  # plotting: imported on use
 
     files = find_weld_files(archive)
@@ -68,12 +70,10 @@ def command(
         common.out.print(table)
         if result.report:
             common.err.print(f"report: {result.report}")
-    bad = result.simulation.filter(result.simulation["status"].is_in(["unreadable", "failed"]))
-    for row in bad.iter_rows(named=True):
-        common.err.print(
-            f"[yellow]{row['status']}:[/] {escape(row['source'])}: {escape(row['reason'])}"
-        )
-    if "unreadable" in bad["status"].to_list():
-        raise typer.Exit(common.EXIT_BAD_INPUT)
-    if bad.height:
-        raise typer.Exit(common.EXIT_FOUND)
+    statuses = result.simulation["status"].to_list()
+    for row in result.simulation.iter_rows(named=True):
+        if row["status"] in ("unreadable", "failed", "duplicate"):
+            common.err.print(
+                f"[yellow]{row['status']}:[/] {escape(row['source'])}: {escape(row['reason'])}"
+            )
+    raise typer.Exit(common.batch_exit_code(statuses, ("failed",), ("unreadable",)))

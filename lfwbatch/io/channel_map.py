@@ -159,6 +159,7 @@ class ChannelMap:
     channels: tuple[ChannelSpec, ...] = ()
     metadata: Mapping[str, Any] = field(default_factory=dict)
     separator: str = ","
+    decimal: str = "."  # the CSV's decimal mark: "." or ","
 
     def spec(self, channel: str) -> ChannelSpec | None:
         for spec in self.channels:
@@ -276,15 +277,21 @@ def parse_channel_map(raw: Mapping[str, Any], source: str = "<channel map>") -> 
     if not isinstance(separator, str) or len(separator) != 1:
         problems.append(f"csv.separator: must be one character, got {separator!r}")
         separator = ","
+    decimal = csv.get("decimal", ".") if isinstance(csv, dict) else "."
+    if decimal not in (".", ","):
+        problems.append(f"csv.decimal: must be '.' or ',', got {decimal!r}")
+        decimal = "."
+    elif decimal == separator:
+        problems.append(f"csv.decimal: {decimal!r} cannot also be the separator")
     if isinstance(csv, dict):
         for key in csv:
-            if key != "separator":
-                problems.append(f"csv.{key}: unknown key; valid keys: separator")
+            if key not in ("separator", "decimal"):
+                problems.append(f"csv.{key}: unknown key; valid keys: separator, decimal")
     if problems:
         raise ChannelMapError(
             f"channel map {source} has {len(problems)} problem(s):\n  " + "\n  ".join(problems)
         )
-    return ChannelMap(source, time, tuple(specs), metadata, separator)
+    return ChannelMap(source, time, tuple(specs), metadata, separator, decimal)
 
 
 def load_channel_map(path: str | Path) -> ChannelMap:

@@ -1,23 +1,25 @@
 """Checking recordings: every problem of every file, and whether each file is usable.
 
 A file is usable when it has no error (warnings are allowed): it reads into a weld, its
-weld-cycle phases can be found, and no other file given has the same ``weld_id``.
+weld-cycle phases can be found, its component is in the machine sheet, and no other file
+given has the same ``weld_id`` with other content: the usability gate
+(:func:`lfwbatch.io.gate.inspect_weld`) every command uses, plus the batch's duplicates
+(:mod:`lfwbatch.io.duplicates`; a byte-identical copy is a warning).
 """
 
 from __future__ import annotations
 
-import dataclasses
-from collections import defaultdict
 from collections.abc import Iterable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from lfwbatch.errors import RecordingError
+from lfwbatch.io.duplicates import Duplicates, find_duplicates
+from lfwbatch.io.gate import inspect_weld
 from lfwbatch.io.options import ReadOptions
-from lfwbatch.io.phases import WeldPhases, detect_phases
+from lfwbatch.io.phases import WeldPhases
 from lfwbatch.io.problems import Problem
-from lfwbatch.io.recording import find_weld_files, load_recording
+from lfwbatch.io.recording import find_weld_files
 from lfwbatch.machine.sheet import Machine
 
 
@@ -65,57 +67,34 @@ class FileReport:
 
 
 def check_file(
-    path: str | Path, options: ReadOptions | None = None, machine: Machine | None = None
+    path: str | Path,
+    options: ReadOptions | None = None,
+    machine: Machine | None = None,
+    duplicates: Duplicates | None = None,
 ) -> FileReport:
-    """Check one recording against the contract and find its phases."""
-    weld, problems, metadata = load_recording(path, options, machine)
-    weld_id = metadata.get("weld_id")
+    """Check one recording through the usability gate (the one every command uses)."""
+    found = inspect_weld(path, options, machine)
+    problems = list(found.problems.items)
+    extra = duplicates.problem(str(path)) if duplicates is not None else None
+    if extra is not None:
+        problems.append(extra)
+    weld = found.weld
     if weld is None:
+        weld_id = found.metadata.get("weld_id")
         return FileReport(
-            str(path), tuple(problems.items), weld_id if isinstance(weld_id, str) else None
-        )
-    phases = None
-    try:
-        phases = detect_phases(weld)
-    except RecordingError as exc:
-        problems.add(
-            "phases",
-            f"the weld-cycle phases cannot be found: {exc}",
-            "command_position_m must ramp a sinusoid up, hold it and ramp it down",
-            where="column command_position_m",
-        )
+            str(path), tuple(problems), weld_id if isinstance(weld_id, str) else None,
+            phases=found.phases,
+        )  # fmt: skip
     return FileReport(
         path=str(path),
-        problems=tuple(problems.items),
+        problems=tuple(problems),
         weld_id=weld.weld_id,
         samples=len(weld.time_s),
         sample_rate_hz=weld.sample_rate_hz,
         duration_s=weld.duration_s,
         processing=weld.processing,
-        phases=phases,
+        phases=found.phases,
     )
-
-
-def _with_duplicates(reports: list[FileReport]) -> list[FileReport]:
-    by_id: dict[str, list[int]] = defaultdict(list)
-    for i, report in enumerate(reports):
-        if report.weld_id is not None:
-            by_id[report.weld_id].append(i)
-    out = list(reports)
-    for weld_id, members in by_id.items():
-        if len(members) < 2:
-            continue
-        for i in members:
-            others = ", ".join(reports[j].path for j in members if j != i)
-            problem = Problem(
-                file=reports[i].path,
-                kind="duplicate_weld_id",
-                message=f"weld_id {weld_id!r} is also the weld_id of {others}",
-                fix="give every weld a unique weld_id (results are stored by weld id)",
-                where="metadata weld_id",
-            )
-            out[i] = dataclasses.replace(out[i], problems=out[i].problems + (problem,))
-    return out
 
 
 def check_paths(
@@ -126,4 +105,5 @@ def check_paths(
     """Check every weld file among ``paths`` (folders searched recursively), including
     weld ids shared between files."""
     files = find_weld_files(paths)
-    return _with_duplicates([check_file(f, options, machine) for f in files])
+    duplicates = find_duplicates(files, options)
+    return [check_file(f, options, machine, duplicates) for f in files]

@@ -9,6 +9,7 @@ from __future__ import annotations
 import csv
 import io
 import json
+import re
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -159,7 +160,54 @@ def _check_fields(data: bytes, separator: str, n_fields: int, problems: Problems
         )
 
 
-def _read_csv(path: Path, separator: str, problems: Problems) -> RawRecording | None:
+#: Separators a CSV export may use instead of the one expected, by name.
+SEPARATOR_NAMES = {",": "commas", ";": "semicolons", "\t": "tabs", "|": "vertical bars"}
+_DECIMAL_COMMA = re.compile(rb"(?:^|[;\t|])\s*-?\d+,\d+(?:[eE][-+]?\d+)?\s*(?=$|[;\t|])")
+
+
+def _dialect_problem(
+    header: list[str], lines: list[bytes], separator: str, decimal: str, dialect_set: bool,
+    problems: Problems,
+) -> bool:  # fmt: skip
+    """Add a ``csv_dialect`` error when the file's separator or decimal mark is not the
+    one expected (the first lines are read); True when one was added."""
+    found_sep = separator
+    if len(header) <= 1:
+        counts = {s: lines[0].count(s.encode()) for s in SEPARATOR_NAMES if s != separator}
+        best = max(counts, key=lambda s: counts[s]) if counts else None
+        if best is not None and counts[best] > 0:
+            found_sep = best
+    body = [line.rstrip(b"\r") for line in lines[1:] if line.strip()]
+    comma_decimal = (
+        decimal == "."
+        and found_sep != ","
+        and bool(body)
+        and all(_DECIMAL_COMMA.search(line) for line in body)
+    )
+    if found_sep == separator and not comma_decimal:
+        return False
+    said = []
+    if found_sep != separator:
+        said.append(
+            f"its fields are separated by {SEPARATOR_NAMES[found_sep]} ({found_sep!r}), not "
+            f"{SEPARATOR_NAMES.get(separator, repr(separator))} ({separator!r})"
+        )
+    if comma_decimal:
+        said.append("its numbers use a decimal comma (1,5 for 1.5)")
+    keys = [f"separator = {found_sep!r}"] + (["decimal = ','"] if comma_decimal else [])
+    where = "the channel map's" if dialect_set else "a channel map's (--channels MAP)"
+    problems.add(
+        "csv_dialect",
+        "the CSV is in another dialect: " + " and ".join(said),
+        f"set it in {where} [csv] table: {', '.join(keys)} (docs/channel-map.md)",
+        where="line 1" if found_sep != separator else "line 2",
+    )
+    return True
+
+
+def _read_csv(
+    path: Path, separator: str, decimal: str, dialect_set: bool, problems: Problems
+) -> RawRecording | None:
     data = path.read_bytes()
     if data.startswith(b"\xef\xbb\xbf"):
         data = data[3:]
@@ -176,6 +224,10 @@ def _read_csv(path: Path, separator: str, problems: Problems) -> RawRecording | 
         )
         return None
     header = next(csv.reader(io.StringIO(text.split("\n", 1)[0]), delimiter=separator), [])
+    if _dialect_problem(
+        header, data.split(b"\n", 6)[:6], separator, decimal, dialect_set, problems
+    ):
+        return None
     for name in sorted({n for n in header if header.count(n) > 1}):
         problems.add(
             "duplicate_column",
@@ -202,6 +254,8 @@ def _read_csv(path: Path, separator: str, problems: Problems) -> RawRecording | 
     except Exception as exc:  # polars raises ComputeError and friends on malformed text
         problems.add("corrupt_file", f"cannot be parsed as CSV ({exc})", _REEXPORT)
         return None
+    if decimal == ",":
+        frame = frame.with_columns(pl.all().str.replace(",", ".", literal=True))
     side = sidecar_path(path)
     origin = f"sidecar {side.name}"
     metadata, reason, kind = None, None, "missing_metadata"
@@ -221,9 +275,18 @@ def _read_csv(path: Path, separator: str, problems: Problems) -> RawRecording | 
     return RawRecording(frame, metadata, origin, reason, kind, csv=True)
 
 
-def load_raw(path: Path, problems: Problems, separator: str = ",") -> RawRecording | None:
+def load_raw(
+    path: Path,
+    problems: Problems,
+    separator: str = ",",
+    decimal: str = ".",
+    dialect_set: bool = False,
+) -> RawRecording | None:
     """The stored columns and metadata of ``path``, or None when the file cannot be read
-    (every reason added to ``problems``)."""
+    (every reason added to ``problems``). A CSV is read with ``separator`` and ``decimal``
+    (a channel map's, when ``dialect_set``); a CSV in another dialect (semicolons, decimal
+    commas) is one ``csv_dialect`` error naming the dialect found and the channel-map keys
+    that read it."""
     try:
         size = path.stat().st_size
     except OSError as exc:
@@ -236,7 +299,9 @@ def load_raw(path: Path, problems: Problems, separator: str = ",") -> RawRecordi
         return None
     try:
         raw = (
-            _read_csv(path, separator, problems) if is_csv(path) else _read_parquet(path, problems)
+            _read_csv(path, separator, decimal, dialect_set, problems)
+            if is_csv(path)
+            else _read_parquet(path, problems)
         )
     except OSError as exc:
         problems.add(

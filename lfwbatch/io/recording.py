@@ -67,7 +67,13 @@ def load_recording(
     opts = options if options is not None else ReadOptions()
     cmap = opts.channel_map
     problems = Problems(str(path))
-    raw = load_raw(path, problems, separator=cmap.separator if cmap is not None else ",")
+    raw = load_raw(
+        path,
+        problems,
+        separator=cmap.separator if cmap is not None else ",",
+        decimal=cmap.decimal if cmap is not None else ".",
+        dialect_set=cmap is not None,
+    )
     if raw is None:
         return Loaded(None, problems, {})
     metadata, taken = merge_metadata(raw.metadata, opts.defaults(), path.stem)

@@ -6,7 +6,11 @@ Neither touches the user's files; :mod:`lfwbatch.io.recording` records both in
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
+
+from lfwbatch.io.weld import Weld
 
 
 def runs(mask: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -92,3 +96,31 @@ def resample(
         v0, v1 = values[left], values[right]
         out[name] = np.where(exact, v0, v0 + frac * (v1 - v0))
     return grid - time_s[0], out
+
+
+#: Rates closer than this [1] are the same rate (no resampling).
+SAME_RATE_TOLERANCE = 1e-3
+
+
+def same_rate(a_hz: float, b_hz: float) -> bool:
+    """True when two sample rates [Hz] agree within :data:`SAME_RATE_TOLERANCE`."""
+    return abs(a_hz - b_hz) <= SAME_RATE_TOLERANCE * max(a_hz, b_hz)
+
+
+def resample_weld(weld: Weld, rate_hz: float) -> Weld:
+    """``weld`` on a uniform grid at ``rate_hz`` [Hz] (:func:`resample`, linear), with
+    ``resample:rate_hz=R:from=F`` added to its processing; unchanged at the same rate.
+
+    Linear interpolation without an anti-alias filter: downsampling keeps each channel's
+    sensor noise per sample, which is what a recorder at the lower rate also sees."""
+    if same_rate(weld.sample_rate_hz, rate_hz):
+        return weld
+    time_s, channels = resample(weld.time_s, weld.channels, rate_hz)
+    metadata = dict(weld.metadata)
+    if "sample_rate_hz" in metadata:
+        metadata["sample_rate_hz"] = float(rate_hz)
+    note = f"resample:rate_hz={rate_hz:g}:from={weld.sample_rate_hz:g}"
+    return dataclasses.replace(
+        weld, time_s=time_s, channels=channels, metadata=metadata,
+        sample_rate_hz=float(rate_hz), processing=weld.processing + (note,),
+    )  # fmt: skip

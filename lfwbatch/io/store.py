@@ -16,6 +16,7 @@ import contextlib
 import hashlib
 import json
 import os
+import re
 import string
 import threading
 import unicodedata
@@ -164,7 +165,7 @@ def atomic_path(path: str | Path) -> Iterator[Path]:
     except OSError as exc:
         raise LfwError(f"cannot create folder {final.parent}: {exc.strerror}") from None
     # unique per process and thread (the threading backend writes from several threads)
-    tmp = final.with_name(f".{final.name}.tmp-{os.getpid()}-{threading.get_ident()}")
+    tmp = final.with_name(f".{final.name}{TEMP_MARK}{os.getpid()}-{threading.get_ident()}")
     try:
         yield tmp
         with open(tmp, "rb+") as fh:
@@ -176,6 +177,40 @@ def atomic_path(path: str | Path) -> Iterator[Path]:
             tmp.unlink()
         raise
     _fsync_dir(final.parent)
+
+
+#: Temporary files are ``.NAME.tmp-PID-THREAD`` beside their final name.
+TEMP_MARK = ".tmp-"
+_TEMP_NAME = re.compile(r"^\..+\.tmp-(\d+)-\d+$")
+
+
+def temp_owner(path: Path) -> int | None:
+    """The pid that wrote the temporary file ``path`` (by its name), or None when the name
+    is not one of the store's temporary files."""
+    match = _TEMP_NAME.match(path.name)
+    return int(match.group(1)) if match else None
+
+
+def remove_temp_files(root: str | Path, *, before: float | None = None) -> list[Path]:
+    """Remove the store's temporary files under ``root`` whose writer is no longer alive on
+    this host (a killed run's, or a killed worker's), and, with ``before`` [s, epoch], only
+    those last modified before it. Returns the files removed; other files are never touched.
+    """
+    from lfwbatch.io.lock import pid_alive
+
+    folder = Path(root)
+    if not folder.is_dir():
+        return []
+    removed = []
+    for path in folder.rglob(f".*{TEMP_MARK}*"):
+        pid = temp_owner(path)
+        if pid is None or pid_alive(pid) or not path.is_file():
+            continue
+        with contextlib.suppress(OSError):
+            if before is None or path.stat().st_mtime < before:
+                path.unlink()
+                removed.append(path)
+    return removed
 
 
 def atomic_write_bytes(path: str | Path, data: bytes) -> Path:

@@ -17,7 +17,16 @@ building from scratch give identical limits.
 Parquet files are named after a hash of their content and written atomically; the
 manifest, written atomically last, names the files in use, so a crash part-way leaves the
 previous database intact. Files the manifest no longer names are then deleted. One writer
-at a time: the database is not locked.
+at a time: :func:`remove_welds` and the build pipeline
+(:func:`lfwbatch.pipelines.limits.build_from_archive`) hold the folder's lock
+(:func:`lfwbatch.io.lock.folder_lock`) while they write; a second writer fails with
+:class:`~lfwbatch.io.lock.LockHeld` naming the first. File names in the manifest must stay
+inside the database folder (a name with a path is refused, never opened).
+
+Each component records the sample rate its limits were learnt at (``sample_rate_hz``) and
+the model key (``model_sha256``: equations, sheet and run options); a weld at another rate
+is resampled onto the learnt rate before it is compared (the spike detector's signal, a
+derivative, scales with the rate).
 """
 
 from __future__ import annotations
@@ -38,6 +47,7 @@ import pyarrow.parquet as pq
 
 from lfwbatch.channels import PHASES
 from lfwbatch.errors import LimitsError
+from lfwbatch.io.lock import folder_lock
 from lfwbatch.io.store import PARQUET_COMPRESSION, atomic_write_bytes, write_json
 from lfwbatch.limits.phase_time import PhaseGrid, PhaseTimes
 from lfwbatch.limits.screening import screen
@@ -47,6 +57,9 @@ from lfwbatch.limits.summary import KINDS, WeldSummary
 MANIFEST = "manifest.json"
 FORMAT = "lfwbatch-limits"
 SCHEMA_VERSION = 1
+#: Sample rate [Hz] assumed for databases written before the rate was recorded: the rate
+#: of the archives they were built from (contract: archives use 2048 Hz).
+ARCHIVE_RATE_HZ = 2048.0
 _REMOVED_REASON = "removed by the user (lfwbatch limits remove)"
 _EXCLUDED_REASON = "excluded by the user (--exclude)"
 
@@ -68,6 +81,7 @@ class ComponentLimits:
     n_welds: int
     weld_counts: Mapping[str, int]
     envelopes: Mapping[tuple[str, str], np.ndarray]
+    sample_rate_hz: float = ARCHIVE_RATE_HZ  # [Hz] the rate the limits were learnt at
 
     @property
     def grid(self) -> PhaseGrid:
@@ -208,7 +222,34 @@ class LimitsDatabase:
             n_welds=n_welds,
             weld_counts=dict(entry["signals"]),
             envelopes=envelopes,
+            sample_rate_hz=self.sample_rate_hz(component),
         )
+
+    def sample_rate_hz(self, component: str) -> float:
+        """The sample rate [Hz] the component's limits were learnt at (databases written
+        before it was recorded: :data:`ARCHIVE_RATE_HZ`)."""
+        rate = self.entry(component).get("sample_rate_hz")
+        return float(rate) if isinstance(rate, int | float) and rate > 0 else ARCHIVE_RATE_HZ
+
+    def weld_states(self, component: str) -> list[dict[str, Any]]:
+        """Every weld the component's entry knows, by id: ``{"weld_id", "date", "state",
+        "reason"}`` with state ``accepted``, ``screened_out`` (by the screening, with its
+        reason), ``excluded`` (by ``--exclude``) or ``removed`` (by ``limits remove``);
+        ``date`` is the day it was added (accepted welds) or None."""
+        entry = self.entry(component)
+        out = [
+            {"weld_id": w["weld_id"], "date": (w.get("added_at") or "")[:10] or None,
+             "state": "accepted", "reason": None}
+            for w in entry["welds"]
+        ]  # fmt: skip
+        for w in entry["screened_out"]:
+            reason = w.get("reason")
+            if w.get("by") != "user":
+                state = "screened_out"
+            else:
+                state = "removed" if reason == _REMOVED_REASON else "excluded"
+            out.append({"weld_id": w["weld_id"], "date": None, "state": state, "reason": reason})
+        return sorted(out, key=lambda w: w["weld_id"])
 
     def describe(self) -> dict[str, Any]:
         """A JSON-able summary of what the database holds (for ``lfwbatch limits show``)."""
@@ -218,6 +259,8 @@ class LimitsDatabase:
             out["components"][name] = {
                 "welds": len(e["welds"]),
                 "screened_out": e["screened_out"],
+                "weld_list": self.weld_states(name),
+                "sample_rate_hz": self.sample_rate_hz(name),
                 "signals": e["signals"],
                 "sheet_sha256": e["sheet_sha256"],
                 "model_sha256": e["model_sha256"],
@@ -263,7 +306,7 @@ class LimitsDatabase:
         return self._envelopes
 
     def _read(self, name: str, columns: list[str] | None = None) -> pl.DataFrame:
-        file = self.path / name
+        file = inside(self.path, name)
         try:
             return pl.read_parquet(file, columns=columns)
         except (OSError, pl.exceptions.PolarsError) as exc:
@@ -271,6 +314,23 @@ class LimitsDatabase:
                 f"limits database {self.path} is incomplete or damaged ({name}: {exc}); "
                 f"recompute it with `lfwbatch limits rebuild {self.path} ARCHIVE`"
             ) from None
+
+
+def inside(folder: Path, name: object) -> Path:
+    """``folder / name`` for a manifest's file name; a name that is not a plain file name in
+    the folder (a path, ``..``, absolute) is a LimitsError and is never opened."""
+    if (
+        not isinstance(name, str)
+        or name in ("", ".", "..")
+        or Path(name).name != name
+        or "\\" in name
+    ):
+        raise LimitsError(
+            f"limits database {folder}: {MANIFEST} names the file {name!r}, which is not a "
+            f"file name inside the database folder; the manifest was edited or damaged: "
+            f"recompute it with `lfwbatch limits rebuild {folder} ARCHIVE`"
+        )
+    return folder / name
 
 
 def open_limits(path: str | Path) -> LimitsDatabase:
@@ -286,6 +346,7 @@ def build_limits(
     component: str,
     sheet_sha256: str,
     model_sha256: str,
+    sample_rate_hz: float = ARCHIVE_RATE_HZ,
     settings: LimitSettings | None = None,
     exclude: Collection[str] = (),
     include: Collection[str] = (),
@@ -301,7 +362,8 @@ def build_limits(
     ``replace=True`` (rebuild) discards the component's stored welds and limits first,
     keeping the user's exclusions and, unless ``settings`` is given, the stored settings.
     Fewer than ``settings.min_welds`` accepted welds is a LimitsError saying how many more
-    are needed; nothing is written then.
+    are needed; nothing is written then. ``sample_rate_hz`` [Hz] is the rate the summaries
+    were made at; extending a component learnt at another rate is a LimitsError.
     """
     path = Path(path)
     manifest = _load_or_new(path)
@@ -317,6 +379,13 @@ def build_limits(
     if old is not None:
         db.check_compatible(component, sheet_sha256, model_sha256)
         _check_grid(old, path)
+        learnt = db.sample_rate_hz(component)
+        if abs(learnt - sample_rate_hz) > 1e-3 * learnt:
+            raise LimitsError(
+                f"limits of component {component!r} in {path} were learnt at {learnt:g} Hz, "
+                f"these welds are summarised at {sample_rate_hz:g} Hz: resample them onto "
+                f"{learnt:g} Hz (--resample {learnt:g}) or rebuild the component"
+            )
     report = BuildReport(path=path, component=component)
     accepted_old = {w["weld_id"]: w for w in (old or {}).get("welds", [])}
     rejected_old = {w["weld_id"]: w for w in (old or {}).get("screened_out", [])}
@@ -389,6 +458,7 @@ def build_limits(
         "component": component,
         "sheet_sha256": sheet_sha256,
         "model_sha256": model_sha256,
+        "sample_rate_hz": float(sample_rate_hz),
         "settings": settings.to_dict(),
         "grid": {"phases": list(PHASES), "points_per_phase": settings.points_per_phase},
         "signals": counts,
@@ -414,6 +484,7 @@ def rebuild_limits(
     component: str,
     sheet_sha256: str,
     model_sha256: str,
+    sample_rate_hz: float = ARCHIVE_RATE_HZ,
     settings: LimitSettings | None = None,
     exclude: Collection[str] = (),
     include: Collection[str] = (),
@@ -426,6 +497,7 @@ def rebuild_limits(
         component=component,
         sheet_sha256=sheet_sha256,
         model_sha256=model_sha256,
+        sample_rate_hz=sample_rate_hz,
         settings=settings,
         exclude=exclude,
         include=include,
@@ -433,15 +505,24 @@ def rebuild_limits(
     )
 
 
-def remove_welds(path: str | Path, component: str, weld_ids: Collection[str]) -> list[str]:
+def remove_welds(
+    path: str | Path, component: str, weld_ids: Collection[str], lock_wait_s: float = 0.0
+) -> list[str]:
     """Take welds out of ``component``'s limits and recompute the maximum over the rest.
 
     Removed welds are recorded as excluded by the user, so a later build from the same
     archive does not add them again. Returns the removed ids; an unknown id is an error.
     A component left with fewer than ``min_welds`` welds stays in the database but cannot
-    be used until welds are added.
+    be used until welds are added. The database is locked while it is written
+    (``lock_wait_s`` [s]: how long to wait for another writer).
     """
     path = Path(path)
+    LimitsDatabase.open(path)  # a missing database is its own error, not a lock
+    with folder_lock(path, lock_wait_s, what=f"limits database {path}"):
+        return _remove(path, component, weld_ids)
+
+
+def _remove(path: Path, component: str, weld_ids: Collection[str]) -> list[str]:
     db = LimitsDatabase.open(path)
     entry = dict(db.entry(component))
     _check_grid(entry, path)
@@ -449,9 +530,17 @@ def remove_welds(path: str | Path, component: str, weld_ids: Collection[str]) ->
     drop = set(weld_ids)
     unknown = sorted(drop - set(known))
     if unknown:
+        others = {w["weld_id"]: w for w in entry["screened_out"]}
+        why = "; ".join(
+            f"{w} is not in the database"
+            if w not in others
+            else f"{w} is not among its accepted welds (it was left out: {others[w]['reason']})"
+            for w in unknown
+        )
         raise LimitsError(
-            f"weld(s) {', '.join(unknown)} are not among the {len(known)} welds of component "
-            f"{component!r} in {path} (see `lfwbatch limits show {path}`)"
+            f"cannot remove from component {component!r} of {path}: {why}; nothing was "
+            f"removed (the {len(known)} accepted welds are listed by `lfwbatch limits show "
+            f"{path}`)"
         )
     remaining = [s for s in db.weld_summaries(component) if s.weld_id not in drop]
     maxima, counts = _maxima(remaining)

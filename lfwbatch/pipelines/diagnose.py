@@ -1,9 +1,11 @@
 """Diagnosis of welds against a limits database (thesis 6.2-6.3): residual trips,
 persistence, spikes, isolation to a named fault and an action.
 
-Each weld: read, simulate (in memory), residuals against the component's limits,
-:func:`lfwbatch.limits.diagnose_residuals`. A weld that cannot be read, simulated or
-matched to limits is a ``failed`` record with its error, never dropped.
+Each weld: read through the usability gate, resampled onto the rate the limits were learnt
+at when it was recorded at another (``notes`` says so), simulate (in memory), residuals
+against the component's limits, :func:`lfwbatch.limits.diagnose_residuals`. A weld that
+cannot be read, simulated or matched to limits is a ``failed`` record with its error, never
+dropped; a byte-identical copy of another file of the batch is a ``duplicate`` record.
 """
 
 from __future__ import annotations
@@ -18,7 +20,9 @@ import numpy as np
 
 from lfwbatch.errors import LfwError
 from lfwbatch.io.phases import detect_phases
+from lfwbatch.io.repair import resample_weld, same_rate
 from lfwbatch.limits import LimitsDatabase, diagnose_residuals, open_limits
+from lfwbatch.pipelines.batch import run_batch
 from lfwbatch.pipelines.limits import model_hash
 from lfwbatch.pipelines.residuals import model_view, residuals, resolution_floors
 from lfwbatch.pipelines.simulate import (
@@ -26,7 +30,6 @@ from lfwbatch.pipelines.simulate import (
     forging_start,
     machine_for,
     read_for,
-    run_tasks,
 )
 from lfwbatch.sim.run import simulate_weld
 
@@ -61,6 +64,7 @@ def diagnose_file(path: str, options: DiagnoseOptions) -> dict[str, Any]:
     """Diagnose one weld; returns ``{"record": --json object, "view": WeldView | None}``."""
     record: dict[str, Any] = {"weld_id": None, "component": None, "source": str(path)}
     view = None
+    notes: list[str] = []
     try:
         weld = read_for(path, options.sim)
         record.update(weld_id=weld.weld_id, component=weld.component)
@@ -68,6 +72,13 @@ def diagnose_file(path: str, options: DiagnoseOptions) -> dict[str, Any]:
         limits = open_database(options.limits).component_limits(
             weld.component, sheet_sha256=machine.sha256, model_sha256=model_hash(options.sim)
         )
+        if not same_rate(weld.sample_rate_hz, limits.sample_rate_hz):
+            notes.append(
+                f"recorded at {weld.sample_rate_hz:g} Hz, the limits were learnt at "
+                f"{limits.sample_rate_hz:g} Hz: resampled onto {limits.sample_rate_hz:g} Hz"
+            )
+            weld = resample_weld(weld, limits.sample_rate_hz)
+        notes.extend(p for p in weld.processing if p.startswith("metadata:"))
         result = simulate_weld(
             weld,
             machine,
@@ -84,6 +95,7 @@ def diagnose_file(path: str, options: DiagnoseOptions) -> dict[str, Any]:
         )
         record.update(diagnosis.to_record())
         record["error"] = None
+        record["notes"] = notes
         if options.keep_arrays:
             view = _view(
                 weld.weld_id, weld.component, str(path), weld.time_s,
@@ -91,13 +103,28 @@ def diagnose_file(path: str, options: DiagnoseOptions) -> dict[str, Any]:
                 diagnosis, phases,
             )  # fmt: skip
     except LfwError as exc:
-        record.update(FAILED_FIELDS)
-        record["error"] = str(exc)
-        if options.keep_arrays:
-            view = _view(
-                str(record["weld_id"] or path), str(record["component"] or ""), str(path),
-                np.zeros(0), {}, {}, None, {}, error=str(exc),
-            )  # fmt: skip
+        return not_diagnosed(str(path), "failed", str(exc), options, record, notes)
+    return {"record": record, "view": view}
+
+
+def not_diagnosed(
+    path: str,
+    status: str,
+    reason: str,
+    options: DiagnoseOptions,
+    record: dict[str, Any] | None = None,
+    notes: list[str] | None = None,
+) -> dict[str, Any]:
+    """The item of a weld that was not diagnosed: ``failed`` (the error says why) or
+    ``duplicate`` (a copy of another file of the batch; ``error`` names it)."""
+    record = record or {"weld_id": None, "component": None, "source": path}
+    record.update(FAILED_FIELDS, status=status, error=reason, notes=notes or [])
+    view = None
+    if options.keep_arrays:
+        view = _view(
+            str(record["weld_id"] or path), str(record["component"] or ""), path,
+            np.zeros(0), {}, {}, None, {}, error=reason,
+        )  # fmt: skip
     return {"record": record, "view": view}
 
 
@@ -120,10 +147,22 @@ def diagnose_batch(
     files = [str(p) for p in paths]
     machine_for(options.sim.machine_path)  # a broken sheet or a missing database is one
     open_database(options.limits)  # error for the batch, not one per weld
-    out = []
-    for item in run_tasks(files, diagnose_file, (options,), jobs, backend, scheduler):
-        out.append(item)
-        if on_row is not None:
-            on_row(item["record"])
+
+    def skipped(path: str, status: str, reason: str) -> dict[str, Any]:
+        return not_diagnosed(path, "failed" if status == "unreadable" else status, reason, options)
+
+    out = list(
+        run_batch(
+            files,
+            diagnose_file,
+            (options,),
+            skipped,
+            read=options.sim.read,
+            jobs=jobs,
+            backend=backend,
+            scheduler=scheduler,
+            on_item=None if on_row is None else lambda item: on_row(item["record"]),
+        )  # fmt: skip
+    )
     order = {f: i for i, f in enumerate(files)}
     return sorted(out, key=lambda item: order[item["record"]["source"]])

@@ -19,7 +19,9 @@ import polars as pl
 
 from lfwbatch.errors import LimitsError
 from lfwbatch.io.fingerprint import content_hash
+from lfwbatch.io.lock import folder_lock
 from lfwbatch.io.phases import detect_phases
+from lfwbatch.io.repair import resample_weld
 from lfwbatch.limits import (
     BuildReport,
     LimitSettings,
@@ -29,13 +31,14 @@ from lfwbatch.limits import (
     open_limits,
     summarise,
 )
+from lfwbatch.pipelines.batch import run_batch
 from lfwbatch.pipelines.residuals import residuals
 from lfwbatch.pipelines.simulate import (
     SUMMARY_SCHEMA,
     SimulateOptions,
     machine_for,
+    new_row,
     read_for,
-    run_tasks,
     simulate_loaded,
     weld_row,
 )
@@ -56,12 +59,19 @@ def summarise_file(
     options: SimulateOptions,
     settings_for: dict[str, LimitSettings],
     default: LimitSettings,
+    rates: dict[str, float],
 ) -> dict[str, Any]:
     """Simulate one weld and reduce its residuals to a :class:`WeldSummary` (in a worker),
-    with the envelope settings of its component (``settings_for``, else ``default``)."""
+    with the envelope settings of its component (``settings_for``, else ``default``), on
+    the component's sample rate when ``rates`` has one (resampled with a note); ``rate`` is
+    the rate the summary was made at [Hz]."""
     summary: WeldSummary | None = None
+    rate = None
     with weld_row(path) as row:
         weld = read_for(path, options)
+        if weld.component in rates:
+            weld = resample_weld(weld, rates[weld.component])
+        rate = weld.sample_rate_hz
         model = simulate_loaded(weld, cache_dir, options, row)
         if model is not None:
             machine = machine_for(options.machine_path)
@@ -74,7 +84,21 @@ def summarise_file(
                 detect_phases(weld).boundaries,
             )
             summary = summarise(w, settings_for.get(weld.component, default))
-    return {"row": row, "summary": summary}
+    return {"row": row, "summary": summary, "rate": rate}
+
+
+def skipped_file(path: str, status: str, reason: str) -> dict[str, Any]:
+    """The item of a file the batch does not process (a copy, a clashing weld id)."""
+    return {"row": new_row(path, status, reason), "summary": None, "rate": None}
+
+
+def learning_rate(rates: list[float]) -> float:
+    """The rate [Hz] a new component's limits are learnt at: the most common rate of its
+    welds (the lowest of equally common ones)."""
+    counts: dict[float, int] = {}
+    for r in rates:
+        counts[r] = counts.get(r, 0) + 1
+    return min(counts, key=lambda r: (-counts[r], r))
 
 
 @dataclass(frozen=True)
@@ -95,6 +119,14 @@ def stored_settings(db_path: Path) -> dict[str, LimitSettings]:
     }
 
 
+def stored_rates(db_path: Path) -> dict[str, float]:
+    """Sample rate [Hz] each component of an existing database was learnt at."""
+    if not (db_path / "manifest.json").exists():
+        return {}
+    db = open_limits(db_path)
+    return {c: db.sample_rate_hz(c) for c in db.components}
+
+
 def build_from_archive(
     paths: Iterable[str | Path],
     db_path: str | Path,
@@ -109,20 +141,69 @@ def build_from_archive(
     backend: str = "loky",
     scheduler: str | None = None,
     on_row: Callable[[dict[str, Any]], None] | None = None,
+    lock_wait_s: float = 0.0,
 ) -> BuildResult:
     """Build, extend (default) or ``rebuild`` the limits of every component in the files
     (or only ``component``). ``settings`` (None: those stored for the component, else the
-    defaults) must keep a stored component's envelope settings unless rebuilding."""
+    defaults) must keep a stored component's envelope settings unless rebuilding.
+
+    The database is locked for the whole run (:func:`lfwbatch.io.lock.folder_lock`; a
+    second writer waits ``lock_wait_s`` [s], then gets :class:`~lfwbatch.io.lock.LockHeld`).
+    A component's limits are learnt at one sample rate, recorded in the database: the
+    stored one, or for a new component its welds' most common rate; welds at another rate
+    are resampled onto it (``processing`` says so)."""
     db = Path(db_path)
     machine_for(options.machine_path)  # a broken sheet is one error, not one per weld
+    with folder_lock(db, lock_wait_s, what=f"limits database {db}"):
+        return _build(
+            list(paths), db, options, settings, component, exclude, include, rebuild, jobs,
+            backend, scheduler, on_row,
+        )  # fmt: skip
+
+
+def _build(
+    files: list[str | Path], db: Path, options: SimulateOptions,
+    settings: LimitSettings | None, component: str | None, exclude: Collection[str],
+    include: Collection[str], rebuild: bool, jobs: int, backend: str, scheduler: str | None,
+    on_row: Callable[[dict[str, Any]], None] | None,
+) -> BuildResult:  # fmt: skip
     stored = {} if settings is not None else stored_settings(db)
+    rates = {} if rebuild else stored_rates(db)
     default = settings or LimitSettings()
-    files = [str(p) for p in paths]
+    cache = str(db / CACHE_DIR)
+
+    def batch(paths: list[str], known: dict[str, float]) -> list[dict[str, Any]]:
+        return list(
+            run_batch(
+                paths,
+                summarise_file,
+                (cache, options, stored, default, known),
+                skipped_file,
+                read=options.read,
+                jobs=jobs,
+                backend=backend,
+                scheduler=scheduler,
+                out_root=db,
+            )  # fmt: skip
+        )
+
+    items = batch([str(p) for p in files], rates)
+    # a new component is learnt at its welds' most common rate; the others are redone on it
+    new_rates: dict[str, list[float]] = defaultdict(list)
+    for item in items:
+        if item["summary"] is not None and item["summary"].component not in rates:
+            new_rates[item["summary"].component].append(item["rate"])
+    learnt = {**rates, **{c: learning_rate(r) for c, r in new_rates.items()}}
+    redo = [
+        item["row"]["source"] for item in items
+        if item["summary"] is not None and item["rate"] != learnt[item["summary"].component]
+    ]  # fmt: skip
+    if redo:
+        again = {i["row"]["source"]: i for i in batch(redo, learnt)}
+        items = [again.get(i["row"]["source"], i) for i in items]
     by_component: dict[str, list[WeldSummary]] = defaultdict(list)
     rows = []
-    cache = str(db / CACHE_DIR)
-    args = (cache, options, stored, default)
-    for item in run_tasks(files, summarise_file, args, jobs, backend, scheduler):
+    for item in items:
         row, summary = item["row"], item["summary"]
         if summary is not None and component and summary.component != component:
             row.update(status="skipped", reason=f"component {summary.component!r} not selected")
@@ -152,6 +233,7 @@ def build_from_archive(
                 component=name,
                 sheet_sha256=machine.sha256,
                 model_sha256=key,
+                sample_rate_hz=learnt[name],
                 settings=settings,
                 exclude=exclude,
                 include=include,

@@ -25,12 +25,13 @@ import pyarrow.parquet as pq
 from lfwbatch.channels import MODEL_OUTPUTS, TIME
 from lfwbatch.errors import LfwError
 from lfwbatch.io.fingerprint import content_hash
+from lfwbatch.io.gate import read_usable
 from lfwbatch.io.options import ReadOptions
 from lfwbatch.io.phases import detect_phases
-from lfwbatch.io.recording import read_weld
 from lfwbatch.io.store import weld_file, write_parquet
 from lfwbatch.io.weld import Weld
 from lfwbatch.machine import Machine, load_machine
+from lfwbatch.pipelines.batch import run_batch
 from lfwbatch.sim.run import DEFAULT_SUBSTEPS, SimResult, simulate_weld
 from lfwbatch.sim.version import model_key, model_version
 
@@ -61,8 +62,9 @@ def machine_for(path: str | None) -> Machine:
 
 
 def read_for(path: str | Path, options: SimulateOptions) -> Weld:
-    """Read a weld with the batch's read options, range-checked against its machine sheet."""
-    return read_weld(path, options.read, machine_for(options.machine_path))
+    """Read a weld with the batch's read options through the usability gate (the one
+    ``check`` uses), range-checked against its machine sheet."""
+    return read_usable(path, options.read, machine_for(options.machine_path))
 
 
 def forging_start(weld: Weld) -> float | None:
@@ -109,11 +111,12 @@ def read_model(path: str | Path) -> dict[str, np.ndarray]:
     return {name: table.column(name).to_numpy() for name in table.column_names}
 
 
-def new_row(path: str | Path) -> dict[str, Any]:
-    """A summary row for ``path`` before anything is known (status ``unreadable``)."""
+def new_row(path: str | Path, status: str = "unreadable", reason: str = "") -> dict[str, Any]:
+    """A summary row for ``path`` before anything is known (status ``unreadable``); also the
+    row of a file the batch does not process (``duplicate``, or a clashing weld id)."""
     return {
-        "source": str(path), "weld_id": None, "component": None, "status": "unreadable",
-        "reason": "", "model_file": None, "sim_wall_s": 0.0, "duration_s": 0.0,
+        "source": str(path), "weld_id": None, "component": None, "status": status,
+        "reason": reason, "model_file": None, "sim_wall_s": 0.0, "duration_s": 0.0,
         "processing": "", "wall_s": 0.0,
     }  # fmt: skip
 
@@ -186,48 +189,6 @@ SUMMARY_SCHEMA = {
 }  # fmt: skip
 
 
-def run_tasks(
-    paths: list[str],
-    task: Callable[..., dict[str, Any]],
-    args: tuple[Any, ...],
-    jobs: int = 1,
-    backend: str = "loky",
-    scheduler: str | None = None,
-) -> Iterator[dict[str, Any]]:
-    """Run ``task(path, *args)`` over ``paths``, yielding rows as they finish.
-
-    ``backend`` is ``loky`` (processes on this machine, the default), ``threading`` or
-    ``dask`` (a dask.distributed cluster at ``scheduler``, through joblib's dask backend).
-    """
-    if backend not in ("loky", "threading", "dask"):
-        raise LfwError(f"unknown --backend {backend!r}; use loky, threading or dask")
-    if jobs == 0 or jobs < -1:
-        raise LfwError(f"--jobs must be 1 or more (or -1 for every core), got {jobs}")
-    if jobs == 1 and backend != "dask":
-        for path in paths:
-            yield task(path, *args)
-        return
-    from joblib import Parallel, delayed, parallel_config
-
-    if backend == "dask":
-        try:
-            from dask.distributed import Client
-        except ImportError:
-            raise LfwError(
-                "--backend dask needs dask.distributed: pip install 'lfwbatch[cluster]'"
-            ) from None
-        if not scheduler:
-            raise LfwError("--backend dask needs --scheduler ADDRESS (tcp://host:8786)")
-        with Client(scheduler), parallel_config(backend="dask"):
-            yield from Parallel(return_as="generator_unordered")(
-                delayed(task)(p, *args) for p in paths
-            )
-        return
-    yield from Parallel(n_jobs=jobs, backend=backend, return_as="generator_unordered")(
-        delayed(task)(p, *args) for p in paths
-    )
-
-
 def simulate_batch(
     paths: Iterable[str | Path],
     out_dir: str | Path,
@@ -238,13 +199,21 @@ def simulate_batch(
     on_row: Callable[[dict[str, Any]], None] | None = None,
 ) -> pl.DataFrame:
     """Simulate every weld file into ``out_dir``; writes and returns the summary table."""
-    files = [str(p) for p in paths]
     machine_for(options.machine_path)  # a broken sheet is one error, not one per weld
-    rows = []
-    for row in run_tasks(files, simulate_file, (str(out_dir), options), jobs, backend, scheduler):
-        rows.append(row)
-        if on_row is not None:
-            on_row(row)
+    rows = list(
+        run_batch(
+            list(paths),
+            simulate_file,
+            (str(out_dir), options),
+            new_row,
+            read=options.read,
+            jobs=jobs,
+            backend=backend,
+            scheduler=scheduler,
+            out_root=out_dir,
+            on_item=on_row,
+        )  # fmt: skip
+    )
     summary = pl.DataFrame(rows, schema=SUMMARY_SCHEMA).sort("source")
     write_parquet(summary, Path(out_dir) / SUMMARY_FILE)
     return summary

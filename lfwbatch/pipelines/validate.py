@@ -23,14 +23,15 @@ from lfwbatch.io.store import write_json, write_parquet
 from lfwbatch.io.weld import Weld
 from lfwbatch.metrics.summary import summarize, worst_welds
 from lfwbatch.metrics.validation import validation_frame, validation_rows
+from lfwbatch.pipelines.batch import input_counts, run_batch
 from lfwbatch.pipelines.simulate import (
     SUMMARY_FILE,
     SUMMARY_SCHEMA,
     SimulateOptions,
     machine_for,
+    new_row,
     read_for,
     read_model,
-    run_tasks,
     simulate_loaded,
     weld_row,
 )
@@ -82,6 +83,22 @@ def validate_file(path: str, out_dir: str, options: SimulateOptions) -> dict[str
     return {"row": row, "rows": rows}
 
 
+def skipped_file(path: str, status: str, reason: str) -> dict[str, Any]:
+    """The item of a file the batch does not process (a copy, a clashing weld id)."""
+    return {"row": new_row(path, status, reason), "rows": []}
+
+
+def inputs_note(inputs: dict[str, Any]) -> str:
+    """One sentence for the report: how many input files and in which state."""
+    states = ", ".join(f"{n} {status}" for status, n in inputs["by_status"].items())
+    bad = [f for f in inputs["files"] if f["status"] in ("unreadable", "failed")]
+    listed = "; ".join(f"{f['source']} ({f['status']}: {f['reason'][:160]})" for f in bad[:20])
+    more = f" and {len(bad) - 20} more" if len(bad) > 20 else ""
+    return f"{inputs['total']} input file(s): {states}" + (
+        f". Not validated: {listed}{more}" if bad else ""
+    )
+
+
 def examples(
     table: pl.DataFrame, simulation: pl.DataFrame, options: SimulateOptions
 ) -> list[SignalExample]:
@@ -119,19 +136,22 @@ def validate_archive(
 ) -> ValidationResult:
     """Validate every weld file; writes the tables, the summary and the HTML report."""
     out = Path(out_dir)
-    files = [str(p) for p in paths]
     machine_for(options.machine_path)  # a broken sheet is one error, not one per weld
     sim_rows, rows = [], []
-    for item in run_tasks(files, validate_file, (str(out), options), jobs, backend, scheduler):
+    items = run_batch(
+        list(paths), validate_file, (str(out), options), skipped_file, read=options.read,
+        jobs=jobs, backend=backend, scheduler=scheduler, out_root=out,
+        on_item=None if on_row is None else lambda item: on_row(item["row"]),
+    )  # fmt: skip
+    for item in items:
         sim_rows.append(item["row"])
         rows.extend(item["rows"])
-        if on_row is not None:
-            on_row(item["row"])
     simulation = pl.DataFrame(sim_rows, schema=SUMMARY_SCHEMA).sort("source")
     table = validation_frame(rows).sort("weld_id", "signal", "phase")
     write_parquet(simulation, out / SUMMARY_FILE)
     write_parquet(table, out / VALIDATION_FILE)
     summary = summarize(table) if table.height else {"welds": 0, "signals": {}}
+    summary["inputs"] = input_counts(simulation.to_dicts())
     write_json(summary, out / SUMMARY_JSON)
     path = None
     if report and table.height:
@@ -140,6 +160,6 @@ def validate_archive(
             table,
             examples(table, simulation, options),
             out / REPORT_FILE,
-            machine_note=f"machine sheet: {machine}",
+            machine_note=f"machine sheet: {machine}. {inputs_note(summary['inputs'])}",
         )
     return ValidationResult(table, simulation, summary, path)

@@ -11,6 +11,7 @@ import base64
 import io
 import math
 from dataclasses import dataclass
+from functools import cache
 
 import numpy as np
 from matplotlib.axes import Axes
@@ -41,11 +42,24 @@ class Plot:
     caption: str = ""
 
 
+@cache
+def _font_codepoints() -> frozenset[int]:
+    """The code points the default matplotlib font can draw."""
+    from matplotlib import font_manager, ft2font, rcParams
+
+    path = font_manager.findfont(font_manager.FontProperties(family=rcParams["font.family"]))
+    return frozenset(ft2font.FT2Font(path).get_charmap())
+
+
 def mpl_text(text: object, limit: int = 60) -> str:
-    """``text`` made safe for a matplotlib label: ``$`` escaped, shortened to ``limit``."""
+    """``text`` made safe for a matplotlib label: ``$`` escaped, shortened to ``limit``, and
+    characters the font has no glyph for written as ``U+XXXX`` (a unicode weld id then
+    draws without matplotlib's glyph warnings on stderr; the page's text keeps it whole)."""
     s = str(text)
     if len(s) > limit:
         s = s[: limit - 1] + "…"
+    drawable = _font_codepoints()
+    s = "".join(c if ord(c) in drawable or c.isspace() else f"U+{ord(c):04X}" for c in s)
     return s.replace("$", r"\$")
 
 

@@ -148,8 +148,14 @@ def test_removal_recomputes_from_the_remaining_welds(tmp_path, summaries):
     report = build(path, summaries)
     assert not report.written and sorted(report.excluded) == sorted(gone)
     assert open_limits(path).component_limits("blisk-a").n_welds == 10
-    with pytest.raises(LimitsError, match="not among the 10 welds"):
+    with pytest.raises(LimitsError, match="nope is not in the database; nothing was removed"):
         remove_welds(path, "blisk-a", ["nope"])
+    with pytest.raises(LimitsError, match=rf"{gone[0]} is not among its accepted welds \(it was "
+                       r"left out: removed by the user"):  # fmt: skip
+        remove_welds(path, "blisk-a", [gone[0]])
+    states = {w["weld_id"]: w["state"] for w in open_limits(path).weld_states("blisk-a")}
+    assert [states[w] for w in gone] == ["removed"] * len(gone)
+    assert list(states.values()).count("accepted") == 10
 
 
 def test_too_few_welds_say_how_many_more_are_needed(tmp_path, summaries):
