@@ -28,3 +28,18 @@ class SimulationError(LfwError):
 
 class LimitsError(LfwError):
     """A residual-limits database is missing, incompatible or cannot be built."""
+
+
+class Interrupted(BaseException):
+    """A batch was stopped by a signal (SIGTERM, SIGINT): its workers are stopped and its
+    temporary files removed; the command line exits with 128 + ``signum``. Not an
+    ``Exception``, so no ``except Exception`` on the way swallows it."""
+
+    def __init__(self, signum: int) -> None:
+        super().__init__(signum)
+        self.signum = signum
+
+    def __str__(self) -> str:
+        import signal
+
+        return f"stopped by {signal.Signals(self.signum).name}"

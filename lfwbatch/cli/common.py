@@ -13,7 +13,7 @@ import typer
 from rich.console import Console
 from rich.markup import escape
 
-from lfwbatch.errors import LfwError
+from lfwbatch.errors import Interrupted, LfwError
 
 EXIT_OK = 0
 EXIT_FOUND = 1  # the command's answer is "found something" (a fault, a problem)
@@ -70,10 +70,12 @@ def run(app: typer.Typer) -> int:
         return int(exc.exit_code or 0)
     except SystemExit as exc:
         return int(exc.code or 0) if not isinstance(exc.code, str) else EXIT_BAD_INPUT
-    except KeyboardInterrupt as exc:  # SIGINT, or SIGTERM during a batch (its workers gone)
-        signum = getattr(exc, "signum", 2)
-        err.print(f"interrupted ({exc})" if str(exc) else "interrupted")
-        return 128 + signum
+    except Interrupted as exc:  # SIGTERM or SIGINT during a batch: its workers are gone
+        err.print(f"interrupted: {exc}; the welds finished so far are kept")
+        return 128 + exc.signum
+    except KeyboardInterrupt:
+        err.print("interrupted")
+        return 130
     except usage as exc:
         exc.show()
         return EXIT_BAD_INPUT

@@ -31,7 +31,7 @@ from collections.abc import Callable, Iterable, Iterator, Sequence
 from pathlib import Path
 from typing import Any, TypeVar
 
-from lfwbatch.errors import LfwError
+from lfwbatch.errors import Interrupted, LfwError
 from lfwbatch.io.duplicates import find_duplicates
 from lfwbatch.io.options import ReadOptions
 from lfwbatch.io.problems import Problems
@@ -41,14 +41,6 @@ T = TypeVar("T")
 BACKENDS = ("loky", "threading", "dask")
 #: How long [s] to wait for killed workers to be gone before removing their temp files.
 WORKER_EXIT_WAIT_S = 3.0
-
-
-class Interrupted(KeyboardInterrupt):
-    """The batch was stopped by a signal (``signum``); its workers are gone."""
-
-    def __init__(self, signum: int) -> None:
-        super().__init__(f"stopped by signal {signal.Signals(signum).name}")
-        self.signum = signum
 
 
 def _raise_interrupted(signum: int, _frame: object) -> None:

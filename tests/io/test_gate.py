@@ -1,0 +1,133 @@
+"""The usability gate every command shares: metadata cross-checks, unknown components,
+two-sample recordings, duplicates and CSV dialects (files written by the tests)."""
+
+from __future__ import annotations
+
+import dataclasses
+import shutil
+
+import numpy as np
+import pytest
+
+from lfwbatch.errors import RecordingError
+from lfwbatch.io.check import check_paths
+from lfwbatch.io.crosscheck import oscillation_frequency
+from lfwbatch.io.duplicates import find_duplicates
+from lfwbatch.io.gate import inspect_weld, read_usable
+from lfwbatch.io.options import ReadOptions
+from lfwbatch.io.channel_map import load_channel_map
+from lfwbatch.io.recording import write_weld
+from tests.weldfactory import make_weld
+
+
+def _with_meta(weld, **changes):
+    return dataclasses.replace(weld, metadata={**weld.metadata, **changes})
+
+
+def test_interpolated_crossings_measure_the_frequency_to_a_tenth_of_a_percent():
+    t = np.arange(0, 3.0, 1 / 2048)
+    for f in (50.0, 50.15516654, 61.3):
+        x = 1e-3 * np.sin(2 * np.pi * f * t + 0.3) + 2e-4  # an offset, like a position
+        assert oscillation_frequency(x, t, (0.1, 2.9)) == pytest.approx(f, rel=1e-3)
+    assert oscillation_frequency(np.ones_like(t), t, (0.1, 2.9)) is None
+
+
+@pytest.mark.parametrize("given", [60.0, 500.0, 5.0])
+def test_a_wrong_frequency_is_a_warning_and_the_measured_one_is_used(tmp_path, given):
+    path = write_weld(_with_meta(make_weld(), frequency_hz=given), tmp_path / "w.parquet")
+    found = inspect_weld(path)
+    assert found.usable
+    (problem,) = [p for p in found.problems.items if p.kind == "metadata_mismatch"]
+    assert problem.severity == "warning" and problem.where == "metadata frequency_hz"
+    assert f"frequency_hz {given:g} Hz disagrees" in problem.message
+    assert "50 Hz from command_position_m" in problem.message
+    assert found.weld.metadata["frequency_hz"] == pytest.approx(50.0, rel=1e-3)
+    assert any(p.startswith("metadata:frequency_hz=") for p in found.weld.processing)
+
+
+def test_an_amplitude_in_mm_is_a_warning_and_the_measured_one_is_used(tmp_path):
+    path = write_weld(_with_meta(make_weld(), amplitude_m=1.5), tmp_path / "w.parquet")
+    found = inspect_weld(path)
+    assert found.usable
+    assert [p.where for p in found.problems.items if p.kind == "metadata_mismatch"] == [
+        "metadata amplitude_m"
+    ]
+    assert found.weld.metadata["amplitude_m"] == pytest.approx(1.5e-3, rel=0.02)
+
+
+def test_right_set_points_are_left_alone(tmp_path):
+    path = write_weld(make_weld(), tmp_path / "w.parquet")
+    found = inspect_weld(path)
+    assert found.usable and not found.problems.items
+    assert found.weld.metadata["frequency_hz"] == 50.0
+
+
+def _first_samples(weld, n):
+    channels = {k: v[:n] for k, v in weld.channels.items()}
+    return dataclasses.replace(weld, time_s=weld.time_s[:n], channels=channels)
+
+
+@pytest.mark.parametrize(
+    ("weld", "kind", "text"),
+    [
+        (_with_meta(make_weld(), component="blisk-z"), "unknown_component",
+         "component 'blisk-z' is not a recipe of the machine sheet"),
+        (_first_samples(make_weld(), 2), "phases", "the weld-cycle phases cannot be found"),
+    ],
+    ids=["unknown component", "two samples"],
+)  # fmt: skip
+def test_check_and_the_batch_reader_refuse_alike(tmp_path, weld, kind, text):
+    path = write_weld(weld, tmp_path / "w.parquet")
+    (report,) = check_paths([path])
+    assert not report.usable and kind in report.kinds()
+    with pytest.raises(RecordingError) as caught:
+        read_usable(path)
+    for problem in report.errors:  # the same message, word for word
+        assert problem.text(with_file=False) in str(caught.value)
+    assert text in str(caught.value)
+
+
+def test_copies_are_warnings_and_clashing_ids_errors_for_those_files_only(tmp_path):
+    a = write_weld(make_weld(seed=1), tmp_path / "a.parquet")
+    (tmp_path / "copy").mkdir()
+    copy = shutil.copy(a, tmp_path / "copy" / "a.parquet")
+    b1 = write_weld(make_weld(seed=2, weld_id="w-b"), tmp_path / "b1.parquet")
+    b2 = write_weld(make_weld(seed=3, weld_id="w-b"), tmp_path / "b2.csv")
+    c = write_weld(make_weld(seed=4, weld_id="w-c"), tmp_path / "c.parquet")
+    dups = find_duplicates([a, b1, b2, c, copy])
+    assert dups.copies == {str(copy): str(a)}
+    assert dups.clashes == {str(b1): (str(b2),), str(b2): (str(b1),)}
+    reports = {r.path: r for r in check_paths([tmp_path])}
+    assert reports[str(a)].usable and reports[str(c)].usable
+    assert reports[str(copy)].usable
+    assert [p.kind for p in reports[str(copy)].warnings] == ["duplicate_file"]
+    assert f"byte-identical copy of {a}" in reports[str(copy)].warnings[0].message
+    for mine, other in ((b1, b2), (b2, b1)):
+        assert "duplicate_weld_id" in reports[str(mine)].kinds()
+        assert str(other) in reports[str(mine)].errors[-1].message
+
+
+def _european_csv(tmp_path, weld):
+    path = write_weld(weld, tmp_path / "w.csv")
+    lines = path.read_text().splitlines()
+    path.write_text("\n".join(line.replace(",", ";").replace(".", ",") for line in lines) + "\n")
+    return path
+
+
+def test_a_semicolon_decimal_comma_csv_is_named_with_the_channel_map_keys(tmp_path):
+    path = _european_csv(tmp_path, make_weld())
+    (report,) = check_paths([path])
+    assert [p.kind for p in report.errors] == ["csv_dialect"]  # one problem, not 17
+    problem = report.errors[0]
+    assert "separated by semicolons (';'), not commas" in problem.message
+    assert "decimal comma" in problem.message
+    assert "[csv] table: separator = ';', decimal = ','" in problem.fix
+    cmap = tmp_path / "map.toml"
+    cmap.write_text('[csv]\nseparator = ";"\ndecimal = ","\n')
+    options = ReadOptions(channel_map=load_channel_map(cmap))
+    weld = read_usable(path, options)
+    np.testing.assert_allclose(weld["position_m"], make_weld()["position_m"], rtol=1e-12)
+    cmap.write_text('[csv]\nseparator = ";"\n')  # the decimal mark forgotten: still named
+    (report,) = check_paths([path], ReadOptions(channel_map=load_channel_map(cmap)))
+    assert [p.kind for p in report.errors] == ["csv_dialect"]
+    assert "decimal = ','" in report.errors[0].fix and "separated" not in report.errors[0].message
