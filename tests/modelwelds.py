@@ -28,15 +28,18 @@ NOISE = {  # rms noise per channel (a fraction of the sheet's)
 
 
 @cache
-def clean_run(hold_s: float = 0.8) -> tuple[np.ndarray, dict[str, np.ndarray], float]:
-    """The model's outputs for a short blisk-a weld (time, channels, forging start [s])."""
+def clean_run(
+    hold_s: float = 0.8, rate_hz: float = RATE_HZ
+) -> tuple[np.ndarray, dict[str, np.ndarray], float]:
+    """The model's outputs for a short blisk-a weld sampled at ``rate_hz`` [Hz] (time,
+    channels, forging start [s])."""
     m = load_machine()
     c = m.component("blisk-a")
     sp = SetPoints(
         c.frequency_hz, c.amplitude_m, 0.3, c.ramp_up_s, hold_s, c.ramp_down_s, 0.6,
         c.seating_force_n, c.friction_force_n, c.forge_force_n, m.forge.response_time_constant,
     )  # fmt: skip
-    t = np.arange(int(sp.duration_s * RATE_HZ)) / RATE_HZ
+    t = np.arange(int(sp.duration_s * rate_hz)) / rate_hz
     p = P.pack(m, c, c.amplitude_m, c.frequency_hz, c.forge_force_n)
     res = run_inputs(THESIS_MODEL, p, np.zeros(0), setpoint_inputs(sp, m, t), t)
     assert res.ok, res.reason
@@ -49,9 +52,16 @@ def clean_run(hold_s: float = 0.8) -> tuple[np.ndarray, dict[str, np.ndarray], f
     return t, channels, b["forging"]
 
 
-def model_weld(index: int, seed: int = 0, weld_id: str | None = None, noise: bool = True) -> Weld:
-    """Weld ``index``: the clean run plus independent sensor noise (unless ``noise`` is off)."""
-    t, clean, _ = clean_run()
+def model_weld(
+    index: int,
+    seed: int = 0,
+    weld_id: str | None = None,
+    noise: bool = True,
+    rate_hz: float = RATE_HZ,
+) -> Weld:
+    """Weld ``index``: the clean run at ``rate_hz`` [Hz] plus independent sensor noise (the
+    same rms per sample at any rate; unless ``noise`` is off)."""
+    t, clean, _ = clean_run(rate_hz=rate_hz)
     rng = np.random.default_rng([seed, index])
     channels = {k: v.copy() for k, v in clean.items()}
     for name, rms in NOISE.items() if noise else ():
@@ -67,9 +77,9 @@ def model_weld(index: int, seed: int = 0, weld_id: str | None = None, noise: boo
         "frequency_hz": 50.0,
         "amplitude_m": 1.5e-3,
         "weld_kind": "production",
-        "sample_rate_hz": RATE_HZ,
+        "sample_rate_hz": rate_hz,
     }
-    return Weld(t, channels, meta, RATE_HZ)
+    return Weld(t, channels, meta, rate_hz)
 
 
 def write_model_welds(folder: Path, n: int, seed: int = 0, noise: bool = True) -> list[Path]:

@@ -10,6 +10,7 @@ import dataclasses
 
 import numpy as np
 
+from lfwbatch.errors import RecordingError
 from lfwbatch.io.weld import Weld
 
 
@@ -124,3 +125,24 @@ def resample_weld(weld: Weld, rate_hz: float) -> Weld:
         weld, time_s=time_s, channels=channels, metadata=metadata,
         sample_rate_hz=float(rate_hz), processing=weld.processing + (note,),
     )  # fmt: skip
+
+
+def onto_rate(weld: Weld, rate_hz: float, learnt: str) -> Weld:
+    """``weld`` brought onto the rate [Hz] its limits (``learnt``: which) were learnt at.
+
+    A weld recorded faster is resampled down (:func:`resample_weld`): the samples it then
+    holds are what a recorder at that rate would have taken. A weld recorded slower is
+    refused (a RecordingError saying what to do): interpolating between its samples
+    invents values and cuts the peaks of every oscillation, which the spike detector
+    reads as a fault.
+    """
+    if same_rate(weld.sample_rate_hz, rate_hz):
+        return weld
+    if weld.sample_rate_hz < rate_hz:
+        raise RecordingError(
+            f"{weld.source or weld.weld_id}: recorded at {weld.sample_rate_hz:g} Hz, below the "
+            f"{rate_hz:g} Hz {learnt} were learnt at; a slower recording cannot be compared "
+            f"with them: use limits learnt from welds at {weld.sample_rate_hz:g} Hz (build them "
+            "into another database), or record at the database's rate"
+        )
+    return resample_weld(weld, rate_hz)

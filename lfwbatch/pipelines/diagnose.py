@@ -20,7 +20,7 @@ import numpy as np
 
 from lfwbatch.errors import LfwError
 from lfwbatch.io.phases import detect_phases
-from lfwbatch.io.repair import resample_weld, same_rate
+from lfwbatch.io.repair import onto_rate, same_rate
 from lfwbatch.limits import LimitsDatabase, diagnose_residuals, open_limits
 from lfwbatch.pipelines.batch import run_batch
 from lfwbatch.pipelines.limits import model_hash
@@ -73,11 +73,12 @@ def diagnose_file(path: str, options: DiagnoseOptions) -> dict[str, Any]:
             weld.component, sheet_sha256=machine.sha256, model_sha256=model_hash(options.sim)
         )
         if not same_rate(weld.sample_rate_hz, limits.sample_rate_hz):
+            recorded = weld.sample_rate_hz
+            weld = onto_rate(weld, limits.sample_rate_hz, f"the limits of {weld.component!r}")
             notes.append(
-                f"recorded at {weld.sample_rate_hz:g} Hz, the limits were learnt at "
+                f"recorded at {recorded:g} Hz, the limits were learnt at "
                 f"{limits.sample_rate_hz:g} Hz: resampled onto {limits.sample_rate_hz:g} Hz"
             )
-            weld = resample_weld(weld, limits.sample_rate_hz)
         notes.extend(p for p in weld.processing if p.startswith("metadata:"))
         result = simulate_weld(
             weld,

@@ -21,7 +21,7 @@ from lfwbatch.errors import LimitsError
 from lfwbatch.io.fingerprint import content_hash
 from lfwbatch.io.lock import folder_lock
 from lfwbatch.io.phases import detect_phases
-from lfwbatch.io.repair import resample_weld
+from lfwbatch.io.repair import onto_rate
 from lfwbatch.limits import (
     BuildReport,
     LimitSettings,
@@ -70,7 +70,7 @@ def summarise_file(
     with weld_row(path) as row:
         weld = read_for(path, options)
         if weld.component in rates:
-            weld = resample_weld(weld, rates[weld.component])
+            weld = onto_rate(weld, rates[weld.component], f"the limits of {weld.component!r}")
         rate = weld.sample_rate_hz
         model = simulate_loaded(weld, cache_dir, options, row)
         if model is not None:
@@ -151,7 +151,8 @@ def build_from_archive(
     second writer waits ``lock_wait_s`` [s], then gets :class:`~lfwbatch.io.lock.LockHeld`).
     A component's limits are learnt at one sample rate, recorded in the database: the
     stored one, or for a new component its welds' most common rate; welds at another rate
-    are resampled onto it (``processing`` says so)."""
+    are resampled onto it (``processing`` says so) or, when slower, refused
+    (:func:`lfwbatch.io.repair.onto_rate`)."""
     db = Path(db_path)
     machine_for(options.machine_path)  # a broken sheet is one error, not one per weld
     with folder_lock(db, lock_wait_s, what=f"limits database {db}"):
