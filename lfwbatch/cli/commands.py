@@ -16,6 +16,7 @@ COMMANDS: tuple[tuple[str, str, str], ...] = (
     ("diagnose", "command", "diagnose"),
     ("demo", "command", "demo"),
     ("synth", "command", "synth"),
+    ("nightly", "command", "nightly"),
 )
 
 

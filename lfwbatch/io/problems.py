@@ -40,6 +40,7 @@ KINDS: tuple[str, ...] = (
     "nan_run",
     "short_nan_runs",
     "out_of_range",
+    "unit_suspect",
     "phases",
 )
 

@@ -26,6 +26,10 @@ UNIFORM_TOLERANCE = 0.01
 RATE_TOLERANCE = 0.01
 #: Pressures above this multiple of the sheet's supply pressure are out of range [1].
 SUPPLY_FACTOR = 1.5
+#: A pressure channel whose largest value stays below this share of the supply pressure
+#: cannot come from an axis at work (its chambers sit near half supply, the resonator at
+#: its pre-charge): such a column is in bar or MPa labelled Pa [1].
+PRESSURE_FLOOR_SHARE = 0.01
 #: Channels limited by the actuator's stroke.
 STROKE_CHANNELS: tuple[str, ...] = ("command_position_m", "position_m", "stroke_m")
 
@@ -43,6 +47,7 @@ class PhysicalLimits:
     pressure_min_pa: float
     pressure_max_pa: float
     stroke_limit_m: float
+    pressure_peak_min_pa: float = 0.0
 
     @classmethod
     def from_machine(cls, machine: Machine | None = None) -> PhysicalLimits:
@@ -53,6 +58,7 @@ class PhysicalLimits:
             pressure_min_pa=-m.fluid.atmospheric_pressure,
             pressure_max_pa=SUPPLY_FACTOR * m.supply.supply_pressure,
             stroke_limit_m=m.actuator.working_stroke / 2 + m.actuator.buffer_length,
+            pressure_peak_min_pa=PRESSURE_FLOOR_SHARE * m.supply.supply_pressure,
         )
 
 
@@ -193,6 +199,17 @@ def check_values(
                     f"{x[finite].min():.6g} Pa",
                     "pressures are gauge Pa: check the column's unit in the channel map "
                     "(absolute units such as bar(a) or psia convert to gauge)",
+                )
+            if finite.any() and np.abs(x[finite]).max() < limits.pressure_peak_min_pa:
+                problems.add(
+                    "unit_suspect",
+                    f"the largest value is {np.abs(x[finite]).max():.6g} Pa, below "
+                    f"{limits.pressure_peak_min_pa:.6g} Pa ({PRESSURE_FLOOR_SHARE:.0%} of the "
+                    "supply pressure), which no working axis shows: the column looks like bar "
+                    "or MPa, not Pa",
+                    "set the column's unit in the channel map (--channels, unit = 'bar' or "
+                    "'MPa'), or export it in Pa",
+                    where=describe_column(name, cmap),
                 )
             high = finite & (x > limits.pressure_max_pa)
             if high.any():

@@ -1,0 +1,137 @@
+"""``lfwbatch nightly``: the whole chain over the archive's new welds, from cron."""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+from typing import Annotated
+
+import typer
+from rich.markup import escape
+
+from lfwbatch.cli import common
+from lfwbatch.cli.progress import weld_progress
+from lfwbatch.cli.simulate import BackendOpt, SchedulerOpt, simulate_options
+
+#: Exit code when another run holds the state folder (BSD's EX_TEMPFAIL: try again later).
+EXIT_LOCKED = 75
+
+
+def command(
+    archive: Annotated[
+        Path | None,
+        typer.Argument(help="The weld archive: a folder searched for *.parquet and *.csv."),
+    ] = None,
+    state: Annotated[
+        Path,
+        typer.Option(
+            "--state", metavar="DIR", help="State folder: ledger, results, log, morning page."
+        ),
+    ] = Path("lfwbatch-state"),
+    limits: Annotated[
+        Path | None,
+        typer.Option("--limits", metavar="DB", help="Limits database: diagnose every new weld."),
+    ] = None,
+    learn: Annotated[
+        bool,
+        typer.Option("--learn", help="Add the new welds diagnosed healthy to the limits database."),
+    ] = False,
+    show_status: Annotated[
+        bool,
+        typer.Option("--status", help="Show the ledger's counts and the last run; run nothing."),
+    ] = False,
+    machine: common.MachineOpt = None,
+    channels: common.ChannelsOpt = None,
+    meta: common.MetaOpt = None,
+    jobs: common.JobsOpt = 1,
+    backend: BackendOpt = "loky",
+    scheduler: SchedulerOpt = None,
+    json_out: common.JsonOpt = False,
+) -> None:
+    """Process the archive's new welds: check, simulate, validate, diagnose; keep the ledger.
+
+    A weld is new by content (a renamed or copied file is not); an unchanged archive is not
+    re-read. Every file ends as processed, quarantined (with check's reason) or failed (with
+    the error; retried on the next runs). Safe to kill and run again. Writes DIR/ledger.parquet,
+    DIR/results/ (Parquet tables), DIR/nightly.log and DIR/index.html (the morning page).
+
+    Exit codes: 0 the run finished (whatever it found), 2 bad input or an unwritable state
+    folder, 75 another run holds the state folder.
+
+    Example: lfwbatch nightly /data/welds --state /data/lfw/state --limits /data/lfw/limits --jobs 2
+    """
+    from lfwbatch.nightly.run import status
+
+    if show_status:
+        doc = status(state)
+        if json_out:
+            sys.stdout.write(json.dumps(doc) + "\n")
+        else:
+            _print_status(doc)
+        return
+    if archive is None:
+        raise typer.BadParameter("give the ARCHIVE folder (or --status)", param_hint="ARCHIVE")
+    _run(archive, state, limits, learn, machine, channels, meta, jobs, backend, scheduler, json_out)
+
+
+def _run(
+    archive, state, limits, learn, machine, channels, meta, jobs, backend, scheduler, json_out
+):
+    from dataclasses import asdict
+
+    from lfwbatch.io.lock import LockHeld, folder_lock
+    from lfwbatch.nightly.ledger import state_writable
+    from lfwbatch.nightly.run import execute, learn_limits, prepare, write_morning_page
+    from lfwbatch.nightly.weld import NightlyOptions
+
+    sim = simulate_options(machine, channels, meta, False, 0.02, None)
+    options = NightlyOptions(str(state), sim, str(limits) if limits else None)
+    state_writable(state)  # before the lock, which would create the folder
+    try:
+        with folder_lock(state, what=f"the nightly state folder {state}"):
+            night = prepare(archive, options)
+            common.err.print(
+                f"nightly: {night.summary.files} files, {night.todo} to process", highlight=False
+            )
+            with weld_progress(night.todo, "nightly") as advance:
+                summary = execute(night, jobs, backend, scheduler, on_weld=advance)
+            if learn and limits:
+                common.err.print("nightly: learning limits from the new healthy welds")
+                learn_limits(night, limits, jobs, backend, scheduler)
+            common.err.print("nightly: writing the morning page")
+            page = write_morning_page(state)
+    except LockHeld as exc:
+        common.err.print(f"[bold red]nightly:[/] {escape(str(exc))}", highlight=False)
+        raise typer.Exit(EXIT_LOCKED) from None
+    if json_out:
+        sys.stdout.write(json.dumps({**asdict(summary), "page": str(page)}) + "\n")
+    else:
+        done = ", ".join(f"{n} {state_}" for state_, n in summary.done.items())
+        common.out.print(
+            f"{summary.files} files: {summary.unchanged} unchanged, {summary.copies} copies, "
+            f"{night.todo} processed now ({done}); {summary.faults} with a fault; "
+            f"{summary.wall_s:.1f} s; morning page {page}",
+            soft_wrap=True, highlight=False,
+        )  # fmt: skip
+
+
+def _print_status(doc: dict) -> None:
+    counts = doc["counts"]
+    common.out.print(
+        ", ".join(f"{n} {k}" for k, n in counts.items()), soft_wrap=True, highlight=False
+    )
+    for f in doc["files"]:
+        if f["state"] != "processed":
+            common.out.print(
+                f"{f['state']}\t{escape(f['path'])}\t{escape(f['reason'])}",
+                soft_wrap=True, highlight=False,
+            )  # fmt: skip
+    last = doc["last_run"]
+    if last:
+        common.out.print(
+            f"last run: {last['started_at']} .. {last['finished_at']}, {last['wall_s']:.1f} s",
+            soft_wrap=True, highlight=False,
+        )  # fmt: skip
+    else:
+        common.out.print("no run has finished yet", highlight=False)

@@ -1,0 +1,1 @@
+"""The nightly run over a weld archive: incremental, resumable, one morning page."""

@@ -1,0 +1,161 @@
+"""The ledger: the state of every weld file of the archive, kept across nightly runs.
+
+Every file ends each run as exactly one of :data:`STATES`: ``processed`` (its results are
+in the state folder's tables; a copy of a processed file is processed too, with the
+original named in ``reason``), ``quarantined`` (the usability gate refused it: the reason
+from ``check``) or ``failed`` (its simulation or diagnosis failed: the error; retried on
+the next runs up to :data:`MAX_ATTEMPTS` times).
+
+Crash safety: ``ledger.parquet`` is rewritten atomically once per run; while a run goes
+on, each decision is a small JSON file in ``journal/`` written atomically as the weld
+finishes. A run killed at any point leaves the last ledger plus the journal, and the next
+run starts from both, so no finished weld is redone and none is counted twice (entries
+are keyed by path, newest wins). The journal is folded into the ledger and removed at the
+end of a run.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+from collections.abc import Iterable
+from dataclasses import asdict, dataclass, replace
+from pathlib import Path
+
+import polars as pl
+
+from lfwbatch.errors import LfwError
+from lfwbatch.io.store import write_json, write_parquet
+
+PROCESSED = "processed"
+QUARANTINED = "quarantined"
+FAILED = "failed"
+STATES = (PROCESSED, QUARANTINED, FAILED)
+#: Runs that try a failed weld before it is left failed until its file changes.
+MAX_ATTEMPTS = 3
+LEDGER_FILE = "ledger.parquet"
+JOURNAL_DIR = "journal"
+
+
+@dataclass(frozen=True)
+class Entry:
+    """One archive file's state; ``stamp`` fields as :class:`~lfwbatch.nightly.scan.ArchiveFile`."""
+
+    path: str
+    sha256: str
+    state: str
+    reason: str = ""
+    weld_id: str | None = None
+    component: str | None = None
+    machine_id: str | None = None
+    started_at: str | None = None
+    size: int = 0
+    mtime_ns: int = 0
+    sidecar_size: int = 0
+    sidecar_mtime_ns: int = 0
+    attempts: int = 0
+    fault: bool = False
+    updated_at: str = ""
+
+    @property
+    def stamp(self) -> tuple[int, int, int, int]:
+        return self.size, self.mtime_ns, self.sidecar_size, self.sidecar_mtime_ns
+
+    def retry_due(self) -> bool:
+        """A failed weld is tried again until it has failed :data:`MAX_ATTEMPTS` times."""
+        return self.state == FAILED and self.attempts < MAX_ATTEMPTS
+
+
+SCHEMA = {
+    "path": pl.String, "sha256": pl.String, "state": pl.String, "reason": pl.String,
+    "weld_id": pl.String, "component": pl.String, "machine_id": pl.String,
+    "started_at": pl.String, "size": pl.Int64, "mtime_ns": pl.Int64,
+    "sidecar_size": pl.Int64, "sidecar_mtime_ns": pl.Int64, "attempts": pl.Int64,
+    "fault": pl.Boolean, "updated_at": pl.String,
+}  # fmt: skip
+
+
+def _journal_name(path: str) -> str:
+    return hashlib.sha256(path.encode()).hexdigest()[:24] + ".json"
+
+
+class Ledger:
+    """The entries of a state folder, by path (the last ledger plus the journal)."""
+
+    def __init__(self, state_dir: str | Path):
+        self.dir = Path(state_dir)
+        self.entries: dict[str, Entry] = {}
+        ledger = self.dir / LEDGER_FILE
+        if ledger.exists():
+            try:
+                frame = pl.read_parquet(ledger)
+            except Exception as exc:  # pyarrow/polars raise several kinds on damage
+                raise LfwError(
+                    f"{ledger} cannot be read ({exc}); it is only ever replaced atomically, "
+                    "so the file was damaged from outside: restore it from a backup, or "
+                    "remove it to process the archive afresh"
+                ) from None
+            for row in frame.iter_rows(named=True):
+                self.entries[row["path"]] = Entry(**row)
+        for item in self._journal_files():
+            entry = Entry(**json.loads(item.read_text()))
+            self.entries[entry.path] = entry
+
+    def _journal_files(self) -> list[Path]:
+        folder = self.dir / JOURNAL_DIR
+        if not folder.is_dir():
+            return []
+        return sorted(p for p in folder.glob("*.json") if not p.name.startswith("."))
+
+    def get(self, path: str) -> Entry | None:
+        return self.entries.get(path)
+
+    def by_sha(self) -> dict[str, Entry]:
+        """The first processed entry (by path) of each content hash."""
+        out: dict[str, Entry] = {}
+        for path in sorted(self.entries):
+            e = self.entries[path]
+            if e.state == PROCESSED and e.sha256 not in out:
+                out[e.sha256] = e
+        return out
+
+    def record(self, entry: Entry) -> None:
+        """Keep ``entry`` and write it to the journal at once (atomically)."""
+        self.entries[entry.path] = entry
+        write_json(asdict(entry), self.dir / JOURNAL_DIR / _journal_name(entry.path))
+
+    def compact(self, present: Iterable[str]) -> None:
+        """Rewrite the ledger with the entries of the files still in the archive, then
+        remove the journal (a kill in between leaves a journal that says the same)."""
+        keep = sorted(set(present) & set(self.entries))
+        rows = [asdict(self.entries[p]) for p in keep]
+        write_parquet(pl.DataFrame(rows, schema=SCHEMA), self.dir / LEDGER_FILE)
+        for item in self._journal_files():
+            item.unlink(missing_ok=True)
+        self.entries = {p: self.entries[p] for p in keep}
+
+    def counts(self) -> dict[str, int]:
+        out = dict.fromkeys(STATES, 0)
+        for e in self.entries.values():
+            out[e.state] += 1
+        return out
+
+
+def updated(entry: Entry, **changes) -> Entry:
+    """``entry`` with ``changes``."""
+    return replace(entry, **changes)
+
+
+def state_writable(state_dir: str | Path) -> None:
+    """Refuse a state folder that cannot be created or written (exit 2, nothing half-written)."""
+    folder = Path(state_dir)
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise LfwError(f"cannot create the state folder {folder}: {exc.strerror}") from None
+    if not os.access(folder, os.W_OK | os.X_OK):
+        raise LfwError(
+            f"the state folder {folder} is not writable by this user: fix its permissions "
+            "or give another --state"
+        )

@@ -1,0 +1,336 @@
+"""The nightly run over a weld archive: find what is new, process it, keep the ledger.
+
+1. List the archive (:mod:`lfwbatch.nightly.scan`): a file whose path, size and mtime match
+   its ledger entry is unchanged and not opened; any other is hashed.
+2. Plan: a file whose content hash is already processed (a copy or a renamed file) is
+   ``processed`` at once, naming the original; a failed weld is retried while it has
+   attempts left; a quarantined one stays so until its file changes; everything else is new.
+   Two new files with one content are processed once.
+3. Process the new welds in parallel (:func:`lfwbatch.pipelines.simulate.run_tasks`: joblib
+   loky, or a dask.distributed cluster), in chunks, each weld's results and its ledger entry
+   written as it finishes, so memory does not grow with the archive.
+4. Fold the journal into the ledger, write ``last_run.json`` and the morning page.
+
+Everything runs under the state folder's lock; a second run exits at once.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import socket
+import time
+from collections.abc import Callable, Iterator
+from dataclasses import asdict, dataclass, field
+from datetime import UTC, datetime, timedelta
+from pathlib import Path
+from typing import Any
+
+import polars as pl
+
+from lfwbatch.errors import LfwError
+from lfwbatch.io.store import write_json
+from lfwbatch.nightly.ledger import (
+    FAILED,
+    PROCESSED,
+    QUARANTINED,
+    STATES,
+    Entry,
+    Ledger,
+    state_writable,
+    updated,
+)
+from lfwbatch.nightly.scan import ArchiveFile, file_sha256, list_archive
+from lfwbatch.nightly.weld import (
+    DIAGNOSIS_TABLE,
+    RESULTS_DIR,
+    VALIDATION_TABLE,
+    NightlyOptions,
+    process_item,
+    remove_results,
+)
+
+LAST_RUN_FILE = "last_run.json"
+LOG_FILE = "nightly.log"
+PAGE_FILE = "index.html"
+#: Days of validation results the morning page's drift plot shows.
+DRIFT_DAYS = 42
+#: Welds handed to the workers at once (bounds what is held in memory).
+CHUNK = 256
+DUPLICATE_ID = "duplicate_weld_id"
+
+
+@dataclass
+class RunSummary:
+    """What one run did: files seen, welds processed now, per state; times [s]."""
+
+    started_at: str
+    finished_at: str = ""
+    archive: str = ""
+    files: int = 0
+    unchanged: int = 0
+    new: int = 0
+    copies: int = 0
+    retried: int = 0
+    done: dict[str, int] = field(default_factory=lambda: dict.fromkeys(STATES, 0))
+    faults: int = 0
+    wall_s: float = 0.0
+    host: str = field(default_factory=socket.gethostname)
+    pid: int = field(default_factory=os.getpid)
+
+
+def _now() -> str:
+    return datetime.now(UTC).isoformat(timespec="seconds")
+
+
+@dataclass(frozen=True)
+class Plan:
+    """Work for the run: files to process (one per content), and copies waiting on them."""
+
+    todo: list[tuple[ArchiveFile, str, Entry | None]]
+    waiting: dict[str, list[tuple[ArchiveFile, str]]]
+
+
+def plan(ledger: Ledger, found: list[ArchiveFile], summary: RunSummary) -> Plan:
+    """Decide each file's fate (steps 1-2 of the module docstring); records copies now."""
+    processed = ledger.by_sha()
+    owners = _id_owners(ledger, {f.path for f in found})
+    todo: list[tuple[ArchiveFile, str, Entry | None]] = []
+    waiting: dict[str, list[tuple[ArchiveFile, str]]] = {}
+    for f in found:
+        old = ledger.get(f.path)
+        if old is not None and old.stamp == f.stamp and not _due(old, owners):
+            summary.unchanged += 1
+            continue
+        sha = old.sha256 if old is not None and old.stamp == f.stamp else file_sha256(f.path)
+        original = processed.get(sha)
+        if original is not None and original.path != f.path:
+            ledger.record(_copy_entry(f, sha, original))
+            summary.copies += 1
+            continue
+        if sha in waiting:
+            waiting[sha].append((f, sha))
+            continue
+        waiting[sha] = []
+        summary.retried += old is not None and old.sha256 == sha and old.state == FAILED
+        todo.append((f, sha, old if old is not None and old.sha256 == sha else None))
+    summary.new = len(todo) - summary.retried
+    return Plan(todo, waiting)
+
+
+def _due(entry: Entry, owners: dict[str, Entry]) -> bool:
+    """An unchanged file is done again if it failed with attempts left, or was refused for a
+    weld id whose other file has left the archive."""
+    if entry.retry_due():
+        return True
+    return (
+        entry.state == QUARANTINED
+        and entry.reason.startswith(DUPLICATE_ID)
+        and entry.weld_id not in owners
+    )
+
+
+def _copy_entry(f: ArchiveFile, sha: str, original: Entry) -> Entry:
+    return updated(
+        original, path=f.path, size=f.size, mtime_ns=f.mtime_ns, sidecar_size=f.sidecar_size,
+        sidecar_mtime_ns=f.sidecar_mtime_ns, reason=f"same content as {original.path}",
+        updated_at=_now(),
+    )  # fmt: skip
+
+
+def _entry(f: ArchiveFile, sha: str, result: dict[str, Any], old: Entry | None) -> Entry:
+    attempts = (old.attempts if old is not None else 0) + (result["state"] == FAILED)
+    return Entry(
+        path=f.path, sha256=sha, state=result["state"], reason=result["reason"],
+        weld_id=result.get("weld_id"), component=result.get("component"),
+        machine_id=result.get("machine_id"), started_at=result.get("started_at") or None,
+        size=f.size, mtime_ns=f.mtime_ns, sidecar_size=f.sidecar_size,
+        sidecar_mtime_ns=f.sidecar_mtime_ns, attempts=attempts, fault=result["fault"],
+        updated_at=_now(),
+    )  # fmt: skip
+
+
+def _id_owners(ledger: Ledger, present: set[str]) -> dict[str, Entry]:
+    """Weld id -> the processed entry (of a file still in the archive) that owns it."""
+    owners: dict[str, Entry] = {}
+    for path in sorted(present):
+        e = ledger.get(path)
+        if e is not None and e.state == PROCESSED and e.weld_id and e.weld_id not in owners:
+            owners[e.weld_id] = e
+    return owners
+
+
+def _claim_id(entry: Entry, owners: dict[str, Entry], state: Path) -> Entry:
+    """A processed weld whose id another file (other content) owns is quarantined and its
+    results removed: one weld id, one weld, never counted twice."""
+    if entry.state != PROCESSED or not entry.weld_id:
+        return entry
+    owner = owners.setdefault(entry.weld_id, entry)
+    if owner.sha256 == entry.sha256:
+        return entry
+    remove_results(state, entry.sha256)
+    return updated(
+        entry, state=QUARANTINED, fault=False,
+        reason=(
+            f"{DUPLICATE_ID}: weld_id {entry.weld_id!r} is already the weld of "
+            f"{owner.path} (other content); give every weld a unique weld_id, or remove the "
+            "file that is wrong (this one is processed the next night once it is the only one)"
+        ),
+    )  # fmt: skip
+
+
+def _chunks(items: list, size: int) -> Iterator[list]:
+    for start in range(0, len(items), size):
+        yield items[start : start + size]
+
+
+@dataclass
+class Night:
+    """A run prepared by :func:`prepare`: its ledger, the files found and the plan."""
+
+    options: NightlyOptions
+    ledger: Ledger
+    found: list[ArchiveFile]
+    plan: Plan
+    summary: RunSummary
+    t0: float
+    processed: list[Entry] = field(default_factory=list)
+
+    @property
+    def todo(self) -> int:
+        return len(self.plan.todo)
+
+
+def prepare(archive: str | Path, options: NightlyOptions) -> Night:
+    """Steps 1-2: check the state folder and the sheet, list the archive, plan the work."""
+    from lfwbatch.pipelines.simulate import machine_for
+
+    t0 = time.perf_counter()
+    state = Path(options.state_dir)
+    state_writable(state)
+    machine_for(options.sim.machine_path)  # a broken sheet is one error for the run
+    if not Path(archive).exists():
+        raise LfwError(f"{archive}: no such archive folder")
+    summary = RunSummary(started_at=_now(), archive=str(archive))
+    ledger = Ledger(state)
+    found = list(list_archive(archive))
+    summary.files = len(found)
+    return Night(options, ledger, found, plan(ledger, found, summary), summary, t0)
+
+
+def execute(
+    night: Night,
+    jobs: int = 1,
+    backend: str = "loky",
+    scheduler: str | None = None,
+    on_weld: Callable[[dict[str, Any]], None] | None = None,
+) -> RunSummary:
+    """Steps 3-4: process the planned welds, fold the journal, write ``last_run.json``."""
+    from lfwbatch.pipelines.simulate import run_tasks
+
+    state = Path(night.options.state_dir)
+    ledger, summary, work = night.ledger, night.summary, night.plan
+    by_path = {f.path: (f, sha, old) for f, sha, old in work.todo}
+    owners = _id_owners(ledger, {f.path for f in night.found})
+    items = [(f.path, sha) for f, sha, _ in work.todo]
+    with open(state / LOG_FILE, "a", encoding="utf-8") as log:
+        for chunk in _chunks(items, CHUNK):
+            for result in run_tasks(
+                chunk, process_item, (night.options,), jobs, backend, scheduler
+            ):
+                f, sha, old = by_path[result["path"]]
+                entry = _claim_id(_entry(f, sha, result, old), owners, state)
+                ledger.record(entry)
+                for copy, copy_sha in work.waiting.get(sha, []):
+                    ledger.record(
+                        _copy_entry(copy, copy_sha, entry)
+                        if entry.state == PROCESSED
+                        else updated(entry, path=copy.path, reason=entry.reason)
+                    )
+                night.processed.append(entry)
+                summary.done[entry.state] += 1
+                summary.faults += entry.fault
+                log.write(_log_line(entry, result.get("wall_s", 0.0)))
+                log.flush()
+                if on_weld is not None:
+                    on_weld(asdict(entry))
+    ledger.compact(f.path for f in night.found)
+    summary.finished_at = _now()
+    summary.wall_s = time.perf_counter() - night.t0
+    write_json(asdict(summary), state / LAST_RUN_FILE)
+    return summary
+
+
+def _log_line(entry: Entry, wall_s: float) -> str:
+    fields = {
+        "time": entry.updated_at, "path": entry.path, "weld_id": entry.weld_id,
+        "state": entry.state, "fault": entry.fault, "reason": entry.reason, "wall_s": round(wall_s, 3),
+    }  # fmt: skip
+    return json.dumps(fields, ensure_ascii=False) + "\n"
+
+
+def status(state_dir: str | Path) -> dict[str, Any]:
+    """The ``nightly --status --json`` document: counts, every file, the last run."""
+    ledger = Ledger(state_dir)
+    last = Path(state_dir) / LAST_RUN_FILE
+    return {
+        "counts": ledger.counts(),
+        "files": [
+            {"path": e.path, "sha256": e.sha256, "state": e.state, "reason": e.reason}
+            for e in sorted(ledger.entries.values(), key=lambda e: e.path)
+        ],
+        "last_run": json.loads(last.read_text()) if last.exists() else None,
+    }
+
+
+def _table(state: Path, name: str, since: str | None = None) -> pl.DataFrame:
+    """A results table (every weld's part file), optionally only dates >= ``since``."""
+    root = state / RESULTS_DIR / name
+    files = sorted(
+        str(f)
+        for folder in root.glob("component=*/date=*")
+        if since is None or folder.name.removeprefix("date=") >= since
+        for f in folder.glob("*.parquet")
+        if not f.name.startswith(".")
+    )
+    if not files:
+        return pl.DataFrame()
+    return pl.read_parquet(files, hive_partitioning=False)
+
+
+def write_morning_page(state_dir: str | Path, drift_days: int = DRIFT_DAYS) -> Path:
+    """``STATE/index.html`` from the ledger and the results tables."""
+    from lfwbatch.report.morning import write_morning_page as write_page
+
+    state = Path(state_dir)
+    ledger = Ledger(state)
+    last = state / LAST_RUN_FILE
+    run = json.loads(last.read_text()) if last.exists() else {}
+    diagnosis = _table(state, DIAGNOSIS_TABLE)
+    faults = (
+        diagnosis.filter(pl.col("fault_detected")).sort("started_at", descending=True).to_dicts()
+        if not diagnosis.is_empty()
+        else []
+    )
+    since = (datetime.now(UTC) - timedelta(days=drift_days)).date().isoformat()
+    problems = sorted(
+        (asdict(e) for e in ledger.entries.values() if e.state != PROCESSED),
+        key=lambda e: e["path"],
+    )
+    return write_page(
+        state / PAGE_FILE, run, ledger.counts(), faults, problems,
+        _table(state, VALIDATION_TABLE, since), diagnosed=not diagnosis.is_empty(),
+    )  # fmt: skip
+
+
+def learn_limits(night: Night, limits: str | Path, jobs: int, backend: str, scheduler: str | None):
+    """Add this run's new welds diagnosed healthy to the limits database (screened, as
+    ``limits build`` does; the database's own lock keeps other writers out)."""
+    from lfwbatch.pipelines.limits import build_from_archive
+
+    healthy = [e.path for e in night.processed if e.state == PROCESSED and not e.fault]
+    if healthy:
+        build_from_archive(
+            healthy, limits, night.options.sim, jobs=jobs, backend=backend, scheduler=scheduler
+        )
+    return healthy

@@ -1,0 +1,84 @@
+"""The morning page of a nightly run (``STATE/index.html``): what was welded, what is faulty,
+what is drifting, and which files could not be used.
+
+Self-contained and offline like every report. The validation drift plot shows, per signal,
+the median over each day's welds of the oscillation-phase NRMSE against the date the welds
+were made, on a log scale, so that a slowly worsening fit stands out from weld-to-weld
+scatter.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import polars as pl
+
+from lfwbatch.report import figures as fg
+from lfwbatch.report.render import write_html
+
+#: Signals drawn in the drift plot (the thesis's main validation signals).
+DRIFT_SIGNALS = (
+    "position_m", "force_n", "actuator_p1_pa", "actuator_p2_pa", "resonator_p1_pa",
+    "valve_a_spool_m", "valve_b_spool_m",
+)  # fmt: skip
+BADGES = {"ok": "healthy", "warning": "failed", "out_of_limit": "fault"}
+
+
+def drift_plot(validation: pl.DataFrame) -> fg.Plot | None:
+    """Daily median oscillation NRMSE per signal; None without dated rows."""
+    if validation.is_empty() or "started_at" not in validation.columns:
+        return None
+    daily = (
+        validation.filter(pl.col("phase") == "oscillation", pl.col("signal").is_in(DRIFT_SIGNALS))
+        .with_columns(pl.col("started_at").str.slice(0, 10).alias("day"))
+        .filter(pl.col("day").str.len_chars() == 10, pl.col("nrmse").is_finite())
+        .group_by("signal", "day")
+        .agg(pl.col("nrmse").median())
+        .sort("day")
+    )
+    if daily.is_empty():
+        return None
+    fig, axes = fg.new_figure(11.0, 3.6)
+    ax = axes[0, 0]
+    days = sorted(set(daily["day"].to_list()))
+    index = {d: i for i, d in enumerate(days)}
+    for signal in DRIFT_SIGNALS:
+        rows = daily.filter(pl.col("signal") == signal)
+        if rows.is_empty():
+            continue
+        x = np.array([index[d] for d in rows["day"].to_list()])
+        ax.plot(x, 100 * rows["nrmse"].to_numpy(), marker="o", markersize=3, label=signal)
+    ax.set_yscale("log")
+    ax.set_ylabel("NRMSE, daily median [%]")
+    step = max(1, len(days) // 12)
+    ax.set_xticks(range(0, len(days), step), days[::step], rotation=30, ha="right")
+    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False)
+    return fg.embed(fig, "validation NRMSE per signal over the days the welds were made")
+
+
+def write_morning_page(
+    path: str | Path,
+    run: Mapping[str, Any],
+    counts: Mapping[str, int],
+    faults: Sequence[Mapping[str, Any]],
+    problems: Sequence[Mapping[str, Any]],
+    validation: pl.DataFrame,
+    diagnosed: bool,
+    prediction: Sequence[Mapping[str, Any]] = (),
+) -> Path:
+    """Write the page; ``faults`` are diagnosis rows, ``problems`` ledger entries."""
+    return write_html(
+        "morning.html",
+        path,
+        title="lfwbatch nightly: the morning page",
+        run=run,
+        counts=counts,
+        faults=faults,
+        problems=problems,
+        drift=drift_plot(validation),
+        diagnosed=diagnosed,
+        prediction=[{**m, "badge": BADGES.get(m["status"], "failed")} for m in prediction],
+    )

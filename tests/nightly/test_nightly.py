@@ -1,0 +1,167 @@
+"""`lfwbatch nightly`: incremental, every file accounted for, safe to kill and run again."""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import polars as pl
+import pytest
+
+from lfwbatch.io.lock import folder_lock
+from lfwbatch.io.recording import write_weld
+from lfwbatch.io.weld import Weld
+from tests.cli.conftest import invoke
+from tests.modelwelds import model_weld, write_model_welds
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def nightly(archive: Path, state: Path, *extra) -> tuple[int, dict]:
+    code, stdout, stderr = invoke(["nightly", archive, "--state", state, "--json", *extra])
+    assert "Traceback" not in stderr
+    return code, (json.loads(stdout) if code == 0 else {"stderr": stderr})
+
+
+def status(state: Path) -> dict:
+    code, stdout, _ = invoke(["nightly", "--status", "--state", state, "--json"])
+    assert code == 0
+    return json.loads(stdout)
+
+
+def results(state: Path, table: str) -> pl.DataFrame:
+    files = sorted(str(p) for p in (state / "results" / table).rglob("*.parquet"))
+    frame = pl.read_parquet(files, hive_partitioning=False)
+    return frame.sort(*[c for c in ("weld_id", "signal", "phase") if c in frame.columns])
+
+
+@pytest.fixture(scope="module")
+def archive(tmp_path_factory) -> Path:
+    """Three healthy model welds, a corrupt file, a truncated one and one in bar, not Pa."""
+    root = tmp_path_factory.mktemp("archive")
+    write_model_welds(root, 3, seed=7)
+    (root / "corrupt.parquet").write_bytes(b"PAR1 this is not parquet")
+    good = (root / "weld07000.parquet").read_bytes()
+    (root / "truncated.parquet").write_bytes(good[: len(good) // 2])
+    w = model_weld(5, seed=7, weld_id="LF60-T_20261201_bar")
+    bar = dict(w.channels)
+    for name in ("actuator_p1_pa", "actuator_p2_pa", "resonator_p1_pa", "resonator_p2_pa"):
+        bar[name] = bar[name] / 1e5
+    write_weld(Weld(w.time_s, bar, w.metadata, w.sample_rate_hz), root / "in_bar.parquet")
+    return root
+
+
+def test_every_file_ends_in_one_state_and_an_unchanged_archive_is_not_reread(archive, tmp_path):
+    state = tmp_path / "state"
+    code, run = nightly(archive, state)
+    assert code == 0, run
+    doc = status(state)
+    by_name = {Path(f["path"]).name: f for f in doc["files"]}
+    assert len(by_name) == 6 and doc["counts"] == {"processed": 3, "quarantined": 3, "failed": 0}
+    for name in ("corrupt.parquet", "truncated.parquet", "in_bar.parquet"):
+        assert by_name[name]["state"] == "quarantined" and by_name[name]["reason"], name
+    assert "actuator_p1_pa" in by_name["in_bar.parquet"]["reason"]
+    assert all(len(f["sha256"]) == 64 for f in doc["files"])
+    assert doc["last_run"]["files"] == 6
+    assert (state / "index.html").exists()
+    code, again = nightly(archive, state)
+    assert code == 0 and again["unchanged"] == 6 and again["new"] == 0
+    assert sum(again["done"].values()) == 0
+
+
+def test_copies_edits_and_fixed_files(archive, tmp_path):
+    work = tmp_path / "archive"
+    shutil.copytree(archive, work)
+    state = tmp_path / "state"
+    nightly(work, state)
+    before = results(state, "validation")
+    shutil.copy(work / "weld07000.parquet", work / "renamed_copy.parquet")
+    write_weld(model_weld(9, seed=7), work / "truncated.parquet")  # the site fixes a file
+    code, run = nightly(work, state)
+    assert code == 0 and run["copies"] == 1 and run["new"] == 1
+    doc = {Path(f["path"]).name: f for f in status(state)["files"]}
+    assert doc["renamed_copy.parquet"]["state"] == "processed"
+    assert "same content as" in doc["renamed_copy.parquet"]["reason"]
+    assert doc["truncated.parquet"]["state"] == "processed"
+    after = results(state, "validation")
+    assert after["weld_id"].n_unique() == before["weld_id"].n_unique() + 1  # the copy: once
+
+
+def test_one_weld_id_in_two_files_is_counted_once(archive, tmp_path):
+    work = tmp_path / "archive"
+    work.mkdir()
+    write_weld(model_weld(0, seed=7), work / "a.parquet")
+    other = model_weld(0, seed=8, weld_id=model_weld(0, seed=7).weld_id)  # other noise
+    write_weld(other, work / "b.parquet")
+    state = tmp_path / "state"
+    nightly(work, state)
+    doc = {Path(f["path"]).name: f for f in status(state)["files"]}
+    assert doc["a.parquet"]["state"] == "processed"
+    assert doc["b.parquet"]["state"] == "quarantined"
+    assert doc["b.parquet"]["reason"].startswith("duplicate_weld_id")
+    assert results(state, "validation")["weld_id"].n_unique() == 1
+    (work / "a.parquet").unlink()  # the wrong file is removed: b is processed next night
+    nightly(work, state)
+    doc = {Path(f["path"]).name: f for f in status(state)["files"]}
+    assert set(doc) == {"b.parquet"} and doc["b.parquet"]["state"] == "processed"
+
+
+def test_a_second_run_exits_75_and_a_dead_owner_does_not_block(archive, tmp_path):
+    state = tmp_path / "state"
+    with folder_lock(state):
+        code, out = nightly(archive, state)
+    assert code == 75 and "locked by" in out["stderr"]
+    dead = subprocess.Popen([sys.executable, "-c", "pass"])
+    dead.wait()
+    lock = state / ".lfwbatch.lock"
+    lock.write_text(json.dumps({"pid": dead.pid, "host": os.uname().nodename, "started_at": ""}))
+    code, _ = nightly(archive, state)
+    assert code == 0 and not lock.exists()
+
+
+def test_an_unwritable_state_folder_is_exit_2(archive, tmp_path):
+    blocker = tmp_path / "a_file"
+    blocker.write_text("")
+    code, out = nightly(archive, blocker / "state")
+    assert code == 2 and "state folder" in out["stderr"]
+
+
+def _run_cli(archive: Path, state: Path) -> subprocess.Popen:
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    args = [sys.executable, "-m", "lfwbatch.cli", "nightly", str(archive), "--state", str(state)]
+    return subprocess.Popen(
+        args, cwd=ROOT, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE
+    )
+
+
+def test_killed_runs_resume_to_the_results_of_an_uninterrupted_run(tmp_path):
+    archive = tmp_path / "archive"
+    write_model_welds(archive, 6, seed=11)
+    clean = tmp_path / "clean"
+    assert nightly(archive, clean)[0] == 0
+    state = tmp_path / "killed"
+    rng = np.random.default_rng(2026)
+    kills = 0
+    for delay in rng.uniform(1.0, 6.0, size=4):
+        proc = _run_cli(archive, state)
+        time.sleep(delay)
+        if proc.poll() is None:
+            proc.send_signal(signal.SIGKILL)
+            kills += 1
+        proc.wait()
+    assert kills >= 2, "the runs ended before they could be killed: lengthen the archive"
+    code, _ = nightly(archive, state)
+    assert code == 0
+    assert status(state)["counts"] == status(clean)["counts"] == {
+        "processed": 6, "quarantined": 0, "failed": 0,
+    }  # fmt: skip
+    for table in ("validation",):
+        a, b = results(clean, table), results(state, table)
+        assert a.height == b.height and a.equals(b)
