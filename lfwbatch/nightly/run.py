@@ -283,15 +283,17 @@ def status(state_dir: str | Path) -> dict[str, Any]:
     }
 
 
-def _table(state: Path, name: str, since: str | None = None) -> pl.DataFrame:
-    """A results table (every weld's part file), optionally only dates >= ``since``."""
+def _table(state: Path, name: str, days: int | None = None) -> pl.DataFrame:
+    """A results table (every weld's part file); with ``days``, only the welds of the last
+    ``days`` days before the newest weld date in it (archives are often replayed late)."""
     root = state / RESULTS_DIR / name
+    folders = sorted(root.glob("component=*/date=*"))
+    if days is not None and folders:
+        newest = max(datetime.fromisoformat(f.name.removeprefix("date=")) for f in folders)
+        since = (newest - timedelta(days=days)).date().isoformat()
+        folders = [f for f in folders if f.name.removeprefix("date=") >= since]
     files = sorted(
-        str(f)
-        for folder in root.glob("component=*/date=*")
-        if since is None or folder.name.removeprefix("date=") >= since
-        for f in folder.glob("*.parquet")
-        if not f.name.startswith(".")
+        str(f) for folder in folders for f in folder.glob("*.parquet") if not f.name.startswith(".")
     )
     if not files:
         return pl.DataFrame()
@@ -312,14 +314,13 @@ def write_morning_page(state_dir: str | Path, drift_days: int = DRIFT_DAYS) -> P
         if not diagnosis.is_empty()
         else []
     )
-    since = (datetime.now(UTC) - timedelta(days=drift_days)).date().isoformat()
     problems = sorted(
         (asdict(e) for e in ledger.entries.values() if e.state != PROCESSED),
         key=lambda e: e["path"],
     )
     return write_page(
         state / PAGE_FILE, run, ledger.counts(), faults, problems,
-        _table(state, VALIDATION_TABLE, since), diagnosed=not diagnosis.is_empty(),
+        _table(state, VALIDATION_TABLE, drift_days), diagnosed=not diagnosis.is_empty(),
     )  # fmt: skip
 
 

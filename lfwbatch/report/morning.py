@@ -15,6 +15,7 @@ from typing import Any
 
 import numpy as np
 import polars as pl
+from matplotlib.ticker import FuncFormatter
 
 from lfwbatch.report import figures as fg
 from lfwbatch.report.render import write_html
@@ -52,6 +53,8 @@ def drift_plot(validation: pl.DataFrame) -> fg.Plot | None:
         x = np.array([index[d] for d in rows["day"].to_list()])
         ax.plot(x, 100 * rows["nrmse"].to_numpy(), marker="o", markersize=3, label=signal)
     ax.set_yscale("log")
+    ax.yaxis.set_major_formatter(FuncFormatter(lambda v, _pos: f"{v:g}"))
+    ax.yaxis.set_minor_formatter(FuncFormatter(lambda v, _pos: ""))
     ax.set_ylabel("NRMSE, daily median [%]")
     step = max(1, len(days) // 12)
     ax.set_xticks(range(0, len(days), step), days[::step], rotation=30, ha="right")

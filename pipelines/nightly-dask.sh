@@ -1,0 +1,14 @@
+#!/usr/bin/env bash
+# The same nightly run on a dask.distributed cluster (pip install 'lfwbatch[cluster]').
+#
+# Every worker must see the archive, the state folder, the limits database and the machine
+# sheet at the same paths (a shared file system): tasks carry paths, not data, and each
+# worker loads the sheet and the limits once. Results are identical to a run on one machine.
+# Start the cluster once, for example:
+#   on the scheduler host:  dask scheduler --port 8786
+#   on each worker host:    dask worker tcp://SCHEDULER:8786 --nworkers 2 --nthreads 1
+# then schedule this script from cron instead of nightly.sh, with LFW_SCHEDULER set.
+set -euo pipefail
+: "${LFW_SCHEDULER:?set LFW_SCHEDULER to the scheduler address, e.g. tcp://scheduler:8786}"
+export LFW_BACKEND=dask LFW_SCHEDULER
+exec "$(dirname "$0")/nightly.sh" "$@"
