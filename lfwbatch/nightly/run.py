@@ -6,7 +6,7 @@
    ``processed`` at once, naming the original; a failed weld is retried while it has
    attempts left; a quarantined one stays so until its file changes; everything else is new.
    Two new files with one content are processed once.
-3. Process the new welds in parallel (:func:`lfwbatch.pipelines.simulate.run_tasks`: joblib
+3. Process the new welds in parallel (:func:`lfwbatch.pipelines.batch.run_parallel`: joblib
    loky, or a dask.distributed cluster), in chunks, each weld's results and its ledger entry
    written as it finishes, so memory does not grow with the archive.
 4. Fold the journal into the ledger, write ``last_run.json`` and the morning page.
@@ -29,7 +29,7 @@ from typing import Any
 import polars as pl
 
 from lfwbatch.errors import LfwError
-from lfwbatch.io.store import write_json
+from lfwbatch.io.store import remove_temp_files, write_json
 from lfwbatch.nightly.ledger import (
     FAILED,
     PROCESSED,
@@ -226,18 +226,20 @@ def execute(
     on_weld: Callable[[dict[str, Any]], None] | None = None,
 ) -> RunSummary:
     """Steps 3-4: process the planned welds, fold the journal, write ``last_run.json``."""
-    from lfwbatch.pipelines.simulate import run_tasks
+    from lfwbatch.pipelines.batch import run_parallel
 
     state = Path(night.options.state_dir)
     ledger, summary, work = night.ledger, night.summary, night.plan
+    remove_temp_files(state, before=time.time())  # left by a killed run
     by_path = {f.path: (f, sha, old) for f, sha, old in work.todo}
     owners = _id_owners(ledger, {f.path for f in night.found})
     items = [(f.path, sha) for f, sha, _ in work.todo]
     with open(state / LOG_FILE, "a", encoding="utf-8") as log:
         for chunk in _chunks(items, CHUNK):
-            for result in run_tasks(
-                chunk, process_item, (night.options,), jobs, backend, scheduler
-            ):
+            work_items = run_parallel(
+                chunk, process_item, (night.options,), jobs, backend, scheduler, state
+            )
+            for result in work_items:
                 f, sha, old = by_path[result["path"]]
                 entry = _claim_id(_entry(f, sha, result, old), owners, state)
                 ledger.record(entry)

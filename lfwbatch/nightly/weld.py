@@ -18,8 +18,8 @@ from typing import Any
 import polars as pl
 
 from lfwbatch.errors import LfwError
+from lfwbatch.io.gate import inspect_weld
 from lfwbatch.io.phases import detect_phases
-from lfwbatch.io.recording import load_recording
 from lfwbatch.io.store import weld_file, write_parquet
 from lfwbatch.io.weld import Weld
 from lfwbatch.metrics.validation import validation_frame
@@ -49,21 +49,15 @@ class NightlyOptions:
 
 
 def _gate(path: str, options: NightlyOptions) -> tuple[Weld | None, str]:
-    """The weld, or None and the reason ``check`` gives for refusing it."""
-    weld, problems, _ = load_recording(
-        path, options.sim.read, machine_for(options.sim.machine_path)
+    """The weld, or None and the reason ``check`` gives for refusing it (the same gate)."""
+    found = inspect_weld(path, options.sim.read, machine_for(options.sim.machine_path))
+    if found.weld is not None:
+        return found.weld, ""
+    return None, "; ".join(
+        f"{p.kind}: {p.location() + ': ' if p.location() else ''}{p.message}"
+        for p in found.problems.items
+        if p.is_error
     )
-    if weld is None:
-        return None, "; ".join(
-            f"{p.kind}: {p.location() + ': ' if p.location() else ''}{p.message}"
-            for p in problems.items
-            if p.is_error
-        )
-    try:
-        detect_phases(weld)
-    except LfwError as exc:
-        return None, f"phases: the weld-cycle phases cannot be found: {exc}"
-    return weld, ""
 
 
 def _diagnose(weld: Weld, model: dict, options: NightlyOptions) -> dict[str, Any]:

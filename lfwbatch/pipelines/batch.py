@@ -162,8 +162,26 @@ def run_batch(
         if on_item is not None:
             on_item(item)
         yield item
+    yield from run_parallel(todo, task, args, jobs, backend, scheduler, root, on_item)
+
+
+def run_parallel(
+    paths: Sequence[str],
+    task: Callable[..., T],
+    args: tuple[Any, ...],
+    jobs: int = 1,
+    backend: str = "loky",
+    scheduler: str | None = None,
+    out_root: str | Path | None = None,
+    on_item: Callable[[T], None] | None = None,
+) -> Iterator[T]:
+    """Yield ``task(path, *args)`` for every item of ``paths`` as it finishes, stopping the
+    workers and sweeping ``out_root`` of their temp files on SIGTERM or SIGINT; no duplicate
+    check (for callers that decide what is new themselves, such as the nightly run)."""
+    check_backend(jobs, backend)
+    root = Path(out_root) if out_root is not None else None
     with stop_on_signals():
-        results = _parallel(todo, task, args, jobs, backend, scheduler)
+        results = _parallel(paths, task, args, jobs, backend, scheduler)
         try:
             for item in results:
                 if on_item is not None:
