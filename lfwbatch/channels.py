@@ -80,7 +80,13 @@ OPTIONAL_METADATA: dict[str, type | tuple[type, ...]] = {
     "ramp_down_s": (int, float),
     "weld_kind": str,
     "sample_rate_hz": (int, float),
+    "generator": str,
 }
+
+#: Metadata ``generator`` of every weld ``lfwbatch synth`` writes: the weld comes from the
+#: synthetic plant (built from the model's own subsystems), not from a machine. Reports
+#: say so, because its figures are then not comparable with the thesis's real-LF60 ones.
+SYNTH_GENERATOR = "lfwbatch synth"
 
 WELD_KINDS: tuple[str, ...] = ("production", "cap", "plate")
 

@@ -13,6 +13,7 @@ import typer
 
 from lfwbatch import __version__
 from lfwbatch.cli import common
+from lfwbatch.cli.help import ManGroup
 
 app = typer.Typer(
     name="lfwbatch",
@@ -23,6 +24,8 @@ app = typer.Typer(
     no_args_is_help=True,
     add_completion=False,
     pretty_exceptions_enable=False,
+    rich_markup_mode=None,
+    cls=ManGroup,
 )
 
 

@@ -3,8 +3,7 @@
 from __future__ import annotations
 
 import json
-from pathlib import Path
-from typing import Annotated
+from typing import Annotated, Any
 
 import typer
 from rich.markup import escape
@@ -18,24 +17,17 @@ from lfwbatch.cli.common import (
     RepairGapOpt,
     RepairOpt,
     ResampleOpt,
+    WeldsArg,
     out,
 )
-from lfwbatch.io.check import FileReport, check_paths
-from lfwbatch.io.options import DEFAULT_REPAIR_MAX_GAP_S, read_options
-from lfwbatch.machine.sheet import load_machine
 
-PathsArg = Annotated[
-    list[Path],
-    typer.Argument(
-        help="Weld files (.parquet, .csv) or folders searched for them.", show_default=False
-    ),
-]
 PhasesOpt = Annotated[
     bool, typer.Option("--phases", help="Also print the weld-cycle phase boundaries found.")
 ]
 
 
-def _print_report(report: FileReport, show_phases: bool) -> None:
+def _print_report(report: Any, show_phases: bool) -> None:
+    """One file's ``FileReport``: usable or not, every problem with what to do."""
     path = escape(report.path)
     if report.usable:
         out.print(
@@ -75,24 +67,30 @@ def _print_report(report: FileReport, show_phases: bool) -> None:
 
 
 def command(
-    paths: PathsArg,
+    paths: WeldsArg,
     phases: PhasesOpt = False,
     json_out: JsonOpt = False,
     channels: ChannelsOpt = None,
     meta: MetaOpt = None,
     repair: RepairOpt = False,
-    repair_max_gap: RepairGapOpt = DEFAULT_REPAIR_MAX_GAP_S,
+    repair_max_gap: RepairGapOpt = 0.02,
     resample: ResampleOpt = None,
     machine: MachineOpt = None,
 ) -> None:
-    """Check weld recordings against the data contract and list every problem per file.
+    """Check weld recordings against the data contract.
 
-    Exits 0 when every file is usable, 2 otherwise. Pressures are checked against the machine sheet's supply pressure, positions against the actuator's stroke.
+    Lists every problem of each file, with what to do about it. Pressures are checked
+    against the machine sheet's supply pressure, positions against the actuator's stroke.
+    Exit code 0 when every file is usable, 2 otherwise.
 
     Example: lfwbatch check archive/welds --phases
 
     Example: lfwbatch check export.csv --channels plant.toml --meta component=blisk-a --json
     """
+    from lfwbatch.io.check import check_paths
+    from lfwbatch.io.options import read_options
+    from lfwbatch.machine.sheet import load_machine
+
     options = read_options(channels, meta, repair, repair_max_gap, resample)
     sheet = load_machine(machine)
     reports = check_paths(paths, options, sheet)

@@ -6,6 +6,8 @@ import importlib
 
 import typer
 
+from lfwbatch.cli.help import ManCommand
+
 #: (module under lfwbatch.cli, kind, name): kind "command" adds the module's ``command``
 #: function; kind "group" adds the module's Typer ``app`` as a sub-command group.
 COMMANDS: tuple[tuple[str, str, str], ...] = (
@@ -25,4 +27,4 @@ def register(app: typer.Typer) -> None:
         if kind == "group":
             app.add_typer(mod.app, name=name)
         else:
-            app.command(name=name)(mod.command)
+            app.command(name=name, cls=ManCommand)(mod.command)

@@ -6,7 +6,7 @@ import sys
 import traceback
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, Any
 
 import typer
 from rich.console import Console
@@ -18,9 +18,11 @@ EXIT_OK = 0
 EXIT_FOUND = 1  # the command's answer is "found something" (a fault, a problem)
 EXIT_BAD_INPUT = 2
 
-#: Results, tables and --json go to stdout; progress and logs to stderr.
-out = Console()
-err = Console(stderr=True)
+#: Results, tables and --json go to stdout; progress and logs to stderr. A line is never
+#: wrapped or cut by the console (``soft_wrap``): off a terminal (cron, pipes) a weld id or a
+#: path stays whole on its line; tables go through :mod:`lfwbatch.cli.output`.
+out = Console(soft_wrap=True, emoji=False)
+err = Console(stderr=True, soft_wrap=True, emoji=False)
 
 
 @dataclass
@@ -47,7 +49,7 @@ def run(app: typer.Typer) -> int:
     """Run the Typer app, turning project errors into messages and exit code 2."""
     usage, abort = _click_errors()
     try:
-        code = app(standalone_mode=False)  # click returns typer.Exit's code in this mode
+        code = app(standalone_mode=False, prog_name="lfwbatch")  # returns typer.Exit's code
     except LfwError as exc:
         if STATE.debug:
             traceback.print_exc()
@@ -88,25 +90,91 @@ MachineOpt = Annotated[
         "--machine",
         help="Machine parameter sheet (TOML); default: the packaged LF60 sheet.",
         dir_okay=False,
+        metavar="SHEET",
     ),
 ]
 ChannelsOpt = Annotated[
     Path | None,
-    typer.Option("--channels", help="Channel map (TOML) for exports with other names or units."),
+    typer.Option(
+        "--channels",
+        help="Channel map (TOML) for exports with other names or units.",
+        metavar="MAP",
+    ),
 ]
 MetaOpt = Annotated[
     list[str] | None,
-    typer.Option("--meta", help="Metadata default KEY=VALUE for exports that carry none."),
+    typer.Option(
+        "--meta",
+        help="Metadata default for exports that carry none (repeatable).",
+        metavar="KEY=VALUE",
+    ),
 ]
 RepairOpt = Annotated[
     bool, typer.Option("--repair", help="Interpolate NaN runs up to --repair-max-gap on read.")
 ]
 RepairGapOpt = Annotated[
-    float, typer.Option("--repair-max-gap", help="Longest NaN run --repair fills \\[s].")
+    float,
+    typer.Option("--repair-max-gap", help="Longest NaN run --repair fills [s].", metavar="SECONDS"),
 ]
 ResampleOpt = Annotated[
     float | None,
-    typer.Option("--resample", help="Resample onto a uniform grid at this rate \\[Hz] on read."),
+    typer.Option(
+        "--resample", help="Resample onto a uniform grid at this rate [Hz] on read.", metavar="HZ"
+    ),
 ]
-JobsOpt = Annotated[int, typer.Option("--jobs", "-j", help="Parallel worker processes.")]
+JobsOpt = Annotated[
+    int, typer.Option("--jobs", "-j", help="Parallel worker processes.", metavar="N")
+]
 JsonOpt = Annotated[bool, typer.Option("--json", help="Print machine-readable JSON on stdout.")]
+BackendOpt = Annotated[
+    str,
+    typer.Option(
+        "--backend",
+        help="Where welds run: loky (processes on this machine), threading, or dask.",
+        metavar="NAME",
+    ),
+]
+SchedulerOpt = Annotated[
+    str | None,
+    typer.Option(
+        "--scheduler",
+        help="dask.distributed scheduler address, for --backend dask.",
+        metavar="ADDRESS",
+    ),
+]
+MeasuredSupplyOpt = Annotated[
+    bool,
+    typer.Option(
+        "--measured-supply",
+        help="Drive the model with the recorded supply_pressure_pa instead of the sheet's.",
+    ),
+]
+WeldsArg = Annotated[
+    list[Path],
+    typer.Argument(
+        help="Weld files (.parquet, .csv) or folders searched for them.",
+        metavar="WELD...",
+        show_default=False,
+    ),
+]
+
+
+def simulate_options(
+    machine: Path | None,
+    channels: Path | None,
+    meta: list[str] | None,
+    repair: bool,
+    repair_max_gap: float,
+    resample: float | None,
+    measured_supply: bool = False,
+) -> Any:
+    """The batch options (``SimulateOptions``) every simulating command builds from its
+    command-line values."""
+    from lfwbatch.io.options import read_options
+    from lfwbatch.pipelines.simulate import SimulateOptions
+
+    return SimulateOptions(
+        machine_path=str(machine) if machine else None,
+        read=read_options(channels, meta, repair, repair_max_gap, resample),
+        measured_supply=measured_supply,
+    )

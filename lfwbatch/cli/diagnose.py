@@ -8,14 +8,10 @@ from pathlib import Path
 from typing import Annotated
 
 import typer
-from rich.markup import escape
-from rich.table import Table
 
 from lfwbatch.cli import common
-from lfwbatch.cli.progress import weld_progress
-from lfwbatch.cli.simulate import BackendOpt, SchedulerOpt, simulate_options
-from lfwbatch.io.recording import find_weld_files
-from lfwbatch.pipelines.diagnose import DiagnoseOptions, diagnose_batch
+from lfwbatch.cli.output import Cell, print_table
+from lfwbatch.cli.progress import stage, weld_progress
 
 STYLE = {"healthy": "green", "fault": "bold red", "failed": "yellow"}
 
@@ -28,10 +24,18 @@ def exit_code(statuses: list[str]) -> int:
 
 
 def command(
-    welds: Annotated[list[Path], typer.Argument(help="Weld files or folders of them.")],
-    limits: Annotated[Path, typer.Option("--limits", "-l", help="Limits database folder.")],
+    welds: common.WeldsArg,
+    limits: Annotated[
+        Path, typer.Option("--limits", "-l", help="Limits database folder.", metavar="DB")
+    ],
     report: Annotated[
-        Path | None, typer.Option("--report", help="Write an HTML fault report here.")
+        Path | None,
+        typer.Option(
+            "--report",
+            help="Write the HTML fault report: this summary page, and one page per weld in "
+            "the folder beside it named after it (REPORT.html → REPORT/).",
+            metavar="REPORT.html",
+        ),
     ] = None,
     jobs: common.JobsOpt = 1,
     machine: common.MachineOpt = None,
@@ -40,22 +44,29 @@ def command(
     repair: common.RepairOpt = False,
     repair_max_gap: common.RepairGapOpt = 0.02,
     resample: common.ResampleOpt = None,
-    backend: BackendOpt = "loky",
-    scheduler: SchedulerOpt = None,
+    backend: common.BackendOpt = "loky",
+    scheduler: common.SchedulerOpt = None,
     json_out: common.JsonOpt = False,
 ) -> None:
-    """Diagnose welds against a limits database: residual trips, persistence, spikes, and
-    isolation to a named fault with the action to take.
+    """Diagnose welds against a limits database.
+
+    Residual trips, persistence and spikes, then isolation to a named fault with the
+    action to take (thesis chapter 6).
 
     Exit code 0 if every weld is healthy, 1 if a fault was found, 2 on bad input (a weld
-    that could not be diagnosed). --json prints one JSON object per weld (JSON Lines).
+    that could not be diagnosed). --json prints one JSON object per weld (JSON Lines);
+    its "signals" give, per signal, the peak |residual| / limit and the time [s] of that
+    closest approach, to trend the margin to the limits over welds.
 
     Example: lfwbatch diagnose weld.parquet --limits limits-db --report weld.html
     """
+    from lfwbatch.io.recording import find_weld_files
+    from lfwbatch.pipelines.diagnose import DiagnoseOptions, diagnose_batch
+
     files = find_weld_files(welds)
     options = DiagnoseOptions(
         limits=str(limits),
-        sim=simulate_options(machine, channels, meta, repair, repair_max_gap, resample),
+        sim=common.simulate_options(machine, channels, meta, repair, repair_max_gap, resample),
         keep_arrays=report is not None,
     )
     with weld_progress(len(files), "diagnose") as advance:
@@ -63,20 +74,22 @@ def command(
     records = [r["record"] for r in results]
     if json_out:
         for rec in records:
-            sys.stdout.write(json.dumps(rec) + "\n")
+            sys.stdout.write(json.dumps(rec, allow_nan=False) + "\n")
     else:
-        table = Table("weld", "status", "fault", "diagnosis", "action", title="diagnose")
-        for rec in records:
-            style = STYLE[rec["status"]]
-            table.add_row(
-                escape(str(rec["weld_id"] or rec["source"])), f"[{style}]{rec['status']}[/]",
-                str(rec["fault_case"] or ""),
-                escape(rec["diagnosis"] or (rec.get("error") or "")), escape(rec["action"]),
-            )  # fmt: skip
-        common.out.print(table)
+        print_table(
+            ("weld", "status", "fault", "diagnosis", "action"),
+            (
+                (str(rec["weld_id"] or rec["source"]), Cell(rec["status"], STYLE[rec["status"]]),
+                 str(rec["fault_case"] or ""), rec["diagnosis"] or (rec.get("error") or ""),
+                 rec["action"])
+                for rec in records
+            ),
+            title="diagnose",
+        )  # fmt: skip
     if report is not None:
         from lfwbatch.report.diagnosis import write_diagnosis_report  # matplotlib, on demand
 
+        stage(f"writing the fault report {report}")
         path = write_diagnosis_report([r["view"] for r in results], report)
-        common.err.print(f"report: {path}")
+        common.err.print(f"report: {path}", highlight=False, markup=False)
     raise typer.Exit(exit_code([r["status"] for r in records]))

@@ -5,54 +5,69 @@ from __future__ import annotations
 import json
 import sys
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, Any
 
 import typer
 from rich.markup import escape
-from rich.table import Table
 
 from lfwbatch.cli import common
+from lfwbatch.cli.help import ManCommand, ManGroup
+from lfwbatch.cli.output import print_table
 from lfwbatch.cli.progress import weld_progress
-from lfwbatch.cli.simulate import BackendOpt, SchedulerOpt, simulate_options
 from lfwbatch.errors import LimitsError
-from lfwbatch.io.recording import find_weld_files
-from lfwbatch.limits import LimitSettings, open_limits, remove_welds
-from lfwbatch.pipelines.limits import BuildResult, build_from_archive
 
 app = typer.Typer(
     help=(
-        "Residual-limit databases: forward/reverse adaptive envelopes per component, from "
-        "fault-free welds.\n\nExample: lfwbatch limits build archive/welds --out limits-db"
+        "Residual-limit databases: forward/reverse adaptive envelopes per component, learnt "
+        "from fault-free welds.\n\nExample: lfwbatch limits build archive/welds --out limits-db"
     ),
     no_args_is_help=True,
+    rich_markup_mode=None,
+    cls=ManGroup,
 )
 
-ArchiveArg = Annotated[list[Path], typer.Argument(help="Weld files or folders of them.")]
+ArchiveArg = common.WeldsArg
+DbArg = Annotated[Path, typer.Argument(help="Limits database folder.", metavar="DB")]
 ComponentOpt = Annotated[
-    str | None, typer.Option("--component", "-c", help="Only welds of this component.")
+    str | None,
+    typer.Option("--component", "-c", help="Only welds of this component.", metavar="NAME"),
 ]
 ExcludeOpt = Annotated[
-    list[str] | None, typer.Option("--exclude", help="Leave this weld id out (repeatable).")
+    list[str] | None,
+    typer.Option("--exclude", help="Leave this weld out (repeatable).", metavar="WELD_ID"),
 ]
 IncludeOpt = Annotated[
     list[str] | None,
-    typer.Option("--include", help="Accept this weld id whatever screening says (repeatable)."),
+    typer.Option(
+        "--include",
+        help="Accept this weld whatever screening says (repeatable).",
+        metavar="WELD_ID",
+    ),
 ]
 HoldOpt = Annotated[
-    float | None, typer.Option("--hold", help="Envelope peak-hold time \\[s] (new databases).")
+    float | None,
+    typer.Option("--hold", help="Envelope peak-hold time [s] (new databases).", metavar="SECONDS"),
 ]
 DecayOpt = Annotated[
-    float | None, typer.Option("--decay", help="Envelope decay time constant \\[s].")
+    float | None,
+    typer.Option("--decay", help="Envelope decay time constant [s].", metavar="SECONDS"),
 ]
-MarginOpt = Annotated[float | None, typer.Option("--margin", help="Limit = margin x envelope.")]
+MarginOpt = Annotated[
+    float | None,
+    typer.Option("--margin", help="Limit = margin × envelope [1].", metavar="FACTOR"),
+]
 MinWeldsOpt = Annotated[
-    int | None, typer.Option("--min-welds", help="Accepted welds a component needs (8).")
+    int | None,
+    typer.Option("--min-welds", help="Accepted welds a component needs (8).", metavar="N"),
 ]
 
 
 def _settings(
     hold: float | None, decay: float | None, margin: float | None, min_welds: int | None
-) -> LimitSettings | None:
+) -> Any:
+    """The ``LimitSettings`` given on the command line (None: the database's or defaults)."""
+    from lfwbatch.limits import LimitSettings
+
     given = {
         k: v
         for k, v in (
@@ -66,7 +81,8 @@ def _settings(
     return LimitSettings(**given) if given else None
 
 
-def _report(result: BuildResult, json_out: bool) -> None:
+def _report(result: Any, json_out: bool) -> None:
+    """Print a ``BuildResult``: a table per component, screened-out welds, unused inputs."""
     records = [
         {
             "component": r.component,
@@ -85,13 +101,15 @@ def _report(result: BuildResult, json_out: bool) -> None:
     if json_out:
         sys.stdout.write(json.dumps({"components": records, "not_used": failed.to_dicts()}) + "\n")
         return
-    table = Table("component", "welds", "added", "already in", "screened out", "excluded")
-    for r in records:
-        table.add_row(
-            r["component"], str(r["welds"]), str(len(r["added"])),
-            str(len(r["already_present"])), str(len(r["screened_out"])), str(len(r["excluded"])),
-        )  # fmt: skip
-    common.out.print(table)
+    print_table(
+        ("component", "welds", "added", "already in", "screened out", "excluded"),
+        (
+            (r["component"], str(r["welds"]), str(len(r["added"])),
+             str(len(r["already_present"])), str(len(r["screened_out"])),
+             str(len(r["excluded"])))
+            for r in records
+        ),
+    )  # fmt: skip
     for r in records:
         for s in r["screened_out"]:
             common.out.print(
@@ -107,13 +125,16 @@ def _report(result: BuildResult, json_out: bool) -> None:
 
 def _build(
     archive: list[Path], db: Path, rebuild: bool, component: str | None,
-    exclude: list[str] | None, include: list[str] | None, settings: LimitSettings | None,
+    exclude: list[str] | None, include: list[str] | None, settings: Any,
     machine: Path | None, channels: Path | None, meta: list[str] | None, repair: bool,
     repair_max_gap: float, resample: float | None, jobs: int, backend: str,
     scheduler: str | None, json_out: bool,
 ) -> None:  # fmt: skip
+    from lfwbatch.io.recording import find_weld_files
+    from lfwbatch.pipelines.limits import build_from_archive
+
     files = find_weld_files(archive)
-    options = simulate_options(machine, channels, meta, repair, repair_max_gap, resample)
+    options = common.simulate_options(machine, channels, meta, repair, repair_max_gap, resample)
     with weld_progress(len(files), "limits") as advance:
         result = build_from_archive(
             files, db, options, settings=settings, component=component,
@@ -123,10 +144,10 @@ def _build(
     _report(result, json_out)
 
 
-@app.command("build")
+@app.command("build", cls=ManCommand)
 def build(
     archive: ArchiveArg,
-    out: Annotated[Path, typer.Option("--out", "-o", help="Limits database folder.")],
+    out: Annotated[Path, typer.Option("--out", "-o", help="Limits database folder.", metavar="DB")],
     component: ComponentOpt = None,
     exclude: ExcludeOpt = None,
     include: IncludeOpt = None,
@@ -141,8 +162,8 @@ def build(
     repair: common.RepairOpt = False,
     repair_max_gap: common.RepairGapOpt = 0.02,
     resample: common.ResampleOpt = None,
-    backend: BackendOpt = "loky",
-    scheduler: SchedulerOpt = None,
+    backend: common.BackendOpt = "loky",
+    scheduler: common.SchedulerOpt = None,
     json_out: common.JsonOpt = False,
 ) -> None:
     """Build or extend a limits database from fault-free welds.
@@ -159,9 +180,9 @@ def build(
     )  # fmt: skip
 
 
-@app.command("rebuild")
+@app.command("rebuild", cls=ManCommand)
 def rebuild(
-    db: Annotated[Path, typer.Argument(help="Limits database folder.")],
+    db: DbArg,
     archive: ArchiveArg,
     component: ComponentOpt = None,
     exclude: ExcludeOpt = None,
@@ -177,12 +198,13 @@ def rebuild(
     repair: common.RepairOpt = False,
     repair_max_gap: common.RepairGapOpt = 0.02,
     resample: common.ResampleOpt = None,
-    backend: BackendOpt = "loky",
-    scheduler: SchedulerOpt = None,
+    backend: common.BackendOpt = "loky",
+    scheduler: common.SchedulerOpt = None,
     json_out: common.JsonOpt = False,
 ) -> None:
-    """Recompute a database from an archive after a model, sheet or settings change
-    (keeps the engineers' exclusions).
+    """Recompute a database from an archive after a model, sheet or settings change.
+
+    Keeps the engineers' exclusions and inclusions.
 
     Example: lfwbatch limits rebuild limits-db archive/welds --machine calibrated.toml
     """
@@ -193,43 +215,55 @@ def rebuild(
     )  # fmt: skip
 
 
-@app.command("show")
+@app.command("show", cls=ManCommand)
 def show(
-    db: Annotated[Path, typer.Argument(help="Limits database folder.")],
+    db: DbArg,
     json_out: common.JsonOpt = False,
 ) -> None:
-    """Print what a limits database holds: components, welds, screened-out welds, settings.
+    """Print what a limits database holds.
+
+    Its components, welds, screened-out welds and settings.
 
     Example: lfwbatch limits show limits-db --json
     """
+    from lfwbatch.limits import open_limits
+
     info = open_limits(db).describe()
     if json_out:
         sys.stdout.write(json.dumps(info) + "\n")
         return
-    table = Table(
-        "component", "welds", "screened out", "hold [s]", "margin", "updated", title=str(db)
-    )
-    for name, c in info["components"].items():
-        table.add_row(
-            name, str(c["welds"]), str(len(c["screened_out"])), str(c["settings"]["hold_s"]),
-            str(c["settings"]["margin"]), c["updated_at"],
-        )  # fmt: skip
-    common.out.print(table)
+    print_table(
+        ("component", "welds", "screened out", "hold [s]", "margin [1]", "updated"),
+        (
+            (name, str(c["welds"]), str(len(c["screened_out"])), str(c["settings"]["hold_s"]),
+             str(c["settings"]["margin"]), c["updated_at"])
+            for name, c in info["components"].items()
+        ),
+        title=str(db),
+    )  # fmt: skip
 
 
-@app.command("remove")
+@app.command("remove", cls=ManCommand)
 def remove(
-    db: Annotated[Path, typer.Argument(help="Limits database folder.")],
-    weld_ids: Annotated[list[str], typer.Argument(help="Weld ids to take out.")],
+    db: DbArg,
+    weld_ids: Annotated[
+        list[str], typer.Argument(help="Weld ids to take out.", metavar="WELD_ID...")
+    ],
     component: Annotated[
         str | None,
-        typer.Option("--component", "-c", help="Their component (default: found in DB)."),
+        typer.Option(
+            "--component", "-c", help="Their component (default: found in DB).", metavar="NAME"
+        ),
     ] = None,
 ) -> None:
-    """Take welds out of a component's limits (a fault screening missed) and recompute.
+    """Take welds out of a component's limits and recompute them.
 
-    Example: lfwbatch limits remove limits-db LF60-1_20261201_0007
+    For a fault that screening missed: the weld's residuals no longer widen the limits.
+
+    Example: lfwbatch limits remove limits-db LF60-1-20261201-48213907
     """
+    from lfwbatch.limits import open_limits, remove_welds
+
     database = open_limits(db)
     if component is None:
         holders = {

@@ -8,50 +8,15 @@ from pathlib import Path
 from typing import Annotated
 
 import typer
-from rich.markup import escape
-from rich.table import Table
 
 from lfwbatch.cli import common
+from lfwbatch.cli.output import print_table
 from lfwbatch.cli.progress import weld_progress
-from lfwbatch.io.options import read_options
-from lfwbatch.io.recording import find_weld_files
-from lfwbatch.pipelines.simulate import SimulateOptions, simulate_batch
-
-BackendOpt = Annotated[
-    str, typer.Option("--backend", help="loky (processes, default), threading, or dask.")
-]
-SchedulerOpt = Annotated[
-    str | None, typer.Option("--scheduler", help="dask.distributed scheduler address.")
-]
-MeasuredSupplyOpt = Annotated[
-    bool,
-    typer.Option(
-        "--measured-supply",
-        help="Drive the model with the recorded supply_pressure_pa instead of the sheet's.",
-    ),
-]
-
-
-def simulate_options(
-    machine: Path | None,
-    channels: Path | None,
-    meta: list[str] | None,
-    repair: bool,
-    repair_max_gap: float,
-    resample: float | None,
-    measured_supply: bool = False,
-) -> SimulateOptions:
-    """The batch options every simulating command builds from its command-line values."""
-    return SimulateOptions(
-        machine_path=str(machine) if machine else None,
-        read=read_options(channels, meta, repair, repair_max_gap, resample),
-        measured_supply=measured_supply,
-    )
 
 
 def command(
-    paths: Annotated[list[Path], typer.Argument(help="Weld files or folders of them.")],
-    out: Annotated[Path, typer.Option("--out", "-o", help="Results folder.")],
+    paths: common.WeldsArg,
+    out: Annotated[Path, typer.Option("--out", "-o", help="Results folder.", metavar="FOLDER")],
     jobs: common.JobsOpt = 1,
     machine: common.MachineOpt = None,
     channels: common.ChannelsOpt = None,
@@ -59,9 +24,9 @@ def command(
     repair: common.RepairOpt = False,
     repair_max_gap: common.RepairGapOpt = 0.02,
     resample: common.ResampleOpt = None,
-    measured_supply: MeasuredSupplyOpt = False,
-    backend: BackendOpt = "loky",
-    scheduler: SchedulerOpt = None,
+    measured_supply: common.MeasuredSupplyOpt = False,
+    backend: common.BackendOpt = "loky",
+    scheduler: common.SchedulerOpt = None,
     json_out: common.JsonOpt = False,
 ) -> None:
     """Simulate the in-plane model beside each weld recording.
@@ -73,8 +38,11 @@ def command(
 
     Example: lfwbatch simulate archive/welds --out results --jobs 2
     """
+    from lfwbatch.io.recording import find_weld_files
+    from lfwbatch.pipelines.simulate import simulate_batch
+
     files = find_weld_files(paths)
-    options = simulate_options(
+    options = common.simulate_options(
         machine, channels, meta, repair, repair_max_gap, resample, measured_supply
     )
     with weld_progress(len(files), "simulate") as advance:
@@ -83,13 +51,15 @@ def command(
         for row in summary.to_dicts():
             sys.stdout.write(json.dumps(row) + "\n")
     else:
-        table = Table("weld", "component", "status", "wall [s]", "reason", title="simulate")
-        for row in summary.iter_rows(named=True):
-            table.add_row(
-                escape(str(row["weld_id"] or row["source"])), escape(str(row["component"] or "")),
-                row["status"], f"{row['wall_s']:.3f}", escape(row["reason"]),
-            )  # fmt: skip
-        common.out.print(table)
+        print_table(
+            ("weld", "component", "status", "wall [s]", "reason"),
+            (
+                (str(r["weld_id"] or r["source"]), str(r["component"] or ""), r["status"],
+                 f"{r['wall_s']:.3f}", r["reason"])
+                for r in summary.iter_rows(named=True)
+            ),
+            title="simulate",
+        )  # fmt: skip
     statuses = set(summary["status"].to_list())
     if "unreadable" in statuses:
         raise typer.Exit(common.EXIT_BAD_INPUT)

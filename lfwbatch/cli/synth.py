@@ -10,34 +10,56 @@ import typer
 from lfwbatch.cli import common
 from lfwbatch.cli.progress import weld_progress
 from lfwbatch.errors import LfwError
-from lfwbatch.machine import load_machine
-from lfwbatch.synth.archive import FORMATS, synthesize
-from lfwbatch.synth.cases import CASES, DEFAULT_MACHINE_ID
+
+#: The welder id when --machine-id is not given (lfwbatch.synth.cases.DEFAULT_MACHINE_ID;
+#: tests/cli/test_help.py checks they agree: the synth modules are too heavy to import
+#: for --help).
+DEFAULT_MACHINE_ID = "LF60-1"
 
 
 def command(
     out_dir: Annotated[
-        Path | None, typer.Argument(help="Archive folder: welds/ and truth/ are written in it.")
+        Path | None,
+        typer.Argument(
+            help="Archive folder: welds/ and truth/ are written in it.", metavar="OUT_DIR"
+        ),
     ] = None,
-    case: Annotated[str | None, typer.Option("--case", help="Case to make (see --list).")] = None,
-    n: Annotated[int, typer.Option("--n", help="Number of welds.")] = 1,
-    seed: Annotated[int, typer.Option("--seed", help="Root seed; same seed, same bytes.")] = 0,
+    case: Annotated[
+        str | None, typer.Option("--case", help="Case to make (see --list).", metavar="CASE")
+    ] = None,
+    n: Annotated[int, typer.Option("--n", help="Number of welds.", metavar="N")] = 1,
+    seed: Annotated[
+        int, typer.Option("--seed", help="Root seed; same seed, same bytes.", metavar="SEED")
+    ] = 0,
     component: Annotated[
         str | None,
-        typer.Option("--component", help="Weld this component only (default: all in blocks)."),
+        typer.Option(
+            "--component",
+            help="Weld this component only (default: all, in blocks).",
+            metavar="NAME",
+        ),
     ] = None,
     machine_id: Annotated[
-        str, typer.Option("--machine-id", help="Welder id: fixes its parameter spread.")
+        str,
+        typer.Option("--machine-id", help="Welder id: fixes its parameter spread.", metavar="ID"),
     ] = DEFAULT_MACHINE_ID,
     magnitude: Annotated[
-        float, typer.Option("--magnitude", help="Multiplier of the fault or effect magnitude.")
+        float,
+        typer.Option(
+            "--magnitude", help="Multiplier of the fault or effect magnitude [1].", metavar="X"
+        ),
     ] = 1.0,
     onset: Annotated[
         float | None,
-        typer.Option("--onset", help="Fault onset [s from weld start] (default: its phase)."),
+        typer.Option(
+            "--onset",
+            help="Fault onset time [s] after the weld's start (default: in the fault's phase).",
+            metavar="SECONDS",
+        ),
     ] = None,
     fmt: Annotated[
-        str, typer.Option("--format", help="parquet or csv (with sidecars).")
+        str,
+        typer.Option("--format", help="parquet, or csv with JSON sidecars.", metavar="FORMAT"),
     ] = "parquet",
     machine: common.MachineOpt = None,
     jobs: common.JobsOpt = 1,
@@ -45,15 +67,20 @@ def command(
 ) -> None:
     """Write synthetic LF60 welds made by a plant richer than the model.
 
-    Welds go to OUT_DIR/welds/ (contract files, neutral names), what was put into each to
-    OUT_DIR/truth/ (JSON). Same seed, same bytes, for any --jobs.
+    Welds go to OUT_DIR/welds/ (contract files, neutral names, metadata generator "lfwbatch
+    synth"), what was put into each to OUT_DIR/truth/ (JSON). Same seed, same bytes, for
+    any --jobs.
 
     Example: lfwbatch synth archive --case fc3 --n 4 --seed 1
     """
+    from lfwbatch.machine import load_machine
+    from lfwbatch.synth.archive import FORMATS, synthesize
+    from lfwbatch.synth.cases import CASES
+
     if list_cases:
         width = max(len(name) for name in CASES)
         for name, summary in CASES.items():
-            common.out.print(f"{name:<{width}}  {summary}", highlight=False, soft_wrap=True)
+            common.out.print(f"{name:<{width}}  {summary}", highlight=False, markup=False)
         return
     if out_dir is None or case is None:
         raise LfwError("give OUT_DIR and --case CASE (lfwbatch synth --list shows the cases)")
@@ -70,5 +97,5 @@ def command(
         f"wrote {len(report.welds)} weld(s) to {report.out_dir / 'welds'} and their truth to "
         f"{report.case_truth.parent}",
         highlight=False,
-        soft_wrap=True,
+        markup=False,
     )

@@ -40,7 +40,9 @@ class SignalDetection:
     ``spike_episodes`` arrays of (start_s, end_s) rows [s]. ``first_trip_s`` [s] is the
     start of the first trip run that became a fault (level or spike), ``first_trip_phase``
     its phase; ``peak_ratio`` the largest |r| / limit, ``spike_peak_ratio`` the same for
-    the spike detector.
+    the spike detector, and ``peak_time_s`` / ``spike_peak_time_s`` [s] when each was
+    reached: the closest approach to the limit when the ratio stays below 1 (None for an
+    empty weld).
     """
 
     signal: str
@@ -58,6 +60,8 @@ class SignalDetection:
     first_trip_phase: str | None
     peak_ratio: float
     spike_peak_ratio: float
+    peak_time_s: float | None = None
+    spike_peak_time_s: float | None = None
 
     @property
     def level_fault(self) -> bool:
@@ -73,6 +77,12 @@ class SignalDetection:
     def tripped(self) -> bool:
         """Either detector found a fault on this signal."""
         return self.level_fault or self.spike_detected
+
+    def longest_trip_s(self, sample_rate_hz: float, kind: str = "level") -> float:
+        """The longest run [s] of the ``level`` (or ``spike``) detector above its limit, at
+        ``sample_rate_hz`` [Hz] (a run of n samples lasts n / rate)."""
+        starts, ends = runs(self.trip if kind == "level" else self.spike_trip)
+        return float(np.max(ends - starts)) / sample_rate_hz if starts.size else 0.0
 
 
 def required_samples(persistence_s: float, sample_rate_hz: float) -> int:
@@ -146,9 +156,12 @@ def detect_signal(
         x = values[kind]
         trip = x > limit
         fault, starts, ends = persist(trip, required_samples(persistence, fs))
-        ratio = float(np.max(x / np.maximum(limit, _TINY))) if x.size else 0.0
+        ratios = x / np.maximum(limit, _TINY)
+        peak = int(np.argmax(ratios)) if x.size else None
+        ratio = float(ratios[peak]) if peak is not None else 0.0
+        peak_s = None if peak is None else float(t[peak])
         episodes = episodes_of(starts, ends, t, settings.episode_gap_s)
-        out[kind] = (limit, trip, fault, starts, episodes, ratio)
+        out[kind] = (limit, trip, fault, starts, episodes, ratio, peak_s)
     first = [t[v[3][0]] for v in out.values() if v[3].size]
     first_s = float(min(first)) if first else None
     return SignalDetection(
@@ -167,6 +180,8 @@ def detect_signal(
         first_trip_phase=None if first_s is None else limits.grid.phase_at(first_s, phases),
         peak_ratio=out["level"][5],
         spike_peak_ratio=out["spike"][5],
+        peak_time_s=out["level"][6],
+        spike_peak_time_s=out["spike"][6],
     )
 
 

@@ -55,7 +55,9 @@ class Diagnosis:
     their first trip, ``first_trip_s`` [s] their first trip times; ``spike`` whether the
     spike detector fired; ``candidates`` every signature's score, best first;
     ``signals`` the per-signal detections (arrays for plotting on ``time_s``);
-    ``unmonitored`` signals with a residual but no limits, or limits but no residual.
+    ``unmonitored`` signals with a residual but no limits, or limits but no residual;
+    ``leading`` the tripped signals that are leading signals of the diagnosed fault's
+    signature (the others tripped as it spread); ``settings`` those detection ran with.
     """
 
     component: str
@@ -71,6 +73,8 @@ class Diagnosis:
     signals: Mapping[str, SignalDetection]
     unmonitored: tuple[str, ...]
     time_s: np.ndarray
+    leading: tuple[str, ...] = ()
+    settings: LimitSettings | None = None
 
     def to_record(self, weld_id: str | None = None) -> dict[str, Any]:
         """The JSON object of ``lfwbatch diagnose --json`` (JSON-able types only)."""
@@ -88,6 +92,8 @@ class Diagnosis:
             candidates=[
                 {"fault_case": c.fault_case, "score": round(c.score, 4)} for c in self.candidates
             ],
+            leading=list(self.leading),
+            signals={s: signal_record(d) for s, d in sorted(self.signals.items())},
         )
         return record
 
@@ -107,6 +113,26 @@ class Diagnosis:
             }
             for s, d in sorted(self.signals.items())
         ]
+
+
+def signal_record(d: SignalDetection) -> dict[str, Any]:
+    """One signal's margin to its limits, for ``--json`` (trended over welds).
+
+    ``peak_ratio`` is the largest |residual| / limit (above 1: the limit was crossed) and
+    ``peak_time_s`` [s] when it was reached, the closest approach when it stays below 1;
+    ``spike_peak_ratio`` and ``spike_peak_time_s`` the same for the spike detector.
+    """
+
+    def finite(x: float | None) -> float | None:
+        return None if x is None or not np.isfinite(x) else round(float(x), 6)
+
+    return {
+        "tripped": d.tripped,
+        "peak_ratio": finite(d.peak_ratio),
+        "peak_time_s": finite(d.peak_time_s),
+        "spike_peak_ratio": finite(d.spike_peak_ratio),
+        "spike_peak_time_s": finite(d.spike_peak_time_s),
+    }
 
 
 @lru_cache(maxsize=1)
@@ -142,6 +168,7 @@ def diagnose_residuals(
     first = {d.signal: float(d.first_trip_s) for d in faulted if d.first_trip_s is not None}
     spike = any(d.spike_detected for d in detections.values())
     iso = isolate(detections, time_s, phases, table, settings.min_score)
+    leading: tuple[str, ...] = ()
     if not faulted:
         text = f"Healthy: all {len(detections)} monitored signals stayed within their limits."
         status, case, action = "healthy", None, "None: carry on welding."
@@ -152,13 +179,14 @@ def diagnose_residuals(
         if iso.chosen is not None:
             sig = iso.chosen
             case, action = sig.id, sig.action
+            leading = tuple(s for s in tripped if s in sig.leading)
             text = f"{sig.diagnosis}: {sig.name.lower()}, likely because {sig.cause}. First out of limits: {where}."
         else:
             best = iso.candidates[0]
             name = table.get(best.fault_case).name.lower()
             case, action = None, table.unknown_action
             text = (
-                f"{table.unknown_diagnosis}: {', '.join(label(s) for s in tripped)} out of limits, "
+                f"{table.unknown_diagnosis}: {_signals_words(tripped)} out of limits, "
                 f"first the {where}; the closest known fault, {best.fault_case} ({name}), "
                 f"scores only {best.score:.2f}."
             )
@@ -176,7 +204,18 @@ def diagnose_residuals(
         signals=detections,
         unmonitored=unmonitored,
         time_s=np.asarray(time_s, dtype=np.float64),
+        leading=leading,
+        settings=settings,
     )
+
+
+def _signals_words(signals: tuple[str, ...]) -> str:
+    """Up to three signals by name (``A, B and C``), more as a count (``12 signals``): the
+    unknown pattern's headline stays a sentence; the trip table lists every signal."""
+    if len(signals) > 3:
+        return f"{len(signals)} signals"
+    names = [label(s) for s in signals]
+    return names[0] if len(names) == 1 else f"{', '.join(names[:-1])} and {names[-1]}"
 
 
 def _phase_words(phase: str | None) -> str:

@@ -101,9 +101,11 @@ def summarize(table: pl.DataFrame, phase: str = OSCILLATION) -> dict:
     """The ``--json`` summary of a validation table in ``phase``.
 
     ``{"welds": N, "signals": {NAME: {"nrmse_mean", "nrmse_max", "nrmse_std_mean",
-    "ar_out_of_limits", "pd_out_of_limits", "thesis_nrmse"}}}``: NRMSE as fractions,
+    "ar_out_of_limits", "pd_out_of_limits", "thesis_nrmse", ...}}}``: NRMSE as fractions,
     out-of-limit figures as shares of welds, ``thesis_nrmse`` the thesis's mean NRMSE for
-    the real LF60 (Table 6) or None where the thesis has none.
+    the real LF60 (Table 6) or None where the thesis has none, and the verdicts of
+    :func:`signal_verdict` (``nrmse_within_thesis``, ``ar_within_thesis``,
+    ``pd_within_thesis``, ``fit_for_limits``).
     """
     stats = per_signal(table, phase)
     welds = phase_rows(table, phase)["weld_id"].n_unique()
@@ -117,6 +119,7 @@ def summarize(table: pl.DataFrame, phase: str = OSCILLATION) -> dict:
             "ar_out_of_limits": _num(r["ar_out_of_limits"]),
             "pd_out_of_limits": _num(r["pd_out_of_limits"]),
             "thesis_nrmse": thesis.nrmse_mean if thesis else None,
+            **signal_verdict(r["signal"], r),
         }
     return {"welds": int(welds), "signals": signals}
 
@@ -126,3 +129,80 @@ def _num(value) -> float | None:
         return None
     value = float(value)
     return value if math.isfinite(value) else None
+
+
+def within_bands(amplitude_ratio: float | None, phase_difference_deg: float | None) -> dict:
+    """The thesis's bands (5.2.3.2) for one weld × signal: ``ar_within`` (|AR − 1| ≤ 10 %),
+    ``pd_within`` (|PD| ≤ 36°) and ``passed`` (both); None where the measure is undefined
+    (outside the oscillating phases, or a signal the model holds constant)."""
+    ar, pd = _num(amplitude_ratio), _num(phase_difference_deg)
+    ar_ok = None if ar is None else abs(ar - 1.0) <= AR_LIMIT
+    pd_ok = None if pd is None else abs(pd) <= PD_LIMIT_DEG
+    known = [v for v in (ar_ok, pd_ok) if v is not None]
+    return {"ar_within": ar_ok, "pd_within": pd_ok, "passed": all(known) if known else None}
+
+
+def weld_rows(table: pl.DataFrame) -> list[dict]:
+    """One JSON-able row per weld × signal × phase: the measures, the thesis's figure for
+    the signal and the verdicts against the thesis's bands.
+
+    Keys: ``weld_id``, ``component``, ``signal``, ``phase``, ``nrmse``, ``nrmse_std``,
+    ``amplitude_ratio``, ``phase_difference_deg`` (NaN as None), ``thesis_nrmse`` (the mean
+    NRMSE the thesis reports for the signal on the real LF60, Table 6; None where it has
+    none), ``nrmse_within_thesis`` (``nrmse`` ≤ ``thesis_nrmse``), and ``ar_within``,
+    ``pd_within``, ``passed`` from :func:`within_bands`.
+    """
+    check_table(table)
+    out = []
+    for r in table.iter_rows(named=True):
+        thesis = THESIS_TABLE6.get(r["signal"])
+        nrmse = _num(r["nrmse"])
+        limit = thesis.nrmse_mean if thesis else None
+        out.append(
+            {
+                "weld_id": r["weld_id"],
+                "component": r.get("component"),
+                "signal": r["signal"],
+                "phase": r["phase"],
+                "nrmse": nrmse,
+                "nrmse_std": _num(r["nrmse_std"]),
+                "amplitude_ratio": _num(r["amplitude_ratio"]),
+                "phase_difference_deg": _num(r["phase_difference_deg"]),
+                "thesis_nrmse": limit,
+                "nrmse_within_thesis": None if nrmse is None or limit is None else nrmse <= limit,
+                **within_bands(r["amplitude_ratio"], r["phase_difference_deg"]),
+            }
+        )
+    return out
+
+
+def signal_verdict(signal: str, stats: dict) -> dict:
+    """How one signal of an archive compares with the thesis's real-LF60 figures (Table 6).
+
+    ``stats`` is a :func:`per_signal` row (or a :func:`summarize` entry). Returns
+    ``nrmse_within_thesis`` (mean NRMSE ≤ the thesis's mean), ``ar_within_thesis`` and
+    ``pd_within_thesis`` (share of welds outside the AR / PD band ≤ the thesis's share),
+    and ``fit_for_limits``: all three hold, i.e. the model follows this signal at least as
+    well as the thesis's model followed the real LF60, whose residual limits detected the
+    thesis's fault cases. Each is None where the thesis or the archive has no figure.
+
+    This is an engineering reading of thesis 5.3 ("suitable for fault detection"): the
+    thesis gives no pass mark, so its own figures are the mark.
+    """
+    thesis = THESIS_TABLE6.get(signal)
+    if thesis is None:
+        none = {"nrmse_within_thesis": None, "ar_within_thesis": None, "pd_within_thesis": None}
+        return {**none, "fit_for_limits": None}
+
+    def at_most(ours: float | None, theirs: float | None) -> bool | None:
+        ours = _num(ours)
+        return None if ours is None or theirs is None else ours <= theirs + 1e-12
+
+    verdict = {
+        "nrmse_within_thesis": at_most(stats.get("nrmse_mean"), thesis.nrmse_mean),
+        "ar_within_thesis": at_most(stats.get("ar_out_of_limits"), thesis.ar_out_of_limits),
+        "pd_within_thesis": at_most(stats.get("pd_out_of_limits"), thesis.pd_out_of_limits),
+    }
+    known = [v for v in verdict.values() if v is not None]
+    fit = None if verdict["nrmse_within_thesis"] is None else all(known)
+    return {**verdict, "fit_for_limits": fit}

@@ -34,6 +34,7 @@ from lfwbatch.sim.run import simulate_weld
 FAILED_FIELDS = {
     "status": "failed", "fault_detected": False, "fault_case": None, "diagnosis": "",
     "action": "", "tripped": [], "first_trip_s": {}, "spike": False, "candidates": [],
+    "leading": [], "signals": {},
 }  # fmt: skip
 
 

@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 import polars as pl
 
-from lfwbatch.channels import MODEL_OUTPUTS, OSCILLATION, PHASES
+from lfwbatch.channels import MODEL_OUTPUTS, OSCILLATION, PHASES, SYNTH_GENERATOR
 from lfwbatch.io.phases import detect_phases
 from lfwbatch.io.store import write_json, write_parquet
 from lfwbatch.io.weld import Weld
@@ -72,14 +72,19 @@ def weld_rows(weld: Weld, model: dict[str, np.ndarray]) -> list[dict[str, Any]]:
 
 
 def validate_file(path: str, out_dir: str, options: SimulateOptions) -> dict[str, Any]:
-    """Simulate one weld and compute its rows; never raises the project's errors."""
+    """Simulate one weld and compute its rows; never raises the project's errors.
+
+    ``synthetic`` says whether the weld came from ``lfwbatch synth`` (metadata generator).
+    """
     rows: list[dict[str, Any]] = []
+    synthetic = False
     with weld_row(path) as row:
         weld = read_for(path, options)
+        synthetic = weld.metadata.get("generator") == SYNTH_GENERATOR
         model = simulate_loaded(weld, out_dir, options, row)
         if model is not None:
             rows = weld_rows(weld, model)
-    return {"row": row, "rows": rows}
+    return {"row": row, "rows": rows, "synthetic": synthetic}
 
 
 def examples(
@@ -116,15 +121,22 @@ def validate_archive(
     scheduler: str | None = None,
     report: bool = True,
     on_row: Callable[[dict[str, Any]], None] | None = None,
+    on_stage: Callable[[str], None] | None = None,
 ) -> ValidationResult:
-    """Validate every weld file; writes the tables, the summary and the HTML report."""
+    """Validate every weld file; writes the tables, the summary and the HTML report.
+
+    ``on_row`` is called with each weld's simulation row as the weld finishes, ``on_stage``
+    with a sentence when a slow stage after the welds starts (the report). The summary's
+    ``synthetic_welds`` counts the welds made by ``lfwbatch synth``.
+    """
     out = Path(out_dir)
     files = [str(p) for p in paths]
     machine_for(options.machine_path)  # a broken sheet is one error, not one per weld
-    sim_rows, rows = [], []
+    sim_rows, rows, synthetic = [], [], 0
     for item in run_tasks(files, validate_file, (str(out), options), jobs, backend, scheduler):
         sim_rows.append(item["row"])
         rows.extend(item["rows"])
+        synthetic += bool(item["rows"]) and item["synthetic"]
         if on_row is not None:
             on_row(item["row"])
     simulation = pl.DataFrame(sim_rows, schema=SUMMARY_SCHEMA).sort("source")
@@ -132,14 +144,18 @@ def validate_archive(
     write_parquet(simulation, out / SUMMARY_FILE)
     write_parquet(table, out / VALIDATION_FILE)
     summary = summarize(table) if table.height else {"welds": 0, "signals": {}}
+    summary["synthetic_welds"] = int(synthetic)
     write_json(summary, out / SUMMARY_JSON)
     path = None
     if report and table.height:
+        if on_stage is not None:
+            on_stage(f"writing the validation report {out / REPORT_FILE}")
         machine = options.machine_path or "packaged LF60 sheet"
         path = write_validation_report(
             table,
             examples(table, simulation, options),
             out / REPORT_FILE,
             machine_note=f"machine sheet: {machine}",
+            synthetic_welds=int(synthetic),
         )
     return ValidationResult(table, simulation, summary, path)

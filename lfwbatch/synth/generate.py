@@ -16,7 +16,7 @@ from typing import Any
 
 import numpy as np
 
-from lfwbatch.channels import CONTRACT_VERSION, REQUIRED_CHANNELS
+from lfwbatch.channels import CONTRACT_VERSION, REQUIRED_CHANNELS, SYNTH_GENERATOR
 from lfwbatch.errors import SimulationError
 from lfwbatch.io.weld import Weld
 from lfwbatch.machine import Machine
@@ -172,6 +172,7 @@ def metadata(spec: WeldSpec, machine: Machine, plan: V.WeldPlan) -> dict[str, An
         "forge_force_n": float(sp.forge_force_n),
         "weld_kind": component.weld_kind,
         "sample_rate_hz": float(machine.sensors.record_rate),
+        "generator": SYNTH_GENERATOR,
     }
     if spec.blisk_serial is not None:
         md["blisk_serial"] = spec.blisk_serial

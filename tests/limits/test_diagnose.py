@@ -6,6 +6,7 @@ import json
 import time
 
 import numpy as np
+import pytest
 
 from lfwbatch.limits import diagnose_residuals
 
@@ -13,7 +14,7 @@ from . import synthetic as sy
 
 JSON_FIELDS = [
     "weld_id", "component", "status", "fault_detected", "fault_case", "diagnosis", "action",
-    "tripped", "first_trip_s", "spike", "candidates",
+    "tripped", "first_trip_s", "spike", "candidates", "leading", "signals",
 ]  # fmt: skip
 
 
@@ -32,6 +33,17 @@ def test_healthy_record(limits):
     d = diagnose_residuals(w.residuals, w.time_s, w.phases, limits)
     record = d.to_record(w.weld_id)
     assert list(record) == JSON_FIELDS
+    signals = record.pop("signals")
+    # margin to the limit per signal: the largest |r| / limit and when it happened,
+    # recomputed here from the residual and the limit the detector returned
+    assert set(signals) == set(d.signals)
+    for name, rec in signals.items():
+        det = d.signals[name]
+        ratio = np.abs(w.residuals[name]) / det.limit
+        k = int(np.argmax(ratio))
+        assert rec["peak_ratio"] == pytest.approx(ratio[k], rel=1e-5) and rec["peak_ratio"] < 1
+        assert rec["peak_time_s"] == pytest.approx(w.time_s[k], abs=1e-6)
+        assert rec["tripped"] is False and 0 <= rec["spike_peak_ratio"] < 1
     assert record == {
         "weld_id": "W0300",
         "component": "blisk-a",
@@ -44,6 +56,7 @@ def test_healthy_record(limits):
         "first_trip_s": {},
         "spike": False,
         "candidates": [],
+        "leading": [],
     }
 
 
@@ -64,6 +77,12 @@ def test_fault_record_and_four_panel_arrays(limits):
     assert record["action"].startswith("Stop welding and call the mechanical engineer")
     assert record["tripped"][0] == "force_n"
     assert set(record["first_trip_s"]) == set(record["tripped"])
+    # fc2's signature leads with force and the actuator pressures: the others followed
+    assert "force_n" in record["leading"] and set(record["leading"]) <= set(record["tripped"])
+    assert set(record["leading"]) <= {"force_n", "actuator_p1_pa", "actuator_p2_pa"}
+    assert (
+        record["signals"]["force_n"]["tripped"] and record["signals"]["force_n"]["peak_ratio"] > 1
+    )
     onset = phases["forging"][0] + 0.3
     assert 0 <= record["first_trip_s"]["force_n"] - onset < 0.05  # within 50 ms of the onset
     assert [c["fault_case"] for c in record["candidates"]][0] == "fc2"
@@ -102,3 +121,12 @@ def test_diagnosis_is_fast_with_warm_caches(limits):
     start = time.perf_counter()
     diagnose_residuals(w.residuals, w.time_s, w.phases, limits)
     assert time.perf_counter() - start < 1.0  # issue target: under 1 s in-process
+
+
+def test_an_unknown_pattern_of_many_signals_reads_as_a_sentence():
+    from lfwbatch.limits.diagnose import _signals_words
+
+    many = ("force_n", "position_m", "actuator_p1_pa", "actuator_p2_pa", "servo_drive")
+    assert _signals_words(many) == "5 signals"
+    assert _signals_words(many[:3]) == "in-plane force, in-plane position and actuator C1 pressure"
+    assert _signals_words(many[:1]) == "in-plane force"

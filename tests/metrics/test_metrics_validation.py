@@ -147,6 +147,10 @@ def test_summary_has_the_json_shape_and_the_thesis_figures():
         "ar_out_of_limits",
         "pd_out_of_limits",
         "thesis_nrmse",
+        "nrmse_within_thesis",
+        "ar_within_thesis",
+        "pd_within_thesis",
+        "fit_for_limits",
     }
     assert pos["nrmse_mean"] == pytest.approx(0.05, abs=1e-15)
     assert pos["nrmse_max"] == pytest.approx(0.08, abs=1e-15)
@@ -159,6 +163,11 @@ def test_summary_has_the_json_shape_and_the_thesis_figures():
     assert stroke["ar_out_of_limits"] == 0.0  # 1 finite AR, inside
     assert stroke["pd_out_of_limits"] == pytest.approx(0.5, abs=1e-15)  # 50° of 2 finite PDs
     assert stroke["thesis_nrmse"] is None
+    # against the thesis's real-LF60 row for position (7 %, 0 % AR out, 0 % PD out): the
+    # NRMSE is within it, the AR and PD shares are not, so the signal is not fit for limits
+    assert (pos["nrmse_within_thesis"], pos["ar_within_thesis"]) == (True, False)
+    assert (pos["pd_within_thesis"], pos["fit_for_limits"]) == (False, False)
+    assert stroke["fit_for_limits"] is None and stroke["nrmse_within_thesis"] is None
     json.dumps(summary, allow_nan=False)
     assert worst_welds(frame) == {"position_m": "D", "stroke_m": "A"}
 
@@ -204,3 +213,27 @@ def test_thesis_table6_holds_the_issue_s_figures():
         "servo_drive": 0.21,
     }
     assert {k: v.nrmse_mean for k, v in THESIS_TABLE6.items()} == expected
+
+
+def test_weld_rows_judge_each_weld_against_the_thesis_bands():
+    from lfwbatch.metrics.summary import weld_rows
+
+    frame = table(
+        [
+            row("A", "position_m", 0.05, 1.09, 35.0),  # inside both bands, NRMSE under 7 %
+            row("B", "position_m", 0.08, 1.11, 0.0),  # AR 11 % off: out; NRMSE over 7 %
+            row("C", "position_m", 0.01, 0.95, -37.0),  # PD beyond -36°: out
+            row("A", "stroke_m", 0.10, float("nan"), float("nan")),  # no thesis figure, no AR
+        ]
+    )
+    rows = {(r["weld_id"], r["signal"]): r for r in weld_rows(frame)}
+    a, b, c = (rows[(w, "position_m")] for w in "ABC")
+    assert (a["ar_within"], a["pd_within"], a["passed"], a["nrmse_within_thesis"]) == (
+        True, True, True, True,
+    )  # fmt: skip
+    assert (b["ar_within"], b["passed"], b["nrmse_within_thesis"]) == (False, False, False)
+    assert (c["ar_within"], c["pd_within"], c["passed"]) == (True, False, False)
+    assert a["thesis_nrmse"] == 0.07 and a["component"] == "c"
+    s = rows[("A", "stroke_m")]
+    assert s["amplitude_ratio"] is None and s["passed"] is None and s["thesis_nrmse"] is None
+    json.dumps(list(rows.values()), allow_nan=False)
