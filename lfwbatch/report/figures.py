@@ -10,6 +10,7 @@ from __future__ import annotations
 import base64
 import io
 import math
+import textwrap
 from dataclasses import dataclass
 
 import numpy as np
@@ -41,11 +42,10 @@ class Plot:
     caption: str = ""
 
 
-def mpl_text(text: object, limit: int = 60) -> str:
-    """``text`` made safe for a matplotlib label: ``$`` escaped, shortened to ``limit``."""
-    s = str(text)
-    if len(s) > limit:
-        s = s[: limit - 1] + "…"
+def mpl_text(text: object, width: int = 60) -> str:
+    """``text`` made safe for a matplotlib label: ``$`` escaped, and wrapped onto lines of
+    at most ``width`` characters at spaces (never cut: a weld id or a unit stays whole)."""
+    s = "\n".join(textwrap.wrap(str(text), width, break_long_words=False) or [""])
     return s.replace("$", r"\$")
 
 
@@ -123,8 +123,13 @@ def overlay(
     ax.plot(t, a * scale, color=RECORDING, linewidth=0.9, label="recording")
     ax.plot(t, m * scale, color=MODEL, linewidth=0.9, linestyle="--", label="model")
     ax.set_xlabel("time [s]", fontsize=9)
-    ax.set_ylabel(mpl_text(axis_label(channel), 45), fontsize=9)
-    ax.legend(loc="upper right", fontsize=8, framealpha=0.85)
+    ax.set_ylabel(mpl_text(axis_label(channel), 24), fontsize=9)
+    legend_outside(ax)
+
+
+def legend_outside(ax: Axes, fontsize: float = 8) -> None:
+    """The axes' legend to the right of its plot area, never over the data."""
+    ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=fontsize, frameon=False)
 
 
 def band(ax: Axes, low: float, high: float, label: str) -> None:

@@ -1,11 +1,17 @@
 """The HTML validation report (issue 5 item 4): thesis Table 6 and figures 25–27 and 40
 for a whole archive, in one self-contained file.
 
-Content: the summary table per signal with the thesis's figures for the real LF60 beside
-ours; per signal the NRMSE of every weld as bars (figure 25 style), AR and PD of every weld
-with the ±10 % and ±36° limit bands (figure 40 style), and for the signal's worst weld the
-recording and the model over the whole weld and zoomed into one second of oscillation
-(figures 26–27).
+Content: first the verdict: per signal whether the archive is within the thesis's figures
+for the real LF60 (:func:`lfwbatch.metrics.summary.signal_verdict`) and, in one sentence,
+on which signals the model is fit to learn residual limits; when the archive comes from
+``lfwbatch synth`` the verdict says first that its figures are the model checked against
+a plant built from the model's own subsystems, not comparable with the thesis's. Then the
+summary table per signal with the thesis's figures beside ours; per signal the NRMSE of
+every weld as bars on a log scale (figure 25 style; a 0.2 % bar stays visible beside the
+thesis's 7 %), AR and PD of every weld with the ±10 % and ±36° limit bands (figure 40
+style), and for the signal's worst weld the recording and the model over the whole weld
+and zoomed into one second of oscillation (figures 26–27). Weld ids are never shortened
+on the axes, and legends stand beside the plot area, never over the data.
 """
 
 from __future__ import annotations
@@ -18,7 +24,14 @@ import polars as pl
 
 from lfwbatch.channels import OSCILLATION
 from lfwbatch.errors import LfwError
-from lfwbatch.metrics.summary import AR_LIMIT, PD_LIMIT_DEG, per_signal, phase_rows, signal_order
+from lfwbatch.metrics.summary import (
+    AR_LIMIT,
+    PD_LIMIT_DEG,
+    per_signal,
+    phase_rows,
+    signal_order,
+    signal_verdict,
+)
 from lfwbatch.metrics.thesis import THESIS_LABEL, THESIS_SOURCE, THESIS_TABLE6
 from lfwbatch.report import figures as fg
 from lfwbatch.report.render import write_html
@@ -71,13 +84,14 @@ def write_validation_report(
     title: str = "lfwbatch model validation",
     machine_note: str = "",
     phase: str = OSCILLATION,
+    synthetic_welds: int = 0,
 ) -> Path:
     """Write the validation report of ``table`` (rows of :func:`lfwbatch.metrics.validation_rows`)
-    to ``path`` atomically; ``examples`` are the worst welds' signals to plot. Returns the path.
+    to ``path`` atomically; ``examples`` are the worst welds' signals to plot;
+    ``synthetic_welds`` how many welds came from ``lfwbatch synth``. Returns the path.
     """
-    return write_html(
-        "validation.html", path, **validation_context(table, examples, title, machine_note, phase)
-    )
+    context = validation_context(table, examples, title, machine_note, phase, synthetic_welds)
+    return write_html("validation.html", path, **context)
 
 
 def validation_context(
@@ -86,6 +100,7 @@ def validation_context(
     title: str,
     machine_note: str,
     phase: str,
+    synthetic_welds: int = 0,
 ) -> dict:
     """The template context of the validation report (plots rendered)."""
     rows = phase_rows(table, phase)
@@ -102,7 +117,13 @@ def validation_context(
         signal = s["signal"]
         thesis = THESIS_TABLE6.get(signal)
         summary.append(
-            {**s, "label": signal_label(signal), "thesis": thesis, "worse": _worse(s, thesis)}
+            {
+                **s,
+                "label": signal_label(signal),
+                "thesis": thesis,
+                "worse": _worse(s, thesis),
+                "verdict": signal_verdict(signal, s),
+            }
         )
         sig_rows = _aligned(rows.filter(pl.col("signal") == signal), weld_order)
         plots = [_nrmse_plot(signal, sig_rows, s, thesis), _ar_pd_plot(signal, sig_rows)]
@@ -111,6 +132,8 @@ def validation_context(
         sections.append({"signal": signal, "label": signal_label(signal), "plots": plots})
     return {
         "title": title,
+        "verdict": limits_sentence(summary),
+        "synthetic_welds": synthetic_welds,
         "machine_note": machine_note,
         "phase": phase,
         "n_welds": len(weld_order),
@@ -124,6 +147,29 @@ def validation_context(
         "thesis_label": THESIS_LABEL,
         "thesis_source": THESIS_SOURCE,
     }
+
+
+def limits_sentence(summary: list[dict]) -> str:
+    """The verdict in one sentence: on which signals the model is fit to learn residual
+    limits (``verdict["fit_for_limits"]`` of each summary row)."""
+    judged = [s for s in summary if s["verdict"]["fit_for_limits"] is not None]
+    fit = [s for s in judged if s["verdict"]["fit_for_limits"]]
+    unfit = [s["label"] for s in judged if not s["verdict"]["fit_for_limits"]]
+    if not judged:
+        return "No signal of this archive has a thesis figure to judge the model by."
+    head = (
+        f"The model is fit to learn residual limits on {len(fit)} of the {len(judged)} "
+        "signals the thesis gives figures for: on those it follows the recordings at least "
+        "as well as the thesis's model followed the real LF60 (mean NRMSE, and shares of "
+        "welds outside the AR and PD bands)"
+    )
+    if not unfit:
+        return head + "."
+    return head + f"; not on {_and(unfit)}, where limits would be wider and detect less."
+
+
+def _and(names: list[str]) -> str:
+    return names[0] if len(names) == 1 else f"{', '.join(names[:-1])} and {names[-1]}"
 
 
 def _checked(e: SignalExample) -> SignalExample:
@@ -171,7 +217,7 @@ def _weld_axis(ax, weld_ids: list[str]) -> np.ndarray:
     x = np.arange(1, len(weld_ids) + 1)
     if len(weld_ids) <= _NAMED_TICKS:
         ax.set_xticks(
-            x, [fg.mpl_text(w, 18) for w in weld_ids], rotation=60, ha="right", fontsize=7
+            x, [fg.mpl_text(w, 200) for w in weld_ids], rotation=60, ha="right", fontsize=7
         )
         ax.set_xlabel("weld", fontsize=9)
     else:
@@ -181,25 +227,30 @@ def _weld_axis(ax, weld_ids: list[str]) -> np.ndarray:
 
 
 def _nrmse_plot(signal: str, sig_rows: pl.DataFrame, s: dict, thesis) -> fg.Plot:
-    fig, axes = fg.new_figure(11.0, 3.3)
+    """NRMSE per weld as bars on a log scale [%], with the archive's mean and the thesis's.
+
+    Log scale: the synthetic archive's 0.2 % and the thesis's 7 % differ 35-fold, which a
+    linear axis shows as no bar at all. The axis spans a decade below the smallest value.
+    """
+    fig, axes = fg.new_figure(11.0, 3.6)
     ax = axes[0, 0]
     weld_ids = sig_rows["weld_id"].to_list()
     x = _weld_axis(ax, weld_ids)
-    ax.bar(x, 100.0 * _values(sig_rows, "nrmse"), color=fg.RECORDING, width=0.7, label="NRMSE")
-    ax.plot(
-        x,
-        100.0 * _values(sig_rows, "nrmse_std"),
-        "o",
-        color="#222222",
-        markersize=3,
-        label="NRMSE over std",
-    )
-    if s["nrmse_mean"] is not None:
+    nrmse, over_std = 100.0 * _values(sig_rows, "nrmse"), 100.0 * _values(sig_rows, "nrmse_std")
+    shown = [v for v in (*nrmse, *over_std) if np.isfinite(v) and v > 0]
+    if thesis is not None:
+        shown.append(100.0 * thesis.nrmse_mean)
+    low = 10.0 ** np.floor(np.log10(min(shown))) if shown else 0.01
+    ax.set_yscale("log")
+    ax.bar(x, np.where(nrmse > 0, nrmse, np.nan), bottom=low, color=fg.RECORDING, width=0.7,
+           label="NRMSE")  # fmt: skip
+    ax.plot(x, over_std, "o", color="#222222", markersize=3, label="NRMSE over std")
+    if s["nrmse_mean"] is not None and s["nrmse_mean"] > 0:
         ax.axhline(
             100.0 * s["nrmse_mean"],
             color=fg.MODEL,
             linewidth=1.2,
-            label=f"mean {100.0 * s['nrmse_mean']:.1f} %",
+            label=f"mean {_pct_text(s['nrmse_mean'])}",
         )
     if thesis is not None:
         ax.axhline(
@@ -209,21 +260,33 @@ def _nrmse_plot(signal: str, sig_rows: pl.DataFrame, s: dict, thesis) -> fg.Plot
             linestyle="--",
             label=f"{THESIS_LABEL} mean {100.0 * thesis.nrmse_mean:.0f} %",
         )
-    ax.set_ylabel("NRMSE [%]", fontsize=9)
-    ax.set_ylim(bottom=0.0)
+    ax.set_ylabel("NRMSE [%], log scale", fontsize=9)
+    ax.set_ylim(bottom=low, top=max(shown) * 3.0 if shown else 100.0)
+    ax.yaxis.set_major_formatter(_plain_tick)
+    ax.yaxis.set_minor_formatter("")
     ax.set_title(fg.mpl_text(f"{signal_label(signal)}: NRMSE per weld"), fontsize=10, loc="left")
-    ax.legend(loc="upper left", bbox_to_anchor=(1.0, 1.0), fontsize=8)
+    fg.legend_outside(ax)
     alt = f"Bar chart: NRMSE of {signal_label(signal)} ({signal}) for each of {len(weld_ids)} welds"
     return fg.embed(fig, alt)
 
 
+def _pct_text(fraction: float) -> str:
+    """A fraction as a percentage with two significant digits (0.0021 → "0.21 %")."""
+    return f"{100.0 * fraction:.2g} %"
+
+
+def _plain_tick(value: float, _pos: int | None = None) -> str:
+    """A log axis's tick label as a plain number (0.1, 1, 10), not a power of ten."""
+    return f"{value:g}"
+
+
 def _ar_pd_plot(signal: str, sig_rows: pl.DataFrame) -> fg.Plot:
-    fig, axes = fg.new_figure(11.0, 3.3, ncols=2)
+    fig, axes = fg.new_figure(11.0, 3.6, ncols=2)
     weld_ids = sig_rows["weld_id"].to_list()
     ar, pd_deg = _values(sig_rows, "amplitude_ratio"), _values(sig_rows, "phase_difference_deg")
     for ax, values, lim, centre, unit, name in (
-        (axes[0, 0], ar, AR_LIMIT, 1.0, "–", "amplitude ratio model / recording"),
-        (axes[0, 1], pd_deg, PD_LIMIT_DEG, 0.0, "deg", "phase difference model − recording"),
+        (axes[0, 0], ar, AR_LIMIT, 1.0, "–", "AR, model / recording"),
+        (axes[0, 1], pd_deg, PD_LIMIT_DEG, 0.0, "deg", "PD, model − recording"),
     ):
         x = _weld_axis(ax, weld_ids)
         fg.band(ax, centre - lim, centre + lim, "limits" if unit == "deg" else "limits ±10 %")
@@ -239,7 +302,8 @@ def _ar_pd_plot(signal: str, sig_rows: pl.DataFrame) -> fg.Plot:
         span = max(2.0 * lim, float(np.max(np.abs(finite - centre))) * 1.15 if finite.size else 0.0)
         ax.set_ylim(centre - span, centre + span)
         ax.set_ylabel(f"{name} [{unit}]", fontsize=9)
-        ax.legend(loc="upper right", fontsize=7, framealpha=0.85)
+    handles, labels = axes[0, 1].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="outside right upper", fontsize=8, frameon=False)
     axes[0, 0].set_title(
         fg.mpl_text(f"{signal_label(signal)}: AR and PD per weld"), fontsize=10, loc="left"
     )
@@ -253,8 +317,7 @@ def _example_plot(e: SignalExample, rows: pl.DataFrame) -> fg.Plot:
     axes[0, 0].axvspan(
         e.zoom_start_s, e.zoom_end_s, color="#8a8f98", alpha=0.25, linewidth=0, label="zoomed below"
     )
-    axes[0, 0].legend(loc="upper right", fontsize=8, framealpha=0.85)
-    axes[0, 0].axvspan(e.zoom_start_s, e.zoom_end_s, color="#999999", alpha=0.18, linewidth=0)
+    fg.legend_outside(axes[0, 0])
     fg.overlay(
         axes[1, 0], e.time_s, e.actual, e.model, e.signal, window=(e.zoom_start_s, e.zoom_end_s)
     )
@@ -262,8 +325,8 @@ def _example_plot(e: SignalExample, rows: pl.DataFrame) -> fg.Plot:
     score = hit["nrmse"][0] if hit.height and hit["nrmse"][0] is not None else None
     head = f"{signal_label(e.signal)}: weld {e.weld_id}"
     if score is not None:
-        head += f" (NRMSE {100.0 * score:.1f} %)"
-    axes[0, 0].set_title(fg.mpl_text(head, 90) + ", whole weld", fontsize=10, loc="left")
+        head += f" (NRMSE {_pct_text(score)})"
+    axes[0, 0].set_title(fg.mpl_text(head + ", whole weld", 110), fontsize=10, loc="left")
     axes[1, 0].set_title(
         f"zoomed: {e.zoom_start_s:.2f}–{e.zoom_end_s:.2f} s of oscillation", fontsize=10, loc="left"
     )

@@ -99,3 +99,30 @@ def test_a_missing_database_is_one_error_for_the_batch(tmp_path):
     code, stdout, stderr = invoke(["diagnose", tmp_path / "w", "--limits", tmp_path / "nope"])
     assert code == 2
     assert stderr.count("no limits database") == 1 and stdout == ""
+
+
+def test_diagnose_off_a_terminal_prints_whole_ids_and_paths(database, tmp_path):
+    """Like `lfwbatch diagnose ... | cat`: stdout is not a terminal, so the table is
+    tab-separated and nothing is cut at 80 columns."""
+    root, _ = database
+    long_id = "LF60-1-20240319-31415926-blisk-a-blade-17-production-reweld-after-trial"
+    folder = tmp_path / ("a-folder-name-long-enough-to-push-any-path-past-eighty-columns" * 2)
+    weld = model_weld(53, seed=3, weld_id=long_id)
+    path = write_weld(weld, folder / f"{long_id}.parquet")
+    code, stdout, stderr = invoke(["diagnose", path, "--limits", root / "db"])
+    assert code == 0, stderr
+    lines = stdout.splitlines()
+    assert lines[:2] == ["# diagnose", "weld\tstatus\tfault\tdiagnosis\taction"]
+    cells = lines[2].split("\t")
+    assert cells[0] == long_id and cells[1] == "healthy" and len(cells) == 5
+    assert "…" not in stdout and "│" not in stdout
+    report = tmp_path / "r.html"
+    code, stdout, stderr = invoke(["diagnose", path, "--limits", root / "db", "--json",
+                                   "--report", report])  # fmt: skip
+    (rec,) = [json.loads(line) for line in stdout.splitlines()]
+    assert rec["source"] == str(path) and rec["weld_id"] == long_id
+    assert f"report: {report}" in stderr.splitlines()  # one whole line
+    # margin to the limits per signal, for trending: the peak ratio and when it happened
+    force = rec["signals"]["force_n"]
+    assert 0 < force["peak_ratio"] < 1 and 0 <= force["peak_time_s"] <= weld.time_s[-1]
+    assert set(rec["signals"]) >= {"position_m", "force_n", "actuator_p1_pa"}

@@ -22,6 +22,14 @@ def test_validate_on_model_recordings(tmp_path):
         s = summary["signals"][name]
         assert set(s) >= {"nrmse_mean", "nrmse_max", "nrmse_std_mean", "ar_out_of_limits",
                           "pd_out_of_limits"}  # fmt: skip
+    # per weld, signal and phase: the measures and the verdicts against the thesis's bands
+    assert summary["report"] == str(out / "validation.html") and summary["synthetic_welds"] == 0
+    rows = [r for r in summary["rows"] if r["signal"] == "position_m"]
+    assert len(rows) == 2 * (len(PHASES) + 1)
+    osc = [r for r in rows if r["phase"] == OSCILLATION]
+    assert all(r["passed"] and r["ar_within"] and r["nrmse_within_thesis"] for r in osc)
+    assert all(r["passed"] is None for r in rows if r["phase"] in ("contact", "forging"))
+    assert summary["signals"]["position_m"]["fit_for_limits"] is True
     # the residual is sensor noise only: position NRMSE far below the thesis's 7 %
     assert summary["signals"]["position_m"]["nrmse_max"] < 0.01
     assert summary["signals"]["position_m"]["ar_out_of_limits"] == 0.0

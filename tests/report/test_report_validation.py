@@ -9,11 +9,13 @@ from html.parser import HTMLParser
 
 import numpy as np
 import pytest
+from matplotlib.backends.backend_agg import FigureCanvasAgg
 from validation_data import SMALL_SIGNALS, synthetic_validation
 
 from lfwbatch.errors import LfwError
 from lfwbatch.report import SignalExample, write_validation_report, zoom_window
 from lfwbatch.report.figures import mpl_text
+from lfwbatch.report.units import signal_label
 
 
 class Page(HTMLParser):
@@ -154,3 +156,81 @@ def test_percent_cells_sort_by_their_number(report):
     html = report[0].read_text(encoding="utf-8")
     keys = re.findall(r'data-sort="([^"]*)">([^<]*) %</td>', html)
     assert keys and all(f"{100 * float(k):.1f}" == v for k, v in keys)
+
+
+def test_the_report_opens_with_its_verdict_per_signal(report, small_validation):
+    """The verdict comes before the tables and says, per signal, what the archive's own
+    figures say against the thesis's (recomputed here from the table's rows)."""
+    import polars as pl
+
+    from lfwbatch.metrics import THESIS_TABLE6
+
+    html = report[0].read_text(encoding="utf-8")
+    assert html.index('id="verdict"') < html.index('id="summary"')
+    assert 'id="synthetic-note"' not in html  # this archive is not marked synthetic
+    table, _ = small_validation
+    osc = table.filter(pl.col("phase") == "oscillation")
+    verdicts = html[html.index('id="signal-verdicts"') : html.index("</ul>")]
+    judged = 0
+    for signal in SMALL_SIGNALS:
+        rows = osc.filter(pl.col("signal") == signal)
+        thesis = THESIS_TABLE6.get(signal)
+        item = verdicts[verdicts.index(signal_label(signal)) :].split("</li>")[0]
+        if thesis is None:
+            assert "no thesis figure" in item
+            continue
+        ar_out = float(((rows["amplitude_ratio"] - 1).abs() > 0.10).mean())
+        pd_out = float((rows["phase_difference_deg"].abs() > 36.0).mean())
+        fit = (
+            rows["nrmse"].mean() <= thesis.nrmse_mean
+            and ar_out <= thesis.ar_out_of_limits
+            and pd_out <= thesis.pd_out_of_limits
+        )
+        assert item.split("</strong>:")[1].strip().startswith("within" if fit else "not within")
+        judged += fit
+    sentence = html[html.index('id="limits-verdict">') :].split("</p>")[0]
+    assert f"fit to learn residual limits on {judged} of the 2 signals" in sentence
+
+
+def test_a_synthetic_archive_says_its_figures_are_not_the_thesis_s(tmp_path, small_validation):
+    table, examples = small_validation
+    path = write_validation_report(table, examples, tmp_path / "v.html", synthetic_welds=6)
+    html = path.read_text(encoding="utf-8")
+    note = html[html.index('id="synthetic-note"') :].split("</p>")[0]
+    assert "6 of the 6 welds come from <code>lfwbatch synth</code>" in note
+    assert "synthetic plant built from the model's own subsystems" in note
+    assert "not comparable with the thesis's figures for the real LF60" in note
+    assert html.index('id="synthetic-note"') < html.index('id="summary"')
+
+
+def test_nrmse_bars_on_a_log_scale_and_legends_off_the_data(monkeypatch, small_validation):
+    """A 0.2 % bar and the thesis's 7 % line both inside the axis; the legend right of the
+    plot area; weld ids whole on the axis."""
+    import polars as pl
+
+    from lfwbatch.metrics.thesis import THESIS_TABLE6
+    from lfwbatch.report import validation as rv
+
+    figures = []
+    monkeypatch.setattr(rv.fg, "embed", lambda fig, alt, caption="": figures.append(fig))
+    long_id = "LF60-1-20240112-12345678-long-weld-id"
+    rows = pl.DataFrame(
+        {"weld_id": ["W1", long_id], "nrmse": [0.002, 0.004], "nrmse_std": [0.01, 0.02],
+         "amplitude_ratio": [1.0, 1.02], "phase_difference_deg": [3.0, -5.0]}
+    )  # fmt: skip
+    stats = {"nrmse_mean": 0.003}
+    rv._nrmse_plot("position_m", rows, stats, THESIS_TABLE6["position_m"])
+    rv._ar_pd_plot("position_m", rows)
+    nrmse_fig, ar_pd_fig = figures
+    ax = nrmse_fig.axes[0]
+    assert ax.get_yscale() == "log"
+    low, high = ax.get_ylim()
+    assert low <= 0.2 / 2 and high > 7.0  # [%]: the 0.2 % bar is a visible bar, 7 % in view
+    assert [t.get_text() for t in ax.get_xticklabels()] == ["W1", long_id]
+    for fig in figures:
+        FigureCanvasAgg(fig).draw()
+        legends = [a.get_legend() for a in fig.axes if a.get_legend()] + fig.legends
+        assert legends
+        plot_right = max(a.get_window_extent().x1 for a in fig.axes)
+        for legend in legends:
+            assert legend.get_window_extent().x0 >= plot_right - 1  # [px]

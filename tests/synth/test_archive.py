@@ -10,7 +10,13 @@ import numpy as np
 import pyarrow.parquet as pq
 import pytest
 
-from lfwbatch.channels import ALL_CHANNELS, OPTIONAL_METADATA, REQUIRED_METADATA, TIME
+from lfwbatch.channels import (
+    ALL_CHANNELS,
+    OPTIONAL_METADATA,
+    REQUIRED_METADATA,
+    SYNTH_GENERATOR,
+    TIME,
+)
 from lfwbatch.errors import LfwError
 from lfwbatch.io.check import check_paths
 from lfwbatch.io.recording import read_weld
@@ -70,6 +76,7 @@ def test_weld_files_carry_only_the_contract(mixed):
         assert keys == {b"lfw"}
         md = json.loads(table.schema.metadata[b"lfw"])
         assert set(md) <= set(REQUIRED_METADATA) | set(OPTIONAL_METADATA)
+        assert md["generator"] == SYNTH_GENERATOR  # reports say their figures are synthetic
 
 
 def test_truth_never_leaks_into_the_welds(mixed):
