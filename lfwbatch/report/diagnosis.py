@@ -1,21 +1,31 @@
 """The HTML fault report of ``lfwbatch diagnose`` (issue 6 item 6, thesis section 6.3).
 
+A batch report is a summary page (the ``--report`` path: every weld with its status,
+diagnosis and tripped signals) linking one page per weld, written in the folder beside it
+named after it (``faults.html`` → ``faults/``, page names from the weld ids). Every page
+is self-contained and opens offline; a nightly archive of 165 welds is 165 small pages,
+not one page of 165 inline plots. Pages of welds no longer in the batch are removed.
+
 Per weld: the diagnosis and its action at the top, in the operator's words (healthy in
-green, fault in red, a weld that could not be diagnosed in grey with its error); the trip
-table like thesis Table 10; then for every monitored signal, tripped ones first, the
+green, fault in red, a weld that could not be diagnosed in grey with its error; a signal
+whose residual crossed its limit without becoming a fault says why: the longest crossing
+against the persistence); the trip table like thesis Table 10, a tripped signal marked as
+leading the diagnosed fault or following it; then for every monitored signal, tripped ones first, the
 thesis's four panels on one time axis (figures 61-72): recording vs model, the residual
 within ± its limit, the limit trips and the fault detection after persistence, with the
 weld phases shaded. A signal whose spike detector (thesis 6.3.4) fired gets a fifth panel
 with the detector's signal and its own limit; panels 3 and 4 show both detectors.
 
 Traces are thinned by min/max decimation (no spike is lost) and healthy signals are drawn
-smaller, so a weld of 15 signals renders in a few seconds and the file stays small.
+lower, so a weld of 15 signals renders in a few seconds and the file stays small. Plots
+are drawn at the page's width.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
+from urllib.parse import quote
 
 import numpy as np
 from matplotlib.axes import Axes
@@ -24,8 +34,9 @@ from matplotlib.transforms import blended_transform_factory
 
 from lfwbatch.channels import PHASES
 from lfwbatch.errors import LfwError
+from lfwbatch.io.store import safe_name
 from lfwbatch.limits.detect import SignalDetection
-from lfwbatch.limits.diagnose import Diagnosis
+from lfwbatch.limits.diagnose import Diagnosis, label
 from lfwbatch.metrics.summary import signal_order
 from lfwbatch.report import figures as fg
 from lfwbatch.report.render import write_html
@@ -33,14 +44,15 @@ from lfwbatch.report.units import display_scale, signal_label
 
 #: Points kept per plotted trace (min/max decimation).
 MAX_POINTS = 2000
-#: Figure sizes [in]: a tripped signal's panels, a healthy signal's (smaller).
-TRIPPED_SIZE = (11.0, 6.4)
-HEALTHY_SIZE = (8.0, 4.4)
+#: Figure sizes [in]: a tripped signal's panels, a healthy signal's (lower); 12 in at
+#: 96 dpi is the page's content width (the stylesheet's 1240 px less the margins).
+TRIPPED_SIZE = (12.0, 6.4)
+HEALTHY_SIZE = (12.0, 4.4)
 #: Extra height [in] of the spike detector's panel.
 SPIKE_PANEL_IN = 1.3
 #: Fixed margins [in]: left (tick labels, y label), right (legends), top (title, phase
 #: names), bottom (time axis). Fixed rather than constrained layout: twice as fast.
-MARGINS_IN = (0.85, 1.45, 0.55, 0.5)
+MARGINS_IN = (0.85, 1.55, 0.55, 0.5)
 SPIKE = "#7b3294"
 PHASE_SHADE = "#eceff4"
 
@@ -81,18 +93,49 @@ class WeldView:
 def write_diagnosis_report(
     views: list[WeldView], path: str | Path, title: str = "lfwbatch fault diagnosis"
 ) -> Path:
-    """Write the fault report of ``views`` (one section per weld) to ``path`` atomically;
-    returns the path."""
-    return write_html("diagnosis.html", path, **diagnosis_context(views, title))
-
-
-def diagnosis_context(views: list[WeldView], title: str) -> dict:
-    """The template context of the fault report (plots rendered)."""
+    """Write the fault report of ``views``: the summary page at ``path`` and one page per
+    weld in :func:`pages_folder` (each atomically); returns the summary's path."""
+    path = Path(path)
     if not views:
         raise LfwError("the fault report needs at least one weld")
-    welds = [_weld_context(k, _checked(v)) for k, v in enumerate(views, start=1)]
+    checked = [_checked(v) for v in views]
+    folder = pages_folder(path)
+    names = page_names([v.weld_id for v in checked])
+    welds = []
+    for k, (v, name) in enumerate(zip(checked, names, strict=True), start=1):
+        weld = _weld_context(k, v)
+        weld["href"] = f"{quote(folder.name)}/{quote(name)}"
+        back = f"../{quote(path.name)}"
+        write_html("diagnosis_weld.html", folder / name, title=f"Weld {v.weld_id}", weld=weld,
+                   back=back, summary_title=title)  # fmt: skip
+        welds.append({key: value for key, value in weld.items() if key != "signals"})
+    for old in folder.glob("*.html"):
+        if old.name not in names:
+            old.unlink()
     counts = {s: sum(w["status"] == s for w in welds) for s in HEADLINES}
-    return {"title": title, "welds": welds, "counts": counts, "headlines": HEADLINES}
+    return write_html(
+        "diagnosis.html", path, title=title, welds=welds, counts=counts, headlines=HEADLINES,
+        pages=folder.name,
+    )  # fmt: skip
+
+
+def pages_folder(path: str | Path) -> Path:
+    """Where the per-weld pages of the report at ``path`` go: ``faults.html`` → ``faults/``
+    (``faults`` → ``faults_welds/``)."""
+    path = Path(path)
+    return path.with_suffix("") if path.suffix else path.with_name(f"{path.name}_welds")
+
+
+def page_names(weld_ids: list[str]) -> list[str]:
+    """Deterministic, distinct page names for welds (``WELD.html``; a repeated id gets
+    ``WELD~2.html``): a rerun overwrites the same pages."""
+    seen: dict[str, int] = {}
+    out = []
+    for weld_id in weld_ids:
+        stem = safe_name(weld_id)
+        seen[stem] = seen.get(stem, 0) + 1
+        out.append(f"{stem}.html" if seen[stem] == 1 else f"{stem}~{seen[stem]}.html")
+    return out
 
 
 # ------------------------------------------------------------------------------- checks
@@ -130,6 +173,8 @@ def _weld_context(k: int, v: WeldView) -> dict:
         "facts": _facts(v),
         "error": v.error,
         "tripped": [],
+        "tripped_summary": "–",
+        "crossings": [],
         "rows": [],
         "signals": [],
     }
@@ -140,8 +185,8 @@ def _weld_context(k: int, v: WeldView) -> dict:
     rows, signals = [], []
     for i, signal in enumerate(order, start=1):
         det = d.signals[signal]
-        anchor = f"weld-{k}-sig-{i}"
-        rows.append(_row(det, anchor))
+        anchor = f"sig-{i}"
+        rows.append(_row(det, anchor, trip_role(d, signal)))
         signals.append(
             {
                 "anchor": anchor,
@@ -161,6 +206,8 @@ def _weld_context(k: int, v: WeldView) -> dict:
         "action": d.action,
         "fault_case": d.fault_case,
         "tripped": [signal_label(s) for s in d.tripped],
+        "tripped_summary": tripped_summary(d),
+        "crossings": crossings(d, v.time_s),
         "candidates": list(d.candidates),
         "unmonitored": list(d.unmonitored),
         "rows": rows,
@@ -174,13 +221,64 @@ def _signal_order(d: Diagnosis) -> list[str]:
     return first + [s for s in signal_order(list(d.signals)) if s not in first]
 
 
-def _row(det: SignalDetection, anchor: str) -> dict:
+def trip_role(d: Diagnosis, signal: str) -> str | None:
+    """How a tripped signal stands in the fault: ``leads`` (a leading signal of the
+    diagnosed fault's signature) or ``follows`` (tripped as the fault spread); for an
+    unknown pattern ``first`` (the first to trip) or ``later``. None: it did not trip."""
+    if signal not in d.tripped:
+        return None
+    if d.fault_case is not None:
+        return "leads" if signal in d.leading else "follows"
+    return "first" if signal == d.tripped[0] else "later"
+
+
+def tripped_summary(d: Diagnosis) -> str:
+    """The tripped signals in a few words: the leading ones by name, the others counted."""
+    if not d.tripped:
+        return "–"
+    lead = [s for s in d.tripped if trip_role(d, s) in ("leads", "first")]
+    rest = len(d.tripped) - len(lead)
+    word = "leading" if d.fault_case is not None else "first"
+    text = f"{', '.join(label(s) for s in lead)} ({word})" if lead else ""
+    if rest:
+        more = f"{rest} following" if d.fault_case is not None else f"{rest} later"
+        text = f"{text}; {more}" if text else more
+    return text
+
+
+def crossings(d: Diagnosis, time_s: np.ndarray) -> list[str]:
+    """Why each signal whose residual crossed a limit is no fault: its longest crossing
+    [ms] is shorter than the persistence a fault needs (thesis 6.3.1)."""
+    t = np.asarray(time_s, dtype=np.float64)
+    if d.settings is None or t.size < 2 or not t[-1] > t[0]:
+        return []
+    rate_hz = (t.size - 1) / (t[-1] - t[0])
+    out = []
+    for signal in signal_order(list(d.signals)):
+        det = d.signals[signal]
+        for kind, ratio, faulted, persistence_s, what in (
+            ("level", det.peak_ratio, det.level_fault, d.settings.persistence_s, "its limit"),
+            ("spike", det.spike_peak_ratio, det.spike_detected,
+             d.settings.spike_persistence_s, "its spike limit"),
+        ):  # fmt: skip
+            if ratio > 1.0 and not faulted:
+                longest_ms = 1e3 * det.longest_trip_s(rate_hz, kind)
+                out.append(
+                    f"{label(signal).capitalize()} crossed {what} (peak {ratio:.2f} × the "
+                    f"limit) for {longest_ms:.1f} ms, shorter than the "
+                    f"{1e3 * persistence_s:g} ms persistence, so it is no fault."
+                )
+    return out
+
+
+def _row(det: SignalDetection, anchor: str, role: str | None) -> dict:
     how = [name for name, on in (("level", det.level_fault), ("spike", det.spike_detected)) if on]
     return {
         "anchor": anchor,
         "signal": det.signal,
         "label": signal_label(det.signal),
         "tripped": det.tripped,
+        "role": role,
         "detectors": " + ".join(how),
         "first_trip_s": det.first_trip_s,
         "phase": None if det.first_trip_phase is None else det.first_trip_phase.replace("_", " "),

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import dataclasses
 import re
+from urllib.parse import quote
 
 import numpy as np
 import pytest
@@ -18,8 +19,10 @@ from validation_data import SIGNALS
 
 from lfwbatch.errors import LfwError
 from lfwbatch.limits import LimitSettings, build_limits, diagnose_residuals, open_limits, summarise
+from lfwbatch.limits.detect import required_samples
+from lfwbatch.limits.isolate import load_signatures
 from lfwbatch.report.browser import inspect_page
-from lfwbatch.report.diagnosis import WeldView, write_diagnosis_report
+from lfwbatch.report.diagnosis import WeldView, page_names, pages_folder, write_diagnosis_report
 from lfwbatch.report.figures import minmax_decimate
 from tests.limits import synthetic as sy
 
@@ -36,8 +39,6 @@ BORROWED = {
 }
 N_SIGNALS = len(sy.SCALES) + len(BORROWED)
 HEALTHY_SIGNALS = ("position_m", "force_n", "actuator_p1_pa", "servo_drive", "supply_pressure_pa")
-TABLE_ROWS = {"contents-table": 3, "trips-1": N_SIGNALS, "trips-2": len(HEALTHY_SIGNALS)}
-PLOTS = N_SIGNALS + len(HEALTHY_SIGNALS)
 SUPPLY_PA = 200e5
 
 
@@ -120,12 +121,17 @@ def report(tmp_path_factory, views):
     return write_diagnosis_report(views, tmp_path_factory.mktemp("diagnosis") / "faults.html")
 
 
-def test_contents_verdicts_and_trip_tables(report, views):
+def weld_pages(summary, views):
+    """The per-weld pages of the report at ``summary``, in the order of ``views``."""
+    folder = summary.with_suffix("")
+    return [folder / f"{v.weld_id}.html" for v in views]
+
+
+def test_a_summary_page_links_one_page_per_weld(report, views):
     html = report.read_text(encoding="utf-8")
     page = Page(html)
-    assert page.rows == TABLE_ROWS
-    assert len(page.imgs) == PLOTS  # every monitored signal of both diagnosed welds
-    assert all(i["src"].startswith("data:image/png;base64,") for i in page.imgs)
+    assert page.rows == {"contents-table": 3} and page.imgs == []  # no plots on the summary
+    assert sorted(p.name for p in report.parent.iterdir()) == ["faults", "faults.html"]
     fault, healthy, failed = views
     contents = html[html.index('id="contents-table"') : html.index("</table>")]
     rows = contents.split("<tr")[2:]  # after the heading row
@@ -134,44 +140,105 @@ def test_contents_verdicts_and_trip_tables(report, views):
         ("W-ok", "healthy", "Healthy"),
         ("W-bad", "failed", "Not diagnosed"),
     ]
-    for row, (weld_id, status, headline) in zip(rows, expected, strict=True):
-        assert 'href="#weld-' in row and f">{weld_id}</a>" in row
+    for row, (weld_id, status, headline), path in zip(
+        rows, expected, weld_pages(report, views), strict=True
+    ):
+        assert f'<a href="faults/{weld_id}.html">{weld_id}</a>' in row and path.exists()
         assert f'<span class="badge {status}">{headline}</span>' in row
-    assert html.count('class="verdict fault"') == html.count('class="verdict healthy"') == 1
-    assert html.count('class="verdict failed"') == 1
-    # the operator's words (autoescaped: apostrophes etc. as entities)
-    for text in (fault.diagnosis.diagnosis, fault.diagnosis.action, healthy.diagnosis.action):
-        assert _escaped(text) in html
+    assert _escaped(fault.diagnosis.diagnosis) in html
     assert "W-bad.csv: column &#39;force_n&#39; is missing; map it with --channels" in html
 
 
-def test_tripped_signals_come_first_with_their_first_fault(report, views):
-    html = report.read_text(encoding="utf-8")
+def test_each_weld_page_has_its_verdict_trip_table_and_plots(report, views):
+    fault, healthy, failed = views
+    counts = (N_SIGNALS, len(HEALTHY_SIGNALS), 0)
+    for path, view, n in zip(weld_pages(report, views), views, counts, strict=True):
+        html = path.read_text(encoding="utf-8")
+        page = Page(html)
+        assert page.rows == ({"trips": n} if n else {})
+        assert len(page.imgs) == n
+        assert all(i["src"].startswith("data:image/png;base64,") for i in page.imgs)
+        assert html.count(f'class="verdict {view.status}"') == 1
+        assert '<a href="../faults.html" id="back">' in html
+        assert all(u.startswith(("data:", "#", "../faults.html")) for u in page.urls)
+    html = weld_pages(report, views)[0].read_text(encoding="utf-8")
+    for text in (fault.diagnosis.diagnosis, fault.diagnosis.action):
+        assert _escaped(text) in html
+    assert _escaped(healthy.diagnosis.action) in weld_pages(report, views)[1].read_text()
+    assert (
+        "W-bad.csv: column &#39;force_n&#39; is missing" in weld_pages(report, views)[2].read_text()
+    )
+
+
+def test_tripped_signals_come_first_leading_ones_marked(report, views):
+    first = weld_pages(report, views)[0].read_text(encoding="utf-8")
     d = views[0].diagnosis
-    first = html[html.index('id="weld-1"') : html.index('id="weld-2"')]
-    table = first[first.index('id="trips-1"') : first.index("</table>")]
+    table = first[first.index('id="trips"') : first.index("</table>")]
     channels = re.findall(r"<td><code>([a-z0-9_]+)</code></td>", table)
     assert channels[: len(d.tripped)] == list(d.tripped)
     assert set(channels) == set(d.signals) and len(channels) == N_SIGNALS
     force = table[table.index("force_n") :].split("</tr>")[0]
     assert f"{d.first_trip_s['force_n']:.3f}" in force and "forging" in force
-    assert '<span class="over">yes</span> (level)' in force
-    # the per-signal sections follow the table's order; tripped ones drawn larger
-    sections = re.findall(r'<section class="signal( tripped)?" id="(weld-1-sig-\d+)">', first)
-    assert [a for _, a in sections] == re.findall(r'href="#(weld-1-sig-\d+)"', table)
+    # leads or follows, by the fc2 signature's own leading signals (signatures.toml)
+    leading = set(load_signatures().get("fc2").leading)
+    for signal in d.tripped:
+        row = table[table.index(f"<code>{signal}</code>") :].split("</tr>")[0]
+        role = "leads" if signal in leading else "follows"
+        assert f'<span class="over">yes</span>, {role} (' in row, signal
+    assert '<span class="over">yes</span>, leads (level)' in force
+    # the per-signal sections follow the table's order; tripped ones drawn taller
+    sections = re.findall(r'<section class="signal( tripped)?" id="(sig-\d+)">', first)
+    assert [a for _, a in sections] == re.findall(r'href="#(sig-\d+)"', table)
     n = len(d.tripped)
     assert [bool(s) for s, _ in sections] == [True] * n + [False] * (N_SIGNALS - n)
-    widths = [int(i["width"]) for i in Page(first).imgs]
-    assert min(widths[: len(d.tripped)]) > max(widths[len(d.tripped) :])
+    imgs = Page(first).imgs
+    heights = [int(i["height"]) for i in imgs]
+    assert min(heights[:n]) > max(heights[n:])
+    assert {int(i["width"]) for i in imgs} == {1152}  # [px] 12 in at 96 dpi: the page's width
 
 
-def test_unmonitored_signals_are_named_and_the_file_stays_small(report, views):
-    html = report.read_text(encoding="utf-8")
-    healthy = html[html.index('id="weld-2"') : html.index('id="weld-3"')]
+def test_unmonitored_signals_are_named_and_the_pages_stay_small(report, views):
+    healthy = weld_pages(report, views)[1].read_text(encoding="utf-8")
     note = healthy[healthy.index("Not monitored") :].split("</p>")[0]
     unmonitored = sorted(set(views[0].diagnosis.signals) - set(HEALTHY_SIGNALS))
     assert re.findall(r"<code>([a-z0-9_]+)</code>", note) == unmonitored
-    assert report.stat().st_size < 100_000 * PLOTS  # bytes: thinned traces, palette PNGs
+    sizes = (N_SIGNALS, len(HEALTHY_SIGNALS), 0)
+    for path, n in zip(weld_pages(report, views), sizes, strict=True):
+        assert path.stat().st_size < 100_000 * max(n, 1)  # bytes: thinned traces, palette PNGs
+    assert report.stat().st_size < 50_000
+
+
+def test_a_healthy_weld_that_crossed_a_limit_says_why(tmp_path, limits):
+    """A crossing shorter than the 3 ms persistence is no fault: the verdict says how long
+    it lasted, counted here from the samples above the limit. The residual gets a smooth
+    bump (slow, so the spike detector stays quiet) that lifts its noise over the limit."""
+    rng = np.random.default_rng(9)
+    t, phases, r = weld_15(rng, 102)
+    r = {s: r[s] for s in HEALTHY_SIGNALS}
+    quiet = diagnose_residuals(r, t, phases, limits).signals["force_n"]
+    fs = (t.size - 1) / (t[-1] - t[0])
+    k = int(np.searchsorted(t, phases["conditioning"][0] + 0.2))
+    width = int(0.022 * fs)  # 22 ms
+    bump = 0.9 * quiet.limit[k : k + width] * np.sin(np.pi * (np.arange(width) + 0.5) / width)
+    r["force_n"] = r["force_n"].copy()
+    r["force_n"][k : k + width] += bump
+    d = diagnose_residuals(r, t, phases, limits)
+    above = np.abs(r["force_n"]) > d.signals["force_n"].limit
+    edges = np.flatnonzero(np.diff(np.r_[0, above.astype(int), 0]))
+    longest = int(np.max(edges[1::2] - edges[::2]))  # samples in the longest crossing
+    assert 0 < longest < required_samples(LimitSettings().persistence_s, fs)
+    assert d.status == "healthy" and d.signals["force_n"].peak_ratio > 1
+    path = write_diagnosis_report([view("W-cross", t, phases, r, d)], tmp_path / "c.html")
+    page = (tmp_path / "c" / "W-cross.html").read_text(encoding="utf-8")
+    why = page[page.index('id="crossings"') :].split("</p>")[0]
+    assert "Healthy although a limit was crossed" in why
+    ms = 1e3 * longest / fs
+    assert re.search(
+        rf"In-plane force crossed its limit \(peak 1\.\d\d × the limit\) for {ms:.1f} ms, "
+        r"shorter than the 3 ms persistence, so it is no fault\.",
+        why,
+    ), why
+    assert "In-plane force crossed its limit" in path.read_text(encoding="utf-8")
 
 
 def test_hostile_strings_are_escaped(tmp_path, views):
@@ -186,16 +253,19 @@ def test_hostile_strings_are_escaped(tmp_path, views):
         diagnosis=dataclasses.replace(d, signals=one),
     )
     failed = dataclasses.replace(views[2], weld_id="<i>w</i>", error="<script>bad()</script>")
-    html = write_diagnosis_report([small, failed], tmp_path / "x.html", title="<u>t</u>").read_text(
-        encoding="utf-8"
-    )
+    summary = write_diagnosis_report([small, failed], tmp_path / "x.html", title="<u>t</u>")
+    pages = sorted((tmp_path / "x").iterdir())
+    assert len(pages) == 2 and all(re.fullmatch(r"[A-Za-z0-9%._~-]+\.html", p.name) for p in pages)
+    html = summary.read_text(encoding="utf-8") + "".join(p.read_text() for p in pages)
     for raw in ("<script>alert", "<b>c</b>", "<img src=x", "<i>w</i>", "<script>bad", "<u>t</u>"):
         assert raw not in html
     assert "&lt;script&gt;alert(&#34;id&#34;)&lt;/script&gt; $5 $6" in html
     assert "&lt;script&gt;bad()&lt;/script&gt;" in html
-    assert html.count("<script>") == 1  # only the report's own
-    page = Page(html)
-    assert len(page.imgs) == 2 and all(u.startswith(("data:", "#")) for u in page.urls)
+    assert html.count("<script>") == 3  # only the pages' own
+    page = Page(summary.read_text(encoding="utf-8"))
+    hrefs = [u for u in page.urls if not u.startswith(("data:", "#"))]
+    assert sorted(hrefs) == sorted(f"x/{quote(p.name)}" for p in pages)  # links to the pages
+    assert len(Page(pages[1].read_text()).imgs + Page(pages[0].read_text()).imgs) == 2
     ids = re.findall(r'\sid="([^"]*)"', html)
     assert ids and all(re.fullmatch(r"[a-z0-9-]+", i) for i in ids)  # never from weld ids
 
@@ -207,7 +277,9 @@ def test_bad_views_are_refused_and_nothing_written(tmp_path, views):
         write_diagnosis_report([short], tmp_path / "a.html")
     rec = {**fault.recording, "force_n": fault.recording["force_n"][:-3]}
     with pytest.raises(LfwError, match=r"recording of force_n has shape \(\d+,\), expected"):
-        write_diagnosis_report([dataclasses.replace(fault, recording=rec)], tmp_path / "b.html")
+        write_diagnosis_report(
+            [views[2], dataclasses.replace(fault, recording=rec)], tmp_path / "b.html"
+        )
     with pytest.raises(LfwError, match="needs the error that stopped it"):
         write_diagnosis_report([dataclasses.replace(views[2], error=None)], tmp_path / "c.html")
     with pytest.raises(LfwError, match="at least one weld"):
@@ -215,12 +287,21 @@ def test_bad_views_are_refused_and_nothing_written(tmp_path, views):
     assert not list(tmp_path.iterdir())
 
 
-def test_overwrites_an_old_report_atomically(tmp_path, views):
+def test_a_rerun_overwrites_its_pages_and_removes_stale_ones(tmp_path, views):
     target = tmp_path / "r.html"
     target.write_text("old")
+    write_diagnosis_report([views[2], views[1]], target)
+    assert sorted(p.name for p in (tmp_path / "r").iterdir()) == ["W-bad.html", "W-ok.html"]
     write_diagnosis_report([views[2]], target)
     assert target.read_text(encoding="utf-8").rstrip().endswith("</html>")
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["r.html"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["r", "r.html"]
+    assert sorted(p.name for p in (tmp_path / "r").iterdir()) == ["W-bad.html"]
+
+
+def test_page_names_are_distinct_and_safe():
+    assert page_names(["a", "b/c", "a", "a"]) == ["a.html", "b%2Fc.html", "a~2.html", "a~3.html"]
+    assert pages_folder("x/faults.html").as_posix() == "x/faults"
+    assert pages_folder("x/faults").as_posix() == "x/faults_welds"
 
 
 def test_decimation_keeps_every_spike_and_extreme():
@@ -245,11 +326,19 @@ def test_decimation_keeps_every_spike_and_extreme():
 
 
 @pytest.mark.browser
-def test_report_renders_in_chromium(chromium, report):
-    page = inspect_page(report, width=1400, height=3000, chromium=chromium)
-    assert page.problems(tables=TABLE_ROWS, images=PLOTS) == []
-    assert page.body_attributes["data-plots-decoded"] == str(PLOTS)  # the report's own count
+def test_summary_and_weld_pages_render_in_chromium(chromium, report, views):
+    page = inspect_page(report, width=1400, height=1200, chromium=chromium)
+    assert page.problems(tables={"contents-table": 3}, images=0, min_foreground=0.05) == []
     assert page.title == "lfwbatch fault diagnosis"
+    fault, healthy, failed = weld_pages(report, views)
+    page = inspect_page(fault, width=1400, height=3000, chromium=chromium)
+    assert page.problems(tables={"trips": N_SIGNALS}, images=N_SIGNALS) == []
+    assert page.body_attributes["data-plots-decoded"] == str(N_SIGNALS)  # the page's own count
+    assert page.title == "Weld W-fc2"
+    page = inspect_page(healthy, width=1400, height=3000, chromium=chromium)
+    assert page.problems(tables={"trips": len(HEALTHY_SIGNALS)}, images=len(HEALTHY_SIGNALS)) == []
+    page = inspect_page(failed, width=1400, height=800, chromium=chromium)
+    assert page.problems(images=0, min_foreground=0.05) == []
 
 
 def _escaped(text: str) -> str:
