@@ -1,0 +1,81 @@
+"""Output for terminals, cron logs and scripts: tables, progress and stage lines."""
+
+from __future__ import annotations
+
+import io
+
+import pytest
+from rich.console import Console
+
+from lfwbatch.cli import common, progress
+from lfwbatch.cli.output import Cell, print_table
+
+LONG_ID = "LF60-1-20240319-31415926-a-weld-id-long-enough-to-pass-eighty-columns-alone"
+LONG_PATH = "/data/" + "a-long-folder-name/" * 6 + "report.html"
+
+
+def test_off_a_terminal_a_table_is_tab_separated_and_never_cut():
+    buf = io.StringIO()
+    console = Console(file=buf, width=80)  # not a terminal: what cron and pipes get
+    print_table(("weld", "status", "wall [s]"), [(LONG_ID, Cell("fault", "red"), LONG_PATH)],
+                title="diagnose", console=console)  # fmt: skip
+    assert buf.getvalue().splitlines() == [
+        "# diagnose",
+        "weld\tstatus\twall [s]",
+        f"{LONG_ID}\tfault\t{LONG_PATH}",
+    ]
+
+
+def test_a_cell_stays_on_its_line_and_markup_is_text():
+    buf = io.StringIO()
+    print_table(("a", "b"), [("x\ty\nz", "[red]no[/]")], console=Console(file=buf))
+    assert buf.getvalue().splitlines()[1] == "x y z\t[red]no[/]"
+
+
+def test_on_a_terminal_a_long_cell_folds_but_is_never_shortened():
+    buf = io.StringIO()
+    console = Console(file=buf, width=60, force_terminal=True, color_system=None)
+    print_table(("weld", "status"), [(LONG_ID, "ok")], console=console)
+    text = buf.getvalue()
+    assert "…" not in text
+    first_column = [line.split("│")[1].strip() for line in text.splitlines() if "│" in line]
+    assert len(first_column) > 1 and "".join(first_column) == LONG_ID  # folded, whole
+
+
+def test_a_row_of_the_wrong_length_is_refused():
+    with pytest.raises(ValueError, match="2 cells for 3 columns"):
+        print_table(("a", "b", "c"), [("1", "2")], console=Console(file=io.StringIO()))
+
+
+def test_console_lines_are_never_wrapped_off_a_terminal(capsys):
+    common.out.print(f"report: {LONG_PATH}", highlight=False)
+    assert capsys.readouterr().out == f"report: {LONG_PATH}\n"
+
+
+@pytest.fixture
+def terminal(monkeypatch):
+    """stderr as a terminal: progress and stage lines on; returns what they printed."""
+    buf = io.StringIO()
+    console = Console(file=buf, width=120, force_terminal=True, color_system=None)
+    monkeypatch.setattr(progress, "err", console)
+    monkeypatch.setattr(progress, "progress_enabled", lambda: True)
+    return buf
+
+
+def test_progress_advances_one_weld_at_a_time_on_a_terminal(terminal):
+    with progress.weld_progress(3, "validate") as advance:
+        advance({"weld_id": "W-1"})
+        advance({"weld_id": "W-2"})
+        advance({"weld_id": LONG_ID[:30]})
+    text = terminal.getvalue()
+    assert "validate" in text and "3/3 welds" in text and LONG_ID[:30] in text
+    progress.stage("writing the fault report r.html")
+    assert terminal.getvalue().endswith("> writing the fault report r.html ...\n")
+
+
+def test_no_progress_or_stage_line_off_a_terminal(capsys):
+    assert not common.progress_enabled()  # pytest's stderr is not a terminal
+    with progress.weld_progress(2, "diagnose") as advance:
+        advance({"weld_id": "W-1"})
+    progress.stage("writing the report")
+    assert capsys.readouterr() == ("", "")
