@@ -3,8 +3,7 @@
 from __future__ import annotations
 
 import json
-from pathlib import Path
-from typing import TYPE_CHECKING, Annotated
+from typing import Annotated, Any
 
 import typer
 from rich.markup import escape
@@ -18,24 +17,17 @@ from lfwbatch.cli.common import (
     RepairGapOpt,
     RepairOpt,
     ResampleOpt,
+    WeldsArg,
     out,
 )
 
-if TYPE_CHECKING:
-    from lfwbatch.io.check import FileReport
-
-PathsArg = Annotated[
-    list[Path],
-    typer.Argument(
-        help="Weld files (.parquet, .csv) or folders searched for them.", show_default=False
-    ),
-]
 PhasesOpt = Annotated[
     bool, typer.Option("--phases", help="Also print the weld-cycle phase boundaries found.")
 ]
 
 
-def _print_report(report: FileReport, show_phases: bool) -> None:
+def _print_report(report: Any, show_phases: bool) -> None:
+    """One file's ``FileReport``: usable or not, every problem with what to do."""
     path = escape(report.path)
     if report.usable:
         out.print(
@@ -75,7 +67,7 @@ def _print_report(report: FileReport, show_phases: bool) -> None:
 
 
 def command(
-    paths: PathsArg,
+    paths: WeldsArg,
     phases: PhasesOpt = False,
     json_out: JsonOpt = False,
     channels: ChannelsOpt = None,
@@ -85,10 +77,12 @@ def command(
     resample: ResampleOpt = None,
     machine: MachineOpt = None,
 ) -> None:
-    """Check weld recordings against the data contract and list every problem per file.
+    """Check weld recordings against the data contract.
 
-    Exits 0 when every file is usable, 2 otherwise. Every other command reads welds through
-    the same gate, so what check accepts they can process. Pressures are checked against the machine sheet's supply pressure, positions against the actuator's stroke.
+    Lists every problem of each file, with what to do about it. Pressures are checked
+    against the machine sheet's supply pressure, positions against the actuator's stroke.
+    Every other command reads welds through the same gate, so what check accepts they can
+    process. Exit code 0 when every file is usable, 2 otherwise.
 
     Example: lfwbatch check archive/welds --phases
 

@@ -5,62 +5,77 @@ from __future__ import annotations
 import json
 import sys
 from pathlib import Path
-from typing import TYPE_CHECKING, Annotated
+from typing import Annotated, Any
 
 import typer
 from rich.markup import escape
-from rich.table import Table
 
 from lfwbatch.cli import common
+from lfwbatch.cli.help import ManCommand, ManGroup
+from lfwbatch.cli.output import print_table
 from lfwbatch.cli.progress import weld_progress
-from lfwbatch.cli.simulate import BackendOpt, SchedulerOpt, simulate_options
 from lfwbatch.errors import LimitsError
-
-if TYPE_CHECKING:
-    from lfwbatch.limits import LimitSettings
-    from lfwbatch.pipelines.limits import BuildResult
 
 app = typer.Typer(
     help=(
-        "Residual-limit databases: forward/reverse adaptive envelopes per component, from "
-        "fault-free welds.\n\nExample: lfwbatch limits build archive/welds --out limits-db"
+        "Residual-limit databases: forward/reverse adaptive envelopes per component, learnt "
+        "from fault-free welds.\n\nExample: lfwbatch limits build archive/welds --out limits-db"
     ),
     no_args_is_help=True,
+    rich_markup_mode=None,
+    cls=ManGroup,
 )
 
-ArchiveArg = Annotated[list[Path], typer.Argument(help="Weld files or folders of them.")]
+ArchiveArg = common.WeldsArg
+DbArg = Annotated[Path, typer.Argument(help="Limits database folder.", metavar="DB")]
 ComponentOpt = Annotated[
-    str | None, typer.Option("--component", "-c", help="Only welds of this component.")
+    str | None,
+    typer.Option("--component", "-c", help="Only welds of this component.", metavar="NAME"),
 ]
 ExcludeOpt = Annotated[
-    list[str] | None, typer.Option("--exclude", help="Leave this weld id out (repeatable).")
+    list[str] | None,
+    typer.Option("--exclude", help="Leave this weld out (repeatable).", metavar="WELD_ID"),
 ]
 IncludeOpt = Annotated[
     list[str] | None,
-    typer.Option("--include", help="Accept this weld id whatever screening says (repeatable)."),
+    typer.Option(
+        "--include",
+        help="Accept this weld whatever screening says (repeatable).",
+        metavar="WELD_ID",
+    ),
 ]
 HoldOpt = Annotated[
-    float | None, typer.Option("--hold", help="Envelope peak-hold time \\[s] (new databases).")
+    float | None,
+    typer.Option("--hold", help="Envelope peak-hold time [s] (new databases).", metavar="SECONDS"),
 ]
 DecayOpt = Annotated[
-    float | None, typer.Option("--decay", help="Envelope decay time constant \\[s].")
+    float | None,
+    typer.Option("--decay", help="Envelope decay time constant [s].", metavar="SECONDS"),
 ]
-MarginOpt = Annotated[float | None, typer.Option("--margin", help="Limit = margin x envelope.")]
+MarginOpt = Annotated[
+    float | None,
+    typer.Option("--margin", help="Limit = margin × envelope [1].", metavar="FACTOR"),
+]
 WaitOpt = Annotated[
     float,
     typer.Option(
         "--wait",
-        help="Seconds to wait for another writer of the database (then exit 75).",
+        help="How long to wait for another writer of the database [s] (then exit 75).",
+        metavar="SECONDS",
     ),
 ]
 MinWeldsOpt = Annotated[
-    int | None, typer.Option("--min-welds", help="Accepted welds a component needs (8).")
+    int | None,
+    typer.Option("--min-welds", help="Accepted welds a component needs (8).", metavar="N"),
 ]
 
 
 def _settings(
     hold: float | None, decay: float | None, margin: float | None, min_welds: int | None
-) -> LimitSettings | None:
+) -> Any:
+    """The ``LimitSettings`` given on the command line (None: the database's or defaults)."""
+    from lfwbatch.limits import LimitSettings
+
     given = {
         k: v
         for k, v in (
@@ -71,12 +86,12 @@ def _settings(
         )
         if v is not None
     }
-    from lfwbatch.limits import LimitSettings
 
     return LimitSettings(**given) if given else None
 
 
-def _report(result: BuildResult, json_out: bool) -> None:
+def _report(result: Any, json_out: bool) -> None:
+    """Print a ``BuildResult``: a table per component, screened-out welds, unused inputs."""
     records = [
         {
             "component": r.component,
@@ -103,13 +118,15 @@ def _report(result: BuildResult, json_out: bool) -> None:
         }
         sys.stdout.write(json.dumps(doc) + "\n")
         raise typer.Exit(code)  # --json never changes the exit code
-    table = Table("component", "welds", "added", "already in", "screened out", "excluded")
-    for r in records:
-        table.add_row(
-            r["component"], str(r["welds"]), str(len(r["added"])),
-            str(len(r["already_present"])), str(len(r["screened_out"])), str(len(r["excluded"])),
-        )  # fmt: skip
-    common.out.print(table)
+    print_table(
+        ("component", "welds", "added", "already in", "screened out", "excluded"),
+        (
+            (r["component"], str(r["welds"]), str(len(r["added"])),
+             str(len(r["already_present"])), str(len(r["screened_out"])),
+             str(len(r["excluded"])))
+            for r in records
+        ),
+    )  # fmt: skip
     for r in records:
         for s in r["screened_out"]:
             common.out.print(
@@ -124,7 +141,7 @@ def _report(result: BuildResult, json_out: bool) -> None:
 
 def _build(
     archive: list[Path], db: Path, rebuild: bool, component: str | None,
-    exclude: list[str] | None, include: list[str] | None, settings: LimitSettings | None,
+    exclude: list[str] | None, include: list[str] | None, settings: Any,
     machine: Path | None, channels: Path | None, meta: list[str] | None, repair: bool,
     repair_max_gap: float, resample: float | None, jobs: int, backend: str,
     scheduler: str | None, json_out: bool, lock_wait: float,
@@ -133,7 +150,7 @@ def _build(
     from lfwbatch.pipelines.limits import build_from_archive
 
     files = find_weld_files(archive)
-    options = simulate_options(machine, channels, meta, repair, repair_max_gap, resample)
+    options = common.simulate_options(machine, channels, meta, repair, repair_max_gap, resample)
     with weld_progress(len(files), "limits") as advance:
         result = build_from_archive(
             files, db, options, settings=settings, component=component,
@@ -144,10 +161,10 @@ def _build(
     _report(result, json_out)
 
 
-@app.command("build")
+@app.command("build", cls=ManCommand)
 def build(
     archive: ArchiveArg,
-    out: Annotated[Path, typer.Option("--out", "-o", help="Limits database folder.")],
+    out: Annotated[Path, typer.Option("--out", "-o", help="Limits database folder.", metavar="DB")],
     component: ComponentOpt = None,
     exclude: ExcludeOpt = None,
     include: IncludeOpt = None,
@@ -162,8 +179,8 @@ def build(
     repair: common.RepairOpt = False,
     repair_max_gap: common.RepairGapOpt = 0.02,
     resample: common.ResampleOpt = None,
-    backend: BackendOpt = "loky",
-    scheduler: SchedulerOpt = None,
+    backend: common.BackendOpt = "loky",
+    scheduler: common.SchedulerOpt = None,
     json_out: common.JsonOpt = False,
     lock_wait: WaitOpt = 0.0,
 ) -> None:
@@ -181,9 +198,9 @@ def build(
     )  # fmt: skip
 
 
-@app.command("rebuild")
+@app.command("rebuild", cls=ManCommand)
 def rebuild(
-    db: Annotated[Path, typer.Argument(help="Limits database folder.")],
+    db: DbArg,
     archive: ArchiveArg,
     component: ComponentOpt = None,
     exclude: ExcludeOpt = None,
@@ -199,13 +216,14 @@ def rebuild(
     repair: common.RepairOpt = False,
     repair_max_gap: common.RepairGapOpt = 0.02,
     resample: common.ResampleOpt = None,
-    backend: BackendOpt = "loky",
-    scheduler: SchedulerOpt = None,
+    backend: common.BackendOpt = "loky",
+    scheduler: common.SchedulerOpt = None,
     json_out: common.JsonOpt = False,
     lock_wait: WaitOpt = 0.0,
 ) -> None:
-    """Recompute a database from an archive after a model, sheet or settings change
-    (keeps the engineers' exclusions).
+    """Recompute a database from an archive after a model, sheet or settings change.
+
+    Keeps the engineers' exclusions and inclusions.
 
     Example: lfwbatch limits rebuild limits-db archive/welds --machine calibrated.toml
     """
@@ -216,13 +234,15 @@ def rebuild(
     )  # fmt: skip
 
 
-@app.command("show")
+@app.command("show", cls=ManCommand)
 def show(
-    db: Annotated[Path, typer.Argument(help="Limits database folder.")],
+    db: DbArg,
     json_out: common.JsonOpt = False,
 ) -> None:
-    """Print what a limits database holds: components, settings, and every weld it knows
-    per component (accepted, screened out with the reason, excluded or removed by the user).
+    """Print what a limits database holds.
+
+    Its components, settings and sample rate, and every weld it knows per component
+    (accepted, screened out with the reason, excluded or removed by the user).
 
     Example: lfwbatch limits show limits-db --json
     """
@@ -232,40 +252,46 @@ def show(
     if json_out:
         sys.stdout.write(json.dumps(info) + "\n")
         return
-    table = Table(
-        "component", "welds", "screened out", "rate [Hz]", "hold [s]", "margin", "updated",
+    print_table(
+        ("component", "welds", "screened out", "rate [Hz]", "hold [s]", "margin [1]", "updated"),
+        (
+            (name, str(c["welds"]), str(len(c["screened_out"])), f"{c['sample_rate_hz']:g}",
+             str(c["settings"]["hold_s"]), str(c["settings"]["margin"]), c["updated_at"])
+            for name, c in info["components"].items()
+        ),
         title=str(db),
     )  # fmt: skip
     for name, c in info["components"].items():
-        table.add_row(
-            name, str(c["welds"]), str(len(c["screened_out"])), f"{c['sample_rate_hz']:g}",
-            str(c["settings"]["hold_s"]), str(c["settings"]["margin"]), c["updated_at"],
-        )  # fmt: skip
-    common.out.print(table)
-    for name, c in info["components"].items():
-        welds = Table("weld", "added", "state", "reason", title=f"welds of {name}")
-        for w in c["weld_list"]:
-            welds.add_row(
-                escape(w["weld_id"]), w["date"] or "", w["state"].replace("_", " "),
-                escape(w["reason"] or ""),
-            )  # fmt: skip
-        common.out.print(welds)
+        print_table(
+            ("weld", "added", "state", "reason"),
+            (
+                (w["weld_id"], w["date"] or "", w["state"].replace("_", " "), w["reason"] or "")
+                for w in c["weld_list"]
+            ),
+            title=f"welds of {name}",
+        )
 
 
-@app.command("remove")
+@app.command("remove", cls=ManCommand)
 def remove(
-    db: Annotated[Path, typer.Argument(help="Limits database folder.")],
-    weld_ids: Annotated[list[str], typer.Argument(help="Weld ids to take out.")],
+    db: DbArg,
+    weld_ids: Annotated[
+        list[str], typer.Argument(help="Weld ids to take out.", metavar="WELD_ID...")
+    ],
     component: Annotated[
         str | None,
-        typer.Option("--component", "-c", help="Their component (default: found in DB)."),
+        typer.Option(
+            "--component", "-c", help="Their component (default: found in DB).", metavar="NAME"
+        ),
     ] = None,
     lock_wait: WaitOpt = 0.0,
 ) -> None:
-    """Take welds out of a component's limits (a fault screening missed) and recompute.
-    An id the database does not hold is an error (exit 2) and nothing is removed.
+    """Take welds out of a component's limits and recompute them.
 
-    Example: lfwbatch limits remove limits-db LF60-1-20240804-32020238
+    For a fault that screening missed: the weld's residuals no longer widen the limits. An
+    id the database does not hold is an error (exit 2) and nothing is removed.
+
+    Example: lfwbatch limits remove limits-db LF60-1-20261201-48213907
     """
     from lfwbatch.limits import open_limits, remove_welds
 

@@ -11,8 +11,7 @@ import typer
 from rich.markup import escape
 
 from lfwbatch.cli import common
-from lfwbatch.cli.progress import weld_progress
-from lfwbatch.cli.simulate import BackendOpt, SchedulerOpt, simulate_options
+from lfwbatch.cli.progress import stage, weld_progress
 
 #: Exit code when another run holds the state folder (BSD's EX_TEMPFAIL: try again later).
 EXIT_LOCKED = 75
@@ -21,7 +20,9 @@ EXIT_LOCKED = 75
 def command(
     archive: Annotated[
         Path | None,
-        typer.Argument(help="The weld archive: a folder searched for *.parquet and *.csv."),
+        typer.Argument(
+            help="The weld archive: a folder searched for *.parquet and *.csv.", metavar="ARCHIVE"
+        ),
     ] = None,
     state: Annotated[
         Path,
@@ -45,21 +46,23 @@ def command(
     channels: common.ChannelsOpt = None,
     meta: common.MetaOpt = None,
     jobs: common.JobsOpt = 1,
-    backend: BackendOpt = "loky",
-    scheduler: SchedulerOpt = None,
+    backend: common.BackendOpt = "loky",
+    scheduler: common.SchedulerOpt = None,
     json_out: common.JsonOpt = False,
 ) -> None:
-    """Process the archive's new welds: check, simulate, validate, diagnose; keep the ledger.
+    """Process the archive's new welds, from cron: check, simulate, validate, diagnose.
 
     A weld is new by content (a renamed or copied file is not); an unchanged archive is not
     re-read. Every file ends as processed, quarantined (with check's reason) or failed (with
-    the error; retried on the next runs). Safe to kill and run again. Writes DIR/ledger.parquet,
-    DIR/results/ (Parquet tables), DIR/nightly.log and DIR/index.html (the morning page).
+    the error; retried on the next runs). Safe to kill and run again. Writes
+    DIR/ledger.parquet, DIR/results/ (Parquet tables), DIR/nightly.log and DIR/index.html
+    (the morning page); --status shows the ledger without running. docs/nightly.md has
+    the details and pipelines/nightly.sh the cron job.
 
     Exit codes: 0 the run finished (whatever it found), 2 bad input or an unwritable state
     folder, 75 another run holds the state folder.
 
-    Example: lfwbatch nightly /data/welds --state /data/lfw/state --limits /data/lfw/limits --jobs 2
+    Example: lfwbatch nightly archive/welds --state lfw-state --limits limits-db --jobs 2
     """
     from lfwbatch.nightly.run import status
 
@@ -85,21 +88,19 @@ def _run(
     from lfwbatch.nightly.run import execute, learn_limits, prepare, write_morning_page
     from lfwbatch.nightly.weld import NightlyOptions
 
-    sim = simulate_options(machine, channels, meta, False, 0.02, None)
+    sim = common.simulate_options(machine, channels, meta, False, 0.02, None)
     options = NightlyOptions(str(state), sim, str(limits) if limits else None)
     state_writable(state)  # before the lock, which would create the folder
     try:
         with folder_lock(state, what=f"the nightly state folder {state}"):
             night = prepare(archive, options)
-            common.err.print(
-                f"nightly: {night.summary.files} files, {night.todo} to process", highlight=False
-            )
+            stage(f"{night.summary.files} files in the archive, {night.todo} to process")
             with weld_progress(night.todo, "nightly") as advance:
                 summary = execute(night, jobs, backend, scheduler, on_weld=advance)
             if learn and limits:
-                common.err.print("nightly: learning limits from the new healthy welds")
+                stage("learning limits from the new healthy welds")
                 learn_limits(night, limits, jobs, backend, scheduler)
-            common.err.print("nightly: writing the morning page")
+            stage("writing the morning page")
             page = write_morning_page(state)
     except LockHeld as exc:
         common.err.print(f"[bold red]nightly:[/] {escape(str(exc))}", highlight=False)
