@@ -1,0 +1,116 @@
+"""The nightly run over a synthetic archive: from scratch, then incrementally (issue 14).
+
+Targets: from scratch >= 1,000 welds of 6 s per minute on this 2-core machine (simulation,
+validation, diagnosis, writing); peak memory <= 1.5 GB, independent of the archive's size;
+an incremental night with no new welds in under 5 s for a 10,000-file archive.
+
+Makes (once, kept in --out) a fault-free archive of N blisk-a welds plus a limits database
+from 10 more, then runs `lfwbatch nightly` as fresh processes, side by side in one run:
+(a) from scratch on N welds, (b) with 20 new welds, (c) with none, (d) with none on an
+archive of 10,000 files (the N welds plus copies under other names: every file is in the
+ledger, so (d) measures the fast path of listing and the ledger, not processing), and
+peak memory (max RSS of the run's processes) of (a) at N/2 and N welds.
+
+    python benchmarks/nightly.py [--n 500] [--jobs 2] [--out DIR]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import resource
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+CLI = [sys.executable, "-m", "lfwbatch.cli"]
+
+
+def cli(*args: str) -> subprocess.CompletedProcess:
+    return subprocess.run([*CLI, *args], check=True, capture_output=True, text=True, cwd=ROOT)
+
+
+def prepare(root: Path, n: int, jobs: int) -> tuple[Path, Path, Path]:
+    """(archive of n welds, 20 more welds, limits database), made once."""
+    archive, extra, db = root / "archive", root / "extra", root / "limits"
+    if not (root / "ready").exists():
+        shutil.rmtree(root / "synth", ignore_errors=True)
+        for name, count, seed in (("archive", n, 101), ("extra", 20, 102), ("train", 10, 103)):
+            cli("synth", str(root / "synth" / name), "--case", "nominal", "--n", str(count),
+                "--seed", str(seed), "--component", "blisk-a", "--jobs", str(jobs))  # fmt: skip
+        for name, dest in (("archive", archive), ("extra", extra)):
+            shutil.rmtree(dest, ignore_errors=True)
+            shutil.copytree(root / "synth" / name / "welds", dest)
+        cli("limits", "build", str(root / "synth" / "train" / "welds"), "--out", str(db),
+            "--jobs", str(jobs))  # fmt: skip
+        (root / "ready").write_text("")
+    return archive, extra, db
+
+
+def night(archive: Path, state: Path, db: Path, jobs: int) -> tuple[float, float, float, dict]:
+    """(wall [s], CPU [s], peak RSS [MiB] of the run's processes, --json) of one run."""
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
+    t0 = time.perf_counter()
+    args = ["nightly", str(archive), "--state", str(state), "--limits", str(db)]
+    done = cli(*args, "--jobs", str(jobs), "--json")
+    wall = time.perf_counter() - t0
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    cpu = after.ru_utime - before.ru_utime + after.ru_stime - before.ru_stime
+    return wall, cpu, after.ru_maxrss / 1024, json.loads(done.stdout.splitlines()[-1])
+
+
+def row(label: str, wall: float, cpu: float, welds: int, rss: float, target: str) -> None:
+    rate = f"{60 * welds / wall:9.0f}" if welds else f"{'':9s}"
+    print(f"{label:52s} {wall:8.1f} s {cpu:8.1f} s {rate} {rss:8.0f} {target:>22s}", flush=True)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--n", type=int, default=500, help="welds in the archive")
+    ap.add_argument("--jobs", type=int, default=2)
+    ap.add_argument("--out", type=Path, default=None, help="work folder (kept, reused)")
+    args = ap.parse_args()
+    root = args.out or Path(tempfile.mkdtemp(prefix="lfw-nightly-"))
+    archive, extra, db = prepare(root, args.n, args.jobs)
+    print(f"{os.cpu_count()} cores, load {os.getloadavg()[0]:.2f} before; {args.n} welds of 6 s")
+    print(
+        f"{'run':52s} {'wall':>10s} {'CPU':>10s} {'welds/min':>9s} {'RSS MiB':>8s} {'target':>22s}"
+    )
+    half = root / "half"
+    shutil.rmtree(half, ignore_errors=True)
+    half.mkdir()
+    for f in sorted(archive.glob("*.parquet"))[: args.n // 2]:
+        os.link(f, half / f.name)
+    for state in (root / "state-half", root / "state"):
+        shutil.rmtree(state, ignore_errors=True)
+    w, c, rss_half, _ = night(half, root / "state-half", db, args.jobs)
+    row(f"(a') from scratch, {args.n // 2} welds", w, c, args.n // 2, rss_half, "")
+    w, c, rss, _ = night(archive, root / "state", db, args.jobs)
+    row(f"(a) from scratch, {args.n} welds", w, c, args.n, rss, ">= 1000 welds/min")
+    print(f"{'peak memory: ' + f'{rss_half:.0f} MiB at {args.n // 2}, {rss:.0f} MiB at {args.n}':52s}"
+          f"{'':>50s}{'<= 1.5 GB, flat':>22s}")  # fmt: skip
+    for f in sorted(extra.glob("*.parquet")):
+        shutil.copy2(f, archive / f.name)
+    w, c, rss, _ = night(archive, root / "state", db, args.jobs)
+    row("(b) incremental, 20 new welds", w, c, 20, rss, "")
+    w, c, rss, _ = night(archive, root / "state", db, args.jobs)
+    row("(c) incremental, no new welds", w, c, 0, rss, "")
+    big = root / "big"
+    if not big.exists():
+        big.mkdir()
+        files = sorted(archive.glob("*.parquet"))
+        for k in range(10_000):
+            src = files[k % len(files)]
+            os.link(src, big / f"{src.stem}-{k:05d}.parquet")
+        night(big, root / "state-big", db, args.jobs)  # ledger every file (copies: hashed once)
+    w, c, rss, out = night(big, root / "state-big", db, args.jobs)
+    row(f"(d) no new welds, {out['files']} files", w, c, 0, rss, "< 5 s")
+
+
+if __name__ == "__main__":
+    main()
