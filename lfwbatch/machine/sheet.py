@@ -5,10 +5,19 @@ A sheet (TOML) has the sections of ``lfwbatch/machine/lf60.toml``. Every entry i
 SI value, otherwise ``value`` is already SI in ``unit`` (the rule of the sheet's header).
 Components (weld recipes) are plain tables under ``[components.NAME]``.
 
+A valve-stage section (:data:`VALVE_SECTIONS`) may carry sub-tables ``[SECTION.valve_a]``
+and ``[SECTION.valve_b]`` whose entries override the section's for that valve (named
+``fourth_stage.valve_b.flow_constant``; :meth:`Machine.stage` gives a valve's effective
+section). ``[terms.ID]`` tables name the physics terms a model adds to the thesis's, with
+their own parameters as entries (checked against the term registry by
+:func:`lfwbatch.sim.value.load_model`, where the terms live).
+
 Validation is strict: an unknown or missing section or key, a unit outside
 :data:`KNOWN_UNITS`, or a non-physical value is a :class:`~lfwbatch.errors.MachineSheetError`
-that names the key. Calibrated and extended sheets are written in the same format
-(:func:`lfwbatch.machine.writer.dump_sheet`), so a user can diff them with the original.
+that names the key. So is an entry the model cannot honour (:data:`FIXED_ENTRIES`, a
+3rd-stage overlap): no entry is silently ignored. Models with other values are written
+back in the same format (:func:`lfwbatch.machine.writer.sheet_text`), so a user can diff
+them with the original.
 """
 
 from __future__ import annotations
@@ -70,6 +79,29 @@ NEGATIVE_ALLOWED: frozenset[str] = frozenset(
         "third_stage.amplitude_ratio_at_lag90", "third_stage.overlap", "fourth_stage.overlap",
     }
 )  # fmt: skip
+
+
+#: Sections describing one servo valve's stages (per-valve sub-tables allowed).
+VALVE_SECTIONS: tuple[str, ...] = ("pilot", "third_stage", "fourth_stage")
+VALVES: tuple[str, ...] = ("valve_a", "valve_b")
+#: Valve-section keys that describe the pair of valves, not one (no per-valve override).
+NOT_PER_VALVE: frozenset[str] = frozenset({"fourth_stage.number_of_valves"})
+
+#: Entries the model supports only at one value (SI), with the reason; another value is an
+#: error naming the key (the model would otherwise ignore it).
+FIXED_ENTRIES: dict[str, tuple[float, str]] = {
+    "controller.apc_quadrature": (
+        0.25,
+        "the APC's second regressor is the quarter-period delay of eq. (5) by construction",
+    ),
+    "controller.fourth_stage_ki": (0.0, "the analog 4th-stage loop is proportional (Table 4)"),
+    "controller.fourth_stage_kd": (0.0, "the analog 4th-stage loop is proportional (Table 4)"),
+    "fourth_stage.number_of_valves": (2.0, "the model has valves A and B (thesis 4.2.3)"),
+    "third_stage.overlap": (
+        0.0,
+        "the model has no 3rd-stage lap; a 4th-stage lap is fourth_stage.overlap (term spool-lap)",
+    ),
+}
 
 
 @dataclass(frozen=True)
@@ -342,12 +374,33 @@ class Machine:
     components: dict[str, Component]
     raw: dict[str, Any] = dataclasses.field(repr=False, compare=False)
     source: str = "lf60.toml"
+    #: {section: {valve: {key: SI value}}}, the per-valve sub-tables.
+    valve_overrides: dict[str, dict[str, dict[str, float]]] = dataclasses.field(
+        default_factory=dict, repr=False
+    )
+    #: {term id: {key: SI value}}, the ``[terms.ID]`` tables (checked by the model).
+    terms: dict[str, dict[str, float]] = dataclasses.field(default_factory=dict, repr=False)
+    #: The sheet's text as read (comments and layout), for writing edited copies.
+    text: str = dataclasses.field(default="", repr=False, compare=False)
 
     @property
     def sha256(self) -> str:
         """Hash of the sheet's numeric content (key order and comments do not matter)."""
         blob = json.dumps(_numeric_content(self.raw), sort_keys=True).encode()
         return hashlib.sha256(blob).hexdigest()
+
+    def stage(self, section: str, valve: str) -> Any:
+        """Valve ``valve``'s (``valve_a``/``valve_b``) effective ``section`` (one of
+        :data:`VALVE_SECTIONS`): the section's values with that valve's overrides, e.g.
+        ``machine.stage("fourth_stage", "valve_b").flow_constant`` [m^3/s/Pa^0.5]."""
+        if section not in VALVE_SECTIONS or valve not in VALVES:
+            raise MachineSheetError(
+                f"no valve stage {section}.{valve}: sections {', '.join(VALVE_SECTIONS)}, "
+                f"valves {', '.join(VALVES)}"
+            )
+        base = getattr(self, section)
+        changes = self.valve_overrides.get(section, {}).get(valve, {})
+        return dataclasses.replace(base, **changes) if changes else base
 
     def component(self, name: str) -> Component:
         """The recipe named ``name``; a miss names the valid choices."""
@@ -367,14 +420,52 @@ class Machine:
         """
         raw = copy.deepcopy(self.raw)
         for dotted, si in values.items():
-            section, _, key = dotted.partition(".")
-            entry = raw.get(section, {}).get(key)
-            if not isinstance(entry, dict):
-                raise MachineSheetError(f"cannot set {dotted!r}: no such entry in the sheet")
-            entry["value_si" if "value_si" in entry else "value"] = float(si)
-            if note:
-                entry["source"] = note
-        return parse_sheet(raw, source=self.source)
+            set_entry(raw, dotted, float(si), note)
+        return parse_sheet(raw, source=self.source, text=self.text)
+
+
+def set_entry(raw: dict[str, Any], name: str, si: float, note: str = "") -> None:
+    """Set the SI value of entry ``name`` (``section.key``, ``section.valve_b.key``,
+    ``terms.ID.key``) in a parsed sheet, in place. An existing entry keeps its units: its
+    ``value_si`` takes ``si`` and its ``value`` (in the quoted unit) is scaled alike where it
+    can be, else it becomes SI. A missing per-valve or term entry is created from the
+    section's (its unit) or in SI; any other unknown name is an error."""
+    parts = name.split(".")
+    table = raw
+    for part in parts[:-1]:
+        nxt = table.get(part)
+        if nxt is None and (part in VALVES or parts[0] == "terms"):
+            nxt = table[part] = {}
+        if not isinstance(nxt, dict) or "value" in nxt:
+            raise MachineSheetError(f"cannot set {name!r}: no such entry in the sheet")
+        table = nxt
+    key = parts[-1]
+    entry = table.get(key)
+    if entry is None and len(parts) == 3 and parts[1] in VALVES:
+        base = raw.get(parts[0], {}).get(key)
+        if isinstance(base, dict):
+            entry = table[key] = {
+                k: v for k, v in base.items() if k in ("value", "unit", "value_si", "unit_si")
+            }
+            entry["source"] = f"per-valve value of {parts[0]}.{key}"
+    if entry is None and parts[0] == "terms" and len(parts) == 3:
+        entry = table[key] = {"value": si, "unit": "1", "source": note or "set by the model"}
+    if not isinstance(entry, dict) or "value" not in entry:
+        raise MachineSheetError(f"cannot set {name!r}: no such entry in the sheet")
+    if "value_si" in entry:
+        old_si, old = entry["value_si"], entry["value"]
+        if old_si != 0 and isinstance(old, int | float) and not isinstance(old, bool):
+            entry["value"] = float(old) * (si / float(old_si))
+            entry["value_si"] = si
+        else:
+            entry["value"] = si
+            entry["unit"] = entry.get("unit_si", entry["unit"])
+            entry.pop("unit_si", None)
+            entry.pop("value_si", None)
+    else:
+        entry["value"] = si
+    if note:
+        entry["source"] = note
 
 
 def _numeric_content(raw: dict[str, Any]) -> dict[str, Any]:
@@ -387,7 +478,16 @@ def _numeric_content(raw: dict[str, Any]) -> dict[str, Any]:
                 c: {k: v for k, v in rec.items() if k != "source"} for c, rec in section.items()
             }
             continue
-        out[name] = {k: _si_value(e) for k, e in section.items() if isinstance(e, dict)}
+        out[name] = _table_values(section)
+    return out
+
+
+def _table_values(table: dict[str, Any]) -> dict[str, Any]:
+    """SI values of a table's entries, sub-tables (per-valve, terms) nested."""
+    out: dict[str, Any] = {}
+    for k, e in table.items():
+        if isinstance(e, dict):
+            out[k] = _si_value(e) if "value" in e else _table_values(e)
     return out
 
 
@@ -395,8 +495,32 @@ def _si_value(entry: dict[str, Any]) -> float:
     return float(entry["value_si"] if "value_si" in entry else entry["value"])
 
 
-def _entry_value(section: str, key: str, entry: Any, problems: list[str]) -> float:
-    where = f"{section}.{key}"
+def entry_problem(rule: str, where: str, value: float) -> str | None:
+    """What is wrong with SI ``value`` for entry ``where`` whose sign rules are those of
+    ``rule`` (``section.key``; :data:`ZERO_ALLOWED`, :data:`NEGATIVE_ALLOWED`,
+    :data:`FIXED_ENTRIES`), or None."""
+    if not math.isfinite(value):
+        return f"{where}: value must be finite, got {value}"
+    if value < 0 and rule not in NEGATIVE_ALLOWED:
+        return f"{where}: negative value {value} is not physical; it must be >= 0"
+    if value == 0 and rule not in ZERO_ALLOWED and rule not in NEGATIVE_ALLOWED:
+        return f"{where}: zero is not physical here; it must be > 0"
+    if rule in FIXED_ENTRIES and value != FIXED_ENTRIES[rule][0]:
+        fixed, why = FIXED_ENTRIES[rule]
+        return f"{where}: the model supports only {fixed:g} here ({why}); got {value:g}"
+    return None
+
+
+def _entry_value(
+    section: str,
+    key: str,
+    entry: Any,
+    problems: list[str],
+    where: str | None = None,
+    signs: bool = True,
+) -> float:
+    rule = f"{section}.{key}"
+    where = where or rule
     if not isinstance(entry, dict) or "value" not in entry or "unit" not in entry:
         problems.append(f"{where}: expected a table with 'value' and 'unit'")
         return math.nan
@@ -411,12 +535,17 @@ def _entry_value(section: str, key: str, entry: Any, problems: list[str]) -> flo
         problems.append(f"{where}: value must be a number, got {raw_value!r}")
         return math.nan
     value = float(raw_value)
-    if not math.isfinite(value):
-        problems.append(f"{where}: value must be finite, got {value}")
-    elif value < 0 and where not in NEGATIVE_ALLOWED:
-        problems.append(f"{where}: negative value {value} is not physical; it must be >= 0")
-    elif value == 0 and where not in ZERO_ALLOWED and where not in NEGATIVE_ALLOWED:
-        problems.append(f"{where}: zero is not physical here; it must be > 0")
+    if signs:
+        problem = entry_problem(rule, where, value)
+    else:
+        problem = None if math.isfinite(value) else f"{where}: value must be finite, got {value}"
+    if problem is None and value != 0 and entry["unit"] == "kN per bar" and "value_si" not in entry:
+        problem = (
+            f'{where}: give the SI value as value_si with unit_si = "N/Pa" '
+            "(1 kN per bar = 0.01 N/Pa)"
+        )
+    if problem:
+        problems.append(problem)
     return value
 
 
@@ -425,9 +554,11 @@ def _parse_section(section: str, cls: type, table: Any, problems: list[str]) -> 
         problems.append(f"[{section}]: expected a table")
         return None
     names = [f.name for f in dataclasses.fields(cls)]
+    sub = VALVES if section in VALVE_SECTIONS else ()
     for key in table:
-        if key not in names:
-            problems.append(f"{section}.{key}: unknown key; valid keys: {', '.join(names)}")
+        if key not in names and key not in sub:
+            extra = f" (and per-valve tables {', '.join(sub)})" if sub else ""
+            problems.append(f"{section}.{key}: unknown key; valid keys: {', '.join(names)}{extra}")
     values = {}
     for key in names:
         if key not in table:
@@ -436,6 +567,49 @@ def _parse_section(section: str, cls: type, table: Any, problems: list[str]) -> 
         else:
             values[key] = _entry_value(section, key, table[key], problems)
     return cls(**values)
+
+
+def _parse_valve_overrides(
+    section: str, table: dict[str, Any], names: list[str], problems: list[str]
+) -> dict[str, dict[str, float]]:
+    """The ``[SECTION.valve_a]`` / ``[SECTION.valve_b]`` sub-tables of a valve section."""
+    out: dict[str, dict[str, float]] = {}
+    allowed = [n for n in names if f"{section}.{n}" not in NOT_PER_VALVE]
+    for valve in VALVES:
+        sub = table.get(valve)
+        if sub is None:
+            continue
+        where = f"{section}.{valve}"
+        if not isinstance(sub, dict) or "value" in sub:
+            problems.append(f"[{where}]: expected a table of entries")
+            continue
+        values = {}
+        for key, entry in sub.items():
+            if key not in allowed:
+                problems.append(
+                    f"{where}.{key}: unknown per-valve key; valid keys: {', '.join(allowed)}"
+                )
+                continue
+            values[key] = _entry_value(section, key, entry, problems, where=f"{where}.{key}")
+        out[valve] = values
+    return out
+
+
+def _parse_terms(table: Any, problems: list[str]) -> dict[str, dict[str, float]]:
+    """The ``[terms.ID]`` tables: {id: {key: SI value}} (ids and keys checked by the model)."""
+    if not isinstance(table, dict):
+        problems.append("[terms]: expected [terms.ID] tables")
+        return {}
+    out: dict[str, dict[str, float]] = {}
+    for term_id, entries in table.items():
+        if not isinstance(entries, dict) or "value" in entries:
+            problems.append(f"[terms.{term_id}]: expected a table of entries")
+            continue
+        out[term_id] = {
+            key: _entry_value("terms", key, e, problems, f"terms.{term_id}.{key}", signs=False)
+            for key, e in entries.items()
+        }
+    return out
 
 
 def _parse_component(name: str, table: Any, problems: list[str]) -> Component | None:
@@ -468,19 +642,27 @@ def _parse_component(name: str, table: Any, problems: list[str]) -> Component | 
     return Component(**values)
 
 
-def parse_sheet(raw: dict[str, Any], source: str = "<sheet>") -> Machine:
-    """Validate a parsed sheet and build the :class:`Machine`; all problems in one error."""
+def parse_sheet(raw: dict[str, Any], source: str = "<sheet>", text: str = "") -> Machine:
+    """Validate a parsed sheet and build the :class:`Machine`; all problems in one error.
+    ``text`` is the sheet's text where it was read from one (kept for edited copies)."""
     problems: list[str] = []
-    allowed = set(_SECTIONS) | {"meta", "components"}
+    allowed = set(_SECTIONS) | {"meta", "components", "terms"}
     for name in raw:
         if name not in allowed:
             problems.append(f"[{name}]: unknown section; valid: {', '.join(sorted(allowed))}")
     sections = {}
+    overrides: dict[str, dict[str, dict[str, float]]] = {}
     for name, cls in _SECTIONS.items():
         if name not in raw:
             problems.append(f"[{name}]: missing section")
             continue
         sections[name] = _parse_section(name, cls, raw[name], problems)
+        if name in VALVE_SECTIONS and isinstance(raw[name], dict):
+            names = [f.name for f in dataclasses.fields(cls)]
+            found = _parse_valve_overrides(name, raw[name], names, problems)
+            if found:
+                overrides[name] = found
+    terms = _parse_terms(raw.get("terms", {}), problems)
     components: dict[str, Component] = {}
     comp_tables = raw.get("components", {})
     if not isinstance(comp_tables, dict) or not comp_tables:
@@ -494,7 +676,15 @@ def parse_sheet(raw: dict[str, Any], source: str = "<sheet>") -> Machine:
         raise MachineSheetError(
             f"machine sheet {source} has {len(problems)} problem(s):\n  " + "\n  ".join(problems)
         )
-    return Machine(**sections, components=components, raw=raw, source=source)
+    return Machine(
+        **sections,
+        components=components,
+        raw=raw,
+        source=source,
+        valve_overrides=overrides,
+        terms=terms,
+        text=text,
+    )
 
 
 def load_machine(path: str | Path | None = None) -> Machine:
@@ -513,4 +703,4 @@ def load_machine(path: str | Path | None = None) -> Machine:
         raw = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise MachineSheetError(f"machine sheet {source} is not valid TOML: {exc}") from None
-    return parse_sheet(raw, source=source)
+    return parse_sheet(raw, source=source, text=text)

@@ -23,10 +23,11 @@ def _valve_demand_rates(x, t, freq_hz, amp, p, dx):
     """One valve's rates with the servo drive chosen so the analog 4th-stage loop asks the
     3rd stage for ``amp*sin(2 pi f t)``: demand = kp4*(u*S4 - X4) => u = (demand/kp4 + X4)/S4.
     The actuator ports sit at mid pressure."""
+    q = P.VALVE_A_PARAMS
     d = amp * np.sin(2.0 * np.pi * freq_hz * t)
-    u = (d / p[P.KP4_1_M] + p[P.LVDT4] * x[X4]) / p[P.S4_M]
+    u = (d / p[P.KP4_1_M] + p[q + P.LVDT4] * x[X4]) / p[q + P.S4_M]
     pm = 0.5 * (p[P.SUPPLY_PA] + p[P.RETURN_PA])
-    valve_rates(x, 0, u, pm, pm, p[P.SUPPLY_PA], p, dx)
+    valve_rates(x, 0, q, u, pm, pm, p[P.SUPPLY_PA], p, dx)
 
 
 @nb.njit(cache=True)
@@ -42,7 +43,7 @@ def _three_stage_run(p, x0, freq_hz, amp, cycles, h):
     t = np.arange(n) * h
     resp = np.empty(n)
     for i in range(n):
-        resp[i] = x[X3] / p[P.S3_M]
+        resp[i] = x[X3] / p[P.VALVE_A_PARAMS + P.S3_M]
         _valve_demand_rates(x, t[i], freq_hz, amp, p, k1)
         for j in range(N_VALVE):
             tmp[j] = x[j] + 0.5 * h * k1[j]
@@ -64,7 +65,7 @@ def three_stage_response(
     """Amplitude ratio [dB] and phase [deg] of the 3rd-stage spool (normalised) to its
     normalised demand at ``freq_hz``, small signal, 4th stage held at mid pressure."""
     cycles = max(20.0, freq_hz * 0.2)
-    t, r = _three_stage_run(p, valve_initial(p), freq_hz, amplitude, cycles, 5e-6)
+    t, r = _three_stage_run(p, valve_initial(p, P.VALVE_A_PARAMS), freq_hz, amplitude, cycles, 5e-6)
     sel = t >= t[-1] / 2  # drop the start-up transient
     basis = np.column_stack(
         [

@@ -35,11 +35,14 @@ stage of the next step. Parameters stay run-time array entries, so calibration
 never recompiles; the pilot propagators are cached per pilot parameter set.
 
 Blow-up (NaN, inf, pressures below absolute zero or above three times supply) stops the
-run and is reported with its time; the batch goes on with the next weld.
+run and is reported with its time; so does a piston beyond its end cushion (half the
+working stroke plus the sheet's ``actuator.buffer_length``: the cylinder's end, which the
+model does not represent). The batch goes on with the next weld.
 """
 
 from __future__ import annotations
 
+import dis
 import hashlib
 import types
 from functools import cache, lru_cache
@@ -50,18 +53,20 @@ from scipy.linalg import expm
 
 from lfwbatch.sim import params as P
 from lfwbatch.sim.controller import HISTORY, X_MAX, control, controller_initial, track
-from lfwbatch.sim.model import N_OUTPUTS, VALVE_A, VALVE_B, Composition
+from lfwbatch.sim.model import VALVE_A, VALVE_B, Composition
 from lfwbatch.sim.valve import PADE2, PILOT_PARAMS, pilot_matrix
 
 STATUS_OK = 0
 STATUS_NONFINITE = 1
 STATUS_PRESSURE_LOW = 2
 STATUS_PRESSURE_HIGH = 3
+STATUS_END_OF_STROKE = 4
 STATUS_TEXT = {
     STATUS_OK: "ok",
     STATUS_NONFINITE: "state became NaN or infinite",
     STATUS_PRESSURE_LOW: "a pressure fell below absolute zero",
     STATUS_PRESSURE_HIGH: "a pressure rose above three times the supply pressure",
+    STATUS_END_OF_STROKE: "the piston ran through its end cushion (actuator.buffer_length)",
 }
 
 #: Compile options of everything in the loop: numpy's error model (a division by zero gives
@@ -103,8 +108,8 @@ def _phi_columns(a: np.ndarray, b: np.ndarray, t: float) -> tuple[np.ndarray, np
 @lru_cache(maxsize=256)
 def _propagators(key: tuple[float, ...], h: float) -> tuple[np.ndarray, np.ndarray]:
     p = np.zeros(P.N_PARAMS)
-    p[list(PILOT_PARAMS)] = key
-    a, b = pilot_matrix(p)
+    p[[P.VALVE_A_PARAMS + i for i in PILOT_PARAMS]] = key
+    a, b = pilot_matrix(p, P.VALVE_A_PARAMS)
     b = b / b[PADE2]
     e, c = _phi_columns(a, b, h)
     e2, c2 = _phi_columns(a, b, 0.5 * h)
@@ -116,11 +121,24 @@ def _propagators(key: tuple[float, ...], h: float) -> tuple[np.ndarray, np.ndarr
     return np.stack([e2, e, a]), np.stack([c2[0], r1, r2, r3])
 
 
-def pilot_propagators(p: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray]:
-    """The pilot block's ETDRK4 operators for parameters ``p`` and step ``h`` [s]:
-    ``mats`` = (e^{hA/2}, e^{hA}, A) and ``vecs`` = (g, r1, r2, r3), the input vectors the
-    stage drives multiply. Cached by the pilot's parameters."""
-    return _propagators(tuple(float(p[i]) for i in PILOT_PARAMS), float(h))
+def pilot_key(p: np.ndarray, q: int) -> tuple[float, ...]:
+    """The pilot parameters of the valve whose block starts at ``q``."""
+    return tuple(float(p[q + i]) for i in PILOT_PARAMS)
+
+
+def pilot_propagators(
+    p: np.ndarray, h: float, q: int = P.VALVE_A_PARAMS
+) -> tuple[np.ndarray, np.ndarray]:
+    """The pilot block's ETDRK4 operators for the valve with parameter block ``q`` and step
+    ``h`` [s]: ``mats`` = (e^{hA/2}, e^{hA}, A) and ``vecs`` = (g, r1, r2, r3), the input
+    vectors the stage drives multiply. Cached by the pilot's parameters."""
+    return _propagators(pilot_key(p, q), float(h))
+
+
+def valve_propagators(comp: Composition, p: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`pilot_propagators` of each of ``comp``'s valves, stacked (valve first)."""
+    pairs = [pilot_propagators(p, h, q) for q in comp.valve_params]
+    return np.stack([m for m, _ in pairs]), np.stack([v for _, v in pairs])
 
 
 def check_composition(
@@ -128,15 +146,22 @@ def check_composition(
 ) -> bool:
     """Check what the runner assumes of ``comp`` at its initial state ``x0`` (``aux``: one row
     of its per-sample inputs): its rates at the valve offsets are the pilot block A z + b*drive
-    of :func:`lfwbatch.sim.valve.pilot_matrix` (ValueError if not). Returns whether its
-    ``measure`` leaves dx/dt in its ``dx`` argument, which the runner then reuses."""
-    a, b = pilot_matrix(p)
-    b = b / b[PADE2]
+    of :func:`lfwbatch.sim.valve.pilot_matrix` with each valve's parameters (ValueError if
+    not). Returns whether its ``measure`` leaves dx/dt in its ``dx`` argument, which the
+    runner then reuses."""
     args = (0.5, 0.0, 0.0, p[P.SUPPLY_PA], p, ep, aux)
     f0 = np.empty_like(x0)
     fj = np.empty_like(x0)
     comp.rhs(x0, *args, f0)
-    for o in valve_offsets(comp):
+    offsets = valve_offsets(comp)
+    if len(offsets) != len(comp.valve_params):
+        raise ValueError(
+            f"composition {comp.name!r}: {len(offsets)} valve offsets but "
+            f"{len(comp.valve_params)} valve parameter blocks"
+        )
+    for o, q in zip(offsets, comp.valve_params, strict=True):
+        a, b = pilot_matrix(p, q)
+        b = b / b[PADE2]
         z = x0[o : o + N_PILOT]
         lin = a @ z
         drive = f0[o + PADE2] - lin[PADE2]
@@ -153,27 +178,70 @@ def check_composition(
                 "lfwbatch.sim.valve.pilot; give the composition a valve_offsets attribute"
             )
     fj[:] = np.nan
-    comp.measure(x0, *args, fj, np.empty(N_OUTPUTS))
+    comp.measure(x0, *args, fj, np.empty(len(comp.outputs)))
     return bool(np.array_equal(fj, f0))
 
 
 _LOOP_COPIES: dict = {}
+_IN_PROGRESS: set = set()
+
+
+def _loaded_globals(code: types.CodeType) -> set[str]:
+    """Names ``code`` (and the code it nests) loads as globals: LOAD_GLOBAL only, so an
+    attribute such as ``M.rhs`` is not taken for the module's own global ``rhs``."""
+    names = {i.argval for i in dis.get_instructions(code) if i.opname == "LOAD_GLOBAL"}
+    for const in code.co_consts:
+        if isinstance(const, types.CodeType):
+            names |= _loaded_globals(const)
+    return names
+
+
+def _attributes(code: types.CodeType) -> set[str]:
+    """Attribute names ``code`` reads (``M.f`` reads ``f``)."""
+    names = {i.argval for i in dis.get_instructions(code) if i.opname == "LOAD_ATTR"}
+    for const in code.co_consts:
+        if isinstance(const, types.CodeType):
+            names |= _attributes(const)
+    return names
+
+
+def _is_compiled_call(g) -> bool:
+    return hasattr(g, "py_func") and g.targetoptions.get("inline", "never") == "never"
 
 
 def loop_compiled(f):
     """The numba function ``f`` compiled again with :data:`LOOP_OPTIONS` and :data:`NO_NRT`,
-    and so every non-inlined numba function it calls (inlined ones take the caller's options);
-    anything else is returned unchanged. The copy is cached on disk beside the original under
-    a name carrying the options (numba's cache key does not include them)."""
+    and so every non-inlined numba function it calls (inlined ones take the caller's options),
+    by name or as a module attribute (``M.rhs``: the module is replaced by a copy whose
+    numba functions are the loop copies); anything else is returned unchanged. The copy is
+    cached on disk beside the original under a name carrying the options (numba's cache key
+    does not include them). A function that calls itself is refused (ValueError)."""
     py = getattr(f, "py_func", None)
     if py is None:
         return f
-    if f not in _LOOP_COPIES:
+    if f in _LOOP_COPIES:
+        return _LOOP_COPIES[f]
+    if f in _IN_PROGRESS:
+        raise ValueError(
+            f"{py.__module__}.{py.__qualname__} calls itself; the loop's functions cannot recurse"
+        )
+    _IN_PROGRESS.add(f)
+    try:
         globs = dict(py.__globals__)
-        for name in py.__code__.co_names:
+        attrs = _attributes(py.__code__)
+        for name in _loaded_globals(py.__code__):
             g = globs.get(name)
-            if hasattr(g, "py_func") and g.targetoptions.get("inline", "never") == "never":
+            if _is_compiled_call(g):
                 globs[name] = loop_compiled(g)
+            elif isinstance(g, types.ModuleType) and any(
+                _is_compiled_call(getattr(g, a, None)) for a in attrs
+            ):
+                proxy = types.ModuleType(g.__name__)
+                proxy.__dict__.update(vars(g))
+                for a in attrs:
+                    if _is_compiled_call(getattr(g, a, None)):
+                        setattr(proxy, a, loop_compiled(getattr(g, a)))
+                globs[name] = proxy
         copy = types.FunctionType(py.__code__, globs, py.__name__, py.__defaults__, py.__closure__)
         copy.__qualname__ = py.__qualname__ + _SUFFIX
         copy.__module__ = py.__module__
@@ -181,45 +249,54 @@ def loop_compiled(f):
         options = {k: v for k, v in f.targetoptions.items() if k in ("inline", "boundscheck")}
         cached = type(getattr(f, "_cache", None)).__name__ not in ("NullCache", "NoneType")
         _LOOP_COPIES[f] = nb.njit(cache=cached, **options, **LOOP_OPTIONS, **NO_NRT)(copy)
+    finally:
+        _IN_PROGRESS.discard(f)
     return _LOOP_COPIES[f]
 
 
 @nb.njit(inline="always", **LOOP_OPTIONS, **NO_NRT)
-def _drive(k: np.ndarray, z: np.ndarray, o: int, a: np.ndarray) -> float:
-    """A valve's pilot input at a stage: its Pade state's rate minus that row of A z."""
+def _drive(k: np.ndarray, z: np.ndarray, o: int, ops: np.ndarray, v: int) -> float:
+    """Valve ``v``'s pilot input at a stage: its Pade state's rate minus that row of A z."""
     acc = k[o + PADE2]
     for i in range(N_PILOT):
-        acc -= a[PADE2, i] * z[o + i]
+        acc -= ops[v, 2, PADE2, i] * z[o + i]
     return acc
 
 
 @nb.njit(inline="always", **LOOP_OPTIONS, **NO_NRT)
 def _affine(
-    m: np.ndarray, z: np.ndarray, vecs: np.ndarray, row: int, s: float, out: np.ndarray, o: int
+    ops: np.ndarray,
+    v: int,
+    which: int,
+    z: np.ndarray,
+    vecs: np.ndarray,
+    row: int,
+    s: float,
+    out: np.ndarray,
+    o: int,
 ):
-    """out[o:o+4] = m @ z[o:o+4] + vecs[row]*s."""
+    """out[o:o+4] = m @ z[o:o+4] + vecs[v, row]*s, m = valve v's operator ops[v, which]."""
     for r in range(N_PILOT):
-        acc = vecs[row, r] * s
+        acc = vecs[v, row, r] * s
         for i in range(N_PILOT):
-            acc += m[r, i] * z[o + i]
+            acc += ops[v, which, r, i] * z[o + i]
         out[o + r] = acc
 
 
 # The loop's source, bound to a composition by :func:`_bind`: ``rhs``, ``feedback``,
-# ``measure``, ``control_``, ``track_``, ``pressure_states``, ``vo``, ``nv`` and ``_step`` are
-# globals of each bound copy, not closure cells, so numba can cache the copy on disk.
-# The module-level values below are placeholders that every bound copy replaces.
+# ``measure``, ``control_``, ``track_``, ``pressure_states``, ``vo``, ``nv``, ``ys`` and
+# ``_step`` are globals of each bound copy, not closure cells, so numba can cache the copy on
+# disk. The module-level values below are placeholders that every bound copy replaces.
 rhs = feedback = measure = control_ = track_ = None
 pressure_states = vo = np.zeros(0, dtype=np.int64)
-nv = 0
+nv = ys = 0
+E2, E1 = 0, 1  # which operator of ops[v]: e^{hA/2}, e^{hA} (2 is A itself)
 
 
-def _step(
-    x, u, fz, x_max, ps, p, ep, aux, h, e2, e, a, vecs, k1, k2, k3, k4, tmp, sa, sb, d, have_k1
-):
+def _step(x, u, fz, x_max, ps, p, ep, aux, h, ops, vecs, k1, k2, k3, k4, tmp, sa, sb, d, have_k1):
     """One ETDRK4 step of length h [s]. Work arrays: the stages' rates k1..k4 (k1 already
     holds dx/dt at x when ``have_k1``), the stage state tmp, pilot states sa (stage a)
-    and sb, drives d[valve, stage]."""
+    and sb, drives d[valve, stage]; ``ops``/``vecs`` are each valve's pilot operators."""
     n = x.shape[0]
     if not have_k1:
         rhs(x, u, fz, x_max, ps, p, ep, aux, k1)
@@ -227,34 +304,34 @@ def _step(
         tmp[i] = x[i] + 0.5 * h * k1[i]
     for v in range(nv):
         o = vo[v]
-        d[v, 0] = _drive(k1, x, o, a)
-        _affine(e2, x, vecs, G, 0.0, sb, o)  # e^{hA/2} z
+        d[v, 0] = _drive(k1, x, o, ops, v)
+        _affine(ops, v, E2, x, vecs, G, 0.0, sb, o)  # e^{hA/2} z
         for r in range(N_PILOT):
-            sa[o + r] = sb[o + r] + vecs[G, r] * d[v, 0]  # a = e^{hA/2} z + g*d1
+            sa[o + r] = sb[o + r] + vecs[v, G, r] * d[v, 0]  # a = e^{hA/2} z + g*d1
             tmp[o + r] = sa[o + r]
     rhs(tmp, u, fz, x_max, ps, p, ep, aux, k2)
     for v in range(nv):
-        d[v, 1] = _drive(k2, tmp, vo[v], a)
+        d[v, 1] = _drive(k2, tmp, vo[v], ops, v)
     for i in range(n):
         tmp[i] = x[i] + 0.5 * h * k2[i]
     for v in range(nv):
         o = vo[v]
         for r in range(N_PILOT):
-            tmp[o + r] = sb[o + r] + vecs[G, r] * d[v, 1]  # b = e^{hA/2} z + g*d2
+            tmp[o + r] = sb[o + r] + vecs[v, G, r] * d[v, 1]  # b = e^{hA/2} z + g*d2
     rhs(tmp, u, fz, x_max, ps, p, ep, aux, k3)
     for v in range(nv):
-        d[v, 2] = _drive(k3, tmp, vo[v], a)
+        d[v, 2] = _drive(k3, tmp, vo[v], ops, v)
     for i in range(n):
         tmp[i] = x[i] + h * k3[i]
     for v in range(nv):  # c = e^{hA/2} a + g*(2 d3 - d1)
-        _affine(e2, sa, vecs, G, 2.0 * d[v, 2] - d[v, 0], tmp, vo[v])
+        _affine(ops, v, E2, sa, vecs, G, 2.0 * d[v, 2] - d[v, 0], tmp, vo[v])
     rhs(tmp, u, fz, x_max, ps, p, ep, aux, k4)
     for v in range(nv):
         o = vo[v]
-        d[v, 3] = _drive(k4, tmp, o, a)
-        _affine(e, x, vecs, R1, d[v, 0], sb, o)
+        d[v, 3] = _drive(k4, tmp, o, ops, v)
+        _affine(ops, v, E1, x, vecs, R1, d[v, 0], sb, o)
         for r in range(N_PILOT):
-            sb[o + r] += vecs[R2, r] * (d[v, 1] + d[v, 2]) + vecs[R3, r] * d[v, 3]
+            sb[o + r] += vecs[v, R2, r] * (d[v, 1] + d[v, 2]) + vecs[v, R3, r] * d[v, 3]
     for i in range(n):
         x[i] += h / 6.0 * (k1[i] + 2.0 * (k2[i] + k3[i]) + k4[i])
     for v in range(nv):
@@ -284,10 +361,12 @@ def _run_core(
     reuse,
 ):
     """The sample loop; every array is allocated by the caller (``x`` is advanced in place,
-    ``out`` filled), so it runs without numba's reference counting. With ``reuse``, the
-    rates ``measure`` computes at a sample are the first stage of the step that follows."""
+    ``out`` filled, one column per output channel), so it runs without numba's reference
+    counting. With ``reuse``, the rates ``measure`` computes at a sample are the first stage
+    of the step that follows."""
     n = cmd.shape[0]
     n_states = x.shape[0]
+    n_out = out.shape[1]
     k1, k2, k3, k4, tmp, sa, sb, scratch = (
         work[0],
         work[1],
@@ -298,15 +377,15 @@ def _run_core(
         work[6],
         work[7],
     )
-    row = work[8, :N_OUTPUTS]
+    row = work[8, :n_out]
     d = work[9, : 4 * nv].reshape((nv, 4))
-    e2, e, a = ops[0], ops[1], ops[2]
     cmd_hist, pos_hist = hist[0], hist[1]
     fs = p[P.CTRL_RATE_HZ]
     h = 1.0 / fs / substeps
     next_out = 0
     p_low = -p[P.ATM_PA]
     p_high = 3.0 * p[P.SUPPLY_PA]
+    y_end = p[P.ACT_END_M]
     if reuse:
         scratch = k1
     for j in range(n):
@@ -318,20 +397,20 @@ def _run_core(
             measure(x, u, fz[j], cs[X_MAX], ps[j], p, ep, auxj, scratch, row)
             have_k1 = reuse
             if out_k[next_out] == j:
-                for c in range(N_OUTPUTS):
+                for c in range(n_out):
                     out[next_out, c] = row[c] * (1.0 - out_w[next_out])
                 if out_w[next_out] == 0.0:
                     next_out += 1
                 else:
                     break
             else:  # second end of a blended output
-                for c in range(N_OUTPUTS):
+                for c in range(n_out):
                     out[next_out, c] += row[c] * out_w[next_out]
                 next_out += 1
         if j == n - 1:
             break
         for _ in range(substeps):
-            _step(x, u, fz[j], cs[X_MAX], ps[j], p, ep, auxj, h, e2, e, a, vecs,
+            _step(x, u, fz[j], cs[X_MAX], ps[j], p, ep, auxj, h, ops, vecs,
                   k1, k2, k3, k4, tmp, sa, sb, d, have_k1)  # fmt: skip
             have_k1 = False
         track_(cs, feedback(x, fz[j], cs[X_MAX], p, ep, auxj)[0], p)
@@ -345,6 +424,8 @@ def _run_core(
                 return STATUS_PRESSURE_LOW, (j + 1) / fs
             if x[i] > p_high:
                 return STATUS_PRESSURE_HIGH, (j + 1) / fs
+        if abs(x[ys]) > y_end:
+            return STATUS_END_OF_STROKE, (j + 1) / fs
     return STATUS_OK, np.nan
 
 
@@ -359,14 +440,16 @@ def _bind(comp: Composition):
         rhs=loop_compiled(comp.rhs), feedback=loop_compiled(comp.feedback),
         measure=loop_compiled(comp.measure), control_=loop_compiled(control),
         track_=loop_compiled(track), pressure_states=comp.pressure_states, vo=vo, nv=len(vo),
+        ys=comp.stroke_state,
     )  # fmt: skip
-    step = _copy(_step, globs, tag)
+    step = rebound(_step, globs, tag)
     globs["_step"] = nb.njit(inline="always", cache=True, **LOOP_OPTIONS, **NO_NRT)(step)
-    return nb.njit(cache=True, **LOOP_OPTIONS, **NO_NRT)(_copy(_run_core, globs, tag))
+    return nb.njit(cache=True, **LOOP_OPTIONS, **NO_NRT)(rebound(_run_core, globs, tag))
 
 
-def _copy(f, globs: dict, tag: str):
-    """``f`` with other globals and a qualified name ending in ``tag``."""
+def rebound(f, globs: dict, tag: str):
+    """The Python function ``f`` with the globals ``globs`` and a qualified name ending in
+    ``tag`` (numba caches a compiled copy on disk under that name)."""
     copy = types.FunctionType(f.__code__, globs, f.__name__, f.__defaults__, f.__closure__)
     copy.__qualname__ = f.__qualname__ + tag
     copy.__module__ = f.__module__
@@ -393,17 +476,18 @@ def runner(comp: Composition):
     """
     run_core = _bind(comp)
     n_valves = len(valve_offsets(comp))
+    n_out = len(comp.outputs)
     checked: dict[tuple[float, ...], bool] = {}
 
     def run(p, ep, x0, cmd, fz, mode, ps, aux, out_k, out_w, substeps):
-        key = tuple(float(p[i]) for i in PILOT_PARAMS)
+        key = sum((pilot_key(p, q) for q in comp.valve_params), ())
         if key not in checked:
             row = aux[0] if len(aux) else np.zeros(aux.shape[1])
             checked[key] = check_composition(comp, p, ep, x0, row)
-        ops, vecs = pilot_propagators(p, 1.0 / p[P.CTRL_RATE_HZ] / substeps)
+        ops, vecs = valve_propagators(comp, p, 1.0 / p[P.CTRL_RATE_HZ] / substeps)
         n_states = len(x0)
-        work = np.zeros((10, max(n_states, N_OUTPUTS, 4 * n_valves)))
-        out = np.full((len(out_k), N_OUTPUTS), np.nan)
+        work = np.zeros((10, max(n_states, n_out, 4 * n_valves)))
+        out = np.full((len(out_k), n_out), np.nan)
         status, fail_t = run_core(
             p, ep, x0.copy(), cmd, fz, mode, ps, aux, out_k, out_w, substeps, ops, vecs, work,
             controller_initial(p), np.zeros((2, HISTORY)), out, checked[key],

@@ -55,6 +55,51 @@ PRESSURE_STATES = np.array(
 )  # fmt: skip
 
 
+# Hook points where a physics term (:mod:`lfwbatch.sim.terms`) enters the equations. The
+# thesis model binds the no-ops below (inlined away: its arithmetic is the thesis's); a model
+# with terms is a copy of rhs/measure with these globals bound to the terms' functions
+# (:func:`lfwbatch.sim.terms.compose`).
+@nb.njit(cache=True, inline="always")
+def no_supply(x: np.ndarray, ps: float, p: np.ndarray) -> float:
+    """Supply pressure at the valves [Pa] from the supply input ``ps``: unchanged."""
+    return ps
+
+
+@nb.njit(cache=True, inline="always")
+def no_drive(x: np.ndarray, v: int, u: float, p: np.ndarray, dx: np.ndarray) -> float:
+    """Input of valve ``v`` (0 = A, 1 = B) from the servo drive ``u``: unchanged."""
+    return u
+
+
+@nb.njit(cache=True, inline="always")
+def no_flows(x, o, q, v, q1, q2, p1, p2, ps, p):
+    """4th-stage flows of valve ``v`` (states at ``o``, parameters at ``q``): unchanged."""
+    return q1, q2
+
+
+@nb.njit(cache=True, inline="always")
+def no_spool(x, o, q, v, p1, p2, ps, p, dx):
+    """Extra forces on valve ``v``'s spools, added to ``dx``: none."""
+    return 0.0
+
+
+@nb.njit(cache=True, inline="always")
+def no_rates(x: np.ndarray, q1: float, q2: float, p: np.ndarray, dx: np.ndarray) -> float:
+    """Rates of the terms' own states from the actuator flows q1, q2 [m^3/s]: none."""
+    return 0.0
+
+
+@nb.njit(cache=True, inline="always")
+def no_outputs(x: np.ndarray, u: float, ps: float, p: np.ndarray, out: np.ndarray) -> float:
+    """The terms' own output channels (after :data:`OUTPUTS` in ``out``): none."""
+    return 0.0
+
+
+term_supply, term_drive, term_flows = no_supply, no_drive, no_flows
+term_spool, term_rates, term_outputs = no_spool, no_rates, no_outputs
+VA, VB = P.VALVE_A_PARAMS, P.VALVE_B_PARAMS
+
+
 @nb.njit(cache=True)
 def rhs(
     x: np.ndarray,
@@ -69,8 +114,14 @@ def rhs(
 ) -> tuple[float, float]:
     """dx/dt of the thesis model; returns (external load F [N], acceleration [m/s^2])."""
     y, vy, p1, p2 = x[Y], x[VY], x[P1], x[P2]
-    q1a, q2a = valve_rates(x, VALVE_A, u, p1, p2, ps, p, dx)
-    q1b, q2b = valve_rates(x, VALVE_B, u, p1, p2, ps, p, dx)
+    psv = term_supply(x, ps, p)
+    q1a, q2a = valve_rates(x, VALVE_A, VA, term_drive(x, 0, u, p, dx), p1, p2, psv, p, dx)
+    q1a, q2a = term_flows(x, VALVE_A, VA, 0, q1a, q2a, p1, p2, psv, p)
+    term_spool(x, VALVE_A, VA, 0, p1, p2, psv, p, dx)
+    q1b, q2b = valve_rates(x, VALVE_B, VB, term_drive(x, 1, u, p, dx), p1, p2, psv, p, dx)
+    q1b, q2b = term_flows(x, VALVE_B, VB, 1, q1b, q2b, p1, p2, psv, p)
+    term_spool(x, VALVE_B, VB, 1, p1, p2, psv, p, dx)
+    term_rates(x, q1a + q1b, q2a + q2b, p, dx)
     dx[P1], dx[P2] = actuator_pressure_rates(y, vy, p1, p2, q1a + q1b, q2a + q2b, p)
     f_res = resonator_rates(x, RES, y, vy, p, dx)
     force = external_load(vy, x_max, fz, f_res, p)
@@ -89,6 +140,55 @@ def feedback(
     return x[Y], external_load(x[VY], x_max, fz, f_res, p)
 
 
+@nb.njit(cache=True, inline="always")
+def fourth_stage_flows(
+    x: np.ndarray, o: int, q: int, p1: float, p2: float, ps: float, p: np.ndarray
+) -> tuple[float, float]:
+    """The 4th-stage flows (into C1, out of C2) [m^3/s] of the valve at state offset ``o``
+    with parameters at block ``q`` (eqs 28-31, as the valve computes them)."""
+    opening = clip(x[o + X4] / p[q + P.S4_M], 1.0)
+    return four_way_flows(p[q + P.KV4], opening, p1, p2, ps, p[P.RETURN_PA], p[P.DP_REG_PA])
+
+
+@nb.njit(cache=True, inline="always")
+def write_outputs(
+    out: np.ndarray,
+    position: float,
+    stroke: float,
+    force: float,
+    acc: float,
+    p1: float,
+    p2: float,
+    pr1: float,
+    pr2: float,
+    rx1: float,
+    rx2: float,
+    spool_a: float,
+    spool_b: float,
+    u: float,
+    flows: tuple[float, float, float, float],
+    p: np.ndarray,
+) -> None:
+    """The output row (:data:`OUTPUTS`) from what the sensors read; ``flows`` are
+    (valve A q1, valve A q2, valve B q1, valve B q2) [m^3/s]. Shared by every composition
+    (the thesis model and the synthetic plant) so the channels mean the same everywhere."""
+    out[O_POS] = position
+    out[O_STROKE] = stroke
+    out[O_FORCE] = force
+    out[O_ACC] = acc
+    out[O_P1] = p1
+    out[O_P2] = p2
+    out[O_RP1] = pr1
+    out[O_RP2] = pr2
+    out[O_RLOAD] = p[P.RES_A1_M2] * (pr1 - pr2)
+    out[O_RX1] = rx1
+    out[O_RX2] = rx2
+    out[O_SPA] = spool_a
+    out[O_SPB] = spool_b
+    out[O_DRIVE] = u
+    out[O_QA1], out[O_QA2], out[O_QB1], out[O_QB2] = flows
+
+
 @nb.njit(cache=True)
 def measure(
     x: np.ndarray,
@@ -102,36 +202,25 @@ def measure(
     dx: np.ndarray,
     out: np.ndarray,
 ) -> None:
-    """Write the model's output channels (:data:`OUTPUTS`) for state ``x`` into ``out``."""
+    """Write the model's output channels (:data:`OUTPUTS`, then the terms') into ``out``."""
     force, acc = rhs(x, u, fz, x_max, ps, p, ep, aux, dx)
-    out[O_POS] = x[Y]
-    out[O_STROKE] = x[Y]
-    out[O_FORCE] = force
-    out[O_ACC] = acc
-    out[O_P1] = x[P1]
-    out[O_P2] = x[P2]
-    out[O_RP1] = x[RES]
-    out[O_RP2] = x[RES + 1]
-    out[O_RLOAD] = p[P.RES_A1_M2] * (x[RES] - x[RES + 1])
-    out[O_RX1] = x[RES + 2]
-    out[O_RX2] = x[RES + 4]
-    out[O_SPA] = x[VALVE_A + X4]
-    out[O_SPB] = x[VALVE_B + X4]
-    out[O_DRIVE] = u
-    pr, reg, s4, kv4 = p[P.RETURN_PA], p[P.DP_REG_PA], p[P.S4_M], p[P.KV4]
-    out[O_QA1], out[O_QA2] = four_way_flows(
-        kv4, clip(x[VALVE_A + X4] / s4, 1.0), x[P1], x[P2], ps, pr, reg
-    )
-    out[O_QB1], out[O_QB2] = four_way_flows(
-        kv4, clip(x[VALVE_B + X4] / s4, 1.0), x[P1], x[P2], ps, pr, reg
-    )
+    psv = term_supply(x, ps, p)
+    qa1, qa2 = fourth_stage_flows(x, VALVE_A, VA, x[P1], x[P2], psv, p)
+    qa1, qa2 = term_flows(x, VALVE_A, VA, 0, qa1, qa2, x[P1], x[P2], psv, p)
+    qb1, qb2 = fourth_stage_flows(x, VALVE_B, VB, x[P1], x[P2], psv, p)
+    qb1, qb2 = term_flows(x, VALVE_B, VB, 1, qb1, qb2, x[P1], x[P2], psv, p)
+    write_outputs(
+        out, x[Y], x[Y], force, acc, x[P1], x[P2], x[RES], x[RES + 1], x[RES + 2], x[RES + 4],
+        x[VALVE_A + X4], x[VALVE_B + X4], u, (qa1, qa2, qb1, qb2), p,
+    )  # fmt: skip
+    term_outputs(x, u, ps, p, out)
 
 
 def initial_state(p: np.ndarray, ep: np.ndarray) -> np.ndarray:
     """At rest, centred: actuator chambers at the sheet's starting pressure (sheet header)."""
     x = np.zeros(N_STATES)
-    x[VALVE_A : VALVE_A + N_VALVE] = valve_initial(p)
-    x[VALVE_B : VALVE_B + N_VALVE] = valve_initial(p)
+    x[VALVE_A : VALVE_A + N_VALVE] = valve_initial(p, VA)
+    x[VALVE_B : VALVE_B + N_VALVE] = valve_initial(p, VB)
     x[P1] = x[P2] = p[P.ACT_P0]
     x[RES : RES + N_RESONATOR] = resonator_initial(p)
     return x
@@ -139,7 +228,10 @@ def initial_state(p: np.ndarray, ep: np.ndarray) -> np.ndarray:
 
 @dataclass(frozen=True, eq=False)
 class Composition:
-    """The pieces the runner compiles together; ``extra`` describes ``ep`` (effect params)."""
+    """The pieces the runner compiles together; ``extra`` describes ``ep`` (effect params),
+    ``outputs`` names the columns ``measure`` writes (the contract's :data:`OUTPUTS` first),
+    ``valve_params`` where each valve's parameter block starts (:mod:`lfwbatch.sim.params`)
+    and ``stroke_state`` the actuator position state checked against the cylinder's end."""
 
     name: str
     n_states: int
@@ -149,6 +241,9 @@ class Composition:
     initial_state: Any
     pressure_states: np.ndarray
     extra: tuple[str, ...] = ()
+    outputs: tuple[str, ...] = OUTPUTS
+    valve_params: tuple[int, ...] = P.VALVE_PARAMS
+    stroke_state: int = Y
 
 
 THESIS_MODEL = Composition(

@@ -15,7 +15,7 @@ from scipy.integrate import solve_ivp
 from lfwbatch.sim import params as P
 from lfwbatch.sim.controller import HISTORY, X_MAX, control, controller_initial, track
 from lfwbatch.sim.inputs import ControllerInputs
-from lfwbatch.sim.model import N_OUTPUTS, Composition
+from lfwbatch.sim.model import Composition
 
 
 def state_scale(comp: Composition, x0: np.ndarray) -> np.ndarray:
@@ -42,9 +42,9 @@ def reference_run(
     cs = controller_initial(p)
     cmd_hist = np.zeros(HISTORY)
     pos_hist = np.zeros(HISTORY)
-    out = np.full((len(inputs.out_k), N_OUTPUTS), np.nan)
+    out = np.full((len(inputs.out_k), len(comp.outputs)), np.nan)
     scratch = np.empty_like(x)
-    row = np.empty(N_OUTPUTS)
+    row = np.empty(len(comp.outputs))
     samples: dict[int, np.ndarray] = {}
     wanted = set(inputs.out_k.tolist()) | set((inputs.out_k + 1).tolist())
     dt = 1.0 / fs

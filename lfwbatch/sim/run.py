@@ -19,7 +19,7 @@ from lfwbatch.sim.inputs import (
     step_mode,
 )
 from lfwbatch.sim.integrate import STATUS_OK, STATUS_TEXT, runner
-from lfwbatch.sim.model import OUTPUTS, THESIS_MODEL, Composition
+from lfwbatch.sim.model import THESIS_MODEL, Composition
 
 DEFAULT_SUBSTEPS = 1
 
@@ -81,7 +81,7 @@ def run_inputs(
         inputs.supply_pa, inputs.aux, inputs.out_k, inputs.out_w, substeps,
     )  # fmt: skip
     wall = time.perf_counter() - t0
-    channels = {name: out[:, i] for i, name in enumerate(OUTPUTS)}
+    channels = {name: out[:, i] for i, name in enumerate(comp.outputs)}
     fs = p[P.CTRL_RATE_HZ]
     t_ctrl = np.arange(len(inputs.command_m)) / fs
     channels["command_position_m"] = np.interp(time_s, t_ctrl, inputs.command_m)

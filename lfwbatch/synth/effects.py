@@ -91,8 +91,6 @@ COULOMB_VELOCITY_M_S = 2e-3
 #: Velocity scale of the resonator's Coulomb friction [m/s]: wider, so that near rest it
 #: damps instead of sticking (a sticking nitrogen piston makes the load loop hunt).
 RESONATOR_FRICTION_VELOCITY_M_S = 2e-2
-#: Time constant with which the valve-hysteresis play follows its input [s].
-PLAY_TAU_S = 1e-4
 
 
 def base_vector(machine: Machine) -> np.ndarray:

@@ -23,10 +23,11 @@ from lfwbatch.machine import Machine
 from lfwbatch.sim import params as P
 from lfwbatch.sim.inputs import ControllerInputs, output_grid
 from lfwbatch.sim.run import run_inputs, setpoint_inputs
+from lfwbatch.sim.terms.supply_drop import supply_drop_target
 from lfwbatch.synth import effects as E
 from lfwbatch.synth import variation as V
 from lfwbatch.synth.faults import plan_faults
-from lfwbatch.synth.plant import PLANT, supply_drop_target
+from lfwbatch.synth.plant import PLANT
 from lfwbatch.synth.sensors import record
 from lfwbatch.synth.wear import wear_values
 
@@ -136,7 +137,7 @@ def manifold_pressure(
     """Supply pressure at the valve manifold [Pa]: the supply input less the supply-line drop.
 
     The plant integrates the drop as a state; it is rebuilt here from the recorded valve
-    flows with the same law (:func:`lfwbatch.synth.plant.supply_drop_target`) and lag
+    flows with the same law (:func:`lfwbatch.sim.terms.supply_drop.supply_drop_target`) and lag
     (exact for inputs linear between samples), since a composition's outputs are fixed.
     """
     supply = clean["supply_pressure_pa"]
@@ -144,7 +145,7 @@ def manifold_pressure(
         return supply
     q1 = clean["valve_a_q1_m3_s"] + clean["valve_b_q1_m3_s"]
     q2 = clean["valve_a_q2_m3_s"] + clean["valve_b_q2_m3_s"]
-    target = supply_drop_target.py_func(q1, q2, ep)
+    target = supply_drop_target.py_func(q1, q2, ep[E.SUPPLY_DROP_PA_S2_M6])
     dt = float(time_s[1] - time_s[0])
     tau = ep[E.SUPPLY_DROP_TAU_S]
     a = np.exp(-dt / tau)

@@ -18,6 +18,10 @@ Per-sample disturbances come in ``aux`` (:data:`N_AUX` columns): a signal added 
 servo-drive path to the valves (a loose wire, FC3) and one added to the position feedback
 (a loose connection, FC4). The recorded ``servo_drive`` is the controller's output, before
 the wiring, so it shows the loop's reaction.
+
+The effects that are also physics terms of the model (lap, hysteresis, flow force, supply
+drop) use the terms' own functions (:mod:`lfwbatch.sim.terms`), and the outputs are written
+by the model's :func:`lfwbatch.sim.model.write_outputs`, so plant and model share them.
 """
 
 from __future__ import annotations
@@ -29,13 +33,18 @@ from lfwbatch.sim import model as M
 from lfwbatch.sim import params as P
 from lfwbatch.sim.actuator import actuator_force, actuator_pressure_rates
 from lfwbatch.sim.hydraulics import clip, signed_sqrt
-from lfwbatch.sim.model import Composition
+from lfwbatch.sim.model import Composition, write_outputs
 from lfwbatch.sim.resonator import VN1, VN2, XN1, XN2, resonator_rates
+from lfwbatch.sim.terms.flow_force import spool_flow_force
+from lfwbatch.sim.terms.spool_lap import lapped_flows
+from lfwbatch.sim.terms.supply_drop import supply_drop_target
+from lfwbatch.sim.terms.valve_hysteresis import play_rate
 from lfwbatch.sim.valve import V3, V4, X4, valve_rates
 from lfwbatch.sim.weld import external_load, weld_friction_coefficient
 from lfwbatch.synth import effects as E
 
 VALVE_A, VALVE_B, Y, VY, P1, P2, RES = M.VALVE_A, M.VALVE_B, M.Y, M.VY, M.P1, M.P2, M.RES
+VA, VB = P.VALVE_A_PARAMS, P.VALVE_B_PARAMS  # the valves' parameter blocks
 YC = M.N_STATES  # inner cage position [m] (= Y when rigid)
 VC = YC + 1  # inner cage velocity [m/s]
 DROP = VC + 1  # supply-line pressure drop [Pa]
@@ -52,44 +61,21 @@ N_AUX = 2
 
 
 @nb.njit(cache=True, inline="always")
-def play_rate(u: float, z: float, half_width: float) -> float:
-    """dz/dt of a play (backlash) of half width ``half_width`` followed with PLAY_TAU_S."""
-    e = u - z
-    if e > half_width:
-        return (e - half_width) / E.PLAY_TAU_S
-    if e < -half_width:
-        return (e + half_width) / E.PLAY_TAU_S
-    return 0.0
-
-
-@nb.njit(cache=True, inline="always")
-def lapped_flows(
-    kv: float, opening: float, lap: float, p1: float, p2: float, ps: float, pr: float, reg: float
-) -> tuple[float, float, float]:
-    """4-way metering with lap (eqs 28-31 per land): (q1 into C1, q2 out of C2, supply flow).
-
-    Each land opens by ``opening - lap`` (normalised), so ``lap`` > 0 is an overlap (dead
-    band) and ``lap`` < 0 an underlap, where near null both lands of a port pass flow.
-    ``lap`` = 0 is :func:`lfwbatch.sim.hydraulics.four_way_flows`.
-    """
-    a_p1 = max(opening - lap, 0.0)  # supply -> C1
-    a_2t = a_p1  # C2 -> return
-    a_1t = max(-opening - lap, 0.0)  # C1 -> return
-    a_p2 = a_1t  # supply -> C2
-    qp1 = kv * a_p1 * signed_sqrt(ps - p1, reg)
-    qp2 = kv * a_p2 * signed_sqrt(ps - p2, reg)
-    q1 = qp1 - kv * a_1t * signed_sqrt(p1 - pr, reg)
-    q2 = kv * a_2t * signed_sqrt(p2 - pr, reg) - qp2
-    return q1, q2, qp1 + qp2
-
-
-@nb.njit(cache=True, inline="always")
 def valve_flows(
-    x: np.ndarray, o: int, p1: float, p2: float, ps: float, p: np.ndarray, lap: float, gain: float
+    x: np.ndarray,
+    o: int,
+    q: int,
+    p1: float,
+    p2: float,
+    ps: float,
+    p: np.ndarray,
+    lap: float,
+    gain: float,
 ) -> tuple[float, float, float]:
-    """The 4th-stage flows of the valve at offset ``o`` with its lap and flow-gain change."""
-    opening = clip(x[o + X4] / p[P.S4_M], 1.0)
-    kv = p[P.KV4] * (1.0 + gain)
+    """The 4th-stage flows of the valve at offset ``o`` (parameters at ``q``) with its lap
+    and flow-gain change."""
+    opening = clip(x[o + X4] / p[q + P.S4_M], 1.0)
+    kv = p[q + P.KV4] * (1.0 + gain)
     return lapped_flows(kv, opening, lap, p1, p2, ps, p[P.RETURN_PA], p[P.DP_REG_PA])
 
 
@@ -97,6 +83,7 @@ def valve_flows(
 def valve(
     x: np.ndarray,
     o: int,
+    q: int,
     drive: float,
     p1: float,
     p2: float,
@@ -107,27 +94,18 @@ def valve(
     gain: float,
     dx: np.ndarray,
 ) -> tuple[float, float]:
-    """One servo valve (lfwbatch.sim.valve) with the plant's spool friction, flow force, lap
-    and flow gain; returns its actuator flows (q1 into C1, q2 out of C2) [m^3/s]."""
-    q1, q2 = valve_rates(x, o, drive, p1, p2, ps, p, dx)
-    dx[o + V3] -= ep[E.SPOOL3_VISCOUS_N_S_M] * x[o + V3] / p[P.M3_KG]
-    dx[o + V4] -= ep[E.SPOOL4_VISCOUS_N_S_M] * x[o + V4] / p[P.M4_KG]
+    """One servo valve (lfwbatch.sim.valve; states at ``o``, parameters at ``q``) with the
+    plant's spool friction, flow force, lap and flow gain; returns its actuator flows (q1 into
+    C1, q2 out of C2) [m^3/s]."""
+    q1, q2 = valve_rates(x, o, q, drive, p1, p2, ps, p, dx)
+    dx[o + V3] -= ep[E.SPOOL3_VISCOUS_N_S_M] * x[o + V3] / p[q + P.M3_KG]
+    dx[o + V4] -= ep[E.SPOOL4_VISCOUS_N_S_M] * x[o + V4] / p[q + P.M4_KG]
     if ep[E.FLOW_FORCE_N_PA] != 0.0:
-        opening = clip(x[o + X4] / p[P.S4_M], 1.0)
-        pr = p[P.RETURN_PA]
-        forward = abs(ps - p1) + abs(p2 - pr)
-        drop = forward if opening >= 0.0 else abs(p1 - pr) + abs(ps - p2)
-        dx[o + V4] -= ep[E.FLOW_FORCE_N_PA] * opening * drop / p[P.M4_KG]
+        k = ep[E.FLOW_FORCE_N_PA]
+        dx[o + V4] -= spool_flow_force(x[o + X4], p1, p2, ps, k, k, p, q) / p[q + P.M4_KG]
     if lap != 0.0 or gain != 0.0:
-        q1, q2, _ = valve_flows(x, o, p1, p2, ps, p, lap, gain)
+        q1, q2, _ = valve_flows(x, o, q, p1, p2, ps, p, lap, gain)
     return q1, q2
-
-
-@nb.njit(cache=True, inline="always")
-def supply_drop_target(q1: float, q2: float, ep: np.ndarray) -> float:
-    """Steady supply-line drop [Pa] for the actuator flow demand (|q1| + |q2|)/2 [m^3/s]."""
-    q = 0.5 * (abs(q1) + abs(q2))
-    return ep[E.SUPPLY_DROP_PA_S2_M6] * q * q
 
 
 @nb.njit(cache=True, inline="always")
@@ -206,13 +184,14 @@ def rhs(
     if ep[E.HYSTERESIS_B] > 0.0:
         dx[HB] = play_rate(drive, x[HB], ep[E.HYSTERESIS_B])
         ub = x[HB]
-    q1a, q2a = valve(x, VALVE_A, ua, p1, p2, ps_m, p, ep, ep[E.LAP_A], ep[E.FLOW_GAIN_A], dx)
-    q1b, q2b = valve(x, VALVE_B, ub, p1, p2, ps_m, p, ep, ep[E.LAP_B], ep[E.FLOW_GAIN_B], dx)
+    q1a, q2a = valve(x, VALVE_A, VA, ua, p1, p2, ps_m, p, ep, ep[E.LAP_A], ep[E.FLOW_GAIN_A], dx)
+    q1b, q2b = valve(x, VALVE_B, VB, ub, p1, p2, ps_m, p, ep, ep[E.LAP_B], ep[E.FLOW_GAIN_B], dx)
     q1 = q1a + q1b
     q2 = q2a + q2b
     dx[DROP] = 0.0
     if ep[E.SUPPLY_DROP_PA_S2_M6] > 0.0:
-        dx[DROP] = (supply_drop_target(q1, q2, ep) - x[DROP]) / ep[E.SUPPLY_DROP_TAU_S]
+        target = supply_drop_target(q1, q2, ep[E.SUPPLY_DROP_PA_S2_M6])
+        dx[DROP] = (target - x[DROP]) / ep[E.SUPPLY_DROP_TAU_S]
     if ep[E.BLEED_M3_S_PA05] != 0.0:
         q_bleed = ep[E.BLEED_M3_S_PA05] * signed_sqrt(p1 - p2, p[P.DP_REG_PA])
         q1 -= q_bleed
@@ -269,31 +248,18 @@ def measure(
 ) -> None:
     """Write the plant's output channels (:data:`lfwbatch.sim.model.OUTPUTS`) into ``out``."""
     force, acc = rhs(x, u, fz, x_max, ps, p, ep, aux, dx)
-    out[M.O_POS] = position_reading(x, ep, aux)
-    out[M.O_STROKE] = x[Y]
-    out[M.O_FORCE] = force
-    out[M.O_ACC] = acc
     if ep[E.PRESSURE_SENSOR_TAU_S] > 0.0:
         p1, p2, pr1, pr2 = x[PF1], x[PF2], x[PFR1], x[PFR2]
     else:
         p1, p2, pr1, pr2 = x[P1], x[P2], x[RES], x[RES + 1]
-    out[M.O_P1] = p1
-    out[M.O_P2] = p2
-    out[M.O_RP1] = pr1
-    out[M.O_RP2] = pr2
-    out[M.O_RLOAD] = p[P.RES_A1_M2] * (pr1 - pr2)
-    out[M.O_RX1] = x[RES + XN1] + ep[E.RESONATOR_X1_OFFSET_M]
-    out[M.O_RX2] = x[RES + XN2] + ep[E.RESONATOR_X2_OFFSET_M]
-    out[M.O_SPA] = x[VALVE_A + X4]
-    out[M.O_SPB] = x[VALVE_B + X4]
-    out[M.O_DRIVE] = u
     ps_m = ps - x[DROP]
-    out[M.O_QA1], out[M.O_QA2], _ = valve_flows(
-        x, VALVE_A, x[P1], x[P2], ps_m, p, ep[E.LAP_A], ep[E.FLOW_GAIN_A]
-    )
-    out[M.O_QB1], out[M.O_QB2], _ = valve_flows(
-        x, VALVE_B, x[P1], x[P2], ps_m, p, ep[E.LAP_B], ep[E.FLOW_GAIN_B]
-    )
+    qa1, qa2, _ = valve_flows(x, VALVE_A, VA, x[P1], x[P2], ps_m, p, ep[E.LAP_A], ep[E.FLOW_GAIN_A])
+    qb1, qb2, _ = valve_flows(x, VALVE_B, VB, x[P1], x[P2], ps_m, p, ep[E.LAP_B], ep[E.FLOW_GAIN_B])
+    write_outputs(
+        out, position_reading(x, ep, aux), x[Y], force, acc, p1, p2, pr1, pr2,
+        x[RES + XN1] + ep[E.RESONATOR_X1_OFFSET_M], x[RES + XN2] + ep[E.RESONATOR_X2_OFFSET_M],
+        x[VALVE_A + X4], x[VALVE_B + X4], u, (qa1, qa2, qb1, qb2), p,
+    )  # fmt: skip
 
 
 def initial_state(p: np.ndarray, ep: np.ndarray) -> np.ndarray:

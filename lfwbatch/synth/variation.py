@@ -75,7 +75,8 @@ class MachineSpread:
         """The plant's parameter vector from the model's ``p`` [SI]."""
         out = p.copy()
         for name, factor in self.parameter_factors.items():
-            out[P.IDX[name]] *= factor
+            for i in P.indices(name):  # a valve entry: both valves alike
+                out[i] *= factor
         out[P.SUPPLY_PA] = self.supply_pa
         return out
 

@@ -12,8 +12,10 @@ from .conftest import short_recipe
 
 
 def test_parameter_constants_match_names():
-    assert all(getattr(P, n.upper()) == i for i, n in enumerate(P.NAMES))
-    assert len(set(P.NAMES)) == P.N_PARAMS
+    assert all(getattr(P, n.upper()) == i for i, n in enumerate(P.GLOBAL_NAMES))
+    assert all(getattr(P, n.upper()) == i for i, n in enumerate(P.VALVE_NAMES))
+    assert len(set(P.NAMES)) == P.N_PARAMS == P.N_GLOBAL + 2 * P.N_VALVE_PARAMS
+    assert [P.IDX[f"{v}.kv4"] for v in P.VALVES] == [q + P.KV4 for q in P.VALVE_PARAMS]
 
 
 def test_same_inputs_give_identical_outputs(machine, blisk_a, record_time):
@@ -29,7 +31,7 @@ def test_blow_up_is_reported_with_reason_and_time(machine, blisk_a, record_time)
     t = record_time(0.6)
     inputs = setpoint_inputs(short_recipe(machine), machine, t)
     p = blisk_a.copy()
-    p[P.V3_M3] = 5e-9  # 3rd-stage oil springs ring far beyond the explicit stability limit
+    p[list(P.indices("v3_m3"))] = 5e-9  # 3rd-stage oil springs ring far beyond the explicit stability limit
     res = run_inputs(THESIS_MODEL, p, np.zeros(0), inputs, t)
     assert not res.ok
     assert "at t =" in res.reason

@@ -37,7 +37,7 @@ def test_pilot_matrix_is_the_pilot(blisk_a):
     for _ in range(20):
         z = rng.normal(size=4) * np.array([1e-9, 1e-4, 0.5, 1e3])
         drive = rng.uniform(-1, 1)
-        rates = np.array(pilot(*z, drive, blisk_a))
+        rates = np.array(pilot(*z, drive, blisk_a, P.VALVE_A_PARAMS))
         np.testing.assert_allclose(rates, a @ z + b * drive, rtol=1e-12, atol=1e-9)
     assert b[PADE2] == 1.0
 
@@ -135,7 +135,7 @@ def test_exact_pilot_has_no_step_limit_and_substeps_converge(machine, blisk_a, r
     t = record_time(0.3)
     inputs = setpoint_inputs(short_recipe(machine), machine, t)
     p = blisk_a.copy()
-    p[P.PILOT_DELAY_S] = 1e-6
+    p[list(P.indices("pilot_delay_s"))] = 1e-6
     one = run_inputs(THESIS_MODEL, p, EP, inputs, t, substeps=1)
     two = run_inputs(THESIS_MODEL, p, EP, inputs, t, substeps=2)
     assert one.ok and two.ok
