@@ -333,7 +333,7 @@ class Component:
     source: str
 
 
-_SECTIONS: dict[str, type] = {
+SECTIONS: dict[str, type] = {
     "supply": Supply,
     "fluid": Fluid,
     "controller": Controller,
@@ -646,13 +646,13 @@ def parse_sheet(raw: dict[str, Any], source: str = "<sheet>", text: str = "") ->
     """Validate a parsed sheet and build the :class:`Machine`; all problems in one error.
     ``text`` is the sheet's text where it was read from one (kept for edited copies)."""
     problems: list[str] = []
-    allowed = set(_SECTIONS) | {"meta", "components", "terms"}
+    allowed = set(SECTIONS) | {"meta", "components", "terms"}
     for name in raw:
         if name not in allowed:
             problems.append(f"[{name}]: unknown section; valid: {', '.join(sorted(allowed))}")
     sections = {}
     overrides: dict[str, dict[str, dict[str, float]]] = {}
-    for name, cls in _SECTIONS.items():
+    for name, cls in SECTIONS.items():
         if name not in raw:
             problems.append(f"[{name}]: missing section")
             continue

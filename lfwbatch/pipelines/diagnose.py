@@ -25,6 +25,7 @@ from lfwbatch.pipelines.simulate import (
     SimulateOptions,
     forging_start,
     machine_for,
+    model_for,
     read_for,
     run_tasks,
 )
@@ -68,13 +69,7 @@ def diagnose_file(path: str, options: DiagnoseOptions) -> dict[str, Any]:
         limits = open_database(options.limits).component_limits(
             weld.component, sheet_sha256=machine.sha256, model_sha256=model_hash(options.sim)
         )
-        result = simulate_weld(
-            weld,
-            machine,
-            forging_start_s=forging_start(weld),
-            measured_supply=options.sim.measured_supply,
-            substeps=options.sim.substeps,
-        )
+        result = simulate_weld(weld, model_for(options.sim), forging_start_s=forging_start(weld))
         if not result.ok:
             raise LfwError(f"simulation failed: {result.reason}")
         phases = detect_phases(weld).boundaries
@@ -118,7 +113,7 @@ def diagnose_batch(
 ) -> list[dict[str, Any]]:
     """Diagnose every file; results in file order (independent of ``jobs``)."""
     files = [str(p) for p in paths]
-    machine_for(options.sim.machine_path)  # a broken sheet or a missing database is one
+    model_for(options.sim)  # a broken sheet or a missing database is one
     open_database(options.limits)  # error for the batch, not one per weld
     out = []
     for item in run_tasks(files, diagnose_file, (options,), jobs, backend, scheduler):

@@ -34,20 +34,20 @@ from lfwbatch.pipelines.simulate import (
     SUMMARY_SCHEMA,
     SimulateOptions,
     machine_for,
+    model_for,
     read_for,
     run_tasks,
     simulate_loaded,
     weld_row,
 )
-from lfwbatch.sim.version import model_key
 
 CACHE_DIR = "model-cache"
 
 
 def model_hash(options: SimulateOptions) -> str:
-    """The model identity a database is tied to (equations, sheet and run options)."""
-    machine = machine_for(options.machine_path)
-    return model_key(machine.sha256, options.substeps, options.measured_supply)
+    """The model identity a database is tied to (equations, terms, every parameter value
+    and the run options: :attr:`lfwbatch.sim.value.Model.key`)."""
+    return model_for(options).key
 
 
 def summarise_file(
@@ -114,7 +114,7 @@ def build_from_archive(
     (or only ``component``). ``settings`` (None: those stored for the component, else the
     defaults) must keep a stored component's envelope settings unless rebuilding."""
     db = Path(db_path)
-    machine_for(options.machine_path)  # a broken sheet is one error, not one per weld
+    model_for(options)  # a broken sheet is one error, not one per weld
     stored = {} if settings is not None else stored_settings(db)
     default = settings or LimitSettings()
     files = [str(p) for p in paths]

@@ -32,7 +32,8 @@ from lfwbatch.io.store import weld_file, write_parquet
 from lfwbatch.io.weld import Weld
 from lfwbatch.machine import Machine, load_machine
 from lfwbatch.sim.run import DEFAULT_SUBSTEPS, SimResult, simulate_weld
-from lfwbatch.sim.version import model_key, model_version
+from lfwbatch.sim.value import Model, load_model
+from lfwbatch.sim.version import model_version
 
 #: Columns of a model result file: the contract's own names, so recording and model line up.
 MODEL_COLUMNS: tuple[str, ...] = (
@@ -60,6 +61,16 @@ def machine_for(path: str | None) -> Machine:
     return load_machine(path)
 
 
+@cache
+def _model(path: str | None, substeps: int, measured_supply: bool) -> Model:
+    return load_model(path, substeps=substeps, measured_supply=measured_supply)
+
+
+def model_for(options: SimulateOptions) -> Model:
+    """The model built from the batch's sheet and run options, once per worker process."""
+    return _model(options.machine_path, options.substeps, options.measured_supply)
+
+
 def read_for(path: str | Path, options: SimulateOptions) -> Weld:
     """Read a weld with the batch's read options, range-checked against its machine sheet."""
     return read_weld(path, options.read, machine_for(options.machine_path))
@@ -72,9 +83,17 @@ def forging_start(weld: Weld) -> float | None:
     return detect_phases(weld).span("forging")[0]
 
 
+def result_columns(result: SimResult) -> dict[str, np.ndarray]:
+    """A result's columns: the contract's :data:`MODEL_COLUMNS`, then the extra output
+    channels of the model's physics terms (``supply_drop_pa``, ...)."""
+    extra = [c for c in result.channels if c not in MODEL_COLUMNS]
+    return {TIME: result.time_s, **{c: result.channels[c] for c in (*MODEL_COLUMNS[1:], *extra)}}
+
+
 def result_table(weld: Weld, result: SimResult, key: str, weld_hash: str) -> pa.Table:
-    """A model result as a Parquet table: contract columns plus metadata naming its model."""
-    columns = {TIME: result.time_s, **{c: result.channels[c] for c in MODEL_COLUMNS[1:]}}
+    """A model result as a Parquet table: contract columns (and the terms' extra outputs)
+    plus metadata naming its model."""
+    columns = result_columns(result)
     table = pa.table(
         {name: pa.array(np.asarray(v, dtype=np.float64)) for name, v in columns.items()}
     )
@@ -142,30 +161,24 @@ def simulate_loaded(
     ``status`` becomes ``ok``, ``cached`` (an identical result was already stored) or
     ``failed`` (the simulation blew up; ``reason`` says how and when).
     """
-    machine = machine_for(options.machine_path)
+    model = model_for(options)
     row.update(weld_id=weld.weld_id, component=weld.component, duration_s=weld.duration_s)
     row["processing"] = ";".join(weld.processing)
-    machine.component(weld.component)
-    key = model_key(machine.sha256, options.substeps, options.measured_supply)
+    model.machine.component(weld.component)
+    key = model.key
     weld_hash = content_hash(weld)
     target = weld_file(Path(out_dir) / MODEL_DIR, weld)
     if options.reuse and stored_result(target, key, weld_hash):
         row.update(status="cached", model_file=str(target))
         return read_model(target)
-    result = simulate_weld(
-        weld,
-        machine,
-        forging_start_s=forging_start(weld),
-        measured_supply=options.measured_supply,
-        substeps=options.substeps,
-    )
+    result = simulate_weld(weld, model, forging_start_s=forging_start(weld))
     row["sim_wall_s"] = result.wall_time_s
     if not result.ok:
         row.update(status="failed", reason=f"simulation failed: {result.reason}")
         return None
     write_parquet(result_table(weld, result, key, weld_hash), target)
     row.update(status="ok", model_file=str(target))
-    return {TIME: result.time_s, **{c: result.channels[c] for c in MODEL_COLUMNS[1:]}}
+    return result_columns(result)
 
 
 def simulate_file(path: str, out_dir: str, options: SimulateOptions) -> dict[str, Any]:
@@ -239,7 +252,7 @@ def simulate_batch(
 ) -> pl.DataFrame:
     """Simulate every weld file into ``out_dir``; writes and returns the summary table."""
     files = [str(p) for p in paths]
-    machine_for(options.machine_path)  # a broken sheet is one error, not one per weld
+    model_for(options)  # a broken sheet is one error, not one per weld
     rows = []
     for row in run_tasks(files, simulate_file, (str(out_dir), options), jobs, backend, scheduler):
         rows.append(row)

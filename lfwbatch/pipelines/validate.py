@@ -27,7 +27,7 @@ from lfwbatch.pipelines.simulate import (
     SUMMARY_FILE,
     SUMMARY_SCHEMA,
     SimulateOptions,
-    machine_for,
+    model_for,
     read_for,
     read_model,
     run_tasks,
@@ -120,7 +120,7 @@ def validate_archive(
     """Validate every weld file; writes the tables, the summary and the HTML report."""
     out = Path(out_dir)
     files = [str(p) for p in paths]
-    machine_for(options.machine_path)  # a broken sheet is one error, not one per weld
+    model_for(options)  # a broken sheet is one error, not one per weld
     sim_rows, rows = [], []
     for item in run_tasks(files, validate_file, (str(out), options), jobs, backend, scheduler):
         sim_rows.append(item["row"])

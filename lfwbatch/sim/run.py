@@ -19,15 +19,17 @@ from lfwbatch.sim.inputs import (
     step_mode,
 )
 from lfwbatch.sim.integrate import STATUS_OK, STATUS_TEXT, runner
-from lfwbatch.sim.model import THESIS_MODEL, Composition
+from lfwbatch.sim.model import Composition
+from lfwbatch.sim.value import DEFAULT_SUBSTEPS, Model
 
-DEFAULT_SUBSTEPS = 1
+__all__ = ["DEFAULT_SUBSTEPS", "SimResult", "run_inputs", "simulate_weld", "trace_inputs"]
 
 
 @dataclass(frozen=True, eq=False)
 class SimResult:
-    """A model run on a time base: ``channels`` holds :data:`~lfwbatch.sim.model.OUTPUTS` plus
-    the inputs ``command_position_m`` and ``forge_force_n`` (and ``supply_pressure_pa``)."""
+    """A model run on a time base: ``channels`` holds the composition's outputs (the
+    contract's :data:`~lfwbatch.sim.model.OUTPUTS`, then its terms') plus the inputs
+    ``command_position_m``, ``forge_force_n`` and ``supply_pressure_pa``."""
 
     time_s: np.ndarray
     channels: dict[str, np.ndarray]
@@ -92,31 +94,12 @@ def run_inputs(
     return SimResult(time_s, channels, ok, reason, float(fail_t), wall)
 
 
-def weld_parameters(machine: Machine, weld: Weld) -> np.ndarray:
-    """The parameter vector for a recorded weld: its component's recipe and its set points."""
-    comp = machine.component(weld.component)
-    md = weld.metadata
-    return P.pack(
-        machine,
-        comp,
-        amplitude_m=float(md.get("amplitude_m", comp.amplitude_m)),
-        frequency_hz=float(md.get("frequency_hz", comp.frequency_hz)),
-        forge_set_n=float(md.get("forge_force_n", comp.forge_force_n)),
-    )
-
-
-def simulate_weld(
-    weld: Weld,
-    machine: Machine,
-    *,
-    forging_start_s: float | None = None,
-    measured_supply: bool = False,
-    substeps: int = DEFAULT_SUBSTEPS,
-) -> SimResult:
-    """The thesis model run beside a recording, on the recording's time base."""
-    inputs = trace_inputs(weld, machine, forging_start_s, measured_supply)
-    p = weld_parameters(machine, weld)
-    return run_inputs(THESIS_MODEL, p, np.zeros(0), inputs, weld.time_s, substeps)
+def simulate_weld(weld: Weld, model: Model, *, forging_start_s: float | None = None) -> SimResult:
+    """``model`` run beside a recording, on the recording's time base (its run options:
+    ``model.substeps``, ``model.measured_supply``)."""
+    inputs = trace_inputs(weld, model.machine, forging_start_s, model.measured_supply)
+    p = model.weld_vector(weld)
+    return run_inputs(model.composition, p, np.zeros(0), inputs, weld.time_s, model.substeps)
 
 
 def setpoint_inputs(

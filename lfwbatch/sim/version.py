@@ -13,17 +13,13 @@ from importlib import resources
 
 @cache
 def model_version() -> str:
-    """sha256 over the model's source files, in name order (first 16 hex digits)."""
+    """sha256 over the model's source files (lfwbatch.sim and its physics terms), in name
+    order (first 16 hex digits). A model's own identity is :attr:`lfwbatch.sim.value.Model.key`."""
     digest = hashlib.sha256()
-    folder = resources.files("lfwbatch.sim")
-    for entry in sorted(folder.iterdir(), key=lambda e: e.name):
-        if entry.name.endswith(".py") and entry.name not in ("reference.py", "version.py"):
-            digest.update(entry.name.encode())
-            digest.update(entry.read_bytes())
+    for package in ("lfwbatch.sim", "lfwbatch.sim.terms"):
+        folder = resources.files(package)
+        for entry in sorted(folder.iterdir(), key=lambda e: e.name):
+            if entry.name.endswith(".py") and entry.name not in ("reference.py", "version.py"):
+                digest.update(f"{package}.{entry.name}".encode())
+                digest.update(entry.read_bytes())
     return digest.hexdigest()[:16]
-
-
-def model_key(machine_sha256: str, substeps: int, measured_supply: bool) -> str:
-    """Identity of a simulation result: model version, machine sheet and run options."""
-    text = f"{model_version()}|{machine_sha256}|{substeps}|{int(measured_supply)}"
-    return hashlib.sha256(text.encode()).hexdigest()[:16]

@@ -35,7 +35,9 @@ def test_three_stage_valve_passes_low_frequencies(blisk_a):
 )
 def test_rated_flow_at_35_bar_per_land(blisk_a, stage, kv, rated):
     # regularised sqrt: within 0.1 % of the rating at 35 bar (dp_reg = 1 bar)
-    assert rated_flow(blisk_a[P.VALVE_A_PARAMS + kv], blisk_a, 35e5) == pytest.approx(rated, rel=1e-3)
+    assert rated_flow(blisk_a[P.VALVE_A_PARAMS + kv], blisk_a, 35e5) == pytest.approx(
+        rated, rel=1e-3
+    )
 
 
 def test_every_component_resonator_is_tuned_near_its_weld_frequency(machine):

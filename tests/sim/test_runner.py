@@ -31,7 +31,9 @@ def test_blow_up_is_reported_with_reason_and_time(machine, blisk_a, record_time)
     t = record_time(0.6)
     inputs = setpoint_inputs(short_recipe(machine), machine, t)
     p = blisk_a.copy()
-    p[list(P.indices("v3_m3"))] = 5e-9  # 3rd-stage oil springs ring far beyond the explicit stability limit
+    p[list(P.indices("v3_m3"))] = (
+        5e-9  # 3rd-stage oil springs ring far beyond the explicit stability limit
+    )
     res = run_inputs(THESIS_MODEL, p, np.zeros(0), inputs, t)
     assert not res.ok
     assert "at t =" in res.reason

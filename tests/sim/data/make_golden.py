@@ -2,9 +2,10 @@
 
     python tests/sim/data/make_golden.py      # writes tests/sim/data/golden_blisk_a.json
 
-Run once on the code before the model became a value (commit e854532, the flat parameter
-vector and ``THESIS_MODEL``); tests/sim/test_golden.py checks that the packaged sheet still
-gives these outputs bit for bit (sha256 of every channel's float64 bytes, plus a few
+Run once on the code before the model became a value (commit e854532, where the two runs
+were ``run_inputs(THESIS_MODEL, P.pack(...), ...)`` and ``simulate_weld(weld, machine)``;
+the same runs are spelt with the model value below); tests/sim/test_golden.py checks that
+the packaged sheet still gives these outputs bit for bit (sha256 of every channel's float64 bytes, plus a few
 samples per channel so a failure shows how far off it is). Two runs: set-point driven
 (the synthetic plant's path) and trace driven (``lfwbatch simulate``'s path, on a
 recording made of the first run's outputs).
@@ -20,11 +21,9 @@ import numpy as np
 
 from lfwbatch.channels import REQUIRED_CHANNELS
 from lfwbatch.io.weld import Weld
-from lfwbatch.machine import load_machine
-from lfwbatch.sim import params as P
 from lfwbatch.sim.inputs import SetPoints
-from lfwbatch.sim.model import THESIS_MODEL
 from lfwbatch.sim.run import run_inputs, setpoint_inputs, simulate_weld
+from lfwbatch.sim.value import load_model
 
 RATE_HZ = 2048.0
 OUT = Path(__file__).with_name("golden_blisk_a.json")
@@ -62,23 +61,24 @@ def digest(channels: dict[str, np.ndarray]) -> dict[str, dict]:
     return out
 
 
-def main() -> None:
-    m = load_machine()
+def runs() -> dict[str, dict[str, dict]]:
+    """Digests of the two runs with the packaged sheet."""
+    model = load_model()
+    m = model.machine
     c = m.component("blisk-a")
     sp = recipe(m)
     t = np.arange(int(sp.duration_s * RATE_HZ)) / RATE_HZ
-    p = P.pack(m, c, c.amplitude_m, c.frequency_hz, c.forge_force_n)
-    setpoint = run_inputs(THESIS_MODEL, p, np.zeros(0), setpoint_inputs(sp, m, t), t)
+    p = model.vector(c, c.amplitude_m, c.frequency_hz, c.forge_force_n)
+    setpoint = run_inputs(model.composition, p, np.zeros(0), setpoint_inputs(sp, m, t), t)
     assert setpoint.ok, setpoint.reason
     weld = recording(m, t, setpoint.channels, sp.boundaries()["forging"])
-    trace = simulate_weld(weld, m)
+    trace = simulate_weld(weld, model)
     assert trace.ok, trace.reason
-    OUT.write_text(
-        json.dumps(
-            {"setpoint": digest(setpoint.channels), "trace": digest(trace.channels)}, indent=1
-        )
-        + "\n"
-    )
+    return {"setpoint": digest(setpoint.channels), "trace": digest(trace.channels)}
+
+
+def main() -> None:
+    OUT.write_text(json.dumps(runs(), indent=1) + "\n")
     print(f"wrote {OUT}")
 
 
