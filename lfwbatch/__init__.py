@@ -29,3 +29,20 @@ if "NUMBA_CACHE_DIR" not in os.environ:
     os.environ["NUMBA_CACHE_DIR"] = _numba_cache_dir()
     if "numba" in sys.modules:  # imported before us: its config has already read the variable
         sys.modules["numba"].config.CACHE_DIR = os.environ["NUMBA_CACHE_DIR"]
+
+
+#: The in-memory API (:mod:`lfwbatch.api`, docs/api.md), imported on first use so that
+#: ``import lfwbatch`` stays light (no numba, scipy or polars).
+_API = ("read_weld", "load_model", "simulate", "residuals", "validate", "diagnose", "open_limits")
+
+
+def __getattr__(name: str):
+    if name in _API:
+        from lfwbatch import api
+
+        return getattr(api, name)
+    raise AttributeError(f"module 'lfwbatch' has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    return sorted([*globals(), *_API])

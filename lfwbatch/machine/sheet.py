@@ -424,12 +424,12 @@ class Machine:
         return parse_sheet(raw, source=self.source, text=self.text)
 
 
-def set_entry(raw: dict[str, Any], name: str, si: float, note: str = "") -> None:
+def set_entry(raw: dict[str, Any], name: str, si: float, note: str = "", unit: str = "1") -> None:
     """Set the SI value of entry ``name`` (``section.key``, ``section.valve_b.key``,
     ``terms.ID.key``) in a parsed sheet, in place. An existing entry keeps its units: its
     ``value_si`` takes ``si`` and its ``value`` (in the quoted unit) is scaled alike where it
     can be, else it becomes SI. A missing per-valve or term entry is created from the
-    section's (its unit) or in SI; any other unknown name is an error."""
+    section's (its unit) or in SI ``unit``; any other unknown name is an error."""
     parts = name.split(".")
     table = raw
     for part in parts[:-1]:
@@ -449,7 +449,7 @@ def set_entry(raw: dict[str, Any], name: str, si: float, note: str = "") -> None
             }
             entry["source"] = f"per-valve value of {parts[0]}.{key}"
     if entry is None and parts[0] == "terms" and len(parts) == 3:
-        entry = table[key] = {"value": si, "unit": "1", "source": note or "set by the model"}
+        entry = table[key] = {"value": si, "unit": unit, "source": note or "set by the model"}
     if not isinstance(entry, dict) or "value" not in entry:
         raise MachineSheetError(f"cannot set {name!r}: no such entry in the sheet")
     if "value_si" in entry:

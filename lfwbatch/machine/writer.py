@@ -108,12 +108,12 @@ def sheet_text(machine: Machine) -> str:
     appended: list[str] = []
     for path, entries in new.items():
         missing = [entry_line(k, e) for k, e in entries.items() if k not in seen.get(path, ())]
-        if not missing:
-            continue
-        if path in ends:
-            inserts.append((ends[path], missing))
-        elif path[0] == "terms":
+        if path[0] == "terms" and path not in ends:  # a new term table, even an empty one
             appended += ["", f"[{'.'.join(path)}]", *missing]
+        elif not missing:
+            continue
+        elif path in ends:
+            inserts.append((ends[path], missing))
         else:  # a new per-valve table: after its section's block
             parent = max(v for k, v in ends.items() if k[0] == path[0])
             inserts.append((parent, ["", f"[{'.'.join(path)}]", *missing]))

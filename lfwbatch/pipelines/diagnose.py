@@ -16,20 +16,17 @@ from typing import Any
 
 import numpy as np
 
+from lfwbatch.api import diagnose, residuals
 from lfwbatch.errors import LfwError
 from lfwbatch.io.phases import detect_phases
-from lfwbatch.limits import LimitsDatabase, diagnose_residuals, open_limits
-from lfwbatch.pipelines.limits import model_hash
-from lfwbatch.pipelines.residuals import model_view, residuals, resolution_floors
+from lfwbatch.limits import LimitsDatabase, open_limits
+from lfwbatch.pipelines.residuals import model_view
 from lfwbatch.pipelines.simulate import (
     SimulateOptions,
-    forging_start,
-    machine_for,
     model_for,
     read_for,
     run_tasks,
 )
-from lfwbatch.sim.run import simulate_weld
 
 #: --json fields, in order, of a weld that could not be diagnosed.
 FAILED_FIELDS = {
@@ -65,25 +62,15 @@ def diagnose_file(path: str, options: DiagnoseOptions) -> dict[str, Any]:
     try:
         weld = read_for(path, options.sim)
         record.update(weld_id=weld.weld_id, component=weld.component)
-        machine = machine_for(options.sim.machine_path)
-        limits = open_database(options.limits).component_limits(
-            weld.component, sheet_sha256=machine.sha256, model_sha256=model_hash(options.sim)
-        )
-        result = simulate_weld(weld, model_for(options.sim), forging_start_s=forging_start(weld))
-        if not result.ok:
-            raise LfwError(f"simulation failed: {result.reason}")
-        phases = detect_phases(weld).boundaries
-        res = residuals(weld, result.channels, machine)
-        diagnosis = diagnose_residuals(
-            res, weld.time_s, phases, limits, floors=resolution_floors(machine)
-        )
-        record.update(diagnosis.to_record())
-        record["error"] = None
+        found = diagnose(weld, model_for(options.sim), open_database(options.limits))
+        record.update(found.to_record(), source=str(path))
         if options.keep_arrays:
+            machine = found.result.model.machine
+            res = residuals(weld, found.result)
             view = _view(
                 weld.weld_id, weld.component, str(path), weld.time_s,
-                {s: weld[s] for s in res}, model_view(result.channels, machine, len(weld.time_s)),
-                diagnosis, phases,
+                {s: weld[s] for s in res}, model_view(found.result.channels, machine, len(weld.time_s)),
+                found.detail, detect_phases(weld).boundaries,
             )  # fmt: skip
     except LfwError as exc:
         record.update(FAILED_FIELDS)

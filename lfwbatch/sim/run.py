@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from dataclasses import dataclass, field
 
@@ -38,6 +39,7 @@ class SimResult:
     fail_time_s: float = float("nan")
     wall_time_s: float = 0.0
     notes: tuple[str, ...] = field(default=())
+    model: Model | None = field(default=None, repr=False)  # set by simulate_weld
 
 
 def trace_inputs(
@@ -99,7 +101,8 @@ def simulate_weld(weld: Weld, model: Model, *, forging_start_s: float | None = N
     ``model.substeps``, ``model.measured_supply``)."""
     inputs = trace_inputs(weld, model.machine, forging_start_s, model.measured_supply)
     p = model.weld_vector(weld)
-    return run_inputs(model.composition, p, np.zeros(0), inputs, weld.time_s, model.substeps)
+    result = run_inputs(model.composition, p, np.zeros(0), inputs, weld.time_s, model.substeps)
+    return dataclasses.replace(result, model=model)
 
 
 def setpoint_inputs(

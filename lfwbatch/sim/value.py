@@ -183,7 +183,8 @@ class Model:
         terms = copy.deepcopy(m.terms)
         for name, value in values.items():
             v = float(value)
-            S.set_entry(raw, name, v, note)
+            bounds = self._settable[name]
+            S.set_entry(raw, name, v, note, bounds[0] if bounds else "1")
             parts = name.split(".")
             if parts[0] == "terms":
                 terms.setdefault(parts[1], {})[parts[2]] = v
@@ -193,6 +194,19 @@ class Model:
                 sections.setdefault(parts[0], {})[parts[1]] = v
         changed = {s: dataclasses.replace(getattr(m, s), **kv) for s, kv in sections.items()}
         machine = dataclasses.replace(m, **changed, raw=raw, valve_overrides=overrides, terms=terms)
+        return dataclasses.replace(self, machine=machine)
+
+    def with_terms(self, *term_ids: str) -> Model:
+        """A copy that also composes the terms ``term_ids`` (named in ``[terms.ID]`` tables),
+        so their values can be changed from zero without another composition (a fit from
+        zero starts here). An unknown id is an error naming the nearest."""
+        raw = copy.deepcopy(self.machine.raw)
+        terms = copy.deepcopy(self.machine.terms)
+        for term_id in term_ids:
+            get_term(term_id, "with_terms")
+            raw.setdefault("terms", {}).setdefault(term_id, {})
+            terms.setdefault(term_id, {})
+        machine = dataclasses.replace(self.machine, raw=raw, terms=terms)
         return dataclasses.replace(self, machine=machine)
 
     def with_options(

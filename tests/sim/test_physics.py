@@ -1,17 +1,26 @@
-"""Physics checks: the model reproduces the thesis's data (Table 4, 4.2.5.2, eq 32)."""
+"""Physics checks: the model reproduces the thesis's data (Table 4, 4.2.5.2) and obeys the
+force balance of eq 32 and the conservation of energy; the checks fail on a flipped sign."""
 
 from __future__ import annotations
 
+import dataclasses
+
+import numba as nb
 import numpy as np
 import pytest
 
+from lfwbatch.sim import model as M
 from lfwbatch.sim import params as P
+from lfwbatch.sim.actuator import actuator_pressure_rates
 from lfwbatch.sim.checks import (
-    force_balance_residual,
-    rated_flow,
+    acceleration_residual,
+    energy_balance,
     resonator_frequency,
+    third_stage_slew_time,
     three_stage_response,
 )
+from lfwbatch.sim.hydraulics import end_stop_force
+from lfwbatch.sim.integrate import rebound
 from lfwbatch.sim.model import THESIS_MODEL
 from lfwbatch.sim.run import run_inputs, setpoint_inputs
 
@@ -29,15 +38,10 @@ def test_three_stage_valve_passes_low_frequencies(blisk_a):
     assert abs(gain_db) < 0.5 and -20.0 < phase_deg < 0.0
 
 
-@pytest.mark.parametrize(
-    ("stage", "kv", "rated"),
-    [("pilot", P.KV_PILOT, 6.309e-5), ("third", P.KV3, 2.5e-3), ("fourth", P.KV4, 2.5e-2)],
-)
-def test_rated_flow_at_35_bar_per_land(blisk_a, stage, kv, rated):
-    # regularised sqrt: within 0.1 % of the rating at 35 bar (dp_reg = 1 bar)
-    assert rated_flow(blisk_a[P.VALVE_A_PARAMS + kv], blisk_a, 35e5) == pytest.approx(
-        rated, rel=1e-3
-    )
+def test_third_stage_slews_its_half_stroke_in_table_4s_time(machine, blisk_a):
+    # Table 4: 5.33 ms from 0 to 100 % of the half stroke at full pilot opening
+    assert third_stage_slew_time(blisk_a) == pytest.approx(5.33e-3, rel=0.03)
+    assert machine.third_stage.slew_time_full_step == 5.33e-3
 
 
 def test_every_component_resonator_is_tuned_near_its_weld_frequency(machine):
@@ -47,15 +51,83 @@ def test_every_component_resonator_is_tuned_near_its_weld_frequency(machine):
         assert f == pytest.approx(comp.frequency_hz, rel=0.10), comp.name
 
 
-def test_actuator_force_balance_closes_on_model_outputs(machine, blisk_a, record_time):
-    t = record_time(1.6)
-    inputs = setpoint_inputs(short_recipe(machine), machine, t)
-    res = run_inputs(THESIS_MODEL, blisk_a, np.zeros(0), inputs, t)
+DENSE_HZ = 8192.0  # one output per controller sample
+
+
+@pytest.fixture(scope="module")
+def dense_run(machine):
+    """A short weld with outputs at every controller sample, and its inputs."""
+    sp = short_recipe(machine, hold_s=0.3)
+    t = np.arange(int(sp.duration_s * DENSE_HZ)) / DENSE_HZ
+    return t, setpoint_inputs(sp, machine, t)
+
+
+def with_seal_friction(p: np.ndarray, flip: float = 0.0) -> np.ndarray:
+    """``p`` with 4.5 kN of actuator seal friction (Table 5 has none), and the flip flag
+    :class:`Flipped` reads (0: no flip)."""
+    out = np.append(p, flip)
+    out[P.ACT_COULOMB_N] = 4.5e3
+    return out
+
+
+def accel_error(res, p) -> float:
+    """RMS of :func:`acceleration_residual` as a share of the acceleration's std."""
+    r = acceleration_residual(res.channels, p, 1.0 / DENSE_HZ)[2:-2]
+    return float(np.sqrt(np.mean(r**2)) / np.std(res.channels["acceleration_m_s2"]))
+
+
+def test_integrated_acceleration_obeys_the_force_balance_of_eq_32(blisk_a, dense_run):
+    t, inputs = dense_run
+    p = with_seal_friction(blisk_a)
+    res = run_inputs(THESIS_MODEL, p, np.zeros(0), inputs, t)
     assert res.ok
-    inside = np.abs(res.channels["position_m"]) < machine.actuator.working_stroke / 2
-    residual = force_balance_residual(res.channels, blisk_a)[inside]
-    scale = np.std(res.channels["force_n"])
-    assert np.max(np.abs(residual)) < 1e-9 * scale + 1e-6
+    assert accel_error(res, p) < 0.02  # finite differences of the position: 0.8 %
+
+
+def test_energy_balances_over_a_weld(blisk_a, dense_run):
+    t, inputs = dense_run
+    p = with_seal_friction(blisk_a)
+    res = run_inputs(THESIS_MODEL, p, np.zeros(0), inputs, t)
+    e = energy_balance(res.channels, p, 1.0 / DENSE_HZ)
+    assert e["load"] > 0.5 * e["hydraulic_in"] and e["seal_friction"] > 0.0
+    assert abs(e["imbalance"]) < 2e-3  # trapezoid and differences: 1.6e-4
+
+
+FLIP = P.N_PARAMS  # the flag's entry: 1 flips the seal friction, 2 the C2 port flow
+
+
+@nb.njit(inline="always")
+def flipped_force(y, vy, p1, p2, p):
+    """actuator_force with the seal friction's sign flipped when the flag is 1."""
+    cushion = end_stop_force(y, vy, p[P.ACT_HALF_STROKE_M], p[P.BUFFER_K], p[P.BUFFER_C])
+    sign = 1.0 if p[FLIP] == 1.0 else -1.0
+    return (p1 - p2) * p[P.ACT_AREA_M2] + cushion + sign * p[P.ACT_COULOMB_N] * np.tanh(vy / 1e-3)
+
+
+@nb.njit(inline="always")
+def flipped_rates(y, vy, p1, p2, q1, q2, p):
+    """actuator_pressure_rates with the valves' C2 flow entering C2 when the flag is 2."""
+    return actuator_pressure_rates(y, vy, p1, p2, q1, -q2 if p[FLIP] == 2.0 else q2, p)
+
+
+@pytest.fixture(scope="module")
+def flipped():
+    """The thesis model with the two flippable subsystems (one compilation for both)."""
+    globs = {**vars(M), "actuator_force": flipped_force, "actuator_pressure_rates": flipped_rates}
+    rhs = nb.njit(rebound(M.rhs.py_func, globs, "__flipped"))
+    measure = nb.njit(rebound(M.measure.py_func, {**globs, "rhs": rhs}, "__flipped"))
+    return dataclasses.replace(THESIS_MODEL, name="flipped", rhs=rhs, measure=measure)
+
+
+def test_the_checks_fail_on_a_model_with_a_flipped_sign(blisk_a, dense_run, flipped):
+    t, inputs = dense_run
+    p = with_seal_friction(blisk_a)
+    same = run_inputs(flipped, p, np.zeros(0), inputs, t)  # flag 0: the thesis model
+    assert accel_error(same, p) < 0.02
+    seal = run_inputs(flipped, with_seal_friction(blisk_a, 1.0), np.zeros(0), inputs, t)
+    assert seal.ok and accel_error(seal, p) > 0.05
+    port = run_inputs(flipped, with_seal_friction(blisk_a, 2.0), np.zeros(0), inputs, t)
+    assert port.ok and abs(energy_balance(port.channels, p, 1.0 / DENSE_HZ)["imbalance"]) > 0.05
 
 
 def test_position_follows_command_after_apc_converges(machine, blisk_a, record_time):

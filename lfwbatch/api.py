@@ -1,0 +1,135 @@
+"""The in-memory API: one weld at a time, no files written (docs/api.md).
+
+    import lfwbatch
+    weld = lfwbatch.read_weld("archive/LF60-01_0001.parquet")
+    model = lfwbatch.load_model()                   # the packaged LF60 sheet
+    result = lfwbatch.simulate(weld, model)         # the channels `lfwbatch simulate` writes
+    rows = lfwbatch.validate(weld, result)          # the rows `lfwbatch validate` writes
+    found = lfwbatch.diagnose(weld, model, lfwbatch.open_limits("limits-db"))
+
+These are the functions the batch commands run per weld (``lfwbatch diagnose`` calls
+:func:`diagnose`), so a notebook gets the same numbers as the command line. Errors are the
+project's (:class:`lfwbatch.errors.LfwError`) and name the file, key or parameter.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from lfwbatch.errors import LfwError
+from lfwbatch.io.options import read_options
+from lfwbatch.io.phases import detect_phases
+from lfwbatch.io.recording import read_weld as _read_weld
+from lfwbatch.io.weld import Weld
+from lfwbatch.limits import LimitsDatabase, diagnose_residuals, open_limits
+from lfwbatch.limits.diagnose import Diagnosis as SignalDiagnosis
+from lfwbatch.pipelines.residuals import residuals as _residuals
+from lfwbatch.pipelines.residuals import resolution_floors
+from lfwbatch.pipelines.simulate import forging_start
+from lfwbatch.pipelines.validate import weld_rows
+from lfwbatch.sim.run import SimResult, simulate_weld
+from lfwbatch.sim.value import Model, load_model
+
+__all__ = [
+    "Diagnosis", "Model", "SimResult", "Weld", "diagnose", "load_model", "open_limits",
+    "read_weld", "residuals", "simulate", "validate",
+]  # fmt: skip
+
+
+def read_weld(
+    path: str | Path,
+    channels: str | Path | None = None,
+    repair: bool = False,
+    model: Model | None = None,
+) -> Weld:
+    """One recording as a :class:`~lfwbatch.io.weld.Weld`: ``channels`` a channel map
+    (TOML) for non-contract files, ``repair`` fills short NaN runs (as ``--repair``); ranges
+    are checked against ``model``'s sheet (default: the packaged one)."""
+    machine = (model or load_model()).machine
+    return _read_weld(path, read_options(channels, repair=repair), machine)
+
+
+def simulate(weld: Weld, model: Model) -> SimResult:
+    """``model`` beside ``weld``, on its time base: the channels ``lfwbatch simulate``
+    writes (``result.channels``; ``result.ok``/``result.reason`` say whether it ran
+    through). Forging starts where the recording's control mode or phases say."""
+    return simulate_weld(weld, model, forging_start_s=forging_start(weld))
+
+
+def _model_of(result: SimResult) -> Model:
+    if result.model is None:
+        raise LfwError("this SimResult carries no model; make it with lfwbatch.simulate")
+    return result.model
+
+
+def residuals(weld: Weld, result: SimResult) -> dict[str, np.ndarray]:
+    """Recording minus model per signal (thesis 6.2 eq 5) on the weld's time base; the
+    supply pressure against the sheet's (the model's assumption)."""
+    return _residuals(weld, result.channels, _model_of(result).machine)
+
+
+def validate(weld: Weld, result: SimResult) -> list[dict[str, Any]]:
+    """The validation rows of ``weld`` (per signal and phase: NRMSE, NRMSE/std, amplitude
+    ratio, phase difference), as ``lfwbatch validate`` writes them to validation.parquet."""
+    if not result.ok:
+        raise LfwError(f"weld {weld.weld_id}: simulation failed: {result.reason}")
+    return weld_rows(weld, result.channels)
+
+
+@dataclass(frozen=True)
+class Diagnosis:
+    """The diagnosis of one weld: the fields of ``lfwbatch diagnose --json``'s line
+    (:meth:`to_record`), plus the per-signal detail and the model run (not in the line)."""
+
+    weld_id: str | None
+    component: str | None
+    source: str
+    status: str
+    fault_detected: bool
+    fault_case: str | None
+    diagnosis: str
+    action: str
+    tripped: list[str]
+    first_trip_s: dict[str, float]
+    spike: bool
+    candidates: list[dict[str, Any]]
+    error: str | None = None
+    detail: SignalDiagnosis | None = field(default=None, repr=False, compare=False)
+    result: SimResult | None = field(default=None, repr=False, compare=False)
+
+    def to_record(self) -> dict[str, Any]:
+        """The ``--json`` line's object."""
+        return {
+            "weld_id": self.weld_id, "component": self.component, "source": self.source,
+            "status": self.status, "fault_detected": self.fault_detected,
+            "fault_case": self.fault_case, "diagnosis": self.diagnosis, "action": self.action,
+            "tripped": list(self.tripped), "first_trip_s": dict(self.first_trip_s),
+            "spike": self.spike, "candidates": list(self.candidates), "error": self.error,
+        }  # fmt: skip
+
+
+def diagnose(weld: Weld, model: Model, limits: LimitsDatabase) -> Diagnosis:
+    """Diagnose ``weld`` against ``limits`` (:func:`open_limits`): simulate ``model``,
+    residuals against the component's limits (which must have been built with this model:
+    ``model.key``), trips, persistence, spikes, isolation to a fault and an action. Raises
+    :class:`~lfwbatch.errors.LfwError` when the weld cannot be diagnosed."""
+    machine = model.machine
+    comp_limits = limits.component_limits(
+        weld.component, sheet_sha256=machine.sha256, model_sha256=model.key
+    )
+    result = simulate(weld, model)
+    if not result.ok:
+        raise LfwError(f"simulation failed: {result.reason}")
+    detail = diagnose_residuals(
+        residuals(weld, result),
+        weld.time_s,
+        detect_phases(weld).boundaries,
+        comp_limits,
+        floors=resolution_floors(machine),
+    )
+    record = detail.to_record(weld.weld_id)
+    return Diagnosis(source=str(weld.source), error=None, detail=detail, result=result, **record)
