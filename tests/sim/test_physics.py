@@ -127,7 +127,20 @@ def test_the_checks_fail_on_a_model_with_a_flipped_sign(blisk_a, dense_run, flip
     seal = run_inputs(flipped, with_seal_friction(blisk_a, 1.0), np.zeros(0), inputs, t)
     assert seal.ok and accel_error(seal, p) > 0.05
     port = run_inputs(flipped, with_seal_friction(blisk_a, 2.0), np.zeros(0), inputs, t)
-    assert port.ok and abs(energy_balance(port.channels, p, 1.0 / DENSE_HZ)["imbalance"]) > 0.05
+    # the C2 port filling instead of draining drives the pressures up until the run stops;
+    # the energy balance fails over what ran before that
+    ran = t < (port.fail_time_s if not port.ok else np.inf) - 0.005
+    assert ran.sum() > 0.05 * DENSE_HZ
+    before = {k: v[ran] for k, v in port.channels.items()}
+    assert abs(energy_balance(before, p, 1.0 / DENSE_HZ)["imbalance"]) > 0.05
+    assert (
+        abs(
+            energy_balance({k: v[ran] for k, v in same.channels.items()}, p, 1.0 / DENSE_HZ)[
+                "imbalance"
+            ]
+        )
+        < 2e-3
+    )
 
 
 def test_position_follows_command_after_apc_converges(machine, blisk_a, record_time):
