@@ -203,12 +203,12 @@ class Night:
 
 def prepare(archive: str | Path, options: NightlyOptions) -> Night:
     """Steps 1-2: check the state folder and the sheet, list the archive, plan the work."""
-    from lfwbatch.pipelines.simulate import machine_for
+    from lfwbatch.pipelines.simulate import model_for
 
     t0 = time.perf_counter()
     state = Path(options.state_dir)
     state_writable(state)
-    machine_for(options.sim.machine_path)  # a broken sheet is one error for the run
+    model_for(options.sim)  # a broken sheet is one error for the run
     if not Path(archive).exists():
         raise LfwError(f"{archive}: no such archive folder")
     summary = RunSummary(started_at=_now(), archive=str(archive))

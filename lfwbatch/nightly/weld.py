@@ -17,21 +17,17 @@ from typing import Any
 
 import polars as pl
 
+from lfwbatch.api import diagnose, simulate, validate
 from lfwbatch.errors import LfwError
 from lfwbatch.io.gate import inspect_weld
-from lfwbatch.io.phases import detect_phases
 from lfwbatch.io.store import weld_file, write_parquet
 from lfwbatch.io.weld import Weld
 from lfwbatch.metrics.validation import validation_frame
 from lfwbatch.nightly.ledger import FAILED, PROCESSED, QUARANTINED
 from lfwbatch.pipelines.diagnose import open_database
-from lfwbatch.pipelines.limits import model_hash
-from lfwbatch.pipelines.residuals import residuals, resolution_floors
-from lfwbatch.pipelines.simulate import SimulateOptions, machine_for, simulate_loaded
-from lfwbatch.pipelines.validate import weld_rows
+from lfwbatch.pipelines.simulate import SimulateOptions, machine_for, model_for
 
 RESULTS_DIR = "results"
-MODEL_CACHE_DIR = "simulation"
 VALIDATION_TABLE = "validation"
 DIAGNOSIS_TABLE = "diagnosis"
 REPORTS_DIR = "reports"
@@ -60,22 +56,6 @@ def _gate(path: str, options: NightlyOptions) -> tuple[Weld | None, str]:
     )
 
 
-def _diagnose(weld: Weld, model: dict, options: NightlyOptions) -> dict[str, Any]:
-    """The ``diagnose --json`` record of a weld already simulated."""
-    from lfwbatch.limits import diagnose_residuals
-
-    machine = machine_for(options.sim.machine_path)
-    limits = open_database(options.limits).component_limits(
-        weld.component, sheet_sha256=machine.sha256, model_sha256=model_hash(options.sim)
-    )
-    res = residuals(weld, model, machine)
-    phases = detect_phases(weld).boundaries
-    diagnosis = diagnose_residuals(
-        res, weld.time_s, phases, limits, floors=resolution_floors(machine)
-    )
-    return diagnosis.to_record(weld.weld_id)
-
-
 def result_path(state_dir: str | Path, table: str, weld: Weld, sha256: str) -> Path:
     """``results/TABLE/component=C/date=D/WELD-SHA.parquet``: named by the weld's id and its
     file's content, so a rerun overwrites its own file and two files that claim one weld id
@@ -97,22 +77,23 @@ def process_weld(path: str, sha256: str, options: NightlyOptions) -> dict[str, A
             weld_id=weld.weld_id, component=weld.component,
             machine_id=md.get("machine_id"), started_at=str(md.get("started_at") or ""),
         )  # fmt: skip
-        row: dict[str, Any] = {}
-        model = simulate_loaded(weld, Path(options.state_dir) / MODEL_CACHE_DIR, options.sim, row)
-        if model is None:
-            out["reason"] = row["reason"]
+        model = model_for(options.sim)
+        result = simulate(weld, model)
+        if not result.ok:
+            out["reason"] = f"simulation failed: {result.reason}"
             return out
-        rows = weld_rows(weld, model)
-        table = validation_frame(rows).with_columns(
+        table = validation_frame(validate(weld, result)).with_columns(
             pl.lit(out["machine_id"], pl.String).alias("machine_id"),
             pl.lit(out["started_at"], pl.String).alias("started_at"),
         )
         write_parquet(table, result_path(options.state_dir, VALIDATION_TABLE, weld, sha256))
         if options.limits:
-            record = _diagnose(weld, model, options)
+            found = diagnose(weld, model, open_database(options.limits), result)
+            record = found.to_record()
             out["fault"] = bool(record["fault_detected"])
             write_parquet(
-                _diagnosis_frame(record, out), result_path(options, DIAGNOSIS_TABLE, weld)
+                _diagnosis_frame(record, out),
+                result_path(options.state_dir, DIAGNOSIS_TABLE, weld, sha256),
             )
         out.update(state=PROCESSED)
     except LfwError as exc:

@@ -18,20 +18,17 @@ from typing import Any
 
 import numpy as np
 
+from lfwbatch.api import diagnose, residuals
 from lfwbatch.errors import LfwError
 from lfwbatch.io.phases import detect_phases
-from lfwbatch.io.repair import onto_rate, same_rate
-from lfwbatch.limits import LimitsDatabase, diagnose_residuals, open_limits
+from lfwbatch.limits import LimitsDatabase, open_limits
 from lfwbatch.pipelines.batch import run_batch
-from lfwbatch.pipelines.limits import model_hash
-from lfwbatch.pipelines.residuals import model_view, residuals, resolution_floors
+from lfwbatch.pipelines.residuals import model_view
 from lfwbatch.pipelines.simulate import (
     SimulateOptions,
-    forging_start,
-    machine_for,
+    model_for,
     read_for,
 )
-from lfwbatch.sim.run import simulate_weld
 
 #: --json fields, in order, of a weld that could not be diagnosed.
 FAILED_FIELDS = {
@@ -69,40 +66,16 @@ def diagnose_file(path: str, options: DiagnoseOptions) -> dict[str, Any]:
     try:
         weld = read_for(path, options.sim)
         record.update(weld_id=weld.weld_id, component=weld.component)
-        machine = machine_for(options.sim.machine_path)
-        limits = open_database(options.limits).component_limits(
-            weld.component, sheet_sha256=machine.sha256, model_sha256=model_hash(options.sim)
-        )
-        if not same_rate(weld.sample_rate_hz, limits.sample_rate_hz):
-            recorded = weld.sample_rate_hz
-            weld = onto_rate(weld, limits.sample_rate_hz, f"the limits of {weld.component!r}")
-            notes.append(
-                f"recorded at {recorded:g} Hz, the limits were learnt at "
-                f"{limits.sample_rate_hz:g} Hz: resampled onto {limits.sample_rate_hz:g} Hz"
-            )
-        notes.extend(p for p in weld.processing if p.startswith("metadata:"))
-        result = simulate_weld(
-            weld,
-            machine,
-            forging_start_s=forging_start(weld),
-            measured_supply=options.sim.measured_supply,
-            substeps=options.sim.substeps,
-        )
-        if not result.ok:
-            raise LfwError(f"simulation failed: {result.reason}")
-        phases = detect_phases(weld).boundaries
-        res = residuals(weld, result.channels, machine)
-        diagnosis = diagnose_residuals(
-            res, weld.time_s, phases, limits, floors=resolution_floors(machine)
-        )
-        record.update(diagnosis.to_record())
-        record["error"] = None
-        record["notes"] = notes
+        found = diagnose(weld, model_for(options.sim), open_database(options.limits))
+        weld = found.weld
+        record.update(found.to_record(), source=str(path))
         if options.keep_arrays:
+            machine = found.result.model.machine
+            res = residuals(weld, found.result)
             view = _view(
                 weld.weld_id, weld.component, str(path), weld.time_s,
-                {s: weld[s] for s in res}, model_view(result.channels, machine, len(weld.time_s)),
-                diagnosis, phases,
+                {s: weld[s] for s in res}, model_view(found.result.channels, machine, len(weld.time_s)),
+                found.detail, detect_phases(weld).boundaries,
             )  # fmt: skip
     except LfwError as exc:
         return not_diagnosed(str(path), "failed", str(exc), options, record, notes)
@@ -147,7 +120,7 @@ def diagnose_batch(
 ) -> list[dict[str, Any]]:
     """Diagnose every file; results in file order (independent of ``jobs``)."""
     files = [str(p) for p in paths]
-    machine_for(options.sim.machine_path)  # a broken sheet or a missing database is one
+    model_for(options.sim)  # a broken sheet or a missing database is one
     open_database(options.limits)  # error for the batch, not one per weld
 
     def skipped(path: str, status: str, reason: str) -> dict[str, Any]:

@@ -37,20 +37,20 @@ from lfwbatch.pipelines.simulate import (
     SUMMARY_SCHEMA,
     SimulateOptions,
     machine_for,
+    model_for,
     new_row,
     read_for,
     simulate_loaded,
     weld_row,
 )
-from lfwbatch.sim.version import model_key
 
 CACHE_DIR = "model-cache"
 
 
 def model_hash(options: SimulateOptions) -> str:
-    """The model identity a database is tied to (equations, sheet and run options)."""
-    machine = machine_for(options.machine_path)
-    return model_key(machine.sha256, options.substeps, options.measured_supply)
+    """The model identity a database is tied to (equations, terms, every parameter value
+    and the run options: :attr:`lfwbatch.sim.value.Model.key`)."""
+    return model_for(options).key
 
 
 def summarise_file(
@@ -154,7 +154,7 @@ def build_from_archive(
     are resampled onto it (``processing`` says so) or, when slower, refused
     (:func:`lfwbatch.io.repair.onto_rate`)."""
     db = Path(db_path)
-    machine_for(options.machine_path)  # a broken sheet is one error, not one per weld
+    model_for(options)  # a broken sheet is one error, not one per weld
     with folder_lock(db, lock_wait_s, what=f"limits database {db}"):
         return _build(
             list(paths), db, options, settings, component, exclude, include, rebuild, jobs,

@@ -28,7 +28,7 @@ from lfwbatch.pipelines.simulate import (
     SUMMARY_FILE,
     SUMMARY_SCHEMA,
     SimulateOptions,
-    machine_for,
+    model_for,
     new_row,
     read_for,
     read_model,
@@ -147,7 +147,7 @@ def validate_archive(
     ``synthetic_welds`` counts the welds made by ``lfwbatch synth``.
     """
     out = Path(out_dir)
-    machine_for(options.machine_path)  # a broken sheet is one error, not one per weld
+    model_for(options)  # a broken sheet is one error, not one per weld
     sim_rows, rows, synthetic = [], [], 0
     items = run_batch(
         list(paths), validate_file, (str(out), options), skipped_file, read=options.read,
