@@ -471,7 +471,7 @@ def _parse_component(name: str, table: Any, problems: list[str]) -> Component | 
 def parse_sheet(raw: dict[str, Any], source: str = "<sheet>") -> Machine:
     """Validate a parsed sheet and build the :class:`Machine`; all problems in one error."""
     problems: list[str] = []
-    allowed = set(_SECTIONS) | {"meta", "components"}
+    allowed = set(_SECTIONS) | {"meta", "components", "prediction"}  # lfwbatch.predict.sheet
     for name in raw:
         if name not in allowed:
             problems.append(f"[{name}]: unknown section; valid: {', '.join(sorted(allowed))}")

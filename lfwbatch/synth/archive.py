@@ -99,11 +99,14 @@ def synthesize(
     jobs: int = 1,
     duration_scale: float = 1.0,
     blades_per_blisk: int | None = None,
+    blisks_per_day: float | None = None,
     progress: Callable[[Written], None] | None = None,
 ) -> ArchiveReport:
     """Write the ``n`` welds of ``case`` into ``out_dir`` (see module docstring)."""
     machine = machine or load_machine()
-    extra = {} if blades_per_blisk is None else {"blades_per_blisk": blades_per_blisk}
+    extra: dict[str, Any] = {"blisks_per_day": blisks_per_day}
+    if blades_per_blisk is not None:
+        extra["blades_per_blisk"] = blades_per_blisk
     specs = case_specs(
         case, machine, n=n, seed=seed, component=component, machine_id=machine_id,
         magnitude=magnitude, onset_s=onset_s, duration_scale=duration_scale, **extra,
@@ -118,6 +121,7 @@ def synthesize(
         "onset_s": onset_s,
         "component": component,
         "machine_id": machine_id,
+        "blisks_per_day": blisks_per_day,
         "machine_sheet_sha256": machine.sha256,
         "welds": [
             {

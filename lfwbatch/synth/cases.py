@@ -18,6 +18,7 @@ from lfwbatch.machine import Machine
 from lfwbatch.synth.effects import EFFECTS
 from lfwbatch.synth.faults import FAULTS
 from lfwbatch.synth.generate import WeldSpec
+from lfwbatch.synth.wear import wear_schedule
 
 DEFAULT_MACHINE_ID = "LF60-1"
 BLADES_PER_BLISK = 24
@@ -62,17 +63,29 @@ def uk_offset(moment: datetime) -> timedelta:
     return timedelta(hours=1) if last_sunday(3) <= moment < last_sunday(10) else timedelta(0)
 
 
-def _schedule(n: int, blisk_starts: set[int], rng: np.random.Generator) -> list[datetime]:
-    """Start times (aware, UK local) of ``n`` welds in day shifts."""
-    local = datetime.combine(
-        FIRST_DAY + timedelta(days=int(rng.integers(0, 300))), datetime.min.time()
-    )
+def _schedule(
+    n: int, blisk_starts: set[int], rng: np.random.Generator, blisks_per_day: float | None = None
+) -> list[datetime]:
+    """Start times (aware, UK local) of ``n`` welds in day shifts.
+
+    With ``blisks_per_day``, blisk number ``b`` is welded on working day
+    ``floor(b / blisks_per_day)`` (Monday to Friday), so a trend spans weeks; otherwise welds
+    follow each other through the shifts."""
+    first = FIRST_DAY + timedelta(days=int(rng.integers(0, 300)))
+    local = datetime.combine(first, datetime.min.time())
     local = local.replace(hour=SHIFT_HOURS[0]) + timedelta(minutes=float(rng.uniform(5, 40)))
     out = []
+    blisk = 0
     for i in range(n):
         if i > 0:
             gap = BLISK_CHANGE_MIN if i in blisk_starts else WELD_GAP_MIN
             local += timedelta(minutes=float(rng.uniform(*gap)))
+        if i > 0 and i in blisk_starts and blisks_per_day:
+            blisk += 1
+            day = _working_day(first, int(blisk // blisks_per_day))
+            if day > local.date():
+                local = datetime.combine(day, datetime.min.time()).replace(hour=SHIFT_HOURS[0])
+                local += timedelta(minutes=float(rng.uniform(5, 40)))
         if local.hour >= SHIFT_HOURS[1] or local.hour < SHIFT_HOURS[0]:
             day = local.date() + timedelta(days=1 if local.hour >= SHIFT_HOURS[1] else 0)
             local = datetime.combine(day, datetime.min.time()).replace(hour=SHIFT_HOURS[0])
@@ -80,6 +93,16 @@ def _schedule(n: int, blisk_starts: set[int], rng: np.random.Generator) -> list[
         offset = uk_offset(local - timedelta(hours=1))  # offset from the local time (close)
         out.append(local.replace(tzinfo=timezone(offset), microsecond=0))
     return out
+
+
+def _working_day(first: date, k: int) -> date:
+    """The ``k``-th working day (Monday to Friday) from ``first`` (k = 0: ``first``)."""
+    day = first
+    while k > 0:
+        day += timedelta(days=1)
+        if day.weekday() < 5:
+            k -= 1
+    return day
 
 
 def _start_temperature(moment: datetime, machine: Machine, rng: np.random.Generator) -> float:
@@ -119,7 +142,7 @@ def _content(
             m *= FC3_GROWTH[0] + (FC3_GROWTH[1] - FC3_GROWTH[0]) * i / (n - 1)
         return (), ((case, m, onset_s),), None
     if case == "wear-trend":
-        return (), (), magnitude * WEAR_END * (i / (n - 1) if n > 1 else 1.0)
+        return (), (), wear_schedule(i / (n - 1) if n > 1 else 1.0, magnitude * WEAR_END)
     # mixed
     k = int(rng.integers(0, MIXED_MAX_EFFECTS + 1))
     names = sorted(rng.choice(list(EFFECTS), size=k, replace=False)) if k else []
@@ -143,8 +166,10 @@ def case_specs(
     onset_s: float | None = None,
     duration_scale: float = 1.0,
     blades_per_blisk: int = BLADES_PER_BLISK,
+    blisks_per_day: float | None = None,
 ) -> list[WeldSpec]:
-    """The ``n`` welds of ``case`` for root ``seed`` (see module docstring)."""
+    """The ``n`` welds of ``case`` for root ``seed`` (see module docstring); with
+    ``blisks_per_day`` the welds spread over working days at that production rate."""
     _check_case(case)
     if n < 1:
         raise LfwError(f"--n must be at least 1, got {n}")
@@ -152,6 +177,8 @@ def case_specs(
         raise LfwError(f"--magnitude must be > 0, got {magnitude}")
     if not 0 < duration_scale <= 1:
         raise LfwError(f"duration_scale must be in (0, 1], got {duration_scale}")
+    if blisks_per_day is not None and not blisks_per_day > 0:
+        raise LfwError(f"--blisks-per-day must be > 0, got {blisks_per_day}")
     if blades_per_blisk < 1:
         raise LfwError(f"blades_per_blisk must be at least 1, got {blades_per_blisk}")
     if not machine_id or any(c in machine_id for c in "/\\") or ".." in machine_id:
@@ -171,7 +198,7 @@ def case_specs(
         if production[i]:
             blade[i] = 0 if new or not production[i - 1] else blade[i - 1] + 1
             serial[i] = f"B{int(rng.integers(0, 10**6)):06d}" if new else serial[i - 1]
-    moments = _schedule(n, starts, rng)
+    moments = _schedule(n, starts, rng, blisks_per_day)
     used: set[str] = set()
     specs = []
     for i in range(n):

@@ -51,6 +51,9 @@ EP_NAMES: tuple[str, ...] = (
     "resonator_x1_offset_m", "resonator_x2_offset_m",
     # first-order pressure transducers (actuator and resonator)
     "pressure_sensor_tau_s",
+    # flow force of worn metering edges on the 4th-stage spool, per valve [N/Pa at full
+    # opening], added to flow_force_n_pa (lfwbatch.synth.wear)
+    "flow_force_wear_a_n_pa", "flow_force_wear_b_n_pa",
 )  # fmt: skip
 N_EP = len(EP_NAMES)
 EP_IDX: dict[str, int] = {name: i for i, name in enumerate(EP_NAMES)}
@@ -85,6 +88,8 @@ WELD_LAG_S = 25
 RESONATOR_X1_OFFSET_M = 26
 RESONATOR_X2_OFFSET_M = 27
 PRESSURE_SENSOR_TAU_S = 28
+FLOW_FORCE_WEAR_A_N_PA = 29
+FLOW_FORCE_WEAR_B_N_PA = 30
 
 #: Velocity scale of the Coulomb (tanh) friction of the actuator seals [m/s].
 COULOMB_VELOCITY_M_S = 2e-3

@@ -28,7 +28,7 @@ from lfwbatch.synth import variation as V
 from lfwbatch.synth.faults import plan_faults
 from lfwbatch.synth.plant import PLANT, supply_drop_target
 from lfwbatch.synth.sensors import record
-from lfwbatch.synth.wear import wear_values
+from lfwbatch.synth.wear import RATE_A, RATE_B, wear_values
 
 TRUTH_VERSION = 1
 
@@ -215,7 +215,12 @@ def truth(sim: Simulated) -> dict[str, Any]:
         )
     wear = None
     if spec.wear is not None:
-        wear = {"state": float(spec.wear), "parameters": wear_values(spec.component, spec.wear)}
+        wear = {
+            "state": float(spec.wear),
+            "valve_a": float(RATE_A * spec.wear),
+            "valve_b": float(RATE_B * spec.wear),
+            "parameters": wear_values(spec.component, spec.wear),
+        }
     return {
         "truth_version": TRUTH_VERSION,
         "weld_id": spec.weld_id,

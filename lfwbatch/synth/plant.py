@@ -105,19 +105,21 @@ def valve(
     ep: np.ndarray,
     lap: float,
     gain: float,
+    flow_force: float,
     dx: np.ndarray,
 ) -> tuple[float, float]:
-    """One servo valve (lfwbatch.sim.valve) with the plant's spool friction, flow force, lap
-    and flow gain; returns its actuator flows (q1 into C1, q2 out of C2) [m^3/s]."""
+    """One servo valve (lfwbatch.sim.valve) with the plant's spool friction, flow force
+    ``flow_force`` [N/Pa at full opening], lap and flow gain; returns its actuator flows
+    (q1 into C1, q2 out of C2) [m^3/s]."""
     q1, q2 = valve_rates(x, o, drive, p1, p2, ps, p, dx)
     dx[o + V3] -= ep[E.SPOOL3_VISCOUS_N_S_M] * x[o + V3] / p[P.M3_KG]
     dx[o + V4] -= ep[E.SPOOL4_VISCOUS_N_S_M] * x[o + V4] / p[P.M4_KG]
-    if ep[E.FLOW_FORCE_N_PA] != 0.0:
+    if flow_force != 0.0:
         opening = clip(x[o + X4] / p[P.S4_M], 1.0)
         pr = p[P.RETURN_PA]
         forward = abs(ps - p1) + abs(p2 - pr)
         drop = forward if opening >= 0.0 else abs(p1 - pr) + abs(ps - p2)
-        dx[o + V4] -= ep[E.FLOW_FORCE_N_PA] * opening * drop / p[P.M4_KG]
+        dx[o + V4] -= flow_force * opening * drop / p[P.M4_KG]
     if lap != 0.0 or gain != 0.0:
         q1, q2, _ = valve_flows(x, o, p1, p2, ps, p, lap, gain)
     return q1, q2
@@ -206,8 +208,10 @@ def rhs(
     if ep[E.HYSTERESIS_B] > 0.0:
         dx[HB] = play_rate(drive, x[HB], ep[E.HYSTERESIS_B])
         ub = x[HB]
-    q1a, q2a = valve(x, VALVE_A, ua, p1, p2, ps_m, p, ep, ep[E.LAP_A], ep[E.FLOW_GAIN_A], dx)
-    q1b, q2b = valve(x, VALVE_B, ub, p1, p2, ps_m, p, ep, ep[E.LAP_B], ep[E.FLOW_GAIN_B], dx)
+    ff_a = ep[E.FLOW_FORCE_N_PA] + ep[E.FLOW_FORCE_WEAR_A_N_PA]
+    ff_b = ep[E.FLOW_FORCE_N_PA] + ep[E.FLOW_FORCE_WEAR_B_N_PA]
+    q1a, q2a = valve(x, VALVE_A, ua, p1, p2, ps_m, p, ep, ep[E.LAP_A], ep[E.FLOW_GAIN_A], ff_a, dx)
+    q1b, q2b = valve(x, VALVE_B, ub, p1, p2, ps_m, p, ep, ep[E.LAP_B], ep[E.FLOW_GAIN_B], ff_b, dx)
     q1 = q1a + q1b
     q2 = q2a + q2b
     dx[DROP] = 0.0

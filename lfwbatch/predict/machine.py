@@ -1,0 +1,302 @@
+"""One machine's prediction: its welds in time order, trend, limit, forecast and status.
+
+Statuses (the ``--json`` ``status``):
+
+- ``out_of_limit``: the robust trend of the latest weld is at or above the limit; the
+  thesis's out-of-limit notification (Table 9: notify the mechanical engineer to confirm
+  the fault; maintenance and engineer mitigate the high probability of a fault);
+- ``warning``: a confident forecast (:mod:`lfwbatch.predict.forecast`) puts the crossing
+  within the horizon: a fraction of the machine's history (default 20 %) in welds, or a
+  number of days (default 30), whichever comes later (a warning is never given for less
+  than either);
+- ``ok``: neither, including machines with too short a history to forecast.
+
+The limit (:class:`LimitSpec`): given by the site (``--limit`` or the machine sheet's
+``[prediction] flow_difference_limit``) in l/min of the trended quantity (``trend_l_min``,
+the RMS flow difference above the baseline), or learnt from the machine's healthy history:
+:data:`LIMIT_SIGMA` robust standard deviations of the baseline welds' scatter, i.e. the
+flow difference has clearly left the band the machine showed when healthy. A learnt limit
+is a departure limit, not the flow difference at which a valve goes unstable (that is known
+from experience, not from statistics): set the site's value once it is known.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from datetime import datetime, timedelta
+from typing import Any
+
+import numpy as np
+
+from lfwbatch.errors import LfwError
+from lfwbatch.predict.forecast import Forecast, ForecastSettings, forecast
+from lfwbatch.predict.service import Service, parse_time
+from lfwbatch.predict.trend import Baseline, TrendSettings, baseline, cusum, trailing_median
+
+#: The learnt limit: this many baseline standard deviations above the baseline [1].
+LIMIT_SIGMA = 10.0
+#: Usable welds needed after the baseline before a forecast is made.
+MIN_FORECAST_WELDS = 12
+STATUSES = ("ok", "warning", "out_of_limit")
+QUANTITY = "flow_diff_rms_l_min"
+
+
+@dataclass(frozen=True)
+class Horizon:
+    """Warn when the crossing lies within ``fraction`` of the history [welds] or ``days``
+    [days] or ``welds`` [welds] of the latest weld (the largest of those given)."""
+
+    fraction: float | None = 0.2
+    days: float | None = 30.0
+    welds: float | None = None
+
+    @classmethod
+    def parse(cls, text: str) -> Horizon:
+        """``"20%,30d"`` (the default), ``"50"`` welds, ``"14d"``, ``"10%"``, combined with
+        commas."""
+        values: dict[str, float | None] = {"fraction": None, "days": None, "welds": None}
+        for part in (p.strip() for p in text.split(",")):
+            m = re.fullmatch(r"(\d+(?:\.\d+)?)\s*(%|d)?", part)
+            if not m or float(m.group(1)) <= 0:
+                raise LfwError(
+                    f"--horizon {text!r}: each part must be a positive number of welds (50), "
+                    "a percentage of the history (20%) or days (30d)"
+                )
+            number, unit = float(m.group(1)), m.group(2)
+            key = {"%": "fraction", "d": "days", None: "welds"}[unit]
+            values[key] = number / 100.0 if unit == "%" else number
+        return cls(**values)
+
+    def describe(self) -> str:
+        parts = []
+        if self.fraction is not None:
+            parts.append(f"{100 * self.fraction:g} % of the history")
+        if self.days is not None:
+            parts.append(f"{self.days:g} days")
+        if self.welds is not None:
+            parts.append(f"{self.welds:g} welds")
+        return " or ".join(parts)
+
+
+@dataclass(frozen=True)
+class LimitSpec:
+    """The site's limit [l/min of ``trend_l_min``] and where it came from (``"--limit"``,
+    ``"machine sheet"``), or None: learn it from the healthy history."""
+
+    value: float | None = None
+    source: str = "healthy history"
+
+    def __post_init__(self) -> None:
+        if self.value is not None and not (math.isfinite(self.value) and self.value > 0):
+            raise LfwError(
+                f"the flow-difference limit from {self.source} must be a positive number of "
+                f"l/min (of trend_l_min, above the machine's baseline), got {self.value!r}"
+            )
+
+
+@dataclass(frozen=True)
+class PredictSettings:
+    """Everything a prediction depends on besides the welds (see the modules)."""
+
+    trend: TrendSettings = field(default_factory=TrendSettings)
+    forecast: ForecastSettings = field(default_factory=ForecastSettings)
+    horizon: Horizon = field(default_factory=Horizon)
+    limit: LimitSpec = field(default_factory=LimitSpec)
+
+
+@dataclass(frozen=True)
+class MachinePrediction:
+    """The prediction of one machine (``welds``: its rows in time order, with
+    ``weld_index``, ``segment`` and ``trend_l_min`` added)."""
+
+    machine_id: str
+    status: str
+    limit: float | None
+    limit_source: str
+    latest: float | None
+    forecast_weld: int | None
+    forecast_interval: tuple[int | None, int | None]
+    forecast_date: str | None
+    message: str
+    welds: list[dict[str, Any]]
+    baseline: Baseline | None
+    forecast: Forecast | None
+    steps: tuple[int, ...]
+    segment_start: int
+
+    def to_json(self) -> dict[str, Any]:
+        """The ``--json`` object of this machine (the issue's fields, exactly)."""
+        return {
+            "machine_id": self.machine_id,
+            "status": self.status,
+            "limit": self.limit,
+            "latest": self.latest,
+            "forecast_weld": self.forecast_weld,
+            "forecast_interval": list(self.forecast_interval),
+            "forecast_date": self.forecast_date,
+            "message": self.message,
+        }
+
+
+def _moment(row: dict[str, Any]) -> datetime | None:
+    try:
+        return parse_time(str(row["started_at"])) if row.get("started_at") else None
+    except ValueError:
+        return None
+
+
+def _ceil(x: float | None) -> int | None:
+    return None if x is None else int(math.ceil(x - 1e-9))
+
+
+def _welds_per_day(moments: Sequence[datetime]) -> float | None:
+    if len(moments) < 2:
+        return None
+    days = (moments[-1] - moments[0]).total_seconds() / 86400.0
+    return (len(moments) - 1) / days if days > 0 else None
+
+
+def _message(status: str, p: dict[str, Any]) -> str:
+    if status == "out_of_limit":
+        return (
+            f"Out of limit: valve A/B flow difference {p['latest']:.3g} l/min above its baseline "
+            f"is over its limit of {p['limit']:.3g} l/min: a high probability of a valve "
+            "instability; notify the mechanical engineer to confirm the fault and work with "
+            "maintenance to mitigate it (plan a valve service)"
+        )
+    if status == "warning":
+        high = "later" if p["high"] is None else f"{p['high']}"
+        return (
+            f"Valve A/B flow difference will reach its limit in about {p['ahead']} welds "
+            f"(between {p['low']} and {high}), around {p['date'] or 'an unknown date'}; "
+            "plan a valve service"
+        )
+    return p["why"]
+
+
+def predict_machine(
+    machine_id: str,
+    rows: Sequence[dict[str, Any]],
+    services: Sequence[Service] = (),
+    settings: PredictSettings | None = None,
+    sheet_limit: float | None = None,
+) -> MachinePrediction:
+    """Predict one machine from its weld rows (any order; each with ``started_at``,
+    ``status`` ("ok" for a usable weld) and ``flow_diff_rms_l_min``)."""
+    settings = settings or PredictSettings()
+    ts = settings.trend
+    ordered = sorted(
+        (dict(r) for r in rows),
+        key=lambda r: (_moment(r) is None, _moment(r) or datetime.min, str(r.get("weld_id"))),
+    )
+    mine = [s.at for s in services if s.machine_id == machine_id]
+    for i, r in enumerate(ordered):
+        r["weld_index"] = i
+        m = _moment(r)
+        r["segment"] = sum(1 for at in mine if m is not None and m >= at)
+        r["trend_l_min"] = None
+    last_segment = ordered[-1]["segment"] if ordered else 0
+    seg = [r for r in ordered if r["segment"] == last_segment]
+    for k in {r["segment"] for r in ordered}:
+        part = [r for r in ordered if r["segment"] == k]
+        values = np.array(
+            [r[QUANTITY] if r.get("status") == "ok" else np.nan for r in part], dtype=float
+        )
+        base = baseline(values, ts)
+        trend = trailing_median(values, ts.trend_window) - base.level
+        for r, v in zip(part, trend, strict=True):
+            r["trend_l_min"] = float(v) if np.isfinite(v) else None
+    usable = [r for r in seg if r.get("status") == "ok"]
+    values = np.array([r[QUANTITY] for r in usable], dtype=float)
+    base = baseline(values, ts) if usable else None
+    limit, source = _limit(settings.limit, sheet_limit, base)
+    latest = next((r["trend_l_min"] for r in reversed(seg) if r["trend_l_min"] is not None), None)
+    common = dict(machine_id=machine_id, limit=limit, limit_source=source, latest=latest,
+                  welds=ordered, baseline=base,
+                  segment_start=seg[0]["weld_index"] if seg else 0)  # fmt: skip
+    since = "its last service" if last_segment else "its first weld"
+    needed = ts.baseline_welds + MIN_FORECAST_WELDS
+    if latest is not None and limit is not None and latest >= limit:
+        status = "out_of_limit"
+        msg = _message(status, {"latest": latest, "limit": limit})
+        return MachinePrediction(status=status, message=msg, forecast_weld=None,
+                                 forecast_interval=(None, None), forecast_date=None,
+                                 forecast=None, steps=(), **common)  # fmt: skip
+    if len(usable) < needed or limit is None:
+        msg = (
+            f"{len(usable)} usable weld(s) since {since}; a forecast needs at least {needed} "
+            f"({ts.baseline_welds} for the healthy baseline)"
+        )
+        return MachinePrediction(status="ok", message=msg, forecast_weld=None,
+                                 forecast_interval=(None, None), forecast_date=None,
+                                 forecast=None, steps=(), **common)  # fmt: skip
+    t = np.array([r["weld_index"] for r in usable], dtype=float)
+    y = values - base.level
+    z = y / base.sigma
+    alarms = cusum(z, ts.cusum_k, ts.cusum_h, start=min(ts.baseline_welds, z.size))
+    alarms_t = [type(a)(int(t[a.change]), int(t[a.alarm]), a.direction) for a in alarms]
+    fc = forecast(t, y, limit, alarms_t, settings.forecast)
+    last = int(t[-1])
+    moments = [m for m in (_moment(r) for r in seg) if m is not None]
+    rate = _welds_per_day(moments)
+
+    def date_of(index: float | None) -> str | None:
+        if index is None or rate is None or not moments:
+            return None
+        return (moments[-1] + timedelta(days=(index - last) / rate)).date().isoformat()
+
+    weld = _ceil(fc.weld)
+    interval = (_ceil(fc.low), _ceil(fc.high))
+    horizon = settings.horizon
+    reach = [0.0]
+    if horizon.fraction is not None:
+        reach.append(horizon.fraction * len(ordered))
+    if horizon.welds is not None:
+        reach.append(horizon.welds)
+    if horizon.days is not None and rate is not None:
+        reach.append(horizon.days * rate)
+    within = weld is not None and weld - last <= max(reach)
+    status = "warning" if fc.confident and within else "ok"
+    if status == "warning":
+        msg = _message(status, {"ahead": weld - last, "low": max((interval[0] or last) - last, 0),
+                                "high": None if interval[1] is None else interval[1] - last,
+                                "date": date_of(weld)})  # fmt: skip
+    elif weld is None:
+        msg = (
+            f"flow difference {latest:.3g} l/min above its baseline (limit {limit:.3g} l/min); "
+            "its trend does not reach the limit"
+        )
+    else:
+        kind = "a confident" if fc.confident else "an uncertain"
+        msg = (
+            f"flow difference {latest:.3g} l/min above its baseline (limit {limit:.3g} l/min); "
+            f"{kind} forecast reaches it in about {weld - last} welds, beyond the horizon of "
+            f"{horizon.describe()}" if fc.confident else
+            f"flow difference {latest:.3g} l/min above its baseline (limit {limit:.3g} l/min); "
+            f"{kind} forecast (no clear growth) reaches it in about {weld - last} welds"
+        )  # fmt: skip
+    return MachinePrediction(
+        status=status,
+        message=msg,
+        forecast_weld=weld,
+        forecast_interval=interval,
+        forecast_date=date_of(weld),
+        forecast=fc,
+        steps=fc.fit.steps,
+        **common,
+    )
+
+
+def _limit(
+    spec: LimitSpec, sheet_limit: float | None, base: Baseline | None
+) -> tuple[float | None, str]:
+    if spec.value is not None:
+        return spec.value, spec.source
+    if sheet_limit is not None:
+        return LimitSpec(sheet_limit, "machine sheet").value, "machine sheet"
+    if base is None or base.welds == 0:
+        return None, "healthy history"
+    return LIMIT_SIGMA * base.sigma, "healthy history"

@@ -1,0 +1,142 @@
+"""Per-machine trend of the 4th-stage flow difference: baseline, robust trend, CUSUM steps.
+
+Valves never start identical, so every machine's flow difference starts at its own offset.
+The trend is therefore taken relative to the machine's own **healthy baseline**: the median
+of the first ``baseline_welds`` usable welds (default 48, two blisks of 24 blades) after the
+machine's first weld or after each service in the site's service log; its scatter, the
+robust standard deviation ``1.4826 * MAD`` of those welds, is the yardstick of the CUSUM and
+of the learnt limit. A service restarts the baseline (new valves or a re-shimmed spool start
+from a new offset); nothing else does.
+
+The **robust trend** per weld is the trailing median of the last ``trend_window`` usable
+welds (default 24, one blisk) relative to the baseline: trailing, so the value at weld k is
+what the tool would have said after weld k, and a median, so single odd welds (a bad
+recording, a cold valve) do not move it.
+
+The **CUSUM** (Page's two-sided cumulative sum on the baseline-relative values in units of
+the baseline scatter, allowance ``cusum_k``, decision interval ``cusum_h``) notices a level
+change, such as the thesis's valve modification (figure 48); after an alarm the reference
+moves to the new level and the sum restarts, so a gradual trend raises a sequence of alarms
+and a step raises one. Which alarms are real steps is decided by the growth fit
+(:mod:`lfwbatch.predict.forecast`), which keeps a step only where it explains the data.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+#: Robust standard deviation from the median absolute deviation (normal data) [1].
+MAD_TO_SIGMA = 1.4826
+
+
+@dataclass(frozen=True)
+class TrendSettings:
+    """How a machine's history is read.
+
+    ``baseline_welds``: usable welds forming the healthy baseline after the start or a
+    service [welds]; ``trend_window``: welds in the trailing median [welds]; ``cusum_k``,
+    ``cusum_h``: CUSUM allowance and decision interval [baseline standard deviations].
+    """
+
+    baseline_welds: int = 48
+    trend_window: int = 24
+    cusum_k: float = 1.0
+    cusum_h: float = 10.0
+
+    def __post_init__(self) -> None:
+        if self.baseline_welds < 3:
+            raise ValueError(f"baseline_welds must be at least 3, got {self.baseline_welds}")
+        if self.trend_window < 1:
+            raise ValueError(f"trend_window must be at least 1, got {self.trend_window}")
+        if not (self.cusum_k >= 0 and self.cusum_h > 0):
+            raise ValueError("cusum_k must be >= 0 and cusum_h > 0")
+
+
+@dataclass(frozen=True)
+class Baseline:
+    """A segment's healthy reference: level [l/min], robust scatter [l/min], and the number
+    of welds it was taken from."""
+
+    level: float
+    sigma: float
+    welds: int
+
+
+def robust_sigma(values: np.ndarray) -> float:
+    """1.4826 x the median absolute deviation [same unit as ``values``]."""
+    v = np.asarray(values, dtype=float)
+    return float(MAD_TO_SIGMA * np.median(np.abs(v - np.median(v))))
+
+
+def baseline(values: np.ndarray, settings: TrendSettings) -> Baseline:
+    """The baseline of a segment from its first ``baseline_welds`` finite values.
+
+    The scatter is floored at 1e-6 of the level (or 1e-9 l/min) so that a noise-free
+    recording cannot make every later change infinitely significant.
+    """
+    v = np.asarray(values, dtype=float)
+    first = v[np.isfinite(v)][: settings.baseline_welds]
+    if first.size == 0:
+        return Baseline(float("nan"), float("nan"), 0)
+    level = float(np.median(first))
+    sigma = max(robust_sigma(first), 1e-6 * abs(level), 1e-9)
+    return Baseline(level, sigma, int(first.size))
+
+
+def trailing_median(values: np.ndarray, window: int) -> np.ndarray:
+    """Median of the last ``window`` finite values up to and including each position; NaN
+    where no finite value has been seen yet (NaN inputs are skipped, not propagated)."""
+    v = np.asarray(values, dtype=float)
+    out = np.full(v.size, np.nan)
+    seen: list[float] = []
+    for i, x in enumerate(v):
+        if np.isfinite(x):
+            seen.append(float(x))
+            if len(seen) > window:
+                seen.pop(0)
+        if seen:
+            out[i] = float(np.median(seen))
+    return out
+
+
+@dataclass(frozen=True)
+class Alarm:
+    """A CUSUM alarm: raised at position ``alarm``, the change estimated at ``change``
+    (where the sum last left zero), ``direction`` +1 (up) or -1 (down)."""
+
+    change: int
+    alarm: int
+    direction: int
+
+
+def cusum(z: np.ndarray, k: float, h: float, start: int = 0) -> list[Alarm]:
+    """Two-sided CUSUM of standardised values ``z`` from position ``start``; NaN skipped.
+
+    After an alarm the reference level moves to the mean of the values from the change to
+    the alarm and both sums restart.
+    """
+    z = np.asarray(z, dtype=float)
+    alarms: list[Alarm] = []
+    ref = 0.0
+    hi = lo = 0.0
+    hi_start = lo_start = start
+    for i in range(start, z.size):
+        x = z[i]
+        if not np.isfinite(x):
+            continue
+        if hi == 0.0:
+            hi_start = i
+        if lo == 0.0:
+            lo_start = i
+        hi = max(0.0, hi + (x - ref) - k)
+        lo = max(0.0, lo - (x - ref) - k)
+        if hi > h or lo > h:
+            up = hi > h
+            change = hi_start if up else lo_start
+            alarms.append(Alarm(change, i, 1 if up else -1))
+            seg = z[change : i + 1]
+            ref = float(np.mean(seg[np.isfinite(seg)]))
+            hi = lo = 0.0
+    return alarms
