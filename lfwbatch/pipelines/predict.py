@@ -16,6 +16,7 @@ A weld that cannot be used is a row with its status and reason, never dropped:
 from __future__ import annotations
 
 import math
+import statistics
 import time
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
@@ -42,7 +43,8 @@ FLOW_SCHEMA: dict[str, Any] = {
     "machine_id": pl.String, "weld_id": pl.String, "weld_index": pl.Int64,
     "started_at": pl.String, "component": pl.String, "blisk_serial": pl.String,
     "flow_diff_mean_l_min": pl.Float64, "flow_diff_rms_l_min": pl.Float64,
-    "trend_l_min": pl.Float64, "segment": pl.Int64, "status": pl.String, "reason": pl.String,
+    "trend_l_min": pl.Float64, "baseline_l_min": pl.Float64, "segment": pl.Int64,
+    "status": pl.String, "reason": pl.String,
     "supply_from": pl.String, "source": pl.String,
 }  # fmt: skip
 BLISK_SCHEMA: dict[str, Any] = {
@@ -104,6 +106,14 @@ def flow_row(path: str, options: SimulateOptions) -> dict[str, Any]:
     return row
 
 
+def _median_above_baseline(rows: list[dict[str, Any]]) -> float | None:
+    """The robust per-blisk trend: the median of its welds' RMS flow difference above the
+    baseline [l/min]."""
+    vals = [r["flow_diff_rms_l_min"] - r["baseline_l_min"] for r in rows
+            if r.get("baseline_l_min") is not None]  # fmt: skip
+    return float(statistics.median(vals)) if vals else None
+
+
 def _blisk_rows(machine: MachinePrediction) -> list[dict[str, Any]]:
     groups: dict[tuple[int, str], list[dict[str, Any]]] = {}
     for r in machine.welds:
@@ -128,7 +138,7 @@ def _blisk_rows(machine: MachinePrediction) -> list[dict[str, Any]]:
                 "usable_welds": len(ok),
                 "flow_diff_mean_l_min": mean("flow_diff_mean_l_min"),
                 "flow_diff_rms_l_min": mean("flow_diff_rms_l_min"),
-                "trend_l_min": mean("trend_l_min"),
+                "trend_l_min": _median_above_baseline(ok),
                 "segment": segment,
             }
         )

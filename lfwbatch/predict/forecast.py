@@ -12,7 +12,9 @@ iteratively reweighted) with one of
   the fit and its bootstrap are fast and never diverge. An exponential fitted to a short
   noisy history is not used: its extrapolation explodes on a little noise.
 
-plus, for each CUSUM alarm (:func:`lfwbatch.predict.trend.cusum`), an optional step
+each either from the first weld or from an **onset** (flat before it, the growth after:
+the common shape of wear, which starts once clearances have opened; the onset is searched
+on a grid and counted as one more parameter in BIC), plus, for each CUSUM alarm (:func:`lfwbatch.predict.trend.cusum`), an optional step
 ``d H(t - change)``. Terms are chosen by BIC: the quadratic only when it improves on the
 line and bends upward (a decelerating fit would promise a crossing that never comes: an
 optimistic extrapolation we refuse), a step only when it improves BIC by at least
@@ -47,6 +49,8 @@ MAX_STEPS = 3
 #: Huber tuning constant [robust standard deviations of the residuals].
 HUBER_C = 1.345
 IRLS_ITERATIONS = 6
+#: Onset positions tried for the "onset +" models.
+ONSET_GRID = 40
 #: Crossings searched up to this many times the segment's length ahead [1].
 MAX_AHEAD = 4.0
 INTERVAL_PERCENTILES = (10.0, 90.0)
@@ -74,23 +78,36 @@ class Fit:
     coef: np.ndarray
     scale: float
     t_scale: float
+    onset: float | None = None
 
     def design(self, t: np.ndarray) -> np.ndarray:
-        return _design(np.asarray(t, dtype=float), self.model, self.steps, self.t_scale)
+        return _design(np.asarray(t, dtype=float), self.model, self.steps, self.t_scale, self.onset)
 
     def predict(self, t: np.ndarray) -> np.ndarray:
         return self.design(t) @ self.coef
 
     def rate(self, t: float) -> float:
         """dy/dt at ``t`` [unit of y per weld]."""
+        if self.onset is not None and t <= self.onset:
+            return 0.0
+        h = t if self.onset is None else t - self.onset
         b = self.coef[1] / self.t_scale
         if self.model == "quadratic":
-            b += 2.0 * self.coef[2] * t / self.t_scale**2
+            b += 2.0 * self.coef[2] * h / self.t_scale**2
         return float(b)
 
+    @property
+    def name(self) -> str:
+        """The model in words: ``linear``, ``quadratic``, ``onset at weld N + linear``, ..."""
+        return (
+            self.model if self.onset is None else f"onset at weld {self.onset:.0f} + {self.model}"
+        )
 
-def _design(t: np.ndarray, model: str, steps: tuple[int, ...], t_scale: float) -> np.ndarray:
-    u = t / t_scale
+
+def _design(
+    t: np.ndarray, model: str, steps: tuple[int, ...], t_scale: float, onset: float | None = None
+) -> np.ndarray:
+    u = (t if onset is None else np.maximum(t - onset, 0.0)) / t_scale
     cols = [np.ones_like(u), u]
     if model == "quadratic":
         cols.append(u * u)
@@ -119,35 +136,85 @@ def _bic(x: np.ndarray, y: np.ndarray, coef: np.ndarray, w: np.ndarray) -> float
     return n * np.log(max(rss / n, 1e-300)) + p * np.log(n)
 
 
-def _fit(t, y, model, steps, t_scale) -> tuple[Fit, float]:
-    x = _design(t, model, steps, t_scale)
+def _fit(t, y, model, steps, t_scale, onset=None) -> tuple[Fit, float]:
+    x = _design(t, model, steps, t_scale, onset)
     coef, scale, w = _robust_lstsq(x, y)
-    return Fit(model, steps, coef, scale, t_scale), _bic(x, y, coef, w)
+    extra = 0.0 if onset is None else np.log(t.size)  # the onset is one more parameter
+    return Fit(model, steps, coef, scale, t_scale, onset), _bic(x, y, coef, w) + extra
+
+
+def _best_onset(
+    t: np.ndarray, y: np.ndarray, model: str, t_scale: float, steps: tuple[int, ...] = ()
+) -> float:
+    """The onset (on a grid of :data:`ONSET_GRID` positions in the inner 90 % of the data)
+    with the least squared error of ``model`` growing from it, by ordinary least squares."""
+    lo, hi = np.quantile(t, [0.05, 0.95])
+    best, best_rss = float(lo), np.inf
+    for onset in np.linspace(lo, hi, ONSET_GRID):
+        x = _design(t, model, steps, t_scale, float(onset))
+        rss = float(np.sum((y - x @ np.linalg.lstsq(x, y, rcond=None)[0]) ** 2))
+        if rss < best_rss:
+            best, best_rss = float(onset), rss
+    return best
+
+
+def _locate(t: np.ndarray, y: np.ndarray, fit: Fit, alarm: Alarm) -> int | None:
+    """Where in [change, alarm] of a CUSUM alarm a step fits ``y`` best (least squares on
+    top of ``fit``'s terms), as a position in ``t``; None when outside the data's inner part."""
+    lo, hi = int(alarm.change), int(alarm.alarm)
+    inside = [s for s in range(lo, hi + 1) if t.min() + 2 < s <= t.max() - 2]
+    if not inside:
+        return None
+    x0 = _design(t, fit.model, fit.steps, fit.t_scale, fit.onset)
+    best, best_rss = None, np.inf
+    for s in inside:
+        x = np.column_stack([x0, (t >= s).astype(float)])
+        rss = float(np.sum((y - x @ np.linalg.lstsq(x, y, rcond=None)[0]) ** 2))
+        if rss < best_rss:
+            best, best_rss = s, rss
+    return best
+
+
+def _smooth(t: np.ndarray, y: np.ndarray, steps: tuple[int, ...], t_scale: float):
+    """The best smooth part (line or upward quadratic, from the first weld or an onset)
+    with ``steps`` kept: (fit, BIC)."""
+    best, best_bic = _fit(t, y, "linear", steps, t_scale)
+    for model in ("linear", "quadratic") if t.size >= 12 else ():
+        for onset in (None, _best_onset(t, y, model, t_scale, steps)):
+            if model == "linear" and onset is None:
+                continue
+            fit, bic = _fit(t, y, model, steps, t_scale, onset)
+            if bic < best_bic and (model == "linear" or fit.coef[2] > 0):
+                best, best_bic = fit, bic
+    return best, best_bic
 
 
 def fit_growth(t: np.ndarray, y: np.ndarray, alarms: list[Alarm] = ()) -> Fit:
-    """Choose and fit the growth model of ``y`` at positions ``t`` (see module docstring)."""
+    """Choose and fit the growth model of ``y`` at positions ``t`` (see module docstring):
+    the smooth part, then steps at CUSUM alarms one at a time, then the smooth part again
+    around the steps kept."""
     t = np.asarray(t, dtype=float)
     y = np.asarray(y, dtype=float)
     t_scale = max(float(t.max() - t.min()), 1.0)
-    best, best_bic = _fit(t, y, "linear", (), t_scale)
-    if t.size >= 6:
-        quad, quad_bic = _fit(t, y, "quadratic", (), t_scale)
-        if quad_bic < best_bic and quad.coef[2] > 0:
-            best, best_bic = quad, quad_bic
-    candidates = sorted({a.change for a in alarms if t.min() + 2 < a.change <= t.max() - 2})
+    best, best_bic = _smooth(t, y, (), t_scale)
+    candidates = sorted({_locate(t, y, best, a) for a in alarms} - {None})
     while len(best.steps) < MAX_STEPS and candidates:
-        trials = [
-            _fit(t, y, best.model, tuple(sorted((*best.steps, c))), t_scale) for c in candidates
-        ]
-        i = int(np.argmin([b for _, b in trials]))
-        fit, bic = trials[i]
-        if best_bic - bic < STEP_BIC_GAIN or abs(fit.coef[-1]) < STEP_MIN_SCALE * best.scale:
+        trials = []
+        for c in candidates:
+            steps = tuple(sorted((*best.steps, c)))
+            fit, bic = _fit(t, y, best.model, steps, t_scale, best.onset)
+            height = abs(fit.coef[fit.coef.size - len(steps) + steps.index(c)])
+            trials.append((bic, fit, height))
+        i = int(np.argmin([b for b, _, _ in trials]))
+        bic, fit, height = trials[i]
+        if best_bic - bic < STEP_BIC_GAIN or height < STEP_MIN_SCALE * fit.scale:
             break
         if fit.model == "quadratic" and fit.coef[2] <= 0:
             break
         best, best_bic = fit, bic
         candidates.pop(i)
+    if best.steps:
+        best, _ = _smooth(t, y, best.steps, t_scale)
     return best
 
 
@@ -215,13 +282,13 @@ def forecast(
     for _ in range(settings.bootstrap):
         y_b = fitted + resid[_blocks(t.size, settings.block, rng)]
         coef, _, _ = _robust_lstsq(x, y_b)
-        rep = Fit(fit.model, fit.steps, coef, fit.scale, fit.t_scale)
+        rep = Fit(fit.model, fit.steps, coef, fit.scale, fit.t_scale, fit.onset)
         growing += rep.rate(now) > 0
         c = crossing(rep, limit, now, ahead)
         hits.append(np.inf if c is None else c)
     n = max(settings.bootstrap, 1)
     h = np.asarray(hits) if hits else np.asarray([np.inf if point is None else point])
-    lo, hi = np.percentile(h, INTERVAL_PERCENTILES)
+    lo, hi = np.percentile(h, INTERVAL_PERCENTILES, method="inverted_cdf")  # no inf - inf
     frac_cross = float(np.mean(np.isfinite(h)))
     frac_grow = growing / n
     confident = (

@@ -5,7 +5,8 @@ Statuses (the ``--json`` ``status``):
 - ``out_of_limit``: the robust trend of the latest weld is at or above the limit; the
   thesis's out-of-limit notification (Table 9: notify the mechanical engineer to confirm
   the fault; maintenance and engineer mitigate the high probability of a fault);
-- ``warning``: a confident forecast (:mod:`lfwbatch.predict.forecast`) puts the crossing
+- ``warning``: a confident forecast (:mod:`lfwbatch.predict.forecast`, and the trend at
+  least :data:`MIN_PROGRESS` of the way to the limit) puts the crossing
   within the horizon: a fraction of the machine's history (default 20 %) in welds, or a
   number of days (default 30), whichever comes later (a warning is never given for less
   than either);
@@ -40,6 +41,10 @@ from lfwbatch.predict.trend import Baseline, TrendSettings, baseline, cusum, tra
 LIMIT_SIGMA = 10.0
 #: Usable welds needed after the baseline before a forecast is made.
 MIN_FORECAST_WELDS = 12
+#: A forecast is confident only once the trend has covered this fraction of the way from
+#: the baseline to the limit [1]: extrapolating the observed change more than fourfold is
+#: speculation whatever the bootstrap says (it knows the noise, not the model's error).
+MIN_PROGRESS = 0.25
 STATUSES = ("ok", "warning", "out_of_limit")
 QUANTITY = "flow_diff_rms_l_min"
 
@@ -209,6 +214,7 @@ def predict_machine(
         trend = trailing_median(values, ts.trend_window) - base.level
         for r, v in zip(part, trend, strict=True):
             r["trend_l_min"] = float(v) if np.isfinite(v) else None
+            r["baseline_l_min"] = base.level if np.isfinite(base.level) else None
     usable = [r for r in seg if r.get("status") == "ok"]
     values = np.array([r[QUANTITY] for r in usable], dtype=float)
     base = baseline(values, ts) if usable else None
@@ -259,7 +265,8 @@ def predict_machine(
     if horizon.days is not None and rate is not None:
         reach.append(horizon.days * rate)
     within = weld is not None and weld - last <= max(reach)
-    status = "warning" if fc.confident and within else "ok"
+    confident = fc.confident and latest is not None and latest >= MIN_PROGRESS * limit
+    status = "warning" if confident and within else "ok"
     if status == "warning":
         msg = _message(status, {"ahead": weld - last, "low": max((interval[0] or last) - last, 0),
                                 "high": None if interval[1] is None else interval[1] - last,
@@ -270,14 +277,18 @@ def predict_machine(
             "its trend does not reach the limit"
         )
     else:
-        kind = "a confident" if fc.confident else "an uncertain"
-        msg = (
-            f"flow difference {latest:.3g} l/min above its baseline (limit {limit:.3g} l/min); "
-            f"{kind} forecast reaches it in about {weld - last} welds, beyond the horizon of "
-            f"{horizon.describe()}" if fc.confident else
-            f"flow difference {latest:.3g} l/min above its baseline (limit {limit:.3g} l/min); "
-            f"{kind} forecast (no clear growth) reaches it in about {weld - last} welds"
-        )  # fmt: skip
+        head = f"flow difference {latest:.3g} l/min above its baseline (limit {limit:.3g} l/min); "
+        if confident:
+            tail = (f"the forecast reaches the limit in about {weld - last} welds, beyond the "
+                    f"horizon of {horizon.describe()}")  # fmt: skip
+        elif fc.confident:
+            tail = (f"too little growth yet (under {100 * MIN_PROGRESS:.0f} % of the way) for a "
+                    f"confident forecast; the fit reaches the limit in about {weld - last} welds")  # fmt: skip
+        else:
+            tail = (
+                f"no clear growth; an uncertain fit reaches the limit in about {weld - last} welds"
+            )
+        msg = head + tail
     return MachinePrediction(
         status=status,
         message=msg,

@@ -14,6 +14,7 @@ from typing import Any
 
 import numpy as np
 import polars as pl
+from matplotlib.ticker import MaxNLocator
 
 from lfwbatch.predict.machine import MachinePrediction, PredictSettings
 from lfwbatch.report import figures as fg
@@ -72,7 +73,8 @@ def _blisk_plot(m: MachinePrediction, blisks: pl.DataFrame) -> fg.Plot | None:
     ax = axes[0, 0]
     x = np.arange(1, rows.height + 1)
     ax.bar(x, rows["trend_l_min"].to_numpy(), color=fg.RECORDING, width=0.7,
-           label="blisk mean of the robust trend")  # fmt: skip
+           label="blisk median above baseline")  # fmt: skip
+    ax.xaxis.set_major_locator(MaxNLocator(integer=True))
     if m.limit is not None:
         ax.axhline(m.limit, color=fg.ALARM, linewidth=1.0, linestyle="--", label="limit")
     ax.set_xlabel("blisk (time order)", fontsize=9)

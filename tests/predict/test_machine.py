@@ -1,0 +1,136 @@
+"""One machine's prediction on constructed weld rows: statuses, messages, the service
+restart, the limit's sources, the horizon and the service log."""
+
+from __future__ import annotations
+
+from datetime import UTC, datetime, timedelta
+
+import numpy as np
+import pytest
+
+from lfwbatch.errors import LfwError
+from lfwbatch.predict.machine import Horizon, LimitSpec, PredictSettings, predict_machine
+from lfwbatch.predict.service import Service, read_service_log
+
+START = datetime(2024, 3, 4, 6, 0, tzinfo=UTC)
+
+
+def rows(values, per_day=24, machine_id="M1"):
+    """Weld rows with RMS ``values``, ``per_day`` welds a day from START."""
+    out = []
+    for i, v in enumerate(values):
+        at = START + timedelta(days=i // per_day, minutes=20 * (i % per_day))
+        out.append({"machine_id": machine_id, "weld_id": f"W{i:04d}",
+                    "started_at": at.isoformat(), "status": "ok",
+                    "flow_diff_rms_l_min": float(v), "blisk_serial": f"B{i // 24}"})  # fmt: skip
+    return out
+
+
+def growth(n, rate=0.01, offset=1.3, sigma=0.02, seed=0):
+    rng = np.random.default_rng(seed)
+    t = np.arange(n)
+    return offset + rate * np.clip(t - 48, 0, None) + rng.normal(0, sigma, n)
+
+
+def test_a_growing_trend_warns_with_the_notification_in_words():
+    # 0.01 l/min per weld after the baseline: reaches 2.0 above it at weld 248
+    r = rows(growth(200))
+    p = predict_machine("M1", r, settings=PredictSettings(limit=LimitSpec(2.0, "--limit")))
+    assert p.status == "warning"
+    assert p.forecast_weld == pytest.approx(248, abs=8)
+    low, high = p.forecast_interval
+    assert low <= p.forecast_weld <= high
+    ahead = p.forecast_weld - 199
+    assert p.message.startswith(
+        f"Valve A/B flow difference will reach its limit in about {ahead} welds (between "
+    )
+    assert p.message.endswith(f"around {p.forecast_date}; plan a valve service")
+    # 24 welds a day: about two days after the last weld (day 8)
+    assert p.forecast_date == (START + timedelta(days=8 + ahead / 24)).date().isoformat()
+    assert [w["weld_index"] for w in p.welds] == list(range(200))
+
+
+def test_over_the_limit_is_out_of_limit_with_the_thesis_notification():
+    r = rows(growth(300))
+    p = predict_machine("M1", r, settings=PredictSettings(limit=LimitSpec(1.0, "--limit")))
+    assert p.status == "out_of_limit"
+    assert p.latest >= 1.0
+    assert "Out of limit" in p.message and "notify the mechanical engineer" in p.message
+
+
+def test_wear_free_history_stays_ok_with_the_learnt_limit():
+    p = predict_machine("M1", rows(growth(400, rate=0.0, seed=3)))
+    assert p.status == "ok" and p.limit_source == "healthy history"
+    assert p.limit == pytest.approx(10 * 0.02, rel=0.35)  # 10 baseline sigma
+
+
+def test_far_crossing_is_ok_and_horizon_in_days_brings_it_in():
+    # 4 welds a day; reaches 0.8 at weld 448, about 62 days after the last weld (199)
+    r = rows(growth(200, rate=0.002), per_day=4)
+    settings = PredictSettings(limit=LimitSpec(0.8, "--limit"))
+    p = predict_machine("M1", r, settings=settings)
+    assert p.status == "ok" and p.forecast_weld == pytest.approx(448, rel=0.1)
+    assert "beyond the horizon of 20 % of the history or 30 days" in p.message
+    wide = PredictSettings(limit=LimitSpec(0.8, "--limit"), horizon=Horizon.parse("90d"))
+    assert predict_machine("M1", r, settings=wide).status == "warning"
+
+
+def test_a_service_restarts_the_baseline():
+    values = np.concatenate(
+        [growth(150, seed=1), 0.9 + np.random.default_rng(2).normal(0, 0.02, 100)]
+    )
+    r = rows(values)
+    settings = PredictSettings(limit=LimitSpec(1.5, "--limit"))
+    service_at = datetime.fromisoformat(r[150]["started_at"])
+    without = predict_machine("M1", r, settings=settings)
+    after = predict_machine("M1", r, [Service("M1", service_at, "valves replaced")], settings)
+    assert after.segment_start == 150
+    assert [w["segment"] for w in after.welds].count(1) == 100
+    assert after.baseline.level == pytest.approx(0.9, abs=0.02)
+    assert abs(after.latest) < 0.05 and after.status == "ok"
+    assert without.baseline.level == pytest.approx(1.3, abs=0.02)  # the old valves' offset
+    other = predict_machine("M1", r, [Service("M2", service_at, "")], settings)
+    assert other.segment_start == 0  # another machine's service changes nothing
+
+
+def test_short_history_says_what_it_needs():
+    p = predict_machine("M1", rows(growth(30)))
+    assert p.status == "ok" and p.forecast_weld is None
+    assert "30 usable weld(s) since its first weld; a forecast needs at least 60" in p.message
+
+
+def test_unusable_welds_keep_their_index_but_not_the_trend():
+    r = rows(growth(100))
+    r[10] = dict(r[10], status="no_spool_positions", flow_diff_rms_l_min=None)
+    p = predict_machine("M1", r)
+    assert p.welds[10]["weld_index"] == 10 and p.welds[10]["status"] == "no_spool_positions"
+
+
+def test_horizon_and_limit_reject_bad_values():
+    assert Horizon.parse("20%,30d") == Horizon(0.2, 30.0, None)
+    assert Horizon.parse("50") == Horizon(None, None, 50.0)
+    with pytest.raises(LfwError, match="--horizon"):
+        Horizon.parse("soon")
+    with pytest.raises(LfwError, match="positive number of l/min"):
+        LimitSpec(-1.0, "--limit")
+
+
+def test_service_log_reports_every_bad_line(tmp_path):
+    good = tmp_path / "services.csv"
+    good.write_text("machine_id,date,note\nM1,2024-03-05,new valves\nM1,2024-01-02T10:00+01:00,x\n")
+    s = read_service_log(good)
+    assert [x.at.isoformat() for x in s] == [
+        "2024-01-02T10:00:00+01:00",
+        "2024-03-05T00:00:00+00:00",
+    ]
+    bad = tmp_path / "bad.csv"
+    bad.write_text("machine_id,date,note\nM1,yesterday,x\n,2024-03-05,x\nM1,2024-03-05,x,y\n")
+    with pytest.raises(LfwError) as exc:
+        read_service_log(bad)
+    text = str(exc.value)
+    assert "3 problem(s)" in text and "line 2: date 'yesterday'" in text
+    assert "line 3: empty machine_id" in text and "line 4:" in text
+    header = tmp_path / "header.csv"
+    header.write_text("machine,when\nM1,2024-03-05\n")
+    with pytest.raises(LfwError, match="header machine_id,date,note"):
+        read_service_log(header)
