@@ -53,6 +53,7 @@ from lfwbatch.synth.instability import wear_trend_truth
 DURATION_SCALE = 0.5  # shorter conditioning, burn-off and forging; ramps as recorded
 TREND_BLISKS_PER_DAY = 2.0
 FREE_BLISKS_PER_DAY = 0.1  # about 2 blisks (53 welds) a month per machine
+RECORDS: Path | None = None  # --records: per-weld rows appended as they are made
 
 
 def weld_row(spec: WeldSpec) -> dict[str, Any]:
@@ -67,10 +68,17 @@ def weld_row(spec: WeldSpec) -> dict[str, Any]:
     }  # fmt: skip
 
 
-def rows_for(specs: list[WeldSpec], jobs: int, cache: dict[str, dict]) -> list[dict[str, Any]]:
+def rows_for(
+    specs: list[WeldSpec], jobs: int, cache: dict[str, dict], records: Path | None = None
+) -> list[dict[str, Any]]:
+    """The rows of ``specs``, made where ``cache`` lacks them (appended to ``records``)."""
     todo = [s for s in specs if s.weld_id not in cache]
-    for row in Parallel(n_jobs=jobs)(delayed(weld_row)(s) for s in todo):
+    made = Parallel(n_jobs=jobs)(delayed(weld_row)(s) for s in todo)
+    for row in made:
         cache[row["weld_id"]] = row
+    if records is not None and made:
+        with records.open("a", encoding="utf-8") as f:
+            f.writelines(json.dumps(r) + "\n" for r in made)
     return [cache[s.weld_id] for s in specs]
 
 
@@ -88,7 +96,7 @@ def trend_case(seed: int, n: int, jobs: int, cache: dict[str, dict]) -> dict[str
     )  # fmt: skip
     truth = wear_trend_truth(specs, machine)
     inst = truth["instability_weld_index"]
-    rows = rows_for(specs, jobs, cache)
+    rows = rows_for(specs, jobs, cache, RECORDS)
     y = np.array([r["flow_diff_rms_l_min"] for r in rows])
     wear = np.array([r["wear"] for r in rows])
     half = n // 2
@@ -101,6 +109,10 @@ def trend_case(seed: int, n: int, jobs: int, cache: dict[str, dict]) -> dict[str
     base = float(np.median(y[: settings.trend.baseline_welds]))
     b = BLADES_PER_BLISK
     limit = float(np.median(y[max(inst - b // 2, 0) : inst + b // 2]) - base)
+    out["limit_l_min"] = limit
+    if not limit > 0:
+        out["note"] = "the flow difference had not grown above its baseline at the instability"
+        return out
     settings = PredictSettings(limit=LimitSpec(limit, "--limit"))
     forecasts = []
     first_warning = None
@@ -110,7 +122,7 @@ def trend_case(seed: int, n: int, jobs: int, cache: dict[str, dict]) -> dict[str
         if first_warning is None and p.status in ("warning", "out_of_limit"):
             first_warning = (k - 1, p.status, p.forecast_weld)
     scores = [phm08(f - inst) for _, _, f in forecasts if f is not None]
-    out.update(limit_l_min=limit, forecasts=forecasts,
+    out.update(forecasts=forecasts,
                phm08_mean=float(np.mean(scores)) if scores else None)  # fmt: skip
     if first_warning is not None:
         weld, status, fw = first_warning
@@ -129,7 +141,7 @@ def free_case(machine_id: str, months: int, seed: int, jobs: int, cache: dict[st
         "nominal", machine, n=n, seed=seed, component="blisk-a", machine_id=machine_id,
         duration_scale=DURATION_SCALE, blisks_per_day=FREE_BLISKS_PER_DAY,
     )  # fmt: skip
-    rows = rows_for(specs, jobs, cache)
+    rows = rows_for(specs, jobs, cache, RECORDS)
     start = datetime.fromisoformat(rows[0]["started_at"])
     flagged: dict[int, bool] = {}
     settings = PredictSettings()
@@ -147,9 +159,15 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--seed", type=int, default=1000)
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--records", type=Path, help="JSON Lines cache of per-weld rows")
+    ap.add_argument("--trends", type=int, help="number of wear trends")
+    ap.add_argument("--machines", type=int, help="number of wear-free machines")
     args = ap.parse_args(argv)
     trends, n, machines, months = (2, 240, 4, 3) if args.quick else (3, 360, 10, 6)
+    trends = args.trends if args.trends is not None else trends
+    machines = args.machines if args.machines is not None else machines
     cache: dict[str, dict] = {}
+    global RECORDS
+    RECORDS = args.records
     if args.records and args.records.exists():
         for line in args.records.read_text().splitlines():
             r = json.loads(line)
@@ -161,8 +179,6 @@ def main(argv: list[str] | None = None) -> int:
         free_case(f"LF60-F{args.seed + i}", months, args.seed + 100 + i, args.jobs, cache)
         for i in range(machines)
     ]
-    if args.records:
-        args.records.write_text("".join(json.dumps(r) + "\n" for r in cache.values()))
     print(f"predict benchmark: {trends} wear trends x {n} welds, {machines} wear-free machines "
           f"x {months} months; seed {args.seed}; load average at start {load[0]:.1f}, "
           f"{time.time() - t0:.0f} s")  # fmt: skip

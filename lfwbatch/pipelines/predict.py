@@ -86,7 +86,7 @@ def flow_row(path: str, options: SimulateOptions) -> dict[str, Any]:
         for key in ("machine_id", "weld_id", "started_at", "component", "blisk_serial"):
             row[key] = _text(md.get(key))
         if loaded.weld is None:
-            errors = loaded.problems.errors()
+            errors = loaded.problems.errors
             spool = any(any(c in str(e) for c in SPOOL_CHANNELS.values()) for e in errors)
             row["status"] = "no_spool_positions" if spool else "unreadable"
             row["reason"] = str(loaded.problems.error())

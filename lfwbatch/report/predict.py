@@ -43,7 +43,7 @@ def _weld_plot(m: MachinePrediction) -> fg.Plot:
     end = t.max() if t.size else 0.0
     if m.forecast is not None and t.size:
         fc = m.forecast
-        stop = max(end * 1.05, *(v for v in (fc.weld, fc.high) if v is not None)) + 5
+        stop = max([end * 1.05, *(v for v in (fc.weld, fc.high) if v is not None)]) + 5
         grid = np.linspace(t.min(), stop, 400)
         ax.plot(grid, fc.fit.predict(grid), color=FORECAST, linewidth=1.0, linestyle="--",
                 label=f"{fc.fit.model} growth fit")  # fmt: skip
