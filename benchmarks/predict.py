@@ -53,7 +53,6 @@ from lfwbatch.synth.instability import wear_trend_truth
 DURATION_SCALE = 0.5  # shorter conditioning, burn-off and forging; ramps as recorded
 TREND_BLISKS_PER_DAY = 2.0
 FREE_BLISKS_PER_DAY = 0.1  # about 2 blisks (53 welds) a month per machine
-RECORDS: Path | None = None  # --records: per-weld rows appended as they are made
 
 
 def weld_row(spec: WeldSpec) -> dict[str, Any]:
@@ -87,7 +86,9 @@ def phm08(d: float) -> float:
     return math.exp(d / 10.0) - 1.0 if d > 0 else math.exp(-d / 13.0) - 1.0
 
 
-def trend_case(seed: int, n: int, jobs: int, cache: dict[str, dict]) -> dict[str, Any]:
+def trend_case(
+    seed: int, n: int, jobs: int, cache: dict[str, dict], records: Path | None
+) -> dict[str, Any]:
     machine = load_machine()
     specs = case_specs(
         "wear-trend", machine, n=n, seed=seed, component="blisk-a",
@@ -96,7 +97,7 @@ def trend_case(seed: int, n: int, jobs: int, cache: dict[str, dict]) -> dict[str
     )  # fmt: skip
     truth = wear_trend_truth(specs, machine)
     inst = truth["instability_weld_index"]
-    rows = rows_for(specs, jobs, cache, RECORDS)
+    rows = rows_for(specs, jobs, cache, records)
     y = np.array([r["flow_diff_rms_l_min"] for r in rows])
     wear = np.array([r["wear"] for r in rows])
     half = n // 2
@@ -134,14 +135,16 @@ def trend_case(seed: int, n: int, jobs: int, cache: dict[str, dict]) -> dict[str
     return out
 
 
-def free_case(machine_id: str, months: int, seed: int, jobs: int, cache: dict[str, dict]):
+def free_case(
+    machine_id: str, months: int, seed: int, jobs: int, cache: dict[str, dict], records
+) -> dict[str, Any]:
     machine = load_machine()
     n = int(months * 21.7 * FREE_BLISKS_PER_DAY * BLADES_PER_BLISK)
     specs = case_specs(
         "nominal", machine, n=n, seed=seed, component="blisk-a", machine_id=machine_id,
         duration_scale=DURATION_SCALE, blisks_per_day=FREE_BLISKS_PER_DAY,
     )  # fmt: skip
-    rows = rows_for(specs, jobs, cache, RECORDS)
+    rows = rows_for(specs, jobs, cache, records)
     start = datetime.fromisoformat(rows[0]["started_at"])
     flagged: dict[int, bool] = {}
     settings = PredictSettings()
@@ -166,17 +169,19 @@ def main(argv: list[str] | None = None) -> int:
     trends = args.trends if args.trends is not None else trends
     machines = args.machines if args.machines is not None else machines
     cache: dict[str, dict] = {}
-    global RECORDS
-    RECORDS = args.records
     if args.records and args.records.exists():
         for line in args.records.read_text().splitlines():
             r = json.loads(line)
             cache[r["weld_id"]] = r
     t0 = time.time()
     load = os.getloadavg()
-    results = [trend_case(args.seed + i + 1, n, args.jobs, cache) for i in range(trends)]
+    results = [
+        trend_case(args.seed + i + 1, n, args.jobs, cache, args.records) for i in range(trends)
+    ]
     free = [
-        free_case(f"LF60-F{args.seed + i}", months, args.seed + 100 + i, args.jobs, cache)
+        free_case(
+            f"LF60-F{args.seed + i}", months, args.seed + 100 + i, args.jobs, cache, args.records
+        )
         for i in range(machines)
     ]
     print(f"predict benchmark: {trends} wear trends x {n} welds, {machines} wear-free machines "

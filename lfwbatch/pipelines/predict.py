@@ -114,7 +114,7 @@ def _median_above_baseline(rows: list[dict[str, Any]]) -> float | None:
     return float(statistics.median(vals)) if vals else None
 
 
-def _blisk_rows(machine: MachinePrediction) -> list[dict[str, Any]]:
+def blisk_rows(machine: MachinePrediction) -> list[dict[str, Any]]:
     groups: dict[tuple[int, str], list[dict[str, Any]]] = {}
     for r in machine.welds:
         if r.get("blisk_serial"):
@@ -213,7 +213,7 @@ def predict_archive(
     weld_rows = [r for m in machines for r in m.welds] + loose
     welds = pl.DataFrame([{k: r.get(k) for k in FLOW_SCHEMA} for r in weld_rows],
                          schema=FLOW_SCHEMA)  # fmt: skip
-    blisks = pl.DataFrame([b for m in machines for b in _blisk_rows(m)], schema=BLISK_SCHEMA)
+    blisks = pl.DataFrame([b for m in machines for b in blisk_rows(m)], schema=BLISK_SCHEMA)
     summary = summary_json(machines)
     files_out = {
         "welds": write_parquet(welds, out / FLOW_FILE),
