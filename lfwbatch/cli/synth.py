@@ -39,6 +39,10 @@ def command(
     fmt: Annotated[
         str, typer.Option("--format", help="parquet or csv (with sidecars).")
     ] = "parquet",
+    blisks_per_day: Annotated[
+        float | None,
+        typer.Option("--blisks-per-day", help="Spread the welds over working days at this rate."),
+    ] = None,
     machine: common.MachineOpt = None,
     jobs: common.JobsOpt = 1,
     list_cases: Annotated[bool, typer.Option("--list", help="List the cases and exit.")] = False,
@@ -63,7 +67,7 @@ def command(
     with weld_progress(n, f"synth {case}") as advance:
         report = synthesize(
             out_dir, case, sheet, n=n, seed=seed, component=component, machine_id=machine_id,
-            magnitude=magnitude, onset_s=onset, fmt=fmt, jobs=jobs,
+            magnitude=magnitude, onset_s=onset, fmt=fmt, jobs=jobs, blisks_per_day=blisks_per_day,
             progress=lambda w: advance({"weld_id": w.weld_id}),
         )  # fmt: skip
     common.out.print(
