@@ -23,7 +23,7 @@ def command(
         typer.Option(
             "--limit",
             help="The site's limit \\[l/min] of trend_l_min (RMS flow difference above the "
-            "machine's baseline); default: the sheet's [prediction], else learnt.",
+            "machine's baseline); default: the sheet's \\[prediction], else learnt.",
         ),
     ] = None,
     service_log: Annotated[

@@ -115,3 +115,12 @@ def test_bad_inputs_exit_2(archive, tmp_path, invoke):
     assert code == 2 and "line 2: date 'someday'" in stderr
     code, _, stderr = invoke(["predict", archive / "no-spool.parquet", "--out", tmp_path / "o"])
     assert code == 2 and "none of the 1 weld(s) could be used" in stderr
+
+
+def test_results_do_not_depend_on_jobs(archive, predicted, tmp_path, invoke):
+    code, stdout, _ = invoke(["predict", archive, "--out", tmp_path, "--baseline-welds", "24",
+                              "--json", "--jobs", "1"])  # fmt: skip
+    assert code == 0 and stdout == predicted[1]
+    a = pl.read_parquet(tmp_path / "flow_difference.parquet")
+    b = pl.read_parquet(predicted[3] / "flow_difference.parquet")
+    assert a.equals(b)

@@ -134,3 +134,27 @@ def test_service_log_reports_every_bad_line(tmp_path):
     header.write_text("machine,when\nM1,2024-03-05\n")
     with pytest.raises(LfwError, match="header machine_id,date,note"):
         read_service_log(header)
+
+
+def test_the_sheet_limit_is_read_and_checked(tmp_path):
+    from importlib import resources
+
+    from lfwbatch.errors import MachineSheetError
+    from lfwbatch.machine import load_machine
+    from lfwbatch.predict.sheet import sheet_limit
+
+    assert sheet_limit(load_machine()) is None
+    text = resources.files("lfwbatch.machine").joinpath("lf60.toml").read_text("utf-8")
+    good = tmp_path / "good.toml"
+    good.write_text(
+        text + '\n[prediction]\nflow_difference_limit = { value = 1.6, unit = "l/min" }\n'
+    )
+    assert sheet_limit(load_machine(good)) == 1.6
+    bad = tmp_path / "bad.toml"
+    bad.write_text(text + '\n[prediction]\nflow_difference_limit = { value = 1.6, unit = "bar" }\n')
+    with pytest.raises(MachineSheetError, match="flow_difference_limit"):
+        sheet_limit(load_machine(bad))
+    odd = tmp_path / "odd.toml"
+    odd.write_text(text + '\n[prediction]\nlimit = { value = 1.6, unit = "l/min" }\n')
+    with pytest.raises(MachineSheetError, match="unknown key"):
+        sheet_limit(load_machine(odd))
