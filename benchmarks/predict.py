@@ -51,6 +51,7 @@ from lfwbatch.synth.generate import WeldSpec, generate_weld
 from lfwbatch.synth.instability import wear_trend_truth
 
 DURATION_SCALE = 0.5  # shorter conditioning, burn-off and forging; ramps as recorded
+FREE_DURATION_SCALE = 0.35  # wear-free archives: many more welds
 TREND_BLISKS_PER_DAY = 2.0
 FREE_BLISKS_PER_DAY = 0.1  # about 2 blisks (53 welds) a month per machine
 
@@ -142,7 +143,7 @@ def free_case(
     n = int(months * 21.7 * FREE_BLISKS_PER_DAY * BLADES_PER_BLISK)
     specs = case_specs(
         "nominal", machine, n=n, seed=seed, component="blisk-a", machine_id=machine_id,
-        duration_scale=DURATION_SCALE, blisks_per_day=FREE_BLISKS_PER_DAY,
+        duration_scale=FREE_DURATION_SCALE, blisks_per_day=FREE_BLISKS_PER_DAY,
     )  # fmt: skip
     rows = rows_for(specs, jobs, cache, records)
     start = datetime.fromisoformat(rows[0]["started_at"])
@@ -164,10 +165,12 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--records", type=Path, help="JSON Lines cache of per-weld rows")
     ap.add_argument("--trends", type=int, help="number of wear trends")
     ap.add_argument("--machines", type=int, help="number of wear-free machines")
+    ap.add_argument("--months", type=int, help="months of each wear-free machine")
     args = ap.parse_args(argv)
     trends, n, machines, months = (2, 240, 4, 3) if args.quick else (3, 360, 10, 6)
     trends = args.trends if args.trends is not None else trends
     machines = args.machines if args.machines is not None else machines
+    months = args.months if args.months is not None else months
     cache: dict[str, dict] = {}
     if args.records and args.records.exists():
         for line in args.records.read_text().splitlines():
@@ -212,7 +215,7 @@ def main(argv: list[str] | None = None) -> int:
     print(f"{'forecast error at the first warning (worst trend)':<58} "
           f"{100 * max(errs) if errs else float('nan'):>14.1f} % {'<= 15 %':>10}")  # fmt: skip
     print(f"{'rank correlation with true wear, 2nd half (worst trend)':<58} "
-          f"{min(rhos):>16.3f} {'>= 0.9':>10}")  # fmt: skip
+          f"{min(rhos) if rhos else float('nan'):>16.3f} {'>= 0.9':>10}")  # fmt: skip
     print(
         f"{'PHM08 score per forecast (mean over trends)':<58} "
         f"{np.nanmean([r.get('phm08_mean') or np.nan for r in results]):>16.2f} {'(lower)':>10}"
@@ -226,11 +229,11 @@ def main(argv: list[str] | None = None) -> int:
         f"{100 / max(total, 1):.1f} % cannot be resolved)"
     )
     missed = []
-    if not leads or min(leads) < 0.2:
+    if results and (not leads or min(leads) < 0.2):
         missed.append("lead")
-    if not errs or max(errs) > 0.15:
+    if results and (not errs or max(errs) > 0.15):
         missed.append("forecast error")
-    if min(rhos) < 0.9:
+    if rhos and min(rhos) < 0.9:
         missed.append("rank correlation")
     if total and false / total > 0.01:
         missed.append("false warnings")
