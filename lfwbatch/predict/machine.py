@@ -35,7 +35,14 @@ import numpy as np
 from lfwbatch.errors import LfwError
 from lfwbatch.predict.forecast import Forecast, ForecastSettings, forecast
 from lfwbatch.predict.service import Service, parse_time
-from lfwbatch.predict.trend import Baseline, TrendSettings, baseline, cusum, trailing_median
+from lfwbatch.predict.trend import (
+    Alarm,
+    Baseline,
+    TrendSettings,
+    baseline,
+    cusum,
+    trailing_median,
+)
 
 #: The learnt limit: this many baseline standard deviations above the baseline [1].
 LIMIT_SIGMA = 10.0
@@ -165,6 +172,7 @@ def _welds_per_day(moments: Sequence[datetime]) -> float | None:
 
 
 def _message(status: str, p: dict[str, Any]) -> str:
+    """The notification of an ``out_of_limit`` or a ``warning`` machine."""
     if status == "out_of_limit":
         return (
             f"Out of limit: valve A/B flow difference {p['latest']:.3g} l/min above its baseline "
@@ -172,14 +180,12 @@ def _message(status: str, p: dict[str, Any]) -> str:
             "instability; notify the mechanical engineer to confirm the fault and work with "
             "maintenance to mitigate it (plan a valve service)"
         )
-    if status == "warning":
-        high = "later" if p["high"] is None else f"{p['high']}"
-        return (
-            f"Valve A/B flow difference will reach its limit in about {p['ahead']} welds "
-            f"(between {p['low']} and {high}), around {p['date'] or 'an unknown date'}; "
-            "plan a valve service"
-        )
-    return p["why"]
+    high = "later" if p["high"] is None else f"{p['high']}"
+    return (
+        f"Valve A/B flow difference will reach its limit in about {p['ahead']} welds "
+        f"(between {p['low']} and {high}), around {p['date'] or 'an unknown date'}; "
+        "plan a valve service"
+    )
 
 
 def predict_machine(
@@ -205,7 +211,8 @@ def predict_machine(
         r["trend_l_min"] = None
     last_segment = ordered[-1]["segment"] if ordered else 0
     seg = [r for r in ordered if r["segment"] == last_segment]
-    for k in {r["segment"] for r in ordered}:
+    base: Baseline | None = None
+    for k in sorted({r["segment"] for r in ordered}):
         part = [r for r in ordered if r["segment"] == k]
         values = np.array(
             [r[QUANTITY] if r.get("status") == "ok" else np.nan for r in part], dtype=float
@@ -217,7 +224,7 @@ def predict_machine(
             r["baseline_l_min"] = base.level if np.isfinite(base.level) else None
     usable = [r for r in seg if r.get("status") == "ok"]
     values = np.array([r[QUANTITY] for r in usable], dtype=float)
-    base = baseline(values, ts) if usable else None
+    base = base if usable else None  # the last segment's
     limit, source = _limit(settings.limit, sheet_limit, base)
     latest = next((r["trend_l_min"] for r in reversed(seg) if r["trend_l_min"] is not None), None)
     common = dict(machine_id=machine_id, limit=limit, limit_source=source, latest=latest,
@@ -243,7 +250,7 @@ def predict_machine(
     y = values - base.level
     z = y / base.sigma
     alarms = cusum(z, ts.cusum_k, ts.cusum_h, start=min(ts.baseline_welds, z.size))
-    alarms_t = [type(a)(int(t[a.change]), int(t[a.alarm]), a.direction) for a in alarms]
+    alarms_t = [Alarm(int(t[a.change]), int(t[a.alarm]), a.direction) for a in alarms]
     fc = forecast(t, y, limit, alarms_t, settings.forecast)
     last = int(t[-1])
     moments = [m for m in (_moment(r) for r in seg) if m is not None]
