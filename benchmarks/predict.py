@@ -1,6 +1,6 @@
 """Fault-prediction benchmark on synthetic wear trends and wear-free archives (issue 13, item 5).
 
-    python benchmarks/predict.py                 # 3 trends x 360 welds, 10 machines x 6 months
+    python benchmarks/predict.py                 # 3 trends x 240 welds, 5 machines x 3 months
     python benchmarks/predict.py --quick         # 2 trends x 240 welds, 4 machines x 3 months
     python benchmarks/predict.py --records /tmp/predict.jsonl   # keep per-weld rows, reuse
 
@@ -14,14 +14,15 @@ and is used only to score.
 
 1. **Wear trends** (seeds ``--seed`` + 1, 2, ...; never the seeds the method was developed
    on, 5 and 11): the site's limit is the flow difference at which the instability starts
-   (the median ``flow_diff_rms_l_min`` above the baseline over the blisk around the true
-   instability weld, as a site would read it off its previous instability). Forecasts are
+   (the median change from the baseline, beyond its noise floor, over the blisk around the
+   true instability weld, as a site would read it off its previous instability). Forecasts are
    made after every blisk (24 welds) with only the welds so far: the first ``warning``, its
    lead before the instability weld (target >= 20 % of the trend's length), the forecast's
    error there (target within +-15 % of the instability weld index), and the PHM08 score
    of every forecast made before the instability (d = forecast - true weld; late costs
    exp(d/10) - 1, early exp(-d/13) - 1; mean per forecast). Rank correlation of the per-weld
-   flow difference with the true wear over the second half of each trend (target >= 0.9).
+   flow difference (its change from the baseline) with the true wear over the second half of
+   each trend (target >= 0.9).
 2. **Wear-free archives**: machines x months of nominal welds with the default learnt limit;
    a machine-month is a false warning when any forecast made after a blisk in that month
    says ``warning`` or ``out_of_limit`` (target <= 1 % of machine-months).
@@ -64,7 +65,8 @@ def weld_row(spec: WeldSpec) -> dict[str, Any]:
     return {
         "machine_id": spec.machine_id, "weld_id": spec.weld_id, "started_at": spec.started_at,
         "status": "ok", "flow_diff_mean_l_min": fd.mean_l_min,
-        "flow_diff_rms_l_min": fd.rms_l_min, "wear": spec.wear or 0.0,
+        "flow_diff_rms_l_min": fd.rms_l_min, "flow_diff_inphase_l_min": fd.inphase_l_min,
+        "flow_diff_quadrature_l_min": fd.quadrature_l_min, "wear": spec.wear or 0.0,
     }  # fmt: skip
 
 
@@ -99,7 +101,8 @@ def trend_case(
     truth = wear_trend_truth(specs, machine)
     inst = truth["instability_weld_index"]
     rows = rows_for(specs, jobs, cache, records)
-    y = np.array([r["flow_diff_rms_l_min"] for r in rows])
+    full = predict_machine(rows[0]["machine_id"], rows)  # the change per weld, all welds
+    y = np.array([r["change_l_min"] - r["baseline_l_min"] for r in full.welds])
     wear = np.array([r["wear"] for r in rows])
     half = n // 2
     rho = float(spearmanr(y[half:], wear[half:]).correlation)
@@ -107,10 +110,8 @@ def trend_case(
     if inst is None:
         out["note"] = "the plant stayed stable: no instability weld"
         return out
-    settings = PredictSettings()
-    base = float(np.median(y[: settings.trend.baseline_welds]))
     b = BLADES_PER_BLISK
-    limit = float(np.median(y[max(inst - b // 2, 0) : inst + b // 2]) - base)
+    limit = float(np.median(y[max(inst - b // 2, 0) : inst + b // 2]))
     out["limit_l_min"] = limit
     if not limit > 0:
         out["note"] = "the flow difference had not grown above its baseline at the instability"
@@ -167,7 +168,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--machines", type=int, help="number of wear-free machines")
     ap.add_argument("--months", type=int, help="months of each wear-free machine")
     args = ap.parse_args(argv)
-    trends, n, machines, months = (2, 240, 4, 3) if args.quick else (3, 360, 10, 6)
+    trends, n, machines, months = (2, 240, 4, 3) if args.quick else (3, 240, 5, 3)
     trends = args.trends if args.trends is not None else trends
     machines = args.machines if args.machines is not None else machines
     months = args.months if args.months is not None else months

@@ -43,7 +43,9 @@ FLOW_SCHEMA: dict[str, Any] = {
     "machine_id": pl.String, "weld_id": pl.String, "weld_index": pl.Int64,
     "started_at": pl.String, "component": pl.String, "blisk_serial": pl.String,
     "flow_diff_mean_l_min": pl.Float64, "flow_diff_rms_l_min": pl.Float64,
-    "trend_l_min": pl.Float64, "baseline_l_min": pl.Float64, "segment": pl.Int64,
+    "trend_l_min": pl.Float64, "flow_diff_inphase_l_min": pl.Float64,
+    "flow_diff_quadrature_l_min": pl.Float64, "change_l_min": pl.Float64,
+    "baseline_l_min": pl.Float64, "segment": pl.Int64,
     "status": pl.String, "reason": pl.String,
     "supply_from": pl.String, "source": pl.String,
 }  # fmt: skip
@@ -96,6 +98,8 @@ def flow_row(path: str, options: SimulateOptions) -> dict[str, Any]:
                 status="ok",
                 flow_diff_mean_l_min=fd.mean_l_min,
                 flow_diff_rms_l_min=fd.rms_l_min,
+                flow_diff_inphase_l_min=fd.inphase_l_min,
+                flow_diff_quadrature_l_min=fd.quadrature_l_min,
                 supply_from=fd.supply_from,
             )
     except LfwError as exc:
@@ -107,10 +111,10 @@ def flow_row(path: str, options: SimulateOptions) -> dict[str, Any]:
 
 
 def _median_above_baseline(rows: list[dict[str, Any]]) -> float | None:
-    """The robust per-blisk trend: the median of its welds' RMS flow difference above the
-    baseline [l/min]."""
-    vals = [r["flow_diff_rms_l_min"] - r["baseline_l_min"] for r in rows
-            if r.get("baseline_l_min") is not None]  # fmt: skip
+    """The robust per-blisk trend: the median of its welds' change from the baseline beyond
+    the noise floor [l/min]."""
+    vals = [r["change_l_min"] - r["baseline_l_min"] for r in rows
+            if r.get("baseline_l_min") is not None and r.get("change_l_min") is not None]  # fmt: skip
     return float(statistics.median(vals)) if vals else None
 
 

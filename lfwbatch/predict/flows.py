@@ -146,13 +146,37 @@ def fourth_stage_flows(weld: Weld, machine: Machine) -> FourthStageFlows:
 
 @dataclass(frozen=True)
 class FlowDifference:
-    """Q1B - Q1A of one weld over its ``oscillation`` phase [l/min]: mean and RMS, the number
-    of finite samples used, and where the supply pressure came from."""
+    """Q1B - Q1A of one weld over its ``oscillation`` phase [l/min]: mean and RMS; its
+    components in phase and in quadrature with valve A's flow Q1A (:func:`components`);
+    the number of finite samples used, and where the supply pressure came from."""
 
     mean_l_min: float
     rms_l_min: float
+    inphase_l_min: float
+    quadrature_l_min: float
     samples: int
     supply_from: str
+
+
+def components(d: np.ndarray, reference: np.ndarray) -> tuple[float, float]:
+    """The components of ``d`` in phase and in quadrature with ``reference`` [unit of d]:
+    ``mean(d r) / rms(r)`` with r the reference and with its quadrature (the imaginary part
+    of its analytic signal, scipy's Hilbert transform). For ``d = a r + b H(r)`` they are
+    ``a rms(r)`` and ``b rms(H(r))``, signed.
+
+    Why: the RMS of Q1B - Q1A adds a machine's built-in mismatch and the mismatch that wear
+    adds like vectors; where they have opposite signs wear first *lowers* the RMS. The two
+    components keep the sign, so the change from a healthy baseline is their distance from
+    the baseline's point (:mod:`lfwbatch.predict.trend`), whatever the built-in mismatch.
+    """
+    from scipy.signal import hilbert
+
+    quad = np.imag(hilbert(reference))
+    out = []
+    for r in (reference, quad):
+        rms = float(np.sqrt(np.mean(r * r)))
+        out.append(float(np.mean(d * r)) / rms if rms > 0 else 0.0)
+    return out[0], out[1]
 
 
 def flow_difference(weld: Weld, machine: Machine) -> FlowDifference:
@@ -161,12 +185,21 @@ def flow_difference(weld: Weld, machine: Machine) -> FlowDifference:
     flows = fourth_stage_flows(weld, machine)
     mask = detect_phases(weld).mask(OSCILLATION, weld.time_s)
     d = flows.difference[mask] * L_MIN_PER_M3_S
-    d = d[np.isfinite(d)]
-    if d.size == 0:
+    qa = flows.q1a[mask] * L_MIN_PER_M3_S
+    finite = np.isfinite(d) & np.isfinite(qa)
+    if not finite.any():
         raise RecordingError(
             f"{weld.source or weld.weld_id}: no finite spool or pressure samples in the "
             "oscillation phase; the flow difference cannot be computed"
         )
+    # lost samples count as zero in the components (the Hilbert transform needs a grid)
+    inphase, quadrature = components(np.where(finite, d, 0.0), np.where(finite, qa, 0.0))
+    d = d[finite]
     return FlowDifference(
-        float(np.mean(d)), float(np.sqrt(np.mean(d * d))), int(d.size), flows.supply_from
+        mean_l_min=float(np.mean(d)),
+        rms_l_min=float(np.sqrt(np.mean(d * d))),
+        inphase_l_min=inphase,
+        quadrature_l_min=quadrature,
+        samples=int(d.size),
+        supply_from=flows.supply_from,
     )

@@ -14,7 +14,8 @@ Statuses (the ``--json`` ``status``):
 
 The limit (:class:`LimitSpec`): given by the site (``--limit`` or the machine sheet's
 ``[prediction] flow_difference_limit``) in l/min of the trended quantity (``trend_l_min``,
-the RMS flow difference above the baseline), or learnt from the machine's healthy history:
+the flow difference's change from the baseline beyond its noise floor, see
+:mod:`lfwbatch.predict.trend`), or learnt from the machine's healthy history:
 :data:`LIMIT_SIGMA` robust standard deviations of the baseline welds' scatter, i.e. the
 flow difference has clearly left the band the machine showed when healthy. A learnt limit
 is a departure limit, not the flow difference at which a valve goes unstable (that is known
@@ -41,6 +42,7 @@ from lfwbatch.predict.trend import (
     TrendSettings,
     baseline,
     cusum,
+    departure,
     trailing_median,
 )
 
@@ -53,7 +55,8 @@ MIN_FORECAST_WELDS = 12
 #: speculation whatever the bootstrap says (it knows the noise, not the model's error).
 MIN_PROGRESS = 0.25
 STATUSES = ("ok", "warning", "out_of_limit")
-QUANTITY = "flow_diff_rms_l_min"
+#: The per-weld components whose change from the baseline is trended.
+COMPONENTS = ("flow_diff_inphase_l_min", "flow_diff_quadrature_l_min")
 
 
 @dataclass(frozen=True)
@@ -196,7 +199,7 @@ def predict_machine(
     sheet_limit: float | None = None,
 ) -> MachinePrediction:
     """Predict one machine from its weld rows (any order; each with ``started_at``,
-    ``status`` ("ok" for a usable weld) and ``flow_diff_rms_l_min``)."""
+    ``status`` ("ok" for a usable weld) and the :data:`COMPONENTS`)."""
     settings = settings or PredictSettings()
     ts = settings.trend
     ordered = sorted(
@@ -214,16 +217,19 @@ def predict_machine(
     base: Baseline | None = None
     for k in sorted({r["segment"] for r in ordered}):
         part = [r for r in ordered if r["segment"] == k]
-        values = np.array(
-            [r[QUANTITY] if r.get("status") == "ok" else np.nan for r in part], dtype=float
+        c1, c2 = (
+            np.array([r[key] if r.get("status") == "ok" else np.nan for r in part], dtype=float)
+            for key in COMPONENTS
         )
-        base = baseline(values, ts)
-        trend = trailing_median(values, ts.trend_window) - base.level
-        for r, v in zip(part, trend, strict=True):
+        change = departure(c1, c2, ts)
+        base = baseline(change, ts)
+        trend = trailing_median(change, ts.trend_window) - base.level
+        for r, c, v in zip(part, change, trend, strict=True):
+            r["change_l_min"] = float(c) if np.isfinite(c) else None
             r["trend_l_min"] = float(v) if np.isfinite(v) else None
             r["baseline_l_min"] = base.level if np.isfinite(base.level) else None
     usable = [r for r in seg if r.get("status") == "ok"]
-    values = np.array([r[QUANTITY] for r in usable], dtype=float)
+    values = np.array([r["change_l_min"] for r in usable], dtype=float)
     base = base if usable else None  # the last segment's
     limit, source = _limit(settings.limit, sheet_limit, base)
     latest = next((r["trend_l_min"] for r in reversed(seg) if r["trend_l_min"] is not None), None)

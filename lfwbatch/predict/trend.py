@@ -8,6 +8,11 @@ robust standard deviation ``1.4826 * MAD`` of those welds, is the yardstick of t
 of the learnt limit. A service restarts the baseline (new valves or a re-shimmed spool start
 from a new offset); nothing else does.
 
+The trended quantity is each weld's **change** from the baseline (:func:`departure`): the
+distance of its flow difference's components in phase and in quadrature with valve A's
+flow from their baseline medians [l/min]; the baseline level and scatter above are those
+of this change over the baseline welds (its noise floor).
+
 The **robust trend** per weld is the trailing median of the last ``trend_window`` usable
 welds (default 24, one blisk) relative to the baseline: trailing, so the value at weld k is
 what the tool would have said after weld k, and a median, so single odd welds (a bad
@@ -140,3 +145,21 @@ def cusum(z: np.ndarray, k: float, h: float, start: int = 0) -> list[Alarm]:
             ref = float(np.mean(seg[np.isfinite(seg)]))
             hi = lo = 0.0
     return alarms
+
+
+def departure(inphase: np.ndarray, quadrature: np.ndarray, settings: TrendSettings) -> np.ndarray:
+    """Each weld's change of the flow difference from its healthy baseline [l/min]: the
+    distance of its (in-phase, quadrature) components (:func:`lfwbatch.predict.flows.components`)
+    from their medians over the first ``baseline_welds`` usable welds; NaN where unusable.
+
+    A machine's built-in mismatch is a fixed point in that plane and wear moves the point
+    away from it, so the distance grows with wear whichever way the built-in mismatch
+    points (the RMS of Q1B - Q1A would first fall where they are opposed).
+    """
+    c1 = np.asarray(inphase, dtype=float)
+    c2 = np.asarray(quadrature, dtype=float)
+    ok = np.isfinite(c1) & np.isfinite(c2)
+    first = np.nonzero(ok)[0][: settings.baseline_welds]
+    if first.size == 0:
+        return np.full(c1.size, np.nan)
+    return np.hypot(c1 - np.median(c1[first]), c2 - np.median(c2[first]))

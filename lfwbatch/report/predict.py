@@ -32,11 +32,11 @@ def _weld_plot(m: MachinePrediction) -> fg.Plot:
     older = [r for r in m.welds if r["status"] == "ok" and r not in ok]
     base = m.baseline.level if m.baseline is not None else 0.0
     if older:
-        ax.plot([r["weld_index"] for r in older], [r["flow_diff_rms_l_min"] for r in older],
+        ax.plot([r["weld_index"] for r in older], [r["change_l_min"] for r in older],
                 ".", color="#9aa3ae", markersize=3, label="before the last service")  # fmt: skip
     t = np.array([r["weld_index"] for r in ok], dtype=float)
-    y = np.array([r["flow_diff_rms_l_min"] for r in ok], dtype=float) - base
-    ax.plot(t, y, ".", color=fg.RECORDING, markersize=3, label="per weld (RMS above baseline)")
+    y = np.array([r["change_l_min"] for r in ok], dtype=float) - base
+    ax.plot(t, y, ".", color=fg.RECORDING, markersize=3, label="per weld (change from baseline)")
     trend = [(r["weld_index"], r["trend_l_min"]) for r in ok if r["trend_l_min"] is not None]
     if trend:
         ax.plot(*zip(*trend, strict=True), color=fg.MODEL, linewidth=1.2, label="robust trend")
@@ -58,7 +58,7 @@ def _weld_plot(m: MachinePrediction) -> fg.Plot:
         ax.axhline(m.limit, color=fg.ALARM, linewidth=1.0, linestyle="--",
                    label=f"limit {m.limit:.3g} l/min")  # fmt: skip
     ax.set_xlabel("weld index (time order)", fontsize=9)
-    ax.set_ylabel("Q1B − Q1A RMS above baseline [l/min]", fontsize=9)
+    ax.set_ylabel("change of Q1B − Q1A [l/min]", fontsize=9)
     ax.legend(loc="upper left", fontsize=8, framealpha=0.85)
     alt = f"flow difference per weld of machine {m.machine_id} with limit and forecast"
     return fg.embed(fig, fg.mpl_text(alt, 200))
@@ -90,12 +90,12 @@ def _facts(m: MachinePrediction, settings: PredictSettings) -> list[tuple[str, s
     if m.limit is not None:
         facts.append(("limit", f"{m.limit:.3g} l/min ({m.limit_source})"))
     if m.baseline is not None and m.baseline.welds:
-        facts.append(("baseline", f"{m.baseline.level:.3g} l/min RMS, scatter "
+        facts.append(("baseline", f"noise floor {m.baseline.level:.2g} l/min, scatter "
                                   f"{m.baseline.sigma:.2g} l/min, {m.baseline.welds} welds"))  # fmt: skip
     if m.latest is not None:
         facts.append(("latest trend", f"{m.latest:.3g} l/min"))
     if m.forecast is not None:
-        facts.append(("growth model", m.forecast.fit.model))
+        facts.append(("growth model", m.forecast.fit.name))
         if m.forecast.fit.steps:
             facts.append(("steps at welds", ", ".join(str(s) for s in m.forecast.fit.steps)))
     facts.append(("horizon", settings.horizon.describe()))

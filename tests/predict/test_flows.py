@@ -13,6 +13,7 @@ from lfwbatch.errors import RecordingError
 from lfwbatch.machine import load_machine
 from lfwbatch.predict.flows import (
     L_MIN_PER_M3_S,
+    components,
     flow_difference,
     fourth_stage_flows,
     valve_flows,
@@ -81,6 +82,9 @@ def test_weld_flow_difference_matches_a_hand_derivation(machine, weld_factory):
     assert fd.rms_l_min == pytest.approx(expected_rms, rel=2e-3)
     assert fd.mean_l_min == pytest.approx(eps * np.mean(q1a) * L_MIN_PER_M3_S, abs=1e-3)
     assert fd.supply_from == "sheet"
+    # d = eps * Q1A exactly: all of it in phase with valve A's flow, none in quadrature
+    assert fd.inphase_l_min == pytest.approx(expected_rms, rel=2e-3)
+    assert abs(fd.quadrature_l_min) < 0.02 * fd.inphase_l_min
 
 
 def test_identical_spools_give_no_difference_and_swapping_flips_it(machine, weld_factory):
@@ -110,3 +114,14 @@ def test_a_weld_without_spool_positions_is_an_error_naming_them(machine, weld_fa
     channels = {k: v for k, v in weld.channels.items() if k != "valve_b_spool_m"}
     with pytest.raises(RecordingError, match="valve_b_spool_m"):
         flow_difference(dataclasses.replace(weld, channels=channels), machine)
+
+
+def test_components_split_a_signal_into_in_phase_and_quadrature():
+    t = np.arange(0, 2.0, 1 / 2048)
+    r = np.sin(2 * np.pi * 50 * t)
+    # the Hilbert transform of sin is -cos, so d = 0.3 r + 0.2 H(r)
+    d = 0.3 * r - 0.2 * np.cos(2 * np.pi * 50 * t)
+    inphase, quadrature = components(d, r)
+    rms = np.sqrt(0.5)
+    assert inphase == pytest.approx(0.3 * rms, rel=1e-3)
+    assert quadrature == pytest.approx(0.2 * rms, rel=1e-3)

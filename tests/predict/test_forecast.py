@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from lfwbatch.predict.forecast import ForecastSettings, crossing, fit_growth, forecast
-from lfwbatch.predict.trend import TrendSettings, baseline, cusum, trailing_median
+from lfwbatch.predict.trend import TrendSettings, baseline, cusum, departure, trailing_median
 
 
 def test_trailing_median_uses_only_the_past_and_skips_nan():
@@ -97,3 +97,14 @@ def test_the_forecast_is_deterministic_for_a_seed():
     a = forecast(t, y, 3.0, settings=ForecastSettings(bootstrap=50, seed=1))
     b = forecast(t, y, 3.0, settings=ForecastSettings(bootstrap=50, seed=1))
     assert (a.weld, a.low, a.high) == (b.weld, b.low, b.high)
+
+
+def test_departure_grows_with_wear_where_the_rms_would_first_fall():
+    # a built-in mismatch of -0.5 (in phase) that wear pushes the other way: the RMS
+    # |-0.5 + wear| falls to 0 before it grows; the change from the baseline grows at once
+    wear = np.concatenate([np.zeros(48), np.linspace(0.0, 1.5, 100)])
+    c1, c2 = -0.5 + wear, np.zeros_like(wear)
+    change = departure(c1, c2, TrendSettings(baseline_welds=48))
+    np.testing.assert_allclose(change, wear, atol=1e-12)
+    rms = np.abs(c1)
+    assert rms[48 + 30] < rms[0]  # the RMS dips

@@ -22,7 +22,8 @@ def rows(values, per_day=24, machine_id="M1"):
         at = START + timedelta(days=i // per_day, minutes=20 * (i % per_day))
         out.append({"machine_id": machine_id, "weld_id": f"W{i:04d}",
                     "started_at": at.isoformat(), "status": "ok",
-                    "flow_diff_rms_l_min": float(v), "blisk_serial": f"B{i // 24}"})  # fmt: skip
+                    "flow_diff_inphase_l_min": float(v), "flow_diff_quadrature_l_min": 0.0,
+                    "blisk_serial": f"B{i // 24}"})  # fmt: skip
     return out
 
 
@@ -86,9 +87,11 @@ def test_a_service_restarts_the_baseline():
     after = predict_machine("M1", r, [Service("M1", service_at, "valves replaced")], settings)
     assert after.segment_start == 150
     assert [w["segment"] for w in after.welds].count(1) == 100
-    assert after.baseline.level == pytest.approx(0.9, abs=0.02)
+    # the new valves' offset (0.9) is the new baseline: no change after the service
+    assert after.baseline.level < 0.03  # the noise floor of the change (0.02 scatter)
     assert abs(after.latest) < 0.05 and after.status == "ok"
-    assert without.baseline.level == pytest.approx(1.3, abs=0.02)  # the old valves' offset
+    # measured against the old valves' baseline (1.3) the new offset is a change of 0.4
+    assert without.latest == pytest.approx(0.4, abs=0.05)
     other = predict_machine("M1", r, [Service("M2", service_at, "")], settings)
     assert other.segment_start == 0  # another machine's service changes nothing
 
@@ -101,7 +104,7 @@ def test_short_history_says_what_it_needs():
 
 def test_unusable_welds_keep_their_index_but_not_the_trend():
     r = rows(growth(100))
-    r[10] = dict(r[10], status="no_spool_positions", flow_diff_rms_l_min=None)
+    r[10] = dict(r[10], status="no_spool_positions", flow_diff_inphase_l_min=None)
     p = predict_machine("M1", r)
     assert p.welds[10]["weld_index"] == 10 and p.welds[10]["status"] == "no_spool_positions"
 

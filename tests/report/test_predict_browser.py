@@ -31,8 +31,9 @@ def _rows(machine_id: str, rate: float, n: int = 160) -> list[dict]:
         out.append({"machine_id": machine_id, "weld_id": f"{machine_id}-{i}",
                     "started_at": (start + timedelta(minutes=40 * i)).isoformat(),
                     "status": "ok", "flow_diff_rms_l_min": v, "flow_diff_mean_l_min": 0.1,
+                    "flow_diff_inphase_l_min": v, "flow_diff_quadrature_l_min": 0.0,
                     "blisk_serial": f"{machine_id}-B{i // 24}", "source": f"{machine_id}/{i}"})  # fmt: skip
-    out[5] = dict(out[5], status="no_spool_positions", flow_diff_rms_l_min=None,
+    out[5] = dict(out[5], status="no_spool_positions", flow_diff_inphase_l_min=None,
                   reason="required channel valve_b_spool_m is missing <b>x</b>")  # fmt: skip
     return out
 
