@@ -22,8 +22,8 @@ def command(
         float | None,
         typer.Option(
             "--limit",
-            help="The site's limit \\[l/min] of trend_l_min (RMS flow difference above the "
-            "machine's baseline); default: the sheet's \\[prediction], else learnt.",
+            help="The site's limit \\[l/min] of trend_l_min (change of the flow difference "
+            "from the machine's healthy baseline); default: the sheet's \\[prediction], else learnt.",
         ),
     ] = None,
     service_log: Annotated[

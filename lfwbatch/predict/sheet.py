@@ -5,8 +5,8 @@
     [prediction]
     flow_difference_limit = { value = 1.6, unit = "l/min", source = "site: instability of 2024-05" }
 
-``value`` is in l/min of ``trend_l_min`` (the RMS 4th-stage flow difference above the
-machine's healthy baseline). The section is optional; any other key in it is an error.
+``value`` is in l/min of ``trend_l_min`` (the change of the 4th-stage flow difference
+from the machine's healthy baseline). The section is optional; any other key in it is an error.
 """
 
 from __future__ import annotations

@@ -1,8 +1,8 @@
 """The prediction report (``predict.html``): per machine, the thesis's figure 48 and the forecast.
 
 For each machine: the notification in words, the facts (limit and where it came from,
-baseline, model, steps, services), a figure of the flow difference per weld (RMS above the
-baseline, its robust trend, the fitted growth model, the limit and the forecast band: the
+baseline, model, steps, services), a figure of the flow difference per weld (its change from the
+baseline, the robust trend, the fitted growth model, the limit and the forecast band: the
 80 % bootstrap interval of the crossing) and one of the per-blisk means (figure 48, with the
 limit); then every weld that could not be used, with its reason.
 """
