@@ -108,7 +108,7 @@ class LimitSpec:
         if self.value is not None and not (math.isfinite(self.value) and self.value > 0):
             raise LfwError(
                 f"the flow-difference limit from {self.source} must be a positive number of "
-                f"l/min (of trend_l_min, above the machine's baseline), got {self.value!r}"
+                f"l/min (of trend_l_min, the change from the machine's baseline), got {self.value!r}"
             )
 
 
@@ -178,8 +178,8 @@ def _message(status: str, p: dict[str, Any]) -> str:
     """The notification of an ``out_of_limit`` or a ``warning`` machine."""
     if status == "out_of_limit":
         return (
-            f"Out of limit: valve A/B flow difference {p['latest']:.3g} l/min above its baseline "
-            f"is over its limit of {p['limit']:.3g} l/min: a high probability of a valve "
+            f"Out of limit: valve A/B flow difference has moved {p['latest']:.3g} l/min from its "
+            f"healthy baseline, over its limit of {p['limit']:.3g} l/min: a high probability of a valve "
             "instability; notify the mechanical engineer to confirm the fault and work with "
             "maintenance to mitigate it (plan a valve service)"
         )
@@ -286,11 +286,11 @@ def predict_machine(
                                 "date": date_of(weld)})  # fmt: skip
     elif weld is None:
         msg = (
-            f"flow difference {latest:.3g} l/min above its baseline (limit {limit:.3g} l/min); "
+            f"flow difference moved {latest:.3g} l/min from its baseline (limit {limit:.3g} l/min); "
             "its trend does not reach the limit"
         )
     else:
-        head = f"flow difference {latest:.3g} l/min above its baseline (limit {limit:.3g} l/min); "
+        head = f"flow difference moved {latest:.3g} l/min from its baseline (limit {limit:.3g} l/min); "
         if confident:
             tail = (f"the forecast reaches the limit in about {weld - last} welds, beyond the "
                     f"horizon of {horizon.describe()}")  # fmt: skip
