@@ -25,7 +25,8 @@ and is used only to score.
    each trend (target >= 0.9).
 2. **Wear-free archives**: machines x months of nominal welds with the default learnt limit;
    a machine-month is a false warning when any forecast made after a blisk in that month
-   says ``warning`` or ``out_of_limit`` (target <= 1 % of machine-months).
+   says ``warning`` or ``out_of_limit`` (target <= 1 % of machine-months). Only months with
+   at least one forecast count (the first ~60 welds only build the baseline).
 """
 
 from __future__ import annotations
@@ -46,7 +47,12 @@ from scipy.stats import spearmanr
 
 from lfwbatch.machine import load_machine
 from lfwbatch.predict.flows import flow_difference
-from lfwbatch.predict.machine import LimitSpec, PredictSettings, predict_machine
+from lfwbatch.predict.machine import (
+    MIN_FORECAST_WELDS,
+    LimitSpec,
+    PredictSettings,
+    predict_machine,
+)
 from lfwbatch.synth.cases import BLADES_PER_BLISK, case_specs
 from lfwbatch.synth.generate import WeldSpec, generate_weld
 from lfwbatch.synth.instability import wear_trend_truth
@@ -150,7 +156,10 @@ def free_case(
     start = datetime.fromisoformat(rows[0]["started_at"])
     flagged: dict[int, bool] = {}
     settings = PredictSettings()
+    needed = settings.trend.baseline_welds + MIN_FORECAST_WELDS
     for k in range(BLADES_PER_BLISK, n + 1, BLADES_PER_BLISK):
+        if k < needed:
+            continue  # no forecast yet: such months would only pad the denominator
         month = int((datetime.fromisoformat(rows[k - 1]["started_at"]) - start).days // 30.44)
         p = predict_machine(machine_id, rows[:k], settings=settings)
         flagged[month] = flagged.get(month, False) or p.status != "ok"
