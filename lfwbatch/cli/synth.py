@@ -61,6 +61,10 @@ def command(
         str,
         typer.Option("--format", help="parquet, or csv with JSON sidecars.", metavar="FORMAT"),
     ] = "parquet",
+    blisks_per_day: Annotated[
+        float | None,
+        typer.Option("--blisks-per-day", help="Spread the welds over working days at this rate."),
+    ] = None,
     machine: common.MachineOpt = None,
     jobs: common.JobsOpt = 1,
     list_cases: Annotated[bool, typer.Option("--list", help="List the cases and exit.")] = False,
@@ -90,7 +94,7 @@ def command(
     with weld_progress(n, f"synth {case}") as advance:
         report = synthesize(
             out_dir, case, sheet, n=n, seed=seed, component=component, machine_id=machine_id,
-            magnitude=magnitude, onset_s=onset, fmt=fmt, jobs=jobs,
+            magnitude=magnitude, onset_s=onset, fmt=fmt, jobs=jobs, blisks_per_day=blisks_per_day,
             progress=lambda w: advance({"weld_id": w.weld_id}),
         )  # fmt: skip
     common.out.print(

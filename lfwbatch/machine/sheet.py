@@ -646,7 +646,12 @@ def parse_sheet(raw: dict[str, Any], source: str = "<sheet>", text: str = "") ->
     """Validate a parsed sheet and build the :class:`Machine`; all problems in one error.
     ``text`` is the sheet's text where it was read from one (kept for edited copies)."""
     problems: list[str] = []
-    allowed = set(SECTIONS) | {"meta", "components", "terms"}
+    allowed = set(SECTIONS) | {
+        "meta",
+        "components",
+        "terms",
+        "prediction",
+    }  # prediction: lfwbatch.predict.sheet
     for name in raw:
         if name not in allowed:
             problems.append(f"[{name}]: unknown section; valid: {', '.join(sorted(allowed))}")
