@@ -360,14 +360,25 @@ class Machine:
             ) from None
 
     def with_values(self, values: dict[str, float], note: str = "") -> Machine:
-        """A copy with SI values replaced, keyed ``section.key`` (for calibration studies).
+        """A copy with SI values replaced, keyed ``section.key`` (for calibration studies),
+        or ``components.NAME.key`` for a number of a component's recipe (SI, as stored).
 
         A replaced entry keeps its unit text; its ``value_si`` (or ``value`` where the unit is
-        SI) takes the new number and ``source`` records ``note``.
+        SI) takes the new number and ``source`` records ``note`` (a component's ``source``
+        is left as it is: it describes the recipe).
         """
         raw = copy.deepcopy(self.raw)
         for dotted, si in values.items():
             section, _, key = dotted.partition(".")
+            if section == "components":
+                name, _, field = key.rpartition(".")
+                table = raw.get("components", {}).get(name)
+                if not isinstance(table, dict) or isinstance(table.get(field, ""), str):
+                    raise MachineSheetError(
+                        f"cannot set {dotted!r}: no such number in the sheet's components"
+                    )
+                table[field] = float(si)
+                continue
             entry = raw.get(section, {}).get(key)
             if not isinstance(entry, dict):
                 raise MachineSheetError(f"cannot set {dotted!r}: no such entry in the sheet")
@@ -384,7 +395,8 @@ def _numeric_content(raw: dict[str, Any]) -> dict[str, Any]:
             continue
         if name == "components":
             out[name] = {
-                c: {k: v for k, v in rec.items() if k != "source"} for c, rec in section.items()
+                c: {k: v for k, v in rec.items() if k not in ("source", "ci95")}
+                for c, rec in section.items()
             }
             continue
         out[name] = {k: _si_value(e) for k, e in section.items() if isinstance(e, dict)}
@@ -410,6 +422,8 @@ def _entry_value(section: str, key: str, entry: Any, problems: list[str]) -> flo
     if isinstance(raw_value, bool) or not isinstance(raw_value, int | float):
         problems.append(f"{where}: value must be a number, got {raw_value!r}")
         return math.nan
+    if "ci95" in entry:
+        _check_interval(f"{where}.ci95", entry["ci95"], problems)
     value = float(raw_value)
     if not math.isfinite(value):
         problems.append(f"{where}: value must be finite, got {value}")
@@ -438,15 +452,37 @@ def _parse_section(section: str, cls: type, table: Any, problems: list[str]) -> 
     return cls(**values)
 
 
+def _check_interval(where: str, value: Any, problems: list[str]) -> None:
+    """A calibrated value's ``ci95 = [low, high]`` (entry's own unit): two finite numbers."""
+    ok = (
+        isinstance(value, list)
+        and len(value) == 2
+        and all(isinstance(v, int | float) and not isinstance(v, bool) for v in value)
+        and all(math.isfinite(float(v)) for v in value)
+        and float(value[0]) <= float(value[1])
+    )
+    if not ok:
+        problems.append(f"{where}: expected [low, high], two finite numbers, low <= high")
+
+
 def _parse_component(name: str, table: Any, problems: list[str]) -> Component | None:
     where = f"components.{name}"
     if not isinstance(table, dict):
         problems.append(f"[{where}]: expected a table")
         return None
     names = [f.name for f in dataclasses.fields(Component) if f.name != "name"]
+    intervals = table.get("ci95", {})
+    if not isinstance(intervals, dict):
+        problems.append(f"{where}.ci95: expected a table {{key = [low, high]}}")
+        intervals = {}
+    for key, value in intervals.items():
+        if key not in names or key in ("weld_kind", "source"):
+            problems.append(f"{where}.ci95.{key}: not a number of the recipe")
+        else:
+            _check_interval(f"{where}.ci95.{key}", value, problems)
     for key in table:
-        if key not in names:
-            problems.append(f"{where}.{key}: unknown key; valid keys: {', '.join(names)}")
+        if key not in names and key != "ci95":
+            problems.append(f"{where}.{key}: unknown key; valid keys: {', '.join(names)}, ci95")
     values: dict[str, Any] = {"name": name}
     for key in names:
         if key not in table:

@@ -23,6 +23,7 @@ from lfwbatch.machine import Machine, load_machine
 from lfwbatch.synth.cases import DEFAULT_MACHINE_ID, case_specs
 from lfwbatch.synth.generate import WeldSpec, generate_weld
 from lfwbatch.synth.instability import wear_trend_truth
+from lfwbatch.synth.moved import truth_table
 
 WELDS = "welds"
 TRUTH = "truth"
@@ -134,5 +135,7 @@ def synthesize(
     }
     if case == "wear-trend":
         summary["instability"] = wear_trend_truth(specs, machine)
+    if specs[0].moved:
+        summary["moved_parameters"] = truth_table(machine, dict(specs[0].moved))
     case_truth = write_json(summary, out / TRUTH / CASE_FILE)
     return ArchiveReport(out, case, tuple(written), case_truth)

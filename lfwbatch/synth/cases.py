@@ -18,6 +18,8 @@ from lfwbatch.machine import Machine
 from lfwbatch.synth.effects import EFFECTS
 from lfwbatch.synth.faults import FAULTS
 from lfwbatch.synth.generate import WeldSpec
+from lfwbatch.synth.moved import CASE as MOVED_CASE
+from lfwbatch.synth.moved import moved_values
 
 DEFAULT_MACHINE_ID = "LF60-1"
 BLADES_PER_BLISK = 24
@@ -43,6 +45,9 @@ CASES: dict[str, str] = {
     "mismatch grows until the load-control hold goes unstable",
     **{f"effect-{e.name}": e.summary for e in EFFECTS.values()},
     "mixed": "random plant effects and faults across components",
+    MOVED_CASE: "fault-free welds on a plant whose assumed parameters (masses, pre-charges, "
+    "flow gain, pilot, bulk modulus, leakage, friction) are moved 10-30 % from the sheet; "
+    "true values in truth/case.json",
 }
 
 
@@ -109,7 +114,7 @@ def _content(
     case: str, i: int, n: int, magnitude: float, onset_s: float | None, rng: np.random.Generator
 ) -> tuple[tuple, tuple, float | None]:
     """(effects, faults, wear) of weld ``i`` of ``n`` in ``case``."""
-    if case == "nominal":
+    if case in ("nominal", MOVED_CASE):
         return (), (), None
     if case.startswith("effect-"):
         return ((case.removeprefix("effect-"), magnitude),), (), None
@@ -172,6 +177,7 @@ def case_specs(
             blade[i] = 0 if new or not production[i - 1] else blade[i - 1] + 1
             serial[i] = f"B{int(rng.integers(0, 10**6)):06d}" if new else serial[i - 1]
     moments = _schedule(n, starts, rng)
+    moved = tuple(sorted(moved_values(machine, seed).items())) if case == MOVED_CASE else ()
     used: set[str] = set()
     specs = []
     for i in range(n):
@@ -197,6 +203,7 @@ def case_specs(
                 wear=wear,
                 start_temperature_c=_start_temperature(moments[i], machine, rng),
                 duration_scale=duration_scale,
+                moved=moved,
             )
         )
     return specs

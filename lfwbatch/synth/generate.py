@@ -26,6 +26,7 @@ from lfwbatch.sim.run import run_inputs, setpoint_inputs
 from lfwbatch.synth import effects as E
 from lfwbatch.synth import variation as V
 from lfwbatch.synth.faults import plan_faults
+from lfwbatch.synth.moved import plant_spread
 from lfwbatch.synth.plant import PLANT, supply_drop_target
 from lfwbatch.synth.sensors import record
 from lfwbatch.synth.wear import wear_values
@@ -39,6 +40,7 @@ class WeldSpec:
 
     ``effects``: (effect name, magnitude) pairs; ``faults``: (fault name, magnitude, onset
     [s] or None); ``wear``: valve wear state of the wear trend (None: new valves);
+    ``moved``: (sheet key, true SI value) pairs of a moved plant (:mod:`lfwbatch.synth.moved`);
     ``entropy``: the weld's seed; ``duration_scale`` shortens the phases but the ramps.
     ``case``, ``index`` and ``start_temperature_c`` go to the truth and the thermal channels.
     """
@@ -57,6 +59,7 @@ class WeldSpec:
     wear: float | None = None
     start_temperature_c: float = 45.0
     duration_scale: float = 1.0
+    moved: tuple[tuple[str, float], ...] = ()
 
     def streams(self) -> tuple[np.random.Generator, np.random.Generator, np.random.Generator]:
         """Independent generators for (weld variation, faults, sensor noise)."""
@@ -92,8 +95,11 @@ def plant_vector(spec: WeldSpec, spread: V.MachineSpread) -> dict[str, float]:
 def simulate(spec: WeldSpec, machine: Machine, substeps: int | None = None) -> Simulated:
     """Run the plant for ``spec`` and return its clean outputs at the record rate."""
     var_rng, fault_rng, _ = spec.streams()
-    component = machine.component(spec.component)
     spread = V.machine_spread(machine, spec.machine_id)
+    if spec.moved:
+        machine = machine.with_values(dict(spec.moved))
+        spread = plant_spread(spread)
+    component = machine.component(spec.component)
     plan = V.plan_weld(machine, component, var_rng, spec.duration_scale)
     sp = plan.set_points
     rate = machine.sensors.record_rate
@@ -233,6 +239,7 @@ def truth(sim: Simulated) -> dict[str, Any]:
         "effects": effects,
         "faults": sim.fault_truth,
         "wear": wear,
+        "moved_parameters": dict(spec.moved),
         "observed": observed(sim),
     }
 
