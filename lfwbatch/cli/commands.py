@@ -14,6 +14,7 @@ COMMANDS: tuple[tuple[str, str, str], ...] = (
     ("validate", "command", "validate"),
     ("limits", "group", "limits"),
     ("diagnose", "command", "diagnose"),
+    ("calibrate", "command", "calibrate"),
     ("demo", "command", "demo"),
     ("synth", "command", "synth"),
 )

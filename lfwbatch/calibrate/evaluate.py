@@ -1,0 +1,108 @@
+"""The model at given parameter values for one weld, and the residual task run in workers.
+
+:func:`model_at` is the one place where calibration turns parameter values into a model
+run; everything else goes through it, so moving to ``Model.with_params`` (no sheet
+re-parse) is a change of this function alone. Workers keep each weld read, its phases
+and its residual plan between tasks (:func:`prepared`), so a Jacobian sends only the
+parameter vector to a worker and gets one residual vector back.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass
+
+import numpy as np
+
+from lfwbatch.calibrate.residual import ResidualPlan, plan_residuals, residual_vector
+from lfwbatch.errors import LfwError
+from lfwbatch.io.phases import WeldPhases, detect_phases
+from lfwbatch.io.weld import Weld
+from lfwbatch.machine import Machine
+from lfwbatch.pipelines.simulate import SimulateOptions, forging_start, machine_for, read_for
+from lfwbatch.sim.run import SimResult, simulate_weld
+
+
+def model_at(
+    weld: Weld,
+    machine: Machine,
+    values: Mapping[str, float],
+    options: SimulateOptions,
+    forging_start_s: float | None,
+) -> SimResult:
+    """The trace-driven model of ``weld`` with the sheet's ``values`` replaced (SI, keyed
+    ``section.key`` / ``components.NAME.key``)."""
+    return simulate_weld(
+        weld,
+        machine.with_values(dict(values)),
+        forging_start_s=forging_start_s,
+        measured_supply=options.measured_supply,
+        substeps=options.substeps,
+    )
+
+
+@dataclass(frozen=True, eq=False)
+class Prepared:
+    """A weld read once per process with what every evaluation of it needs."""
+
+    weld: Weld
+    phases: WeldPhases
+    plan: ResidualPlan
+    forging_start_s: float | None
+
+
+_PREPARED: dict[tuple[str, str], Prepared] = {}
+
+
+def prepared(path: str, options: SimulateOptions) -> Prepared:
+    """The weld at ``path`` read with ``options`` (cached in this process)."""
+    key = (path, repr(options))
+    if key not in _PREPARED:
+        weld = read_for(path, options)
+        phases = detect_phases(weld)
+        plan = plan_residuals(weld, phases, machine_for(options.machine_path))
+        _PREPARED[key] = Prepared(weld, phases, plan, forging_start(weld))
+    return _PREPARED[key]
+
+
+@dataclass(frozen=True)
+class Problem:
+    """What a worker needs to evaluate residuals: read/run options and the parameters'
+    names and scales (x · scale = SI value)."""
+
+    options: SimulateOptions
+    names: tuple[str, ...]
+    scales: tuple[float, ...]
+
+    def values(self, x: np.ndarray) -> dict[str, float]:
+        return {n: float(v) * s for n, v, s in zip(self.names, x, self.scales, strict=True)}
+
+
+@dataclass(frozen=True)
+class Evaluation:
+    """One task's answer: the residual vector of weld ``path`` at ``x`` (None on failure)."""
+
+    key: tuple[int, int]
+    path: str
+    residual: np.ndarray | None
+    reason: str = ""
+
+
+def residual_task(
+    item: tuple[tuple[int, int], str, tuple[float, ...]], problem: Problem
+) -> Evaluation:
+    """Evaluate one (key, weld path, x) in a worker; a failed run or bad weld is reported."""
+    key, path, x = item
+    try:
+        prep = prepared(path, problem.options)
+        machine = machine_for(problem.options.machine_path)
+        values = problem.values(np.asarray(x))
+        result = model_at(prep.weld, machine, values, problem.options, prep.forging_start_s)
+    except LfwError as exc:
+        return Evaluation(key, path, None, str(exc))
+    if not result.ok:
+        return Evaluation(key, path, None, f"simulation failed: {result.reason}")
+    r = residual_vector(prep.plan, result.channels)
+    if not np.all(np.isfinite(r)):
+        return Evaluation(key, path, None, "simulation gave non-finite outputs")
+    return Evaluation(key, path, r)

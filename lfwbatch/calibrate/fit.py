@@ -1,0 +1,174 @@
+"""The least-squares driver: bounded ``scipy.optimize.least_squares`` over several welds.
+
+The welds are evaluated in parallel (joblib, or dask through the same backend switch as
+``simulate``: :func:`lfwbatch.pipelines.simulate.run_tasks`); each task is one weld at one
+parameter vector, so a Jacobian of n parameters over W welds is n·W independent runs.
+
+Jacobian: forward differences at a relative step of :data:`FD_STEP` in the scaled
+parameters (0.1 % of the prior). The core is a fixed-step deterministic integrator (one
+ETDRK4 step per controller sample, no error control, no adaptive step), so its outputs
+are smooth functions of the parameters: a difference quotient carries no step-selection
+noise and rounding noise is ~1e-16 relative. What limits the step from below are the
+model's switches: the weld-friction amplitude tracker (a hysteresis of 0.05 mm) and the
+saturations, whose timing moves with the parameters; a step much below 1e-4 starts to
+see single-sample flips. 1e-3 is well above that and its truncation error (first order,
+~1e-3 of the curvature term) is far below what Gauss-Newton steps need
+(``benchmarks/calibrate.py`` prints the derivative at steps 1e-2 … 1e-6 and against a
+central difference). A step that would leave the bounds is taken backwards.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.optimize import least_squares
+
+from lfwbatch.calibrate.evaluate import Evaluation, Problem, residual_task
+from lfwbatch.errors import LfwError
+from lfwbatch.pipelines.simulate import run_tasks
+
+FD_STEP = 1e-3
+#: Residual evaluations (not counting Jacobians) the optimiser may use.
+MAX_NFEV = 30
+#: Relative change of x and of the cost at which the fit stops.
+XTOL = 1e-4
+FTOL = 1e-6
+#: A trial vector whose simulation fails is given this multiple of the first cost.
+FAILED_COST_FACTOR = 100.0
+
+
+class CalibrationError(LfwError):
+    """Calibration cannot go on (a weld fails at the prior, a Jacobian column cannot be made)."""
+
+
+class Evaluator:
+    """Residual vectors of ``paths`` at parameter vectors, in parallel; counts the runs."""
+
+    def __init__(
+        self,
+        paths: Sequence[str],
+        problem: Problem,
+        jobs: int = 1,
+        backend: str = "loky",
+        scheduler: str | None = None,
+        on_runs: Callable[[int], None] | None = None,
+    ) -> None:
+        self.paths = list(paths)
+        self.problem = problem
+        self.jobs, self.backend, self.scheduler = jobs, backend, scheduler
+        self.on_runs = on_runs
+        self.runs = 0
+
+    def evaluate(self, xs: Sequence[np.ndarray]) -> list[list[Evaluation]]:
+        """``out[i][w]``: weld ``w`` at ``xs[i]``."""
+        items = [
+            ((i, w), path, tuple(float(v) for v in x))
+            for i, x in enumerate(xs)
+            for w, path in enumerate(self.paths)
+        ]
+        out: list[list[Evaluation | None]] = [[None] * len(self.paths) for _ in xs]
+        for ev in run_tasks(
+            items, residual_task, (self.problem,), self.jobs, self.backend, self.scheduler
+        ):
+            out[ev.key[0]][ev.key[1]] = ev
+            self.runs += 1
+            if self.on_runs is not None:
+                self.on_runs(self.runs)
+        return out  # type: ignore[return-value]
+
+
+def stacked(evals: list[Evaluation]) -> np.ndarray | None:
+    """The welds' vectors one after the other, or None if any run failed."""
+    if any(e.residual is None for e in evals):
+        return None
+    return np.concatenate([e.residual for e in evals])  # type: ignore[misc]
+
+
+@dataclass(frozen=True, eq=False)
+class FitResult:
+    """The optimiser's answer: ``x`` (scaled), residual and Jacobian there (rows weld after
+    weld: ``blocks`` are each weld's rows), cost = ½‖r‖², and what it took."""
+
+    x: np.ndarray
+    residual: np.ndarray
+    jac: np.ndarray
+    blocks: tuple[slice, ...]
+    cost: float
+    nfev: int
+    message: str
+    runs: int
+    wall_s: float
+
+
+def blocks_of(evals: list[Evaluation]) -> tuple[slice, ...]:
+    out, start = [], 0
+    for e in evals:
+        n = len(e.residual)  # type: ignore[arg-type]
+        out.append(slice(start, start + n))
+        start += n
+    return tuple(out)
+
+
+def jacobian(
+    evaluator: Evaluator, x: np.ndarray, r0: np.ndarray, lower: np.ndarray, upper: np.ndarray
+) -> np.ndarray:
+    """Forward-difference Jacobian of the stacked residual at ``x`` (see module docstring)."""
+    steps = FD_STEP * np.maximum(1.0, np.abs(x))
+    steps = np.where(x + steps > upper, -steps, steps)
+    trials = []
+    for i, h in enumerate(steps):
+        xi = x.copy()
+        xi[i] += h
+        trials.append(xi)
+    columns = evaluator.evaluate(trials)
+    jac = np.empty((len(r0), len(x)))
+    for i, evals in enumerate(columns):
+        r = stacked(evals)
+        if r is None:
+            bad = next(e for e in evals if e.residual is None)
+            raise CalibrationError(
+                f"cannot differentiate with respect to {evaluator.problem.names[i]}: weld "
+                f"{bad.path} fails 0.1 % away from x = {x[i]:.4g}: {bad.reason}; "
+                "narrow its bounds or leave it out of --params"
+            )
+        jac[:, i] = (r - r0) / steps[i]
+    return jac
+
+
+def least_squares_fit(
+    evaluator: Evaluator, x0: np.ndarray, lower: np.ndarray, upper: np.ndarray
+) -> FitResult:
+    """Minimise ½‖r(x)‖² within the bounds, starting at ``x0`` (where every weld must run)."""
+    t0 = time.perf_counter()
+    first = evaluator.evaluate([x0])[0]
+    r_first = stacked(first)
+    if r_first is None:
+        bad = next(e for e in first if e.residual is None)
+        raise CalibrationError(f"weld {bad.path} cannot be simulated at the start: {bad.reason}")
+    blocks = blocks_of(first)
+    failed_level = np.sqrt(FAILED_COST_FACTOR * float(r_first @ r_first) / len(r_first))
+    cache: dict[bytes, np.ndarray] = {x0.tobytes(): r_first}
+
+    def fun(x: np.ndarray) -> np.ndarray:
+        key = x.tobytes()
+        if key not in cache:
+            r = stacked(evaluator.evaluate([x])[0])
+            cache.clear()
+            cache[key] = np.full(len(r_first), failed_level) if r is None else r
+        return cache[key]
+
+    def jac(x: np.ndarray) -> np.ndarray:
+        return jacobian(evaluator, x, fun(x), lower, upper)
+
+    res = least_squares(
+        fun, x0, jac=jac, bounds=(lower, upper), method="trf", x_scale=1.0,
+        xtol=XTOL, ftol=FTOL, gtol=1e-10, max_nfev=MAX_NFEV,
+    )  # fmt: skip
+    r = fun(res.x)  # trf evaluates the Jacobian at every accepted x: res.jac is at res.x
+    return FitResult(
+        np.asarray(res.x), r, np.asarray(res.jac), blocks, float(0.5 * r @ r), int(res.nfev),
+        str(res.message), evaluator.runs, time.perf_counter() - t0,
+    )  # fmt: skip

@@ -1,0 +1,230 @@
+"""What the welds can tell: standard errors, intervals, correlations and the rank check.
+
+From the Jacobian J of the normalised residual at the solution (scaled parameters):
+
+- covariance ``s² · k · (JᵀJ)⁻¹`` with ``s² = ‖r‖² / (m − n)``; the residual samples are
+  not independent (model error is smooth in time), so ``k`` inflates by the effective
+  sample size of an AR(1) fit to each weld's residual, ``k = (1 + ρ) / (1 − ρ)``
+  (lag-1 autocorrelation ρ, clipped to [0, 0.99]); standard errors, 95 % intervals
+  (± 1.96 se) and the correlation matrix follow;
+- the singular values of J with unit columns give the rank and condition number.
+
+A parameter is *not identifiable from these welds*, and left at its prior, when
+(checked in this order, one parameter at a time, re-assessing the rest after each):
+
+1. its sensitivity is below noise: a 10 % change of it moves the model by less than the
+   sheet's sensor noise lets these welds resolve, ``‖J_i‖ · 0.1 · |x_i| < 1.96 · N / √m``
+   (N the norm that the sensor noise alone gives the residual vector, m its length: the
+   95 % half-interval the parameter would have from white sensor noise alone is wider than
+   10 %). Cheap, and needs no fit: it prunes at the prior what no fit could use;
+2. it is nearly collinear with another (|r| > :data:`CORRELATION_LIMIT`): of the pair,
+   the one with the larger relative standard error goes, named with its partner;
+3. the column-normalised J has a near-null singular vector (condition number above
+   :data:`CONDITION_LIMIT`): the parameter with the largest share of that vector goes,
+   named with the one with the next largest share (they trade off along it);
+4. its 95 % interval is wider than its bounds.
+
+When a parameter is identifiable from the welds together but from no single weld (rules
+2-3 applied to one weld's rows), its note says so: different components separate it.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+CORRELATION_LIMIT = 0.95
+CONDITION_LIMIT = 1e3
+#: Relative move of a parameter whose effect is compared with the sensor noise.
+SENSITIVITY_MOVE = 0.1
+Z95 = 1.959963984540054
+JOINT_NOTE = (
+    "identifiable only from the welds together: no single weld separates it from the "
+    "others, welds of different components do"
+)
+
+
+@dataclass(frozen=True, eq=False)
+class Assessment:
+    """Identifiability of ``names`` (scaled units): ``se`` of each (NaN where not
+    identifiable), ``correlation`` over the parameters that passed the noise check (the
+    matrix the decisions read), ``kept`` the identifiable ones, ``reasons`` per name ("" when
+    identifiable and nothing to add), ``condition`` and ``rank`` of the kept columns."""
+
+    names: tuple[str, ...]
+    identifiable: tuple[bool, ...]
+    reasons: tuple[str, ...]
+    se: np.ndarray
+    correlation: np.ndarray
+    correlation_names: tuple[str, ...]
+    condition: float
+    rank: int
+    inflation: float
+
+
+def inflation(residual: np.ndarray, blocks: Sequence[slice]) -> float:
+    """Length-weighted ``(1 + ρ) / (1 − ρ)`` of the blocks' lag-1 autocorrelation ρ."""
+    total, weight = 0.0, 0
+    for b in blocks:
+        r = residual[b]
+        if r.size < 3 or not np.any(r):
+            continue
+        rho = float(np.clip(np.dot(r[1:], r[:-1]) / np.dot(r, r), 0.0, 0.99))
+        total += r.size * (1.0 + rho) / (1.0 - rho)
+        weight += r.size
+    return total / weight if weight else 1.0
+
+
+def covariance(jac: np.ndarray, residual: np.ndarray, k: float) -> np.ndarray:
+    """``s² k (JᵀJ)⁻¹`` through the SVD (infinite variance along a zero singular value)."""
+    m, n = jac.shape
+    s2 = float(residual @ residual) / max(m - n, 1)
+    _, sv, vt = np.linalg.svd(jac, full_matrices=False)
+    with np.errstate(divide="ignore"):
+        inv = np.where(sv > 0, 1.0 / sv**2, np.inf)
+    return s2 * k * (vt.T * inv) @ vt
+
+
+def _correlation(cov: np.ndarray) -> np.ndarray:
+    se = np.sqrt(np.diag(cov))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        corr = cov / np.outer(se, se)
+    return np.clip(np.nan_to_num(corr, nan=0.0), -1.0, 1.0)
+
+
+def _normalised_svd(jac: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    norms = np.linalg.norm(jac, axis=0)
+    _, sv, vt = np.linalg.svd(jac / np.where(norms > 0, norms, 1.0), full_matrices=False)
+    return sv, vt
+
+
+def _collinear(
+    jac: np.ndarray, active: list[int], names: Sequence[str], x: np.ndarray, cov: np.ndarray
+) -> tuple[int, int, str] | None:
+    """Rule 2 or 3 on the ``active`` columns: (index to drop, its partner, reason), or None."""
+    if len(active) < 2:
+        return None
+    corr = _correlation(cov)
+    np.fill_diagonal(corr, 0.0)
+    i, j = np.unravel_index(int(np.argmax(np.abs(corr))), corr.shape)
+    if abs(corr[i, j]) > CORRELATION_LIMIT:
+        rel = np.sqrt(np.diag(cov)) / np.maximum(np.abs(x[active]), 1e-300)
+        drop, keep = (i, j) if rel[i] >= rel[j] else (j, i)
+        return (
+            active[drop],
+            active[keep],
+            (
+                f"nearly collinear with {names[active[keep]]} (r = {corr[i, j]:+.3f}): these welds "
+                "cannot tell the two apart; it trades off with it"
+            ),
+        )
+    sv, vt = _normalised_svd(jac[:, active])
+    cond = float(sv[0] / sv[-1]) if sv[-1] > 0 else np.inf
+    if cond > CONDITION_LIMIT:
+        share = np.argsort(-np.abs(vt[-1]))
+        return (
+            active[share[0]],
+            active[share[1]],
+            (
+                f"trades off with {names[active[share[1]]]} along a near-null direction of the "
+                f"Jacobian (condition number {cond:.3g} > {CONDITION_LIMIT:g})"
+            ),
+        )
+    return None
+
+
+def assess(
+    jac: np.ndarray,
+    residual: np.ndarray,
+    blocks: Sequence[slice],
+    names: Sequence[str],
+    x: np.ndarray,
+    lower: np.ndarray,
+    upper: np.ndarray,
+    noise_norm: float,
+    intervals: bool = True,
+) -> Assessment:
+    """Apply the rules of the module docstring to the columns of ``jac``; rule 4 only with
+    ``intervals`` (at the prior the residual is mostly parameter error, so ``s²`` would
+    make every interval wide: there rules 1-3 prune, and rule 4 waits for the solution)."""
+    n = len(names)
+    reasons = [""] * n
+    k = inflation(residual, blocks)
+    active = []
+    resolvable = Z95 * noise_norm / np.sqrt(len(residual))
+    for i in range(n):
+        effect = float(np.linalg.norm(jac[:, i])) * SENSITIVITY_MOVE * abs(x[i])
+        if effect < resolvable:
+            reasons[i] = (
+                f"sensitivity below noise: a 10 % change moves the model by "
+                f"{effect / resolvable:.2g} of what the sensor noise lets these welds resolve"
+            )
+        else:
+            active.append(i)
+    sensitive = list(active)
+    corr_all = np.zeros((0, 0))
+    if sensitive:
+        corr_all = _correlation(covariance(jac[:, sensitive], residual, k))
+    while active:
+        cov = covariance(jac[:, active], residual, k)
+        found = _collinear(jac, active, names, x, cov)
+        if found is None:
+            if not intervals:
+                break
+            se = np.sqrt(np.diag(cov))
+            wide = 2.0 * Z95 * se / (upper[active] - lower[active])
+            worst = int(np.argmax(wide))
+            if wide[worst] <= 1.0:
+                break
+            found = (
+                active[worst],
+                active[worst],
+                f"95 % interval ±{100 * Z95 * se[worst] / abs(x[active[worst]]):.3g} % is wider "
+                "than its bounds",
+            )
+        reasons[found[0]] = found[2]
+        active.remove(found[0])
+    se_all = np.full(n, np.nan)
+    cond, rank = np.nan, 0
+    if active:
+        se_all[active] = np.sqrt(np.diag(covariance(jac[:, active], residual, k)))
+        sv, _ = _normalised_svd(jac[:, active])
+        cond = float(sv[0] / sv[-1]) if sv[-1] > 0 else np.inf
+        rank = int(np.sum(sv > sv[0] * 1e-10))
+        if len(blocks) > 1:
+            alone = _separated(jac, residual, blocks, names, x, active, k)
+            for i in set(active) - alone:
+                reasons[i] = JOINT_NOTE
+    return Assessment(
+        tuple(names), tuple(i in active for i in range(n)), tuple(reasons), se_all,
+        corr_all, tuple(names[i] for i in sensitive), cond, rank, k,
+    )  # fmt: skip
+
+
+def _separated(
+    jac: np.ndarray,
+    residual: np.ndarray,
+    blocks: Sequence[slice],
+    names: Sequence[str],
+    x: np.ndarray,
+    active: list[int],
+    k: float,
+) -> set[int]:
+    """Parameters of ``active`` that at least one weld alone separates from the others:
+    in that weld's rows they are neither dropped by rules 2-3 nor the partner of one
+    that is (nor without effect)."""
+    out: set[int] = set()
+    for b in blocks:
+        keep = [i for i in active if np.any(jac[b][:, i])]
+        tangled: set[int] = set()
+        while keep:
+            cov = covariance(jac[b][:, keep], residual[b], k)
+            found = _collinear(jac[b], keep, names, x, cov)
+            if found is None:
+                break
+            tangled.update(found[:2])
+            keep.remove(found[0])
+        out.update(set(keep) - tangled)
+    return out

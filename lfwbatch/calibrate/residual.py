@@ -1,0 +1,109 @@
+"""The residual vector calibration minimises: recording − model, normalised per signal.
+
+For each weld and signal the residual samples are divided by the recording's standard
+deviation over the weld and by the square root of the number of samples, so that one
+weld-signal's sum of squares is its NRMSE/std squared (the error as a share of the
+signal's own variation, :func:`lfwbatch.metrics.nrmse_std`): a pressure of 200 bar and a
+position of 1.5 mm weigh alike, and a long weld weighs as much as a short one. Then:
+
+- signal weights (:data:`SIGNAL_WEIGHTS`): 1, but ½ for ``position_m`` and ``stroke_m``
+  (the rods are rigid, so they measure one motion twice) and ½ for ``resonator_load_n``
+  (A1·(P1r − P2r), made from two pressures that are already in the vector);
+- phase weights (:data:`PHASE_WEIGHTS`): 1, but ½ in ``contact``, where the model mostly
+  shows its own start from the sheet's assumed initial pressures, which are not fitted;
+- the residual is taken at every :data:`DECIMATION`-th sample (512 Hz at the archive's
+  2048 Hz: ten samples per period of a 50 Hz weld), which keeps the Jacobian small.
+
+Only the recording fixes the scales, never the model, so the objective is a smooth
+function of the parameters. NaN samples (lost samples) are left out.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass
+
+import numpy as np
+
+from lfwbatch.channels import MODEL_OUTPUTS, PHASES
+from lfwbatch.io.phases import WeldPhases
+from lfwbatch.io.weld import Weld
+from lfwbatch.machine import Machine
+from lfwbatch.synth.sensors import SENSORS, lsb
+
+SIGNAL_WEIGHTS: dict[str, float] = {
+    **{s: 1.0 for s in MODEL_OUTPUTS},
+    "position_m": 0.5,
+    "stroke_m": 0.5,
+    "resonator_load_n": 0.5,
+}
+PHASE_WEIGHTS: dict[str, float] = {**{p: 1.0 for p in PHASES}, "contact": 0.5}
+DECIMATION = 4
+
+
+def sensor_noise(machine: Machine, signal: str) -> float:
+    """The rms sensor noise of ``signal`` [its unit] that the sheet's [sensors] states."""
+    s = machine.sensors
+    if signal == "force_n":  # load cell minus mass compensation x acceleration
+        return float(np.hypot(s.noise_load_cell, s.mass_compensation * s.noise_acceleration))
+    if signal == "resonator_load_n":  # A1 x difference of two pressures
+        return float(np.sqrt(2.0) * machine.resonator.piston_area * s.noise_resonator_pressure)
+    key = SENSORS.get(signal, (None, None))[0]
+    return float(getattr(s, key)) if key else lsb(machine, signal)
+
+
+@dataclass(frozen=True, eq=False)
+class ResidualPlan:
+    """How one weld's residual vector is made: the samples used (``index``), each signal's
+    recording there and its per-sample factor (weight / (scale · √N)); ``noise_norm`` is
+    the norm that the sheet's sensor noise alone would give (same normalisation)."""
+
+    weld_id: str
+    signals: tuple[str, ...]
+    index: np.ndarray
+    actual: Mapping[str, np.ndarray]
+    factor: Mapping[str, np.ndarray]
+    noise_norm: float
+
+    @property
+    def size(self) -> int:
+        return sum(len(self.factor[s]) for s in self.signals)
+
+    def slices(self) -> dict[str, slice]:
+        """Where each signal sits in the vector."""
+        out, start = {}, 0
+        for s in self.signals:
+            out[s] = slice(start, start + len(self.factor[s]))
+            start += len(self.factor[s])
+        return out
+
+
+def plan_residuals(weld: Weld, phases: WeldPhases, machine: Machine) -> ResidualPlan:
+    """The :class:`ResidualPlan` of a recorded weld (see module docstring)."""
+    index = np.arange(0, len(weld.time_s), DECIMATION)
+    phase_w = np.array([PHASE_WEIGHTS[p] for p in PHASES])[phases.phase_index(weld.time_s[index])]
+    signals, actual, factor = [], {}, {}
+    noise2 = 0.0
+    for s in MODEL_OUTPUTS:
+        if not weld.has(s):
+            continue
+        full = np.asarray(weld[s], dtype=np.float64)
+        scale = float(np.nanstd(full))
+        a = full[index]
+        valid = np.isfinite(a)
+        if not (scale > 0 and np.isfinite(scale)) or not valid.any():
+            continue
+        w = SIGNAL_WEIGHTS[s] * phase_w
+        n = int(valid.sum())
+        signals.append(s)
+        actual[s] = np.where(valid, a, 0.0)
+        factor[s] = np.where(valid, np.sqrt(w / n) / scale, 0.0)
+        noise2 += float(np.sum(w[valid]) / n) * (sensor_noise(machine, s) / scale) ** 2
+    return ResidualPlan(weld.weld_id, tuple(signals), index, actual, factor, float(np.sqrt(noise2)))
+
+
+def residual_vector(plan: ResidualPlan, model: Mapping[str, np.ndarray]) -> np.ndarray:
+    """Normalised recording − model of every planned signal, concatenated."""
+    return np.concatenate(
+        [(plan.actual[s] - np.asarray(model[s])[plan.index]) * plan.factor[s] for s in plan.signals]
+    )

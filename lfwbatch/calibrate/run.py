@@ -1,0 +1,317 @@
+"""Calibrate a machine sheet to fault-free welds: screen, split, fit, assess, score, write.
+
+1. Every weld is read and simulated at the prior (the sheet as given); a weld that cannot
+   be read or simulated is an error naming it. The welds are screened as ``limits build``
+   screens them (:func:`lfwbatch.limits.screening.screen`, robust z of the per-phase
+   residual statistics, all welds pooled because a calibration set holds few welds per
+   component); a weld that stands out is dropped with its reason.
+2. The welds are split into fit and held-out welds (:mod:`lfwbatch.calibrate.split`).
+3. The Jacobian at the prior over the fit welds prunes the parameters the welds cannot
+   inform (rules 1-3 of :mod:`lfwbatch.calibrate.identifiability`); the rest are fitted
+   (:mod:`lfwbatch.calibrate.fit`). At the solution all four rules are applied; a
+   parameter that fails is put back at its prior and the others refitted (up to
+   :data:`MAX_ROUNDS` fits).
+4. The held-out welds are scored at the prior and at the calibrated values; the sheet is
+   written only if the held-out objective improves.
+"""
+
+from __future__ import annotations
+
+import datetime as dt
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from lfwbatch.calibrate import parameters as P
+from lfwbatch.calibrate.evaluate import Prepared, Problem, model_at, prepared
+from lfwbatch.calibrate.fit import (
+    CalibrationError,
+    Evaluator,
+    FitResult,
+    blocks_of,
+    jacobian,
+    least_squares_fit,
+    stacked,
+)
+from lfwbatch.calibrate.identifiability import Z95, Assessment, assess
+from lfwbatch.calibrate.sheet import Change, write_calibrated
+from lfwbatch.calibrate.split import Score, WeldRef, default_held_out, score, split
+from lfwbatch.errors import LfwError
+from lfwbatch.limits.screening import screen
+from lfwbatch.limits.settings import LimitSettings
+from lfwbatch.limits.summary import WeldResiduals, summarise
+from lfwbatch.pipelines.residuals import residuals
+from lfwbatch.pipelines.simulate import SimulateOptions, machine_for, run_tasks
+from lfwbatch.sim.run import SimResult
+
+#: Fewest welds calibration takes: screening compares at least three, and one is held out.
+MIN_WELDS = 3
+MAX_ROUNDS = 3
+
+
+@dataclass(frozen=True)
+class CalibrateOptions:
+    """What a calibration needs besides the files."""
+
+    simulate: SimulateOptions = SimulateOptions()
+    params: tuple[str, ...] | None = None
+    held_out: int | None = None
+    jobs: int = 1
+    backend: str = "loky"
+    scheduler: str | None = None
+
+
+@dataclass(frozen=True)
+class ParameterResult:
+    """One parameter's outcome [SI, ``unit``]: ``ci95`` None when not identifiable."""
+
+    name: str
+    label: str
+    prior: float
+    value: float
+    ci95: tuple[float, float] | None
+    unit: str
+    identifiable: bool
+    reason: str
+    lower: float
+    upper: float
+
+    def to_json(self) -> dict[str, Any]:
+        return {
+            "name": self.name, "prior": self.prior, "value": self.value,
+            "ci95": None if self.ci95 is None else list(self.ci95), "unit": self.unit,
+            "identifiable": self.identifiable, "reason": self.reason,
+        }  # fmt: skip
+
+
+@dataclass(frozen=True, eq=False)
+class HeldOutRun:
+    """One held-out weld with its prior and calibrated model runs (for the report)."""
+
+    weld: Prepared
+    prior: SimResult
+    calibrated: SimResult
+
+
+@dataclass(frozen=True, eq=False)
+class CalibrationResult:
+    """Everything a calibration found; :meth:`to_json` is the ``--json`` object."""
+
+    parameters: tuple[ParameterResult, ...]
+    before: Score
+    after: Score
+    welds_fit: tuple[str, ...]
+    welds_held_out: tuple[str, ...]
+    dropped: tuple[tuple[str, str], ...]
+    written: bool
+    out: Path
+    assessment: Assessment | None
+    fits: tuple[FitResult, ...]
+    runs: int
+    example: HeldOutRun | None
+    notes: tuple[str, ...]
+
+    def to_json(self) -> dict[str, Any]:
+        return {
+            "parameters": [p.to_json() for p in self.parameters],
+            "nrmse_before": self.before.nrmse,
+            "nrmse_after": self.after.nrmse,
+            "welds_fit": list(self.welds_fit),
+            "welds_held_out": list(self.welds_held_out),
+            "written": self.written,
+        }
+
+
+def _screen_task(path: str, options: SimulateOptions) -> tuple[str, Any, str]:
+    """Simulate one weld at the prior and summarise its residuals (in a worker)."""
+    try:
+        prep = prepared(path, options)
+        machine = machine_for(options.machine_path)
+        result = model_at(prep.weld, machine, {}, options, prep.forging_start_s)
+        if not result.ok:
+            return path, None, f"its simulation fails at the prior sheet: {result.reason}"
+        w = WeldResiduals(
+            prep.weld.weld_id, prep.weld.component, "", prep.weld.time_s,
+            residuals(prep.weld, result.channels, machine), prep.phases.boundaries,
+        )  # fmt: skip
+        return path, summarise(w, LimitSettings()), ""
+    except LfwError as exc:
+        return path, None, str(exc)
+
+
+def screen_welds(
+    paths: Sequence[str], options: CalibrateOptions, say: Callable[[str], None]
+) -> tuple[list[str], list[tuple[str, str]]]:
+    """(accepted paths, [(weld id, reason)] dropped); bad welds are one error."""
+    found = list(
+        run_tasks(list(paths), _screen_task, (options.simulate,), options.jobs,
+                  options.backend, options.scheduler)
+    )  # fmt: skip
+    found.sort(key=lambda f: f[0])
+    bad = [f"{path}: {reason}" for path, summary, reason in found if summary is None]
+    if bad:
+        raise LfwError(
+            f"{len(bad)} weld(s) cannot be used; fix or leave them out:\n  " + "\n  ".join(bad)
+        )
+    summaries = [s for _, s, _ in found]
+    settings = replace(LimitSettings(), min_welds=MIN_WELDS)
+    verdicts = screen(summaries, [], settings, component="(all components)")
+    accepted, dropped = [], []
+    for (path, _, _), v in zip(found, verdicts, strict=True):
+        if v.accepted:
+            accepted.append(path)
+        else:
+            dropped.append((v.weld_id, v.reason))
+            say(f"dropped weld {v.weld_id} ({path}): not fault-free: {v.reason}")
+    if len(accepted) < MIN_WELDS:
+        raise LfwError(
+            f"only {len(accepted)} fault-free weld(s) left after screening; calibration needs "
+            f"at least {MIN_WELDS}"
+        )
+    return accepted, dropped
+
+
+def _fit_rounds(
+    evaluator_for: Callable[[list[P.Parameter]], Evaluator],
+    params: list[P.Parameter],
+    noise_norm: float,
+    say: Callable[[str], None],
+) -> tuple[dict[str, float], Assessment | None, dict[str, str], list[FitResult], int]:
+    """Prune at the prior, fit, re-assess; returns (values, last assessment, reasons of the
+    parameters left at the prior, fits, runs)."""
+    reasons: dict[str, str] = {}
+    runs = 0
+    ev = evaluator_for(params)
+    x0 = np.array([p.x(p.prior) for p in params])
+    lo, hi = P.x_bounds(params)
+    first = ev.evaluate([x0])[0]
+    r0 = stacked(first)
+    if r0 is None:
+        bad = next(e for e in first if e.residual is None)
+        raise CalibrationError(f"weld {bad.path}: {bad.reason}")
+    say(f"Jacobian at the prior: {len(params)} parameters x {len(ev.paths)} welds")
+    blocks = blocks_of(first)
+    j0 = jacobian(ev, x0, r0, lo, hi)
+    runs += ev.runs
+    a0 = assess(j0, r0, blocks, [p.name for p in params], x0, lo, hi, noise_norm, False)
+    for p, ok, why in zip(params, a0.identifiable, a0.reasons, strict=True):
+        if not ok:
+            reasons[p.name] = why
+    free = [p for p, ok in zip(params, a0.identifiable, strict=True) if ok]
+    if not free:
+        raise LfwError(
+            "these welds inform none of the parameters: "
+            + "; ".join(f"{k}: {v}" for k, v in reasons.items())
+        )
+    values = {p.name: p.prior for p in free}
+    fits, last = [], None
+    for round_ in range(MAX_ROUNDS):
+        say(f"fit {round_ + 1}: {', '.join(p.name for p in free)}")
+        ev = evaluator_for(free)
+        lo, hi = P.x_bounds(free)
+        x_start = np.clip([p.x(values[p.name]) for p in free], lo, hi)
+        fit = least_squares_fit(ev, np.asarray(x_start, dtype=float), lo, hi)
+        runs += ev.runs
+        fits.append(fit)
+        last = assess(
+            fit.jac, fit.residual, fit.blocks, [p.name for p in free], fit.x, lo, hi, noise_norm
+        )
+        values = {p.name: p.value(x) for p, x in zip(free, fit.x, strict=True)}
+        failed = [p for p, ok in zip(free, last.identifiable, strict=True) if not ok]
+        if not failed:
+            break
+        for p in failed:
+            reasons[p.name] = last.reasons[last.names.index(p.name)]
+        free = [p for p in free if p not in failed]
+        if not free:
+            break
+    return values, last, reasons, fits, runs
+
+
+def calibrate(
+    paths: Sequence[str | Path],
+    out: str | Path,
+    options: CalibrateOptions,
+    say: Callable[[str], None] = lambda _: None,
+    day: str | None = None,
+) -> CalibrationResult:
+    """Calibrate the sheet of ``options`` to the welds at ``paths``; writes ``out`` if the
+    held-out welds improve (see module docstring). ``say`` receives progress lines."""
+    files = sorted(str(p) for p in paths)
+    machine = machine_for(options.simulate.machine_path)  # a broken sheet: one error
+    if len(files) < MIN_WELDS:
+        raise LfwError(
+            f"calibration needs at least {MIN_WELDS} fault-free welds (screening compares "
+            f"them and one is held out); got {len(files)}"
+        )
+    if options.params is not None:  # unknown names before any simulation
+        P.resolve(machine, options.params, set(machine.components))
+    say(f"screening {len(files)} welds at the prior")
+    accepted, dropped = screen_welds(files, options, say)
+    preps = {path: prepared(path, options.simulate) for path in accepted}
+    refs = [
+        WeldRef(path, p.weld.weld_id, p.weld.component, str(p.weld.metadata.get("started_at", "")))
+        for path, p in preps.items()
+    ]
+    k = options.held_out if options.held_out is not None else default_held_out(len(refs))
+    fit_refs, held_refs = split(refs, k)
+    components = {r.component for r in fit_refs}
+    names = options.params if options.params is not None else P.default_names(components)
+    params = P.resolve(machine, names, components)
+    noise = float(np.sqrt(sum(preps[r.path].plan.noise_norm ** 2 for r in fit_refs)))
+
+    def evaluator_for(subset: list[P.Parameter]) -> Evaluator:
+        problem = Problem(
+            options.simulate, tuple(p.name for p in subset), tuple(p.scale for p in subset)
+        )
+        return Evaluator(
+            [r.path for r in fit_refs], problem, options.jobs, options.backend, options.scheduler
+        )
+
+    values, last, reasons, fits, runs = _fit_rounds(evaluator_for, params, noise, say)
+    kept = {n: v for n, v in values.items() if n not in reasons}
+    results = []
+    for p in params:
+        if p.name in kept:
+            se = last.se[last.names.index(p.name)] * p.scale  # type: ignore[union-attr]
+            v = kept[p.name]
+            note = last.reasons[last.names.index(p.name)]  # type: ignore[union-attr]
+            results.append(
+                ParameterResult(p.name, p.label, p.prior, v, (v - Z95 * se, v + Z95 * se),
+                                p.unit, True, note, p.lower, p.upper)
+            )  # fmt: skip
+        else:
+            results.append(
+                ParameterResult(p.name, p.label, p.prior, p.prior, None, p.unit, False,
+                                "not identifiable from these welds: " + reasons[p.name],
+                                p.lower, p.upper)
+            )  # fmt: skip
+    held = [preps[r.path] for r in held_refs]
+    say(f"scoring {len(held)} held-out welds")
+    before = score(held, machine, {}, options.simulate)
+    after = score(held, machine, kept, options.simulate)
+    written = bool(kept) and after.objective < before.objective
+    notes = []
+    if written:
+        changes = [
+            Change(next(p for p in params if p.name == r.name), r.value, r.ci95)  # type: ignore[arg-type]
+            for r in results
+            if r.identifiable
+        ]
+        write_calibrated(machine, changes, len(fit_refs), day or dt.date.today().isoformat(), out)
+    else:
+        notes.append(
+            "calibrated sheet not written: the held-out welds do not improve "
+            f"(objective {before.objective:.4g} at the prior, {after.objective:.4g} calibrated)"
+            if kept
+            else "calibrated sheet not written: no parameter is identifiable from these welds"
+        )
+    example = HeldOutRun(held[0], before.runs[0], after.runs[0]) if held else None
+    return CalibrationResult(
+        tuple(results), before, after, tuple(r.weld_id for r in fit_refs),
+        tuple(r.weld_id for r in held_refs), tuple(dropped), written, Path(out), last,
+        tuple(fits), runs, example, tuple(notes),
+    )  # fmt: skip

@@ -1,0 +1,106 @@
+"""The held-out split and the score of a parameter set on welds the fit never saw.
+
+Split (deterministic, independent of the order the files are given in): the welds are put
+in time order (``started_at``, then ``weld_id``); the ``K`` held-out welds are then taken
+one at a time as the latest weld of the component that has most welds left in the fit set
+(ties: the component's name), never a component's last fit weld, so every held-out weld's
+component is also fitted (its pre-charge is then calibrated). Holding out the latest welds
+scores the calibration as it will be used: on welds made after it.
+
+Score: NRMSE per signal (thesis eq 1, RMS(recording − model) / RMS(recording), as
+:func:`lfwbatch.metrics.nrmse`) over all samples of the held-out welds pooled, and the fit's own objective (sum of squares of the normalised
+residual vector, :mod:`lfwbatch.calibrate.residual`) on them, which decides whether the
+calibrated sheet is written.
+"""
+
+from __future__ import annotations
+
+from collections import Counter
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from lfwbatch.calibrate.evaluate import Prepared, model_at
+from lfwbatch.calibrate.residual import residual_vector
+from lfwbatch.errors import LfwError
+from lfwbatch.machine import Machine
+from lfwbatch.pipelines.simulate import SimulateOptions
+from lfwbatch.sim.run import SimResult
+
+
+@dataclass(frozen=True)
+class WeldRef:
+    """What the split needs of a weld."""
+
+    path: str
+    weld_id: str
+    component: str
+    started_at: str
+
+
+def default_held_out(n: int) -> int:
+    """A quarter of the welds, at least one."""
+    return max(1, n // 4)
+
+
+def split(welds: Sequence[WeldRef], k: int) -> tuple[list[WeldRef], list[WeldRef]]:
+    """(fit, held out), each in time order (see module docstring)."""
+    ordered = sorted(welds, key=lambda w: (w.started_at, w.weld_id))
+    if k < 1 or k >= len(ordered):
+        raise LfwError(
+            f"--held-out must be between 1 and {len(ordered) - 1} for {len(ordered)} welds, got {k}"
+        )
+    fit = list(ordered)
+    held: list[WeldRef] = []
+    for _ in range(k):
+        left = Counter(w.component for w in fit)
+        choices = sorted((c for c, n in left.items() if n >= 2), key=lambda c: (-left[c], c))
+        if not choices:
+            raise LfwError(
+                f"--held-out {k}: only {len(held)} weld(s) can be held out so that every "
+                "held-out weld's component keeps a weld in the fit; give more welds or a "
+                "smaller --held-out"
+            )
+        pick = next(w for w in reversed(fit) if w.component == choices[0])
+        fit.remove(pick)
+        held.append(pick)
+    return fit, sorted(held, key=lambda w: (w.started_at, w.weld_id))
+
+
+@dataclass(frozen=True, eq=False)
+class Score:
+    """NRMSE per signal (fraction) and the objective over the held-out welds, with the
+    model runs (for the report's overlay)."""
+
+    nrmse: dict[str, float]
+    objective: float
+    runs: tuple[SimResult, ...]
+
+
+def score(
+    welds: Sequence[Prepared],
+    machine: Machine,
+    values: Mapping[str, float],
+    options: SimulateOptions,
+) -> Score:
+    """Run every weld at ``values`` and score it; a failed run is an error naming it."""
+    err2: Counter[str] = Counter()
+    act2: Counter[str] = Counter()
+    objective = 0.0
+    runs = []
+    for prep in welds:
+        result = model_at(prep.weld, machine, values, options, prep.forging_start_s)
+        if not result.ok:
+            raise LfwError(f"weld {prep.weld.weld_id}: simulation failed: {result.reason}")
+        r = residual_vector(prep.plan, result.channels)
+        objective += float(r @ r)
+        runs.append(result)
+        for s in prep.plan.signals:
+            a, m = prep.weld[s], result.channels[s]
+            ok = np.isfinite(a)
+            err2[s] += float(np.sum((a[ok] - m[ok]) ** 2))
+            act2[s] += float(np.sum(a[ok] ** 2))
+    signals = [s for s in welds[0].plan.signals if act2[s] > 0] if welds else []
+    pooled = {s: float(np.sqrt(err2[s] / act2[s])) for s in signals}
+    return Score(pooled, objective, tuple(runs))

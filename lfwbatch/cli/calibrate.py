@@ -1,0 +1,106 @@
+"""``lfwbatch calibrate``: fit the sheet's uncertain values to fault-free welds."""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+from lfwbatch.cli import common
+from lfwbatch.cli.simulate import BackendOpt, MeasuredSupplyOpt, SchedulerOpt, simulate_options
+
+
+def _si(value: float | None) -> str:
+    return "–" if value is None else f"{value:.4g}"
+
+
+def command(
+    welds: Annotated[list[Path], typer.Argument(help="Fault-free weld files or folders of them.")],
+    out: Annotated[
+        Path, typer.Option("--out", "-o", help="Calibrated machine sheet to write (TOML).")
+    ],
+    machine: common.MachineOpt = None,
+    params: Annotated[
+        str | None,
+        typer.Option(
+            "--params",
+            help="Comma-separated sheet keys to fit (section.key, components.NAME.key, "
+            "components.*.KEY); default: the sheet's assumed values these welds inform.",
+        ),
+    ] = None,
+    held_out: Annotated[
+        int | None,
+        typer.Option("--held-out", help="Welds held out for scoring (default: a quarter)."),
+    ] = None,
+    jobs: common.JobsOpt = 1,
+    backend: BackendOpt = "loky",
+    scheduler: SchedulerOpt = None,
+    channels: common.ChannelsOpt = None,
+    meta: common.MetaOpt = None,
+    repair: common.RepairOpt = False,
+    repair_max_gap: common.RepairGapOpt = 0.02,
+    resample: common.ResampleOpt = None,
+    measured_supply: MeasuredSupplyOpt = False,
+    json_out: common.JsonOpt = False,
+    report: Annotated[
+        Path | None, typer.Option("--report", help="Write an HTML page of the fit here.")
+    ] = None,
+) -> None:
+    """Calibrate the machine sheet to fault-free welds by bounded nonlinear least squares:
+    says which values the welds can tell (interval, correlation) and which not (and why),
+    scores prior and calibrated sheets on held-out welds and writes OUT only if they
+    improve. Exit 0: sheet written; 1: not written (no improvement); 2: bad input.
+
+    Example: lfwbatch calibrate archive/welds --out lf60-calibrated.toml --jobs 2 --report fit.html
+    """
+    from lfwbatch.calibrate import CalibrateOptions, calibrate  # scipy: imported on use
+    from lfwbatch.io.recording import find_weld_files
+
+    files = find_weld_files(welds)
+    options = CalibrateOptions(
+        simulate=simulate_options(
+            machine, channels, meta, repair, repair_max_gap, resample, measured_supply
+        ),
+        params=None if params is None else tuple(p.strip() for p in params.split(",") if p.strip()),
+        held_out=held_out,
+        jobs=jobs,
+        backend=backend,
+        scheduler=scheduler,
+    )
+    result = calibrate(
+        files, out, options, say=lambda line: common.err.print(line, highlight=False)
+    )
+    if report is not None:
+        from lfwbatch.calibrate.report import write_report
+
+        common.err.print(f"report: {write_report(result, report)}", highlight=False)
+    if json_out:
+        sys.stdout.write(json.dumps(result.to_json()) + "\n")
+    else:
+        _print(result)
+    for note in result.notes:
+        common.err.print(note, highlight=False)
+    if not result.written:
+        raise typer.Exit(common.EXIT_FOUND)
+
+
+def _print(result) -> None:  # noqa: ANN001 - CalibrationResult, imported on use
+    from rich.table import Table
+
+    table = Table("parameter", "prior", "value", "95 % interval", "unit", "identifiable",
+                  title="calibration [SI]")  # fmt: skip
+    for p in result.parameters:
+        interval = "–" if p.ci95 is None else f"{_si(p.ci95[0])} … {_si(p.ci95[1])}"
+        table.add_row(p.name, _si(p.prior), _si(p.value), interval, p.unit,
+                      "yes" if p.identifiable else f"no: {p.reason}")  # fmt: skip
+    common.out.print(table)
+    nrmse = Table("signal", "NRMSE prior", "NRMSE calibrated",
+                  title=f"held-out welds: {', '.join(result.welds_held_out)}")  # fmt: skip
+    for s, before in result.before.nrmse.items():
+        nrmse.add_row(s, f"{100 * before:.2f} %", f"{100 * result.after.nrmse[s]:.2f} %")
+    common.out.print(nrmse)
+    if result.written:
+        common.out.print(f"wrote {result.out}", highlight=False, soft_wrap=True)

@@ -1,0 +1,86 @@
+"""Identifiability rules on Jacobians whose answer is known by construction."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from lfwbatch.calibrate.identifiability import JOINT_NOTE, assess, covariance, inflation
+
+RNG = np.random.default_rng(4)
+M = 4000
+
+
+def _case(columns: np.ndarray, sigma: float = 1e-3):
+    n = columns.shape[1]
+    r = RNG.normal(0.0, sigma, M)
+    x = np.ones(n)
+    return columns, r, [slice(0, M)], x, np.full(n, 0.5), np.full(n, 2.0)
+
+
+def test_independent_parameters_are_identifiable_with_the_textbook_interval():
+    jac = RNG.normal(size=(M, 2))
+    jac, r, blocks, x, lo, hi = _case(jac)
+    a = assess(jac, r, blocks, ["a.x", "b.y"], x, lo, hi, noise_norm=1e-3 * np.sqrt(M))
+    assert a.identifiable == (True, True)
+    # white residual: no inflation; se = sigma / sqrt(sum of squares of the column)
+    expected = 1e-3 / np.linalg.norm(jac, axis=0)
+    np.testing.assert_allclose(a.se, expected, rtol=0.05)
+    assert abs(a.correlation[0, 1]) < 0.1
+
+
+def test_a_collinear_pair_is_flagged_and_named_with_its_partner():
+    base = RNG.normal(size=M)
+    third = RNG.normal(size=M)
+    jac = np.column_stack([base, 2.0 * base + 1e-3 * RNG.normal(size=M), third])
+    jac, r, blocks, x, lo, hi = _case(jac)
+    names = ["mechanics.inner_cage_tooling_mass", "fluid.bulk_modulus", "weld.mu_max"]
+    a = assess(jac, r, blocks, names, x, lo, hi, noise_norm=1e-3 * np.sqrt(M))
+    assert a.identifiable[2]
+    assert a.identifiable[:2].count(False) == 1
+    flagged = a.identifiable.index(False)
+    partner = names[1 - flagged]
+    assert "collinear" in a.reasons[flagged] and partner in a.reasons[flagged]
+    assert np.isnan(a.se[flagged])
+
+
+def test_a_near_null_direction_of_three_parameters_is_flagged():
+    u, v = RNG.normal(size=M), RNG.normal(size=M)
+    w = u + v + 1e-4 * RNG.normal(size=M)  # no pair is collinear, the three are
+    jac, r, blocks, x, lo, hi = _case(np.column_stack([u, v, w]))
+    a = assess(jac, r, blocks, ["s.a", "s.b", "s.c"], x, lo, hi, noise_norm=1e-3 * np.sqrt(M))
+    assert a.identifiable.count(False) >= 1
+    reason = a.reasons[a.identifiable.index(False)]
+    assert "trades off with" in reason
+
+
+def test_a_parameter_without_effect_is_below_noise_and_one_too_uncertain_is_too_wide():
+    jac = np.column_stack(
+        [RNG.normal(size=M), 1e-9 * RNG.normal(size=M), 0.02 * RNG.normal(size=M)]
+    )
+    jac, r, blocks, x, lo, hi = _case(jac, sigma=0.5)
+    a = assess(jac, r, blocks, ["s.a", "s.b", "s.c"], x, lo, hi, noise_norm=1e-3 * np.sqrt(M))
+    assert a.identifiable == (True, False, False)
+    assert a.reasons[1].startswith("sensitivity below noise")
+    assert "wider than its bounds" in a.reasons[2]
+
+
+def test_welds_together_separate_what_each_weld_alone_cannot():
+    # weld 1 moves a and b together, weld 2 moves a against b: together they separate
+    s = RNG.normal(size=M)
+    jac = np.concatenate([np.column_stack([s, s]), np.column_stack([s, -s])])
+    r = RNG.normal(0.0, 1e-3, 2 * M)
+    blocks = [slice(0, M), slice(M, 2 * M)]
+    a = assess(jac, r, blocks, ["s.a", "s.b"], np.ones(2), np.full(2, 0.5), np.full(2, 2.0),
+               noise_norm=1e-3 * np.sqrt(2 * M))  # fmt: skip
+    assert a.identifiable == (True, True)
+    assert a.reasons == (JOINT_NOTE, JOINT_NOTE)
+
+
+def test_correlated_residual_inflates_the_covariance():
+    white = RNG.normal(size=20000)
+    smooth = np.convolve(white, np.ones(20) / 20, mode="same")
+    assert inflation(white, [slice(0, 20000)]) < 1.1
+    k = inflation(smooth, [slice(0, 20000)])
+    assert k > 10  # AR(1) of a 20-sample moving average: rho ~ 0.95
+    jac = RNG.normal(size=(20000, 1))
+    assert covariance(jac, smooth, k)[0, 0] > 10 * covariance(jac, smooth, 1.0)[0, 0]
