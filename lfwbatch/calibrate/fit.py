@@ -5,16 +5,19 @@ The welds are evaluated in parallel (joblib, or dask through the same backend sw
 parameter vector, so a Jacobian of n parameters over W welds is n·W independent runs.
 
 Jacobian: forward differences at a relative step of :data:`FD_STEP` in the scaled
-parameters (0.1 % of the prior). The core is a fixed-step deterministic integrator (one
+parameters (1 % of the prior). The core is a fixed-step deterministic integrator (one
 ETDRK4 step per controller sample, no error control, no adaptive step), so its outputs
 are smooth functions of the parameters: a difference quotient carries no step-selection
-noise and rounding noise is ~1e-16 relative. What limits the step from below are the
-model's switches: the weld-friction amplitude tracker (a hysteresis of 0.05 mm) and the
-saturations, whose timing moves with the parameters; a step much below 1e-4 starts to
-see single-sample flips. 1e-3 is well above that and its truncation error (first order,
-~1e-3 of the curvature term) is far below what Gauss-Newton steps need
-(``benchmarks/calibrate.py`` prints the derivative at steps 1e-2 … 1e-6 and against a
-central difference). A step that would leave the bounds is taken backwards.
+noise, and rounding noise is ~1e-16 relative, so the model's own accuracy would allow
+steps down to ~1e-6. Measured on a blisk-a weld (``benchmarks/calibrate.py`` prints it):
+the quotient for the cage mass agrees to 1e-5 between steps 1e-4 and 1e-6 (smooth), but
+the one for the bulk modulus still changes by a quarter between 1e-3 and 1e-4, after the
+residual's low-pass filter (:mod:`lfwbatch.calibrate.residual`): what is left of the spool
+ringing gives the objective a fine ripple in the stiff parameters. Calibration moves
+parameters by 10-30 %, so the slope it needs is the one on that scale: 1 % measures it
+(the quotient at 1 % is within 5 % of the one at 10 %), and its first-order truncation
+error (under 1 % of the slope for the cage mass) is far below what Gauss-Newton steps need.
+A step that would leave the bounds is taken backwards.
 """
 
 from __future__ import annotations
@@ -30,7 +33,7 @@ from lfwbatch.calibrate.evaluate import Evaluation, Problem, residual_task
 from lfwbatch.errors import LfwError
 from lfwbatch.pipelines.simulate import run_tasks
 
-FD_STEP = 1e-3
+FD_STEP = 1e-2
 #: Residual evaluations (not counting Jacobians) the optimiser may use.
 MAX_NFEV = 30
 #: Relative change of x and of the cost at which the fit stops.
@@ -131,7 +134,7 @@ def jacobian(
             bad = next(e for e in evals if e.residual is None)
             raise CalibrationError(
                 f"cannot differentiate with respect to {evaluator.problem.names[i]}: weld "
-                f"{bad.path} fails 0.1 % away from x = {x[i]:.4g}: {bad.reason}; "
+                f"{bad.path} fails 1 % away from x = {x[i]:.4g}: {bad.reason}; "
                 "narrow its bounds or leave it out of --params"
             )
         jac[:, i] = (r - r0) / steps[i]

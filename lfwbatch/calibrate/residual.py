@@ -11,8 +11,16 @@ position of 1.5 mm weigh alike, and a long weld weighs as much as a short one. T
   (A1·(P1r − P2r), made from two pressures that are already in the vector);
 - phase weights (:data:`PHASE_WEIGHTS`): 1, but ½ in ``contact``, where the model mostly
   shows its own start from the sheet's assumed initial pressures, which are not fitted;
+- recording and model are low-passed (zero-phase Butterworth, order :data:`FILTER_ORDER`,
+  :data:`CUTOFF_HZ`) before they are compared: calibration fits the dynamics of the weld
+  frequency and its first harmonics. Above that the spool loops ring near 2 kHz with a
+  phase that turns quickly with the bulk modulus, which makes an unfiltered objective
+  oscillate in the parameters (measured on a blisk-a weld: the difference quotient with
+  respect to the bulk modulus falls from 14 at a step of 1e-5 to 0.64 at 1e-1, so a
+  Gauss-Newton step stalls in a local minimum);
 - the residual is taken at every :data:`DECIMATION`-th sample (512 Hz at the archive's
-  2048 Hz: ten samples per period of a 50 Hz weld), which keeps the Jacobian small.
+  2048 Hz: ten samples per period of a 50 Hz weld, above twice the cutoff), which keeps the
+  Jacobian small.
 
 Only the recording fixes the scales, never the model, so the objective is a smooth
 function of the parameters. NaN samples (lost samples) are left out.
@@ -24,6 +32,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.signal import butter, sosfiltfilt
 
 from lfwbatch.channels import MODEL_OUTPUTS, PHASES
 from lfwbatch.io.phases import WeldPhases
@@ -39,6 +48,8 @@ SIGNAL_WEIGHTS: dict[str, float] = {
 }
 PHASE_WEIGHTS: dict[str, float] = {**{p: 1.0 for p in PHASES}, "contact": 0.5}
 DECIMATION = 4
+CUTOFF_HZ = 200.0
+FILTER_ORDER = 4
 
 
 def sensor_noise(machine: Machine, signal: str) -> float:
@@ -55,8 +66,9 @@ def sensor_noise(machine: Machine, signal: str) -> float:
 @dataclass(frozen=True, eq=False)
 class ResidualPlan:
     """How one weld's residual vector is made: the samples used (``index``), each signal's
-    recording there and its per-sample factor (weight / (scale · √N)); ``noise_norm`` is
-    the norm that the sheet's sensor noise alone would give (same normalisation)."""
+        recording there and its per-sample factor (weight / (scale · √N)); ``noise_norm`` is
+        the norm that the sheet's sensor noise alone would give (same normalisation; white noise,
+    not low-passed: an upper bound); ``sos`` the low-pass filter."""
 
     weld_id: str
     signals: tuple[str, ...]
@@ -64,6 +76,11 @@ class ResidualPlan:
     actual: Mapping[str, np.ndarray]
     factor: Mapping[str, np.ndarray]
     noise_norm: float
+    sos: np.ndarray
+
+    def smooth(self, x: np.ndarray) -> np.ndarray:
+        """``x`` (full rate) low-passed and taken at ``index``."""
+        return sosfiltfilt(self.sos, x)[self.index]
 
     @property
     def size(self) -> int:
@@ -81,6 +98,7 @@ class ResidualPlan:
 def plan_residuals(weld: Weld, phases: WeldPhases, machine: Machine) -> ResidualPlan:
     """The :class:`ResidualPlan` of a recorded weld (see module docstring)."""
     index = np.arange(0, len(weld.time_s), DECIMATION)
+    sos = butter(FILTER_ORDER, CUTOFF_HZ, fs=weld.sample_rate_hz, output="sos")
     phase_w = np.array([PHASE_WEIGHTS[p] for p in PHASES])[phases.phase_index(weld.time_s[index])]
     signals, actual, factor = [], {}, {}
     noise2 = 0.0
@@ -89,21 +107,27 @@ def plan_residuals(weld: Weld, phases: WeldPhases, machine: Machine) -> Residual
             continue
         full = np.asarray(weld[s], dtype=np.float64)
         scale = float(np.nanstd(full))
-        a = full[index]
-        valid = np.isfinite(a)
+        finite = np.isfinite(full)
+        valid = finite[index]
         if not (scale > 0 and np.isfinite(scale)) or not valid.any():
             continue
+        filled = np.interp(weld.time_s, weld.time_s[finite], full[finite])
         w = SIGNAL_WEIGHTS[s] * phase_w
         n = int(valid.sum())
         signals.append(s)
-        actual[s] = np.where(valid, a, 0.0)
+        actual[s] = np.where(valid, sosfiltfilt(sos, filled)[index], 0.0)
         factor[s] = np.where(valid, np.sqrt(w / n) / scale, 0.0)
         noise2 += float(np.sum(w[valid]) / n) * (sensor_noise(machine, s) / scale) ** 2
-    return ResidualPlan(weld.weld_id, tuple(signals), index, actual, factor, float(np.sqrt(noise2)))
+    return ResidualPlan(
+        weld.weld_id, tuple(signals), index, actual, factor, float(np.sqrt(noise2)), sos
+    )
 
 
 def residual_vector(plan: ResidualPlan, model: Mapping[str, np.ndarray]) -> np.ndarray:
     """Normalised recording − model of every planned signal, concatenated."""
     return np.concatenate(
-        [(plan.actual[s] - np.asarray(model[s])[plan.index]) * plan.factor[s] for s in plan.signals]
+        [
+            (plan.actual[s] - plan.smooth(np.asarray(model[s]))) * plan.factor[s]
+            for s in plan.signals
+        ]
     )

@@ -1,0 +1,145 @@
+"""Calibration on a plant whose assumed parameters are moved 10-30 % (issue 11, item 6).
+
+    python benchmarks/calibrate.py                  # 8 welds of 6 s, 2 held out, 2 jobs
+    python benchmarks/calibrate.py --archive DIR    # reuse (or write) the archive in DIR
+
+Writes a ``moved-plant`` archive (``lfwbatch synth``; true values in truth/case.json, which
+calibration never reads), calibrates the packaged sheet to it with the default parameter
+set, and prints side by side with the issue's targets:
+
+- recovered vs true value per parameter, the identifiable set and the others' reasons;
+- held-out NRMSE per signal with the prior, the calibrated and the true values;
+- wall time of the calibration and the machine load (``os.getloadavg``);
+- the finite-difference check behind ``FD_STEP`` (difference quotients of the residual
+  vector at steps 1e-1 ... 1e-6 for the cage mass and the bulk modulus on one weld).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from lfwbatch.calibrate import CalibrateOptions, calibrate
+from lfwbatch.calibrate.evaluate import model_at, prepared
+from lfwbatch.calibrate.residual import residual_vector
+from lfwbatch.calibrate.split import score
+from lfwbatch.machine import load_machine
+from lfwbatch.pipelines.simulate import SimulateOptions
+from lfwbatch.synth.archive import synthesize
+
+TARGET_WITHIN = 0.05  # identifiable: within 5 % of the truth ...
+TARGET_INTERVAL = 0.10  # ... or the truth inside an interval no wider than +-10 %
+TARGET_NRMSE_RATIO = 1.10  # held-out NRMSE within 10 % of what the true values give
+TARGET_WALL_S = 120.0  # 8 welds of 6 s on the 2-core machine
+FD_KEYS = ("mechanics.inner_cage_tooling_mass", "fluid.bulk_modulus")
+
+
+def load() -> str:
+    return "load average " + ", ".join(f"{x:.2f}" for x in os.getloadavg())
+
+
+def archive(folder: Path, n: int, seed: int, jobs: int) -> tuple[list[Path], dict[str, float]]:
+    case = folder / "truth" / "case.json"
+    if not case.exists():
+        synthesize(folder, "moved-plant", n=n, seed=seed, jobs=jobs)
+    doc = json.loads(case.read_text())
+    files = [folder / w["file"] for w in doc["welds"]]
+    return files, {k: v["true"] for k, v in doc["moved_parameters"].items()}
+
+
+def fd_check(path: Path) -> None:
+    options = SimulateOptions()
+    machine = load_machine()
+    prep = prepared(str(path), options)
+
+    def r(values: dict[str, float]) -> np.ndarray:
+        run = model_at(prep.weld, machine, values, options, prep.forging_start_s)
+        return residual_vector(prep.plan, run.channels)
+
+    print(f"\nfinite differences on weld {prep.weld.weld_id} (norm of dr/dx, x = value/prior):")
+    for key in FD_KEYS:
+        section, field = key.split(".")
+        prior = float(getattr(getattr(machine, section), field))
+        r0 = r({})
+        row = []
+        for h in (1e-1, 1e-2, 1e-3, 1e-4, 1e-5, 1e-6):
+            row.append(f"{h:.0e}: {np.linalg.norm(r({key: prior * (1 + h)}) - r0) / h:.4g}")
+        central = (r({key: prior * 1.01}) - r({key: prior * 0.99})) / 0.02
+        print(f"  {key:36s} " + "  ".join(row) + f"  central 1e-2: {np.linalg.norm(central):.4g}")
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--archive", type=Path, default=None)
+    ap.add_argument("--n", type=int, default=8)
+    ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--jobs", type=int, default=2)
+    ap.add_argument("--held-out", type=int, default=2)
+    ap.add_argument("--no-fd", action="store_true", help="skip the finite-difference check")
+    args = ap.parse_args()
+    folder = args.archive or Path(tempfile.mkdtemp(prefix="lfw-calibrate-"))
+    files, truth = archive(folder, args.n, args.seed, args.jobs)
+    print(f"archive {folder}: {len(files)} moved-plant welds; {load()}")
+    options = CalibrateOptions(held_out=args.held_out, jobs=args.jobs)
+    t0 = time.perf_counter()
+    result = calibrate(files, folder / "calibrated.toml", options, say=lambda s: print("  " + s))
+    wall = time.perf_counter() - t0
+    print(f"calibration wall time {wall:.1f} s ({result.runs} model runs); {load()}")
+
+    print(f"\n{'parameter':44s} {'prior':>10s} {'true':>10s} {'value':>10s} {'error':>8s}  verdict")
+    ok_params = True
+    for p in result.parameters:
+        true = truth.get(p.name, p.prior)
+        err = p.value / true - 1.0
+        if p.identifiable:
+            lo, hi = p.ci95
+            inside = lo <= true <= hi and (hi - lo) / 2 <= TARGET_INTERVAL * abs(p.value)
+            good = abs(err) <= TARGET_WITHIN or inside
+            ok_params &= good
+            verdict = f"identifiable, ci95 [{lo:.4g}, {hi:.4g}] {'PASS' if good else 'MISS'}"
+        else:
+            verdict = (
+                f"not identifiable ({'moved' if p.name in truth else 'at sheet value'}): "
+                + p.reason
+            )
+        print(
+            f"{p.name:44s} {p.prior:10.4g} {true:10.4g} {p.value:10.4g} {100 * err:7.2f}%  {verdict}"
+        )
+    print(f"target: every identifiable parameter within {100 * TARGET_WITHIN:.0f} % of its true "
+          f"value (or truth inside an interval <= +-{100 * TARGET_INTERVAL:.0f} %): "
+          f"{'PASS' if ok_params else 'MISS'}")  # fmt: skip
+
+    machine = load_machine()
+    held = [prepared(str(f), options.simulate) for f in files]
+    held = [p for p in held if p.weld.weld_id in result.welds_held_out]
+    true_score = score(held, machine, truth, options.simulate)
+    print(f"\nheld-out NRMSE ({', '.join(result.welds_held_out)}), thesis eq 1:")
+    print(f"{'signal':20s} {'prior':>9s} {'calibrated':>11s} {'true':>9s} {'cal/true':>9s}")
+    worst = 0.0
+    for s, before in result.before.nrmse.items():
+        after, best = result.after.nrmse[s], true_score.nrmse[s]
+        worst = max(worst, after / best)
+        print(
+            f"{s:20s} {100 * before:8.3f}% {100 * after:10.3f}% {100 * best:8.3f}% {after / best:9.3f}"
+        )
+    print(
+        f"target: calibrated/true <= {TARGET_NRMSE_RATIO} for every signal: worst {worst:.3f} "
+        f"{'PASS' if worst <= TARGET_NRMSE_RATIO else 'MISS'}"
+    )
+    print(f"sheet written: {result.written} ({folder / 'calibrated.toml'})")
+    print(
+        f"\ntarget: wall time <= {TARGET_WALL_S:.0f} s for 8 welds of 6 s on 2 cores: "
+        f"{wall:.1f} s {'PASS' if wall <= TARGET_WALL_S else 'MISS'} ({load()})"
+    )
+    if not args.no_fd:
+        fd_check(files[0])
+
+
+if __name__ == "__main__":
+    main()

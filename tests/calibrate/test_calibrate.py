@@ -1,0 +1,118 @@
+"""Calibration end to end on a short moved-plant archive, and its bad inputs (exit 2)."""
+
+from __future__ import annotations
+
+import json
+import tomllib
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from lfwbatch.calibrate import CalibrateOptions, calibrate
+from lfwbatch.calibrate.evaluate import model_at, prepared
+from lfwbatch.calibrate.run import screen_welds
+from lfwbatch.calibrate.sheet import dump_raw
+from lfwbatch.errors import LfwError
+from lfwbatch.machine import load_machine
+from lfwbatch.pipelines.simulate import SimulateOptions
+from lfwbatch.sim.run import simulate_weld
+from tests.calibrate.conftest import FITTED
+from tests.cli.conftest import invoke
+
+
+@pytest.fixture(scope="module")
+def fitted(moved, tmp_path_factory):
+    files, truth, prior = moved
+    out = tmp_path_factory.mktemp("cal") / "calibrated.toml"
+    options = CalibrateOptions(SimulateOptions(machine_path=str(prior)), FITTED, held_out=1)
+    return calibrate(files, out, options, day="2026-12-17"), out
+
+
+def test_moved_parameters_are_recovered_and_held_out_welds_improve(moved, fitted):
+    _, truth, prior = moved
+    result, _ = fitted
+    sheet = load_machine(prior)
+    by_name = {p.name: p for p in result.parameters}
+    for name in FITTED:
+        p = by_name[name]
+        assert abs(p.prior / truth[name] - 1.0) >= 0.09  # the case moved it 10-30 %
+        assert p.identifiable, p.reason
+        assert abs(p.value / truth[name] - 1.0) < 0.05, (name, p.value, truth[name])
+        assert p.ci95[0] < p.value < p.ci95[1]
+    assert by_name[FITTED[1]].prior == sheet.fourth_stage.flow_constant
+    assert result.written
+    assert result.after.objective < 0.5 * result.before.objective
+    for signal in ("force_n", "resonator_p1_pa", "valve_a_spool_m"):
+        assert result.after.nrmse[signal] < result.before.nrmse[signal]
+    assert len(result.welds_fit) == 3 and len(result.welds_held_out) == 1
+    doc = result.to_json()
+    assert set(doc) == {"parameters", "nrmse_before", "nrmse_after", "welds_fit",
+                        "welds_held_out", "written"}  # fmt: skip
+    assert set(doc["parameters"][0]) == {"name", "prior", "value", "ci95", "unit",
+                                         "identifiable", "reason"}  # fmt: skip
+    json.dumps(doc)
+
+
+def test_written_sheet_keeps_every_key_and_round_trips_through_machine(moved, fitted, tmp_path):
+    files, _, prior = moved
+    result, out = fitted
+    raw_in = tomllib.loads(Path(prior).read_text())
+    raw_out = tomllib.loads(out.read_text())
+    for section, table in raw_in.items():
+        assert set(table) <= set(raw_out[section]), section
+    calibrated = load_machine(out)
+    flow = raw_out["fourth_stage"]["flow_constant"]
+    assert flow["source"] == "calibrated from 3 welds on 2026-12-17"
+    assert flow["ci95"][0] < flow["value"] < flow["ci95"][1]
+    assert "ci95" in raw_out["components"]["blisk-a"]
+    values = {p.name: p.value for p in result.parameters if p.identifiable}
+    assert calibrated.fourth_stage.flow_constant == values[FITTED[1]]
+    assert calibrated.component("blisk-a").resonator_precharge_pa == values[FITTED[0]]
+    # the sheet on disk gives the run calibration scored (same numbers, same model)
+    options = SimulateOptions(machine_path=str(prior))
+    prep = prepared(str(files[-1]), options)
+    in_memory = model_at(prep.weld, load_machine(prior), values, options, prep.forging_start_s)
+    from_disk = simulate_weld(prep.weld, calibrated, forging_start_s=prep.forging_start_s)
+    np.testing.assert_array_equal(in_memory.channels["force_n"], from_disk.channels["force_n"])
+    code, _, err = invoke(["simulate", files[0], "--out", tmp_path, "--machine", out])
+    assert code == 0, err
+
+
+def test_unknown_parameter_names_exit_2_before_any_simulation(moved):
+    files, _, prior = moved
+    code, _, err = invoke(["calibrate", *files, "--out", "x.toml", "--machine", prior,
+                           "--params", "fluid.bulk_modulus,fluid.nope,weld.mu_maxx"])  # fmt: skip
+    assert code == 2
+    assert "unknown parameter(s) fluid.nope, weld.mu_maxx" in err
+
+
+def test_too_few_welds_exit_2(moved):
+    files, _, prior = moved
+    code, _, err = invoke(["calibrate", *files[:2], "--out", "x.toml", "--machine", prior])
+    assert code == 2
+    assert "at least 3 fault-free welds" in err and "got 2" in err
+
+
+def test_a_weld_that_fails_at_the_prior_exits_2_naming_it(moved, tmp_path):
+    files, _, prior = moved
+    broken = tmp_path / "broken.toml"
+    # chambers start above three times the supply pressure: every run stops at once
+    sheet = load_machine(prior).with_values({"actuator.starting_pressure": 7e7})
+    broken.write_text(dump_raw(sheet.raw))
+    code, _, err = invoke(["calibrate", *files, "--out", tmp_path / "c.toml", "--machine", broken])
+    assert code == 2
+    assert "cannot be used" in err and "fails at the prior sheet" in err
+    assert str(files[0]) in err
+
+
+def test_a_faulty_weld_is_screened_out_with_its_reason(with_fault):
+    nominal, faulty = with_fault
+    say = []
+    options = CalibrateOptions()
+    accepted, dropped = screen_welds([str(p) for p in [*nominal, faulty]], options, say.append)
+    assert accepted == sorted(str(p) for p in nominal)
+    assert len(dropped) == 1 and "times the median" in dropped[0][1]
+    assert str(faulty) in say[0]
+    with pytest.raises(LfwError, match="only 2 fault-free weld"):
+        screen_welds([str(p) for p in [*nominal[:2], faulty]], options, say.append)
