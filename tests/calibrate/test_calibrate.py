@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from lfwbatch.calibrate import CalibrateOptions, calibrate
+from lfwbatch.calibrate import CalibrateOptions
 from lfwbatch.calibrate.evaluate import model_at, prepared
 from lfwbatch.calibrate.run import screen_welds
 from lfwbatch.calibrate.sheet import dump_raw
@@ -23,50 +23,62 @@ from tests.cli.conftest import invoke
 
 @pytest.fixture(scope="module")
 def fitted(moved, tmp_path_factory):
-    files, truth, prior = moved
-    out = tmp_path_factory.mktemp("cal") / "calibrated.toml"
-    options = CalibrateOptions(SimulateOptions(machine_path=str(prior)), FITTED, held_out=1)
-    return calibrate(files, out, options, day="2026-12-17"), out
+    """``lfwbatch calibrate ... --json --report`` on the moved archive: (json, sheet, html)."""
+    files, _, prior = moved
+    folder = tmp_path_factory.mktemp("cal")
+    out, html = folder / "calibrated.toml", folder / "fit.html"
+    code, stdout, err = invoke([
+        "calibrate", *files, "--machine", prior, "--out", out, "--params", ",".join(FITTED),
+        "--held-out", "1", "--json", "--report", html,
+    ])  # fmt: skip
+    assert code == 0, err
+    return json.loads(stdout), out, html
 
 
 def test_moved_parameters_are_recovered_and_held_out_welds_improve(moved, fitted):
     _, truth, prior = moved
-    result, _ = fitted
-    sheet = load_machine(prior)
-    by_name = {p.name: p for p in result.parameters}
-    for name in FITTED:
-        p = by_name[name]
-        assert abs(p.prior / truth[name] - 1.0) >= 0.09  # the case moved it 10-30 %
-        assert p.identifiable, p.reason
-        assert abs(p.value / truth[name] - 1.0) < 0.05, (name, p.value, truth[name])
-        assert p.ci95[0] < p.value < p.ci95[1]
-    assert by_name[FITTED[1]].prior == sheet.fourth_stage.flow_constant
-    assert result.written
-    assert result.after.objective < 0.5 * result.before.objective
-    for signal in ("force_n", "resonator_p1_pa", "valve_a_spool_m"):
-        assert result.after.nrmse[signal] < result.before.nrmse[signal]
-    assert len(result.welds_fit) == 3 and len(result.welds_held_out) == 1
-    doc = result.to_json()
+    doc, _, _ = fitted
     assert set(doc) == {"parameters", "nrmse_before", "nrmse_after", "welds_fit",
                         "welds_held_out", "written"}  # fmt: skip
-    assert set(doc["parameters"][0]) == {"name", "prior", "value", "ci95", "unit",
-                                         "identifiable", "reason"}  # fmt: skip
-    json.dumps(doc)
+    by_name = {p["name"]: p for p in doc["parameters"]}
+    assert set(by_name) == set(FITTED)
+    for name in FITTED:
+        p = by_name[name]
+        assert set(p) == {"name", "prior", "value", "ci95", "unit", "identifiable", "reason"}
+        assert abs(p["prior"] / truth[name] - 1.0) >= 0.09  # the case moved it 10-30 %
+        assert p["identifiable"], p["reason"]
+        assert abs(p["value"] / truth[name] - 1.0) < 0.05, (name, p["value"], truth[name])
+        assert p["ci95"][0] < p["value"] < p["ci95"][1]
+    assert by_name[FITTED[1]]["prior"] == load_machine(prior).fourth_stage.flow_constant
+    assert by_name[FITTED[0]]["unit"] == "Pa"
+    assert doc["written"]
+    for signal in ("force_n", "resonator_p1_pa", "valve_a_spool_m"):
+        assert doc["nrmse_after"][signal] < 0.5 * doc["nrmse_before"][signal], signal
+    assert len(doc["welds_fit"]) == 3 and len(doc["welds_held_out"]) == 1
+
+
+def test_report_shows_the_fit_offline(fitted):
+    _, _, html = fitted
+    text = html.read_text()
+    # prior -> value, correlation heat map, NRMSE before/after, held-out overlay
+    assert text.count("data:image/png;base64,") == 4
+    assert "fourth_stage.flow_constant" in text and "Held-out NRMSE" in text
+    assert "http://" not in text and "https://" not in text
 
 
 def test_written_sheet_keeps_every_key_and_round_trips_through_machine(moved, fitted, tmp_path):
     files, _, prior = moved
-    result, out = fitted
+    doc, out, _ = fitted
     raw_in = tomllib.loads(Path(prior).read_text())
     raw_out = tomllib.loads(out.read_text())
     for section, table in raw_in.items():
         assert set(table) <= set(raw_out[section]), section
     calibrated = load_machine(out)
     flow = raw_out["fourth_stage"]["flow_constant"]
-    assert flow["source"] == "calibrated from 3 welds on 2026-12-17"
+    assert flow["source"].startswith("calibrated from 3 welds on ")
     assert flow["ci95"][0] < flow["value"] < flow["ci95"][1]
     assert "ci95" in raw_out["components"]["blisk-a"]
-    values = {p.name: p.value for p in result.parameters if p.identifiable}
+    values = {p["name"]: p["value"] for p in doc["parameters"] if p["identifiable"]}
     assert calibrated.fourth_stage.flow_constant == values[FITTED[1]]
     assert calibrated.component("blisk-a").resonator_precharge_pa == values[FITTED[0]]
     # the sheet on disk gives the run calibration scored (same numbers, same model)
