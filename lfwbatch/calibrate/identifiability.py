@@ -22,7 +22,10 @@ A parameter is *not identifiable from these welds*, and left at its prior, when
 3. the column-normalised J has a near-null singular vector (condition number above
    :data:`CONDITION_LIMIT`): the parameter with the largest share of that vector goes,
    named with the one with the next largest share (they trade off along it);
-4. its 95 % interval is wider than its bounds.
+4. its fitted value is on a bound (within 0.1 % of its range): the welds push it out of
+   its range (usually to make up for another parameter; the reason names the one it is
+   most correlated with);
+5. its 95 % interval is wider than its bounds.
 
 When a parameter is identifiable from the welds together but from no single weld (rules
 2-3 applied to one weld's rows), its note says so: different components separate it.
@@ -37,6 +40,8 @@ import numpy as np
 
 CORRELATION_LIMIT = 0.95
 CONDITION_LIMIT = 1e3
+#: A fitted value closer than this share of its range to a bound is "on the bound".
+BOUND_GAP = 1e-3
 #: Relative move of a parameter whose effect is compared with the sensor noise.
 SENSITIVITY_MOVE = 0.1
 Z95 = 1.959963984540054
@@ -94,6 +99,36 @@ def _correlation(cov: np.ndarray) -> np.ndarray:
     return np.clip(np.nan_to_num(corr, nan=0.0), -1.0, 1.0)
 
 
+def _at_bound(
+    active: list[int],
+    names: Sequence[str],
+    x: np.ndarray,
+    lower: np.ndarray,
+    upper: np.ndarray,
+    cov: np.ndarray,
+) -> tuple[int, int, str] | None:
+    """Rule 4: a fitted value on its bound (the welds push it out of its range)."""
+    span = upper[active] - lower[active]
+    gap = np.minimum(x[active] - lower[active], upper[active] - x[active]) / span
+    at = [i for i, g in enumerate(gap) if g < BOUND_GAP]
+    if not at:
+        return None
+    i = at[0]
+    corr = _correlation(cov)[i].copy()
+    corr[i] = 0.0
+    j = int(np.argmax(np.abs(corr))) if len(active) > 1 else i
+    side = "lower" if x[active[i]] - lower[active[i]] < upper[active[i]] - x[active[i]] else "upper"
+    partner = f"; it trades off most with {names[active[j]]} (r = {corr[j]:+.2f})" if j != i else ""
+    return (
+        active[i],
+        active[j],
+        (
+            f"the fit ends on its {side} bound: these welds push it out of its range, so its "
+            f"value is not told by them{partner}"
+        ),
+    )
+
+
 def _normalised_svd(jac: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     norms = np.linalg.norm(jac, axis=0)
     _, sv, vt = np.linalg.svd(jac / np.where(norms > 0, norms, 1.0), full_matrices=False)
@@ -146,9 +181,9 @@ def assess(
     noise_norm: float,
     intervals: bool = True,
 ) -> Assessment:
-    """Apply the rules of the module docstring to the columns of ``jac``; rule 4 only with
+    """Apply the rules of the module docstring to the columns of ``jac``; rules 4-5 only with
     ``intervals`` (at the prior the residual is mostly parameter error, so ``s²`` would
-    make every interval wide: there rules 1-3 prune, and rule 4 waits for the solution)."""
+    make every interval wide: there rules 1-3 prune, and rules 4-5 wait for the solution)."""
     n = len(names)
     reasons = [""] * n
     k = inflation(residual, blocks)
@@ -173,6 +208,8 @@ def assess(
         if found is None:
             if not intervals:
                 break
+            found = _at_bound(active, names, x, lower, upper, cov)
+        if found is None:
             se = np.sqrt(np.diag(cov))
             wide = 2.0 * Z95 * se / (upper[active] - lower[active])
             worst = int(np.argmax(wide))

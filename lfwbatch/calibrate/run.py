@@ -8,7 +8,7 @@
 2. The welds are split into fit and held-out welds (:mod:`lfwbatch.calibrate.split`).
 3. The Jacobian at the prior over the fit welds prunes the parameters the welds cannot
    inform (rules 1-3 of :mod:`lfwbatch.calibrate.identifiability`); the rest are fitted
-   (:mod:`lfwbatch.calibrate.fit`). At the solution all four rules are applied; a
+   (:mod:`lfwbatch.calibrate.fit`). At the solution all five rules are applied; a
    parameter that fails is put back at its prior and the others refitted (up to
    :data:`MAX_ROUNDS` fits).
 4. The held-out welds are scored at the prior and at the calibrated values; the sheet is

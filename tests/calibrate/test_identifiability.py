@@ -84,3 +84,13 @@ def test_correlated_residual_inflates_the_covariance():
     assert k > 10  # AR(1) of a 20-sample moving average: rho ~ 0.95
     jac = RNG.normal(size=(20000, 1))
     assert covariance(jac, smooth, k)[0, 0] > 10 * covariance(jac, smooth, 1.0)[0, 0]
+
+
+def test_a_value_on_its_bound_is_not_identifiable_and_names_its_partner():
+    jac = RNG.normal(size=(M, 2))
+    jac[:, 1] += 0.5 * jac[:, 0]
+    jac, r, blocks, _, lo, hi = _case(jac)
+    x = np.array([0.5, 1.2])  # the first ended on its lower bound
+    a = assess(jac, r, blocks, ["s.a", "s.b"], x, lo, hi, noise_norm=1e-3 * np.sqrt(M))
+    assert a.identifiable == (False, True)
+    assert "lower bound" in a.reasons[0] and "s.b" in a.reasons[0]
