@@ -79,6 +79,35 @@ def test_with_values_changes_si_values_and_the_hash():
         m.with_values({"resonator.nothing": 1.0})
 
 
+def test_with_values_sets_a_component_number_and_leaves_its_source():
+    m = load_machine()
+    m2 = m.with_values({"components.blisk-a.resonator_precharge_pa": 1.2e6})
+    assert m2.component("blisk-a").resonator_precharge_pa == 1.2e6
+    assert m2.component("blisk-b") == m.component("blisk-b")
+    assert m2.component("blisk-a").source == m.component("blisk-a").source
+    with pytest.raises(MachineSheetError, match="no such number"):
+        m.with_values({"components.blisk-a.weld_kind": 1.0})
+    with pytest.raises(MachineSheetError, match="no such number"):
+        m.with_values({"components.nothing.resonator_precharge_pa": 1.0})
+
+
+def test_calibrated_intervals_are_checked_and_left_out_of_the_hash(raw):
+    good = copy.deepcopy(raw)
+    good["fluid"]["bulk_modulus"]["ci95"] = [0.7, 0.8]
+    good["components"]["blisk-a"]["ci95"] = {"resonator_precharge_pa": [1.1e6, 1.2e6]}
+    assert parse_sheet(good).sha256 == parse_sheet(raw).sha256
+    bad = copy.deepcopy(raw)
+    bad["fluid"]["bulk_modulus"]["ci95"] = [0.8, 0.7]
+    bad["components"]["blisk-a"]["ci95"] = {"weld_kind": [1, 2], "forge_force_n": "wide"}
+    with pytest.raises(MachineSheetError) as info:
+        parse_sheet(bad)
+    text = str(info.value)
+    assert "3 problem(s)" in text
+    assert "fluid.bulk_modulus.ci95: expected [low, high]" in text
+    assert "components.blisk-a.ci95.weld_kind: not a number of the recipe" in text
+    assert "components.blisk-a.ci95.forge_force_n: expected [low, high]" in text
+
+
 def test_unreadable_and_invalid_toml_files(tmp_path):
     with pytest.raises(MachineSheetError, match="cannot read machine sheet"):
         load_machine(tmp_path / "missing.toml")

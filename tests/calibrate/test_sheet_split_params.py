@@ -1,0 +1,75 @@
+"""Sheet writer, parameter names and the held-out split (no simulation)."""
+
+from __future__ import annotations
+
+import difflib
+import tomllib
+
+import pytest
+
+from lfwbatch.calibrate.parameters import default_names, resolve, x_bounds
+from lfwbatch.calibrate.sheet import Change, sheet_text, write_calibrated
+from lfwbatch.calibrate.split import WeldRef, split
+from lfwbatch.errors import LfwError
+from lfwbatch.machine import load_machine
+
+
+def test_calibrated_sheet_changes_only_the_fitted_lines(tmp_path):
+    m = load_machine()
+    bulk, pre = resolve(m, ["fluid.bulk_modulus", "components.cap.resonator_precharge_pa"], {"cap"})
+    changes = [Change(bulk, 0.75e9, (0.74e9, 0.76e9)), Change(pre, 1.9e6, (1.88e6, 1.92e6))]
+    out = write_calibrated(m, changes, 6, "2026-12-17", tmp_path / "cal.toml")
+    before, after = sheet_text(m).splitlines(), out.read_text().splitlines()
+    diff = [d for d in difflib.unified_diff(before, after, n=0, lineterm="")
+            if d[:1] in "+-" and not d.startswith(("+++", "---"))]  # fmt: skip
+    changed = sorted(d[1:].split("=")[0].strip() for d in diff)
+    # bulk modulus (-/+), pre-charge and source of [components.cap] (-/+), its new ci95 (+)
+    assert changed == sorted(["bulk_modulus"] * 2 + ["resonator_precharge_pa"] * 2
+                             + ["source"] * 2 + ["ci95"])  # fmt: skip
+    raw = tomllib.loads(out.read_text())
+    entry = raw["fluid"]["bulk_modulus"]
+    assert entry["value"] == pytest.approx(0.75) and entry["unit"] == "GPa"  # own unit
+    assert entry["value_si"] == 0.75e9 and entry["ci95"] == [0.74, 0.76]
+    assert entry["source"] == "calibrated from 6 welds on 2026-12-17"
+    assert raw["components"]["cap"]["ci95"] == {"resonator_precharge_pa": [1.88e6, 1.92e6]}
+    cal = load_machine(out)
+    assert cal.fluid.bulk_modulus == 0.75e9
+    assert cal.component("cap").resonator_precharge_pa == 1.9e6
+
+
+def test_parameter_names_bounds_and_scaling():
+    m = load_machine()
+    names = default_names({"blisk-a", "cap"})
+    assert "components.blisk-a.resonator_precharge_pa" in names
+    assert "components.blisk-b.resonator_precharge_pa" not in names
+    params = resolve(m, ["weld.falling_slope", "components.*.resonator_precharge_pa"], {"cap"})
+    slope, pre = params
+    assert pre.name == "components.cap.resonator_precharge_pa" and pre.unit == "Pa"
+    assert slope.x(slope.prior) == -1.0  # scaled by the prior's magnitude
+    lo, hi = x_bounds(params)
+    assert list(lo) == [-2.0, 0.5] and list(hi) == [-0.5, 2.0]
+    with pytest.raises(LfwError) as info:
+        resolve(m, ["fluid.nope", "meta.schema", "components.blisk-b.resonator_precharge_pa",
+                    "actuator.coulomb_friction"], {"cap"})  # fmt: skip
+    text = str(info.value)
+    assert "unknown parameter(s) fluid.nope, meta.schema" in text
+    assert "no weld of component 'blisk-b'" in text
+    assert "actuator.coulomb_friction: prior is 0.0" in text
+
+
+def _refs(spec: str) -> list[WeldRef]:
+    return [
+        WeldRef(f"{i}.parquet", f"w{i}", c, f"2024-01-0{i + 1}T08:00") for i, c in enumerate(spec)
+    ]
+
+
+def test_held_out_split_is_deterministic_and_keeps_every_component_fitted():
+    refs = _refs("aabbbc")
+    fit, held = split(refs, 2)
+    assert [w.weld_id for w in held] == ["w1", "w4"]  # latest of b (most welds), then of a/b
+    assert split(list(reversed(refs)), 2) == (fit, held)
+    assert all(any(f.component == h.component for f in fit) for h in held)
+    with pytest.raises(LfwError, match="every held-out weld's component keeps a weld"):
+        split(_refs("abc"), 1)
+    with pytest.raises(LfwError, match="--held-out must be between 1 and"):
+        split(refs, 0)
