@@ -5,12 +5,15 @@ from __future__ import annotations
 import json
 import sys
 from pathlib import Path
-from typing import Annotated
+from typing import TYPE_CHECKING, Annotated
 
 import typer
 
 from lfwbatch.cli import common
 from lfwbatch.cli.simulate import BackendOpt, MeasuredSupplyOpt, SchedulerOpt, simulate_options
+
+if TYPE_CHECKING:
+    from lfwbatch.calibrate import CalibrationResult
 
 
 def _si(value: float | None) -> str:
@@ -87,7 +90,7 @@ def command(
         raise typer.Exit(common.EXIT_FOUND)
 
 
-def _print(result) -> None:  # noqa: ANN001 - CalibrationResult, imported on use
+def _print(result: CalibrationResult) -> None:
     from rich.table import Table
 
     table = Table("parameter", "prior", "value", "95 % interval", "unit", "identifiable",
