@@ -17,6 +17,7 @@ COMMANDS: tuple[tuple[str, str, str], ...] = (
     ("limits", "group", "limits"),
     ("diagnose", "command", "diagnose"),
     ("predict", "command", "predict"),
+    ("calibrate", "command", "calibrate"),
     ("demo", "command", "demo"),
     ("synth", "command", "synth"),
     ("nightly", "command", "nightly"),

@@ -16,20 +16,25 @@ from lfwbatch.cli.progress import weld_progress
 
 
 def command(
-    archive: Annotated[list[Path], typer.Argument(help="Weld files or folders of them.")],
-    out: Annotated[Path, typer.Option("--out", "-o", help="Results folder.")],
+    archive: Annotated[
+        list[Path],
+        typer.Argument(help="Weld files or folders of them.", metavar="WELDS_OR_ARCHIVE..."),
+    ],
+    out: Annotated[Path, typer.Option("--out", "-o", help="Results folder.", metavar="DIR")],
     limit: Annotated[
         float | None,
         typer.Option(
             "--limit",
-            help="The site's limit \\[l/min] of trend_l_min (change of the flow difference "
-            "from the machine's healthy baseline); default: the sheet's \\[prediction], else learnt.",
+            metavar="L",
+            help="The site's limit [l/min] of trend_l_min (change of the flow difference "
+            "from the machine's healthy baseline); default: the sheet's [prediction], else learnt.",
         ),
     ] = None,
     service_log: Annotated[
         Path | None,
         typer.Option(
             "--service-log",
+            metavar="FILE",
             help="CSV machine_id,date,note: a service restarts the machine's baseline.",
             dir_okay=False,
         ),
@@ -38,16 +43,17 @@ def command(
         str,
         typer.Option(
             "--horizon",
+            metavar="HORIZON",
             help="Warn when the crossing is this near: welds (50), "
             "% of the history (20%), days (30d), comma-separated.",
         ),
     ] = "20%,30d",  # fmt: skip
     machine_ids: Annotated[
         list[str] | None,
-        typer.Option("--machine-id", help="Only this machine (repeat for more)."),
+        typer.Option("--machine-id", help="Only this machine (repeat for more).", metavar="ID"),
     ] = None,
     baseline_welds: Annotated[
-        int, typer.Option("--baseline-welds", help="Welds of the healthy baseline.")
+        int, typer.Option("--baseline-welds", help="Welds of the healthy baseline.", metavar="N")
     ] = 48,
     seed: Annotated[int, typer.Option("--seed", help="Seed of the forecast bootstrap.")] = 0,
     jobs: common.JobsOpt = 1,

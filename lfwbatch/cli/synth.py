@@ -63,7 +63,9 @@ def command(
     ] = "parquet",
     blisks_per_day: Annotated[
         float | None,
-        typer.Option("--blisks-per-day", help="Spread the welds over working days at this rate."),
+        typer.Option(
+            "--blisks-per-day", help="Spread the welds over working days at this rate.", metavar="N"
+        ),
     ] = None,
     machine: common.MachineOpt = None,
     jobs: common.JobsOpt = 1,
