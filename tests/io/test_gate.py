@@ -10,12 +10,12 @@ import numpy as np
 import pytest
 
 from lfwbatch.errors import RecordingError
+from lfwbatch.io.channel_map import load_channel_map
 from lfwbatch.io.check import check_paths
 from lfwbatch.io.crosscheck import oscillation_frequency
 from lfwbatch.io.duplicates import find_duplicates
 from lfwbatch.io.gate import inspect_weld, read_usable
 from lfwbatch.io.options import ReadOptions
-from lfwbatch.io.channel_map import load_channel_map
 from lfwbatch.io.recording import write_weld
 from tests.weldfactory import make_weld
 

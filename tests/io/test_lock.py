@@ -42,9 +42,11 @@ def test_the_lock_file_names_its_owner_and_goes_when_released(tmp_path):
         assert owner == me and owner.pid == os.getpid() and owner.host == socket.gethostname()
         doc = json.loads((tmp_path / "db" / LOCK_FILE).read_text())
         assert set(doc) == {"pid", "host", "started_at", "command"}
-        with pytest.raises(LockHeld, match=rf"is locked by pid {os.getpid()} on "):
-            with folder_lock(tmp_path / "db"):
-                pass
+        with (
+            pytest.raises(LockHeld, match=rf"is locked by pid {os.getpid()} on "),
+            folder_lock(tmp_path / "db"),
+        ):
+            pass
     assert not (tmp_path / "db" / LOCK_FILE).exists()
     assert [p.name for p in (tmp_path / "db").iterdir()] == []  # no temporary left
 
@@ -54,9 +56,11 @@ def test_a_live_owner_in_another_process_holds_and_a_killed_one_is_stale(tmp_pat
     try:
         assert holder.stdout.readline().strip() == "held"
         t0 = time.monotonic()
-        with pytest.raises(LockHeld, match=rf"locked by pid {holder.pid} on .* one writer"):
-            with folder_lock(tmp_path, wait_s=0.5):
-                pass
+        with (
+            pytest.raises(LockHeld, match=rf"locked by pid {holder.pid} on .* one writer"),
+            folder_lock(tmp_path, wait_s=0.5),
+        ):
+            pass
         assert time.monotonic() - t0 >= 0.5  # it waited
         holder.send_signal(signal.SIGKILL)  # killed: the lock file stays behind
         holder.wait()
@@ -74,9 +78,11 @@ def test_a_lock_of_another_host_is_never_broken(tmp_path):
     (tmp_path / LOCK_FILE).write_text(
         json.dumps({"pid": 1, "host": "elsewhere", "started_at": "2026-01-01T00:00:00+00:00"})
     )
-    with pytest.raises(LockHeld, match=f"pid 1 on elsewhere.*remove {tmp_path / LOCK_FILE}"):
-        with folder_lock(tmp_path):
-            pass
+    with (
+        pytest.raises(LockHeld, match=f"pid 1 on elsewhere.*remove {tmp_path / LOCK_FILE}"),
+        folder_lock(tmp_path),
+    ):
+        pass
 
 
 WRITER = """
