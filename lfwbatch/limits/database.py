@@ -126,6 +126,7 @@ class BuildReport:
     screened_out: list[tuple[str, str]] = field(default_factory=list)
     excluded: list[str] = field(default_factory=list)
     unmatched: list[str] = field(default_factory=list)  # --exclude/--include ids not seen
+    conflicts: list[tuple[str, str]] = field(default_factory=list)  # (weld id, why), not used
     n_welds: int = 0
     written: bool = False
 
@@ -357,7 +358,8 @@ def build_limits(
     New welds are screened against the component's accepted ones (and each other); the
     accepted ones raise the stored maximum, old welds are not recomputed. A weld already
     in the database (same ``weld_id`` and content hash, accepted or screened out) is not
-    counted twice; the same id with other content is an error. ``exclude`` ids are left
+    counted twice; the same id with other content is not used and is listed in the
+    report's ``conflicts`` (the other welds go on). ``exclude`` ids are left
     out (reported), ``include`` ids are accepted whatever the screening says.
     ``replace=True`` (rebuild) discards the component's stored welds and limits first,
     keeping the user's exclusions and, unless ``settings`` is given, the stored settings.
@@ -402,12 +404,21 @@ def build_limits(
     for s in summaries:
         _check_summary(s, component, settings)
         known = (accepted_old.get(s.weld_id) or rejected_old.get(s.weld_id) or {}).get("sha256")
-        for other in (seen.get(s.weld_id), None if s.weld_id in user_records else known):
-            if other is not None and other != s.sha256:
-                raise LimitsError(
+        clash = [
+            other
+            for other in (seen.get(s.weld_id), None if s.weld_id in user_records else known)
+            if other is not None and other != s.sha256
+        ]
+        if clash:
+            report.conflicts.append(
+                (
+                    s.weld_id,
                     f"weld {s.weld_id!r} appears with two different contents (hashes "
-                    f"{other[:12]} and {s.sha256[:12]}); weld ids must be unique per component"
+                    f"{clash[0][:12]} and {s.sha256[:12]}); weld ids must be unique per "
+                    "component: this one is not used",
                 )
+            )
+            continue
         if s.weld_id in seen:
             continue
         seen[s.weld_id] = s.sha256

@@ -214,7 +214,6 @@ def _build(
             by_component[summary.component].append(summary)
         if on_row is not None:
             on_row(row)
-    simulation = pl.DataFrame(rows, schema=SUMMARY_SCHEMA).sort("source")
     if not by_component:
         raise LimitsError(
             "no weld could be used to build limits"
@@ -241,4 +240,9 @@ def _build(
                 replace=rebuild,
             )
         )
-    return BuildResult(reports, simulation)
+    conflicts = {(r.component, w): why for r in reports for w, why in r.conflicts}
+    for row in rows:  # a weld id clashing with the database's: bad input for that weld alone
+        why = conflicts.get((row["component"], row["weld_id"]))
+        if why is not None and row["status"] in ("ok", "cached"):
+            row.update(status="unreadable", reason=why)
+    return BuildResult(reports, pl.DataFrame(rows, schema=SUMMARY_SCHEMA).sort("source"))

@@ -123,14 +123,15 @@ def test_extending_equals_building_at_once_and_counts_no_weld_twice(tmp_path, su
     assert open_limits(path).component_limits("blisk-a").n_welds == 12
 
 
-def test_a_weld_id_with_other_content_is_an_error(tmp_path, summaries):
+def test_a_weld_id_with_other_content_is_left_out_alone(tmp_path, summaries):
     path = tmp_path / "db"
     build(path, summaries[:8])
     clash = dataclasses.replace(summaries[9], weld_id=summaries[0].weld_id)
-    with pytest.raises(
-        LimitsError, match=f"weld '{summaries[0].weld_id}' appears with two different contents"
-    ):
-        build(path, [clash])
+    report = build(path, [clash, summaries[8]])
+    ((weld_id, why),) = report.conflicts
+    assert weld_id == summaries[0].weld_id
+    assert f"weld '{weld_id}' appears with two different contents" in why
+    assert report.added == [summaries[8].weld_id] and report.n_welds == 9
 
 
 def test_removal_recomputes_from_the_remaining_welds(tmp_path, summaries):

@@ -201,3 +201,18 @@ def test_a_second_writer_fails_clearly_and_a_killed_one_leaves_no_lock(root, tmp
     assert code == 0, stderr  # its owner is dead: the lock is stale and broken
     assert json.loads(out)["components"][0]["already_present"]
     assert not (db / LOCK_FILE).exists()
+
+
+def test_an_id_the_database_holds_with_other_content_is_left_out_alone(root, tmp_path):
+    db = tmp_path / "db"
+    shutil.copytree(root / "db", db)
+    stored = model_weld(0, seed=1).weld_id  # the first training weld's id
+    clash = write_weld(model_weld(90, seed=1, weld_id=stored), tmp_path / "new" / "a.parquet")
+    fresh = write_weld(model_weld(91, seed=1), tmp_path / "new" / "b.parquet")
+    code, out, _ = invoke(["limits", "build", tmp_path / "new", "--out", db, "--json"])
+    assert code == 2  # bad input for one weld; the other is used
+    doc = json.loads(out)
+    (not_used,) = doc["not_used"]
+    assert not_used["source"] == str(clash) and "two different contents" in not_used["reason"]
+    assert doc["components"][0]["added"] == [model_weld(91, seed=1).weld_id]
+    assert str(fresh) in {f["source"] for f in doc["inputs"]["files"]}
