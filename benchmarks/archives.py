@@ -9,7 +9,9 @@ diagnoses every held-out weld as recorded and in four hostile variants, in the s
 - ``amplitude_m`` in mm (x1000);
 - resampled to 4096 Hz (linear interpolation, the archive's rate doubled).
 
-Target: no false alarm (every variant healthy, as the weld itself). Also times the
+Target: no variant diagnosed otherwise than the weld as recorded (the hostile input adds
+no false alarm); the as-recorded false-alarm rate is printed beside it (limits from only
+10 welds: benchmarks/fdi.py measures it properly, from 20). Also times the
 duplicate check (`lfwbatch.io.duplicates.find_duplicates`, which reads every file's bytes)
 against the batch's simulation time per weld. Prints measured figures beside targets.
 
@@ -21,6 +23,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import os
+import shutil
 import tempfile
 import time
 from pathlib import Path
@@ -65,22 +68,33 @@ def main() -> None:
     print(f"archive and limits ready in {time.perf_counter() - t0:.0f} s (root {root})")
     diag = DiagnoseOptions(str(db), options)
     alarms = {name: 0 for name in VARIANTS}
+    changed = {name: 0 for name in VARIANTS}
     cpu0, wall0 = time.process_time(), time.perf_counter()
     n_diag = 0
     for path in find_weld_files([held / "welds"]):
         weld = read_usable(path)
         # the file as exported, before the gate measured anything
         weld = dataclasses.replace(weld, processing=())
+        verdict = None
         for i, (name, make) in enumerate(VARIANTS.items()):
             variant = write_weld(make(weld), root / "variants" / f"{path.stem}-{i}.parquet")
             rec = diagnose_file(str(variant), diag)["record"]
             n_diag += 1
+            mine = (rec["status"], rec.get("fault_case"))
+            verdict = verdict or mine
+            changed[name] += mine != verdict
             if rec["status"] != "healthy":
                 alarms[name] += 1
                 print(f"  {name}: {path.stem} {rec['status']} {rec.get('fault_case')} "
                       f"{rec.get('error') or rec['diagnosis'][:80]}")  # fmt: skip
     cpu, wall = time.process_time() - cpu0, time.perf_counter() - wall0
-    files = find_weld_files([root / "train" / "welds"]) * 3  # 30 files, 10 of them distinct
+    originals = find_weld_files([root / "train" / "welds"])
+    for k in (1, 2):  # two copies of each, in other folders
+        (root / f"copies{k}").mkdir(exist_ok=True)
+        for f in originals:
+            if not (root / f"copies{k}" / f.name).exists():
+                shutil.copy(f, root / f"copies{k}" / f.name)
+    files = originals + find_weld_files([root / "copies1", root / "copies2"])
     t1 = time.perf_counter()
     dups = find_duplicates(files, options.read)
     dup_s = (time.perf_counter() - t1) / len(files)
@@ -91,10 +105,12 @@ def main() -> None:
     print(f"\nload: {os.getloadavg()[0]:.1f} (1 min) on {os.cpu_count()} cores; "
           f"{n_diag} diagnoses in {wall:.0f} s wall, {cpu:.0f} s CPU")  # fmt: skip
     print(f"{'figure':<44} {'measured':>14} {'target':>8}")
+    held_n = args.held_out
+    for name, n in changed.items():
+        if name != "as recorded":
+            print(f"{'verdict changed by ' + name:<44} {f'{n} of {held_n}':>14} {'0':>8}")
     for name, n in alarms.items():
-        print(
-            f"{'false alarms, healthy weld, ' + name:<44} {f'{n} of {args.held_out}':>14} {'0':>8}"
-        )
+        print(f"{'alarms on healthy welds, ' + name:<44} {f'{n} of {held_n}':>14} {'fdi.py':>8}")
     copies = len(dups.copies)
     print(f"{'duplicate check per file (vs reading it)':<44} "
           f"{f'{dup_s * 1e3:.1f} ms ({read_s * 1e3:.0f})':>14} {'< read':>8}")  # fmt: skip
