@@ -21,7 +21,7 @@ from lfwbatch.errors import LimitsError
 from lfwbatch.io.fingerprint import content_hash
 from lfwbatch.io.lock import folder_lock
 from lfwbatch.io.phases import detect_phases
-from lfwbatch.io.repair import onto_rate
+from lfwbatch.io.repair import onto_rate, same_rate
 from lfwbatch.limits import (
     BuildReport,
     LimitSettings,
@@ -173,7 +173,9 @@ def _build(
     default = settings or LimitSettings()
     cache = str(db / CACHE_DIR)
 
-    def batch(paths: list[str], known: dict[str, float]) -> list[dict[str, Any]]:
+    def batch(
+        paths: list[str], known: dict[str, float], progress: bool = False
+    ) -> list[dict[str, Any]]:
         return list(
             run_batch(
                 paths,
@@ -185,10 +187,11 @@ def _build(
                 backend=backend,
                 scheduler=scheduler,
                 out_root=db,
+                on_item=(lambda item: on_row(item["row"])) if progress and on_row else None,
             )  # fmt: skip
         )
 
-    items = batch([str(p) for p in files], rates)
+    items = batch([str(p) for p in files], rates, progress=True)
     # a new component is learnt at its welds' most common rate; the others are redone on it
     new_rates: dict[str, list[float]] = defaultdict(list)
     for item in items:
@@ -197,7 +200,8 @@ def _build(
     learnt = {**rates, **{c: learning_rate(r) for c, r in new_rates.items()}}
     redo = [
         item["row"]["source"] for item in items
-        if item["summary"] is not None and item["rate"] != learnt[item["summary"].component]
+        if item["summary"] is not None
+        and not same_rate(item["rate"], learnt[item["summary"].component])
     ]  # fmt: skip
     if redo:
         again = {i["row"]["source"]: i for i in batch(redo, learnt)}
@@ -212,8 +216,6 @@ def _build(
         rows.append(row)
         if summary is not None:
             by_component[summary.component].append(summary)
-        if on_row is not None:
-            on_row(row)
     if not by_component:
         raise LimitsError(
             "no weld could be used to build limits"

@@ -216,3 +216,19 @@ def test_an_id_the_database_holds_with_other_content_is_left_out_alone(root, tmp
     assert not_used["source"] == str(clash) and "two different contents" in not_used["reason"]
     assert doc["components"][0]["added"] == [model_weld(91, seed=1).weld_id]
     assert str(fresh) in {f["source"] for f in doc["inputs"]["files"]}
+
+
+def test_a_new_database_learns_at_the_common_rate_and_resamples_the_rest(tmp_path):
+    train = tmp_path / "train"
+    write_model_welds(train, 9, seed=8)
+    write_weld(model_weld(20, seed=8, rate_hz=4096.0), train / "fast.parquet")
+    write_weld(model_weld(21, seed=8, rate_hz=1000.0), train / "slow.parquet")
+    code, out, _ = invoke(["limits", "build", train, "--out", tmp_path / "db", "--json"])
+    assert code == 2  # the slow weld cannot be used
+    doc = json.loads(out)
+    assert doc["components"][0]["welds"] == 10  # the fast one resampled and accepted
+    (slow,) = doc["not_used"]
+    assert slow["source"] == str(train / "slow.parquet")
+    assert "recorded at 1000 Hz, below the 2048 Hz the limits of 'blisk-a'" in slow["reason"]
+    manifest = json.loads((tmp_path / "db" / "manifest.json").read_text())
+    assert manifest["components"]["blisk-a"]["sample_rate_hz"] == 2048.0
