@@ -170,7 +170,9 @@ def build(
     """Build or extend a limits database from fault-free welds.
 
     Welds whose residuals stand out from the others are screened out with the reason; welds
-    already in the database are not counted twice; old welds are not recomputed.
+    already in the database are not counted twice; old welds are not recomputed. The
+    database is locked while it is written. Exit code 1 when a simulation failed, else 2
+    when an input was unusable, 75 when another writer holds the database, else 0.
 
     Example: lfwbatch limits build archive/welds --out limits-db --component blisk-a
     """
@@ -205,7 +207,7 @@ def rebuild(
     lock_wait: WaitOpt = 0.0,
 ) -> None:
     """Recompute a database from an archive after a model, sheet or settings change
-    (keeps the engineers' exclusions).
+    (keeps the engineers' exclusions). Exit codes as for build.
 
     Example: lfwbatch limits rebuild limits-db archive/welds --machine calibrated.toml
     """
