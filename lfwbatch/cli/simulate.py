@@ -13,7 +13,6 @@ from rich.table import Table
 
 from lfwbatch.cli import common
 from lfwbatch.cli.progress import weld_progress
-from lfwbatch.io.options import read_options
 
 if TYPE_CHECKING:
     from lfwbatch.pipelines.simulate import SimulateOptions
@@ -43,6 +42,7 @@ def simulate_options(
     measured_supply: bool = False,
 ) -> SimulateOptions:
     """The batch options every simulating command builds from its command-line values."""
+    from lfwbatch.io.options import read_options
     from lfwbatch.pipelines.simulate import SimulateOptions
 
     return SimulateOptions(
