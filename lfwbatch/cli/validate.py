@@ -71,8 +71,8 @@ def command(
         sys.stdout.write(json.dumps(doc, allow_nan=False) + "\n")
     else:
         print_table(
-            ("signal", "NRMSE mean [%]", "NRMSE max [%]", "NRMSE/std [%]", "AR out [% welds]",
-             "PD out [% welds]", "thesis NRMSE, real LF60 [%]", "fit for limits"),
+            ("signal", "NRMSE mean [%]", "NRMSE max [%]", "NRMSE/std [%]", "AR out [%]",
+             "PD out [%]", "thesis NRMSE [%]", "fit for limits"),
             (
                 (name, _pct(s["nrmse_mean"]), _pct(s["nrmse_max"]), _pct(s["nrmse_std_mean"]),
                  _pct(s["ar_out_of_limits"]), _pct(s["pd_out_of_limits"]),
@@ -81,6 +81,13 @@ def command(
             ),
             title=f"validation over {result.summary['welds']} welds",
         )  # fmt: skip
+        common.out.print(
+            "AR / PD out: share of welds outside the thesis's bands (AR 1 ± 10 %, PD ± 36°); "
+            "thesis NRMSE: the thesis's mean for the real LF60 (Table 6); fit for limits: "
+            "within the thesis's NRMSE and AR / PD shares",
+            highlight=False,
+            markup=False,
+        )
         if result.summary.get("synthetic_welds"):
             common.out.print(
                 f"{result.summary['synthetic_welds']} weld(s) come from lfwbatch synth: these "
