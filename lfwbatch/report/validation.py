@@ -232,7 +232,7 @@ def _nrmse_plot(signal: str, sig_rows: pl.DataFrame, s: dict, thesis) -> fg.Plot
     Log scale: the synthetic archive's 0.2 % and the thesis's 7 % differ 35-fold, which a
     linear axis shows as no bar at all. The axis spans a decade below the smallest value.
     """
-    fig, axes = fg.new_figure(11.0, 3.6)
+    fig, axes = fg.new_figure(12.0, 3.6)
     ax = axes[0, 0]
     weld_ids = sig_rows["weld_id"].to_list()
     x = _weld_axis(ax, weld_ids)
@@ -281,7 +281,7 @@ def _plain_tick(value: float, _pos: int | None = None) -> str:
 
 
 def _ar_pd_plot(signal: str, sig_rows: pl.DataFrame) -> fg.Plot:
-    fig, axes = fg.new_figure(11.0, 3.6, ncols=2)
+    fig, axes = fg.new_figure(12.0, 3.6, ncols=2)
     weld_ids = sig_rows["weld_id"].to_list()
     ar, pd_deg = _values(sig_rows, "amplitude_ratio"), _values(sig_rows, "phase_difference_deg")
     for ax, values, lim, centre, unit, name in (
@@ -312,7 +312,7 @@ def _ar_pd_plot(signal: str, sig_rows: pl.DataFrame) -> fg.Plot:
 
 
 def _example_plot(e: SignalExample, rows: pl.DataFrame) -> fg.Plot:
-    fig, axes = fg.new_figure(11.0, 5.6, nrows=2)
+    fig, axes = fg.new_figure(12.0, 5.6, nrows=2)
     fg.overlay(axes[0, 0], e.time_s, e.actual, e.model, e.signal)
     axes[0, 0].axvspan(
         e.zoom_start_s, e.zoom_end_s, color="#8a8f98", alpha=0.25, linewidth=0, label="zoomed below"

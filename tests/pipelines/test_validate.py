@@ -42,5 +42,11 @@ def test_validate_on_model_recordings(tmp_path):
     # second run reuses the stored simulations
     sim = pl.read_parquet(out / "simulation_summary.parquet")
     assert set(sim["status"]) == {"ok"}
-    invoke(["validate", tmp_path / "welds", "--out", out, "--json"])
+    code, stdout, _ = invoke(["validate", tmp_path / "welds", "--out", out])
     assert set(pl.read_parquet(out / "simulation_summary.parquet")["status"]) == {"cached"}
+    # off a terminal: a tab-separated table with units in its headers, the report path whole
+    lines = stdout.splitlines()
+    assert lines[0] == "# validation over 2 welds"
+    assert lines[1].split("\t")[:3] == ["signal", "NRMSE mean [%]", "NRMSE max [%]"]
+    assert lines[2].split("\t")[0] == "position_m" and lines[2].split("\t")[-1] == "yes"
+    assert f"report: {out / 'validation.html'}" in lines
