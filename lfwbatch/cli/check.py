@@ -79,9 +79,10 @@ def command(
 ) -> None:
     """Check weld recordings against the data contract.
 
-    Lists every problem of each file, with what to do about it. Pressures are checked
-    against the machine sheet's supply pressure, positions against the actuator's stroke.
-    Exit code 0 when every file is usable, 2 otherwise.
+    Lists every problem of each file, with what to do about it. Every other command reads
+    welds through the same gate, so what check accepts they can process. Pressures are
+    checked against the machine sheet's supply pressure, positions against the actuator's
+    stroke. Exit code 0 when every file is usable, 2 otherwise.
 
     Example: lfwbatch check archive/welds --phases
 

@@ -13,14 +13,13 @@ from lfwbatch.cli import common
 from lfwbatch.cli.output import Cell, print_table
 from lfwbatch.cli.progress import stage, weld_progress
 
-STYLE = {"healthy": "green", "fault": "bold red", "failed": "yellow"}
+STYLE = {"healthy": "green", "fault": "bold red", "failed": "yellow", "duplicate": "dim"}
 
 
 def exit_code(statuses: list[str]) -> int:
-    """2 if any weld failed (bad input), else 1 if any fault, else 0."""
-    if "failed" in statuses:
-        return common.EXIT_BAD_INPUT
-    return common.EXIT_FOUND if "fault" in statuses else common.EXIT_OK
+    """1 if any weld has a fault (whatever else happened), else 2 if any could not be
+    diagnosed (bad input), else 0: a cron job alerting on 1 never misses a fault."""
+    return common.batch_exit_code(statuses, ("fault",), ("failed",))
 
 
 def command(
@@ -53,10 +52,10 @@ def command(
     Residual trips, persistence and spikes, then isolation to a named fault with the
     action to take (thesis chapter 6).
 
-    Exit code 0 if every weld is healthy, 1 if a fault was found, 2 on bad input (a weld
-    that could not be diagnosed). --json prints one JSON object per weld (JSON Lines);
-    its "signals" give, per signal, the peak |residual| / limit and the time [s] of that
-    closest approach, to trend the margin to the limits over welds.
+    Exit code 1 if a fault was found in any weld (whatever else happened), else 2 if a weld
+    could not be diagnosed (bad input), else 0. --json prints one JSON object per weld
+    (JSON Lines), the same exit code; its "signals" give, per signal, the peak |residual|
+    / limit and the time [s] of that closest approach, to trend the margin to the limits.
 
     Example: lfwbatch diagnose weld.parquet --limits limits-db --report weld.html
     """

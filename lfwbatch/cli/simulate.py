@@ -34,7 +34,8 @@ def command(
     Writes OUT/model/component=C/date=D/WELD.parquet (the contract's columns, model values)
     and OUT/simulation_summary.parquet (weld, component, status, reason, wall time).
     Results already stored for the same weld, model and machine are reused.
-    Exit code 0 when every weld simulated, 1 when a simulation failed, 2 on unreadable input.
+    Exit code 1 when a simulation failed (whatever else happened), else 2 when an input was
+    unusable, else 0; a byte-identical copy of another file is a duplicate row, not run.
 
     Example: lfwbatch simulate archive/welds --out results --jobs 2
     """
@@ -60,8 +61,4 @@ def command(
             ),
             title="simulate",
         )  # fmt: skip
-    statuses = set(summary["status"].to_list())
-    if "unreadable" in statuses:
-        raise typer.Exit(common.EXIT_BAD_INPUT)
-    if "failed" in statuses:
-        raise typer.Exit(common.EXIT_FOUND)
+    raise typer.Exit(common.batch_exit_code(summary["status"], ("failed",), ("unreadable",)))

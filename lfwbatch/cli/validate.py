@@ -47,9 +47,11 @@ def command(
     5), each signal judged against the thesis's figures for the real LF60.
 
     Writes OUT/validation.parquet, OUT/validation_summary.json and OUT/validation.html;
-    reuses simulation results already in OUT. --json prints the summary on stdout with
-    "report" (the report's path) and "rows": per weld, signal and phase the measures and
-    the verdicts against the thesis's bands (AR within 1 ± 10 %, PD within ± 36°).
+    reuses simulation results already in OUT. --json prints the summary on stdout (its
+    "inputs" count and list every file with its state) with "report" (the report's path)
+    and "rows": per weld, signal and phase the measures and the verdicts against the
+    thesis's bands (AR within 1 ± 10 %, PD within ± 36°). Exit code 1 when a simulation
+    failed, else 2 when an input was unusable, else 0.
 
     Example: lfwbatch validate archive/welds --out results --jobs 2 --json
     """
@@ -98,12 +100,10 @@ def command(
             )
         if report:
             common.out.print(f"report: {report}", highlight=False, markup=False)
-    bad = result.simulation.filter(result.simulation["status"].is_in(["unreadable", "failed"]))
-    for row in bad.iter_rows(named=True):
-        common.err.print(
-            f"[yellow]{row['status']}:[/] {escape(row['source'])}: {escape(row['reason'])}"
-        )
-    if "unreadable" in bad["status"].to_list():
-        raise typer.Exit(common.EXIT_BAD_INPUT)
-    if bad.height:
-        raise typer.Exit(common.EXIT_FOUND)
+    statuses = result.simulation["status"].to_list()
+    for row in result.simulation.iter_rows(named=True):
+        if row["status"] in ("unreadable", "failed", "duplicate"):
+            common.err.print(
+                f"[yellow]{row['status']}:[/] {escape(row['source'])}: {escape(row['reason'])}"
+            )
+    raise typer.Exit(common.batch_exit_code(statuses, ("failed",), ("unreadable",)))

@@ -27,6 +27,10 @@ KINDS: tuple[str, ...] = (
     "bad_metadata_value",
     "unsafe_weld_id",
     "duplicate_weld_id",
+    "duplicate_file",
+    "unknown_component",
+    "metadata_mismatch",
+    "csv_dialect",
     "duplicate_column",
     "missing_column",
     "wrong_type",
@@ -40,6 +44,7 @@ KINDS: tuple[str, ...] = (
     "nan_run",
     "short_nan_runs",
     "out_of_range",
+    "unit_suspect",
     "phases",
 )
 

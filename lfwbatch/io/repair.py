@@ -6,7 +6,12 @@ Neither touches the user's files; :mod:`lfwbatch.io.recording` records both in
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
+
+from lfwbatch.errors import RecordingError
+from lfwbatch.io.weld import Weld
 
 
 def runs(mask: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -92,3 +97,52 @@ def resample(
         v0, v1 = values[left], values[right]
         out[name] = np.where(exact, v0, v0 + frac * (v1 - v0))
     return grid - time_s[0], out
+
+
+#: Rates closer than this [1] are the same rate (no resampling).
+SAME_RATE_TOLERANCE = 1e-3
+
+
+def same_rate(a_hz: float, b_hz: float) -> bool:
+    """True when two sample rates [Hz] agree within :data:`SAME_RATE_TOLERANCE`."""
+    return abs(a_hz - b_hz) <= SAME_RATE_TOLERANCE * max(a_hz, b_hz)
+
+
+def resample_weld(weld: Weld, rate_hz: float) -> Weld:
+    """``weld`` on a uniform grid at ``rate_hz`` [Hz] (:func:`resample`, linear), with
+    ``resample:rate_hz=R:from=F`` added to its processing; unchanged at the same rate.
+
+    Linear interpolation without an anti-alias filter: downsampling keeps each channel's
+    sensor noise per sample, which is what a recorder at the lower rate also sees."""
+    if same_rate(weld.sample_rate_hz, rate_hz):
+        return weld
+    time_s, channels = resample(weld.time_s, weld.channels, rate_hz)
+    metadata = dict(weld.metadata)
+    if "sample_rate_hz" in metadata:
+        metadata["sample_rate_hz"] = float(rate_hz)
+    note = f"resample:rate_hz={rate_hz:g}:from={weld.sample_rate_hz:g}"
+    return dataclasses.replace(
+        weld, time_s=time_s, channels=channels, metadata=metadata,
+        sample_rate_hz=float(rate_hz), processing=weld.processing + (note,),
+    )  # fmt: skip
+
+
+def onto_rate(weld: Weld, rate_hz: float, learnt: str) -> Weld:
+    """``weld`` brought onto the rate [Hz] its limits (``learnt``: which) were learnt at.
+
+    A weld recorded faster is resampled down (:func:`resample_weld`): the samples it then
+    holds are what a recorder at that rate would have taken. A weld recorded slower is
+    refused (a RecordingError saying what to do): interpolating between its samples
+    invents values and cuts the peaks of every oscillation, which the spike detector
+    reads as a fault.
+    """
+    if same_rate(weld.sample_rate_hz, rate_hz):
+        return weld
+    if weld.sample_rate_hz < rate_hz:
+        raise RecordingError(
+            f"{weld.source or weld.weld_id}: recorded at {weld.sample_rate_hz:g} Hz, below the "
+            f"{rate_hz:g} Hz {learnt} were learnt at; a slower recording cannot be compared "
+            f"with them: use limits learnt from welds at {weld.sample_rate_hz:g} Hz (build them "
+            "into another database), or record at the database's rate"
+        )
+    return resample_weld(weld, rate_hz)
