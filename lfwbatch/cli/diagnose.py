@@ -54,8 +54,9 @@ def command(
 
     Exit code 1 if a fault was found in any weld (whatever else happened), else 2 if a weld
     could not be diagnosed (bad input), else 0. --json prints one JSON object per weld
-    (JSON Lines), the same exit code; its "signals" give, per signal, the peak |residual|
-    / limit and the time [s] of that closest approach, to trend the margin to the limits.
+    (JSON Lines), the same exit code; its "signals" give, per signal, the peak |residual| /
+    limit and the time [s] of that closest approach, to trend the margin to the limits
+    over welds.
 
     Example: lfwbatch diagnose weld.parquet --limits limits-db --report weld.html
     """

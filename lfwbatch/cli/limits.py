@@ -60,7 +60,7 @@ WaitOpt = Annotated[
     float,
     typer.Option(
         "--wait",
-        help="Seconds to wait for another writer of the database (then exit 75) [s].",
+        help="How long to wait for another writer of the database [s] (then exit 75).",
         metavar="SECONDS",
     ),
 ]
@@ -86,6 +86,7 @@ def _settings(
         )
         if v is not None
     }
+
     return LimitSettings(**given) if given else None
 
 
@@ -240,8 +241,8 @@ def show(
 ) -> None:
     """Print what a limits database holds.
 
-    Its components and settings, and every weld it knows per component (accepted,
-    screened out with the reason, excluded or removed by the user).
+    Its components, settings and sample rate, and every weld it knows per component
+    (accepted, screened out with the reason, excluded or removed by the user).
 
     Example: lfwbatch limits show limits-db --json
     """
@@ -287,10 +288,10 @@ def remove(
 ) -> None:
     """Take welds out of a component's limits and recompute them.
 
-    For a fault that screening missed: the weld's residuals no longer widen the limits.
-    An id the database does not hold is an error (exit 2) and nothing is removed.
+    For a fault that screening missed: the weld's residuals no longer widen the limits. An
+    id the database does not hold is an error (exit 2) and nothing is removed.
 
-    Example: lfwbatch limits remove limits-db LF60-1-20240804-32020238
+    Example: lfwbatch limits remove limits-db LF60-1-20261201-48213907
     """
     from lfwbatch.limits import open_limits, remove_welds
 

@@ -157,7 +157,7 @@ def validate_archive(
     for item in items:
         sim_rows.append(item["row"])
         rows.extend(item["rows"])
-        synthetic += bool(item["rows"]) and item.get("synthetic", False)
+        synthetic += bool(item["rows"]) and item["synthetic"]
     simulation = pl.DataFrame(sim_rows, schema=SUMMARY_SCHEMA).sort("source")
     table = validation_frame(rows).sort("weld_id", "signal", "phase")
     write_parquet(simulation, out / SUMMARY_FILE)

@@ -55,8 +55,8 @@ def _font_codepoints() -> frozenset[int]:
 def mpl_text(text: object, width: int = 60) -> str:
     """``text`` made safe for a matplotlib label: ``$`` escaped, wrapped onto lines of at
     most ``width`` characters at spaces (never cut: a weld id or a unit stays whole), and
-    characters the font has no glyph for written as ``U+XXXX`` (a unicode weld id then
-    draws without matplotlib's glyph warnings on stderr; the page's text keeps it whole)."""
+    characters the font has no glyph for written as ``U+XXXX`` (a unicode weld id then draws
+    without matplotlib's glyph warnings on stderr; the page's text keeps it whole)."""
     s = "\n".join(textwrap.wrap(str(text), width, break_long_words=False) or [""])
     drawable = _font_codepoints()
     s = "".join(c if ord(c) in drawable or c.isspace() else f"U+{ord(c):04X}" for c in s)
