@@ -12,7 +12,13 @@
 (c) (a)'s accuracy over that window (contact and ramp up) against Radau at rtol 1e-9:
     the worst channel's RMS error as a share of its standard deviation;
 (d) the marginal cost of one more weld through ``simulate_file`` (read, simulate, write)
-    on a synthetic weld file of the model's own outputs.
+    on a synthetic weld file of the model's own outputs;
+(e) the model as a value (issue 10): (a) on another tree's code in a subprocess, side by
+    side (``--base DIR``, e.g. ``git worktree add /tmp/base e854532``); (a) with one physics
+    term added (``spool-lap`` at 0.5 % overlap: the term's cost as a share of the core's);
+    ``Model.with_params`` + a trace-driven simulation of the 6 s weld, warm (no recompile).
+
+    python benchmarks/sim_speed.py --base /tmp/base --model-only   # (a) and (e), 2-4 min
 """
 
 from __future__ import annotations
@@ -38,6 +44,7 @@ from lfwbatch.sim.inputs import SetPoints  # noqa: E402
 from lfwbatch.sim.model import OUTPUTS, THESIS_MODEL  # noqa: E402
 from lfwbatch.sim.reference import reference_run  # noqa: E402
 from lfwbatch.sim.run import DEFAULT_SUBSTEPS, run_inputs, setpoint_inputs  # noqa: E402
+from lfwbatch.sim.value import load_model  # noqa: E402
 
 COMPONENT = "blisk-a"
 RATE_HZ = 2048.0  # the archive's sample rate (contract)
@@ -46,7 +53,8 @@ CONTACT_S = 0.03
 METHODS = ("LSODA", "BDF", "Radau")
 RTOLS = (1e-2, 1e-3, 1e-4, 1e-5, 1e-6, 1e-7)
 BASELINE_BUDGET_S = 100.0  # wall time allowed for the whole solve_ivp sweep
-TARGETS = {"core_x": 200.0, "ratio": 1000.0, "accuracy": 5e-3, "end_to_end_x": 100.0}
+TARGETS = {"core_x": 200.0, "ratio": 1000.0, "accuracy": 5e-3, "end_to_end_x": 100.0,
+           "term_cost": 0.20, "with_params_s": 0.5}  # fmt: skip
 
 
 def recipe(machine, contact_s: float | None = None) -> SetPoints:
@@ -79,16 +87,21 @@ def rows(result) -> np.ndarray:
     return np.column_stack([result.channels[name] for name in OUTPUTS])
 
 
-def core_speed(machine, repeats: int = 7) -> dict:
-    """(a): the full nominal weld, first run (compile) then ``repeats`` timed runs."""
+def core_speed(machine, repeats: int = 7, model=None) -> dict:
+    """(a): the full nominal weld, first run (compile) then ``repeats`` timed runs; with
+    ``model`` (a :class:`lfwbatch.sim.value.Model`) its composition and parameters."""
     sp = recipe(machine)
     t = grid(sp.duration_s)
-    p = parameters(machine)
+    comp, p = THESIS_MODEL, parameters(machine)
+    if model is not None:
+        c = machine.component(COMPONENT)
+        comp = model.composition
+        p = model.vector(c, c.amplitude_m, c.frequency_hz, c.forge_force_n)
     t0 = time.perf_counter()
     inputs = setpoint_inputs(sp, machine, t)
     prep_first = time.perf_counter() - t0
     t0 = time.perf_counter()
-    res = run_inputs(THESIS_MODEL, p, np.zeros(0), inputs, t)
+    res = run_inputs(comp, p, np.zeros(0), inputs, t)
     warmup = time.perf_counter() - t0
     if not res.ok:
         raise SystemExit(f"nominal weld failed: {res.reason}")
@@ -97,7 +110,7 @@ def core_speed(machine, repeats: int = 7) -> dict:
         t0 = time.perf_counter()
         inputs = setpoint_inputs(sp, machine, t)
         t1 = time.perf_counter()
-        run_inputs(THESIS_MODEL, p, np.zeros(0), inputs, t)
+        run_inputs(comp, p, np.zeros(0), inputs, t)
         walls.append(time.perf_counter() - t1)
         preps.append(t1 - t0)
     n_samples = len(inputs.command_m)
@@ -193,13 +206,110 @@ def end_to_end(machine, repeats: int = 4) -> dict | None:
     return {"best_s": min(walls), "x": sp.duration_s / min(walls), "sim_s": min(sims)}
 
 
-def main() -> None:
+BASE_CORE = """
+import json, sys
+sys.path[:0] = [{root!r}, {root!r} + "/benchmarks"]
+import sim_speed
+from lfwbatch.machine import load_machine
+print(json.dumps(sim_speed.core_speed(load_machine(), {repeats})))
+"""
+
+
+def base_core(root: str, repeats: int = 7) -> dict:
+    """(e): (a) on the code of the tree ``root`` (its own benchmark's ``core_speed``), in a
+    subprocess that imports only that tree."""
+    env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "NUMBA_CACHE_DIR")}
+    env["PYTHONPATH"] = root
+    code = BASE_CORE.format(root=str(Path(root).resolve()), repeats=repeats)
+    done = subprocess.run(
+        [sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=1200,
+        cwd=root,
+    )  # fmt: skip
+    if done.returncode != 0:
+        raise SystemExit(f"base tree {root} failed:\n{done.stderr}")
+    return json.loads(done.stdout.splitlines()[-1])
+
+
+def with_params_speed(machine, repeats: int = 7) -> dict:
+    """(e): ``Model.with_params`` (valve B's 4th-stage flow constant, a new value each time)
+    then a trace-driven simulation of the 6 s weld (a recording of the model's outputs),
+    after a warm-up run; best and worst of ``repeats``."""
+    from lfwbatch.channels import REQUIRED_CHANNELS
+    from lfwbatch.io.weld import Weld
+    from lfwbatch.sim.run import simulate_weld
+
+    model = load_model()
+    sp = recipe(machine)
+    t = grid(sp.duration_s)
+    res = run_inputs(
+        THESIS_MODEL, parameters(machine), np.zeros(0), setpoint_inputs(sp, machine, t), t
+    )
+    channels = {k: res.channels[k] for k in REQUIRED_CHANNELS}
+    channels["control_mode"] = (t >= sp.boundaries()["forging"]).astype(float)
+    meta = {"weld_id": "BENCH_0002", "component": COMPONENT, "sample_rate_hz": RATE_HZ}
+    weld = Weld(t, channels, meta, RATE_HZ)
+    kv = model.value("fourth_stage.flow_constant")
+    simulate_weld(weld, model.with_params({"fourth_stage.valve_b.flow_constant": kv}))
+    walls = []
+    for i in range(repeats):
+        t0 = time.perf_counter()
+        trial = model.with_params({"fourth_stage.valve_b.flow_constant": kv * (1.0 + 0.01 * i)})
+        out = simulate_weld(weld, trial)
+        walls.append(time.perf_counter() - t0)
+        if not out.ok:
+            raise SystemExit(f"with_params run failed: {out.reason}")
+    return {"best_s": min(walls), "worst_s": max(walls), "duration_s": sp.duration_s}
+
+
+def model_figures(machine, base: str | None) -> list[tuple[str, str, str]]:
+    """(e)'s rows, and (a) of this tree measured again beside them."""
+    rows = []
+    ours = core_speed(machine)
+    if base:
+        theirs = base_core(base)
+        ours2 = core_speed(machine)
+        best = max(ours["x"], ours2["x"])
+        rows.append(
+            ("(e) core, this tree vs base", f"{best:.0f}x vs {theirs['x']:.0f}x real time "
+             f"({best / theirs['x'] - 1:+.1%}; base {base})", "no slower")
+        )  # fmt: skip
+        ours = ours if ours["x"] >= ours2["x"] else ours2
+    lap = load_model().with_params({"fourth_stage.overlap": 0.5})
+    termed = core_speed(machine, model=lap)
+    cost = ours["x"] / termed["x"] - 1.0
+    rows.append(
+        ("(e) one term added (spool-lap)", f"{termed['x']:.0f}x vs {ours['x']:.0f}x: costs "
+         f"{cost:.1%} of the core's speed (first run {termed['warmup_s']:.1f} s)",
+         f"<= {TARGETS['term_cost']:.0%}")
+    )  # fmt: skip
+    w = with_params_speed(machine)
+    rows.append(
+        ("(e) with_params + simulate, 6 s", f"{w['best_s'] * 1e3:.0f} ms best, "
+         f"{w['worst_s'] * 1e3:.0f} ms worst ({w['duration_s']:.1f} s weld, warm)",
+         f"< {TARGETS['with_params_s']:g} s")
+    )  # fmt: skip
+    return rows
+
+
+def print_table(table: list[tuple[str, str, str]]) -> None:
+    width = max(len(r[0]) for r in table)
+    print()
+    print(f"{'figure':{width}s}  {'measured':70s}  target")
+    for name, value, target in table:
+        print(f"{name:{width}s}  {value:70s}  {target}")
+
+
+def main(base: str | None = None, model_only: bool = False) -> None:
     t_start = time.perf_counter()
     machine = load_machine()
     print(
         f"sim_speed: {COMPONENT}, substeps {DEFAULT_SUBSTEPS}, outputs at {RATE_HZ:g} Hz",
         flush=True,
     )
+    if model_only:
+        print_table(model_figures(machine, base))
+        print(f"\ntotal benchmark time {time.perf_counter() - t_start:.0f} s")
+        return
     a = core_speed(machine)
     print(f"(a) done: {a['x']:.0f}x", flush=True)
 
@@ -246,11 +356,8 @@ def main() -> None:
             ("(d) end to end, one more weld", f"{d['x']:.0f}x real time ({d['best_s'] * 1e3:.0f} ms, "
              f"simulation {d['sim_s'] * 1e3:.0f} ms)", f">= {TARGETS['end_to_end_x']:.0f}x")
         )  # fmt: skip
-    width = max(len(r[0]) for r in table)
-    print()
-    print(f"{'figure':{width}s}  {'measured':70s}  target")
-    for name, value, target in table:
-        print(f"{name:{width}s}  {value:70s}  {target}")
+    table += model_figures(machine, base)
+    print_table(table)
     print(f"\ntotal benchmark time {time.perf_counter() - t_start:.0f} s")
 
 
@@ -258,8 +365,10 @@ if __name__ == "__main__":
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--baseline-worker", dest="reference", help=argparse.SUPPRESS)
     parser.add_argument("--target", type=float, default=5e-3, help=argparse.SUPPRESS)
+    parser.add_argument("--base", help="another tree's root: time its core beside this one")
+    parser.add_argument("--model-only", action="store_true", help="only (a) and (e)")
     cli = parser.parse_args()
     if cli.reference:
         baseline_worker(cli)
     else:
-        main()
+        main(cli.base, cli.model_only)

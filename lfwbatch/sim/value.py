@@ -24,7 +24,6 @@ import copy
 import dataclasses
 import hashlib
 import json
-import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 from functools import cached_property
@@ -209,18 +208,6 @@ class Model:
         machine = dataclasses.replace(self.machine, raw=raw, terms=terms)
         return dataclasses.replace(self, machine=machine)
 
-    def with_options(
-        self, substeps: int | None = None, measured_supply: bool | None = None
-    ) -> Model:
-        """A copy with other run options."""
-        return dataclasses.replace(
-            self,
-            substeps=self.substeps if substeps is None else int(substeps),
-            measured_supply=(
-                self.measured_supply if measured_supply is None else bool(measured_supply)
-            ),
-        )
-
     @cached_property
     def key(self) -> str:
         """Identity of this model's results (16 hex digits): equations, composition, every
@@ -286,7 +273,7 @@ def model_from_machine(
 ) -> Model:
     """The model of an already loaded sheet (its ``[terms.ID]`` tables checked)."""
     _check_terms(machine)
-    if substeps < 1 or not math.isfinite(substeps):
+    if int(substeps) < 1:
         raise MachineSheetError(f"substeps must be 1 or more, got {substeps}")
     return Model(machine, int(substeps), bool(measured_supply))
 

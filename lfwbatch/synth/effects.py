@@ -104,6 +104,36 @@ def base_vector(machine: Machine) -> np.ndarray:
     return ep
 
 
+def sheet_values(machine: Machine) -> dict[str, float]:
+    """The ep entries of the physics terms the sheet switches on (lfwbatch.sim.terms: a
+    non-zero ``fourth_stage.overlap``, ``third_stage.hysteresis``, flow force or
+    ``supply.supply_pressure_drop``), from the terms' own vector blocks, so that the plant
+    honours the sheet like the model does. The plant has one flow-force coefficient: a sheet
+    whose four land coefficients (two lands, two valves) differ is refused."""
+    from lfwbatch.sim.terms import TERMS
+    from lfwbatch.sim.value import model_from_machine
+
+    model = model_from_machine(machine)  # an unknown [terms.ID] is refused here too
+    blocks = {t: TERMS[t].block(model.value) for t in model.terms}
+    out: dict[str, float] = {}
+    if "spool-lap" in blocks:
+        out["lap_a"], out["lap_b"] = blocks["spool-lap"]
+    if "valve-hysteresis" in blocks:
+        out["hysteresis_a"], out["hysteresis_b"] = blocks["valve-hysteresis"]
+    if "flow-force" in blocks:
+        k = set(blocks["flow-force"])
+        if len(k) > 1:
+            raise LfwError(
+                f"machine sheet {machine.source}: the synthetic plant has one flow-force "
+                "coefficient; give fourth_stage.flow_force_per_land_1 and _2 one value for "
+                "both valves"
+            )
+        out["flow_force_n_pa"] = k.pop()
+    if "supply-drop" in blocks:
+        out["supply_drop_pa_s2_m6"], out["supply_drop_tau_s"] = blocks["supply-drop"]
+    return out
+
+
 #: Entries that several sources (machine spread, effects, faults, wear) add up; the others
 #: are set by the last source.
 ADDITIVE = frozenset({"lap_a", "lap_b", "flow_gain_a", "flow_gain_b"})

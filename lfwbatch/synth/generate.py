@@ -80,9 +80,12 @@ class Simulated:
     fault_truth: list[dict[str, Any]] = field(default_factory=list)
 
 
-def plant_vector(spec: WeldSpec, spread: V.MachineSpread) -> dict[str, float]:
-    """The ep entries of ``spec``: the machine's spread, its effects and its wear."""
-    values = dict(spread.ep_values)
+def plant_vector(
+    spec: WeldSpec, spread: V.MachineSpread, sheet: dict[str, float] | None = None
+) -> dict[str, float]:
+    """The ep entries of ``spec``: the sheet's physics terms (:func:`E.sheet_values`), the
+    machine's spread, its effects and its wear."""
+    values = E.merge(dict(sheet or {}), spread.ep_values)
     for name, magnitude in spec.effects:
         E.merge(values, E.effect(name).values(magnitude))
     if spec.wear is not None:
@@ -106,7 +109,7 @@ def simulate(spec: WeldSpec, machine: Machine, substeps: int | None = None) -> S
     fi = plan_faults(faults, spec.component, plan.phases(), t_ctrl, fault_rng)
     p = P.pack(machine, component, sp.amplitude_m, sp.frequency_hz, sp.forge_force_n)
     p = V.apply_friction(spread.apply(p), plan.friction_factors)
-    values = plant_vector(spec, spread)
+    values = plant_vector(spec, spread, E.sheet_values(machine))
     E.merge(values, fi.ep_values)
     ep = E.with_values(E.base_vector(machine), values)
     inputs = setpoint_inputs(

@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 from scipy.linalg import expm
 
+from lfwbatch.sim import model as M
 from lfwbatch.sim import params as P
 from lfwbatch.sim.integrate import (
     R1,
@@ -142,3 +143,26 @@ def test_exact_pilot_has_no_step_limit_and_substeps_converge(machine, blisk_a, r
     for name in OUTPUTS:
         err = np.sqrt(np.mean((one.channels[name] - two.channels[name]) ** 2))
         assert err <= 1e-3 * np.std(two.channels[name]), name
+
+
+@nb.njit(cache=False)
+def rhs(x, u, fz, x_max, ps, p, ep, aux, dx):
+    """A wrapper named like what it wraps: the thesis rhs, called as a module attribute."""
+    return M.rhs(x, u, fz, x_max, ps, p, ep, aux, dx)
+
+
+@nb.njit(cache=False)
+def countdown(n):
+    return 0 if n <= 0 else countdown(n - 1)
+
+
+def test_loop_copies_follow_module_attributes_and_refuse_recursion(blisk_a):
+    fast = loop_compiled(rhs)  # the name 'rhs' in M.rhs is not this module's rhs
+    x0 = THESIS_MODEL.initial_state(blisk_a, EP)
+    args = (x0, 0.3, 1e5, 1e-3, blisk_a[P.SUPPLY_PA], blisk_a, EP, EP)
+    d1, d2 = np.empty_like(x0), np.empty_like(x0)
+    thesis_rhs(*args, d1)
+    fast(*args, d2)
+    np.testing.assert_allclose(d2, d1, rtol=1e-11, atol=1e-11 * np.abs(d1).max())
+    with pytest.raises(ValueError, match="calls itself"):
+        loop_compiled(countdown)

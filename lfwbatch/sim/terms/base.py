@@ -65,4 +65,3 @@ class Term:
     outputs: tuple[str, ...]
     n_params: int
     block: Callable[[Callable[[str], float]], tuple[float, ...]]
-    source: str = ""  # the module holding the hooks (set by the registry)

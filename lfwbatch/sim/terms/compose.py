@@ -113,8 +113,3 @@ def compose(term_ids: tuple[str, ...]) -> M.Composition:
         pressure_states=M.PRESSURE_STATES,
         outputs=tuple(outputs),
     )
-
-
-def n_params(term_ids: tuple[str, ...]) -> int:
-    """Length of the parameter vector of a model with ``term_ids``."""
-    return P.N_PARAMS + sum(TERMS[i].n_params for i in term_ids)
