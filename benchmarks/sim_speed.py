@@ -105,13 +105,14 @@ def core_speed(machine, repeats: int = 7, model=None) -> dict:
     warmup = time.perf_counter() - t0
     if not res.ok:
         raise SystemExit(f"nominal weld failed: {res.reason}")
-    walls, preps = [], [prep_first]
+    walls, cpus, preps = [], [], [prep_first]
     for _ in range(repeats):
         t0 = time.perf_counter()
         inputs = setpoint_inputs(sp, machine, t)
-        t1 = time.perf_counter()
+        t1, c1 = time.perf_counter(), time.process_time()
         run_inputs(comp, p, np.zeros(0), inputs, t)
         walls.append(time.perf_counter() - t1)
+        cpus.append(time.process_time() - c1)
         preps.append(t1 - t0)
     n_samples = len(inputs.command_m)
     return {
@@ -119,6 +120,7 @@ def core_speed(machine, repeats: int = 7, model=None) -> dict:
         "median_s": float(np.median(walls)), "prep_s": min(preps),
         "x": sp.duration_s / min(walls), "x_median": sp.duration_s / float(np.median(walls)),
         "us_per_sample": min(walls) / n_samples * 1e6, "samples": n_samples,
+        "cpu_x": sp.duration_s / min(cpus),
     }  # fmt: skip
 
 
@@ -207,20 +209,41 @@ def end_to_end(machine, repeats: int = 4) -> dict | None:
 
 
 BASE_CORE = """
-import json, sys
-sys.path[:0] = [{root!r}, {root!r} + "/benchmarks"]
-import sim_speed
+import json, sys, time
+sys.path.insert(0, {root!r})
+import numpy as np
 from lfwbatch.machine import load_machine
-print(json.dumps(sim_speed.core_speed(load_machine(), {repeats})))
+from lfwbatch.sim import params as P
+from lfwbatch.sim.inputs import SetPoints
+from lfwbatch.sim.model import THESIS_MODEL
+from lfwbatch.sim.run import run_inputs, setpoint_inputs
+m = load_machine()
+c = m.component({component!r})
+sp = SetPoints(c.frequency_hz, c.amplitude_m, c.contact_s, c.ramp_up_s,
+               c.conditioning_s + c.burnoff_s, c.ramp_down_s, c.forging_s, c.seating_force_n,
+               c.friction_force_n, c.forge_force_n, m.forge.response_time_constant)
+t = np.arange(int(round(sp.duration_s * {rate!r}))) / {rate!r}
+p = P.pack(m, c, c.amplitude_m, c.frequency_hz, c.forge_force_n)
+inputs = setpoint_inputs(sp, m, t)
+run_inputs(THESIS_MODEL, p, np.zeros(0), inputs, t)
+walls, cpus = [], []
+for _ in range({repeats}):
+    t1, c1 = time.perf_counter(), time.process_time()
+    run_inputs(THESIS_MODEL, p, np.zeros(0), inputs, t)
+    walls.append(time.perf_counter() - t1)
+    cpus.append(time.process_time() - c1)
+print(json.dumps({{"x": sp.duration_s / min(walls), "cpu_x": sp.duration_s / min(cpus)}}))
 """
 
 
-def base_core(root: str, repeats: int = 7) -> dict:
-    """(e): (a) on the code of the tree ``root`` (its own benchmark's ``core_speed``), in a
-    subprocess that imports only that tree."""
+def base_core(root: str, repeats: int = 15) -> dict:
+    """(e): (a)'s weld on the code of the tree ``root`` (through the API it has had since
+    before the model became a value), in a subprocess that imports only that tree."""
     env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "NUMBA_CACHE_DIR")}
     env["PYTHONPATH"] = root
-    code = BASE_CORE.format(root=str(Path(root).resolve()), repeats=repeats)
+    code = BASE_CORE.format(
+        root=str(Path(root).resolve()), component=COMPONENT, rate=RATE_HZ, repeats=repeats
+    )
     done = subprocess.run(
         [sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=1200,
         cwd=root,
@@ -262,30 +285,32 @@ def with_params_speed(machine, repeats: int = 7) -> dict:
 
 
 def model_figures(machine, base: str | None) -> list[tuple[str, str, str]]:
-    """(e)'s rows, and (a) of this tree measured again beside them."""
+    """(e)'s rows. Speeds are best of 15 in weld-seconds per CPU-second of the process
+    (``time.process_time``), so that other work on a shared machine does not enter them;
+    this tree and the base are measured alternately, twice each."""
     rows = []
-    ours = core_speed(machine)
+    ours = [core_speed(machine, 15)]
     if base:
-        theirs = base_core(base)
-        ours2 = core_speed(machine)
-        best = max(ours["x"], ours2["x"])
+        theirs = [base_core(base)]
+        ours.append(core_speed(machine, 15))
+        theirs.append(base_core(base))
+        mine, other = max(o["cpu_x"] for o in ours), max(b["cpu_x"] for b in theirs)
         rows.append(
-            ("(e) core, this tree vs base", f"{best:.0f}x vs {theirs['x']:.0f}x real time "
-             f"({best / theirs['x'] - 1:+.1%}; base {base})", "no slower")
+            ("(e) core, this tree vs base", f"{mine:.0f}x vs {other:.0f}x per CPU-second "
+             f"({mine / other - 1:+.1%}; wall: {max(o['x'] for o in ours):.0f}x vs "
+             f"{max(b['x'] for b in theirs):.0f}x; base {base})", "no slower")
         )  # fmt: skip
-        ours = ours if ours["x"] >= ours2["x"] else ours2
+    core = max(o["cpu_x"] for o in ours)
     lap = load_model().with_params({"fourth_stage.overlap": 0.5})
-    termed = core_speed(machine, model=lap)
-    cost = ours["x"] / termed["x"] - 1.0
+    termed = max(core_speed(machine, 15, model=lap)["cpu_x"] for _ in range(2))
     rows.append(
-        ("(e) one term added (spool-lap)", f"{termed['x']:.0f}x vs {ours['x']:.0f}x: costs "
-         f"{cost:.1%} of the core's speed (first run {termed['warmup_s']:.1f} s)",
-         f"<= {TARGETS['term_cost']:.0%}")
+        ("(e) one term added (spool-lap)", f"{termed:.0f}x vs {core:.0f}x per CPU-second: "
+         f"costs {1 - termed / core:.1%} of the core's speed", f"<= {TARGETS['term_cost']:.0%}")
     )  # fmt: skip
     w = with_params_speed(machine)
     rows.append(
         ("(e) with_params + simulate, 6 s", f"{w['best_s'] * 1e3:.0f} ms best, "
-         f"{w['worst_s'] * 1e3:.0f} ms worst ({w['duration_s']:.1f} s weld, warm)",
+         f"{w['worst_s'] * 1e3:.0f} ms worst wall ({w['duration_s']:.1f} s weld, warm)",
          f"< {TARGETS['with_params_s']:g} s")
     )  # fmt: skip
     return rows
