@@ -108,15 +108,20 @@ def command(
     if json_out:
         sys.stdout.write(json.dumps(result.summary) + "\n")
     else:
-        table = Table("machine", "status", "latest [l/min]", "limit [l/min]", "forecast weld",
-                      "date", "notification", title="valve A/B flow difference")  # fmt: skip
+        table = Table("machine", "status", "latest \\[l/min]", "limit \\[l/min]", "forecast weld",
+                      "interval", "date", title="valve A/B flow difference")  # fmt: skip
         for m in result.summary["machines"]:
+            low, high = m["forecast_interval"]
+            interval = "" if low is None else f"{low}-{'' if high is None else high}"
             table.add_row(
                 escape(m["machine_id"]), m["status"], _num(m["latest"]), _num(m["limit"]),
-                "" if m["forecast_weld"] is None else str(m["forecast_weld"]),
-                m["forecast_date"] or "", escape(m["message"]),
+                "" if m["forecast_weld"] is None else str(m["forecast_weld"]), interval,
+                m["forecast_date"] or "",
             )  # fmt: skip
         common.out.print(table)
+        for m in result.summary["machines"]:
+            common.out.print(f"{escape(m['machine_id'])}: {escape(m['message'])}",
+                             highlight=False, soft_wrap=True)  # fmt: skip
     if result.report:
         common.err.print(f"report: {result.report}", highlight=False, soft_wrap=True)
     if bad.height == result.welds.height:
