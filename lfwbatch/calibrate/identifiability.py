@@ -45,6 +45,7 @@ BOUND_GAP = 1e-3
 #: Relative move of a parameter whose effect is compared with the sensor noise.
 SENSITIVITY_MOVE = 0.1
 Z95 = 1.959963984540054
+BELOW_NOISE = "sensitivity below noise"
 JOINT_NOTE = (
     "identifiable only from the welds together: no single weld separates it from the "
     "others, welds of different components do"
@@ -193,7 +194,7 @@ def assess(
         effect = float(np.linalg.norm(jac[:, i])) * SENSITIVITY_MOVE * abs(x[i])
         if effect < resolvable:
             reasons[i] = (
-                f"sensitivity below noise: a 10 % change moves the model by "
+                f"{BELOW_NOISE}: a 10 % change moves the model by "
                 f"{effect / resolvable:.2g} of what the sensor noise lets these welds resolve"
             )
         else:

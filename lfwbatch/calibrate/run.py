@@ -6,9 +6,12 @@
    residual statistics, all welds pooled because a calibration set holds few welds per
    component); a weld that stands out is dropped with its reason.
 2. The welds are split into fit and held-out welds (:mod:`lfwbatch.calibrate.split`).
-3. The Jacobian at the prior over the fit welds prunes the parameters the welds cannot
-   inform (rules 1-3 of :mod:`lfwbatch.calibrate.identifiability`); the rest are fitted
-   (:mod:`lfwbatch.calibrate.fit`). At the solution all five rules are applied; a
+3. The Jacobian at the prior over the fit welds prunes the parameters whose sensitivity
+   is below noise (rule 1 of :mod:`lfwbatch.calibrate.identifiability`); the rest are
+   fitted (:mod:`lfwbatch.calibrate.fit`). Collinearity is judged at the solution, not at
+   the prior: the Jacobian there is the one that matters, and on the moved plant a pair
+   that looked collinear at the prior (the pilot's natural frequency and the 3rd-stage
+   flow gain, r = 0.96) was then left at a prior 15 % off. At the solution all five rules are applied; a
    parameter that fails is put back at its prior and the others refitted (up to
    :data:`MAX_ROUNDS` fits).
 4. The held-out welds are scored at the prior and at the calibrated values; the sheet is
@@ -36,7 +39,7 @@ from lfwbatch.calibrate.fit import (
     least_squares_fit,
     stacked,
 )
-from lfwbatch.calibrate.identifiability import Z95, Assessment, assess
+from lfwbatch.calibrate.identifiability import BELOW_NOISE, Z95, Assessment, assess
 from lfwbatch.calibrate.sheet import Change, write_calibrated
 from lfwbatch.calibrate.split import Score, WeldRef, default_held_out, score, split
 from lfwbatch.errors import LfwError
@@ -197,10 +200,10 @@ def _fit_rounds(
     j0 = jacobian(ev, x0, r0, lo, hi)
     runs += ev.runs
     a0 = assess(j0, r0, blocks, [p.name for p in params], x0, lo, hi, noise_norm, False)
-    for p, ok, why in zip(params, a0.identifiable, a0.reasons, strict=True):
-        if not ok:
+    for p, why in zip(params, a0.reasons, strict=True):
+        if why.startswith(BELOW_NOISE):
             reasons[p.name] = why
-    free = [p for p, ok in zip(params, a0.identifiable, strict=True) if ok]
+    free = [p for p in params if p.name not in reasons]
     if not free:
         raise LfwError(
             "these welds inform none of the parameters: "
