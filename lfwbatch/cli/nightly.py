@@ -85,7 +85,13 @@ def _run(
 
     from lfwbatch.io.lock import LockHeld, folder_lock
     from lfwbatch.nightly.ledger import state_writable
-    from lfwbatch.nightly.run import execute, learn_limits, prepare, write_morning_page
+    from lfwbatch.nightly.run import (
+        execute,
+        learn_limits,
+        prepare,
+        update_prediction,
+        write_morning_page,
+    )
     from lfwbatch.nightly.weld import NightlyOptions
 
     sim = common.simulate_options(machine, channels, meta, False, 0.02, None)
@@ -100,6 +106,8 @@ def _run(
             if learn and limits:
                 stage("learning limits from the new healthy welds")
                 learn_limits(night, limits, jobs, backend, scheduler)
+            stage("updating the valve-wear prediction")
+            update_prediction(state, options)
             stage("writing the morning page")
             page = write_morning_page(state)
     except LockHeld as exc:

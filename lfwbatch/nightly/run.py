@@ -43,6 +43,7 @@ from lfwbatch.nightly.ledger import (
 from lfwbatch.nightly.scan import ArchiveFile, file_sha256, list_archive
 from lfwbatch.nightly.weld import (
     DIAGNOSIS_TABLE,
+    FLOW_TABLE,
     RESULTS_DIR,
     VALIDATION_TABLE,
     NightlyOptions,
@@ -53,6 +54,7 @@ from lfwbatch.nightly.weld import (
 LAST_RUN_FILE = "last_run.json"
 LOG_FILE = "nightly.log"
 PAGE_FILE = "index.html"
+PREDICTION_FILE = "prediction.json"
 #: Days of validation results the morning page's drift plot shows.
 DRIFT_DAYS = 42
 #: Welds handed to the workers at once (bounds what is held in memory).
@@ -208,7 +210,11 @@ def prepare(archive: str | Path, options: NightlyOptions) -> Night:
     t0 = time.perf_counter()
     state = Path(options.state_dir)
     state_writable(state)
-    model_for(options.sim)  # a broken sheet is one error for the run
+    model_for(options.sim)  # a broken sheet or a missing limits database is one error
+    if options.limits:
+        from lfwbatch.pipelines.diagnose import open_database
+
+        open_database(options.limits)
     if not Path(archive).exists():
         raise LfwError(f"{archive}: no such archive folder")
     summary = RunSummary(started_at=_now(), archive=str(archive))
@@ -302,6 +308,25 @@ def _table(state: Path, name: str, days: int | None = None) -> pl.DataFrame:
     return pl.read_parquet(files, hive_partitioning=False)
 
 
+def update_prediction(state_dir: str | Path, options: NightlyOptions) -> dict[str, Any]:
+    """Each machine's valve-wear prediction (``lfwbatch predict``'s method and ``--json``
+    object) from every weld's flow difference in the state folder; written to
+    ``prediction.json``. The table is one row per weld, so this stays small."""
+    from lfwbatch.pipelines.predict import predict_rows, summary_json
+    from lfwbatch.pipelines.simulate import model_for
+    from lfwbatch.predict.machine import PredictSettings
+    from lfwbatch.predict.sheet import sheet_limit
+
+    state = Path(state_dir)
+    flows = _table(state, FLOW_TABLE)
+    rows = flows.sort("source").to_dicts() if not flows.is_empty() else []
+    limit = sheet_limit(model_for(options.sim).machine)
+    machines, _ = predict_rows(rows, PredictSettings(), limit_from_sheet=limit)
+    doc = summary_json(machines)
+    write_json(doc, state / PREDICTION_FILE)
+    return doc
+
+
 def write_morning_page(state_dir: str | Path, drift_days: int = DRIFT_DAYS) -> Path:
     """``STATE/index.html`` from the ledger and the results tables."""
     from lfwbatch.report.morning import write_morning_page as write_page
@@ -320,9 +345,12 @@ def write_morning_page(state_dir: str | Path, drift_days: int = DRIFT_DAYS) -> P
         (asdict(e) for e in ledger.entries.values() if e.state != PROCESSED),
         key=lambda e: e["path"],
     )
+    prediction = state / PREDICTION_FILE
+    machines = json.loads(prediction.read_text())["machines"] if prediction.exists() else []
     return write_page(
         state / PAGE_FILE, run, ledger.counts(), faults, problems,
         _table(state, VALIDATION_TABLE, drift_days), diagnosed=not diagnosis.is_empty(),
+        prediction=machines,
     )  # fmt: skip
 
 

@@ -30,6 +30,7 @@ from lfwbatch.pipelines.simulate import SimulateOptions, machine_for, model_for
 RESULTS_DIR = "results"
 VALIDATION_TABLE = "validation"
 DIAGNOSIS_TABLE = "diagnosis"
+FLOW_TABLE = "flow"
 REPORTS_DIR = "reports"
 
 
@@ -87,6 +88,9 @@ def process_weld(path: str, sha256: str, options: NightlyOptions) -> dict[str, A
             pl.lit(out["started_at"], pl.String).alias("started_at"),
         )
         write_parquet(table, result_path(options.state_dir, VALIDATION_TABLE, weld, sha256))
+        write_parquet(
+            _flow_frame(weld, path, model), result_path(options.state_dir, FLOW_TABLE, weld, sha256)
+        )
         if options.limits:
             found = diagnose(weld, model, open_database(options.limits), result)
             record = found.to_record()
@@ -101,6 +105,26 @@ def process_weld(path: str, sha256: str, options: NightlyOptions) -> dict[str, A
     finally:
         out["wall_s"] = time.perf_counter() - t0
     return out
+
+
+def _flow_frame(weld: Weld, path: str, model: Any) -> pl.DataFrame:
+    """The weld's row of the prediction's flow-difference table (``lfwbatch predict``'s
+    columns before the per-machine trend is added)."""
+    from lfwbatch.pipelines.predict import FLOW_SCHEMA, flow_fields
+
+    md = weld.metadata
+    row: dict[str, Any] = {k: None for k in FLOW_SCHEMA}
+    row.update({k: str(md[k]) if md.get(k) is not None else None for k in METADATA_KEYS})
+    row.update(source=path, status="unreadable", reason="")
+    try:
+        row.update(flow_fields(weld, model.machine))
+    except LfwError as exc:
+        row.update(status="no_spool_positions", reason=str(exc))
+    return pl.DataFrame([row], schema=FLOW_SCHEMA)
+
+
+#: Metadata copied into the flow-difference rows.
+METADATA_KEYS = ("machine_id", "weld_id", "started_at", "component", "blisk_serial")
 
 
 def _diagnosis_frame(record: dict[str, Any], info: dict[str, Any]) -> pl.DataFrame:

@@ -28,6 +28,8 @@ import polars as pl
 from lfwbatch.errors import LfwError
 from lfwbatch.io.gate import inspect_weld
 from lfwbatch.io.store import write_json, write_parquet
+from lfwbatch.io.weld import Weld
+from lfwbatch.machine import Machine
 from lfwbatch.pipelines.batch import run_batch
 from lfwbatch.pipelines.simulate import SimulateOptions, machine_for
 from lfwbatch.predict.flows import SPOOL_CHANNELS, flow_difference
@@ -76,6 +78,19 @@ def _text(value: Any) -> str | None:
     return None if value is None else str(value)
 
 
+def flow_fields(weld: Weld, machine: Machine) -> dict[str, Any]:
+    """A usable weld's sub-model fields of its row (status ``ok``) [l/min]."""
+    fd = flow_difference(weld, machine)
+    return {
+        "status": "ok",
+        "flow_diff_mean_l_min": fd.mean_l_min,
+        "flow_diff_rms_l_min": fd.rms_l_min,
+        "flow_diff_inphase_l_min": fd.inphase_l_min,
+        "flow_diff_quadrature_l_min": fd.quadrature_l_min,
+        "supply_from": fd.supply_from,
+    }
+
+
 def flow_row(path: str, options: SimulateOptions) -> dict[str, Any]:
     """Read one weld and run the 4th-stage sub-model; returns its row (never raises the
     project's errors: a weld that cannot be used is a row with its status and reason)."""
@@ -94,15 +109,7 @@ def flow_row(path: str, options: SimulateOptions) -> dict[str, Any]:
             row["status"] = "no_spool_positions" if spool else "unreadable"
             row["reason"] = str(loaded.problems.error())
         else:
-            fd = flow_difference(loaded.weld, machine)
-            row.update(
-                status="ok",
-                flow_diff_mean_l_min=fd.mean_l_min,
-                flow_diff_rms_l_min=fd.rms_l_min,
-                flow_diff_inphase_l_min=fd.inphase_l_min,
-                flow_diff_quadrature_l_min=fd.quadrature_l_min,
-                supply_from=fd.supply_from,
-            )
+            row.update(flow_fields(loaded.weld, machine))
     except LfwError as exc:
         row.update(status="unreadable", reason=str(exc))
     if row["status"] == "ok" and (not row["machine_id"] or not row["started_at"]):
