@@ -231,7 +231,7 @@ def main(argv: list[str] | None = None) -> int:
         f"{np.nanmean([r.get('phm08_mean') or np.nan for r in results]):>16.2f} {'(lower)':>10}"
     )
     print(
-        f"{'false warnings, wear-free machine-months':<58} "
+        f"{'false warnings, wear-free machine-months with a forecast':<58} "
         f"{false:>7d} of {total:<5d}   {'<= 1 %':>10}"
     )
     print(
