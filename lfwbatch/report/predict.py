@@ -46,7 +46,7 @@ def _weld_plot(m: MachinePrediction) -> fg.Plot:
         stop = max([end * 1.05, *(v for v in (fc.weld, fc.high) if v is not None)]) + 5
         grid = np.linspace(t.min(), stop, 400)
         ax.plot(grid, fc.fit.predict(grid), color=FORECAST, linewidth=1.0, linestyle="--",
-                label=f"{fc.fit.model} growth fit")  # fmt: skip
+                label=f"growth fit: {fc.fit.name}")  # fmt: skip
         if fc.low is not None:
             ax.axvspan(fc.low, fc.high if fc.high is not None else stop, color=FORECAST,
                        alpha=0.12, linewidth=0, label="forecast crossing, 80 % interval")  # fmt: skip
