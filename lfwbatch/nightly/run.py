@@ -341,6 +341,8 @@ def write_morning_page(state_dir: str | Path, drift_days: int = DRIFT_DAYS) -> P
         if not diagnosis.is_empty()
         else []
     )
+    for f in faults:  # links from the page to each weld's fault report
+        f["href"] = Path(os.path.relpath(f["report"], state)).as_posix() if f["report"] else None
     problems = sorted(
         (asdict(e) for e in ledger.entries.values() if e.state != PROCESSED),
         key=lambda e: e["path"],

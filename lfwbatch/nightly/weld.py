@@ -95,6 +95,8 @@ def process_weld(path: str, sha256: str, options: NightlyOptions) -> dict[str, A
             found = diagnose(weld, model, open_database(options.limits), result)
             record = found.to_record()
             out["fault"] = bool(record["fault_detected"])
+            if out["fault"] and options.fault_reports:
+                out["report"] = str(_fault_report(found, path, sha256, options.state_dir))
             write_parquet(
                 _diagnosis_frame(record, out),
                 result_path(options.state_dir, DIAGNOSIS_TABLE, weld, sha256),
@@ -105,6 +107,15 @@ def process_weld(path: str, sha256: str, options: NightlyOptions) -> dict[str, A
     finally:
         out["wall_s"] = time.perf_counter() - t0
     return out
+
+
+def _fault_report(found: Any, path: str, sha256: str, state_dir: str) -> Path:
+    """The weld's fault report (``lfwbatch diagnose --report``'s pages) in ``reports/``."""
+    from lfwbatch.pipelines.diagnose import weld_view
+    from lfwbatch.report.diagnosis import write_diagnosis_report
+
+    target = result_path(state_dir, REPORTS_DIR, found.weld, sha256).with_suffix(".html")
+    return write_diagnosis_report([weld_view(found, path)], target)
 
 
 def _flow_frame(weld: Weld, path: str, model: Any) -> pl.DataFrame:
@@ -136,6 +147,7 @@ def _diagnosis_frame(record: dict[str, Any], info: dict[str, Any]) -> pl.DataFra
         "fault_detected": record["fault_detected"], "fault_case": record["fault_case"],
         "diagnosis": record["diagnosis"], "action": record["action"],
         "spike": record["spike"], "tripped": json.dumps(record["tripped"]),
+        "report": info.get("report"),
         "first_trip_s": json.dumps(record["first_trip_s"]),
     }  # fmt: skip
     return pl.DataFrame([row], schema=DIAGNOSIS_SCHEMA)
@@ -145,7 +157,8 @@ DIAGNOSIS_SCHEMA = {
     "weld_id": pl.String, "component": pl.String, "machine_id": pl.String,
     "started_at": pl.String, "source": pl.String, "status": pl.String,
     "fault_detected": pl.Boolean, "fault_case": pl.String, "diagnosis": pl.String,
-    "action": pl.String, "spike": pl.Boolean, "tripped": pl.String, "first_trip_s": pl.String,
+    "action": pl.String, "spike": pl.Boolean, "tripped": pl.String, "report": pl.String,
+    "first_trip_s": pl.String,
 }  # fmt: skip
 
 
@@ -155,8 +168,13 @@ def process_item(item: tuple[str, str], options: NightlyOptions) -> dict[str, An
 
 
 def remove_results(state_dir: str | Path, sha256: str) -> None:
-    """Take a file's results out of every table (a weld id that another file owns)."""
-    for part in (Path(state_dir) / RESULTS_DIR).glob(
-        f"*/component=*/date=*/*-{sha256[:12]}.parquet"
-    ):
-        part.unlink(missing_ok=True)
+    """Take a file's results out of every table (a weld id that another file owns), and
+    its fault report with the report's page folder."""
+    import shutil
+
+    root = Path(state_dir) / RESULTS_DIR
+    for part in root.glob(f"*/component=*/date=*/*-{sha256[:12]}*"):
+        if part.is_dir():
+            shutil.rmtree(part, ignore_errors=True)
+        else:
+            part.unlink(missing_ok=True)

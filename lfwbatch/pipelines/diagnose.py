@@ -18,7 +18,7 @@ from typing import Any
 
 import numpy as np
 
-from lfwbatch.api import diagnose, residuals
+from lfwbatch.api import Diagnosis, diagnose, residuals
 from lfwbatch.errors import LfwError
 from lfwbatch.io.phases import detect_phases
 from lfwbatch.limits import LimitsDatabase, open_limits
@@ -70,16 +70,21 @@ def diagnose_file(path: str, options: DiagnoseOptions) -> dict[str, Any]:
         weld = found.weld
         record.update(found.to_record(), source=str(path))
         if options.keep_arrays:
-            machine = found.result.model.machine
-            res = residuals(weld, found.result)
-            view = _view(
-                weld.weld_id, weld.component, str(path), weld.time_s,
-                {s: weld[s] for s in res}, model_view(found.result.channels, machine, len(weld.time_s)),
-                found.detail, detect_phases(weld).boundaries,
-            )  # fmt: skip
+            view = weld_view(found, str(path))
     except LfwError as exc:
         return not_diagnosed(str(path), "failed", str(exc), options, record, notes)
     return {"record": record, "view": view}
+
+
+def weld_view(found: Diagnosis, path: str) -> Any:
+    """The fault report's view of a diagnosed weld: recording, model and detections."""
+    weld, result = found.weld, found.result
+    res = residuals(weld, result)
+    return _view(
+        weld.weld_id, weld.component, path, weld.time_s, {s: weld[s] for s in res},
+        model_view(result.channels, result.model.machine, len(weld.time_s)), found.detail,
+        detect_phases(weld).boundaries,
+    )  # fmt: skip
 
 
 def not_diagnosed(

@@ -19,7 +19,7 @@ from lfwbatch.io.lock import folder_lock
 from lfwbatch.io.recording import write_weld
 from lfwbatch.io.weld import Weld
 from tests.cli.conftest import invoke
-from tests.modelwelds import model_weld, write_model_welds
+from tests.modelwelds import model_weld, with_forging_oscillation, write_model_welds
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -165,3 +165,38 @@ def test_killed_runs_resume_to_the_results_of_an_uninterrupted_run(tmp_path):
     for table in ("validation",):
         a, b = results(clean, table), results(state, table)
         assert a.height == b.height and a.equals(b)
+
+
+def test_faults_get_a_report_linked_from_the_morning_page_and_machines_a_prediction(tmp_path):
+    write_model_welds(tmp_path / "train", 10, seed=31)
+    code, _, err = invoke(["limits", "build", tmp_path / "train", "--out", tmp_path / "db"])
+    assert code == 0, err
+    archive = tmp_path / "archive"
+    write_model_welds(archive, 2, seed=32)
+    faulty = with_forging_oscillation(model_weld(5, seed=32), amplitude_n=20e3)
+    write_weld(faulty, archive / "faulty.parquet")
+    state = tmp_path / "state"
+    code, run = nightly(archive, state, "--limits", tmp_path / "db")
+    assert code == 0 and run["done"]["processed"] == 3
+    diagnosis = {r["weld_id"]: r for r in results(state, "diagnosis").to_dicts()}
+    # the nightly's verdicts are `lfwbatch diagnose`'s, weld by weld
+    code, stdout, _ = invoke(["diagnose", archive, "--limits", tmp_path / "db", "--json"])
+    for rec in map(json.loads, stdout.splitlines()):
+        row = diagnosis[rec["weld_id"]]
+        assert (row["status"], row["fault_case"]) == (rec["status"], rec["fault_case"])
+        assert json.loads(row["tripped"]) == rec["tripped"]
+    assert run["faults"] == sum(r["fault_detected"] for r in diagnosis.values())
+    row = diagnosis[faulty.weld_id]
+    assert row["fault_detected"] and Path(row["report"]).exists()
+    page = (state / "index.html").read_text()
+    for r in diagnosis.values():  # every fault linked to its report, healthy welds not listed
+        if r["fault_detected"]:
+            assert f'href="{Path(r["report"]).relative_to(state).as_posix()}"' in page
+        else:
+            assert r["report"] is None and r["weld_id"] not in page
+    prediction = json.loads((state / "prediction.json").read_text())
+    (machine,) = prediction["machines"]
+    assert machine["machine_id"] == "LF60-T" and machine["status"] == "ok"
+    assert "LF60-T" in page and machine["message"] in page
+    flows = results(state, "flow")
+    assert flows.height == 3 and flows["status"].to_list() == ["ok"] * 3
