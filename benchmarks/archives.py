@@ -28,13 +28,13 @@ import tempfile
 import time
 from pathlib import Path
 
+from lfwbatch.batch.diagnose import DiagnoseOptions, diagnose_file
+from lfwbatch.batch.limits import build_from_archive, model_hash
+from lfwbatch.batch.simulate import SimulateOptions, read_for
 from lfwbatch.io.duplicates import find_duplicates
 from lfwbatch.io.gate import read_usable
 from lfwbatch.io.recording import find_weld_files, write_weld
 from lfwbatch.io.repair import resample_weld
-from lfwbatch.pipelines.diagnose import DiagnoseOptions, diagnose_file
-from lfwbatch.pipelines.limits import build_from_archive, model_hash
-from lfwbatch.pipelines.simulate import SimulateOptions, read_for
 from lfwbatch.synth.archive import synthesize
 
 VARIANTS = {

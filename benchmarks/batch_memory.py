@@ -19,7 +19,7 @@ from pathlib import Path
 CHILD = """
 import resource, sys
 from lfwbatch.io.recording import find_weld_files
-from lfwbatch.pipelines.simulate import SimulateOptions, simulate_batch
+from lfwbatch.batch.simulate import SimulateOptions, simulate_batch
 files = find_weld_files([sys.argv[1]])[: int(sys.argv[2])]
 simulate_batch(files, sys.argv[3], SimulateOptions(reuse=False))
 print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)

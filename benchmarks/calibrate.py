@@ -25,12 +25,12 @@ from pathlib import Path
 
 import numpy as np
 
+from lfwbatch.batch.simulate import SimulateOptions
 from lfwbatch.calibrate import CalibrateOptions, calibrate
 from lfwbatch.calibrate.evaluate import model_at, prepared
 from lfwbatch.calibrate.residual import residual_vector
 from lfwbatch.calibrate.split import score
 from lfwbatch.machine import load_machine
-from lfwbatch.pipelines.simulate import SimulateOptions
 from lfwbatch.synth.archive import synthesize
 
 TARGET_WITHIN = 0.05  # identifiable: within 5 % of the truth ...

@@ -20,10 +20,10 @@ import tempfile
 import time
 from pathlib import Path
 
+from lfwbatch.batch.diagnose import DiagnoseOptions, diagnose_file
+from lfwbatch.batch.limits import build_from_archive, model_hash
+from lfwbatch.batch.simulate import SimulateOptions
 from lfwbatch.io.recording import find_weld_files
-from lfwbatch.pipelines.diagnose import DiagnoseOptions, diagnose_file
-from lfwbatch.pipelines.limits import build_from_archive, model_hash
-from lfwbatch.pipelines.simulate import SimulateOptions
 from lfwbatch.synth.archive import synthesize
 
 

@@ -5,7 +5,7 @@
     python benchmarks/fdi.py --out /tmp/fdi --records /tmp/fdi/records.jsonl   # keep, reuse
 
 Everything runs in-process through the library (``lfwbatch.synth.archive.synthesize``,
-``lfwbatch.pipelines.limits.build_from_archive``, ``lfwbatch.limits.diagnose_residuals``)
+``lfwbatch.batch.limits.build_from_archive``, ``lfwbatch.limits.diagnose_residuals``)
 with joblib workers (``--jobs``, default 2):
 
 1. limits from ``--train`` nominal welds of one component on one machine id (limits are
@@ -43,18 +43,18 @@ from typing import Any
 import numpy as np
 from joblib import Parallel, delayed
 
-from lfwbatch.io.phases import detect_phases
-from lfwbatch.io.store import write_json
-from lfwbatch.limits import LimitSettings, diagnose_residuals, open_limits
-from lfwbatch.pipelines.limits import build_from_archive, model_hash
-from lfwbatch.pipelines.residuals import residuals, resolution_floors
-from lfwbatch.pipelines.simulate import (
+from lfwbatch.batch.limits import build_from_archive, model_hash
+from lfwbatch.batch.residuals import residuals, resolution_floors
+from lfwbatch.batch.simulate import (
     SimulateOptions,
     machine_for,
     new_row,
     read_for,
     simulate_loaded,
 )
+from lfwbatch.io.phases import detect_phases
+from lfwbatch.io.store import write_json
+from lfwbatch.limits import LimitSettings, diagnose_residuals, open_limits
 from lfwbatch.sim.version import model_version
 from lfwbatch.synth.archive import synthesize
 

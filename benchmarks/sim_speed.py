@@ -173,10 +173,10 @@ def baseline(reference: np.ndarray, target: float) -> list[dict]:
 def end_to_end(machine, repeats: int = 4) -> dict | None:
     """(d): simulate_file on a weld file of the model's own outputs (read, simulate, write)."""
     try:
+        from lfwbatch.batch.simulate import SimulateOptions, simulate_file
         from lfwbatch.channels import REQUIRED_CHANNELS
         from lfwbatch.io.recording import write_weld
         from lfwbatch.io.weld import Weld
-        from lfwbatch.pipelines.simulate import SimulateOptions, simulate_file
     except ImportError:
         return None
     sp = recipe(machine)

@@ -16,11 +16,11 @@ import tempfile
 import time
 from pathlib import Path
 
+from lfwbatch.batch.simulate import SimulateOptions
+from lfwbatch.batch.validate import validate_archive
 from lfwbatch.io.recording import find_weld_files
 from lfwbatch.machine import load_machine
 from lfwbatch.metrics.thesis import THESIS_TABLE6
-from lfwbatch.pipelines.simulate import SimulateOptions
-from lfwbatch.pipelines.validate import validate_archive
 from lfwbatch.synth.archive import synthesize
 from lfwbatch.synth.cases import CASES
 

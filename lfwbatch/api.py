@@ -20,6 +20,10 @@ from typing import Any
 
 import numpy as np
 
+from lfwbatch.batch.residuals import residuals as _residuals
+from lfwbatch.batch.residuals import resolution_floors
+from lfwbatch.batch.simulate import forging_start
+from lfwbatch.batch.validate import weld_rows
 from lfwbatch.errors import LfwError
 from lfwbatch.io.options import read_options
 from lfwbatch.io.phases import detect_phases
@@ -28,10 +32,6 @@ from lfwbatch.io.repair import onto_rate, same_rate
 from lfwbatch.io.weld import Weld
 from lfwbatch.limits import LimitsDatabase, diagnose_residuals, open_limits
 from lfwbatch.limits.diagnose import Diagnosis as SignalDiagnosis
-from lfwbatch.pipelines.residuals import residuals as _residuals
-from lfwbatch.pipelines.residuals import resolution_floors
-from lfwbatch.pipelines.simulate import forging_start
-from lfwbatch.pipelines.validate import weld_rows
 from lfwbatch.sim.run import SimResult, simulate_weld
 from lfwbatch.sim.value import Model, load_model
 

@@ -16,12 +16,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from lfwbatch.batch.simulate import SimulateOptions, forging_start, machine_for, read_for
 from lfwbatch.calibrate.residual import ResidualPlan, plan_residuals, residual_vector
 from lfwbatch.errors import LfwError
 from lfwbatch.io.phases import WeldPhases, detect_phases
 from lfwbatch.io.weld import Weld
 from lfwbatch.machine import Machine
-from lfwbatch.pipelines.simulate import SimulateOptions, forging_start, machine_for, read_for
 from lfwbatch.sim.run import SimResult, simulate_weld
 from lfwbatch.sim.value import model_from_machine
 

@@ -1,7 +1,7 @@
 """The least-squares driver: bounded ``scipy.optimize.least_squares`` over several welds.
 
 The welds are evaluated in parallel (joblib, or dask through the same backend switch as
-``simulate``: :func:`lfwbatch.pipelines.batch.run_parallel`); each task is one weld at one
+``simulate``: :func:`lfwbatch.batch.loop.run_parallel`); each task is one weld at one
 parameter vector, so a Jacobian of n parameters over W welds is n·W independent runs.
 
 Jacobian: forward differences at a relative step of :data:`FD_STEP` in the scaled
@@ -29,9 +29,9 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import least_squares
 
+from lfwbatch.batch.loop import run_parallel
 from lfwbatch.calibrate.evaluate import Evaluation, Problem, residual_task
 from lfwbatch.errors import LfwError
-from lfwbatch.pipelines.batch import run_parallel
 
 FD_STEP = 1e-2
 #: Residual evaluations (not counting Jacobians) the optimiser may use.

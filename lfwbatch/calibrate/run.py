@@ -28,6 +28,9 @@ from typing import Any
 
 import numpy as np
 
+from lfwbatch.batch.loop import run_batch
+from lfwbatch.batch.residuals import residuals
+from lfwbatch.batch.simulate import SimulateOptions, machine_for
 from lfwbatch.calibrate import parameters as P
 from lfwbatch.calibrate.evaluate import Prepared, Problem, model_at, prepared
 from lfwbatch.calibrate.fit import (
@@ -46,9 +49,6 @@ from lfwbatch.errors import LfwError
 from lfwbatch.limits.screening import screen
 from lfwbatch.limits.settings import LimitSettings
 from lfwbatch.limits.summary import WeldResiduals, summarise
-from lfwbatch.pipelines.batch import run_batch
-from lfwbatch.pipelines.residuals import residuals
-from lfwbatch.pipelines.simulate import SimulateOptions, machine_for
 from lfwbatch.sim.run import SimResult
 
 #: Fewest welds calibration takes: screening compares at least three, and one is held out.

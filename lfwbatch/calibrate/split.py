@@ -21,11 +21,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from lfwbatch.batch.simulate import SimulateOptions
 from lfwbatch.calibrate.evaluate import Prepared, model_at
 from lfwbatch.calibrate.residual import residual_vector
 from lfwbatch.errors import LfwError
 from lfwbatch.machine import Machine
-from lfwbatch.pipelines.simulate import SimulateOptions
 from lfwbatch.sim.run import SimResult
 
 

@@ -186,8 +186,8 @@ def simulate_options(
 ) -> Any:
     """The batch options (``SimulateOptions``) every simulating command builds from its
     command-line values."""
+    from lfwbatch.batch.simulate import SimulateOptions
     from lfwbatch.io.options import read_options
-    from lfwbatch.pipelines.simulate import SimulateOptions
 
     return SimulateOptions(
         machine_path=str(machine) if machine else None,

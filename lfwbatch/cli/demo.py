@@ -43,7 +43,7 @@ def command(
     Example: lfwbatch demo lfwbatch-demo --jobs 2
     """
     out = out_dir or out or Path("lfwbatch-demo")
-    from lfwbatch.pipelines.demo import DemoPlan, run_demo  # plotting: imported on use
+    from lfwbatch.batch.demo import DemoPlan, run_demo  # plotting: imported on use
 
     result = run_demo(
         out, DemoPlan(n_train=n_train, seed=seed), jobs=jobs,

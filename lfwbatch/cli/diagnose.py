@@ -60,8 +60,8 @@ def command(
 
     Example: lfwbatch diagnose weld.parquet --limits limits-db --report weld.html
     """
+    from lfwbatch.batch.diagnose import DiagnoseOptions, diagnose_batch
     from lfwbatch.io.recording import find_weld_files
-    from lfwbatch.pipelines.diagnose import DiagnoseOptions, diagnose_batch
 
     files = find_weld_files(welds)
     options = DiagnoseOptions(

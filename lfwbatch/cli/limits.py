@@ -104,7 +104,7 @@ def _report(result: Any, json_out: bool) -> None:
         }
         for r in result.reports
     ]
-    from lfwbatch.pipelines.batch import input_counts
+    from lfwbatch.batch.loop import input_counts
 
     failed = result.simulation.filter(
         result.simulation["status"].is_in(["unreadable", "failed", "duplicate", "skipped"])
@@ -146,8 +146,8 @@ def _build(
     repair_max_gap: float, resample: float | None, jobs: int, backend: str,
     scheduler: str | None, json_out: bool, lock_wait: float,
 ) -> None:  # fmt: skip
+    from lfwbatch.batch.limits import build_from_archive
     from lfwbatch.io.recording import find_weld_files
-    from lfwbatch.pipelines.limits import build_from_archive
 
     files = find_weld_files(archive)
     options = common.simulate_options(machine, channels, meta, repair, repair_max_gap, resample)

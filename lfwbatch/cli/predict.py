@@ -76,11 +76,11 @@ def command(
     """
     from dataclasses import replace  # heavy imports on use: lfwbatch --help stays fast
 
+    from lfwbatch.batch.predict import predict_archive
+    from lfwbatch.batch.simulate import SimulateOptions
     from lfwbatch.errors import LfwError
     from lfwbatch.io.options import read_options
     from lfwbatch.io.recording import find_weld_files
-    from lfwbatch.pipelines.predict import predict_archive
-    from lfwbatch.pipelines.simulate import SimulateOptions
     from lfwbatch.predict.forecast import ForecastSettings
     from lfwbatch.predict.machine import Horizon, LimitSpec, PredictSettings
     from lfwbatch.predict.service import read_service_log

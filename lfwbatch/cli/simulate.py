@@ -39,8 +39,8 @@ def command(
 
     Example: lfwbatch simulate archive/welds --out results --jobs 2
     """
+    from lfwbatch.batch.simulate import simulate_batch
     from lfwbatch.io.recording import find_weld_files
-    from lfwbatch.pipelines.simulate import simulate_batch
 
     files = find_weld_files(paths)
     options = common.simulate_options(

@@ -55,9 +55,9 @@ def command(
 
     Example: lfwbatch validate archive/welds --out results --jobs 2 --json
     """
+    from lfwbatch.batch.validate import validate_archive
     from lfwbatch.io.recording import find_weld_files
     from lfwbatch.metrics.summary import weld_rows
-    from lfwbatch.pipelines.validate import validate_archive
 
     files = find_weld_files(archive)
     options = common.simulate_options(

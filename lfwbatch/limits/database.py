@@ -18,7 +18,7 @@ Parquet files are named after a hash of their content and written atomically; th
 manifest, written atomically last, names the files in use, so a crash part-way leaves the
 previous database intact. Files the manifest no longer names are then deleted. One writer
 at a time: :func:`remove_welds` and the build pipeline
-(:func:`lfwbatch.pipelines.limits.build_from_archive`) hold the folder's lock
+(:func:`lfwbatch.batch.limits.build_from_archive`) hold the folder's lock
 (:func:`lfwbatch.io.lock.folder_lock`) while they write; a second writer fails with
 :class:`~lfwbatch.io.lock.LockHeld` naming the first. File names in the manifest must stay
 inside the database folder (a name with a path is refused, never opened).

@@ -6,7 +6,7 @@
    ``processed`` at once, naming the original; a failed weld is retried while it has
    attempts left; a quarantined one stays so until its file changes; everything else is new.
    Two new files with one content are processed once.
-3. Process the new welds in parallel (:func:`lfwbatch.pipelines.batch.run_parallel`: joblib
+3. Process the new welds in parallel (:func:`lfwbatch.batch.loop.run_parallel`: joblib
    loky, or a dask.distributed cluster), in chunks, each weld's results and its ledger entry
    written as it finishes, so memory does not grow with the archive.
 4. Fold the journal into the ledger, write ``last_run.json`` and the morning page.
@@ -205,14 +205,14 @@ class Night:
 
 def prepare(archive: str | Path, options: NightlyOptions) -> Night:
     """Steps 1-2: check the state folder and the sheet, list the archive, plan the work."""
-    from lfwbatch.pipelines.simulate import model_for
+    from lfwbatch.batch.simulate import model_for
 
     t0 = time.perf_counter()
     state = Path(options.state_dir)
     state_writable(state)
     model_for(options.sim)  # a broken sheet or a missing limits database is one error
     if options.limits:
-        from lfwbatch.pipelines.diagnose import open_database
+        from lfwbatch.batch.diagnose import open_database
 
         open_database(options.limits)
     if not Path(archive).exists():
@@ -232,7 +232,7 @@ def execute(
     on_weld: Callable[[dict[str, Any]], None] | None = None,
 ) -> RunSummary:
     """Steps 3-4: process the planned welds, fold the journal, write ``last_run.json``."""
-    from lfwbatch.pipelines.batch import run_parallel
+    from lfwbatch.batch.loop import run_parallel
 
     state = Path(night.options.state_dir)
     ledger, summary, work = night.ledger, night.summary, night.plan
@@ -312,8 +312,8 @@ def update_prediction(state_dir: str | Path, options: NightlyOptions) -> dict[st
     """Each machine's valve-wear prediction (``lfwbatch predict``'s method and ``--json``
     object) from every weld's flow difference in the state folder; written to
     ``prediction.json``. The table is one row per weld, so this stays small."""
-    from lfwbatch.pipelines.predict import predict_rows, summary_json
-    from lfwbatch.pipelines.simulate import model_for
+    from lfwbatch.batch.predict import predict_rows, summary_json
+    from lfwbatch.batch.simulate import model_for
     from lfwbatch.predict.machine import PredictSettings
     from lfwbatch.predict.sheet import sheet_limit
 
@@ -359,7 +359,7 @@ def write_morning_page(state_dir: str | Path, drift_days: int = DRIFT_DAYS) -> P
 def learn_limits(night: Night, limits: str | Path, jobs: int, backend: str, scheduler: str | None):
     """Add this run's new welds diagnosed healthy to the limits database (screened, as
     ``limits build`` does; the database's own lock keeps other writers out)."""
-    from lfwbatch.pipelines.limits import build_from_archive
+    from lfwbatch.batch.limits import build_from_archive
 
     healthy = [e.path for e in night.processed if e.state == PROCESSED and not e.fault]
     if healthy:

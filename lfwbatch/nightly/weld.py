@@ -18,14 +18,14 @@ from typing import Any
 import polars as pl
 
 from lfwbatch.api import diagnose, simulate, validate
+from lfwbatch.batch.diagnose import open_database
+from lfwbatch.batch.simulate import SimulateOptions, machine_for, model_for
 from lfwbatch.errors import LfwError
 from lfwbatch.io.gate import inspect_weld
 from lfwbatch.io.store import weld_file, write_parquet
 from lfwbatch.io.weld import Weld
 from lfwbatch.metrics.validation import validation_frame
 from lfwbatch.nightly.ledger import FAILED, PROCESSED, QUARANTINED
-from lfwbatch.pipelines.diagnose import open_database
-from lfwbatch.pipelines.simulate import SimulateOptions, machine_for, model_for
 
 RESULTS_DIR = "results"
 VALIDATION_TABLE = "validation"
@@ -111,7 +111,7 @@ def process_weld(path: str, sha256: str, options: NightlyOptions) -> dict[str, A
 
 def _fault_report(found: Any, path: str, sha256: str, state_dir: str) -> Path:
     """The weld's fault report (``lfwbatch diagnose --report``'s pages) in ``reports/``."""
-    from lfwbatch.pipelines.diagnose import weld_view
+    from lfwbatch.batch.diagnose import weld_view
     from lfwbatch.report.diagnosis import write_diagnosis_report
 
     target = result_path(state_dir, REPORTS_DIR, found.weld, sha256).with_suffix(".html")
@@ -121,7 +121,7 @@ def _fault_report(found: Any, path: str, sha256: str, state_dir: str) -> Path:
 def _flow_frame(weld: Weld, path: str, model: Any) -> pl.DataFrame:
     """The weld's row of the prediction's flow-difference table (``lfwbatch predict``'s
     columns before the per-machine trend is added)."""
-    from lfwbatch.pipelines.predict import FLOW_SCHEMA, flow_fields
+    from lfwbatch.batch.predict import FLOW_SCHEMA, flow_fields
 
     md = weld.metadata
     row: dict[str, Any] = {k: None for k in FLOW_SCHEMA}

@@ -8,5 +8,5 @@ trended per machine from its healthy baseline, with a forecast of its limit cros
 - :mod:`~lfwbatch.predict.service`, :mod:`~lfwbatch.predict.sheet`: the service log and the
   sheet's limit.
 
-The batch over files is :mod:`lfwbatch.pipelines.predict`; the command ``lfwbatch predict``.
+The batch over files is :mod:`lfwbatch.batch.predict`; the command ``lfwbatch predict``.
 """

@@ -9,13 +9,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from lfwbatch.batch.simulate import SimulateOptions
 from lfwbatch.calibrate import CalibrateOptions
 from lfwbatch.calibrate.evaluate import model_at, prepared
 from lfwbatch.calibrate.run import screen_welds
 from lfwbatch.calibrate.sheet import dump_raw
 from lfwbatch.errors import LfwError
 from lfwbatch.machine import load_machine
-from lfwbatch.pipelines.simulate import SimulateOptions
 from lfwbatch.sim.run import simulate_weld
 from lfwbatch.sim.value import model_from_machine
 from tests.calibrate.conftest import FITTED

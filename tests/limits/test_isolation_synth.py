@@ -14,9 +14,9 @@ import json
 
 import pytest
 
-from lfwbatch.pipelines.diagnose import DiagnoseOptions, diagnose_file
-from lfwbatch.pipelines.limits import build_from_archive
-from lfwbatch.pipelines.simulate import SimulateOptions
+from lfwbatch.batch.diagnose import DiagnoseOptions, diagnose_file
+from lfwbatch.batch.limits import build_from_archive
+from lfwbatch.batch.simulate import SimulateOptions
 from lfwbatch.synth.archive import synthesize
 
 SHORT = {"component": "blisk-a", "duration_scale": 0.5}

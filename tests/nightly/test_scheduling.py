@@ -9,9 +9,9 @@ from pathlib import Path
 
 import pytest
 
+from lfwbatch.batch.simulate import SimulateOptions
 from lfwbatch.nightly.run import execute, prepare, status
 from lfwbatch.nightly.weld import NightlyOptions
-from lfwbatch.pipelines.simulate import SimulateOptions
 from tests.modelwelds import write_model_welds
 
 ROOT = Path(__file__).resolve().parents[2]

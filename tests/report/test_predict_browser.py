@@ -9,7 +9,7 @@ import numpy as np
 import polars as pl
 import pytest
 
-from lfwbatch.pipelines.predict import BLISK_SCHEMA, FLOW_SCHEMA, blisk_rows, predict_rows
+from lfwbatch.batch.predict import BLISK_SCHEMA, FLOW_SCHEMA, blisk_rows, predict_rows
 from lfwbatch.predict.machine import LimitSpec, PredictSettings
 from lfwbatch.report.browser import inspect_page
 from lfwbatch.report.predict import write_predict_report

@@ -17,14 +17,8 @@ from typing import Any
 import numpy as np
 import polars as pl
 
-from lfwbatch.channels import MODEL_OUTPUTS, OSCILLATION, PHASES, SYNTH_GENERATOR
-from lfwbatch.io.phases import detect_phases
-from lfwbatch.io.store import write_json, write_parquet
-from lfwbatch.io.weld import Weld
-from lfwbatch.metrics.summary import summarize, worst_welds
-from lfwbatch.metrics.validation import validation_frame, validation_rows
-from lfwbatch.pipelines.batch import input_counts, run_batch
-from lfwbatch.pipelines.simulate import (
+from lfwbatch.batch.loop import input_counts, run_batch
+from lfwbatch.batch.simulate import (
     SUMMARY_FILE,
     SUMMARY_SCHEMA,
     SimulateOptions,
@@ -35,6 +29,12 @@ from lfwbatch.pipelines.simulate import (
     simulate_loaded,
     weld_row,
 )
+from lfwbatch.channels import MODEL_OUTPUTS, OSCILLATION, PHASES, SYNTH_GENERATOR
+from lfwbatch.io.phases import detect_phases
+from lfwbatch.io.store import write_json, write_parquet
+from lfwbatch.io.weld import Weld
+from lfwbatch.metrics.summary import summarize, worst_welds
+from lfwbatch.metrics.validation import validation_frame, validation_rows
 from lfwbatch.report.validation import SignalExample, write_validation_report, zoom_window
 
 VALIDATION_FILE = "validation.parquet"

@@ -22,6 +22,7 @@ import polars as pl
 import pyarrow as pa
 import pyarrow.parquet as pq
 
+from lfwbatch.batch.loop import run_batch
 from lfwbatch.channels import MODEL_OUTPUTS, TIME
 from lfwbatch.errors import LfwError
 from lfwbatch.io.fingerprint import content_hash
@@ -31,7 +32,6 @@ from lfwbatch.io.phases import detect_phases
 from lfwbatch.io.store import weld_file, write_parquet
 from lfwbatch.io.weld import Weld
 from lfwbatch.machine import Machine, load_machine
-from lfwbatch.pipelines.batch import run_batch
 from lfwbatch.sim.run import DEFAULT_SUBSTEPS, SimResult, simulate_weld
 from lfwbatch.sim.value import Model, load_model
 from lfwbatch.sim.version import model_version

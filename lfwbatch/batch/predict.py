@@ -25,13 +25,13 @@ from typing import Any
 
 import polars as pl
 
+from lfwbatch.batch.loop import run_batch
+from lfwbatch.batch.simulate import SimulateOptions, machine_for
 from lfwbatch.errors import LfwError
 from lfwbatch.io.gate import inspect_weld
 from lfwbatch.io.store import write_json, write_parquet
 from lfwbatch.io.weld import Weld
 from lfwbatch.machine import Machine
-from lfwbatch.pipelines.batch import run_batch
-from lfwbatch.pipelines.simulate import SimulateOptions, machine_for
 from lfwbatch.predict.flows import SPOOL_CHANNELS, flow_difference
 from lfwbatch.predict.machine import MachinePrediction, PredictSettings, predict_machine
 from lfwbatch.predict.service import Service

@@ -5,7 +5,7 @@ from __future__ import annotations
 import pyarrow.parquet as pq
 import pytest
 
-from lfwbatch.pipelines.simulate import SimulateOptions, simulate_batch
+from lfwbatch.batch.simulate import SimulateOptions, simulate_batch
 from tests.modelwelds import write_model_welds
 
 distributed = pytest.importorskip("dask.distributed")

@@ -17,6 +17,18 @@ from typing import Any
 
 import polars as pl
 
+from lfwbatch.batch.loop import run_batch
+from lfwbatch.batch.residuals import residuals
+from lfwbatch.batch.simulate import (
+    SUMMARY_SCHEMA,
+    SimulateOptions,
+    machine_for,
+    model_for,
+    new_row,
+    read_for,
+    simulate_loaded,
+    weld_row,
+)
 from lfwbatch.errors import LimitsError
 from lfwbatch.io.fingerprint import content_hash
 from lfwbatch.io.lock import folder_lock
@@ -30,18 +42,6 @@ from lfwbatch.limits import (
     build_limits,
     open_limits,
     summarise,
-)
-from lfwbatch.pipelines.batch import run_batch
-from lfwbatch.pipelines.residuals import residuals
-from lfwbatch.pipelines.simulate import (
-    SUMMARY_SCHEMA,
-    SimulateOptions,
-    machine_for,
-    model_for,
-    new_row,
-    read_for,
-    simulate_loaded,
-    weld_row,
 )
 
 CACHE_DIR = "model-cache"

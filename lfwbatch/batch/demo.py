@@ -21,14 +21,14 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from lfwbatch.batch.diagnose import DiagnoseOptions, diagnose_batch
+from lfwbatch.batch.limits import build_from_archive
+from lfwbatch.batch.simulate import SimulateOptions
+from lfwbatch.batch.validate import validate_archive
 from lfwbatch.io.check import check_paths
 from lfwbatch.io.recording import find_weld_files
 from lfwbatch.io.store import atomic_write_text, write_json
 from lfwbatch.machine import load_machine
-from lfwbatch.pipelines.diagnose import DiagnoseOptions, diagnose_batch
-from lfwbatch.pipelines.limits import build_from_archive
-from lfwbatch.pipelines.simulate import SimulateOptions
-from lfwbatch.pipelines.validate import validate_archive
 from lfwbatch.report.diagnosis import write_diagnosis_report
 from lfwbatch.synth.archive import synthesize
 

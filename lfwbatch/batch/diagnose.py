@@ -19,16 +19,16 @@ from typing import Any
 import numpy as np
 
 from lfwbatch.api import Diagnosis, diagnose, residuals
-from lfwbatch.errors import LfwError
-from lfwbatch.io.phases import detect_phases
-from lfwbatch.limits import LimitsDatabase, open_limits
-from lfwbatch.pipelines.batch import run_batch
-from lfwbatch.pipelines.residuals import model_view
-from lfwbatch.pipelines.simulate import (
+from lfwbatch.batch.loop import run_batch
+from lfwbatch.batch.residuals import model_view
+from lfwbatch.batch.simulate import (
     SimulateOptions,
     model_for,
     read_for,
 )
+from lfwbatch.errors import LfwError
+from lfwbatch.io.phases import detect_phases
+from lfwbatch.limits import LimitsDatabase, open_limits
 
 #: --json fields, in order, of a weld that could not be diagnosed.
 FAILED_FIELDS = {

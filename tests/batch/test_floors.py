@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from lfwbatch.batch.residuals import resolution_floors
 from lfwbatch.limits.detect import detect_signal
 from lfwbatch.machine import load_machine
-from lfwbatch.pipelines.residuals import resolution_floors
 
 
 def test_floors_are_two_quantisation_steps_of_each_channel():

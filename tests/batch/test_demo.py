@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import json
 
-from lfwbatch.pipelines.demo import FAULT_CASES, DemoPlan, run_demo
+from lfwbatch.batch.demo import FAULT_CASES, DemoPlan, run_demo
 
 
 def test_demo_runs_the_whole_chain_and_writes_every_output(tmp_path):
