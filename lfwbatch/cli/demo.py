@@ -56,8 +56,11 @@ def command(
         return
     pos = result.validation_summary["signals"].get("position_m", {})
     common.out.print(
-        f"validation: in-plane displacement NRMSE {100 * (pos.get('nrmse_mean') or 0):.1f} % "
-        f"(thesis on the real LF60: 7 %); report {result.out_dir / 'validation' / 'validation.html'}",
+        f"validation against the synthetic plant: in-plane displacement NRMSE "
+        f"{100 * (pos.get('nrmse_mean') or 0):.2f} % (the thesis's model against the real "
+        "LF60: 7 %; the synthetic plant is built from the model's own subsystems, so this is "
+        "the model checked against its own kin, not a like-for-like figure); report "
+        f"{result.out_dir / 'validation' / 'validation.html'}",
         highlight=False,
         markup=False,
     )
@@ -75,7 +78,8 @@ def command(
         title="diagnosis vs truth",
     )  # fmt: skip
     common.out.print(
-        f"{result.correct} of {len(result.outcomes)} welds diagnosed as the truth says; "
+        f"{result.correct} of {len(result.outcomes)} synthetic welds diagnosed as the plant's "
+        "truth says; "
         f"fault report {result.out_dir / 'diagnosis.html'}",
         highlight=False,
         markup=False,
