@@ -200,3 +200,17 @@ def test_faults_get_a_report_linked_from_the_morning_page_and_machines_a_predict
     assert "LF60-T" in page and machine["message"] in page
     flows = results(state, "flow")
     assert flows.height == 3 and flows["status"].to_list() == ["ok"] * 3
+
+
+def test_learn_adds_the_new_healthy_welds_to_the_limits(tmp_path):
+    write_model_welds(tmp_path / "train", 10, seed=1)
+    code, _, err = invoke(["limits", "build", tmp_path / "train", "--out", tmp_path / "db"])
+    assert code == 0, err
+    archive = tmp_path / "archive"
+    new = model_weld(50, seed=3)  # healthy against these limits (tests/batch/test_limits.py)
+    write_weld(new, archive / "new.parquet")
+    code, run = nightly(archive, tmp_path / "state", "--limits", tmp_path / "db", "--learn")
+    assert code == 0 and run["faults"] == 0
+    code, stdout, _ = invoke(["limits", "show", tmp_path / "db", "--json"])
+    welds = {w["weld_id"]: w for w in json.loads(stdout)["components"]["blisk-a"]["weld_list"]}
+    assert len(welds) == 11 and welds[new.weld_id]["state"] == "accepted"
