@@ -35,7 +35,6 @@ from lfwbatch.io.store import write_json, write_parquet
 from lfwbatch.io.weld import Weld
 from lfwbatch.metrics.summary import summarize, worst_welds
 from lfwbatch.metrics.validation import validation_frame, validation_rows
-from lfwbatch.report.validation import SignalExample, write_validation_report, zoom_window
 
 VALIDATION_FILE = "validation.parquet"
 SUMMARY_JSON = "validation_summary.json"
@@ -104,10 +103,10 @@ def inputs_note(inputs: dict[str, Any]) -> str:
     )
 
 
-def examples(
-    table: pl.DataFrame, simulation: pl.DataFrame, options: SimulateOptions
-) -> list[SignalExample]:
+def examples(table: pl.DataFrame, simulation: pl.DataFrame, options: SimulateOptions) -> list[Any]:
     """Recording vs model of the worst weld (highest oscillation NRMSE) of each signal."""
+    from lfwbatch.report.validation import SignalExample, zoom_window  # plotting: on use
+
     files = {r["weld_id"]: r for r in simulation.iter_rows(named=True) if r["model_file"]}
     out = []
     cache: dict[str, tuple[Weld, dict[str, np.ndarray]]] = {}
@@ -171,6 +170,8 @@ def validate_archive(
         if on_stage is not None:
             on_stage(f"writing the validation report {out / REPORT_FILE}")
         machine = options.machine_path or "packaged LF60 sheet"
+        from lfwbatch.report.validation import write_validation_report
+
         path = write_validation_report(
             table,
             examples(table, simulation, options),

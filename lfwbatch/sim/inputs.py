@@ -13,7 +13,6 @@ from dataclasses import dataclass
 
 import numpy as np
 from scipy.interpolate import CubicSpline
-from scipy.signal import lfilter
 
 from lfwbatch.errors import SimulationError
 
@@ -117,5 +116,7 @@ def setpoint_profiles(sp: SetPoints, t: np.ndarray) -> tuple[np.ndarray, np.ndar
 def first_order(target: np.ndarray, t: np.ndarray, tau_s: float) -> np.ndarray:
     """Discrete first-order lag (time constant ``tau_s`` [s]) of ``target`` on the uniform grid ``t``."""
     a = np.exp(-(t[1] - t[0]) / tau_s) if len(t) > 1 else 0.0
+    from scipy.signal import lfilter  # set-point runs only: keeps scipy.signal off diagnose's path
+
     out, _ = lfilter([1.0 - a], [1.0, -a], target, zi=[a * target[0]])
     return out
