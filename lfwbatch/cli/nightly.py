@@ -106,10 +106,12 @@ def _run(
             if learn and limits:
                 stage("learning limits from the new healthy welds")
                 learn_limits(night, limits, jobs, backend, scheduler)
-            stage("updating the valve-wear prediction")
-            update_prediction(state, options)
-            stage("writing the morning page")
-            page = write_morning_page(state)
+            page = state / "index.html"
+            if night.changed or not page.exists():  # else the page already says it all
+                stage("updating the valve-wear prediction")
+                update_prediction(state, options)
+                stage("writing the morning page")
+                page = write_morning_page(state)
     except LockHeld as exc:
         common.err.print(f"[bold red]nightly:[/] {escape(str(exc))}", highlight=False)
         raise typer.Exit(EXIT_LOCKED) from None

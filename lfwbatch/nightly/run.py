@@ -196,11 +196,18 @@ class Night:
     plan: Plan
     summary: RunSummary
     t0: float
+    files_gone: bool = False
     processed: list[Entry] = field(default_factory=list)
 
     @property
     def todo(self) -> int:
         return len(self.plan.todo)
+
+    @property
+    def changed(self) -> bool:
+        """Whether the run changed what the state folder holds: a file not taken as
+        unchanged (processed, a copy, a retry) or one gone from the archive."""
+        return self.files_gone or self.summary.unchanged < len(self.found)
 
 
 def prepare(archive: str | Path, options: NightlyOptions) -> Night:
@@ -221,7 +228,8 @@ def prepare(archive: str | Path, options: NightlyOptions) -> Night:
     ledger = Ledger(state)
     found = list(list_archive(archive))
     summary.files = len(found)
-    return Night(options, ledger, found, plan(ledger, found, summary), summary, t0)
+    gone = bool(set(ledger.entries) - {f.path for f in found})
+    return Night(options, ledger, found, plan(ledger, found, summary), summary, t0, gone)
 
 
 def execute(

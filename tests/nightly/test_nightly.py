@@ -70,10 +70,12 @@ def test_every_file_ends_in_one_state_and_an_unchanged_archive_is_not_reread(arc
     assert "actuator_p1_pa" in by_name["in_bar.parquet"]["reason"]
     assert all(len(f["sha256"]) == 64 for f in doc["files"])
     assert doc["last_run"]["files"] == 6
-    assert (state / "index.html").exists()
+    page = (state / "index.html").stat().st_mtime_ns
     code, again = nightly(archive, state)
     assert code == 0 and again["unchanged"] == 6 and again["new"] == 0
     assert sum(again["done"].values()) == 0
+    assert (state / "index.html").stat().st_mtime_ns == page  # nothing changed: page kept
+    assert status(state)["last_run"]["unchanged"] == 6  # but the run is recorded
 
 
 def test_copies_edits_and_fixed_files(archive, tmp_path):
