@@ -10,6 +10,7 @@ results (by the caller), so a weld without an entry is simply done again.
 from __future__ import annotations
 
 import json
+import shutil
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -170,8 +171,6 @@ def process_item(item: tuple[str, str], options: NightlyOptions) -> dict[str, An
 def remove_results(state_dir: str | Path, sha256: str) -> None:
     """Take a file's results out of every table (a weld id that another file owns), and
     its fault report with the report's page folder."""
-    import shutil
-
     root = Path(state_dir) / RESULTS_DIR
     for part in root.glob(f"*/component=*/date=*/*-{sha256[:12]}*"):
         if part.is_dir():
