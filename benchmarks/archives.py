@@ -3,14 +3,17 @@ duplicate check costs.
 
 Makes a synthetic archive with the plant (`lfwbatch synth`: 10 fault-free blisk-a welds to
 learn limits from, N held-out ones) unless --out holds it, builds the limits, then
-diagnoses every held-out weld as recorded and in four hostile variants, in the same run:
+diagnoses every held-out weld as recorded and in five hostile variants, in the same run:
 
 - ``frequency_hz`` 60 instead of the weld's ~50 Hz, and x10;
 - ``amplitude_m`` in mm (x1000);
-- resampled to 4096 Hz (linear interpolation, the archive's rate doubled).
+- resampled to 4096 Hz and to 10 kHz (linear interpolation: the archive's rate doubled,
+  and a rate that is no multiple of it).
 
 Target: no variant diagnosed otherwise than the weld as recorded (the hostile input adds
-no false alarm); the as-recorded false-alarm rate is printed beside it (limits from only
+no false alarm); a variant the tool refuses with a message (10 kHz is no whole multiple of
+the limits' 2048 Hz: docs/archives.md) is counted as refused, not as a changed verdict. The
+as-recorded false-alarm rate is printed beside it (limits from only
 10 welds: benchmarks/fdi.py measures it properly, from 20). Also times the
 duplicate check (`lfwbatch.io.duplicates.find_duplicates`, which reads every file's bytes)
 against the batch's simulation time per weld. Prints measured figures beside targets.
@@ -43,6 +46,7 @@ VARIANTS = {
     "frequency_hz x10": lambda w: _meta(w, frequency_hz=10 * w.metadata["frequency_hz"]),
     "amplitude_m in mm": lambda w: _meta(w, amplitude_m=1e3 * w.metadata["amplitude_m"]),
     "resampled to 4096 Hz": lambda w: resample_weld(w, 4096.0),
+    "resampled to 10 kHz": lambda w: resample_weld(w, 10_000.0),
 }
 
 
@@ -69,6 +73,7 @@ def main() -> None:
     diag = DiagnoseOptions(str(db), options)
     alarms = {name: 0 for name in VARIANTS}
     changed = {name: 0 for name in VARIANTS}
+    refused = {name: 0 for name in VARIANTS}
     cpu0, wall0 = time.process_time(), time.perf_counter()
     n_diag = 0
     for path in find_weld_files([held / "welds"]):
@@ -82,6 +87,10 @@ def main() -> None:
             n_diag += 1
             mine = (rec["status"], rec.get("fault_case"))
             verdict = verdict or mine
+            if rec["status"] == "failed":
+                refused[name] += 1
+                print(f"  {name}: {path.stem} refused: {rec['error'][:100]}")
+                continue
             changed[name] += mine != verdict
             if rec["status"] != "healthy":
                 alarms[name] += 1
@@ -109,6 +118,8 @@ def main() -> None:
     for name, n in changed.items():
         if name != "as recorded":
             print(f"{'verdict changed by ' + name:<44} {f'{n} of {held_n}':>14} {'0':>8}")
+            if refused[name]:
+                print(f"{'  refused with a message':<44} {f'{refused[name]} of {held_n}':>14}")
     for name, n in alarms.items():
         print(f"{'alarms on healthy welds, ' + name:<44} {f'{n} of {held_n}':>14} {'fdi.py':>8}")
     copies = len(dups.copies)

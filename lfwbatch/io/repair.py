@@ -127,14 +127,23 @@ def resample_weld(weld: Weld, rate_hz: float) -> Weld:
     )  # fmt: skip
 
 
+def whole_multiple(fast_hz: float, slow_hz: float) -> bool:
+    """True when ``fast_hz`` is a whole multiple of ``slow_hz`` [Hz] (within
+    :data:`SAME_RATE_TOLERANCE`), so that every slow sample falls on a fast one."""
+    ratio = fast_hz / slow_hz
+    return round(ratio) >= 1 and abs(ratio - round(ratio)) <= SAME_RATE_TOLERANCE * ratio
+
+
 def onto_rate(weld: Weld, rate_hz: float, learnt: str) -> Weld:
     """``weld`` brought onto the rate [Hz] its limits (``learnt``: which) were learnt at.
 
-    A weld recorded faster is resampled down (:func:`resample_weld`): the samples it then
-    holds are what a recorder at that rate would have taken. A weld recorded slower is
-    refused (a RecordingError saying what to do): interpolating between its samples
-    invents values and cuts the peaks of every oscillation, which the spike detector
-    reads as a fault.
+    A weld recorded at a whole multiple of that rate is decimated (:func:`resample_weld`:
+    each new sample is a recorded one), which is what a recorder at that rate would have
+    taken. Any other rate is refused (a RecordingError saying what to do): between recorded
+    samples interpolation invents values, slower recordings lose every oscillation's peaks,
+    and at a rate that is no whole multiple (10 kHz onto 2048 Hz) the mix of neighbours
+    changes from sample to sample, which the servo-drive and force residuals and the spike
+    detector read as a fault (docs/archives.md gives the measurement).
     """
     if same_rate(weld.sample_rate_hz, rate_hz):
         return weld
@@ -144,5 +153,13 @@ def onto_rate(weld: Weld, rate_hz: float, learnt: str) -> Weld:
             f"{rate_hz:g} Hz {learnt} were learnt at; a slower recording cannot be compared "
             f"with them: use limits learnt from welds at {weld.sample_rate_hz:g} Hz (build them "
             "into another database), or record at the database's rate"
+        )
+    if not whole_multiple(weld.sample_rate_hz, rate_hz):
+        raise RecordingError(
+            f"{weld.source or weld.weld_id}: recorded at {weld.sample_rate_hz:g} Hz, which is "
+            f"not a whole multiple of the {rate_hz:g} Hz {learnt} were learnt at; resampled, "
+            "every sample would fall between two recorded ones and a healthy weld would trip "
+            f"the limits: use limits learnt from welds at {weld.sample_rate_hz:g} Hz (build "
+            f"them into another database), or export at a whole multiple of {rate_hz:g} Hz"
         )
     return resample_weld(weld, rate_hz)

@@ -61,13 +61,19 @@ def test_a_weld_at_another_rate_is_resampled_or_refused(root, tmp_path):
     assert manifest["components"]["blisk-a"]["sample_rate_hz"] == 2048.0
     fast = write_weld(model_weld(71, seed=4, rate_hz=4096.0), tmp_path / "fast.parquet")
     upsampled = write_weld(resample_weld(model_weld(72, seed=4), 4096.0), tmp_path / "up.parquet")
-    code, records, stderr = _diagnose(fast, upsampled, "--limits", root / "db")
+    triple = write_weld(model_weld(75, seed=4, rate_hz=6144.0), tmp_path / "triple.parquet")
+    code, records, stderr = _diagnose(fast, upsampled, triple, "--limits", root / "db")
     assert code == 0, stderr
-    for rec in records:
+    for rec, rate in zip(records, ("4096", "4096", "6144"), strict=True):
         assert rec["status"] == "healthy", rec
         assert rec["notes"] == [
-            "recorded at 4096 Hz, the limits were learnt at 2048 Hz: resampled onto 2048 Hz"
+            f"recorded at {rate} Hz, the limits were learnt at 2048 Hz: resampled onto 2048 Hz"
         ]
+    # no whole multiple: linear resampling trips healthy welds (docs/archives.md), so refused
+    odd = write_weld(model_weld(76, seed=4, rate_hz=3000.0), tmp_path / "odd.parquet")
+    code, (rec,), _ = _diagnose(odd, "--limits", root / "db")
+    assert code == 2 and rec["status"] == "failed"
+    assert "recorded at 3000 Hz, which is not a whole multiple of the 2048 Hz" in rec["error"]
     slow = write_weld(model_weld(73, seed=4, rate_hz=1000.0), tmp_path / "slow.parquet")
     code, (rec,), _ = _diagnose(slow, "--limits", root / "db")
     assert code == 2 and rec["status"] == "failed"

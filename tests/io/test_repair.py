@@ -3,17 +3,22 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
+from lfwbatch.errors import RecordingError
 from lfwbatch.io.repair import (
     fill_gaps,
     max_run_samples,
+    onto_rate,
     repair_channels,
     resample,
     runs,
     uniform_grid,
+    whole_multiple,
 )
+from lfwbatch.io.weld import Weld
 
 
 def _runs_loop(mask):
@@ -84,3 +89,16 @@ def test_resample_keeps_nan_local():
     grid, out = resample(t, {"force_n": x}, 20.0)
     nan_at = grid[np.isnan(out["force_n"])]
     np.testing.assert_allclose(nan_at, [0.45, 0.5, 0.55], rtol=0, atol=1e-12)  # only around t=0.5
+
+
+def test_decimation_keeps_recorded_samples_and_other_rates_are_refused():
+    t = np.arange(4000) / 6144.0
+    weld = Weld(t, {"position_m": np.sin(2 * np.pi * 50 * t)}, {}, 6144.0)
+    down = onto_rate(weld, 2048.0, "the limits")
+    np.testing.assert_array_equal(down["position_m"], weld["position_m"][::3])
+    assert whole_multiple(6144.0, 2048.0) and whole_multiple(4096.0 * 1.0005, 2048.0)
+    assert not whole_multiple(10_000.0, 2048.0) and not whole_multiple(3000.0, 2048.0)
+    t10 = np.arange(4000) / 10_000.0
+    odd = Weld(t10, {"position_m": np.sin(2 * np.pi * 50 * t10)}, {"weld_id": "W"}, 10_000.0)
+    with pytest.raises(RecordingError, match="not a whole multiple of the 2048 Hz"):
+        onto_rate(odd, 2048.0, "the limits")
