@@ -36,9 +36,9 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from scipy.ndimage import maximum_filter1d
 
 from lfwbatch.channels import OSCILLATION, OSCILLATION_PHASES, PHASES
+from lfwbatch.dsp.running import running_max
 from lfwbatch.errors import RecordingError
 from lfwbatch.io.repair import runs
 from lfwbatch.io.weld import Weld
@@ -274,7 +274,7 @@ def detect_phases(weld: Weld) -> WeldPhases:
     except RecordingError as exc:
         raise RecordingError(f"{where}: {exc}") from None
     size = max(3, math.ceil(ENVELOPE_WINDOW_PERIODS * weld.sample_rate_hz / f))
-    env = maximum_filter1d(np.abs(c), size=size, mode="nearest")
+    env = running_max(np.abs(c), size, before=size // 2)  # centred, ends held
     amp = float(np.median(env[env >= RAMP_FIT_HIGH * env.max()]))
     start, end = float(t[0]), float(t[-1])
 

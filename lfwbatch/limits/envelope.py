@@ -12,7 +12,7 @@ decay exponentially with time constant ``decay_s``::
                                                    g(tau) = exp(-(tau - hold) / decay) after
 
 The maximum over a flat window followed by an exponential decay factors exactly into two
-O(n) steps: a trailing running maximum over the hold window (``scipy.ndimage``), then the
+O(n) steps: a trailing running maximum over the hold window (:func:`lfwbatch.dsp.running_max`), then the
 decaying peak detector ``y[k] = max(m[k], a * y[k-1])``, which in log scale is a
 cumulative maximum (``log y[k] = max_j (log m[j] + c j) - c k`` with ``c = dt / decay``)
 and so vectorises. The reverse capture is the same on the time-reversed signal; the
@@ -22,8 +22,8 @@ combined limit is therefore exactly symmetric in time.
 from __future__ import annotations
 
 import numpy as np
-from scipy.ndimage import maximum_filter1d
 
+from lfwbatch.dsp.running import running_max
 from lfwbatch.errors import LimitsError
 
 #: Values below this [signal unit] count as zero (the log-scale floor).
@@ -48,8 +48,7 @@ def forward_capture(
         )
     hold_n = int(round(hold_s * sample_rate_hz))
     width = hold_n + 1
-    # trailing window [k - hold_n, k]: scipy centres the window, origin shifts it back
-    held = maximum_filter1d(x, size=width, origin=(width - 1) // 2, mode="constant", cval=0.0)
+    held = running_max(x, width, before=hold_n, fill=0.0)  # trailing window [k - hold_n, k]
     c = 1.0 / (sample_rate_hz * decay_s)  # log decay per sample
     k = np.arange(x.size, dtype=np.float64) * c
     log_held = np.log(np.maximum(held, _FLOOR))

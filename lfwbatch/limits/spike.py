@@ -6,7 +6,7 @@ it at 100 Hz attenuates the oscillation and passes the spike's steep edges; this
 then gets its own envelope, built exactly as the level envelope.
 
 Filter choice: Butterworth high-pass as second-order sections, run forward and backward
-(``scipy.signal.sosfiltfilt``). The analysis is offline over a whole recording, so the
+(:mod:`lfwbatch.dsp.filters`, scipy's ``sosfiltfilt`` without its import cost). The analysis is offline over a whole recording, so the
 zero-phase filter costs nothing and keeps the spike where it happened in time: its trip
 time is the spike's time, and its envelope lines up with the level envelope on the
 aligned time base. A causal ``sosfilt`` would delay the spike by the filter's group delay
@@ -19,8 +19,8 @@ from __future__ import annotations
 from functools import lru_cache
 
 import numpy as np
-from scipy.signal import butter, sosfiltfilt
 
+from lfwbatch.dsp.filters import butter_highpass, pad_length, sosfiltfilt
 from lfwbatch.errors import LimitsError
 
 
@@ -31,7 +31,7 @@ def _highpass(order: int, corner_hz: float, sample_rate_hz: float) -> np.ndarray
             f"spike high-pass corner {corner_hz} Hz must lie below the Nyquist frequency "
             f"{sample_rate_hz / 2} Hz of this recording; lower spike_highpass_hz"
         )
-    return butter(order, corner_hz, btype="highpass", fs=sample_rate_hz, output="sos")
+    return butter_highpass(order, corner_hz, sample_rate_hz)
 
 
 def spike_signal(
@@ -54,7 +54,7 @@ def spike_signal(
         r = r.copy()
         r[lost] = np.interp(idx[lost], idx[~lost], r[~lost])
     sos = _highpass(int(order), float(corner_hz), float(sample_rate_hz))
-    padlen = 3 * (2 * len(sos) + 1)
+    padlen = pad_length(sos)
     if r.size <= padlen:
         raise LimitsError(f"spike detector needs more than {padlen} samples, got {r.size}")
     derivative = np.gradient(r, 1.0 / sample_rate_hz)

@@ -12,8 +12,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.interpolate import CubicSpline
 
+from lfwbatch.dsp.spline import natural_cubic_spline
 from lfwbatch.errors import SimulationError
 
 
@@ -49,7 +49,7 @@ def resample_trace(
             f"input channel {name!r} has NaN samples; run with --repair or fix the recording"
         )
     if smooth:
-        return CubicSpline(time_s, values, bc_type="natural", extrapolate=True)(t_ctrl)
+        return natural_cubic_spline(time_s, values, t_ctrl)
     return np.interp(t_ctrl, time_s, values)
 
 

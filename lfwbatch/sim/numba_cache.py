@@ -40,3 +40,12 @@ def configure() -> None:
     os.environ["NUMBA_CACHE_DIR"] = cache_dir()
     if "numba" in sys.modules:  # imported before us: its config has already read the variable
         sys.modules["numba"].config.CACHE_DIR = os.environ["NUMBA_CACHE_DIR"]
+
+
+def numba_module():
+    """numba, imported after :func:`configure` (its cache folder is read on import), for
+    modules outside :mod:`lfwbatch.sim` that compile with ``cache=True``."""
+    configure()
+    import numba
+
+    return numba

@@ -9,6 +9,11 @@ the packaged sheet still gives these outputs bit for bit (sha256 of every channe
 samples per channel so a failure shows how far off it is). Two runs: set-point driven
 (the synthetic plant's path) and trace driven (``lfwbatch simulate``'s path, on a
 recording made of the first run's outputs).
+
+The trace run was re-recorded on 2026-12-17, when the command's natural cubic spline moved
+from ``scipy.interpolate.CubicSpline`` to :mod:`lfwbatch.dsp.spline` (to keep scipy's import
+off the diagnosis path): side by side, every output channel moved by at most 1.3e-14 of its
+largest value (rounding); the set-point run, which uses no spline, is unchanged.
 """
 
 from __future__ import annotations
