@@ -97,6 +97,30 @@ def no_rates(x: np.ndarray, q1: float, q2: float, p: np.ndarray, dx: np.ndarray)
 
 
 @nb.njit(cache=True, inline="always")
+def no_force(x: np.ndarray, p: np.ndarray) -> float:
+    """Extra force on the actuator piston along +y [N], inside the load cell: none."""
+    return 0.0
+
+
+@nb.njit(cache=True, inline="always")
+def no_load(x: np.ndarray, v: float, x_max: float, fz: float, p: np.ndarray) -> float:
+    """Extra external load on the cage [N] (added to F of eq 45, opposing +y): none."""
+    return 0.0
+
+
+@nb.njit(cache=True, inline="always")
+def no_mechanics(x: np.ndarray, p: np.ndarray, dx: np.ndarray) -> float:
+    """Extra forces on the other masses, added to ``dx`` after every rate: none."""
+    return 0.0
+
+
+@nb.njit(cache=True, inline="always")
+def no_position(x: np.ndarray, y: float, p: np.ndarray) -> float:
+    """The position transducer's reading [m] of the cage position ``y``: ``y``."""
+    return y
+
+
+@nb.njit(cache=True, inline="always")
 def no_outputs(x: np.ndarray, u: float, ps: float, p: np.ndarray, out: np.ndarray) -> float:
     """The terms' own output channels (after :data:`OUTPUTS` in ``out``): none."""
     return 0.0
@@ -104,6 +128,7 @@ def no_outputs(x: np.ndarray, u: float, ps: float, p: np.ndarray, out: np.ndarra
 
 term_supply, term_drive, term_flows = no_supply, no_drive, no_flows
 term_spool, term_rates, term_outputs = no_spool, no_rates, no_outputs
+term_force, term_load, term_mechanics, term_position = no_force, no_load, no_mechanics, no_position
 VA, VB = P.VALVE_A_PARAMS, P.VALVE_B_PARAMS
 
 
@@ -131,10 +156,11 @@ def rhs(
     term_rates(x, q1a + q1b, q2a + q2b, p, dx)
     dx[P1], dx[P2] = actuator_pressure_rates(y, vy, p1, p2, q1a + q1b, q2a + q2b, p)
     f_res = resonator_rates(x, RES, y, vy, p, dx)
-    force = external_load(vy, x_max, fz, f_res, p)
-    acc = (actuator_force(y, vy, p1, p2, p) - force) / p[P.MOVING_MASS_KG]
+    force = external_load(vy, x_max, fz, f_res, p) + term_load(x, vy, x_max, fz, p)
+    acc = (actuator_force(y, vy, p1, p2, p) + term_force(x, p) - force) / p[P.MOVING_MASS_KG]
     dx[Y] = vy
     dx[VY] = acc
+    term_mechanics(x, p, dx)
     return force, acc
 
 
@@ -144,7 +170,8 @@ def feedback(
 ):
     """What the controller measures: (position [m], external load F [N])."""
     f_res = p[P.RES_A1_M2] * (x[RES] - x[RES + 1])
-    return x[Y], external_load(x[VY], x_max, fz, f_res, p)
+    force = external_load(x[VY], x_max, fz, f_res, p) + term_load(x, x[VY], x_max, fz, p)
+    return term_position(x, x[Y], p), force
 
 
 @nb.njit(cache=True, inline="always")
@@ -217,8 +244,8 @@ def measure(
     qb1, qb2 = fourth_stage_flows(x, VALVE_B, VB, x[P1], x[P2], psv, p)
     qb1, qb2 = term_flows(x, VALVE_B, VB, 1, qb1, qb2, x[P1], x[P2], psv, p)
     write_outputs(
-        out, x[Y], x[Y], force, acc, x[P1], x[P2], x[RES], x[RES + 1], x[RES + 2], x[RES + 4],
-        x[VALVE_A + X4], x[VALVE_B + X4], u, (qa1, qa2, qb1, qb2), p,
+        out, term_position(x, x[Y], p), x[Y], force, acc, x[P1], x[P2], x[RES], x[RES + 1],
+        x[RES + 2], x[RES + 4], x[VALVE_A + X4], x[VALVE_B + X4], u, (qa1, qa2, qb1, qb2), p,
     )  # fmt: skip
     term_outputs(x, u, ps, p, out)
 

@@ -9,13 +9,27 @@ composition from the active terms.
 
 from __future__ import annotations
 
+import dataclasses
 import difflib
 
 from lfwbatch.errors import MachineSheetError
-from lfwbatch.sim.terms import flow_force, spool_lap, supply_drop, valve_hysteresis
+from lfwbatch.machine.sheet import VALVE_SECTIONS, VALVES
+from lfwbatch.sim.terms import (
+    actuator_leakage,
+    flow_force,
+    seal_friction,
+    sensor_offset,
+    spool_friction,
+    spool_lap,
+    supply_drop,
+    valve_hysteresis,
+)
 from lfwbatch.sim.terms.base import Param, Term
 
-_MODULES = (spool_lap, valve_hysteresis, flow_force, supply_drop)
+_MODULES = (
+    spool_lap, valve_hysteresis, flow_force, supply_drop, seal_friction, sensor_offset,
+    actuator_leakage, spool_friction,
+)  # fmt: skip
 #: Every term by id, in the order a model composes them.
 TERMS: dict[str, Term] = {m.TERM.id: m.TERM for m in _MODULES}
 MODULES = {m.TERM.id: m for m in _MODULES}
@@ -52,4 +66,19 @@ def param(term: Term, key: str, where: str = "the machine sheet") -> Param:
     )
 
 
-__all__ = ["MODULES", "TERMS", "Param", "Term", "get_term", "nearest", "param"]
+def fit_params(term: Term) -> tuple[Param, ...]:
+    """Every parameter of ``term`` a fit may change, named as
+    :meth:`lfwbatch.sim.value.Model.with_params` takes them: its own (``terms.ID.key``) and
+    the sheet entries it reads (a valve-stage entry once per valve,
+    ``fourth_stage.valve_a.overlap``), with units and physical bounds."""
+    out = [dataclasses.replace(prm, name=f"terms.{term.id}.{prm.name}") for prm in term.params]
+    for prm in term.entries:
+        section, key = prm.name.split(".")
+        if section in VALVE_SECTIONS:
+            out += [dataclasses.replace(prm, name=f"{section}.{v}.{key}") for v in VALVES]
+        else:
+            out.append(prm)
+    return tuple(out)
+
+
+__all__ = ["MODULES", "TERMS", "Param", "Term", "fit_params", "get_term", "nearest", "param"]

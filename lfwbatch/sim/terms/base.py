@@ -3,7 +3,11 @@
 A term is one module of :mod:`lfwbatch.sim.terms` holding a :class:`Term` named ``TERM``
 and numba functions named after the hook points of the model's equations
 (:mod:`lfwbatch.sim.model`: ``supply``, ``drive``, ``flows``, ``spool``, ``rates``,
-``outputs``; a term fills only those it needs). The functions read their own states, vector
+``force``, ``load``, ``mechanics``, ``position``, ``outputs``; a term fills only those it
+needs), and optionally a Python ``initial(x, s0, p)`` that sets its states (at ``s0``) in
+the initial state (they start at zero otherwise). A term that only names sheet entries the
+thesis equations already carry (``actuator.cross_port_bleed``) has no hooks and compiles
+nothing. The functions read their own states, vector
 entries and output columns at the module globals ``S0``, ``Q0`` and ``O0``, which
 :func:`lfwbatch.sim.terms.compose.compose` binds to where the term sits in a model (the
 placeholders below are never used as they are).
@@ -16,7 +20,16 @@ its parameter block; pressures [Pa], flows [m^3/s]):
 - ``flows(x, o, q, v, q1, q2, p1, p2, ps, p) -> (q1, q2)``: valve ``v``'s 4th-stage flows;
 - ``spool(x, o, q, v, p1, p2, ps, p, dx) -> 0.0``: extra spool forces, added to ``dx``;
 - ``rates(x, q1, q2, p, dx) -> 0.0``: rates of the term's states from the actuator flows;
-- ``outputs(x, u, ps, p, out) -> 0.0``: the term's output channels.
+- ``force(x, p) -> f``: extra force on the actuator piston along +y [N], inside the load
+  cell (it moves the mass, the load cell does not see it: seal friction);
+- ``load(x, v, x_max, fz, p) -> f``: extra external load on the cage [N], added to F of
+  eq 45 (opposes +y; the load cell, ``force_n`` and the load controller see it);
+- ``mechanics(x, p, dx) -> 0.0``: extra forces on other masses, added to ``dx`` after every
+  thesis rate (the nitrogen pistons);
+- ``position(x, y, p) -> y_read``: the position transducer's reading [m] of the cage
+  position ``y`` (the controller's feedback and ``position_m``);
+- ``outputs(x, u, ps, p, out) -> 0.0``: the term's output channels; it may also rewrite
+  the contract's channels (a sensor's offset or lag).
 """
 
 from __future__ import annotations
@@ -29,7 +42,10 @@ S0 = 0
 Q0 = 0
 O0 = 0
 
-HOOKS: tuple[str, ...] = ("supply", "drive", "flows", "spool", "rates", "outputs")
+HOOKS: tuple[str, ...] = (
+    "supply", "drive", "flows", "spool", "rates", "force", "load", "mechanics", "position",
+    "outputs",
+)  # fmt: skip
 
 
 @dataclass(frozen=True)
@@ -54,7 +70,9 @@ class Term:
     parameters; ``block(value)`` turns SI values (``value(name)`` for sheet names and
     ``terms.ID.key``) into the term's entries of the parameter vector (``n_params`` of them).
     ``states`` and ``outputs`` name what it adds to the state vector and the output channels
-    (extra columns of the model's Parquet).
+    (extra columns of the model's Parquet). ``entries`` gives the physical bounds of the
+    sheet entries it reads (``Param.name`` the entry's ``section.key``), for a fit
+    (:func:`lfwbatch.sim.terms.fit_params`).
     """
 
     id: str
@@ -65,3 +83,4 @@ class Term:
     outputs: tuple[str, ...]
     n_params: int
     block: Callable[[Callable[[str], float]], tuple[float, ...]]
+    entries: tuple[Param, ...] = ()

@@ -1,7 +1,7 @@
 """A model's composition from its physics terms: the thesis equations with the terms' hooks.
 
-The thesis model's ``rhs`` and ``measure`` (:mod:`lfwbatch.sim.model`) call hook functions
-that are no-ops for the thesis model. :func:`compose` copies them with the hooks bound to
+The thesis model's ``rhs``, ``measure`` and ``feedback`` (:mod:`lfwbatch.sim.model`) call
+hook functions that are no-ops for the thesis model. :func:`compose` copies them with the hooks bound to
 the active terms' functions (each copy with its ``S0``/``Q0``/``O0`` set to where the term's
 states, vector entries and output columns sit, several terms at one hook chained in
 registry order), so the equations are written once and a term is one module. The copies
@@ -50,6 +50,23 @@ def _chain_rates(x, q1, q2, p, dx):
     return SECOND(x, q1, q2, p, dx)
 
 
+def _chain_force(x, p):
+    return FIRST(x, p) + SECOND(x, p)
+
+
+def _chain_load(x, v, x_max, fz, p):
+    return FIRST(x, v, x_max, fz, p) + SECOND(x, v, x_max, fz, p)
+
+
+def _chain_mechanics(x, p, dx):
+    FIRST(x, p, dx)
+    return SECOND(x, p, dx)
+
+
+def _chain_position(x, y, p):
+    return SECOND(x, FIRST(x, y, p), p)
+
+
 def _chain_outputs(x, u, ps, p, out):
     FIRST(x, u, ps, p, out)
     return SECOND(x, u, ps, p, out)
@@ -57,8 +74,19 @@ def _chain_outputs(x, u, ps, p, out):
 
 _CHAINS = {
     "supply": _chain_supply, "drive": _chain_drive, "flows": _chain_flows,
-    "spool": _chain_spool, "rates": _chain_rates, "outputs": _chain_outputs,
+    "spool": _chain_spool, "rates": _chain_rates, "force": _chain_force, "load": _chain_load,
+    "mechanics": _chain_mechanics, "position": _chain_position, "outputs": _chain_outputs,
 }  # fmt: skip
+#: Hooks that the controller's feedback reads too (it is then compiled per composition).
+_FEEDBACK_HOOKS = ("load", "position")
+
+
+def _has_code(term_id: str) -> bool:
+    """Whether term ``term_id`` adds anything to the compiled model (hooks, states, outputs
+    or vector entries)."""
+    term, module = TERMS[term_id], MODULES[term_id]
+    own = term.states or term.outputs or term.n_params
+    return bool(own) or any(hasattr(module, h) for h in HOOKS)
 
 
 def _inline(f, globs: dict, tag: str):
@@ -69,19 +97,23 @@ def _inline(f, globs: dict, tag: str):
 
 @cache
 def compose(term_ids: tuple[str, ...]) -> M.Composition:
-    """The composition of the thesis model with the terms ``term_ids`` (registry order)."""
-    if not term_ids:
+    """The composition of the thesis model with the terms ``term_ids`` (registry order;
+    terms without code of their own, which only name sheet entries, add nothing)."""
+    ids = tuple(i for i in TERMS if i in term_ids and _has_code(i))
+    if not ids:
         return M.THESIS_MODEL
-    ids = tuple(i for i in TERMS if i in term_ids)
     tag = "__with_" + "_".join(i.replace("-", "_") for i in ids)
     s, q, o = M.N_STATES, P.N_PARAMS, len(M.OUTPUTS)
     hooks: dict[str, list] = {h: [] for h in HOOKS}
     outputs = list(M.OUTPUTS)
+    initials = []
     for term_id in ids:
         term, module = TERMS[term_id], MODULES[term_id]
         for h in HOOKS:
             if hasattr(module, h):
                 hooks[h].append(_inline(getattr(module, h), {"S0": s, "Q0": q, "O0": o}, tag))
+        if hasattr(module, "initial"):
+            initials.append((module.initial, s))
         s, q, o = s + len(term.states), q + term.n_params, o + len(term.outputs)
         outputs += term.outputs
     bound = {}
@@ -95,19 +127,25 @@ def compose(term_ids: tuple[str, ...]) -> M.Composition:
     globs = {**vars(M), **bound}
     rhs = nb.njit(cache=True)(rebound(M.rhs.py_func, globs, tag))
     measure = nb.njit(cache=True)(rebound(M.measure.py_func, {**globs, "rhs": rhs}, tag))
+    feedback = M.feedback
+    if any(hooks[h] for h in _FEEDBACK_HOOKS):
+        feedback = nb.njit(cache=True)(rebound(M.feedback.py_func, globs, tag))
     n_states = s
 
     def initial_state(p: np.ndarray, ep: np.ndarray) -> np.ndarray:
-        """The thesis model's initial state; the terms' states start at zero."""
+        """The thesis model's initial state; the terms' states from their ``initial``, else
+        zero."""
         x = np.zeros(n_states)
         x[: M.N_STATES] = M.initial_state(p, ep)
+        for initial, s0 in initials:
+            initial(x, s0, p)
         return x
 
     return M.Composition(
         name="thesis-ch4+" + "+".join(ids),
         n_states=n_states,
         rhs=rhs,
-        feedback=M.feedback,
+        feedback=feedback,
         measure=measure,
         initial_state=initial_state,
         pressure_states=M.PRESSURE_STATES,
