@@ -17,18 +17,21 @@ from lfwbatch.machine.sheet import VALVE_SECTIONS, VALVES
 from lfwbatch.sim.terms import (
     actuator_leakage,
     flow_force,
+    pressure_sensor_lag,
+    resonator_friction,
     seal_friction,
     sensor_offset,
     spool_friction,
     spool_lap,
     supply_drop,
     valve_hysteresis,
+    weld_hysteresis,
 )
 from lfwbatch.sim.terms.base import Param, Term
 
 _MODULES = (
     spool_lap, valve_hysteresis, flow_force, supply_drop, seal_friction, sensor_offset,
-    actuator_leakage, spool_friction,
+    actuator_leakage, resonator_friction, weld_hysteresis, spool_friction, pressure_sensor_lag,
 )  # fmt: skip
 #: Every term by id, in the order a model composes them.
 TERMS: dict[str, Term] = {m.TERM.id: m.TERM for m in _MODULES}
