@@ -109,8 +109,25 @@ def no_load(x: np.ndarray, v: float, x_max: float, fz: float, p: np.ndarray) -> 
 
 
 @nb.njit(cache=True, inline="always")
-def no_mechanics(x: np.ndarray, p: np.ndarray, dx: np.ndarray) -> float:
-    """Extra forces on the other masses, added to ``dx`` after every rate: none."""
+def no_cage(x: np.ndarray, p: np.ndarray) -> tuple[float, float]:
+    """Position [m] and velocity [m/s] of the inner cage: the rigid axis's, y and dy/dt."""
+    return x[Y], x[VY]
+
+
+@nb.njit(cache=True, inline="always")
+def no_motion(
+    x: np.ndarray, f_act: float, force: float, p: np.ndarray
+) -> tuple[float, float, float]:
+    """(reported force_n [N], actuator rod and cage accelerations [m/s^2]) from the force on
+    the piston ``f_act`` and the external load ``force`` [N]: one rigid mass, eq 32."""
+    acc = (f_act - force) / p[P.MOVING_MASS_KG]
+    return force, acc, acc
+
+
+@nb.njit(cache=True, inline="always")
+def no_mechanics(x: np.ndarray, v: float, a: float, p: np.ndarray, dx: np.ndarray) -> float:
+    """Extra rates added to ``dx`` after every thesis rate, given the cage velocity ``v``
+    [m/s] and acceleration ``a`` [m/s^2]: none."""
     return 0.0
 
 
@@ -129,6 +146,7 @@ def no_outputs(x: np.ndarray, u: float, ps: float, p: np.ndarray, out: np.ndarra
 term_supply, term_drive, term_flows = no_supply, no_drive, no_flows
 term_spool, term_rates, term_outputs = no_spool, no_rates, no_outputs
 term_force, term_load, term_mechanics, term_position = no_force, no_load, no_mechanics, no_position
+term_cage, term_motion = no_cage, no_motion
 VA, VB = P.VALVE_A_PARAMS, P.VALVE_B_PARAMS
 
 
@@ -144,7 +162,8 @@ def rhs(
     aux: np.ndarray,
     dx: np.ndarray,
 ) -> tuple[float, float]:
-    """dx/dt of the thesis model; returns (external load F [N], acceleration [m/s^2])."""
+    """dx/dt of the thesis model; returns (reported force_n: the external load F [N], cage
+    acceleration [m/s^2])."""
     y, vy, p1, p2 = x[Y], x[VY], x[P1], x[P2]
     psv = term_supply(x, ps, p)
     q1a, q2a = valve_rates(x, VALVE_A, VA, term_drive(x, 0, u, p, dx), p1, p2, psv, p, dx)
@@ -155,13 +174,15 @@ def rhs(
     term_spool(x, VALVE_B, VB, 1, p1, p2, psv, p, dx)
     term_rates(x, q1a + q1b, q2a + q2b, p, dx)
     dx[P1], dx[P2] = actuator_pressure_rates(y, vy, p1, p2, q1a + q1b, q2a + q2b, p)
-    f_res = resonator_rates(x, RES, y, vy, p, dx)
-    force = external_load(vy, x_max, fz, f_res, p) + term_load(x, vy, x_max, fz, p)
-    acc = (actuator_force(y, vy, p1, p2, p) + term_force(x, p) - force) / p[P.MOVING_MASS_KG]
+    yc, vc = term_cage(x, p)
+    f_res = resonator_rates(x, RES, yc, vc, p, dx)
+    force = external_load(vc, x_max, fz, f_res, p) + term_load(x, vc, x_max, fz, p)
+    f_act = actuator_force(y, vy, p1, p2, p) + term_force(x, p)
+    reported, acc, a_cage = term_motion(x, f_act, force, p)
     dx[Y] = vy
     dx[VY] = acc
-    term_mechanics(x, p, dx)
-    return force, acc
+    term_mechanics(x, vc, a_cage, p, dx)
+    return reported, a_cage
 
 
 @nb.njit(cache=True)
@@ -170,8 +191,10 @@ def feedback(
 ):
     """What the controller measures: (position [m], external load F [N])."""
     f_res = p[P.RES_A1_M2] * (x[RES] - x[RES + 1])
-    force = external_load(x[VY], x_max, fz, f_res, p) + term_load(x, x[VY], x_max, fz, p)
-    return term_position(x, x[Y], p), force
+    yc, vc = term_cage(x, p)
+    force = external_load(vc, x_max, fz, f_res, p) + term_load(x, vc, x_max, fz, p)
+    f_act = actuator_force(x[Y], x[VY], x[P1], x[P2], p) + term_force(x, p)
+    return term_position(x, yc, p), term_motion(x, f_act, force, p)[0]
 
 
 @nb.njit(cache=True, inline="always")
@@ -244,8 +267,9 @@ def measure(
     qb1, qb2 = fourth_stage_flows(x, VALVE_B, VB, x[P1], x[P2], psv, p)
     qb1, qb2 = term_flows(x, VALVE_B, VB, 1, qb1, qb2, x[P1], x[P2], psv, p)
     write_outputs(
-        out, term_position(x, x[Y], p), x[Y], force, acc, x[P1], x[P2], x[RES], x[RES + 1],
-        x[RES + 2], x[RES + 4], x[VALVE_A + X4], x[VALVE_B + X4], u, (qa1, qa2, qb1, qb2), p,
+        out, term_position(x, term_cage(x, p)[0], p), x[Y], force, acc, x[P1], x[P2], x[RES],
+        x[RES + 1], x[RES + 2], x[RES + 4], x[VALVE_A + X4], x[VALVE_B + X4], u,
+        (qa1, qa2, qb1, qb2), p,
     )  # fmt: skip
     term_outputs(x, u, ps, p, out)
 

@@ -23,6 +23,7 @@ from lfwbatch.sim.terms import (
     sensor_offset,
     spool_friction,
     spool_lap,
+    structural_compliance,
     supply_drop,
     valve_hysteresis,
     weld_hysteresis,
@@ -32,6 +33,7 @@ from lfwbatch.sim.terms.base import Param, Term
 _MODULES = (
     spool_lap, valve_hysteresis, flow_force, supply_drop, seal_friction, sensor_offset,
     actuator_leakage, resonator_friction, weld_hysteresis, spool_friction, pressure_sensor_lag,
+    structural_compliance,
 )  # fmt: skip
 #: Every term by id, in the order a model composes them.
 TERMS: dict[str, Term] = {m.TERM.id: m.TERM for m in _MODULES}

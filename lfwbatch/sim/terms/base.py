@@ -3,8 +3,9 @@
 A term is one module of :mod:`lfwbatch.sim.terms` holding a :class:`Term` named ``TERM``
 and numba functions named after the hook points of the model's equations
 (:mod:`lfwbatch.sim.model`: ``supply``, ``drive``, ``flows``, ``spool``, ``rates``,
-``force``, ``load``, ``mechanics``, ``position``, ``outputs``; a term fills only those it
-needs), and optionally a Python ``initial(x, s0, p)`` that sets its states (at ``s0``) in
+``force``, ``load``, ``mechanics``, ``position``, ``cage``, ``motion``, ``outputs``; a
+term fills only those it needs; ``cage`` and ``motion`` replace a part of the thesis
+equations, so one term at most fills each), and optionally a Python ``initial(x, s0, p)`` that sets its states (at ``s0``) in
 the initial state (they start at zero otherwise). A term that only names sheet entries the
 thesis equations already carry (``actuator.cross_port_bleed``) has no hooks and compiles
 nothing. The functions read their own states, vector
@@ -24,8 +25,14 @@ its parameter block; pressures [Pa], flows [m^3/s]):
   cell (it moves the mass, the load cell does not see it: seal friction);
 - ``load(x, v, x_max, fz, p) -> f``: extra external load on the cage [N], added to F of
   eq 45 (opposes +y; the load cell, ``force_n`` and the load controller see it);
-- ``mechanics(x, p, dx) -> 0.0``: extra forces on other masses, added to ``dx`` after every
-  thesis rate (the nitrogen pistons);
+- ``mechanics(x, v, a, p, dx) -> 0.0``: extra rates, added to ``dx`` after every thesis
+  rate, given the cage velocity ``v`` and acceleration ``a`` (forces on the nitrogen
+  pistons, states that follow the cage);
+- ``cage(x, p) -> (yc, vc)``: the inner cage's position and velocity, which the resonator,
+  the weld and the position transducer see (a rigid axis: the actuator's y, dy/dt);
+- ``motion(x, f_act, force, p) -> (reported, a_rod, a_cage)``: the mass equation, from the
+  force on the piston and the external load [N]: the reported ``force_n`` and the
+  accelerations of the actuator rod and of the cage (the accelerometer) [m/s^2];
 - ``position(x, y, p) -> y_read``: the position transducer's reading [m] of the cage
   position ``y`` (the controller's feedback and ``position_m``);
 - ``outputs(x, u, ps, p, out) -> 0.0``: the term's output channels; it may also rewrite
@@ -44,7 +51,7 @@ O0 = 0
 
 HOOKS: tuple[str, ...] = (
     "supply", "drive", "flows", "spool", "rates", "force", "load", "mechanics", "position",
-    "outputs",
+    "cage", "motion", "outputs",
 )  # fmt: skip
 
 

@@ -58,9 +58,9 @@ def _chain_load(x, v, x_max, fz, p):
     return FIRST(x, v, x_max, fz, p) + SECOND(x, v, x_max, fz, p)
 
 
-def _chain_mechanics(x, p, dx):
-    FIRST(x, p, dx)
-    return SECOND(x, p, dx)
+def _chain_mechanics(x, v, a, p, dx):
+    FIRST(x, v, a, p, dx)
+    return SECOND(x, v, a, p, dx)
 
 
 def _chain_position(x, y, p):
@@ -78,7 +78,9 @@ _CHAINS = {
     "mechanics": _chain_mechanics, "position": _chain_position, "outputs": _chain_outputs,
 }  # fmt: skip
 #: Hooks that the controller's feedback reads too (it is then compiled per composition).
-_FEEDBACK_HOOKS = ("load", "position")
+_FEEDBACK_HOOKS = ("load", "position", "cage", "motion")
+#: Hooks that replace a part of the thesis equations: at most one term may fill each.
+_SOLE = ("cage", "motion")
 
 
 def _has_code(term_id: str) -> bool:
@@ -120,6 +122,8 @@ def compose(term_ids: tuple[str, ...]) -> M.Composition:
     for h, fns in hooks.items():
         if not fns:
             continue
+        if h in _SOLE and len(fns) > 1:
+            raise ValueError(f"terms {ids}: more than one fills the {h!r} hook")
         f = fns[0]
         for k, g in enumerate(fns[1:]):
             f = _inline(_CHAINS[h], {"FIRST": f, "SECOND": g}, f"{tag}_{k}")

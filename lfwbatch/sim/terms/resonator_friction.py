@@ -30,7 +30,7 @@ def load(x, v, x_max, fz, p):
 
 
 @nb.njit(cache=True, inline="always")
-def mechanics(x, p, dx):
+def mechanics(x, v, a, p, dx):
     """Each nitrogen piston's seal friction, added to its acceleration."""
     f = p[Q0]
     if f != 0.0:

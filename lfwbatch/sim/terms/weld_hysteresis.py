@@ -14,16 +14,15 @@ from __future__ import annotations
 
 import numba as nb
 
-from lfwbatch.sim.model import VY
 from lfwbatch.sim.terms.base import O0, Q0, S0, Param, Term
 from lfwbatch.sim.weld import weld_friction_coefficient
 
 
 @nb.njit(cache=True, inline="always")
-def rates(x, q1, q2, p, dx):
-    """The lagged velocity follows the cage velocity with the lag (frozen when it is 0)."""
+def mechanics(x, v, a, p, dx):
+    """The lagged velocity follows the cage velocity ``v`` with the lag (frozen when 0)."""
     lag = p[Q0]
-    dx[S0] = (x[VY] - x[S0]) / lag if lag > 0.0 else 0.0
+    dx[S0] = (v - x[S0]) / lag if lag > 0.0 else 0.0
     return 0.0
 
 
