@@ -18,7 +18,7 @@ import numpy as np
 
 from lfwbatch.sim import params as P
 from lfwbatch.sim.hydraulics import clip
-from lfwbatch.sim.terms.base import Q0, Term
+from lfwbatch.sim.terms.base import Q0, Param, Term
 from lfwbatch.sim.valve import V4, X4
 
 
@@ -69,4 +69,22 @@ TERM = Term(
     outputs=(),
     n_params=4,
     block=_block,
+    entries=(
+        Param(
+            "fourth_stage.flow_force_per_land_1",
+            "N/Pa",
+            0.0,
+            5e-3,
+            0.0,
+            "flow force of the metering-in land per Pa of its drop, at full opening",
+        ),
+        Param(
+            "fourth_stage.flow_force_per_land_2",
+            "N/Pa",
+            0.0,
+            5e-3,
+            0.0,
+            "flow force of the metering-out land per Pa of its drop, at full opening",
+        ),
+    ),
 )

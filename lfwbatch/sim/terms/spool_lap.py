@@ -14,7 +14,7 @@ import numba as nb
 
 from lfwbatch.sim import params as P
 from lfwbatch.sim.hydraulics import clip, signed_sqrt
-from lfwbatch.sim.terms.base import Q0, Term
+from lfwbatch.sim.terms.base import Q0, Param, Term
 from lfwbatch.sim.valve import X4
 
 
@@ -66,4 +66,14 @@ TERM = Term(
     outputs=(),
     n_params=2,
     block=_block,
+    entries=(
+        Param(
+            "fourth_stage.overlap",
+            "%",
+            -5.0,
+            5.0,
+            0.0,
+            "lap of the 4th-stage lands, % of the half stroke (+ overlap, - underlap)",
+        ),
+    ),
 )

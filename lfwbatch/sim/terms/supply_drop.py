@@ -74,4 +74,14 @@ TERM = Term(
     outputs=("supply_drop_pa",),
     n_params=2,
     block=_block,
+    entries=(
+        Param(
+            "supply.supply_pressure_drop",
+            "Pa",
+            0.0,
+            50e5,
+            0.0,
+            "steady supply drop at both valves' combined rated flow",
+        ),
+    ),
 )

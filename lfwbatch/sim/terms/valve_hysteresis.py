@@ -15,7 +15,7 @@ from __future__ import annotations
 import numba as nb
 
 from lfwbatch.sim import params as P
-from lfwbatch.sim.terms.base import Q0, S0, Term
+from lfwbatch.sim.terms.base import Q0, S0, Param, Term
 
 #: Time constant with which the play follows its input outside the band [s].
 PLAY_TAU_S = 1e-4
@@ -59,4 +59,14 @@ TERM = Term(
     outputs=(),
     n_params=2,
     block=_block,
+    entries=(
+        Param(
+            "third_stage.hysteresis",
+            "%",
+            0.0,
+            5.0,
+            0.0,
+            "full width of the valve's hysteresis loop, % of its rated input",
+        ),
+    ),
 )
