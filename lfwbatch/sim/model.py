@@ -8,8 +8,8 @@ the actuator piston move as one rigid mass (4.2.5.3).
 A *composition* is what the generic runner (:mod:`lfwbatch.sim.integrate`) needs: the state
 size, a right-hand side, the controller's feedback, the output measurement and the initial
 state. New physics (a lap, a hysteresis, a friction law, a leakage path) is a physics term
-(:mod:`lfwbatch.sim.terms`): a module filling the hook points of :func:`rhs` and
-:func:`measure` below (no-ops here, so the thesis model's arithmetic is the thesis's), with
+(:mod:`lfwbatch.sim.terms`): a module filling the hook points of :func:`rhs`,
+:func:`feedback` and :func:`measure` below (no-ops here, so the thesis model's arithmetic is the thesis's), with
 its own states, parameters and output channels; :func:`lfwbatch.sim.terms.compose.compose`
 binds the hooks into copies of these two functions. The equations, the runner, the
 controller and the integrator are not edited. The synthetic plant

@@ -26,6 +26,7 @@ from lfwbatch.sim.terms import (
     structural_compliance,
     supply_drop,
     valve_hysteresis,
+    valve_leakage,
     weld_hysteresis,
 )
 from lfwbatch.sim.terms.base import Param, Term
@@ -33,7 +34,7 @@ from lfwbatch.sim.terms.base import Param, Term
 _MODULES = (
     spool_lap, valve_hysteresis, flow_force, supply_drop, seal_friction, sensor_offset,
     actuator_leakage, resonator_friction, weld_hysteresis, spool_friction, pressure_sensor_lag,
-    structural_compliance,
+    structural_compliance, valve_leakage,
 )  # fmt: skip
 #: Every term by id, in the order a model composes them.
 TERMS: dict[str, Term] = {m.TERM.id: m.TERM for m in _MODULES}
