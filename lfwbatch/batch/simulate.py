@@ -12,7 +12,6 @@ import json
 import time
 from collections.abc import Callable, Iterable, Iterator
 from contextlib import contextmanager
-from dataclasses import dataclass, field
 from functools import cache
 from pathlib import Path
 from typing import Any
@@ -23,16 +22,15 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from lfwbatch.batch.loop import run_batch
+from lfwbatch.batch.options import SimulateOptions, machine_for
 from lfwbatch.channels import MODEL_OUTPUTS, TIME
 from lfwbatch.errors import LfwError
 from lfwbatch.io.fingerprint import content_hash
 from lfwbatch.io.gate import read_usable
-from lfwbatch.io.options import ReadOptions
 from lfwbatch.io.phases import detect_phases
 from lfwbatch.io.store import weld_file, write_parquet
 from lfwbatch.io.weld import Weld
-from lfwbatch.machine import Machine, load_machine
-from lfwbatch.sim.run import DEFAULT_SUBSTEPS, SimResult, simulate_weld
+from lfwbatch.sim.run import SimResult, simulate_weld
 from lfwbatch.sim.value import Model, load_model
 from lfwbatch.sim.version import model_version
 
@@ -43,23 +41,6 @@ MODEL_COLUMNS: tuple[str, ...] = (
 SUMMARY_FILE = "simulation_summary.parquet"
 MODEL_DIR = "model"
 META_KEY = b"lfw_model"
-
-
-@dataclass(frozen=True)
-class SimulateOptions:
-    """What a batch simulation needs besides the files (picklable for worker processes)."""
-
-    machine_path: str | None = None
-    read: ReadOptions = field(default_factory=ReadOptions)
-    measured_supply: bool = False
-    substeps: int = DEFAULT_SUBSTEPS
-    reuse: bool = True
-
-
-@cache
-def machine_for(path: str | None) -> Machine:
-    """The machine sheet, loaded once per worker process."""
-    return load_machine(path)
 
 
 @cache

@@ -186,7 +186,7 @@ def simulate_options(
 ) -> Any:
     """The batch options (``SimulateOptions``) every simulating command builds from its
     command-line values."""
-    from lfwbatch.batch.simulate import SimulateOptions
+    from lfwbatch.batch.options import SimulateOptions
     from lfwbatch.io.options import read_options
 
     return SimulateOptions(

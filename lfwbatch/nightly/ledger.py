@@ -86,6 +86,7 @@ class Ledger:
     def __init__(self, state_dir: str | Path):
         self.dir = Path(state_dir)
         self.entries: dict[str, Entry] = {}
+        self.changed = False  # entries differ from ledger.parquet (journal, record)
         ledger = self.dir / LEDGER_FILE
         if ledger.exists():
             try:
@@ -101,6 +102,7 @@ class Ledger:
         for item in self._journal_files():
             entry = Entry(**json.loads(item.read_text()))
             self.entries[entry.path] = entry
+            self.changed = True
 
     def _journal_files(self) -> list[Path]:
         folder = self.dir / JOURNAL_DIR
@@ -123,17 +125,23 @@ class Ledger:
     def record(self, entry: Entry) -> None:
         """Keep ``entry`` and write it to the journal at once (atomically)."""
         self.entries[entry.path] = entry
+        self.changed = True
         write_json(asdict(entry), self.dir / JOURNAL_DIR / _journal_name(entry.path))
 
     def compact(self, present: Iterable[str]) -> None:
         """Rewrite the ledger with the entries of the files still in the archive, then
-        remove the journal (a kill in between leaves a journal that says the same)."""
+        remove the journal (a kill in between leaves a journal that says the same). An
+        unchanged ledger of the same files is not rewritten (the night with nothing new)."""
         keep = sorted(set(present) & set(self.entries))
-        rows = [asdict(self.entries[p]) for p in keep]
-        write_parquet(pl.DataFrame(rows, schema=SCHEMA), self.dir / LEDGER_FILE)
+        if not self.changed and len(keep) == len(self.entries):
+            return
+        entries = [self.entries[p] for p in keep]
+        columns = {name: [getattr(e, name) for e in entries] for name in SCHEMA}
+        write_parquet(pl.DataFrame(columns, schema=SCHEMA), self.dir / LEDGER_FILE)
         for item in self._journal_files():
             item.unlink(missing_ok=True)
         self.entries = {p: self.entries[p] for p in keep}
+        self.changed = False
 
     def counts(self) -> dict[str, int]:
         out = dict.fromkeys(STATES, 0)

@@ -16,6 +16,7 @@ Everything runs under the state folder's lock; a second run exits at once.
 
 from __future__ import annotations
 
+import hashlib
 import json
 import os
 import socket
@@ -28,7 +29,8 @@ from typing import Any
 
 import polars as pl
 
-from lfwbatch.errors import LfwError
+from lfwbatch.batch.options import machine_for
+from lfwbatch.errors import LfwError, LimitsError
 from lfwbatch.io.store import remove_temp_files, write_json
 from lfwbatch.nightly.ledger import (
     FAILED,
@@ -60,6 +62,8 @@ DRIFT_DAYS = 42
 #: Welds handed to the workers at once (bounds what is held in memory).
 CHUNK = 256
 DUPLICATE_ID = "duplicate_weld_id"
+#: The limits database's manifest (lfwbatch.limits.database.MANIFEST).
+LIMITS_MANIFEST = "manifest.json"
 
 
 @dataclass
@@ -210,18 +214,27 @@ class Night:
         return self.files_gone or self.summary.unchanged < len(self.found)
 
 
+def limits_manifest(limits: str | Path) -> str:
+    """sha256 [hex] of the limits database's manifest, which every change of its limits
+    rewrites; a folder without one is the error ``diagnose`` gives (without loading it)."""
+    manifest = Path(limits) / LIMITS_MANIFEST
+    try:
+        return hashlib.sha256(manifest.read_bytes()).hexdigest()
+    except OSError:
+        raise LimitsError(
+            f"no limits database at {limits} ({LIMITS_MANIFEST} not found): build one with "
+            f"`lfwbatch limits build ARCHIVE --out {limits}`"
+        ) from None
+
+
 def prepare(archive: str | Path, options: NightlyOptions) -> Night:
     """Steps 1-2: check the state folder and the sheet, list the archive, plan the work."""
-    from lfwbatch.batch.simulate import model_for
-
     t0 = time.perf_counter()
     state = Path(options.state_dir)
     state_writable(state)
-    model_for(options.sim)  # a broken sheet or a missing limits database is one error
+    machine_for(options.sim.machine_path)  # a broken sheet is one error, before any work
     if options.limits:
-        from lfwbatch.batch.diagnose import open_database
-
-        open_database(options.limits)
+        limits_manifest(options.limits)
     if not Path(archive).exists():
         raise LfwError(f"{archive}: no such archive folder")
     summary = RunSummary(started_at=_now(), archive=str(archive))
@@ -229,7 +242,15 @@ def prepare(archive: str | Path, options: NightlyOptions) -> Night:
     found = list(list_archive(archive))
     summary.files = len(found)
     gone = bool(set(ledger.entries) - {f.path for f in found})
-    return Night(options, ledger, found, plan(ledger, found, summary), summary, t0, gone)
+    night = Night(options, ledger, found, plan(ledger, found, summary), summary, t0, gone)
+    if night.todo:  # the model and the limits are loaded only for a night with work
+        from lfwbatch.batch.diagnose import open_database
+        from lfwbatch.batch.simulate import model_for
+
+        model_for(options.sim)
+        if options.limits:
+            open_database(options.limits)
+    return night
 
 
 def execute(

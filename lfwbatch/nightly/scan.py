@@ -16,7 +16,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from lfwbatch.io.raw import is_csv, sidecar_path
-from lfwbatch.io.recording import WELD_SUFFIXES
+from lfwbatch.io.recording import CSV_SUFFIXES, WELD_SUFFIXES
 
 CHUNK_BYTES = 1 << 20
 
@@ -37,13 +37,13 @@ class ArchiveFile:
         return self.size, self.mtime_ns, self.sidecar_size, self.sidecar_mtime_ns
 
 
-def _stat(path: str) -> ArchiveFile | None:
+def _stat(path: str, csv: bool) -> ArchiveFile | None:
     try:
         st = os.stat(path)
     except OSError:  # vanished while listing
         return None
     side_size = side_mtime = 0
-    if is_csv(Path(path)):
+    if csv:
         try:
             side = os.stat(sidecar_path(Path(path)))
             side_size, side_mtime = side.st_size, side.st_mtime_ns
@@ -57,16 +57,17 @@ def list_archive(root: str | Path) -> Iterator[ArchiveFile]:
     files and folders (temporary files of writers, for one) are skipped."""
     root = str(root)
     if os.path.isfile(root):
-        found = _stat(root)
+        found = _stat(root, is_csv(Path(root)))
         if found is not None:
             yield found
         return
     for folder, dirs, files in os.walk(root):
         dirs[:] = sorted(d for d in dirs if not d.startswith("."))
         for name in sorted(files):
-            if name.startswith(".") or os.path.splitext(name)[1].lower() not in WELD_SUFFIXES:
+            suffix = os.path.splitext(name)[1].lower()
+            if name.startswith(".") or suffix not in WELD_SUFFIXES:
                 continue
-            found = _stat(os.path.join(folder, name))
+            found = _stat(os.path.join(folder, name), suffix in CSV_SUFFIXES)
             if found is not None:
                 yield found
 

@@ -14,19 +14,17 @@ import shutil
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import polars as pl
 
-from lfwbatch.api import diagnose, simulate, validate
-from lfwbatch.batch.diagnose import open_database
-from lfwbatch.batch.simulate import SimulateOptions, machine_for, model_for
+from lfwbatch.batch.options import SimulateOptions, machine_for
 from lfwbatch.errors import LfwError
-from lfwbatch.io.gate import inspect_weld
 from lfwbatch.io.store import weld_file, write_parquet
-from lfwbatch.io.weld import Weld
-from lfwbatch.metrics.validation import validation_frame
 from lfwbatch.nightly.ledger import FAILED, PROCESSED, QUARANTINED
+
+if TYPE_CHECKING:
+    from lfwbatch.io.weld import Weld
 
 RESULTS_DIR = "results"
 VALIDATION_TABLE = "validation"
@@ -48,6 +46,8 @@ class NightlyOptions:
 
 def _gate(path: str, options: NightlyOptions) -> tuple[Weld | None, str]:
     """The weld, or None and the reason ``check`` gives for refusing it (the same gate)."""
+    from lfwbatch.io.gate import inspect_weld
+
     found = inspect_weld(path, options.sim.read, machine_for(options.sim.machine_path))
     if found.weld is not None:
         return found.weld, ""
@@ -67,6 +67,11 @@ def result_path(state_dir: str | Path, table: str, weld: Weld, sha256: str) -> P
 
 def process_weld(path: str, sha256: str, options: NightlyOptions) -> dict[str, Any]:
     """Run one weld through the chain; returns its ledger fields (never raises LfwError)."""
+    from lfwbatch.api import diagnose, simulate, validate
+    from lfwbatch.batch.diagnose import open_database
+    from lfwbatch.batch.simulate import model_for
+    from lfwbatch.metrics.validation import validation_frame
+
     t0 = time.perf_counter()
     out: dict[str, Any] = {"path": path, "state": FAILED, "reason": "", "fault": False}
     try:

@@ -78,6 +78,32 @@ def test_every_file_ends_in_one_state_and_an_unchanged_archive_is_not_reread(arc
     assert status(state)["last_run"]["unchanged"] == 6  # but the run is recorded
 
 
+#: Runs the CLI, then names the heavy modules it imported (a night with nothing new
+#: must not pay for the model's and scipy's imports: issue 14's target of < 5 s).
+HEAVY_PROBE = """
+import json, sys
+from lfwbatch.cli import _register, app, common
+_register()
+common.run(app)
+heavy = ("scipy", "numba", "lfwbatch.sim", "lfwbatch.limits", "lfwbatch.api")
+print(json.dumps([m for m in heavy if m in sys.modules]), file=sys.stderr)
+"""
+
+
+def test_a_night_with_nothing_new_imports_neither_the_model_nor_scipy(archive, tmp_path):
+    state = tmp_path / "state"
+    assert nightly(archive, state)[0] == 0
+    args = ["nightly", str(archive), "--state", str(state), "--json"]
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    done = subprocess.run(
+        [sys.executable, "-c", HEAVY_PROBE, *args], cwd=ROOT, env=env, capture_output=True,
+        text=True, check=False,
+    )  # fmt: skip
+    assert done.returncode == 0, done.stderr
+    assert json.loads(done.stdout)["unchanged"] == 6
+    assert json.loads(done.stderr.strip().splitlines()[-1]) == []
+
+
 def test_copies_edits_and_fixed_files(archive, tmp_path):
     work = tmp_path / "archive"
     shutil.copytree(archive, work)
