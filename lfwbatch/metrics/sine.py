@@ -24,12 +24,12 @@ signal's mean, so they add nothing to the spectrum. A segment with fewer than
 
 from __future__ import annotations
 
+import contextlib
 import math
 from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import ArrayLike
-from scipy.optimize import minimize_scalar
 
 from lfwbatch.errors import LfwError
 from lfwbatch.metrics._arrays import paired
@@ -42,6 +42,8 @@ _STEP_TOL = 1e-10
 #: ... or below this fraction of the frequency's standard error (noisy or imperfect sine).
 _SE_TOL = 1e-3
 _MAX_ITER = 40
+#: Samples per block of the angle-addition sines (:func:`_cos_sin`).
+_BLOCK = 64
 #: An amplitude below this fraction of the signal's largest magnitude counts as zero.
 _ZERO_AMPLITUDE = 1e-10
 
@@ -82,7 +84,37 @@ def amplitude_phase(
     point): AR and PD are taken there and the frequency searches start there.
     ``method`` is ``"fit"`` (exact between FFT bins) or ``"fft"`` (thesis Appendix 3).
     """
+    _check(fs, f0, method)
     a, m, valid = paired(actual, model)
+    if np.count_nonzero(valid) < MIN_SAMPLES:
+        return _NAN
+    if method == "fit":
+        return _by_fit([(a, m)], valid, fs, f0)[0]
+    return _by_fft(a, m, valid, fs, f0)
+
+
+def amplitude_phase_many(
+    pairs: list[tuple[ArrayLike, ArrayLike]], fs: float, f0: float | None = None
+) -> list[AmplitudePhase]:
+    """:func:`amplitude_phase` (method ``"fit"``) of each (actual, model) pair: the pairs
+    with one pattern of valid samples (all the signals of a phase, as a rule) are fitted
+    together, each with its own Gauss-Newton iterations, in one set of array operations."""
+    _check(fs, f0, "fit")
+    out: list[AmplitudePhase] = [_NAN] * len(pairs)
+    groups: dict[tuple[int, bytes], tuple[np.ndarray, list[int]]] = {}
+    arrays = [paired(a, m) for a, m in pairs]
+    for k, (_, _, valid) in enumerate(arrays):
+        if np.count_nonzero(valid) >= MIN_SAMPLES:
+            key = (valid.size, np.packbits(valid).tobytes())
+            groups.setdefault(key, (valid, []))[1].append(k)
+    for valid, members in groups.values():
+        fits = _by_fit([arrays[k][:2] for k in members], valid, fs, f0)
+        for k, fit in zip(members, fits, strict=True):
+            out[k] = fit
+    return out
+
+
+def _check(fs: float, f0: float | None, method: str) -> None:
     if not (math.isfinite(fs) and fs > 0.0):
         raise LfwError(f"sample rate fs must be a positive number of Hz, got {fs!r}")
     if f0 is not None and not (math.isfinite(f0) and 0.0 < f0 < fs / 2.0):
@@ -92,136 +124,206 @@ def amplitude_phase(
         )
     if method not in METHODS:
         raise LfwError(f"unknown amplitude_phase method {method!r}; use one of {METHODS}")
-    if np.count_nonzero(valid) < MIN_SAMPLES:
-        return _NAN
-    if method == "fit":
-        return _by_fit(a, m, valid, fs, f0)
-    return _by_fft(a, m, valid, fs, f0)
 
 
 # --- least-squares sine fit ---------------------------------------------------------------
 
 
 def _by_fit(
-    a: np.ndarray, m: np.ndarray, valid: np.ndarray, fs: float, f0: float | None
-) -> AmplitudePhase:
+    pairs: list[tuple[np.ndarray, np.ndarray]], valid: np.ndarray, fs: float, f0: float | None
+) -> list[AmplitudePhase]:
+    """AR, PD and frequencies of each (actual, model) pair, all valid where ``valid`` is."""
     idx = np.flatnonzero(valid)
     t = (idx - 0.5 * (idx[0] + idx[-1])) / fs  # centred time [s]: better conditioned
-    xa, xm = a[idx] - np.mean(a[idx]), m[idx] - np.mean(m[idx])  # offsets kept small
+    step = 1.0 / fs if idx[-1] - idx[0] + 1 == idx.size else None  # no gap: a uniform grid
+    x = np.stack([v[idx] for pair in pairs for v in pair])  # actual, model, actual, ...
+    x -= np.mean(x, axis=1, keepdims=True)  # offsets kept small
     span = fs / (idx[-1] - idx[0] + 1)  # one bin of the segment's resolution [Hz]
     if f0 is None:
-        seed_a, seed_m = _spectral_peak(a, valid, fs), _spectral_peak(m, valid, fs)
+        seeds = np.array([_spectral_peak(v, valid, fs) for pair in pairs for v in pair])
     else:
-        seed_a = seed_m = f0
-    freq_a = refine_frequency(t, xa, seed_a, span)
-    freq_m = refine_frequency(t, xm, seed_m, span)
-    f_fit = f0 if f0 is not None else freq_a
-    if not math.isfinite(f_fit):
-        return AmplitudePhase(math.nan, math.nan, freq_a, freq_m)
-    coef = _linear_fit(t, np.column_stack([xa, xm]), f_fit)
-    amp = np.hypot(coef[0], coef[1])
-    phase = np.arctan2(-coef[1], coef[0])  # x = A·cos(ωt + φ): a = A cos φ, b = −A sin φ
-    if amp[0] <= _ZERO_AMPLITUDE * np.max(np.abs(xa)) or amp[0] == 0.0:
-        return AmplitudePhase(math.nan, math.nan, freq_a, freq_m)
-    return AmplitudePhase(
-        amplitude_ratio=float(amp[1] / amp[0]),
-        phase_difference_deg=wrap_deg(math.degrees(phase[1] - phase[0])),
-        frequency_actual_hz=freq_a,
-        frequency_model_hz=freq_m,
-    )
+        seeds = np.full(x.shape[0], f0)
+    freqs = _refine(t, x, seeds, span, step)
+    out = []
+    for k in range(len(pairs)):
+        xa, freq_a, freq_m = x[2 * k], float(freqs[2 * k]), float(freqs[2 * k + 1])
+        f_fit = f0 if f0 is not None else freq_a
+        if not math.isfinite(f_fit):
+            out.append(AmplitudePhase(math.nan, math.nan, freq_a, freq_m))
+            continue
+        coef = _linear_fit(t, x[2 * k : 2 * k + 2].T, f_fit, step)
+        amp = np.hypot(coef[0], coef[1])
+        phase = np.arctan2(-coef[1], coef[0])  # x = A·cos(ωt + φ): a = A cos φ, b = −A sin φ
+        if amp[0] <= _ZERO_AMPLITUDE * np.max(np.abs(xa)) or amp[0] == 0.0:
+            out.append(AmplitudePhase(math.nan, math.nan, freq_a, freq_m))
+            continue
+        out.append(
+            AmplitudePhase(
+                amplitude_ratio=float(amp[1] / amp[0]),
+                phase_difference_deg=wrap_deg(math.degrees(phase[1] - phase[0])),
+                frequency_actual_hz=freq_a,
+                frequency_model_hz=freq_m,
+            )
+        )
+    return out
+
+
+def _cos_sin(w, t: np.ndarray, step: float | None) -> tuple[np.ndarray, np.ndarray]:
+    """cos ωt and sin ωt, ``w`` [rad/s] a number or one per row (then rows × ``t``), ``t``
+    [s]. On a uniform grid ``t[0] + j·step`` by angle addition over blocks of
+    :data:`_BLOCK` samples: 2·(n/64 + 64) calls of cos and sin instead of 2·n, which are
+    most of a fit's cost; within a few ulp of the direct values (whose arguments carry the
+    same rounding, ~1e-16 of ωt)."""
+    w = np.asarray(w, dtype=np.float64)
+    if step is None or t.size < 4 * _BLOCK:
+        wt = np.multiply.outer(w, t)
+        return np.cos(wt), np.sin(wt)
+    n = t.size
+    hi = (w * t[0])[..., None] + np.multiply.outer(w * step * _BLOCK, np.arange(-(-n // _BLOCK)))
+    lo = np.multiply.outer(w * step, np.arange(_BLOCK))
+    ch, sh = np.cos(hi)[..., None], np.sin(hi)[..., None]
+    cl, sl = np.cos(lo)[..., None, :], np.sin(lo)[..., None, :]
+    c = (ch * cl - sh * sl).reshape(*w.shape, -1)[..., :n]
+    s = (sh * cl + ch * sl).reshape(*w.shape, -1)[..., :n]
+    return c, s
 
 
 def _lsq(design: np.ndarray, x: np.ndarray) -> np.ndarray | None:
-    """Least-squares coefficients by column-scaled normal equations (a handful of columns
-    that are near-orthogonal over many cycles); None when the design is singular."""
-    scale = np.sqrt(np.einsum("ij,ij->j", design, design))
+    """Least-squares coefficients of ``x ≈ coef @ design`` (``design`` one row per term) by
+    column-scaled normal equations (a handful of terms near-orthogonal over many cycles);
+    None when the design is singular."""
+    gram = design @ design.T
+    scale = np.sqrt(np.diag(gram))
     if not np.all(scale > 0.0):
         return None
-    scaled = design / scale
     try:
-        coef = np.linalg.solve(scaled.T @ scaled, scaled.T @ x)
+        coef = np.linalg.solve(gram / np.outer(scale, scale), (design @ x) / _col(scale, x))
     except np.linalg.LinAlgError:
         return None
-    return coef / (scale[:, None] if coef.ndim == 2 else scale)
+    return coef / _col(scale, x)
 
 
-def _linear_fit(t: np.ndarray, x: np.ndarray, f_hz: float) -> np.ndarray:
-    """Coefficients (a, b, c) of ``a·cos ωt + b·sin ωt + c`` for each column of ``x``
-    (NaN when the fit is singular)."""
-    wt = 2.0 * math.pi * f_hz * t
-    design = np.column_stack([np.cos(wt), np.sin(wt), np.ones_like(t)])
-    coef = _lsq(design, x)
+def _col(scale: np.ndarray, x: np.ndarray) -> np.ndarray:
+    return scale[:, None] if x.ndim == 2 else scale
+
+
+def _linear_fit(t: np.ndarray, x: np.ndarray, f_hz: float, step: float | None) -> np.ndarray:
+    """Coefficients (a, b, c) of ``a·cos ωt + b·sin ωt + c`` for ``x`` (samples along the
+    first axis; NaN when the fit is singular); ``step`` as :func:`_cos_sin`."""
+    c, s = _cos_sin(2.0 * math.pi * f_hz, t, step)
+    coef = _lsq(np.stack([c, s, np.ones_like(t)]), x)
     return np.full((3,) + x.shape[1:], np.nan) if coef is None else coef
 
 
-def _residual(t: np.ndarray, x: np.ndarray, f_hz: float) -> float:
-    coef = _linear_fit(t, x, f_hz)
-    wt = 2.0 * math.pi * f_hz * t
-    r = x - (coef[0] * np.cos(wt) + coef[1] * np.sin(wt) + coef[2])
+def _residual(t: np.ndarray, x: np.ndarray, f_hz: float, step: float | None) -> float:
+    coef = _linear_fit(t, x, f_hz, step)
+    c, s = _cos_sin(2.0 * math.pi * f_hz, t, step)
+    r = x - (coef[0] * c + coef[1] * s + coef[2])
     value = float(r @ r)
     return value if math.isfinite(value) else math.inf
 
 
-def refine_frequency(t: np.ndarray, x: np.ndarray, seed_hz: float, span_hz: float) -> float:
+def refine_frequency(
+    t: np.ndarray, x: np.ndarray, seed_hz: float, span_hz: float, step: float | None = None
+) -> float:
     """The frequency [Hz] of the sine that best fits ``x`` at times ``t`` [s], near ``seed_hz``.
 
     Four-parameter Gauss-Newton (IEEE 1057) from the seed, until the step is below 1e-10
     of ``span_hz`` (one bin) or 1e-3 of the estimate's standard error; if it leaves ``seed ± span`` or does not converge, a bounded
     Brent search over that interval on the three-parameter residual, then Gauss-Newton
-    again from there. NaN when ``x`` has no oscillation there.
+    again from there. NaN when ``x`` has no oscillation there. ``step`` [s]: the spacing
+    when ``t`` is a uniform grid (faster sines), else None.
     """
-    if not math.isfinite(seed_hz) or seed_hz <= 0.0:
-        return math.nan
-    f = _gauss_newton(t, x, seed_hz, seed_hz, span_hz)
-    if math.isfinite(f):
-        return f
-    lo, hi = max(seed_hz - span_hz, 0.5 * seed_hz), seed_hz + span_hz
-    best = minimize_scalar(
-        lambda fh: _residual(t, x, fh),
-        bounds=(lo, hi),
-        method="bounded",
-        options={"xatol": span_hz * 1e-9},
+    return float(
+        _refine(t, np.asarray(x, dtype=np.float64)[None], np.array([seed_hz]), span_hz, step)[0]
     )
-    f = _gauss_newton(t, x, float(best.x), seed_hz, span_hz)
-    return f if math.isfinite(f) else float(best.x)
+
+
+def _refine(
+    t: np.ndarray, x: np.ndarray, seeds: np.ndarray, span_hz: float, step: float | None
+) -> np.ndarray:
+    """:func:`refine_frequency` of each row of ``x`` from its seed [Hz]."""
+    out = np.full(seeds.shape, np.nan)
+    ok = np.flatnonzero(np.isfinite(seeds) & (seeds > 0.0))
+    out[ok] = _gauss_newton(t, x[ok], seeds[ok], seeds[ok], span_hz, step)
+    for k in ok[np.isnan(out[ok])]:  # the fallback, seldom needed
+        from scipy.optimize import minimize_scalar
+
+        seed = float(seeds[k])
+        lo, hi = max(seed - span_hz, 0.5 * seed), seed + span_hz
+        best = minimize_scalar(
+            lambda fh, xk=x[k]: _residual(t, xk, fh, step),
+            bounds=(lo, hi),
+            method="bounded",
+            options={"xatol": span_hz * 1e-9},
+        )
+        f = _gauss_newton(t, x[k : k + 1], np.array([best.x]), seeds[k : k + 1], span_hz, step)[0]
+        out[k] = f if math.isfinite(f) else float(best.x)
+    return out
 
 
 def _gauss_newton(
-    t: np.ndarray, x: np.ndarray, start_hz: float, seed_hz: float, span_hz: float
-) -> float:
-    """IEEE 1057 four-parameter fit; stops when the step is below ``_STEP_TOL`` of a bin
-    or below ``_SE_TOL`` of the frequency's own standard error (noise or misfit)."""
-    a, b, _ = _linear_fit(t, x, start_hz)
-    scale = np.max(np.abs(x))
-    if not (scale > 0.0 and math.hypot(a, b) > _ZERO_AMPLITUDE * scale):
-        return math.nan
-    w = 2.0 * math.pi * start_hz
+    t: np.ndarray,
+    x: np.ndarray,
+    start_hz: np.ndarray,
+    seed_hz: np.ndarray,
+    span_hz: float,
+    step: float | None,
+) -> np.ndarray:
+    """IEEE 1057 four-parameter fit of each row of ``x`` [Hz; NaN where it fails], all rows
+    at once, each with its own iterations; a row stops when its step is below
+    ``_STEP_TOL`` of a bin or below ``_SE_TOL`` of its frequency's own standard error."""
+    out = np.full(len(x), np.nan)
+    a, b = np.empty(len(x)), np.empty(len(x))
+    for k in range(len(x)):  # the linear fit at the start
+        a[k], b[k], _ = _linear_fit(t, x[k], float(start_hz[k]), step)
+    scale = np.max(np.abs(x), axis=1)
+    live = np.flatnonzero((scale > 0.0) & (np.hypot(a, b) > _ZERO_AMPLITUDE * scale))
+    x, a, b = x[live], a[live], b[live]
+    w, seed = 2.0 * math.pi * start_hz[live], seed_hz[live]
     floor = 2.0 * math.pi * span_hz * _STEP_TOL
-    ones = np.ones_like(t)
     dof = max(t.size - 4, 1)
+    design = np.empty((live.size, 4, t.size))  # per row: cos, sin, offset, d/dω
+    design[:, 2] = 1.0
     for _ in range(_MAX_ITER):
-        wt = w * t
-        c, s = np.cos(wt), np.sin(wt)
-        design = np.column_stack([c, s, ones, t * (b * c - a * s)])
-        col = np.sqrt(np.einsum("ij,ij->j", design, design))
-        if not np.all(col > 0.0):
-            return math.nan
-        scaled = design / col
-        try:
-            inv = np.linalg.inv(scaled.T @ scaled)
-        except np.linalg.LinAlgError:
-            return math.nan
-        coef = (inv @ (scaled.T @ x)) / col
-        a, b, _, dw = coef
-        r = x - design @ coef
-        se_w = math.sqrt(max(float(r @ r) / dof * inv[3, 3], 0.0)) / col[3]
-        w += dw
+        if live.size == 0:
+            break
+        c, s = _cos_sin(w, t, step)
+        design[:, 0], design[:, 1] = c, s
+        np.multiply(t, b[:, None] * c - a[:, None] * s, out=design[:, 3])
+        gram = design @ design.transpose(0, 2, 1)
+        col = np.sqrt(np.diagonal(gram, axis1=1, axis2=2))
+        inv = _inverse(gram, col)
+        coef = (inv @ ((design @ x[:, :, None])[:, :, 0] / col)[:, :, None])[:, :, 0] / col
+        a, b, dw = coef[:, 0], coef[:, 1], coef[:, 3]
+        r = x - (coef[:, None, :] @ design)[:, 0]
+        se_w = (
+            np.sqrt(np.maximum(np.einsum("kn,kn->k", r, r) / dof * inv[:, 3, 3], 0.0)) / col[:, 3]
+        )
+        w = w + dw
         f = w / (2.0 * math.pi)
-        if not math.isfinite(f) or abs(f - seed_hz) > span_hz:
-            return math.nan
-        if abs(dw) <= max(floor, _SE_TOL * se_w):
-            return float(f)
-    return math.nan
+        failed = ~np.isfinite(f) | (np.abs(f - seed) > span_hz)
+        done = ~failed & (np.abs(dw) <= np.maximum(floor, _SE_TOL * se_w))
+        out[live[done]] = f[done]
+        keep = ~(failed | done)
+        live, x, a, b, w, seed = live[keep], x[keep], a[keep], b[keep], w[keep], seed[keep]
+        design = design[keep]
+    return out
+
+
+def _inverse(gram: np.ndarray, col: np.ndarray) -> np.ndarray:
+    """The inverses of the column-scaled normal matrices; NaN for a singular one (a column
+    of zeros included), so that its row fails."""
+    out = np.full(gram.shape, np.nan)
+    ok = np.all(col > 0.0, axis=1)
+    scaled = gram[ok] / (col[ok, :, None] * col[ok, None, :])
+    try:
+        out[ok] = np.linalg.inv(scaled)
+    except np.linalg.LinAlgError:
+        for k, m in zip(np.flatnonzero(ok), scaled, strict=True):
+            with contextlib.suppress(np.linalg.LinAlgError):
+                out[k] = np.linalg.inv(m)
+    return out
 
 
 def _spectral_peak(x: np.ndarray, valid: np.ndarray, fs: float) -> float:

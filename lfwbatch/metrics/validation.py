@@ -17,7 +17,7 @@ import polars as pl
 from lfwbatch.channels import MODEL_OUTPUTS, OSCILLATION, OSCILLATION_PHASES
 from lfwbatch.errors import LfwError
 from lfwbatch.metrics.accuracy import nrmse, nrmse_std
-from lfwbatch.metrics.sine import amplitude_phase
+from lfwbatch.metrics.sine import amplitude_phase_many
 
 #: Phases in which AR, PD and the frequencies are computed.
 AR_PD_PHASES: tuple[str, ...] = (OSCILLATION, *OSCILLATION_PHASES)
@@ -69,11 +69,22 @@ def validation_rows(
     n = np.asarray(time_s).shape[0]
     masks = {name: _mask(weld_id, name, mask, n) for name, mask in phase_masks.items()}
     rows: list[dict] = []
+    fits: dict[str, list[tuple[dict, np.ndarray, np.ndarray]]] = {}  # phase -> AR/PD to do
     for signal in compared_signals(actual, model):
         a = _samples(weld_id, "recording", signal, actual[signal], n)
         m = _samples(weld_id, "model", signal, model[signal], n)
         for phase, mask in masks.items():
-            rows.append(_row(weld_id, component, weld_kind, signal, phase, a, m, mask, fs, f0))
+            row, segment = _row(weld_id, component, weld_kind, signal, phase, a, m, mask)
+            rows.append(row)
+            if segment is not None:
+                fits.setdefault(phase, []).append((row, *segment))
+    for todo in fits.values():  # a phase's signals fitted together: one set of array ops
+        found = amplitude_phase_many([(seg_a, seg_m) for _, seg_a, seg_m in todo], fs, f0=f0)
+        for (row, _, _), ap in zip(todo, found, strict=True):
+            row["amplitude_ratio"] = ap.amplitude_ratio
+            row["phase_difference_deg"] = ap.phase_difference_deg
+            row["frequency_actual_hz"] = ap.frequency_actual_hz
+            row["frequency_model_hz"] = ap.frequency_model_hz
     return rows
 
 
@@ -82,7 +93,8 @@ def validation_frame(rows: list[dict]) -> pl.DataFrame:
     return pl.DataFrame(rows, schema=VALIDATION_SCHEMA)
 
 
-def _row(weld_id, component, weld_kind, signal, phase, a, m, mask, fs, f0) -> dict:
+def _row(weld_id, component, weld_kind, signal, phase, a, m, mask):
+    """The row without AR/PD, and the segment (actual, model) to take them from, or None."""
     idx = np.flatnonzero(mask)
     row = {
         "weld_id": weld_id,
@@ -99,7 +111,7 @@ def _row(weld_id, component, weld_kind, signal, phase, a, m, mask, fs, f0) -> di
         "n_samples": 0,
     }
     if idx.size == 0:
-        return row
+        return row, None
     # The phase's span with samples outside the mask as lost samples keeps the time base.
     seg = slice(idx[0], idx[-1] + 1)
     inside = mask[seg]
@@ -109,12 +121,8 @@ def _row(weld_id, component, weld_kind, signal, phase, a, m, mask, fs, f0) -> di
     row["nrmse"] = nrmse(seg_a, seg_m)
     row["nrmse_std"] = nrmse_std(seg_a, seg_m)
     if phase in AR_PD_PHASES and np.nanstd(seg_m) > 0.0:
-        ap = amplitude_phase(seg_a, seg_m, fs, f0=f0)
-        row["amplitude_ratio"] = ap.amplitude_ratio
-        row["phase_difference_deg"] = ap.phase_difference_deg
-        row["frequency_actual_hz"] = ap.frequency_actual_hz
-        row["frequency_model_hz"] = ap.frequency_model_hz
-    return row
+        return row, (seg_a, seg_m)
+    return row, None
 
 
 def _samples(weld_id: str, side: str, signal: str, values: np.ndarray, n: int) -> np.ndarray:
