@@ -4,7 +4,9 @@ Every file ends each run as exactly one of :data:`STATES`: ``processed`` (its re
 in the state folder's tables; a copy of a processed file is processed too, with the
 original named in ``reason``), ``quarantined`` (the usability gate refused it: the reason
 from ``check``) or ``failed`` (its simulation or diagnosis failed: the error; retried on
-the next runs up to :data:`MAX_ATTEMPTS` times).
+the next runs up to :data:`MAX_ATTEMPTS` times against one limits database; its count
+starts again when the database changes, so a weld that failed against stale limits is
+tried again once they are rebuilt).
 
 Crash safety: ``ledger.parquet`` is rewritten atomically once per run; while a run goes
 on, each decision is a small JSON file in ``journal/`` written atomically as the weld
@@ -57,14 +59,20 @@ class Entry:
     attempts: int = 0
     fault: bool = False
     updated_at: str = ""
+    limits_sha256: str = ""  # the limits database's manifest at the last attempt
 
     @property
     def stamp(self) -> tuple[int, int, int, int]:
         return self.size, self.mtime_ns, self.sidecar_size, self.sidecar_mtime_ns
 
-    def retry_due(self) -> bool:
-        """A failed weld is tried again until it has failed :data:`MAX_ATTEMPTS` times."""
-        return self.state == FAILED and self.attempts < MAX_ATTEMPTS
+    def retry_due(self, limits_sha256: str) -> bool:
+        """A failed weld is tried again until it has failed :data:`MAX_ATTEMPTS` times
+        against the run's limits database (``limits_sha256``, as :attr:`limits_sha256`)."""
+        return self.state == FAILED and self.attempts_with(limits_sha256) < MAX_ATTEMPTS
+
+    def attempts_with(self, limits_sha256: str) -> int:
+        """Failed attempts against the limits database ``limits_sha256`` (0 once it changed)."""
+        return self.attempts if self.limits_sha256 == limits_sha256 else 0
 
 
 SCHEMA = {
@@ -72,7 +80,7 @@ SCHEMA = {
     "weld_id": pl.String, "component": pl.String, "machine_id": pl.String,
     "started_at": pl.String, "size": pl.Int64, "mtime_ns": pl.Int64,
     "sidecar_size": pl.Int64, "sidecar_mtime_ns": pl.Int64, "attempts": pl.Int64,
-    "fault": pl.Boolean, "updated_at": pl.String,
+    "fault": pl.Boolean, "updated_at": pl.String, "limits_sha256": pl.String,
 }  # fmt: skip
 
 

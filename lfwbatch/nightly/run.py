@@ -97,15 +97,18 @@ class Plan:
     waiting: dict[str, list[tuple[ArchiveFile, str]]]
 
 
-def plan(ledger: Ledger, found: list[ArchiveFile], summary: RunSummary) -> Plan:
-    """Decide each file's fate (steps 1-2 of the module docstring); records copies now."""
+def plan(
+    ledger: Ledger, found: list[ArchiveFile], summary: RunSummary, limits_sha256: str
+) -> Plan:
+    """Decide each file's fate (steps 1-2 of the module docstring); records copies now.
+    ``limits_sha256``: the run's limits database (:func:`limits_manifest`; "" for none)."""
     processed = ledger.by_sha()
     owners = _id_owners(ledger, {f.path for f in found})
     todo: list[tuple[ArchiveFile, str, Entry | None]] = []
     waiting: dict[str, list[tuple[ArchiveFile, str]]] = {}
     for f in found:
         old = ledger.get(f.path)
-        if old is not None and old.stamp == f.stamp and not _due(old, owners):
+        if old is not None and old.stamp == f.stamp and not _due(old, owners, limits_sha256):
             summary.unchanged += 1
             continue
         sha = old.sha256 if old is not None and old.stamp == f.stamp else file_sha256(f.path)
@@ -124,10 +127,10 @@ def plan(ledger: Ledger, found: list[ArchiveFile], summary: RunSummary) -> Plan:
     return Plan(todo, waiting)
 
 
-def _due(entry: Entry, owners: dict[str, Entry]) -> bool:
-    """An unchanged file is done again if it failed with attempts left, or was refused for a
-    weld id whose other file has left the archive."""
-    if entry.retry_due():
+def _due(entry: Entry, owners: dict[str, Entry], limits_sha256: str) -> bool:
+    """An unchanged file is done again if it failed with attempts left (against this limits
+    database), or was refused for a weld id whose other file has left the archive."""
+    if entry.retry_due(limits_sha256):
         return True
     return (
         entry.state == QUARANTINED
@@ -144,15 +147,19 @@ def _copy_entry(f: ArchiveFile, sha: str, original: Entry) -> Entry:
     )  # fmt: skip
 
 
-def _entry(f: ArchiveFile, sha: str, result: dict[str, Any], old: Entry | None) -> Entry:
-    attempts = (old.attempts if old is not None else 0) + (result["state"] == FAILED)
+def _entry(
+    f: ArchiveFile, sha: str, result: dict[str, Any], old: Entry | None, limits_sha256: str
+) -> Entry:
+    attempts = (old.attempts_with(limits_sha256) if old is not None else 0) + (
+        result["state"] == FAILED
+    )
     return Entry(
         path=f.path, sha256=sha, state=result["state"], reason=result["reason"],
         weld_id=result.get("weld_id"), component=result.get("component"),
         machine_id=result.get("machine_id"), started_at=result.get("started_at") or None,
         size=f.size, mtime_ns=f.mtime_ns, sidecar_size=f.sidecar_size,
         sidecar_mtime_ns=f.sidecar_mtime_ns, attempts=attempts, fault=result["fault"],
-        updated_at=_now(),
+        updated_at=_now(), limits_sha256=limits_sha256,
     )  # fmt: skip
 
 
@@ -201,6 +208,7 @@ class Night:
     summary: RunSummary
     t0: float
     files_gone: bool = False
+    limits_sha256: str = ""
     processed: list[Entry] = field(default_factory=list)
 
     @property
@@ -233,8 +241,7 @@ def prepare(archive: str | Path, options: NightlyOptions) -> Night:
     state = Path(options.state_dir)
     state_writable(state)
     machine_for(options.sim.machine_path)  # a broken sheet is one error, before any work
-    if options.limits:
-        limits_manifest(options.limits)
+    limits_sha = limits_manifest(options.limits) if options.limits else ""
     if not Path(archive).exists():
         raise LfwError(f"{archive}: no such archive folder")
     summary = RunSummary(started_at=_now(), archive=str(archive))
@@ -242,7 +249,8 @@ def prepare(archive: str | Path, options: NightlyOptions) -> Night:
     found = list(list_archive(archive))
     summary.files = len(found)
     gone = bool(set(ledger.entries) - {f.path for f in found})
-    night = Night(options, ledger, found, plan(ledger, found, summary), summary, t0, gone)
+    work = plan(ledger, found, summary, limits_sha)
+    night = Night(options, ledger, found, work, summary, t0, gone, limits_sha256=limits_sha)
     if night.todo:  # the model and the limits are loaded only for a night with work
         from lfwbatch.batch.diagnose import open_database
         from lfwbatch.batch.simulate import model_for
@@ -276,7 +284,7 @@ def execute(
             )
             for result in work_items:
                 f, sha, old = by_path[result["path"]]
-                entry = _claim_id(_entry(f, sha, result, old), owners, state)
+                entry = _claim_id(_entry(f, sha, result, old, night.limits_sha256), owners, state)
                 ledger.record(entry)
                 for copy, copy_sha in work.waiting.get(sha, []):
                     ledger.record(
@@ -287,7 +295,7 @@ def execute(
                 night.processed.append(entry)
                 summary.done[entry.state] += 1
                 summary.faults += entry.fault
-                log.write(_log_line(entry, result.get("wall_s", 0.0)))
+                log.write(_log_line(entry, result))
                 log.flush()
                 if on_weld is not None:
                     on_weld(asdict(entry))
@@ -298,10 +306,14 @@ def execute(
     return summary
 
 
-def _log_line(entry: Entry, wall_s: float) -> str:
+def _log_line(entry: Entry, result: dict[str, Any]) -> str:
+    """The log's JSON line of a weld: its ledger fields, wall time [s] and CPU seconds per
+    stage of its worker (read, simulate, validate, predict, diagnose, report, write)."""
     fields = {
         "time": entry.updated_at, "path": entry.path, "weld_id": entry.weld_id,
-        "state": entry.state, "fault": entry.fault, "reason": entry.reason, "wall_s": round(wall_s, 3),
+        "state": entry.state, "fault": entry.fault, "reason": entry.reason,
+        "wall_s": round(result.get("wall_s", 0.0), 3),
+        "cpu_s": {k: round(v, 4) for k, v in result.get("cpu_s", {}).items()},
     }  # fmt: skip
     return json.dumps(fields, ensure_ascii=False) + "\n"
 

@@ -12,6 +12,8 @@ from __future__ import annotations
 import json
 import shutil
 import time
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -65,8 +67,24 @@ def result_path(state_dir: str | Path, table: str, weld: Weld, sha256: str) -> P
     return weld_file(Path(state_dir) / RESULTS_DIR / table, weld, f"-{sha256[:12]}.parquet")
 
 
+class _Stages:
+    """CPU seconds [s] of this process per stage of a weld (``with stages("simulate"):``)."""
+
+    def __init__(self) -> None:
+        self.cpu_s: dict[str, float] = {}
+
+    @contextmanager
+    def __call__(self, name: str) -> Iterator[None]:
+        t0 = time.process_time()
+        try:
+            yield
+        finally:
+            self.cpu_s[name] = self.cpu_s.get(name, 0.0) + time.process_time() - t0
+
+
 def process_weld(path: str, sha256: str, options: NightlyOptions) -> dict[str, Any]:
-    """Run one weld through the chain; returns its ledger fields (never raises LfwError)."""
+    """Run one weld through the chain; returns its ledger fields (never raises LfwError),
+    with ``wall_s`` [s] and ``cpu_s`` (CPU seconds per stage) for the log."""
     from lfwbatch.api import diagnose, simulate, validate
     from lfwbatch.batch.diagnose import open_database
     from lfwbatch.batch.simulate import model_for
@@ -74,8 +92,10 @@ def process_weld(path: str, sha256: str, options: NightlyOptions) -> dict[str, A
 
     t0 = time.perf_counter()
     out: dict[str, Any] = {"path": path, "state": FAILED, "reason": "", "fault": False}
+    stage = _Stages()
     try:
-        weld, reason = _gate(path, options)
+        with stage("read"):
+            weld, reason = _gate(path, options)
         if weld is None:
             out.update(state=QUARANTINED, reason=reason)
             return out
@@ -85,33 +105,40 @@ def process_weld(path: str, sha256: str, options: NightlyOptions) -> dict[str, A
             machine_id=md.get("machine_id"), started_at=str(md.get("started_at") or ""),
         )  # fmt: skip
         model = model_for(options.sim)
-        result = simulate(weld, model)
+        with stage("simulate"):
+            result = simulate(weld, model)
         if not result.ok:
             out["reason"] = f"simulation failed: {result.reason}"
             return out
-        table = validation_frame(validate(weld, result)).with_columns(
-            pl.lit(out["machine_id"], pl.String).alias("machine_id"),
-            pl.lit(out["started_at"], pl.String).alias("started_at"),
-        )
-        write_parquet(table, result_path(options.state_dir, VALIDATION_TABLE, weld, sha256))
-        write_parquet(
-            _flow_frame(weld, path, model), result_path(options.state_dir, FLOW_TABLE, weld, sha256)
-        )
+        with stage("validate"):
+            table = validation_frame(validate(weld, result)).with_columns(
+                pl.lit(out["machine_id"], pl.String).alias("machine_id"),
+                pl.lit(out["started_at"], pl.String).alias("started_at"),
+            )
+        with stage("predict"):
+            flow = _flow_frame(weld, path, model)
+        with stage("write"):
+            write_parquet(table, result_path(options.state_dir, VALIDATION_TABLE, weld, sha256))
+            write_parquet(flow, result_path(options.state_dir, FLOW_TABLE, weld, sha256))
         if options.limits:
-            found = diagnose(weld, model, open_database(options.limits), result)
-            record = found.to_record()
+            with stage("diagnose"):
+                found = diagnose(weld, model, open_database(options.limits), result)
+                record = found.to_record()
             out["fault"] = bool(record["fault_detected"])
             if out["fault"] and options.fault_reports:
-                out["report"] = str(_fault_report(found, path, sha256, options.state_dir))
-            write_parquet(
-                _diagnosis_frame(record, out),
-                result_path(options.state_dir, DIAGNOSIS_TABLE, weld, sha256),
-            )
+                with stage("report"):
+                    out["report"] = str(_fault_report(found, path, sha256, options.state_dir))
+            with stage("write"):
+                write_parquet(
+                    _diagnosis_frame(record, out),
+                    result_path(options.state_dir, DIAGNOSIS_TABLE, weld, sha256),
+                )
         out.update(state=PROCESSED)
     except LfwError as exc:
         out.update(state=FAILED, reason=str(exc))
     finally:
         out["wall_s"] = time.perf_counter() - t0
+        out["cpu_s"] = stage.cpu_s
     return out
 
 

@@ -18,6 +18,7 @@ import pytest
 from lfwbatch.io.lock import folder_lock
 from lfwbatch.io.recording import write_weld
 from lfwbatch.io.weld import Weld
+from lfwbatch.nightly.ledger import MAX_ATTEMPTS, Ledger
 from tests.cli.conftest import invoke
 from tests.modelwelds import model_weld, with_forging_oscillation, write_model_welds
 
@@ -242,3 +243,23 @@ def test_learn_adds_the_new_healthy_welds_to_the_limits(tmp_path):
     code, stdout, _ = invoke(["limits", "show", tmp_path / "db", "--json"])
     welds = {w["weld_id"]: w for w in json.loads(stdout)["components"]["blisk-a"]["weld_list"]}
     assert len(welds) == 11 and welds[new.weld_id]["state"] == "accepted"
+
+
+def test_failed_welds_get_their_attempts_back_when_the_limits_database_changes(tmp_path):
+    archive = tmp_path / "archive"
+    write_model_welds(archive, 1, seed=5)
+    db = tmp_path / "db"  # a database without the weld's component: diagnosis fails
+    db.mkdir()
+    manifest = {"format": "lfwbatch-limits", "schema_version": 1, "files": {}, "components": {}}
+    (db / "manifest.json").write_text(json.dumps(manifest))
+    state = tmp_path / "state"
+    for night in range(MAX_ATTEMPTS + 1):  # tried MAX_ATTEMPTS times, then left failed
+        code, run = nightly(archive, state, "--limits", db)
+        assert code == 0 and run["retried"] == (0 < night < MAX_ATTEMPTS), (night, run)
+    (entry,) = Ledger(state).entries.values()
+    assert entry.state == "failed" and entry.attempts == MAX_ATTEMPTS and entry.reason
+    (db / "manifest.json").write_text(json.dumps({**manifest, "note": "rebuilt"}))
+    code, run = nightly(archive, state, "--limits", db)  # other limits: tried again
+    assert code == 0 and run["retried"] == 1
+    (entry,) = Ledger(state).entries.values()
+    assert entry.state == "failed" and entry.attempts == 1
