@@ -9,7 +9,9 @@ from 10 more, then runs `lfwbatch nightly` as fresh processes, side by side in o
 (a) from scratch on N welds, (b) with 20 new welds, (c) with none, (d) with none on an
 archive of 10,000 files (the N welds plus copies under other names: every file is in the
 ledger, so (d) measures the fast path of listing and the ledger, not processing), and
-peak memory (max RSS of the run's processes) of (a) at N/2 and N welds.
+peak memory (max RSS of the run's processes) of (a) at N/2 and N welds. Then (a)'s CPU
+seconds per weld by stage, from the workers' lines in the state folder's nightly.log, and
+what the rest of the run's CPU went to (start-up, scheduling, ledger, prediction, page).
 
     python benchmarks/nightly.py [--n 500] [--jobs 2] [--out DIR]
 """
@@ -37,7 +39,7 @@ def cli(*args: str) -> subprocess.CompletedProcess:
 
 def prepare(root: Path, n: int, jobs: int) -> tuple[Path, Path, Path]:
     """(archive of n welds, 20 more welds, limits database), made once."""
-    archive, extra, db = root / "archive", root / "extra", root / "limits"
+    archive, extra, db = root / "archive", root / "extra", root / "limits"  # never changed
     if not (root / "ready").exists():
         shutil.rmtree(root / "synth", ignore_errors=True)
         for name, count, seed in (("archive", n, 101), ("extra", 20, 102), ("train", 10, 103)):
@@ -64,6 +66,16 @@ def night(archive: Path, state: Path, db: Path, jobs: int) -> tuple[float, float
     return wall, cpu, after.ru_maxrss / 1024, json.loads(done.stdout.splitlines()[-1])
 
 
+def stages(log: Path) -> tuple[int, dict[str, float]]:
+    """(welds, CPU seconds per stage summed over them) of a state folder's nightly.log."""
+    lines = [json.loads(line) for line in log.read_text().splitlines()]
+    total: dict[str, float] = {}
+    for line in lines:
+        for name, cpu in line.get("cpu_s", {}).items():
+            total[name] = total.get(name, 0.0) + cpu
+    return len(lines), total
+
+
 def row(label: str, wall: float, cpu: float, welds: int, rss: float, target: str) -> None:
     rate = f"{60 * welds / wall:9.0f}" if welds else f"{'':9s}"
     print(f"{label:52s} {wall:8.1f} s {cpu:8.1f} s {rate} {rss:8.0f} {target:>22s}", flush=True)
@@ -81,24 +93,27 @@ def main() -> None:
     print(
         f"{'run':52s} {'wall':>10s} {'CPU':>10s} {'welds/min':>9s} {'RSS MiB':>8s} {'target':>22s}"
     )
-    half = root / "half"
-    shutil.rmtree(half, ignore_errors=True)
-    half.mkdir()
-    for f in sorted(archive.glob("*.parquet"))[: args.n // 2]:
-        os.link(f, half / f.name)
+    half, grown = root / "half", root / "grown"  # links to the archive's files
+    for folder, files in ((half, sorted(archive.glob("*.parquet"))[: args.n // 2]),
+                          (grown, sorted(archive.glob("*.parquet")))):  # fmt: skip
+        shutil.rmtree(folder, ignore_errors=True)
+        folder.mkdir()
+        for f in files:
+            os.link(f, folder / f.name)
     for state in (root / "state-half", root / "state"):
         shutil.rmtree(state, ignore_errors=True)
     w, c, rss_half, _ = night(half, root / "state-half", db, args.jobs)
     row(f"(a') from scratch, {args.n // 2} welds", w, c, args.n // 2, rss_half, "")
-    w, c, rss, _ = night(archive, root / "state", db, args.jobs)
+    w, c, rss, _ = night(grown, root / "state", db, args.jobs)
     row(f"(a) from scratch, {args.n} welds", w, c, args.n, rss, ">= 1000 welds/min")
+    scratch_cpu, (welds, cpu) = c, stages(root / "state" / "nightly.log")
     print(f"{'peak memory: ' + f'{rss_half:.0f} MiB at {args.n // 2}, {rss:.0f} MiB at {args.n}':52s}"
           f"{'':>50s}{'<= 1.5 GB, flat':>22s}")  # fmt: skip
     for f in sorted(extra.glob("*.parquet")):
-        shutil.copy2(f, archive / f.name)
-    w, c, rss, _ = night(archive, root / "state", db, args.jobs)
+        os.link(f, grown / f.name)
+    w, c, rss, _ = night(grown, root / "state", db, args.jobs)
     row("(b) incremental, 20 new welds", w, c, 20, rss, "")
-    w, c, rss, _ = night(archive, root / "state", db, args.jobs)
+    w, c, rss, _ = night(grown, root / "state", db, args.jobs)
     row("(c) incremental, no new welds", w, c, 0, rss, "")
     big = root / "big"
     if not big.exists():
@@ -110,6 +125,16 @@ def main() -> None:
         night(big, root / "state-big", db, args.jobs)  # ledger every file (copies: hashed once)
     w, c, rss, out = night(big, root / "state-big", db, args.jobs)
     row(f"(d) no new welds, {out['files']} files", w, c, 0, rss, "< 5 s")
+    per_weld = sum(cpu.values()) / welds
+    print(f"(a) CPU per weld by stage [s], {welds} welds (workers' process time):")
+    for name, seconds in sorted(cpu.items(), key=lambda kv: -kv[1]):
+        print(f"    {name:10s} {seconds / welds:7.3f} s  {seconds / sum(cpu.values()):6.1%}")
+    print(
+        f"    {'all':10s} {per_weld:7.3f} s; rest of the run's CPU (start-up, scheduling, "
+        f"ledger, prediction, page): {scratch_cpu - per_weld * welds:.1f} s"
+    )
+    cores = os.cpu_count() or 1
+    print(f"    floor on {cores} cores at this CPU per weld: {60 * cores / per_weld:.0f} welds/min")
 
 
 if __name__ == "__main__":
