@@ -97,9 +97,7 @@ class Plan:
     waiting: dict[str, list[tuple[ArchiveFile, str]]]
 
 
-def plan(
-    ledger: Ledger, found: list[ArchiveFile], summary: RunSummary, limits_sha256: str
-) -> Plan:
+def plan(ledger: Ledger, found: list[ArchiveFile], summary: RunSummary, limits_sha256: str) -> Plan:
     """Decide each file's fate (steps 1-2 of the module docstring); records copies now.
     ``limits_sha256``: the run's limits database (:func:`limits_manifest`; "" for none)."""
     processed = ledger.by_sha()
