@@ -11,6 +11,7 @@ from hypothesis import strategies as st
 
 from lfwbatch.errors import LfwError
 from lfwbatch.metrics import amplitude_phase, wrap_deg
+from lfwbatch.metrics.sine import amplitude_phase_many
 
 FS = 2048.0
 
@@ -132,3 +133,27 @@ def test_bad_arguments_are_refused():
         amplitude_phase(x, x, FS, f0=2000.0)
     with pytest.raises(LfwError, match="same number of samples"):
         amplitude_phase(x, x[:-1], FS)
+
+
+@pytest.mark.parametrize("f0", [50.3, None])
+def test_pairs_fitted_together_give_each_pair_fitted_alone(f0):
+    """The validation's batched fits: noisy and harmonic pairs, one with lost samples (a
+    group of its own) and one too short, each as :func:`amplitude_phase` gives it."""
+    rng = np.random.default_rng(14)
+    n, f = 3000, 50.3
+    pairs = []
+    for k in range(6):
+        a, m = pair(n, f * (1 + 1e-3 * k), 1.0 + k, 0.1 * k, 0.9 + k, 0.2 - 0.1 * k, 3.0, -k)
+        a = a + 0.05 * rng.standard_normal(n) + 0.1 * np.cos(2 * np.pi * 3 * f * np.arange(n) / FS)
+        pairs.append((a, m))
+    gappy = pairs[2][0].copy()
+    gappy[500:540] = np.nan
+    pairs += [(gappy, pairs[2][1]), (np.ones(5), np.ones(5))]
+    together = amplitude_phase_many(pairs, FS, f0=f0)
+    for (a, m), got in zip(pairs, together, strict=True):
+        alone = amplitude_phase(a, m, FS, f0=f0)
+        np.testing.assert_allclose(
+            [getattr(got, k) for k in got.__dataclass_fields__],
+            [getattr(alone, k) for k in alone.__dataclass_fields__],
+            rtol=1e-12, atol=1e-12,
+        )  # fmt: skip
