@@ -4,7 +4,9 @@ Every file ends each run as exactly one of :data:`STATES`: ``processed`` (its re
 in the state folder's tables; a copy of a processed file is processed too, with the
 original named in ``reason``), ``quarantined`` (the usability gate refused it: the reason
 from ``check``) or ``failed`` (its simulation or diagnosis failed: the error; retried on
-the next runs up to :data:`MAX_ATTEMPTS` times).
+the next runs up to :data:`MAX_ATTEMPTS` times against one limits database; its count
+starts again when the database changes, so a weld that failed against stale limits is
+tried again once they are rebuilt).
 
 Crash safety: ``ledger.parquet`` is rewritten atomically once per run; while a run goes
 on, each decision is a small JSON file in ``journal/`` written atomically as the weld
@@ -57,14 +59,20 @@ class Entry:
     attempts: int = 0
     fault: bool = False
     updated_at: str = ""
+    limits_sha256: str = ""  # the limits database's manifest at the last attempt
 
     @property
     def stamp(self) -> tuple[int, int, int, int]:
         return self.size, self.mtime_ns, self.sidecar_size, self.sidecar_mtime_ns
 
-    def retry_due(self) -> bool:
-        """A failed weld is tried again until it has failed :data:`MAX_ATTEMPTS` times."""
-        return self.state == FAILED and self.attempts < MAX_ATTEMPTS
+    def retry_due(self, limits_sha256: str) -> bool:
+        """A failed weld is tried again until it has failed :data:`MAX_ATTEMPTS` times
+        against the run's limits database (``limits_sha256``, as :attr:`limits_sha256`)."""
+        return self.state == FAILED and self.attempts_with(limits_sha256) < MAX_ATTEMPTS
+
+    def attempts_with(self, limits_sha256: str) -> int:
+        """Failed attempts against the limits database ``limits_sha256`` (0 once it changed)."""
+        return self.attempts if self.limits_sha256 == limits_sha256 else 0
 
 
 SCHEMA = {
@@ -72,7 +80,7 @@ SCHEMA = {
     "weld_id": pl.String, "component": pl.String, "machine_id": pl.String,
     "started_at": pl.String, "size": pl.Int64, "mtime_ns": pl.Int64,
     "sidecar_size": pl.Int64, "sidecar_mtime_ns": pl.Int64, "attempts": pl.Int64,
-    "fault": pl.Boolean, "updated_at": pl.String,
+    "fault": pl.Boolean, "updated_at": pl.String, "limits_sha256": pl.String,
 }  # fmt: skip
 
 
@@ -86,6 +94,7 @@ class Ledger:
     def __init__(self, state_dir: str | Path):
         self.dir = Path(state_dir)
         self.entries: dict[str, Entry] = {}
+        self.changed = False  # entries differ from ledger.parquet (journal, record)
         ledger = self.dir / LEDGER_FILE
         if ledger.exists():
             try:
@@ -101,6 +110,7 @@ class Ledger:
         for item in self._journal_files():
             entry = Entry(**json.loads(item.read_text()))
             self.entries[entry.path] = entry
+            self.changed = True
 
     def _journal_files(self) -> list[Path]:
         folder = self.dir / JOURNAL_DIR
@@ -123,17 +133,23 @@ class Ledger:
     def record(self, entry: Entry) -> None:
         """Keep ``entry`` and write it to the journal at once (atomically)."""
         self.entries[entry.path] = entry
+        self.changed = True
         write_json(asdict(entry), self.dir / JOURNAL_DIR / _journal_name(entry.path))
 
     def compact(self, present: Iterable[str]) -> None:
         """Rewrite the ledger with the entries of the files still in the archive, then
-        remove the journal (a kill in between leaves a journal that says the same)."""
+        remove the journal (a kill in between leaves a journal that says the same). An
+        unchanged ledger of the same files is not rewritten (the night with nothing new)."""
         keep = sorted(set(present) & set(self.entries))
-        rows = [asdict(self.entries[p]) for p in keep]
-        write_parquet(pl.DataFrame(rows, schema=SCHEMA), self.dir / LEDGER_FILE)
+        if not self.changed and len(keep) == len(self.entries):
+            return
+        entries = [self.entries[p] for p in keep]
+        columns = {name: [getattr(e, name) for e in entries] for name in SCHEMA}
+        write_parquet(pl.DataFrame(columns, schema=SCHEMA), self.dir / LEDGER_FILE)
         for item in self._journal_files():
             item.unlink(missing_ok=True)
         self.entries = {p: self.entries[p] for p in keep}
+        self.changed = False
 
     def counts(self) -> dict[str, int]:
         out = dict.fromkeys(STATES, 0)

@@ -12,21 +12,21 @@ from __future__ import annotations
 import json
 import shutil
 import time
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import polars as pl
 
-from lfwbatch.api import diagnose, simulate, validate
-from lfwbatch.batch.diagnose import open_database
-from lfwbatch.batch.simulate import SimulateOptions, machine_for, model_for
+from lfwbatch.batch.options import SimulateOptions, machine_for
 from lfwbatch.errors import LfwError
-from lfwbatch.io.gate import inspect_weld
 from lfwbatch.io.store import weld_file, write_parquet
-from lfwbatch.io.weld import Weld
-from lfwbatch.metrics.validation import validation_frame
 from lfwbatch.nightly.ledger import FAILED, PROCESSED, QUARANTINED
+
+if TYPE_CHECKING:
+    from lfwbatch.io.weld import Weld
 
 RESULTS_DIR = "results"
 VALIDATION_TABLE = "validation"
@@ -48,6 +48,8 @@ class NightlyOptions:
 
 def _gate(path: str, options: NightlyOptions) -> tuple[Weld | None, str]:
     """The weld, or None and the reason ``check`` gives for refusing it (the same gate)."""
+    from lfwbatch.io.gate import inspect_weld
+
     found = inspect_weld(path, options.sim.read, machine_for(options.sim.machine_path))
     if found.weld is not None:
         return found.weld, ""
@@ -65,12 +67,35 @@ def result_path(state_dir: str | Path, table: str, weld: Weld, sha256: str) -> P
     return weld_file(Path(state_dir) / RESULTS_DIR / table, weld, f"-{sha256[:12]}.parquet")
 
 
+class _Stages:
+    """CPU seconds [s] of this process per stage of a weld (``with stages("simulate"):``)."""
+
+    def __init__(self) -> None:
+        self.cpu_s: dict[str, float] = {}
+
+    @contextmanager
+    def __call__(self, name: str) -> Iterator[None]:
+        t0 = time.process_time()
+        try:
+            yield
+        finally:
+            self.cpu_s[name] = self.cpu_s.get(name, 0.0) + time.process_time() - t0
+
+
 def process_weld(path: str, sha256: str, options: NightlyOptions) -> dict[str, Any]:
-    """Run one weld through the chain; returns its ledger fields (never raises LfwError)."""
+    """Run one weld through the chain; returns its ledger fields (never raises LfwError),
+    with ``wall_s`` [s] and ``cpu_s`` (CPU seconds per stage) for the log."""
+    from lfwbatch.api import diagnose, simulate, validate
+    from lfwbatch.batch.diagnose import open_database
+    from lfwbatch.batch.simulate import model_for
+    from lfwbatch.metrics.validation import validation_frame
+
     t0 = time.perf_counter()
     out: dict[str, Any] = {"path": path, "state": FAILED, "reason": "", "fault": False}
+    stage = _Stages()
     try:
-        weld, reason = _gate(path, options)
+        with stage("read"):
+            weld, reason = _gate(path, options)
         if weld is None:
             out.update(state=QUARANTINED, reason=reason)
             return out
@@ -80,33 +105,40 @@ def process_weld(path: str, sha256: str, options: NightlyOptions) -> dict[str, A
             machine_id=md.get("machine_id"), started_at=str(md.get("started_at") or ""),
         )  # fmt: skip
         model = model_for(options.sim)
-        result = simulate(weld, model)
+        with stage("simulate"):
+            result = simulate(weld, model)
         if not result.ok:
             out["reason"] = f"simulation failed: {result.reason}"
             return out
-        table = validation_frame(validate(weld, result)).with_columns(
-            pl.lit(out["machine_id"], pl.String).alias("machine_id"),
-            pl.lit(out["started_at"], pl.String).alias("started_at"),
-        )
-        write_parquet(table, result_path(options.state_dir, VALIDATION_TABLE, weld, sha256))
-        write_parquet(
-            _flow_frame(weld, path, model), result_path(options.state_dir, FLOW_TABLE, weld, sha256)
-        )
+        with stage("validate"):
+            table = validation_frame(validate(weld, result)).with_columns(
+                pl.lit(out["machine_id"], pl.String).alias("machine_id"),
+                pl.lit(out["started_at"], pl.String).alias("started_at"),
+            )
+        with stage("predict"):
+            flow = _flow_frame(weld, path, model)
+        with stage("write"):
+            write_parquet(table, result_path(options.state_dir, VALIDATION_TABLE, weld, sha256))
+            write_parquet(flow, result_path(options.state_dir, FLOW_TABLE, weld, sha256))
         if options.limits:
-            found = diagnose(weld, model, open_database(options.limits), result)
-            record = found.to_record()
+            with stage("diagnose"):
+                found = diagnose(weld, model, open_database(options.limits), result)
+                record = found.to_record()
             out["fault"] = bool(record["fault_detected"])
             if out["fault"] and options.fault_reports:
-                out["report"] = str(_fault_report(found, path, sha256, options.state_dir))
-            write_parquet(
-                _diagnosis_frame(record, out),
-                result_path(options.state_dir, DIAGNOSIS_TABLE, weld, sha256),
-            )
+                with stage("report"):
+                    out["report"] = str(_fault_report(found, path, sha256, options.state_dir))
+            with stage("write"):
+                write_parquet(
+                    _diagnosis_frame(record, out),
+                    result_path(options.state_dir, DIAGNOSIS_TABLE, weld, sha256),
+                )
         out.update(state=PROCESSED)
     except LfwError as exc:
         out.update(state=FAILED, reason=str(exc))
     finally:
         out["wall_s"] = time.perf_counter() - t0
+        out["cpu_s"] = stage.cpu_s
     return out
 
 

@@ -18,6 +18,7 @@ import pytest
 from lfwbatch.io.lock import folder_lock
 from lfwbatch.io.recording import write_weld
 from lfwbatch.io.weld import Weld
+from lfwbatch.nightly.ledger import MAX_ATTEMPTS, Ledger
 from tests.cli.conftest import invoke
 from tests.modelwelds import model_weld, with_forging_oscillation, write_model_welds
 
@@ -76,6 +77,32 @@ def test_every_file_ends_in_one_state_and_an_unchanged_archive_is_not_reread(arc
     assert sum(again["done"].values()) == 0
     assert (state / "index.html").stat().st_mtime_ns == page  # nothing changed: page kept
     assert status(state)["last_run"]["unchanged"] == 6  # but the run is recorded
+
+
+#: Runs the CLI, then names the heavy modules it imported (a night with nothing new
+#: must not pay for the model's and scipy's imports: issue 14's target of < 5 s).
+HEAVY_PROBE = """
+import json, sys
+from lfwbatch.cli import _register, app, common
+_register()
+common.run(app)
+heavy = ("scipy", "numba", "lfwbatch.sim", "lfwbatch.limits", "lfwbatch.api")
+print(json.dumps([m for m in heavy if m in sys.modules]), file=sys.stderr)
+"""
+
+
+def test_a_night_with_nothing_new_imports_neither_the_model_nor_scipy(archive, tmp_path):
+    state = tmp_path / "state"
+    assert nightly(archive, state)[0] == 0
+    args = ["nightly", str(archive), "--state", str(state), "--json"]
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    done = subprocess.run(
+        [sys.executable, "-c", HEAVY_PROBE, *args], cwd=ROOT, env=env, capture_output=True,
+        text=True, check=False,
+    )  # fmt: skip
+    assert done.returncode == 0, done.stderr
+    assert json.loads(done.stdout)["unchanged"] == 6
+    assert json.loads(done.stderr.strip().splitlines()[-1]) == []
 
 
 def test_copies_edits_and_fixed_files(archive, tmp_path):
@@ -216,3 +243,23 @@ def test_learn_adds_the_new_healthy_welds_to_the_limits(tmp_path):
     code, stdout, _ = invoke(["limits", "show", tmp_path / "db", "--json"])
     welds = {w["weld_id"]: w for w in json.loads(stdout)["components"]["blisk-a"]["weld_list"]}
     assert len(welds) == 11 and welds[new.weld_id]["state"] == "accepted"
+
+
+def test_failed_welds_get_their_attempts_back_when_the_limits_database_changes(tmp_path):
+    archive = tmp_path / "archive"
+    write_model_welds(archive, 1, seed=5)
+    db = tmp_path / "db"  # a database without the weld's component: diagnosis fails
+    db.mkdir()
+    manifest = {"format": "lfwbatch-limits", "schema_version": 1, "files": {}, "components": {}}
+    (db / "manifest.json").write_text(json.dumps(manifest))
+    state = tmp_path / "state"
+    for night in range(MAX_ATTEMPTS + 1):  # tried MAX_ATTEMPTS times, then left failed
+        code, run = nightly(archive, state, "--limits", db)
+        assert code == 0 and run["retried"] == (0 < night < MAX_ATTEMPTS), (night, run)
+    (entry,) = Ledger(state).entries.values()
+    assert entry.state == "failed" and entry.attempts == MAX_ATTEMPTS and entry.reason
+    (db / "manifest.json").write_text(json.dumps({**manifest, "note": "rebuilt"}))
+    code, run = nightly(archive, state, "--limits", db)  # other limits: tried again
+    assert code == 0 and run["retried"] == 1
+    (entry,) = Ledger(state).entries.values()
+    assert entry.state == "failed" and entry.attempts == 1
