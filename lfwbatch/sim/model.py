@@ -9,9 +9,9 @@ A *composition* is what the generic runner (:mod:`lfwbatch.sim.integrate`) needs
 size, a right-hand side, the controller's feedback, the output measurement and the initial
 state. New physics (a lap, a hysteresis, a friction law, a leakage path) is a physics term
 (:mod:`lfwbatch.sim.terms`): a module filling the hook points of :func:`rhs`,
-:func:`feedback` and :func:`measure` below (no-ops here, so the thesis model's arithmetic is the thesis's), with
-its own states, parameters and output channels; :func:`lfwbatch.sim.terms.compose.compose`
-binds the hooks into copies of these two functions. The equations, the runner, the
+:func:`feedback` and :func:`measure` below (no-ops here, so the thesis model's arithmetic
+is the thesis's), with its own states, parameters and output channels;
+:func:`lfwbatch.sim.terms.compose.compose` binds the hooks into copies of these functions. The equations, the runner, the
 controller and the integrator are not edited. The synthetic plant
 (:mod:`lfwbatch.synth.plant`) is a composition of its own that reuses the subsystem
 functions, the terms' functions and :func:`write_outputs`.
@@ -189,7 +189,7 @@ def rhs(
 def feedback(
     x: np.ndarray, fz: float, x_max: float, p: np.ndarray, ep: np.ndarray, aux: np.ndarray
 ):
-    """What the controller measures: (position [m], external load F [N])."""
+    """What the controller measures: (position reading [m], reported force_n [N])."""
     f_res = p[P.RES_A1_M2] * (x[RES] - x[RES + 1])
     yc, vc = term_cage(x, p)
     force = external_load(vc, x_max, fz, f_res, p) + term_load(x, vc, x_max, fz, p)

@@ -12,6 +12,7 @@ function: a fresh process loads it instead of compiling. A model without terms i
 
 from __future__ import annotations
 
+import hashlib
 from functools import cache
 
 import numba as nb
@@ -77,6 +78,9 @@ _CHAINS = {
     "spool": _chain_spool, "rates": _chain_rates, "force": _chain_force, "load": _chain_load,
     "mechanics": _chain_mechanics, "position": _chain_position, "outputs": _chain_outputs,
 }  # fmt: skip
+#: Longest composition label in the compiled functions' names (a cache file name has 255
+#: bytes at most; a longer label becomes a hash of the terms).
+_MAX_LABEL = 60
 #: Hooks that the controller's feedback reads too (it is then compiled per composition).
 _FEEDBACK_HOOKS = ("load", "position", "cage", "motion")
 #: Hooks that replace a part of the thesis equations: at most one term may fill each.
@@ -104,7 +108,10 @@ def compose(term_ids: tuple[str, ...]) -> M.Composition:
     ids = tuple(i for i in TERMS if i in term_ids and _has_code(i))
     if not ids:
         return M.THESIS_MODEL
-    tag = "__with_" + "_".join(i.replace("-", "_") for i in ids)
+    label, name = "_".join(i.replace("-", "_") for i in ids), "+".join(ids)
+    if len(label) > _MAX_LABEL:  # numba's cache file names carry them: keep them short
+        label = name = f"{len(ids)}_terms_" + hashlib.sha256(label.encode()).hexdigest()[:12]
+    tag = "__with_" + label
     s, q, o = M.N_STATES, P.N_PARAMS, len(M.OUTPUTS)
     hooks: dict[str, list] = {h: [] for h in HOOKS}
     outputs = list(M.OUTPUTS)
@@ -146,7 +153,7 @@ def compose(term_ids: tuple[str, ...]) -> M.Composition:
         return x
 
     return M.Composition(
-        name="thesis-ch4+" + "+".join(ids),
+        name="thesis-ch4+" + name,
         n_states=n_states,
         rhs=rhs,
         feedback=feedback,
