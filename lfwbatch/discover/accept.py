@@ -1,0 +1,78 @@
+"""Whether a fitted candidate earns acceptance: held-out welds, spread, information, share.
+
+A candidate is accepted only if all of these hold:
+
+1. every held-out weld improves, and the mean improvement of the held-out objective per
+   weld exceeds :data:`Z_HELD_OUT` standard errors of its weld-to-weld spread;
+2. the held-out objective falls by at least :data:`MIN_GAIN` (a smaller gain is within what
+   calibrated sheets of fault-free welds leave; measured on effect-free synthetic archives);
+3. the Bayesian information criterion on the training welds falls (each fitted parameter
+   costs ln(n) with n the residual samples counted at the residual's bandwidth: samples at
+   512 Hz low-passed at 200 Hz, so about one independent sample in 1.3);
+4. the candidate removes at least :data:`MIN_EXPLAINED` of the energy of the located
+   mismatch (the significant cells of :mod:`lfwbatch.discover.locate`) on the held-out
+   welds: physics that shaves a little off everywhere but leaves the mismatch where it was
+   is the wrong physics, and naming it is worse than saying "unexplained".
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from lfwbatch.discover.explain import Fit
+
+Z_HELD_OUT = 2.0
+MIN_GAIN = 0.10
+MIN_EXPLAINED = 0.5
+#: Residual samples per independent sample (512 Hz decimation, 200 Hz low-pass: 512/400).
+SAMPLES_PER_DOF = 1.28
+
+
+@dataclass(frozen=True)
+class Verdict:
+    """The acceptance tests of one fitted candidate (see module docstring)."""
+
+    accepted: bool
+    gain: float
+    z: float
+    delta_bic: float
+    explained: float
+    reason: str
+
+
+def verdict(f: Fit, held_before: np.ndarray, held_after: np.ndarray, explained: float) -> Verdict:
+    """Judge ``f`` from the held-out per-weld objectives before/after and the share of the
+    located mismatch energy it removes there."""
+    d = np.asarray(held_before) - np.asarray(held_after)
+    n = len(d)
+    gain = 1.0 - float(np.sum(held_after)) / max(float(np.sum(held_before)), 1e-300)
+    sd = float(np.std(d, ddof=1)) if n > 1 else 0.0
+    z = float(np.mean(d)) / (sd / np.sqrt(n)) if sd > 0 else (np.inf if np.all(d > 0) else 0.0)
+    n_eff = f.n_samples / SAMPLES_PER_DOF
+    k = len(f.x)
+    delta_bic = n_eff * float(
+        np.log(max(f.sse_after, 1e-300) / max(f.sse_before, 1e-300))
+    ) + k * float(np.log(n_eff))
+    problems = []
+    if not np.all(d > 0):
+        problems.append(f"{int(np.sum(d <= 0))} of {n} held-out welds do not improve")
+    elif z < Z_HELD_OUT:
+        problems.append(f"held-out improvement within weld-to-weld spread (z = {z:.1f})")
+    if gain < MIN_GAIN:
+        problems.append(f"held-out objective falls by {100 * gain:.1f} % only")
+    if delta_bic >= 0:
+        problems.append(f"information criterion does not fall (dBIC = {delta_bic:.3g})")
+    if explained < MIN_EXPLAINED:
+        problems.append(f"explains {100 * explained:.0f} % of the located mismatch only")
+    return Verdict(not problems, gain, z, delta_bic, explained, "; ".join(problems) or "accepted")
+
+
+def explained_share(before: Sequence[dict], after: Sequence[dict], keys: Sequence[tuple]) -> float:
+    """Share of the energy in cells ``keys`` that ``after`` removes from ``before`` (per-weld
+    cell energies, summed over welds)."""
+    b = sum(w.get(k, 0.0) for w in before for k in keys)
+    a = sum(w.get(k, 0.0) for w in after for k in keys)
+    return 1.0 - a / b if b > 0 else 0.0

@@ -1,0 +1,201 @@
+"""Explain the located mismatch: rank the candidates by their own signatures, fit the best.
+
+Ranking (:func:`scan`): each candidate's magnitude is set, one at a time, to a few values
+on a grid from its probe value up (both signs where its bounds allow), every training weld
+is simulated there, and the candidate's score is the largest share of the training
+objective (the normalised residual of :mod:`lfwbatch.calibrate.residual`) that one grid
+value removes. The signature is the model's own response to the term, never typed in. The
+per-weld sums of squares are kept, so the bootstrap can re-rank without simulating again.
+
+Fitting (:func:`fit`): the candidate's parameters, scaled to order one by their grid value,
+bounded, by ``scipy.optimize.least_squares`` (trust region reflective, 2-point Jacobian)
+from the best grid value. Its ``ci95`` comes from the weld-to-weld spread of one-weld
+linearised estimates at the solution (the samples within a weld are not independent).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from lfwbatch.discover.engine import Setup, residuals
+from lfwbatch.discover.library import Candidate
+
+#: Grid factors of the probe value the scan tries.
+GRID = (1.0, 4.0, 16.0)
+#: Largest number of least-squares evaluations per fit.
+MAX_NFEV = 12
+#: Student t quantile (two-sided 95 %) for few welds, by degrees of freedom (then 1.96).
+T95 = {1: 12.71, 2: 4.30, 3: 3.18, 4: 2.78, 5: 2.57, 6: 2.45, 7: 2.36, 8: 2.31, 9: 2.26, 10: 2.23}
+
+
+class RunFailed(Exception):
+    """A model run failed at the values tried (the scan skips that value)."""
+
+
+@dataclass(frozen=True)
+class Scan:
+    """A candidate's grid: the values tried (its magnitude, SI), per value the per-weld
+    sums of squares ``sse[value, weld]``, and the base's per-weld sums ``base``."""
+
+    candidate: Candidate
+    values: tuple[float, ...]
+    sse: np.ndarray
+    base: np.ndarray
+
+    def reduction(self, weights: np.ndarray | None = None) -> tuple[float, float]:
+        """(best share of the objective removed, the magnitude that does it) with weld
+        ``weights`` (bootstrap counts; None: every weld once)."""
+        w = np.ones(len(self.base)) if weights is None else weights
+        b = float(self.base @ w)
+        if not self.values or b <= 0:
+            return 0.0, 0.0
+        tot = self.sse @ w
+        j = int(np.argmin(tot))
+        return max(1.0 - float(tot[j]) / b, 0.0), self.values[j]
+
+
+def grid(c: Candidate) -> tuple[float, ...]:
+    """The magnitudes the scan tries for ``c`` (within its bounds)."""
+    f = c.params[0]
+    out = [f.probe * g for g in GRID]
+    if f.low < 0 < f.high:
+        out += [-v for v in out]
+    return tuple(float(np.clip(v, f.low, f.high)) for v in out)
+
+
+def values_of(c: Candidate, x: Sequence[float]) -> dict[str, float]:
+    """Model values [SI] for the candidate's parameters at ``x`` (SI, in order)."""
+    out: dict[str, float] = {}
+    for f, v in zip(c.params, x, strict=True):
+        out.update(f.values(v))
+    return out
+
+
+def defaults(c: Candidate, magnitude: float) -> list[float]:
+    """The candidate's parameters with its magnitude at ``magnitude``, others at probe."""
+    return [magnitude, *(f.probe for f in c.params[1:])]
+
+
+def sse_of(rs: Sequence[np.ndarray | None]) -> np.ndarray:
+    """Per-weld sums of squares (inf for a failed run)."""
+    return np.array([np.inf if r is None else float(r @ r) for r in rs])
+
+
+def scan(
+    candidates: Sequence[Candidate],
+    paths: Sequence[str],
+    base: Mapping[str, float],
+    base_sse: np.ndarray,
+    setup: Setup,
+    jobs: int,
+    tick=lambda n: None,
+) -> list[Scan]:
+    """Every candidate's grid on the training welds ``paths`` at the ``base`` values."""
+    items, index = [], []
+    for c in candidates:
+        for v in grid(c):
+            for p in paths:
+                items.append((p, {**base, **values_of(c, defaults(c, v))}))
+                index.append((c.effect, v))
+    rs = residuals(items, setup, jobs)
+    tick(len(items))
+    out = []
+    n = len(paths)
+    k = 0
+    for c in candidates:
+        vals, rows = [], []
+        for v in grid(c):
+            row = sse_of(rs[k : k + n])
+            k += n
+            if np.all(np.isfinite(row)):
+                vals.append(v)
+                rows.append(row)
+        sse = np.array(rows) if rows else np.zeros((0, n))
+        out.append(Scan(c, tuple(vals), sse, base_sse))
+    return out
+
+
+@dataclass(frozen=True)
+class Fit:
+    """A fitted candidate: values [SI, in its parameter order], 95 % intervals, the
+    training objective before and after and the number of residual samples."""
+
+    candidate: Candidate
+    x: tuple[float, ...]
+    ci95: tuple[tuple[float, float], ...]
+    sse_before: float
+    sse_after: float
+    n_samples: int
+    evaluations: int
+
+    @property
+    def values(self) -> dict[str, float]:
+        return values_of(self.candidate, self.x)
+
+
+def fit(
+    s: Scan,
+    paths: Sequence[str],
+    base: Mapping[str, float],
+    setup: Setup,
+    jobs: int,
+    tick=lambda n: None,
+) -> Fit | None:
+    """Fit ``s``'s candidate on the training welds from its best grid value (None when
+    every run fails)."""
+    from scipy.optimize import least_squares
+
+    c = s.candidate
+    _, best = s.reduction()
+    x0 = np.array(defaults(c, best), dtype=float)
+    scale = np.array(
+        [max(abs(v), f.probe if f.probe else 1.0) for v, f in zip(x0, c.params, strict=True)]
+    )
+    lo = np.array([f.low for f in c.params]) / scale
+    hi = np.array([f.high for f in c.params]) / scale
+    z0 = np.clip(x0 / scale, lo, hi)
+    n_eval = [0]
+    sizes: list[int] = []
+
+    def fun(z: np.ndarray) -> np.ndarray:
+        vals = {**base, **values_of(c, z * scale)}
+        rs = residuals([(p, vals) for p in paths], setup, jobs)
+        n_eval[0] += 1
+        tick(len(paths))
+        if any(r is None for r in rs):
+            return np.full(sum(sizes) if sizes else 1, 1e3)
+        if not sizes:
+            sizes.extend(len(r) for r in rs)
+        return np.concatenate(rs)
+
+    r0 = fun(z0)
+    if not sizes:
+        return None
+    res = least_squares(fun, z0, bounds=(lo, hi), x_scale=1.0, diff_step=0.05,
+                        max_nfev=MAX_NFEV, method="trf")  # fmt: skip
+    x = res.x * scale
+    ci = _intervals(res.jac, res.fun, sizes, scale)
+    return Fit(c, tuple(float(v) for v in x), tuple((float(v - h), float(v + h)) for v, h in zip(x, ci, strict=True)),
+               float(r0 @ r0), float(res.fun @ res.fun), int(len(res.fun)), n_eval[0])  # fmt: skip
+
+
+def _intervals(
+    jac: np.ndarray, r: np.ndarray, sizes: Sequence[int], scale: np.ndarray
+) -> np.ndarray:
+    """Half widths [SI] of the 95 % intervals: t x the standard error of the mean of the
+    one-weld Gauss-Newton estimates."""
+    steps, start = [], 0
+    for n in sizes:
+        j, rr = jac[start : start + n], r[start : start + n]
+        start += n
+        step, *_ = np.linalg.lstsq(j, -rr, rcond=None)
+        steps.append(step)
+    steps_arr = np.array(steps)
+    k = len(sizes)
+    if k < 2:
+        return np.full(len(scale), np.inf)
+    se = steps_arr.std(axis=0, ddof=1) / np.sqrt(k)
+    return T95.get(k - 1, 1.96) * se * scale

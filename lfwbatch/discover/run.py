@@ -1,0 +1,437 @@
+"""Discover missing physics: calibrate, locate, explain, accept, say what is unexplained.
+
+1. Every weld is read through the usability gate (a bad weld is one error naming it) and
+   the welds are split into training and held-out welds (:func:`lfwbatch.calibrate.split.
+   split`, a quarter held out).
+2. The sheet is calibrated on the training welds (:func:`lfwbatch.calibrate.calibrate`,
+   the parameters of :data:`CALIBRATE_PARAMS`), so parameter error is removed before
+   anything is called missing physics.
+3. Rounds, up to ``max_effects``: locate the mismatch on the training welds
+   (:mod:`lfwbatch.discover.locate`); if nothing is significant, stop. Rank the candidates
+   (:func:`lfwbatch.discover.explain.scan`), fit the best few, judge them on the held-out
+   welds (:mod:`lfwbatch.discover.accept`) and take the best accepted one into the model.
+4. What stays significant is an ``unexplained`` finding.
+5. Stability: the training welds are resampled with replacement (:data:`BOOTSTRAP` times,
+   seeded) and each round's choice is made again from the kept per-weld sums of squares
+   (the scan's grid) and each unexplained cell's significance is judged again; a finding's
+   ``stability`` is the share of resamples that make the same call. Below
+   :data:`STABLE` a finding is reported as uncertain, not as a finding.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from lfwbatch.calibrate.residual import residual_vector
+from lfwbatch.discover import engine
+from lfwbatch.discover.accept import Verdict, explained_share, verdict
+from lfwbatch.discover.engine import Setup
+from lfwbatch.discover.explain import Fit, Scan, fit, scan
+from lfwbatch.discover.library import Candidate, library
+from lfwbatch.discover.locate import Cell, WeldCells, located, stroke_location, weld_cells
+from lfwbatch.errors import LfwError
+from lfwbatch.io.options import ReadOptions
+from lfwbatch.sim.value import load_model
+
+#: Fewest welds: two to train on (a spread needs two) and one held out.
+MIN_WELDS = 3
+#: Sheet values calibrated first: the assumed values a machine's spread moves most.
+CALIBRATE_PARAMS: tuple[str, ...] = (
+    "fourth_stage.flow_constant",
+    "fluid.bulk_modulus",
+    "components.*.resonator_precharge_pa",
+)
+#: Candidates fitted per round (the best of the scan).
+TOP = 3
+#: Smallest share of the training objective a candidate's grid must remove to be fitted.
+MIN_SCAN = 0.05
+BOOTSTRAP = 20
+STABLE = 0.8
+MAX_UNEXPLAINED = 5
+
+
+@dataclass(frozen=True)
+class DiscoverOptions:
+    """What discovery needs besides the files."""
+
+    machine_path: str | None = None
+    read: ReadOptions = field(default_factory=ReadOptions)
+    jobs: int = 1
+    held_out: int | None = None
+    calibrate_params: tuple[str, ...] = CALIBRATE_PARAMS
+    max_effects: int = 3
+    seed: int = 0
+
+
+@dataclass(frozen=True)
+class Finding:
+    """One finding (see :meth:`to_json` for the ``--json`` fields)."""
+
+    signal: str
+    phase: str
+    kind: str
+    where: str
+    share: float
+    share_explained: float
+    effect: str
+    explanation: str
+    parameters: dict[str, dict[str, Any]]
+    nrmse_before: dict[str, float]
+    nrmse_after: dict[str, float]
+    stability: float
+    values: dict[str, float] = field(default_factory=dict)
+    verdict: str = ""
+
+    @property
+    def uncertain(self) -> bool:
+        return self.stability < STABLE
+
+    def to_json(self) -> dict[str, Any]:
+        return {
+            "signal": self.signal, "phase": self.phase, "kind": self.kind,
+            "where": self.where, "share": self.share, "share_explained": self.share_explained,
+            "effect": self.effect, "explanation": self.explanation,
+            "parameters": self.parameters, "nrmse_before": self.nrmse_before,
+            "nrmse_after": self.nrmse_after, "stability": self.stability,
+        }  # fmt: skip
+
+
+@dataclass(frozen=True, eq=False)
+class Round:
+    """One round: the located cells, the scans, the fits and their verdicts."""
+
+    cells: list[Cell]
+    scans: list[Scan]
+    fits: list[tuple[Fit, Verdict]]
+    accepted: Fit | None
+
+
+@dataclass(frozen=True, eq=False)
+class DiscoveryResult:
+    """Everything discovery found; :meth:`to_json` is the ``--json`` object."""
+
+    findings: list[Finding]
+    uncertain: list[Finding]
+    cells: list[Cell]
+    rounds: list[Round]
+    welds_fit: list[str]
+    welds_held_out: list[str]
+    sheet: Path
+    calibrated: bool
+    notes: list[str]
+    overlays: dict[str, Any]
+    runs: int
+
+    def to_json(self) -> dict[str, Any]:
+        return {
+            "findings": [f.to_json() for f in self.findings],
+            "uncertain": [f.to_json() for f in self.uncertain],
+            "located": [c.to_json() for c in self.cells[:20]],
+            "welds_fit": self.welds_fit,
+            "welds_held_out": self.welds_held_out,
+            "machine": str(self.sheet),
+            "calibrated": self.calibrated,
+        }
+
+
+def _nrmse(paths: Sequence[str], runs: Sequence[Any], setup: Setup) -> dict[str, float]:
+    """Pooled NRMSE (thesis eq 1, a fraction) per signal over welds ``paths``."""
+    err2: dict[str, float] = {}
+    act2: dict[str, float] = {}
+    for p, res in zip(paths, runs, strict=True):
+        prep = engine.weld(p, setup)
+        for s in prep.plan.signals:
+            a, m = np.asarray(prep.weld[s]), np.asarray(res.channels[s])
+            ok = np.isfinite(a)
+            err2[s] = err2.get(s, 0.0) + float(np.sum((a[ok] - m[ok]) ** 2))
+            act2[s] = act2.get(s, 0.0) + float(np.sum(a[ok] ** 2))
+    return {s: float(np.sqrt(err2[s] / act2[s])) for s in err2 if act2[s] > 0}
+
+
+class _State:
+    """The model's current values and its runs, residuals and cells per weld."""
+
+    def __init__(self, setup: Setup, paths: Sequence[str], values: dict[str, float], jobs: int):
+        self.setup, self.values = setup, dict(values)
+        self.runs = [engine.run(p, values, setup) for p in paths]
+        bad = [p for p, r in zip(paths, self.runs, strict=True) if not r.ok]
+        if bad:
+            raise LfwError(
+                f"the model fails on {len(bad)} weld(s) at the sheet's values: {', '.join(bad)} "
+                f"({self.runs[paths.index(bad[0])].reason}); check the sheet with --machine"
+            )
+        machine = engine.model_for(setup).machine
+        self.cells: list[WeldCells] = []
+        self.sse = []
+        for p, r in zip(paths, self.runs, strict=True):
+            prep = engine.weld(p, setup)
+            self.cells.append(weld_cells(prep.weld, prep.phases, r.channels, machine))
+            v = residual_vector(prep.plan, r.channels)
+            self.sse.append(float(v @ v))
+        self.sse = np.array(self.sse)
+
+
+def discover(
+    paths: Sequence[str | Path],
+    out: str | Path,
+    options: DiscoverOptions = DiscoverOptions(),
+    say: Callable[[str], None] = lambda _: None,
+    tick: Callable[[int], None] = lambda _: None,
+) -> DiscoveryResult:
+    """Discover missing physics in the welds at ``paths``; writes ``out/machine.toml``
+    (see module docstring). ``say`` gets progress lines, ``tick`` the number of runs done."""
+    from lfwbatch.calibrate.split import WeldRef, default_held_out, split
+
+    files = sorted(str(p) for p in paths)
+    outdir = Path(out)
+    if len(files) < MIN_WELDS:
+        raise LfwError(
+            f"discovery needs at least {MIN_WELDS} welds (two to train on, one held out); "
+            f"got {len(files)}"
+        )
+    base_setup = Setup(options.machine_path, (), options.read)
+    engine.model_for(base_setup)  # a broken sheet: one error before any weld
+    problems, refs = [], []
+    for p in files:
+        try:
+            w = engine.weld(p, base_setup).weld
+        except LfwError as exc:
+            problems.append(f"{p}: {exc}")
+            continue
+        refs.append(WeldRef(p, w.weld_id, w.component, str(w.metadata.get("started_at", ""))))
+    if problems:
+        raise LfwError(
+            f"{len(problems)} weld(s) cannot be used; fix or leave them out:\n  "
+            + "\n  ".join(problems)
+        )
+    k = options.held_out if options.held_out is not None else default_held_out(len(refs))
+    fit_refs, held_refs = split(refs, k)
+    train = [r.path for r in fit_refs]
+    held = [r.path for r in held_refs]
+    outdir.mkdir(parents=True, exist_ok=True)
+    notes: list[str] = []
+    sheet, calibrated = _calibrate(train, outdir, options, say, notes)
+    cands = library()
+    setup = Setup(sheet, tuple(dict.fromkeys(c.term for c in cands)), options.read)
+    say("simulating every weld at the calibrated sheet")
+    values: dict[str, float] = {}
+    tr, ho = _State(setup, train, values, options.jobs), _State(setup, held, values, options.jobs)
+    first_cells = located(tr.cells)
+    rounds: list[Round] = []
+    accepted: list[tuple[Fit, Verdict, _State, _State, list[Cell], Scan]] = []
+    left = list(cands)
+    runs = 0
+    for _ in range(options.max_effects):
+        cells = located(tr.cells)
+        sig = [c for c in cells if c.significant]
+        if not sig or not left:
+            break
+        say(
+            f"round {len(rounds) + 1}: {len(sig)} located mismatches; ranking {len(left)} candidates"
+        )
+        scans = scan(left, train, values, tr.sse, setup, options.jobs, tick)
+        runs += sum(len(s.values) * len(train) for s in scans)
+        ranked = sorted(scans, key=lambda s: -s.reduction()[0])
+        tried: list[tuple[Fit, Verdict, _State]] = []
+        for s in ranked[:TOP]:
+            if s.reduction()[0] < MIN_SCAN:
+                break
+            say(f"fitting {s.candidate.effect} (scan removes {100 * s.reduction()[0]:.0f} %)")
+            f = fit(s, train, values, setup, options.jobs, tick)
+            if f is None:
+                continue
+            runs += f.evaluations * len(train)
+            new = {**values, **f.values}
+            h2 = _State(setup, held, new, options.jobs)
+            keys = [(c.signal, c.phase, c.kind) for c in sig]
+            share = explained_share(
+                [dict(w.energy) for w in ho.cells], [dict(w.energy) for w in h2.cells], keys
+            )
+            v = verdict(f, ho.sse, h2.sse, share)
+            say(f"  {s.candidate.effect}: {v.reason}")
+            tried.append((f, v, h2))
+        ok = [t for t in tried if t[1].accepted]
+        best = min(ok, key=lambda t: t[0].sse_after) if ok else None
+        rounds.append(Round(cells, scans, [(f, v) for f, v, _ in tried], best[0] if best else None))
+        if best is None:
+            break
+        f, v, h2 = best
+        values = {**values, **f.values}
+        tr_new = _State(setup, train, values, options.jobs)
+        accepted.append((f, v, ho, h2, sig, scans))
+        left = [c for c in left if c is not f.candidate]
+        tr, ho = tr_new, h2
+    findings = _findings(accepted, held, setup, options.seed)
+    unexplained = _unexplained(tr, ho, held, setup, options.seed)
+    every = findings + unexplained
+    sheet_out = _write_sheet(setup, values, accepted, outdir, len(train))
+    overlays = {
+        "held": held[0],
+        "before": ho_first_run(accepted, ho),
+        "after": ho.runs[0],
+    }
+    return DiscoveryResult(
+        [f for f in every if not f.uncertain], [f for f in every if f.uncertain], first_cells,
+        rounds, [r.weld_id for r in fit_refs], [r.weld_id for r in held_refs], sheet_out,
+        calibrated, notes, overlays, runs,
+    )  # fmt: skip
+
+
+def ho_first_run(accepted, ho: _State):
+    """The first held-out weld's run before any accepted effect."""
+    return accepted[0][2].runs[0] if accepted else ho.runs[0]
+
+
+def _calibrate(
+    train: list[str], outdir: Path, options: DiscoverOptions, say, notes: list[str]
+) -> tuple[str | None, bool]:
+    """Calibrate the sheet on the training welds; (sheet to use, whether calibrated)."""
+    if not options.calibrate_params or len(train) < 3:
+        return options.machine_path, False
+    from lfwbatch.batch.simulate import SimulateOptions
+    from lfwbatch.calibrate import CalibrateOptions, calibrate
+
+    path = outdir / "calibrated.toml"
+    say(f"calibrating {', '.join(options.calibrate_params)} on {len(train)} training welds")
+    copts = CalibrateOptions(
+        simulate=SimulateOptions(machine_path=options.machine_path, read=options.read),
+        params=options.calibrate_params,
+        jobs=options.jobs,
+    )
+    try:
+        res = calibrate(train, path, copts, say=lambda line: say("  " + line))
+    except LfwError as exc:
+        notes.append(f"calibration skipped: {exc}")
+        return options.machine_path, False
+    notes.extend(res.notes)
+    return (str(path), True) if res.written else (options.machine_path, False)
+
+
+def _bootstrap(n: int, seed: int) -> np.ndarray:
+    """Weld counts of :data:`BOOTSTRAP` resamples with replacement of ``n`` welds."""
+    rng = np.random.default_rng(seed)
+    return np.array([np.bincount(rng.integers(0, n, n), minlength=n) for _ in range(BOOTSTRAP)])
+
+
+def _chosen_share(scans: list[Scan], effect: str, counts: np.ndarray) -> float:
+    """Share of resamples in which ``effect``'s scan removes the most and enough."""
+    hits = 0
+    for w in counts:
+        red = [(s.reduction(w.astype(float))[0], s.candidate.effect) for s in scans]
+        top = max(red)
+        hits += top[1] == effect and top[0] >= MIN_SCAN
+    return hits / len(counts)
+
+
+def _findings(accepted, held: list[str], setup: Setup, seed: int) -> list[Finding]:
+    """A finding per accepted effect: the located cell it explains most, its parameters,
+    held-out NRMSE before and after it, and how often resamples choose it."""
+    out = []
+    for f, v, before, after, sig, scans in accepted:
+        counts = _bootstrap(len(scans[0].base), seed)
+        keys = [(c.signal, c.phase, c.kind) for c in sig]
+        gains = {
+            k: sum(w.energy.get(k, 0.0) for w in before.cells)
+            - sum(w.energy.get(k, 0.0) for w in after.cells)
+            for k in keys
+        }
+        top = max(keys, key=gains.__getitem__)
+        cell = next(c for c in sig if (c.signal, c.phase, c.kind) == top)
+        c: Candidate = f.candidate
+        params = {
+            p.name: {"value": x, "ci95": list(ci), "unit": p.unit}
+            for p, x, ci in zip(c.params, f.x, f.ci95, strict=True)
+        }
+        out.append(
+            Finding(
+                cell.signal,
+                cell.phase,
+                cell.kind,
+                stroke_location(before.cells, cell.signal),
+                cell.share,
+                v.explained,
+                c.effect_for(f.x[0]),
+                c.explanation,
+                params,
+                _nrmse(held, before.runs, setup),
+                _nrmse(held, after.runs, setup),
+                _chosen_share(scans, c.effect, counts),
+                f.values,
+                v.reason,
+            )  # fmt: skip
+        )
+    return out
+
+
+def _unexplained(tr: _State, ho: _State, held: list[str], setup: Setup, seed: int) -> list[Finding]:
+    """A finding per significant cell left (the largest few), its stability the share of
+    resamples in which it stays significant."""
+    cells = [c for c in located(tr.cells) if c.significant][:MAX_UNEXPLAINED]
+    if not cells:
+        return []
+    counts = _bootstrap(len(tr.cells), seed)
+    nr = _nrmse(held, ho.runs, setup)
+    out = []
+    for c in cells:
+        key = (c.signal, c.phase, c.kind)
+        hits = 0
+        for w in counts:
+            sample = [cw for cw, k in zip(tr.cells, w, strict=True) for _ in range(k)]
+            hits += any(
+                (x.signal, x.phase, x.kind) == key and x.significant for x in located(sample)
+            )
+        out.append(
+            Finding(
+                c.signal,
+                c.phase,
+                c.kind,
+                stroke_location(tr.cells, c.signal),
+                c.share,
+                0.0,
+                "unexplained",
+                f"the model's {c.signal} misses a {c.kind} error in {c.phase} "
+                f"({100 * c.nrmse:.0f} % of the signal's std) that no candidate physics explains",
+                {},
+                nr,
+                nr,
+                hits / len(counts),
+            )  # fmt: skip
+        )
+    return out
+
+
+def _write_sheet(setup: Setup, values, accepted, outdir: Path, n_train: int) -> Path:
+    """``outdir/machine.toml``: the (calibrated) sheet with the accepted terms' values."""
+    import dataclasses
+
+    model = load_model(setup.sheet)
+    if values:
+        model = model.with_params(values, note=f"discovered from {n_train} welds")
+        raw = model.machine.raw
+        for f, *_ in accepted:
+            for p, ci in zip(f.candidate.params, f.ci95, strict=True):
+                for name in (p.name, *p.tied):
+                    entry = _entry(raw, name)
+                    if entry is not None:
+                        scale = entry["value"] / entry["value_si"] if entry.get("value_si") else 1.0
+                        entry["ci95"] = [
+                            float(f"{ci[0] * scale:.6g}"),
+                            float(f"{ci[1] * scale:.6g}"),
+                        ]
+        model = dataclasses.replace(model, machine=dataclasses.replace(model.machine, raw=raw))
+    return model.to_sheet(outdir / "machine.toml")
+
+
+def _entry(raw: dict, name: str) -> dict | None:
+    """The parsed sheet's entry ``name`` (``section.key``, ``terms.ID.key``), or None."""
+    table: Any = raw
+    for part in name.split("."):
+        if not isinstance(table, dict) or part not in table:
+            return None
+        table = table[part]
+    return table if isinstance(table, dict) and "value" in table else None
