@@ -18,6 +18,7 @@ COMMANDS: tuple[tuple[str, str, str], ...] = (
     ("diagnose", "command", "diagnose"),
     ("predict", "command", "predict"),
     ("calibrate", "command", "calibrate"),
+    ("discover", "command", "discover"),
     ("demo", "command", "demo"),
     ("synth", "command", "synth"),
     ("nightly", "command", "nightly"),

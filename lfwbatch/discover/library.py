@@ -103,6 +103,78 @@ CANDIDATES: tuple[Candidate, ...] = (
         "the actuator pressures lose their peaks at high velocity (high flow) on both "
         "sides alike; the supply channel dips at twice the weld frequency",
     ),
+    Candidate(
+        "seal-friction",
+        "seal-friction",
+        (
+            Fitted("terms.seal-friction.coulomb_n", "N", 0.0, 5e4, 500.0),
+            Fitted("terms.seal-friction.viscous_n_s_m", "N s/m", 0.0, 1e5, 500.0),
+        ),
+        "the actuator piston seals rub: a Coulomb force that flips with the direction of "
+        "motion plus a viscous part",
+        "a force step at every direction reversal of the stroke and a loss in phase with "
+        "velocity: the actuator pressure difference exceeds what the load needs, the "
+        "resonator and the cage positions barely change",
+    ),
+    Candidate(
+        "sensor-offset",
+        "sensor-offset",
+        (
+            Fitted("terms.sensor-offset.resonator_x1_m", "m", -5e-3, 5e-3, 2e-5),
+            Fitted("terms.sensor-offset.resonator_x2_m", "m", -5e-3, 5e-3, 2e-5),
+        ),
+        "the nitrogen-piston position transducers read a constant zero error",
+        "a constant offset of a position channel in every phase, with every other signal unchanged",
+    ),
+    Candidate(
+        "actuator-leakage",
+        "actuator-leakage",
+        (Fitted("actuator.cross_port_bleed", "m^3/s/Pa^0.5", 0.0, 1e-5, 2e-8),),
+        "oil bleeds across the actuator piston from one chamber to the other (a worn seal "
+        "or a bleed orifice)",
+        "more valve opening for the same motion: the spools and the servo drive grow in "
+        "amplitude with the pressure difference, the motion itself is kept by the loop",
+    ),
+    Candidate(
+        "resonator-piston-friction",
+        "resonator-piston-friction",
+        (
+            Fitted("terms.resonator-piston-friction.piston_coulomb_n", "N", 0.0, 2e4, 100.0),
+            Fitted("terms.resonator-piston-friction.nitrogen_coulomb_n", "N", 0.0, 5e3, 100.0),
+        ),
+        "the resonator's main piston and the nitrogen pistons rub in their bores "
+        "(Coulomb friction)",
+        "the weld force and the resonator load change at the direction reversals, the "
+        "nitrogen-piston positions lag; the actuator side follows only through the load",
+    ),
+    Candidate(
+        "weld-friction-hysteresis",
+        "weld-friction-hysteresis",
+        (Fitted("terms.weld-friction-hysteresis.lag_s", "s", 0.0, 5e-3, 5e-5),),
+        "the weld's friction follows the sliding velocity with a lag (frictional memory), "
+        "so it differs between acceleration and deceleration",
+        "only while the parts rub (conditioning, burn-off): a phase error of the force at "
+        "the weld frequency, nothing in contact or forging",
+    ),
+    Candidate(
+        "spool-friction",
+        "spool-friction",
+        (
+            Fitted("fourth_stage.viscous_friction", "N s/m", 0.0, 1e5, 100.0),
+            Fitted("third_stage.viscous_friction", "N s/m", 0.0, 5e3, 5.0),
+        ),
+        "the valve spools (3rd and 4th stage) meet viscous friction, which slows them",
+        "the spool positions lag their drive more as frequency and amplitude grow; the "
+        "pressures and motion change only through the slower valve",
+    ),
+    Candidate(
+        "pressure-sensor-lag",
+        "pressure-sensor-lag",
+        (Fitted("terms.pressure-sensor-lag.tau_s", "s", 0.0, 5e-3, 5e-5),),
+        "the pressure transducers answer with a first-order lag",
+        "every pressure channel (and the load made from them) lags by the same time at "
+        "the weld frequency, with amplitude and the motion unchanged",
+    ),
 )
 
 

@@ -86,6 +86,8 @@ class Finding:
     stability: float
     values: dict[str, float] = field(default_factory=dict)
     verdict: str = ""
+    #: (held-out Prepared weld, model run before, model run after) for the report.
+    example: Any = field(default=None, repr=False, compare=False)
 
     @property
     def uncertain(self) -> bool:
@@ -124,7 +126,6 @@ class DiscoveryResult:
     sheet: Path
     calibrated: bool
     notes: list[str]
-    overlays: dict[str, Any]
     runs: int
 
     def to_json(self) -> dict[str, Any]:
@@ -270,21 +271,11 @@ def discover(
     unexplained = _unexplained(tr, ho, held, setup, options.seed)
     every = findings + unexplained
     sheet_out = _write_sheet(setup, values, accepted, outdir, len(train))
-    overlays = {
-        "held": held[0],
-        "before": ho_first_run(accepted, ho),
-        "after": ho.runs[0],
-    }
     return DiscoveryResult(
         [f for f in every if not f.uncertain], [f for f in every if f.uncertain], first_cells,
         rounds, [r.weld_id for r in fit_refs], [r.weld_id for r in held_refs], sheet_out,
-        calibrated, notes, overlays, runs,
+        calibrated, notes, runs,
     )  # fmt: skip
-
-
-def ho_first_run(accepted, ho: _State):
-    """The first held-out weld's run before any accepted effect."""
-    return accepted[0][2].runs[0] if accepted else ho.runs[0]
 
 
 def _calibrate(
@@ -363,7 +354,8 @@ def _findings(accepted, held: list[str], setup: Setup, seed: int) -> list[Findin
                 _chosen_share(scans, c.effect, counts),
                 f.values,
                 v.reason,
-            )  # fmt: skip
+                (engine.weld(held[0], setup), before.runs[0], after.runs[0]),
+            )
         )
     return out
 
@@ -400,7 +392,8 @@ def _unexplained(tr: _State, ho: _State, held: list[str], setup: Setup, seed: in
                 nr,
                 nr,
                 hits / len(counts),
-            )  # fmt: skip
+                example=(engine.weld(held[0], setup), ho.runs[0], ho.runs[0]),
+            )
         )
     return out
 
