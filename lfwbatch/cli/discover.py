@@ -68,6 +68,14 @@ def command(
             help="Skip the calibration of the sheet's assumed values that runs first.",
         ),
     ] = False,
+    candidates: Annotated[
+        str | None,
+        typer.Option(
+            "--candidates",
+            metavar="ID,...",
+            help="Comma-separated effect ids to consider (default: the whole library).",
+        ),
+    ] = None,
     channels: common.ChannelsOpt = None,
     meta: common.MetaOpt = None,
     json_out: common.JsonOpt = False,
@@ -95,6 +103,9 @@ def command(
         read=read_options(channels, meta, False, 0.02, None),
         jobs=jobs,
         held_out=held_out,
+        candidates=None
+        if candidates is None
+        else tuple(c.strip() for c in candidates.split(",") if c.strip()),
         **({"calibrate_params": ()} if no_calibrate else {}),
     )
     with _progress() as (say, tick):

@@ -32,7 +32,7 @@ from lfwbatch.discover import engine
 from lfwbatch.discover.accept import Verdict, explained_share, verdict
 from lfwbatch.discover.engine import Setup
 from lfwbatch.discover.explain import Fit, Scan, fit, scan
-from lfwbatch.discover.library import Candidate, library
+from lfwbatch.discover.library import Candidate, candidate, library
 from lfwbatch.discover.locate import Cell, WeldCells, located, stroke_location, weld_cells
 from lfwbatch.errors import LfwError
 from lfwbatch.io.options import ReadOptions
@@ -66,6 +66,8 @@ class DiscoverOptions:
     calibrate_params: tuple[str, ...] = CALIBRATE_PARAMS
     max_effects: int = 3
     seed: int = 0
+    #: Effect or term ids of the candidates to consider (None: the whole library).
+    candidates: tuple[str, ...] | None = None
 
 
 @dataclass(frozen=True)
@@ -195,6 +197,8 @@ def discover(
             f"discovery needs at least {MIN_WELDS} welds (two to train on, one held out); "
             f"got {len(files)}"
         )
+    for c in options.candidates or ():
+        candidate(c)  # an unknown id: one error before any weld is read
     base_setup = Setup(options.machine_path, (), options.read)
     engine.model_for(base_setup)  # a broken sheet: one error before any weld
     problems, refs = [], []
@@ -217,7 +221,7 @@ def discover(
     outdir.mkdir(parents=True, exist_ok=True)
     notes: list[str] = []
     sheet, calibrated = _calibrate(train, outdir, options, say, notes)
-    cands = library()
+    cands = library() if options.candidates is None else [candidate(c) for c in options.candidates]
     setup = Setup(sheet, tuple(dict.fromkeys(c.term for c in cands)), options.read)
     say("simulating every weld at the calibrated sheet")
     values: dict[str, float] = {}

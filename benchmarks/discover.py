@@ -1,0 +1,213 @@
+"""Missing-physics discovery, proved blind (issue 12): one concealed plant effect per
+archive, and archives without one.
+
+For every effect of the synthetic plant (:data:`lfwbatch.synth.effects.EFFECTS`) an
+archive of N blisk-a welds is made with that effect at magnitude M (default 4: the plant's
+magnitude 1 keeps each footprint below a tenth of the signal's std; at 4 the affected
+signals' NRMSE reaches the 10-40 % of the thesis's Table 6), plus the ``nominal`` archive
+(machine spread and weld-to-weld variation, no effect) with the same seed, so its welds are
+the effect archives' twins sample by sample (same variation, same noise). ``lfwbatch
+discover`` runs on the weld files only; this script alone reads truth/ to score it:
+
+- named top-1: the first finding's effect is the one the plant has (for an effect the
+  library has no term for, "unexplained" is the right answer);
+- share explained: of the located mismatch energy on the held-out welds;
+- held-out NRMSE of the most affected signal before -> after, and the part of it the effect
+  causes: NRMSE on the effect welds minus NRMSE of the same model on the twin nominal welds
+  (target: down by at least half);
+- fitted parameter vs truth (target: within 25 %); wall time (target: 10 min, 12 welds).
+
+Side by side, a generic baseline as a user of a sparse-regression library would set it up:
+PySINDy (the ``test`` extra; skipped with a note when it is not installed) fitting the
+residual of the most affected signal from the model's states, scored on the same held-out
+welds. Figures are from the synthetic plant.
+
+    python benchmarks/discover.py [--out DIR] [--n 10] [--magnitude 4] [--jobs 2]
+        [--effects a,b] [--no-calibrate]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import time
+from pathlib import Path
+
+import numpy as np
+
+from lfwbatch.discover import DiscoverOptions, discover, engine
+from lfwbatch.io.recording import find_weld_files
+from lfwbatch.machine import load_machine
+from lfwbatch.synth.archive import synthesize
+from lfwbatch.synth.effects import EFFECTS
+
+#: The library's effect id for each plant effect (None: the library has no such term, so
+#: "unexplained" is the right answer).
+EXPECTED = {
+    "compliance": "structural-compliance", "seal-friction": "seal-friction",
+    "valve-viscous": "spool-friction", "spool-lap": "spool-overlap",
+    "valve-hysteresis": "valve-hysteresis", "flow-force": "flow-force",
+    "cross-port-bleed": "actuator-leakage", "supply-drop": "supply-pressure-drop",
+    "resonator-friction": "resonator-piston-friction",
+    "weld-hysteresis": "weld-friction-hysteresis", "resonator-offset": "sensor-offset",
+    "pressure-sensor-lag": "pressure-sensor-lag",
+}  # fmt: skip
+
+
+def _rated() -> float:
+    m = load_machine()
+    return sum(m.stage("fourth_stage", v).rated_flow for v in ("valve_a", "valve_b"))
+
+
+#: (model parameter, its true value from the plant's entries) per plant effect.
+TRUTH = {
+    "spool-lap": ("fourth_stage.overlap", lambda e: 100 * e["lap_a"]),
+    "valve-hysteresis": ("third_stage.hysteresis", lambda e: 200 * e["hysteresis_a"]),
+    "flow-force": ("fourth_stage.flow_force_per_land_1", lambda e: e["flow_force_n_pa"]),
+    "supply-drop": ("supply.supply_pressure_drop", lambda e: e["supply_drop_pa_s2_m6"] * _rated() ** 2),
+    "seal-friction": ("terms.seal-friction.coulomb_n", lambda e: e["seal_coulomb_n"]),
+    "resonator-offset": ("terms.sensor-offset.resonator_x1_m", lambda e: e["resonator_x1_offset_m"]),
+    "pressure-sensor-lag": ("terms.pressure-sensor-lag.tau_s", lambda e: e["pressure_sensor_tau_s"]),
+    "weld-hysteresis": ("terms.weld-friction-hysteresis.lag_s", lambda e: e["weld_lag_s"]),
+    "resonator-friction": ("terms.resonator-piston-friction.piston_coulomb_n", lambda e: e["resonator_seal_n"]),
+    "cross-port-bleed": ("actuator.cross_port_bleed", lambda e: e["bleed_m3_s_pa05"]),
+    "valve-viscous": ("fourth_stage.viscous_friction", lambda e: e["spool4_viscous_n_s_m"]),
+}  # fmt: skip
+
+
+def _archive(root: Path, case: str, n: int, magnitude: float, seed: int) -> Path:
+    folder = root / case
+    if not (folder / "truth" / "case.json").exists():
+        synthesize(folder, case, n=n, seed=seed, component="blisk-a", magnitude=magnitude)
+    return folder
+
+
+def _truth_entries(folder: Path) -> dict[str, float]:
+    one = sorted((folder / "truth").glob("LF*.json"))[0]
+    effects = json.loads(one.read_text())["effects"]
+    return effects[0]["parameters"] if effects else {}
+
+
+def _nrmse(paths, values, setup, signal) -> float:
+    """Pooled NRMSE (eq 1) of ``signal`` over welds ``paths`` at ``values``."""
+    e2 = a2 = 0.0
+    for p in paths:
+        w = engine.weld(p, setup).weld
+        r = engine.run(p, values, setup)
+        a, m = np.asarray(w[signal]), np.asarray(r.channels[signal])
+        ok = np.isfinite(a)
+        e2 += float(np.sum((a[ok] - m[ok]) ** 2))
+        a2 += float(np.sum(a[ok] ** 2))
+    return float(np.sqrt(e2 / a2))
+
+
+def _sindy(train, held, setup, values, signal) -> tuple[float, float] | str:
+    """Held-out NRMSE of ``signal`` before -> after a PySINDy-style sparse regression of the
+    residual on the model's states (polynomial library, STLSQ), or why it did not run."""
+    try:
+        import pysindy as ps
+    except ImportError:
+        return "pysindy not installed (pip install lfwbatch[test])"
+
+    def rows(paths):
+        xs, ys, ms, acts = [], [], [], []
+        for p in paths:
+            w = engine.weld(p, setup).weld
+            r = engine.run(p, values, setup)
+            states = np.column_stack([r.channels[s] for s in ("position_m", "actuator_p1_pa",
+                                      "actuator_p2_pa", "valve_a_spool_m", "force_n")])  # fmt: skip
+            scale = states.std(axis=0) + 1e-30
+            xs.append(states / scale)
+            a = np.asarray(w[signal])
+            ys.append(np.nan_to_num(a - r.channels[signal]))
+            ms.append(r.channels[signal])
+            acts.append(a)
+        return xs, ys, ms, acts
+
+    xs, ys, _, _ = rows(train)
+    lib = ps.PolynomialLibrary(degree=2)
+    opt = ps.STLSQ(threshold=1e-3)
+    x = np.vstack(xs)
+    theta = lib.fit_transform(x)
+    opt.fit(theta, np.concatenate(ys)[:, None])
+    xh, yh, _, ah = rows(held)
+    e_before = e_after = a2 = 0.0
+    for x1, y1, a1 in zip(xh, yh, ah, strict=True):
+        pred = (lib.transform(x1) @ opt.coef_.T)[:, 0]
+        e_before += float(np.sum(y1**2))
+        e_after += float(np.sum((y1 - pred) ** 2))
+        a2 += float(np.sum(np.nan_to_num(a1) ** 2))
+    return float(np.sqrt(e_before / a2)), float(np.sqrt(e_after / a2))
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--out", type=Path, default=Path("bench-discover"))
+    ap.add_argument("--n", type=int, default=10)
+    ap.add_argument("--magnitude", type=float, default=4.0)
+    ap.add_argument("--seed", type=int, default=3)
+    ap.add_argument("--jobs", type=int, default=2)
+    ap.add_argument("--effects", default=",".join(EFFECTS))
+    ap.add_argument("--no-calibrate", action="store_true")
+    args = ap.parse_args()
+    print(f"load: {os.getloadavg()}; {args.n} welds per archive, magnitude {args.magnitude}")
+    nominal = _archive(args.out, "nominal", args.n, 1.0, args.seed)
+    cases = ["nominal"] + [f"effect-{e}" for e in args.effects.split(",") if e]
+    header = ("archive", "expected", "named top-1", "ok", "explained", "signal", "NRMSE before->after",
+              "effect part before->after", "param fit / truth", "wall s", "cpu s", "sindy before->after")  # fmt: skip
+    print(" | ".join(header))
+    for case in cases:
+        folder = (
+            nominal
+            if case == "nominal"
+            else _archive(args.out, case, args.n, args.magnitude, args.seed)
+        )
+        paths = [str(p) for p in find_weld_files([folder / "welds"])]
+        opts = DiscoverOptions(
+            jobs=args.jobs, **({"calibrate_params": ()} if args.no_calibrate else {})
+        )
+        t0, c0 = time.time(), time.process_time()
+        res = discover(paths, args.out / "found" / case, opts)
+        wall, cpu = time.time() - t0, time.process_time() - c0
+        plant = case.removeprefix("effect-")
+        expected = EXPECTED.get(plant, "none")
+        top = res.findings[0].effect if res.findings else "none"
+        if case == "nominal":
+            ok = not res.findings
+        else:
+            ok = top == expected
+        row = [case, expected, top, "yes" if ok else "NO"]
+        f = res.findings[0] if res.findings else None
+        if f is not None and f.effect != "unexplained" and case != "nominal":
+            sig = f.signal
+            setup = engine.Setup(str(res.sheet), (), opts.read)
+            held = [p for p in paths if engine.weld(p, setup).weld.weld_id in res.welds_held_out]
+            twins = [str(nominal / "welds" / Path(p).name) for p in held]
+            base_setup = engine.Setup(
+                str(args.out / "found" / case / "calibrated.toml") if res.calibrated else None,
+                (),
+                opts.read,
+            )
+            floor = _nrmse(twins, {}, base_setup, sig)
+            b, a = f.nrmse_before[sig], f.nrmse_after[sig]
+            name, truth_of = TRUTH.get(plant, (None, None))
+            fitted = f.parameters.get(name, {}).get("value") if name else None
+            truth = truth_of(_truth_entries(folder)) if truth_of else None
+            ratio = f"{fitted / truth:.2f}" if fitted is not None and truth else "-"
+            sindy = _sindy([p for p in paths if p not in held], held, base_setup, {}, sig)
+            sindy_txt = (
+                sindy if isinstance(sindy, str) else f"{100 * sindy[0]:.1f}->{100 * sindy[1]:.1f} %"
+            )
+            row += [f"{100 * f.share_explained:.0f} %", sig, f"{100 * b:.1f}->{100 * a:.1f} %",
+                    f"{100 * (b - floor):.1f}->{100 * (a - floor):.1f} %", ratio]  # fmt: skip
+        else:
+            sindy_txt = "-"
+            row += ["-", f.signal if f else "-", "-", "-", "-"]
+        row += [f"{wall:.0f}", f"{cpu:.0f}", sindy_txt]
+        print(" | ".join(row), flush=True)
+    print(f"load: {os.getloadavg()}")
+
+
+if __name__ == "__main__":
+    main()
