@@ -37,6 +37,7 @@ from pathlib import Path
 import numpy as np
 
 from lfwbatch.discover import DiscoverOptions, discover, engine
+from lfwbatch.discover.library import library
 from lfwbatch.io.recording import find_weld_files
 from lfwbatch.machine import load_machine
 from lfwbatch.synth.archive import synthesize
@@ -173,8 +174,11 @@ def main() -> None:
         plant = case.removeprefix("effect-")
         expected = EXPECTED.get(plant, "none")
         top = res.findings[0].effect if res.findings else "none"
+        known = {e for c in library() for e in (c.effect, *(c.by_sign or ()))}
         if case == "nominal":
             ok = not res.findings
+        elif expected not in known:  # no such term: "unexplained" is the right answer
+            ok = top == "unexplained"
         else:
             ok = top == expected
         row = [case, expected, top, "yes" if ok else "NO"]
