@@ -124,7 +124,7 @@ def write_report(result: DiscoveryResult, path: str | Path) -> Path:
         calibrated=result.calibrated,
         notes=result.notes,
         rounds=[
-            {"accepted": r.accepted.candidate.effect if r.accepted else None,
+            {"accepted": r.accepted.candidate.effect_for(r.accepted.x[0]) if r.accepted else None,
              "tried": [{"effect": f.candidate.effect, "reason": v.reason, "gain": v.gain}
                        for f, v in r.fits],
              "ranked": sorted(((s.candidate.effect, s.reduction()[0]) for s in r.scans),
