@@ -23,7 +23,7 @@ residual of the most affected signal from the model's states, scored on the same
 welds. Figures are from the synthetic plant.
 
     python benchmarks/discover.py [--out DIR] [--n 10] [--magnitude 4] [--jobs 2]
-        [--effects a,b] [--no-calibrate]
+        [--effects a,b] [--no-calibrate] [--skip-nominal]
 """
 
 from __future__ import annotations
@@ -151,10 +151,12 @@ def main() -> None:
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--effects", default=",".join(EFFECTS))
     ap.add_argument("--no-calibrate", action="store_true")
+    ap.add_argument("--skip-nominal", action="store_true", help="score the effects only")
     args = ap.parse_args()
     print(f"load: {os.getloadavg()}; {args.n} welds per archive, magnitude {args.magnitude}")
     nominal = _archive(args.out, "nominal", args.n, 1.0, args.seed)
-    cases = ["nominal"] + [f"effect-{e}" for e in args.effects.split(",") if e]
+    cases = [] if args.skip_nominal else ["nominal"]
+    cases += [f"effect-{e}" for e in args.effects.split(",") if e]
     header = ("archive", "expected", "named top-1", "ok", "explained", "signal", "NRMSE before->after",
               "effect part before->after", "param fit / truth", "wall s", "cpu s", "sindy before->after")  # fmt: skip
     print(" | ".join(header))

@@ -403,7 +403,8 @@ def _unexplained(tr: _State, ho: _State, held: list[str], setup: Setup, seed: in
 
 
 def _write_sheet(setup: Setup, values, accepted, outdir: Path, n_train: int) -> Path:
-    """``outdir/machine.toml``: the (calibrated) sheet with the accepted terms' values."""
+    """``outdir/machine.toml``: the (calibrated) sheet with the accepted terms' values, each
+    fitted entry with its ``ci95`` in the entry's own unit."""
     import dataclasses
 
     model = load_model(setup.sheet)
@@ -415,13 +416,26 @@ def _write_sheet(setup: Setup, values, accepted, outdir: Path, n_train: int) -> 
                 for name in (p.name, *p.tied):
                     entry = _entry(raw, name)
                     if entry is not None:
-                        scale = entry["value"] / entry["value_si"] if entry.get("value_si") else 1.0
-                        entry["ci95"] = [
-                            float(f"{ci[0] * scale:.6g}"),
-                            float(f"{ci[1] * scale:.6g}"),
-                        ]
+                        _annotate(entry, p.unit, ci)
         model = dataclasses.replace(model, machine=dataclasses.replace(model.machine, raw=raw))
     return model.to_sheet(outdir / "machine.toml")
+
+
+#: SI value of one of a sheet unit that an entry may quote without ``value_si`` while it
+#: holds zero (the sheet asks for ``value_si`` once it is not zero).
+_OWN_UNIT_SI = {"kN per bar": 0.01}
+
+
+def _annotate(entry: dict, unit: str, ci: tuple[float, float]) -> None:
+    """Give a fitted sheet entry its ``ci95`` (own unit). An entry that held a zero in a
+    non-SI unit without ``value_si`` gets ``value_si`` / ``unit_si`` and its value in its
+    own unit."""
+    if "value_si" not in entry and entry.get("unit") in _OWN_UNIT_SI:
+        si = float(entry["value"])
+        entry["value"] = si / _OWN_UNIT_SI[entry["unit"]]
+        entry["value_si"], entry["unit_si"] = si, unit
+    scale = entry["value"] / entry["value_si"] if entry.get("value_si") else 1.0
+    entry["ci95"] = [float(f"{ci[0] * scale:.6g}"), float(f"{ci[1] * scale:.6g}")]
 
 
 def _entry(raw: dict, name: str) -> dict | None:

@@ -42,7 +42,7 @@ DEFAULT_SHEET = "lf60.toml"
 KNOWN_UNITS: frozenset[str] = frozenset(
     {
         "%", "(l/min)^2", "1", "1/mm", "1/m", "1/s", "1/sample", "GPa", "Hz", "N s/m", "N",
-        "N/m", "Pa", "US gal/min", "bar", "bit", "cm^2", "cm^3", "dB", "deg", "rad", "degC",
+        "N/m", "N/Pa", "Pa", "US gal/min", "bar", "bit", "cm^2", "cm^3", "dB", "deg", "rad", "degC",
         "kN per bar", "kg", "l", "l/min at 70 bar", "l/min", "l/min/bar", "m", "m/s", "m/s^2",
         "m^2", "m^3", "m^3/s", "m^3/s/Pa", "m^3/s/Pa^0.5", "mm", "ms", "period", "rad/s", "s",
         "s/m", "sample",
