@@ -74,6 +74,7 @@ TRUTH = {
     "resonator-friction": ("terms.resonator-piston-friction.piston_coulomb_n", lambda e: e["resonator_seal_n"]),
     "cross-port-bleed": ("actuator.cross_port_bleed", lambda e: e["bleed_m3_s_pa05"]),
     "valve-viscous": ("fourth_stage.viscous_friction", lambda e: e["spool4_viscous_n_s_m"]),
+    "compliance": ("terms.structural-compliance.compliance_m_n", lambda e: e["compliance_m_n"]),
 }  # fmt: skip
 
 

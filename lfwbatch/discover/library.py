@@ -168,6 +168,16 @@ CANDIDATES: tuple[Candidate, ...] = (
         "pressures and motion change only through the slower valve",
     ),
     Candidate(
+        "structural-compliance",
+        "structural-compliance",
+        (Fitted("terms.structural-compliance.compliance_m_n", "m/N", 0.0, 1e-8, 1e-10),),
+        "the actuator rod, its joint to the inner cage and the frame are not rigid: rod and "
+        "cage move as two masses on a spring, with a mode that rings at reversals",
+        "the actuator LVDT (on the rod) and the position transducer (on the cage) part by "
+        "an amount that follows the force; acceleration and force ring at the rod-cage "
+        "mode after each reversal; the valves and pressures barely change",
+    ),
+    Candidate(
         "pressure-sensor-lag",
         "pressure-sensor-lag",
         (Fitted("terms.pressure-sensor-lag.tau_s", "s", 0.0, 5e-3, 5e-5),),
