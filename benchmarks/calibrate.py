@@ -90,7 +90,11 @@ def main() -> None:
     t0 = time.perf_counter()
     result = calibrate(files, folder / "calibrated.toml", options, say=lambda s: print("  " + s))
     wall = time.perf_counter() - t0
-    print(f"calibration wall time {wall:.1f} s ({result.runs} model runs); {load()}")
+    print(
+        f"calibration wall time {wall:.1f} s, {result.runs} model runs in the fit taking "
+        f"{result.cpu_s:.1f} s of CPU ({1e3 * result.cpu_s / max(result.runs, 1):.0f} ms per run); "
+        f"{load()}"
+    )
 
     print(f"\n{'parameter':44s} {'prior':>10s} {'true':>10s} {'value':>10s} {'error':>8s}  verdict")
     ok_params = True

@@ -11,6 +11,7 @@ parameter vector to a worker and gets one residual vector back.
 
 from __future__ import annotations
 
+import time
 from collections.abc import Mapping
 from dataclasses import dataclass
 
@@ -88,6 +89,7 @@ class Evaluation:
     path: str
     residual: np.ndarray | None
     reason: str = ""
+    cpu_s: float = 0.0
 
 
 def residual_task(
@@ -95,6 +97,7 @@ def residual_task(
 ) -> Evaluation:
     """Evaluate one (key, weld path, x) in a worker; a failed run or bad weld is reported."""
     key, path, x = item
+    t0 = time.process_time()
     try:
         prep = prepared(path, problem.options)
         machine = machine_for(problem.options.machine_path)
@@ -107,4 +110,4 @@ def residual_task(
     r = residual_vector(prep.plan, result.channels)
     if not np.all(np.isfinite(r)):
         return Evaluation(key, path, None, "simulation gave non-finite outputs")
-    return Evaluation(key, path, r)
+    return Evaluation(key, path, r, cpu_s=time.process_time() - t0)

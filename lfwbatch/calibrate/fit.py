@@ -27,18 +27,24 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.optimize import least_squares
+from scipy.optimize import least_squares, lsq_linear
 
 from lfwbatch.batch.loop import run_parallel
 from lfwbatch.calibrate.evaluate import Evaluation, Problem, residual_task
 from lfwbatch.errors import LfwError
 
 FD_STEP = 1e-2
-#: Residual evaluations (not counting Jacobians) the optimiser may use.
+#: Residual evaluations (not counting Jacobians) the optimiser may use in one pass.
 MAX_NFEV = 30
-#: Relative change of x and of the cost at which the fit stops.
+#: Relative change of x and of the cost at which a pass of ``least_squares`` stops.
 XTOL = 1e-4
 FTOL = 1e-6
+#: The fit ends when a Gauss-Newton step on a fresh Jacobian moves no scaled parameter by
+#: more than this (0.2 % of its prior, a 25th of the 5 % the issue asks for) ...
+STEP_TOL = 2e-3
+#: ... or would remove less than this share of ‖r‖²; else another pass (at most MAX_PASSES).
+GAIN_TOL = 1e-4
+MAX_PASSES = 3
 #: A trial vector whose simulation fails is given this multiple of the first cost.
 FAILED_COST_FACTOR = 100.0
 
@@ -64,6 +70,8 @@ class Evaluator:
         self.jobs, self.backend, self.scheduler = jobs, backend, scheduler
         self.on_runs = on_runs
         self.runs = 0
+        self.cpu_s = 0.0
+        self.blocks: tuple[slice, ...] = ()
 
     def evaluate(self, xs: Sequence[np.ndarray]) -> list[list[Evaluation]]:
         """``out[i][w]``: weld ``w`` at ``xs[i]``."""
@@ -78,8 +86,11 @@ class Evaluator:
         ):
             out[ev.key[0]][ev.key[1]] = ev
             self.runs += 1
+            self.cpu_s += ev.cpu_s
             if self.on_runs is not None:
                 self.on_runs(self.runs)
+        if not self.blocks and out and all(e.residual is not None for e in out[0]):  # type: ignore[union-attr]
+            self.blocks = blocks_of(out[0])  # type: ignore[arg-type]
         return out  # type: ignore[return-value]
 
 
@@ -141,37 +152,92 @@ def jacobian(
     return jac
 
 
+class _Secant:
+    """The Jacobian between fresh ones: Broyden's rank-one update at every residual the
+    optimiser asks for, ``J += (r − r_a − J·dx) dxᵀ / dxᵀdx`` from the current iterate
+    ``x_a`` (rejected trials included: each is a secant along a new direction)."""
+
+    def __init__(self, x: np.ndarray, r: np.ndarray, jac: np.ndarray) -> None:
+        self.x, self.r, self.jac = x.copy(), r, jac.copy()
+
+    def update(self, x: np.ndarray, r: np.ndarray) -> None:
+        dx = x - self.x
+        dd = float(dx @ dx)
+        if dd > 0:
+            self.jac += np.outer(r - self.r - self.jac @ dx, dx / dd)
+
+    def move(self, x: np.ndarray, r: np.ndarray) -> np.ndarray:
+        """The optimiser accepted ``x``: it becomes the point updates start from."""
+        self.x, self.r = x.copy(), r
+        return self.jac.copy()
+
+
+def gauss_newton_step(
+    jac: np.ndarray, r: np.ndarray, x: np.ndarray, lower: np.ndarray, upper: np.ndarray
+) -> tuple[np.ndarray, float]:
+    """(the bounded Gauss-Newton step from ``x``, the share of ‖r‖² it predicts to remove)."""
+    step = lsq_linear(jac, -r, bounds=(lower - x, upper - x), method="bvls").x
+    rr = float(r @ r)
+    return step, (rr - float(np.sum((r + jac @ step) ** 2))) / rr if rr > 0 else 0.0
+
+
 def least_squares_fit(
-    evaluator: Evaluator, x0: np.ndarray, lower: np.ndarray, upper: np.ndarray
+    evaluator: Evaluator,
+    x0: np.ndarray,
+    lower: np.ndarray,
+    upper: np.ndarray,
+    start: tuple[np.ndarray, np.ndarray] | None = None,
 ) -> FitResult:
-    """Minimise ½‖r(x)‖² within the bounds, starting at ``x0`` (where every weld must run)."""
+    """Minimise ½‖r(x)‖² within the bounds from ``x0`` (where every weld must run).
+
+    ``start``: (r, J) at ``x0`` if known (J may be approximate, e.g. columns of a Jacobian
+    at a nearby point); else both are computed. Each pass runs ``least_squares`` on the
+    secant Jacobian (:class:`_Secant`), then takes a fresh finite-difference Jacobian at
+    its answer; the fit ends when the bounded Gauss-Newton step with that Jacobian moves no
+    parameter by more than :data:`STEP_TOL` or would remove less than :data:`GAIN_TOL` of
+    the cost, else the next pass starts there (at most :data:`MAX_PASSES`). The returned
+    Jacobian is the fresh one at ``x`` (what the identifiability rules read).
+    """
     t0 = time.perf_counter()
-    first = evaluator.evaluate([x0])[0]
-    r_first = stacked(first)
-    if r_first is None:
-        bad = next(e for e in first if e.residual is None)
-        raise CalibrationError(f"weld {bad.path} cannot be simulated at the start: {bad.reason}")
-    blocks = blocks_of(first)
+    runs0 = evaluator.runs
+    if start is None:
+        first = evaluator.evaluate([x0])[0]
+        r_first = stacked(first)
+        if r_first is None:
+            bad = next(e for e in first if e.residual is None)
+            raise CalibrationError(
+                f"weld {bad.path} cannot be simulated at the start: {bad.reason}"
+            )
+        jac0 = jacobian(evaluator, x0, r_first, lower, upper)
+    else:
+        r_first, jac0 = start
     failed_level = np.sqrt(FAILED_COST_FACTOR * float(r_first @ r_first) / len(r_first))
     cache: dict[bytes, np.ndarray] = {x0.tobytes(): r_first}
+    secant = _Secant(x0, r_first, jac0)
 
     def fun(x: np.ndarray) -> np.ndarray:
         key = x.tobytes()
         if key not in cache:
             r = stacked(evaluator.evaluate([x])[0])
-            cache.clear()
+            if r is not None:
+                secant.update(x, r)
             cache[key] = np.full(len(r_first), failed_level) if r is None else r
         return cache[key]
 
-    def jac(x: np.ndarray) -> np.ndarray:
-        return jacobian(evaluator, x, fun(x), lower, upper)
-
-    res = least_squares(
-        fun, x0, jac=jac, bounds=(lower, upper), method="trf", x_scale=1.0,
-        xtol=XTOL, ftol=FTOL, gtol=1e-10, max_nfev=MAX_NFEV,
-    )  # fmt: skip
-    r = fun(res.x)  # trf evaluates the Jacobian at every accepted x: res.jac is at res.x
+    x, jac, nfev, message = x0, jac0, 0, ""
+    for _ in range(MAX_PASSES):
+        secant.x, secant.r, secant.jac = x.copy(), fun(x), jac.copy()
+        res = least_squares(
+            fun, x, jac=lambda x: secant.move(x, fun(x)), bounds=(lower, upper), method="trf",
+            x_scale=1.0, xtol=XTOL, ftol=FTOL, gtol=1e-10, max_nfev=MAX_NFEV,
+        )  # fmt: skip
+        x, nfev, message = np.asarray(res.x), nfev + int(res.nfev), str(res.message)
+        jac = jacobian(evaluator, x, fun(x), lower, upper)
+        step, gain = gauss_newton_step(jac, fun(x), x, lower, upper)
+        if np.max(np.abs(step)) <= STEP_TOL or gain <= GAIN_TOL:
+            break
+    r = fun(x)
     return FitResult(
-        np.asarray(res.x), r, np.asarray(res.jac), blocks, float(0.5 * r @ r), int(res.nfev),
-        str(res.message), evaluator.runs, time.perf_counter() - t0,
+        x, r, jac, evaluator.blocks, float(0.5 * r @ r), nfev, message, evaluator.runs - runs0,
+        time.perf_counter() - t0,
     )  # fmt: skip

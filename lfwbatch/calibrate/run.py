@@ -37,7 +37,6 @@ from lfwbatch.calibrate.fit import (
     CalibrationError,
     Evaluator,
     FitResult,
-    blocks_of,
     jacobian,
     least_squares_fit,
     stacked,
@@ -117,6 +116,8 @@ class CalibrationResult:
     runs: int
     example: HeldOutRun | None
     notes: tuple[str, ...]
+    #: CPU time [s] of the fit's model runs (summed over the workers).
+    cpu_s: float = 0.0
 
     def to_json(self) -> dict[str, Any]:
         return {
@@ -182,16 +183,30 @@ def screen_welds(
     return accepted, dropped
 
 
+@dataclass
+class _Tally:
+    """Model runs and their CPU time [s] over every evaluator of a calibration."""
+
+    runs: int = 0
+    cpu_s: float = 0.0
+
+    def add(self, ev: Evaluator) -> None:
+        self.runs += ev.runs
+        self.cpu_s += ev.cpu_s
+
+
 def _fit_rounds(
     evaluator_for: Callable[[list[P.Parameter]], Evaluator],
     params: list[P.Parameter],
     noise_norm: float,
     say: Callable[[str], None],
-) -> tuple[dict[str, float], Assessment | None, dict[str, str], list[FitResult], int]:
+    tally: _Tally,
+) -> tuple[dict[str, float], Assessment | None, dict[str, str], list[FitResult]]:
     """Prune at the prior, fit, re-assess; returns (values, last assessment, reasons of the
-    parameters left at the prior, fits, runs)."""
+    parameters left at the prior, fits). Every fit starts from the Jacobian already known
+    (the prior's for the first, the last fit's columns for a refit), so a round costs one
+    fresh Jacobian at its solution besides the optimiser's residuals."""
     reasons: dict[str, str] = {}
-    runs = 0
     ev = evaluator_for(params)
     x0 = np.array([p.x(p.prior) for p in params])
     lo, hi = P.x_bounds(params)
@@ -201,10 +216,9 @@ def _fit_rounds(
         bad = next(e for e in first if e.residual is None)
         raise CalibrationError(f"weld {bad.path}: {bad.reason}")
     say(f"Jacobian at the prior: {len(params)} parameters x {len(ev.paths)} welds")
-    blocks = blocks_of(first)
     j0 = jacobian(ev, x0, r0, lo, hi)
-    runs += ev.runs
-    a0 = assess(j0, r0, blocks, [p.name for p in params], x0, lo, hi, noise_norm, False)
+    tally.add(ev)
+    a0 = assess(j0, r0, ev.blocks, [p.name for p in params], x0, lo, hi, noise_norm, False)
     for p, why in zip(params, a0.reasons, strict=True):
         if why.startswith(BELOW_NOISE):
             reasons[p.name] = why
@@ -215,14 +229,23 @@ def _fit_rounds(
             + "; ".join(f"{k}: {v}" for k, v in reasons.items())
         )
     values = {p.name: p.prior for p in free}
+    start: tuple[np.ndarray | None, np.ndarray] = (r0, j0[:, [params.index(p) for p in free]])
     fits, last = [], None
     for round_ in range(MAX_ROUNDS):
         say(f"fit {round_ + 1}: {', '.join(p.name for p in free)}")
         ev = evaluator_for(free)
         lo, hi = P.x_bounds(free)
-        x_start = np.clip([p.x(values[p.name]) for p in free], lo, hi)
-        fit = least_squares_fit(ev, np.asarray(x_start, dtype=float), lo, hi)
-        runs += ev.runs
+        x_start = np.clip([p.x(values[p.name]) for p in free], lo, hi).astype(float)
+        r_start, j_start = start
+        if r_start is None:
+            r_start = stacked(ev.evaluate([x_start])[0])
+            if r_start is None:
+                raise CalibrationError(
+                    "the welds cannot be simulated with the parameters left out put back at "
+                    "their priors; leave them out of --params"
+                )
+        fit = least_squares_fit(ev, x_start, lo, hi, (r_start, j_start))
+        tally.add(ev)
         fits.append(fit)
         last = assess(
             fit.jac, fit.residual, fit.blocks, [p.name for p in free], fit.x, lo, hi, noise_norm
@@ -233,10 +256,12 @@ def _fit_rounds(
             break
         for p in failed:
             reasons[p.name] = last.reasons[last.names.index(p.name)]
-        free = [p for p in free if p not in failed]
+        kept = [i for i, p in enumerate(free) if p not in failed]
+        start = (None, fit.jac[:, kept])
+        free = [free[i] for i in kept]
         if not free:
             break
-    return values, last, reasons, fits, runs
+    return values, last, reasons, fits
 
 
 def calibrate(
@@ -279,7 +304,8 @@ def calibrate(
             [r.path for r in fit_refs], problem, options.jobs, options.backend, options.scheduler
         )
 
-    values, last, reasons, fits, runs = _fit_rounds(evaluator_for, params, noise, say)
+    tally = _Tally()
+    values, last, reasons, fits = _fit_rounds(evaluator_for, params, noise, say, tally)
     kept = {n: v for n, v in values.items() if n not in reasons}
     results = []
     for p in params:
@@ -321,5 +347,5 @@ def calibrate(
     return CalibrationResult(
         tuple(results), before, after, tuple(r.weld_id for r in fit_refs),
         tuple(r.weld_id for r in held_refs), tuple(dropped), written, Path(out), last,
-        tuple(fits), runs, example, tuple(notes),
+        tuple(fits), tally.runs, example, tuple(notes), tally.cpu_s,
     )  # fmt: skip
