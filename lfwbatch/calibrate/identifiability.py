@@ -2,12 +2,21 @@
 
 From the Jacobian J of the normalised residual at the solution (scaled parameters):
 
-- covariance ``s² · k · (JᵀJ)⁻¹`` with ``s² = ‖r‖² / (m − n)``; the residual samples are
-  not independent (model error is smooth in time), so ``k`` inflates by the effective
-  sample size of an AR(1) fit to each weld's residual, ``k = (1 + ρ) / (1 − ρ)``
-  (lag-1 autocorrelation ρ, clipped to [0, 0.99]); standard errors, 95 % intervals
-  (± 1.96 se) and the correlation matrix follow;
-- the singular values of J with unit columns give the rank and condition number.
+- the scatter part of the covariance, ``s² · k · (JᵀJ)⁻¹`` with ``s² = ‖r‖² / (m − n)``;
+  the residual samples are not independent (model error is smooth in time), so ``k``
+  inflates by the effective sample size of an AR(1) fit to each weld's residual,
+  ``k = (1 + ρ) / (1 − ρ)`` (lag-1 autocorrelation ρ, clipped to [0, 0.99]);
+- the welds' disagreement: a leave-one-weld-out jackknife of the linearised fit
+  (:func:`weld_jackknife`). Model error that differs from weld to weld (the plant's weld
+  friction varies by a few percent per weld) shows here and not in the scatter;
+- the values held at their priors (not fitted, not identifiable): each is taken to be off
+  by :data:`PRIOR_SPREAD` (1 sigma) and moves the fitted ones by the linearised refit
+  ``−J⁺·J_held·δ`` (:func:`held_effect`). The scatter alone cannot see this error: a
+  parameter that makes up for a wrong held value fits tightly and wrongly.
+
+``se = √(max(scatter, jackknife)² + held²)``; 95 % intervals are ±1.96 se; the correlation
+matrix is the scatter part's; the singular values of J with unit columns give the rank
+and condition number.
 
 A parameter is *not identifiable from these welds*, and left at its prior, when
 (checked in this order, one parameter at a time, re-assessing the rest after each):
@@ -25,7 +34,11 @@ A parameter is *not identifiable from these welds*, and left at its prior, when
 4. its fitted value is on a bound (within 0.1 % of its range): the welds push it out of
    its range (usually to make up for another parameter; the reason names the one it is
    most correlated with);
-5. its 95 % interval is wider than its bounds.
+5. its 95 % interval is wider than its bounds;
+6. its 95 % interval is no narrower than the ±1.96·:data:`PRIOR_SPREAD` the prior is
+   taken to be off by: the welds do not tell it better than the sheet does. The reason
+   names what dominates (a held value it hangs on, the welds' disagreement, or the
+   scatter).
 
 When a parameter is identifiable from the welds together but from no single weld (rules
 2-3 applied to one weld's rows), its note says so: different components separate it.
@@ -45,6 +58,9 @@ BOUND_GAP = 1e-3
 #: Relative move of a parameter whose effect is compared with the sensor noise.
 SENSITIVITY_MOVE = 0.1
 Z95 = 1.959963984540054
+#: Relative 1-sigma of a value held at its prior: a real machine differs from the sheet's
+#: assumed entries by "tens of percent" (issue 11), taken as ±30 % at 95 %.
+PRIOR_SPREAD = 0.15
 BELOW_NOISE = "sensitivity below noise"
 JOINT_NOTE = (
     "identifiable only from the welds together: no single weld separates it from the "
@@ -68,6 +84,8 @@ class Assessment:
     condition: float
     rank: int
     inflation: float
+    #: The three parts of ``se`` (rows: residual scatter, weld-to-weld, held values).
+    se_parts: np.ndarray
 
 
 def inflation(residual: np.ndarray, blocks: Sequence[slice]) -> float:
@@ -181,10 +199,12 @@ def assess(
     upper: np.ndarray,
     noise_norm: float,
     intervals: bool = True,
+    fixed: Fixed | None = None,
 ) -> Assessment:
     """Apply the rules of the module docstring to the columns of ``jac``; rules 4-5 only with
     ``intervals`` (at the prior the residual is mostly parameter error, so ``s²`` would
-    make every interval wide: there rules 1-3 prune, and rules 4-5 wait for the solution)."""
+    make every interval wide: there rules 1-3 prune, and rules 4-6 wait for the solution).
+    ``fixed``: parameters held at their priors outside ``names`` (for rule 6 and ``se``)."""
     n = len(names)
     reasons = [""] * n
     k = inflation(residual, blocks)
@@ -200,6 +220,14 @@ def assess(
         else:
             active.append(i)
     sensitive = list(active)
+
+    def held(act: list[int]) -> tuple[tuple[str, ...], np.ndarray]:
+        """Names and Jacobian columns of what is held at its prior besides ``act``."""
+        out = [i for i in range(n) if i not in act]
+        names_held = (*(names[i] for i in out), *(fixed.names if fixed else ()))
+        cols = [jac[:, out], *((fixed.jac,) if fixed else ())]
+        return names_held, np.column_stack(cols) if cols else np.zeros((len(residual), 0))
+
     corr_all = np.zeros((0, 0))
     if sensitive:
         corr_all = _correlation(covariance(jac[:, sensitive], residual, k))
@@ -211,23 +239,19 @@ def assess(
                 break
             found = _at_bound(active, names, x, lower, upper, cov)
         if found is None:
-            se = np.sqrt(np.diag(cov))
-            wide = 2.0 * Z95 * se / (upper[active] - lower[active])
-            worst = int(np.argmax(wide))
-            if wide[worst] <= 1.0:
-                break
-            found = (
-                active[worst],
-                active[worst],
-                f"95 % interval ±{100 * Z95 * se[worst] / abs(x[active[worst]]):.3g} % is wider "
-                "than its bounds",
+            found = _too_wide(
+                jac, residual, blocks, active, names, x, lower, upper, k, held(active)
             )
+        if found is None:
+            break
         reasons[found[0]] = found[2]
         active.remove(found[0])
     se_all = np.full(n, np.nan)
+    parts = np.full((3, n), np.nan)
     cond, rank = np.nan, 0
     if active:
-        se_all[active] = np.sqrt(np.diag(covariance(jac[:, active], residual, k)))
+        parts[:, active] = interval_parts(jac[:, active], residual, blocks, k, *held(active)[1:])
+        se_all[active] = _total(parts[:, active])
         sv, _ = _normalised_svd(jac[:, active])
         cond = float(sv[0] / sv[-1]) if sv[-1] > 0 else np.inf
         rank = int(np.sum(sv > sv[0] * 1e-10))
@@ -237,8 +261,122 @@ def assess(
                 reasons[i] = JOINT_NOTE
     return Assessment(
         tuple(names), tuple(i in active for i in range(n)), tuple(reasons), se_all,
-        corr_all, tuple(names[i] for i in sensitive), cond, rank, k,
+        corr_all, tuple(names[i] for i in sensitive), cond, rank, k, parts,
     )  # fmt: skip
+
+
+@dataclass(frozen=True, eq=False)
+class Fixed:
+    """Parameters held at their priors: names and Jacobian columns (the same rows as the
+    fitted ones'; scaled units, so each is off by :data:`PRIOR_SPREAD` at 1 sigma)."""
+
+    names: tuple[str, ...]
+    jac: np.ndarray
+
+
+def weld_jackknife(jac: np.ndarray, residual: np.ndarray, blocks: Sequence[slice]) -> np.ndarray:
+    """Leave-one-weld-out standard error of each column (NaN where fewer than two welds
+    inform it): the linearised refit without weld b moves x by (H − J_bᵀJ_b)⁻¹ J_bᵀ r_b
+    (H = JᵀJ, at a solution where Jᵀr = 0), and the jackknife variance is
+    (B − 1)/B · Σ (shift_b − mean)². A parameter with no rows left without weld b (a
+    pre-charge of that weld's component alone) sits that weld out."""
+    n = jac.shape[1]
+    h = jac.T @ jac
+    full = np.sqrt(np.diag(h))
+    shifts = np.full((len(blocks), n), np.nan)
+    for row, b in enumerate(blocks):
+        jb = jac[b]
+        rest = h - jb.T @ jb
+        ok = np.sqrt(np.clip(np.diag(rest), 0.0, None)) > 1e-6 * full
+        if ok.any():
+            g = (jb.T @ residual[b])[ok]
+            shifts[row, ok] = np.linalg.lstsq(rest[np.ix_(ok, ok)], g, rcond=None)[0]
+    count = np.sum(np.isfinite(shifts), axis=0)
+    out = np.full(n, np.nan)
+    for i in np.flatnonzero(count >= 2):
+        d = shifts[np.isfinite(shifts[:, i]), i]
+        out[i] = np.sqrt((count[i] - 1) / count[i] * np.sum((d - d.mean()) ** 2))
+    return out
+
+
+def held_effect(jac: np.ndarray, held_jac: np.ndarray) -> np.ndarray:
+    """(fitted x held) shift of each fitted parameter [scaled] when a held value is off by
+    :data:`PRIOR_SPREAD`: the linearised refit moves x by −J⁺·J_held·δ."""
+    if held_jac.shape[1] == 0:
+        return np.zeros((jac.shape[1], 0))
+    return np.abs(np.linalg.lstsq(jac, held_jac, rcond=None)[0]) * PRIOR_SPREAD
+
+
+def interval_parts(
+    jac: np.ndarray,
+    residual: np.ndarray,
+    blocks: Sequence[slice],
+    k: float,
+    held_jac: np.ndarray,
+) -> np.ndarray:
+    """Rows: the standard error from the residual's scatter (s²k(JᵀJ)⁻¹), from the welds'
+    disagreement (:func:`weld_jackknife`) and from the values held at their priors
+    (:func:`held_effect`, root sum of squares), per column of ``jac``."""
+    scatter = np.sqrt(np.diag(covariance(jac, residual, k)))
+    welds = (
+        weld_jackknife(jac, residual, blocks) if len(blocks) > 1 else np.full_like(scatter, np.nan)
+    )
+    held = np.sqrt(np.sum(held_effect(jac, held_jac) ** 2, axis=1))
+    return np.vstack([scatter, welds, held])
+
+
+def _total(parts: np.ndarray) -> np.ndarray:
+    """se = √(max(scatter, weld-to-weld)² + held²): the scatter and the jackknife estimate
+    one error two ways (the larger is kept); a held value's error adds to it."""
+    return np.sqrt(np.fmax(parts[0], parts[1]) ** 2 + parts[2] ** 2)
+
+
+def _too_wide(
+    jac: np.ndarray,
+    residual: np.ndarray,
+    blocks: Sequence[slice],
+    active: list[int],
+    names: Sequence[str],
+    x: np.ndarray,
+    lower: np.ndarray,
+    upper: np.ndarray,
+    k: float,
+    held: tuple[tuple[str, ...], np.ndarray],
+) -> tuple[int, int, str] | None:
+    """Rules 5-6 on the ``active`` columns: the widest interval, if too wide."""
+    held_names, held_jac = held
+    parts = interval_parts(jac[:, active], residual, blocks, k, held_jac)
+    se = _total(parts)
+    half = Z95 * se
+    over_bounds = 2.0 * half / (upper[active] - lower[active])
+    over_prior = half / (Z95 * PRIOR_SPREAD * np.abs(x[active]))
+    worst = int(np.argmax(np.fmax(over_bounds, over_prior)))
+    if max(over_bounds[worst], over_prior[worst]) <= 1.0:
+        return None
+    i = active[worst]
+    pct = 100 * half[worst] / abs(x[i])
+    scatter, welds, held_se = parts[:, worst]
+    if held_se >= np.fmax(scatter, welds):
+        effect = held_effect(jac[:, active], held_jac)[worst]
+        j = int(np.argmax(effect))
+        why = (
+            f"it hangs on {held_names[j]}, held at its prior: ±{100 * PRIOR_SPREAD:.0f} % of "
+            f"that moves it by ±{100 * effect[j] / abs(x[i]):.3g} %"
+        )
+    elif welds >= scatter:
+        why = f"the welds disagree on it (leaving one out moves it by ±{100 * welds / abs(x[i]):.3g} %)"
+    else:
+        why = "the residual's scatter leaves it that uncertain"
+    if over_bounds[worst] > 1.0:
+        return i, i, f"95 % interval ±{pct:.3g} % is wider than its bounds: {why}"
+    return (
+        i,
+        i,
+        (
+            f"95 % interval ±{pct:.3g} % is no narrower than the ±{100 * Z95 * PRIOR_SPREAD:.0f} % "
+            f"the sheet's assumed values are taken to be off by: {why}"
+        ),
+    )
 
 
 def _separated(

@@ -41,7 +41,7 @@ from lfwbatch.calibrate.fit import (
     least_squares_fit,
     stacked,
 )
-from lfwbatch.calibrate.identifiability import BELOW_NOISE, Z95, Assessment, assess
+from lfwbatch.calibrate.identifiability import BELOW_NOISE, Z95, Assessment, Fixed, assess
 from lfwbatch.calibrate.sheet import Change, write_calibrated
 from lfwbatch.calibrate.split import Score, WeldRef, default_held_out, score, split
 from lfwbatch.errors import LfwError
@@ -223,6 +223,7 @@ def _fit_rounds(
         if why.startswith(BELOW_NOISE):
             reasons[p.name] = why
     free = [p for p in params if p.name not in reasons]
+    columns = {p.name: j0[:, i] for i, p in enumerate(params)}  # the latest of each
     if not free:
         raise LfwError(
             "these welds inform none of the parameters: "
@@ -247,9 +248,14 @@ def _fit_rounds(
         fit = least_squares_fit(ev, x_start, lo, hi, (r_start, j_start))
         tally.add(ev)
         fits.append(fit)
+        columns.update({p.name: fit.jac[:, i] for i, p in enumerate(free)})
+        held = [p.name for p in params if p not in free]
+        cols = [columns[h] for h in held]
+        fixed = Fixed(tuple(held), np.column_stack(cols) if cols else fit.jac[:, :0])
         last = assess(
-            fit.jac, fit.residual, fit.blocks, [p.name for p in free], fit.x, lo, hi, noise_norm
-        )
+            fit.jac, fit.residual, fit.blocks, [p.name for p in free], fit.x, lo, hi,
+            noise_norm, fixed=fixed,
+        )  # fmt: skip
         values = {p.name: p.value(x) for p, x in zip(free, fit.x, strict=True)}
         failed = [p for p, ok in zip(free, last.identifiable, strict=True) if not ok]
         if not failed:

@@ -4,7 +4,15 @@ from __future__ import annotations
 
 import numpy as np
 
-from lfwbatch.calibrate.identifiability import JOINT_NOTE, assess, covariance, inflation
+from lfwbatch.calibrate.identifiability import (
+    JOINT_NOTE,
+    PRIOR_SPREAD,
+    Fixed,
+    assess,
+    covariance,
+    inflation,
+    weld_jackknife,
+)
 
 RNG = np.random.default_rng(4)
 M = 4000
@@ -49,8 +57,7 @@ def test_a_near_null_direction_of_three_parameters_is_flagged():
     jac, r, blocks, x, lo, hi = _case(np.column_stack([u, v, w]))
     a = assess(jac, r, blocks, ["s.a", "s.b", "s.c"], x, lo, hi, noise_norm=1e-3 * np.sqrt(M))
     assert a.identifiable.count(False) >= 1
-    reason = a.reasons[a.identifiable.index(False)]
-    assert "trades off with" in reason
+    assert any("trades off with" in reason for reason in a.reasons)
 
 
 def test_a_parameter_without_effect_is_below_noise_and_one_too_uncertain_is_too_wide():
@@ -94,3 +101,29 @@ def test_a_value_on_its_bound_is_not_identifiable_and_names_its_partner():
     a = assess(jac, r, blocks, ["s.a", "s.b"], x, lo, hi, noise_norm=1e-3 * np.sqrt(M))
     assert a.identifiable == (False, True)
     assert "lower bound" in a.reasons[0] and "s.b" in a.reasons[0]
+
+
+def test_weld_jackknife_is_the_standard_error_of_the_mean_of_per_weld_values():
+    # every weld informs the parameter alike but has its own true value theta_b: the fit is
+    # their mean, and its standard error is sd(theta) / sqrt(B) (textbook, not the scatter)
+    b, m = 8, 500
+    j = RNG.normal(size=m)
+    theta = RNG.normal(1.0, 0.05, b)
+    jac = np.tile(j, b)[:, None]
+    r = np.concatenate([j * (t - theta.mean()) for t in theta])
+    blocks = [slice(i * m, (i + 1) * m) for i in range(b)]
+    se = weld_jackknife(jac, r, blocks)
+    np.testing.assert_allclose(se, np.std(theta, ddof=1) / np.sqrt(b), rtol=1e-9)
+
+
+def test_a_parameter_that_makes_up_for_a_held_value_is_not_identifiable_and_names_it():
+    # the data fit a tightly (tiny scatter), but a moves by 2x any error of the held c:
+    # with c off by PRIOR_SPREAD, a is known no better than its own prior
+    u, w = RNG.normal(size=M), RNG.normal(size=M)
+    jac, r, blocks, x, lo, hi = _case(np.column_stack([u, w]), sigma=1e-4)
+    held = Fixed(("weld.falling_slope",), (2.0 * u)[:, None])
+    names = ["mechanics.friction_constant", "weld.mu_max"]
+    a = assess(jac, r, blocks, names, x, lo, hi, noise_norm=1e-4 * np.sqrt(M), fixed=held)
+    assert a.identifiable == (False, True)
+    assert "weld.falling_slope" in a.reasons[0] and "no narrower" in a.reasons[0]
+    assert a.se[1] < 0.1 * PRIOR_SPREAD  # w is nearly orthogonal to both held columns
