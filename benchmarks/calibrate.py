@@ -87,13 +87,13 @@ def main() -> None:
     files, truth = archive(folder, args.n, args.seed, args.jobs)
     print(f"archive {folder}: {len(files)} moved-plant welds; {load()}")
     options = CalibrateOptions(held_out=args.held_out, jobs=args.jobs)
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     result = calibrate(files, folder / "calibrated.toml", options, say=lambda s: print("  " + s))
-    wall = time.perf_counter() - t0
+    wall, main_cpu = time.perf_counter() - t0, time.process_time() - c0
     print(
         f"calibration wall time {wall:.1f} s, {result.runs} model runs in the fit taking "
-        f"{result.cpu_s:.1f} s of CPU ({1e3 * result.cpu_s / max(result.runs, 1):.0f} ms per run); "
-        f"{load()}"
+        f"{result.cpu_s:.1f} s of CPU in the workers ({1e3 * result.cpu_s / max(result.runs, 1):.0f} "
+        f"ms per run), {main_cpu:.1f} s in the main process; {load()}"
     )
 
     print(f"\n{'parameter':44s} {'prior':>10s} {'true':>10s} {'value':>10s} {'error':>8s}  verdict")

@@ -71,14 +71,36 @@ def prepared(path: str, options: SimulateOptions) -> Prepared:
 @dataclass(frozen=True)
 class Problem:
     """What a worker needs to evaluate residuals: read/run options and the parameters'
-    names and scales (x · scale = SI value)."""
+    names and scales (x · scale = SI value). The first ``len(names) − len(per_weld)``
+    entries of x are shared by every weld; then each name of ``per_weld`` (the last
+    names) has one entry per weld, ``welds`` of them, weld after weld."""
 
     options: SimulateOptions
     names: tuple[str, ...]
     scales: tuple[float, ...]
+    per_weld: tuple[str, ...] = ()
+    welds: int = 1
 
-    def values(self, x: np.ndarray) -> dict[str, float]:
-        return {n: float(v) * s for n, v, s in zip(self.names, x, self.scales, strict=True)}
+    @property
+    def shared(self) -> int:
+        return len(self.names) - len(self.per_weld)
+
+    def size(self) -> int:
+        """Length of x."""
+        return self.shared + len(self.per_weld) * self.welds
+
+    def index(self, name_index: int, weld: int) -> int:
+        """Where name ``name_index`` sits in x for weld ``weld``."""
+        if name_index < self.shared:
+            return name_index
+        return self.shared + (name_index - self.shared) * self.welds + weld
+
+    def values(self, x: np.ndarray, weld: int = 0) -> dict[str, float]:
+        """The SI values weld ``weld`` is run with."""
+        return {
+            n: float(x[self.index(i, weld)]) * s
+            for i, (n, s) in enumerate(zip(self.names, self.scales, strict=True))
+        }
 
 
 @dataclass(frozen=True)
@@ -101,7 +123,7 @@ def residual_task(
     try:
         prep = prepared(path, problem.options)
         machine = machine_for(problem.options.machine_path)
-        values = problem.values(np.asarray(x))
+        values = problem.values(np.asarray(x), key[1])
         result = model_at(prep.weld, machine, values, problem.options, prep.forging_start_s)
     except LfwError as exc:
         return Evaluation(key, path, None, str(exc))

@@ -64,6 +64,7 @@ class Evaluator:
         backend: str = "loky",
         scheduler: str | None = None,
         on_runs: Callable[[int], None] | None = None,
+        blocks: tuple[slice, ...] = (),
     ) -> None:
         self.paths = list(paths)
         self.problem = problem
@@ -71,7 +72,7 @@ class Evaluator:
         self.on_runs = on_runs
         self.runs = 0
         self.cpu_s = 0.0
-        self.blocks: tuple[slice, ...] = ()
+        self.blocks = blocks
 
     def evaluate(self, xs: Sequence[np.ndarray]) -> list[list[Evaluation]]:
         """``out[i][w]``: weld ``w`` at ``xs[i]``."""
@@ -129,26 +130,41 @@ def blocks_of(evals: list[Evaluation]) -> tuple[slice, ...]:
 def jacobian(
     evaluator: Evaluator, x: np.ndarray, r0: np.ndarray, lower: np.ndarray, upper: np.ndarray
 ) -> np.ndarray:
-    """Forward-difference Jacobian of the stacked residual at ``x`` (see module docstring)."""
+    """Forward-difference Jacobian of the stacked residual at ``x`` (see module docstring).
+
+    A shared parameter is one trial vector (every weld runs); a per-weld one
+    (:class:`~lfwbatch.calibrate.evaluate.Problem`) is one trial that moves every weld's
+    own entry at once, since weld w's entry moves weld w's rows alone: its column is that
+    weld's rows of the trial, zero elsewhere."""
+    problem, blocks = evaluator.problem, evaluator.blocks
     steps = FD_STEP * np.maximum(1.0, np.abs(x))
     steps = np.where(x + steps > upper, -steps, steps)
+    groups = [[i] for i in range(problem.shared)] + [
+        [problem.index(k, w) for w in range(problem.welds)]
+        for k in range(problem.shared, len(problem.names))
+    ]
     trials = []
-    for i, h in enumerate(steps):
+    for group in groups:
         xi = x.copy()
-        xi[i] += h
+        xi[group] += steps[group]
         trials.append(xi)
     columns = evaluator.evaluate(trials)
-    jac = np.empty((len(r0), len(x)))
-    for i, evals in enumerate(columns):
+    jac = np.zeros((len(r0), len(x)))
+    for g, (group, evals) in enumerate(zip(groups, columns, strict=True)):
         r = stacked(evals)
         if r is None:
             bad = next(e for e in evals if e.residual is None)
             raise CalibrationError(
-                f"cannot differentiate with respect to {evaluator.problem.names[i]}: weld "
-                f"{bad.path} fails 1 % away from x = {x[i]:.4g}: {bad.reason}; "
+                f"cannot differentiate with respect to {problem.names[g]}: weld "
+                f"{bad.path} fails 1 % away from x = {x[group[0]]:.4g}: {bad.reason}; "
                 "narrow its bounds or leave it out of --params"
             )
-        jac[:, i] = (r - r0) / steps[i]
+        if len(group) == 1 and g < problem.shared:
+            jac[:, group[0]] = (r - r0) / steps[group[0]]
+        else:
+            for w, i in enumerate(group):
+                b = blocks[w]
+                jac[b, i] = (r[b] - r0[b]) / steps[i]
     return jac
 
 

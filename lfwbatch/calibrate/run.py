@@ -32,7 +32,7 @@ from lfwbatch.batch.loop import run_batch
 from lfwbatch.batch.residuals import residuals
 from lfwbatch.batch.simulate import SimulateOptions, machine_for
 from lfwbatch.calibrate import parameters as P
-from lfwbatch.calibrate.evaluate import Prepared, Problem, model_at, prepared
+from lfwbatch.calibrate.evaluate import Prepared, model_at, prepared
 from lfwbatch.calibrate.fit import (
     CalibrationError,
     Evaluator,
@@ -41,7 +41,15 @@ from lfwbatch.calibrate.fit import (
     least_squares_fit,
     stacked,
 )
-from lfwbatch.calibrate.identifiability import BELOW_NOISE, Z95, Assessment, Fixed, assess
+from lfwbatch.calibrate.identifiability import (
+    BELOW_NOISE,
+    PRIOR_SPREAD,
+    Z95,
+    Assessment,
+    Fixed,
+    assess,
+)
+from lfwbatch.calibrate.layout import PER_WELD, Layout, weld_mean
 from lfwbatch.calibrate.sheet import Change, write_calibrated
 from lfwbatch.calibrate.split import Score, WeldRef, default_held_out, score, split
 from lfwbatch.errors import LfwError
@@ -195,49 +203,81 @@ class _Tally:
         self.cpu_s += ev.cpu_s
 
 
+@dataclass(frozen=True, eq=False)
+class _Rounds:
+    """What the fit rounds found: SI values (an array per name: one entry, or one per
+    weld), the last assessment of the shared parameters, the reasons of those left at
+    their priors, and the fits."""
+
+    values: dict[str, np.ndarray]
+    assessment: Assessment | None
+    reasons: dict[str, str]
+    fits: list[FitResult]
+
+
+def _family_check(p: P.Parameter, values: np.ndarray) -> str:
+    """Rule 6 for a per-weld parameter: "" if the welds' mean is known better than the prior."""
+    mean, half = weld_mean(values)
+    if half <= Z95 * PRIOR_SPREAD * abs(mean):
+        return ""
+    return (
+        f"fitted per weld, its mean is known to ±{100 * half / abs(mean):.3g} % (95 %), no "
+        f"better than the ±{100 * Z95 * PRIOR_SPREAD:.0f} % the sheet's assumed values are "
+        f"taken to be off by: the welds disagree on it"
+    )
+
+
 def _fit_rounds(
-    evaluator_for: Callable[[list[P.Parameter]], Evaluator],
+    evaluator_for: Callable[[Layout], Evaluator],
     params: list[P.Parameter],
+    welds: int,
     noise_norm: float,
     say: Callable[[str], None],
     tally: _Tally,
-) -> tuple[dict[str, float], Assessment | None, dict[str, str], list[FitResult]]:
-    """Prune at the prior, fit, re-assess; returns (values, last assessment, reasons of the
-    parameters left at the prior, fits). Every fit starts from the Jacobian already known
-    (the prior's for the first, the last fit's columns for a refit), so a round costs one
-    fresh Jacobian at its solution besides the optimiser's residuals."""
+) -> _Rounds:
+    """Prune at the prior, fit, re-assess (module docstring). Every fit starts from the
+    Jacobian already known (the prior's for the first, the last fit's columns for a
+    refit), so a round costs one fresh Jacobian at its solution besides the optimiser's
+    residuals."""
     reasons: dict[str, str] = {}
-    ev = evaluator_for(params)
-    x0 = np.array([p.x(p.prior) for p in params])
-    lo, hi = P.x_bounds(params)
+    lay = Layout.of(params, welds)
+    ev = evaluator_for(lay)
+    x0 = lay.x({})
+    lo, hi = lay.bounds()
     first = ev.evaluate([x0])[0]
     r0 = stacked(first)
     if r0 is None:
         bad = next(e for e in first if e.residual is None)
         raise CalibrationError(f"weld {bad.path}: {bad.reason}")
-    say(f"Jacobian at the prior: {len(params)} parameters x {len(ev.paths)} welds")
+    say(f"Jacobian at the prior: {len(params)} parameters x {welds} welds")
     j0 = jacobian(ev, x0, r0, lo, hi)
     tally.add(ev)
-    a0 = assess(j0, r0, ev.blocks, [p.name for p in params], x0, lo, hi, noise_norm, False)
-    for p, why in zip(params, a0.reasons, strict=True):
+    one = lay.collapse(j0)  # a per-weld parameter moved alike in every weld
+    xs = np.array([p.x(p.prior) for p in lay.params])
+    a0 = assess(
+        one, r0, ev.blocks, [p.name for p in lay.params], xs, *P.x_bounds(list(lay.params)),
+        noise_norm, False,
+    )  # fmt: skip
+    for p, why in zip(lay.params, a0.reasons, strict=True):
         if why.startswith(BELOW_NOISE):
             reasons[p.name] = why
-    free = [p for p in params if p.name not in reasons]
-    columns = {p.name: j0[:, i] for i, p in enumerate(params)}  # the latest of each
+    free = [p for p in lay.params if p.name not in reasons]
+    columns = {p.name: one[:, i] for i, p in enumerate(lay.params)}  # the latest of each
     if not free:
         raise LfwError(
             "these welds inform none of the parameters: "
             + "; ".join(f"{k}: {v}" for k, v in reasons.items())
         )
-    values = {p.name: p.prior for p in free}
-    start: tuple[np.ndarray | None, np.ndarray] = (r0, j0[:, [params.index(p) for p in free]])
+    values = lay.values(x0)
+    old, r_start, j_start = lay, r0, j0
     fits, last = [], None
     for round_ in range(MAX_ROUNDS):
-        say(f"fit {round_ + 1}: {', '.join(p.name for p in free)}")
-        ev = evaluator_for(free)
-        lo, hi = P.x_bounds(free)
-        x_start = np.clip([p.x(values[p.name]) for p in free], lo, hi).astype(float)
-        r_start, j_start = start
+        fl = Layout.of(free, welds)
+        j_start = j_start[:, [c for p in fl.params for c in old.columns(p)]]
+        say(f"fit {round_ + 1}: {', '.join(p.name for p in fl.params)}")
+        ev = evaluator_for(fl)
+        lo, hi = fl.bounds()
+        x_start = np.clip(fl.x(values), lo, hi)
         if r_start is None:
             r_start = stacked(ev.evaluate([x_start])[0])
             if r_start is None:
@@ -248,26 +288,37 @@ def _fit_rounds(
         fit = least_squares_fit(ev, x_start, lo, hi, (r_start, j_start))
         tally.add(ev)
         fits.append(fit)
-        columns.update({p.name: fit.jac[:, i] for i, p in enumerate(free)})
+        values.update(fl.values(fit.x))
+        columns.update(zip((p.name for p in fl.params), fl.collapse(fit.jac).T, strict=True))
+        shared = fl.shared
         held = [p.name for p in params if p not in free]
-        cols = [columns[h] for h in held]
-        fixed = Fixed(tuple(held), np.column_stack(cols) if cols else fit.jac[:, :0])
+        held_cols = np.column_stack([columns[h] for h in held]) if held else fit.jac[:, :0]
+        n = len(shared)
         last = assess(
-            fit.jac, fit.residual, fit.blocks, [p.name for p in free], fit.x, lo, hi,
-            noise_norm, fixed=fixed,
+            fl.profiled(fit.jac[:, :n], fit.jac, fit.blocks), fit.residual, fit.blocks,
+            [p.name for p in shared], fit.x[:n], lo[:n], hi[:n], noise_norm,
+            fixed=Fixed(tuple(held), fl.profiled(held_cols, fit.jac, fit.blocks)),
         )  # fmt: skip
-        values = {p.name: p.value(x) for p, x in zip(free, fit.x, strict=True)}
-        failed = [p for p, ok in zip(free, last.identifiable, strict=True) if not ok]
+        failed = {
+            p.name: why
+            for p, ok, why in zip(shared, last.identifiable, last.reasons, strict=True)
+            if not ok
+        }
+        for p in fl.per_weld:
+            why = _family_check(p, values[p.name])
+            if why:
+                failed[p.name] = why
         if not failed:
             break
-        for p in failed:
-            reasons[p.name] = last.reasons[last.names.index(p.name)]
-        kept = [i for i, p in enumerate(free) if p not in failed]
-        start = (None, fit.jac[:, kept])
-        free = [free[i] for i in kept]
+        reasons.update(failed)
+        for p in free:
+            if p.name in failed:
+                values[p.name] = np.full(len(fl.columns(p)), p.prior)
+        free = [p for p in fl.params if p.name not in failed]
+        old, r_start, j_start = fl, None, fit.jac
         if not free:
             break
-    return values, last, reasons, fits
+    return _Rounds(values, last, reasons, fits)
 
 
 def calibrate(
@@ -302,20 +353,35 @@ def calibrate(
     params = P.resolve(machine, names, components)
     noise = float(np.sqrt(sum(preps[r.path].plan.noise_norm ** 2 for r in fit_refs)))
 
-    def evaluator_for(subset: list[P.Parameter]) -> Evaluator:
-        problem = Problem(
-            options.simulate, tuple(p.name for p in subset), tuple(p.scale for p in subset)
-        )
+    blocks, start = [], 0
+    for r in fit_refs:
+        blocks.append(slice(start, start + preps[r.path].plan.size))
+        start += preps[r.path].plan.size
+
+    def evaluator_for(lay: Layout) -> Evaluator:
         return Evaluator(
-            [r.path for r in fit_refs], problem, options.jobs, options.backend, options.scheduler
-        )
+            [r.path for r in fit_refs], lay.problem(options.simulate), options.jobs,
+            options.backend, options.scheduler, blocks=tuple(blocks),
+        )  # fmt: skip
 
     tally = _Tally()
-    values, last, reasons, fits = _fit_rounds(evaluator_for, params, noise, say, tally)
-    kept = {n: v for n, v in values.items() if n not in reasons}
+    rounds = _fit_rounds(evaluator_for, params, len(fit_refs), noise, say, tally)
+    last, reasons, fits = rounds.assessment, rounds.reasons, rounds.fits
+    kept = {n: float(np.mean(v)) for n, v in rounds.values.items() if n not in reasons}
     results = []
     for p in params:
-        if p.name in kept:
+        if p.name in kept and p.name in PER_WELD:
+            v, half = weld_mean(rounds.values[p.name])
+            per = ", ".join(f"{x:.4g}" for x in rounds.values[p.name])
+            note = (
+                f"fitted per weld (the weld friction differs from weld to weld): {per} "
+                f"[{p.unit}]; the sheet takes their mean"
+            )
+            results.append(
+                ParameterResult(p.name, p.label, p.prior, v, (v - half, v + half), p.unit,
+                                True, note, p.lower, p.upper)
+            )  # fmt: skip
+        elif p.name in kept:
             se = last.se[last.names.index(p.name)] * p.scale  # type: ignore[union-attr]
             v = kept[p.name]
             note = last.reasons[last.names.index(p.name)]  # type: ignore[union-attr]
