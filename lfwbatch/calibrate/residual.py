@@ -18,9 +18,12 @@ position of 1.5 mm weigh alike, and a long weld weighs as much as a short one. T
   oscillate in the parameters (measured on a blisk-a weld: the difference quotient with
   respect to the bulk modulus falls from 14 at a step of 1e-5 to 0.64 at 1e-1, so a
   Gauss-Newton step stalls in a local minimum);
-- the residual is taken at every :data:`DECIMATION`-th sample (512 Hz at the archive's
-  2048 Hz: ten samples per period of a 50 Hz weld, above twice the cutoff), which keeps the
-  Jacobian small.
+- the residual is taken at every :data:`DECIMATION`-th sample (256 Hz at the archive's
+  2048 Hz: five samples per period of a 50 Hz weld), which keeps the Jacobian small: the
+  optimiser's and the identifiability rules' linear algebra in the main process scales
+  with its rows (at 512 Hz it took 89 s of CPU of a 523 s calibration of 8 welds). A sum
+  of squares needs no Nyquist rate: the harmonics above 128 Hz alias, but their squares
+  still average over the weld's hundreds of periods.
 
 Only the recording fixes the scales, never the model, so the objective is a smooth
 function of the parameters. NaN samples (lost samples) are left out.
@@ -47,7 +50,7 @@ SIGNAL_WEIGHTS: dict[str, float] = {
     "resonator_load_n": 0.5,
 }
 PHASE_WEIGHTS: dict[str, float] = {**{p: 1.0 for p in PHASES}, "contact": 0.5}
-DECIMATION = 4
+DECIMATION = 8
 CUTOFF_HZ = 200.0
 FILTER_ORDER = 4
 

@@ -8,12 +8,14 @@
 2. The welds are split into fit and held-out welds (:mod:`lfwbatch.calibrate.split`).
 3. The Jacobian at the prior over the fit welds prunes the parameters whose sensitivity
    is below noise (rule 1 of :mod:`lfwbatch.calibrate.identifiability`); the rest are
-   fitted (:mod:`lfwbatch.calibrate.fit`). Collinearity is judged at the solution, not at
+   fitted (:mod:`lfwbatch.calibrate.fit`), the weld friction one value per weld
+   (:mod:`lfwbatch.calibrate.layout`). Collinearity is judged at the solution, not at
    the prior: the Jacobian there is the one that matters, and on the moved plant a pair
    that looked collinear at the prior (the pilot's natural frequency and the 3rd-stage
-   flow gain, r = 0.96) was then left at a prior 15 % off. At the solution all five rules are applied; a
-   parameter that fails is put back at its prior and the others refitted (up to
-   :data:`MAX_ROUNDS` fits).
+   flow gain, r = 0.96) was then left at a prior 15 % off. At the solution all six rules
+   are applied to the shared parameters (per-weld ones profiled out) and rule 6 to the
+   per-weld means; a parameter that fails is put back at its prior and the others
+   refitted from the Jacobian known (up to :data:`MAX_ROUNDS` fits).
 4. The held-out welds are scored at the prior and at the calibrated values; the sheet is
    written only if the held-out objective improves.
 """
@@ -60,7 +62,7 @@ from lfwbatch.sim.run import SimResult
 
 #: Fewest welds calibration takes: screening compares at least three, and one is held out.
 MIN_WELDS = 3
-MAX_ROUNDS = 3
+MAX_ROUNDS = 4
 
 
 @dataclass(frozen=True)
@@ -269,11 +271,16 @@ def _fit_rounds(
             + "; ".join(f"{k}: {v}" for k, v in reasons.items())
         )
     values = lay.values(x0)
-    old, r_start, j_start = lay, r0, j0
+    old, r_start, j_old = lay, r0, j0
     fits, last = [], None
+    trades: set[frozenset[str]] = set()
+    readmitted: set[str] = set()
     for round_ in range(MAX_ROUNDS):
         fl = Layout.of(free, welds)
-        j_start = j_start[:, [c for p in fl.params for c in old.columns(p)]]
+        j_start = np.column_stack(
+            [j_old[:, old.columns(p)] if p in old.params else columns[p.name][:, None]
+             for p in fl.params]
+        )  # fmt: skip
         say(f"fit {round_ + 1}: {', '.join(p.name for p in fl.params)}")
         ev = evaluator_for(fl)
         lo, hi = fl.bounds()
@@ -297,8 +304,9 @@ def _fit_rounds(
         last = assess(
             fl.profiled(fit.jac[:, :n], fit.jac, fit.blocks), fit.residual, fit.blocks,
             [p.name for p in shared], fit.x[:n], lo[:n], hi[:n], noise_norm,
-            fixed=Fixed(tuple(held), fl.profiled(held_cols, fit.jac, fit.blocks)),
+            fixed=Fixed(tuple(held), fl.profiled(held_cols, fit.jac, fit.blocks)), trades=trades,
         )  # fmt: skip
+        trades |= last.trades
         failed = {
             p.name: why
             for p, ok, why in zip(shared, last.identifiable, last.reasons, strict=True)
@@ -308,14 +316,23 @@ def _fit_rounds(
             why = _family_check(p, values[p.name])
             if why:
                 failed[p.name] = why
-        if not failed:
-            break
         reasons.update(failed)
         for p in free:
             if p.name in failed:
                 values[p.name] = np.full(len(fl.columns(p)), p.prior)
-        free = [p for p in fl.params if p.name not in failed]
-        old, r_start, j_start = fl, None, fit.jac
+        # a parameter held because it traded off with one that is now held too comes back
+        back = [
+            p for p in params
+            if p.name in reasons and p.name not in readmitted
+            and any(p.name in t and all(q in reasons for q in t) for t in trades)
+        ]  # fmt: skip
+        if not failed and not back:
+            break
+        for p in back:
+            readmitted.add(p.name)
+            del reasons[p.name]
+        free = [p for p in params if p.name not in reasons]
+        old, r_start, j_old = fl, None, fit.jac
         if not free:
             break
     return _Rounds(values, last, reasons, fits)
