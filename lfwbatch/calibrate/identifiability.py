@@ -46,7 +46,7 @@ When a parameter is identifiable from the welds together but from no single weld
 
 from __future__ import annotations
 
-from collections.abc import Collection, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -202,13 +202,12 @@ def assess(
     noise_norm: float,
     intervals: bool = True,
     fixed: Fixed | None = None,
-    trades: Collection[frozenset[str]] = frozenset(),
 ) -> Assessment:
     """Apply the rules of the module docstring to the columns of ``jac``; rules 4-5 only with
     ``intervals`` (at the prior the residual is mostly parameter error, so ``s²`` would
     make every interval wide: there rules 1-3 prune, and rules 4-6 wait for the solution).
-    ``fixed``: parameters held at their priors outside ``names`` (for rule 6 and ``se``);
-    ``trades``: pairs split by rules 2-3 before (see :func:`_too_wide`)."""
+    ``fixed``: parameters held at their priors outside ``names`` (for rules 5-6 and
+    ``se``; leave out those held by rules 2-3, whose partner stands in for them)."""
     n = len(names)
     reasons = [""] * n
     k = inflation(residual, blocks)
@@ -226,8 +225,11 @@ def assess(
     sensitive = list(active)
 
     def held(act: list[int]) -> tuple[tuple[str, ...], np.ndarray]:
-        """Names and Jacobian columns of what is held at its prior besides ``act``."""
-        out = [i for i in range(n) if i not in act]
+        """Names and Jacobian columns of what is held at its prior besides ``act``, but for
+        one held by rules 2-3: its partner stands in for it (the welds tell their
+        combination), so its error is its partner's, not the others'."""
+        split = {j for pair in pairs for j, name in enumerate(names) if name in pair}
+        out = [i for i in range(n) if i not in act and i not in split]
         names_held = (*(names[i] for i in out), *(fixed.names if fixed else ()))
         cols = [jac[:, out], *((fixed.jac,) if fixed else ())]
         return names_held, np.column_stack(cols) if cols else np.zeros((len(residual), 0))
@@ -247,9 +249,8 @@ def assess(
             pairs.add(frozenset((names[found[0]], names[found[1]])))
         if found is None:
             found = _too_wide(
-                jac, residual, blocks, active, names, x, lower, upper, k, held(active),
-                trades | pairs,
-            )  # fmt: skip
+                jac, residual, blocks, active, names, x, lower, upper, k, held(active)
+            )
         if found is None:
             break
         reasons[found[0]] = found[2]
@@ -350,45 +351,31 @@ def _too_wide(
     upper: np.ndarray,
     k: float,
     held: tuple[tuple[str, ...], np.ndarray],
-    trades: Collection[frozenset[str]],
 ) -> tuple[int, int, str] | None:
-    """Rules 5-6 on the ``active`` columns: the widest interval, if too wide. Rule 6 leaves
-    out the effect of a held value that the parameter trades off with (``trades``: a pair
-    that rules 2-3 split): the parameter stands in for it, and its value is the pair's
-    combination, which the welds do tell (the interval still shows that effect)."""
+    """Rules 5-6 on the ``active`` columns: the widest interval, if too wide."""
     held_names, held_jac = held
     parts = interval_parts(jac[:, active], residual, blocks, k, held_jac)
-    effect = held_effect(jac[:, active], held_jac)
-    partner = np.array(
-        [[frozenset((names[i], h)) in trades for h in held_names] for i in active], dtype=bool
-    ).reshape(effect.shape)
-    base = np.fmax(parts[0], parts[1])
     half = Z95 * _total(parts)
-    half6 = Z95 * np.sqrt(base**2 + np.sum(np.where(partner, 0.0, effect) ** 2, axis=1))
     over_bounds = 2.0 * half / (upper[active] - lower[active])
-    over_prior = half6 / (Z95 * PRIOR_SPREAD * np.abs(x[active]))
+    over_prior = half / (Z95 * PRIOR_SPREAD * np.abs(x[active]))
     worst = int(np.argmax(np.fmax(over_bounds, over_prior)))
     if max(over_bounds[worst], over_prior[worst]) <= 1.0:
         return None
     i = active[worst]
-    bounds_rule = over_bounds[worst] > 1.0
-    pct = 100 * (half if bounds_rule else half6)[worst] / abs(x[i])
-    shown = effect[worst] if bounds_rule else np.where(partner[worst], 0.0, effect[worst])
-    held_se = float(np.sqrt(np.sum(shown**2)))
-    if held_se >= base[worst]:
-        j = int(np.argmax(shown))
+    pct = 100 * half[worst] / abs(x[i])
+    scatter, welds, held_se = parts[:, worst]
+    if held_se >= np.fmax(scatter, welds):
+        effect = held_effect(jac[:, active], held_jac)[worst]
+        j = int(np.argmax(effect))
         why = (
             f"it hangs on {held_names[j]}, held at its prior: ±{100 * PRIOR_SPREAD:.0f} % of "
-            f"that moves it by ±{100 * shown[j] / abs(x[i]):.3g} %"
+            f"that moves it by ±{100 * effect[j] / abs(x[i]):.3g} %"
         )
-    elif parts[1, worst] >= parts[0, worst]:
-        why = (
-            "the welds disagree on it (leaving one out moves it by "
-            f"±{100 * parts[1, worst] / abs(x[i]):.3g} %)"
-        )
+    elif welds >= scatter:
+        why = f"the welds disagree on it (leaving one out moves it by ±{100 * welds / abs(x[i]):.3g} %)"
     else:
         why = "the residual's scatter leaves it that uncertain"
-    if bounds_rule:
+    if over_bounds[worst] > 1.0:
         return i, i, f"95 % interval ±{pct:.3g} % is wider than its bounds: {why}"
     return i, i, (
         f"95 % interval ±{pct:.3g} % is no narrower than the ±{100 * Z95 * PRIOR_SPREAD:.0f} % "

@@ -298,13 +298,15 @@ def _fit_rounds(
         values.update(fl.values(fit.x))
         columns.update(zip((p.name for p in fl.params), fl.collapse(fit.jac).T, strict=True))
         shared = fl.shared
-        held = [p.name for p in params if p not in free]
+        # held values whose error reaches the fitted ones: not those split off by rules
+        # 2-3, whose partner stands in for them
+        held = [p.name for p in params if p not in free and not any(p.name in t for t in trades)]
         held_cols = np.column_stack([columns[h] for h in held]) if held else fit.jac[:, :0]
         n = len(shared)
         last = assess(
             fl.profiled(fit.jac[:, :n], fit.jac, fit.blocks), fit.residual, fit.blocks,
             [p.name for p in shared], fit.x[:n], lo[:n], hi[:n], noise_norm,
-            fixed=Fixed(tuple(held), fl.profiled(held_cols, fit.jac, fit.blocks)), trades=trades,
+            fixed=Fixed(tuple(held), fl.profiled(held_cols, fit.jac, fit.blocks)),
         )  # fmt: skip
         trades |= last.trades
         failed = {
