@@ -103,11 +103,22 @@ def inflation(residual: np.ndarray, blocks: Sequence[slice]) -> float:
     return total / weight if weight else 1.0
 
 
+def gram_svd(jac: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Singular values (descending) and right singular vectors (rows) of ``jac`` from its
+    n x n Gram matrix JᵀJ: an SVD of the m x n matrix costs m·n² per call (2 s for 128 000
+    rows under load, dozens of calls per assessment), the Gram matrix a fraction of it. A
+    singular value below 1e-8 of the largest (the Gram matrix's rounding floor) is zero."""
+    lam, v = np.linalg.eigh(jac.T @ jac)
+    order = np.argsort(lam)[::-1]
+    sv = np.sqrt(np.clip(lam[order], 0.0, None))
+    return np.where(sv > 1e-8 * sv[0], sv, 0.0) if sv.size else sv, v[:, order].T
+
+
 def covariance(jac: np.ndarray, residual: np.ndarray, k: float) -> np.ndarray:
-    """``s² k (JᵀJ)⁻¹`` through the SVD (infinite variance along a zero singular value)."""
+    """``s² k (JᵀJ)⁻¹`` (infinite variance along a zero singular value)."""
     m, n = jac.shape
     s2 = float(residual @ residual) / max(m - n, 1)
-    _, sv, vt = np.linalg.svd(jac, full_matrices=False)
+    sv, vt = gram_svd(jac)
     with np.errstate(divide="ignore"):
         inv = np.where(sv > 0, 1.0 / sv**2, np.inf)
     return s2 * k * (vt.T * inv) @ vt
@@ -152,8 +163,7 @@ def _at_bound(
 
 def _normalised_svd(jac: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     norms = np.linalg.norm(jac, axis=0)
-    _, sv, vt = np.linalg.svd(jac / np.where(norms > 0, norms, 1.0), full_matrices=False)
-    return sv, vt
+    return gram_svd(jac / np.where(norms > 0, norms, 1.0))
 
 
 def _collinear(
@@ -313,7 +323,8 @@ def held_effect(jac: np.ndarray, held_jac: np.ndarray) -> np.ndarray:
     :data:`PRIOR_SPREAD`: the linearised refit moves x by −J⁺·J_held·δ."""
     if held_jac.shape[1] == 0:
         return np.zeros((jac.shape[1], 0))
-    return np.abs(np.linalg.lstsq(jac, held_jac, rcond=None)[0]) * PRIOR_SPREAD
+    shift = np.linalg.lstsq(jac.T @ jac, jac.T @ held_jac, rcond=None)[0]
+    return np.abs(shift) * PRIOR_SPREAD
 
 
 def interval_parts(
