@@ -37,6 +37,9 @@ TARGET_WITHIN = 0.05  # identifiable: within 5 % of the truth ...
 TARGET_INTERVAL = 0.10  # ... or the truth inside an interval no wider than +-10 %
 TARGET_NRMSE_RATIO = 1.10  # held-out NRMSE within 10 % of what the true values give
 TARGET_WALL_S = 120.0  # 8 welds of 6 s on the 2-core machine
+#: The plant's per-weld friction factors (truth/WELD.json) and the sheet keys they scale.
+FRICTION_FACTORS = {"mu_max": "weld.mu_max", "mu_v0": "weld.v0", "mu_falling": "weld.falling_slope",
+                    "mu_floor": "weld.mu_floor"}  # fmt: skip
 FD_KEYS = ("mechanics.inner_cage_tooling_mass", "fluid.bulk_modulus")
 
 
@@ -51,6 +54,23 @@ def archive(folder: Path, n: int, seed: int, jobs: int) -> tuple[list[Path], dic
     doc = json.loads(case.read_text())
     files = [folder / w["file"] for w in doc["welds"]]
     return files, {k: v["true"] for k, v in doc["moved_parameters"].items()}
+
+
+def sample_friction(
+    folder: Path, weld_ids: tuple[str, ...], truth: dict[str, float]
+) -> dict[str, float]:
+    """The weld-friction constants at the mean of ``weld_ids``' own factors (truth/): what
+    the true values would be if the plant's weld friction were these welds' average."""
+    machine = load_machine()
+    out = {}
+    for factor, key in FRICTION_FACTORS.items():
+        mean = np.mean(
+            [json.loads((folder / "truth" / f"{w}.json").read_text())["friction_factors"][factor]
+             for w in weld_ids]
+        )  # fmt: skip
+        plant = truth.get(key, float(getattr(machine.weld, key.split(".")[1])))
+        out[key] = plant * float(mean)
+    return out
 
 
 def fd_check(path: Path) -> None:
@@ -123,14 +143,20 @@ def main() -> None:
     held = [prepared(str(f), options.simulate) for f in files]
     held = [p for p in held if p.weld.weld_id in result.welds_held_out]
     true_score = score(held, machine, truth, options.simulate)
-    print(f"\nheld-out NRMSE ({', '.join(result.welds_held_out)}), thesis eq 1:")
-    print(f"{'signal':20s} {'prior':>9s} {'calibrated':>11s} {'true':>9s} {'cal/true':>9s}")
+    sample = {**truth, **sample_friction(folder, result.welds_fit, truth)}
+    sample_score = score(held, machine, sample, options.simulate)
+    print(f"\nheld-out NRMSE ({', '.join(result.welds_held_out)}), thesis eq 1; 'true, fit mu':")
+    print("the true values with the weld friction at the fit welds' own mean (no fit can know")
+    print("the plant's mean better than its welds' sample; the held-out welds have their own):")
+    print(f"{'signal':20s} {'prior':>9s} {'calibrated':>11s} {'true':>9s} {'cal/true':>9s} "
+          f"{'true, fit mu':>13s}")  # fmt: skip
     worst = 0.0
     for s, before in result.before.nrmse.items():
         after, best = result.after.nrmse[s], true_score.nrmse[s]
         worst = max(worst, after / best)
         print(
-            f"{s:20s} {100 * before:8.3f}% {100 * after:10.3f}% {100 * best:8.3f}% {after / best:9.3f}"
+            f"{s:20s} {100 * before:8.3f}% {100 * after:10.3f}% {100 * best:8.3f}% "
+            f"{after / best:9.3f} {100 * sample_score.nrmse[s]:12.3f}%"
         )
     print(
         f"target: calibrated/true <= {TARGET_NRMSE_RATIO} for every signal: worst {worst:.3f} "
