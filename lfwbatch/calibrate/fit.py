@@ -18,6 +18,11 @@ parameters by 10-30 %, so the slope it needs is the one on that scale: 1 % measu
 (the quotient at 1 % is within 5 % of the one at 10 %), and its first-order truncation
 error (under 1 % of the slope for the cage mass) is far below what Gauss-Newton steps need.
 A step that would leave the bounds is taken backwards.
+
+Between fresh Jacobians the optimiser works on a secant one (:class:`_Secant`, Broyden's
+update at every residual it evaluates), so a fit costs one finite-difference Jacobian per
+pass (:func:`least_squares_fit`) rather than one per accepted step: on the moved plant
+the first version made 19 Jacobians and 2556 runs, this one 990 runs over four fits.
 """
 
 from __future__ import annotations

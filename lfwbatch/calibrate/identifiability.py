@@ -213,7 +213,7 @@ def assess(
     intervals: bool = True,
     fixed: Fixed | None = None,
 ) -> Assessment:
-    """Apply the rules of the module docstring to the columns of ``jac``; rules 4-5 only with
+    """Apply the rules of the module docstring to the columns of ``jac``; rules 4-6 only with
     ``intervals`` (at the prior the residual is mostly parameter error, so ``s²`` would
     make every interval wide: there rules 1-3 prune, and rules 4-6 wait for the solution).
     ``fixed``: parameters held at their priors outside ``names`` (for rules 5-6 and
