@@ -246,13 +246,14 @@ def least_squares_fit(
         return cache[key]
 
     x, jac, nfev, message = x0, jac0, 0, ""
-    # tr_solver "lsmr": the exact solver takes an SVD of the m x n Jacobian at every step
-    # (89 s of main-process time in a calibration of 8 welds under load 12)
+    # tr_solver "exact" (an SVD of the m x n Jacobian per step, most of the main process's
+    # time): "lsmr" halved that time but ended the moved plant's pilot natural frequency,
+    # damping and actuator leakage 7-17 % off with intervals that missed the truth
     for _ in range(MAX_PASSES):
         secant.x, secant.r, secant.jac = x.copy(), fun(x), jac.copy()
         res = least_squares(
             fun, x, jac=lambda x: secant.move(x, fun(x)), bounds=(lower, upper), method="trf",
-            x_scale=1.0, xtol=XTOL, ftol=FTOL, gtol=1e-10, max_nfev=MAX_NFEV, tr_solver="lsmr",
+            x_scale=1.0, xtol=XTOL, ftol=FTOL, gtol=1e-10, max_nfev=MAX_NFEV,
         )  # fmt: skip
         x, nfev, message = np.asarray(res.x), nfev + int(res.nfev), str(res.message)
         jac = jacobian(evaluator, x, fun(x), lower, upper)
