@@ -22,7 +22,7 @@ A step that would leave the bounds is taken backwards.
 Between fresh Jacobians the optimiser works on a secant one (:class:`_Secant`, Broyden's
 update at every residual it evaluates), so a fit costs one finite-difference Jacobian per
 pass (:func:`least_squares_fit`) rather than one per accepted step: on the moved plant
-the first version made 19 Jacobians and 2556 runs, this one 990 runs over four fits.
+the first version made 19 Jacobians and 2556 runs, this one 990 runs over two fits.
 """
 
 from __future__ import annotations
