@@ -11,6 +11,7 @@ parameter vector to a worker and gets one residual vector back.
 
 from __future__ import annotations
 
+import time
 from collections.abc import Mapping
 from dataclasses import dataclass
 
@@ -70,14 +71,36 @@ def prepared(path: str, options: SimulateOptions) -> Prepared:
 @dataclass(frozen=True)
 class Problem:
     """What a worker needs to evaluate residuals: read/run options and the parameters'
-    names and scales (x · scale = SI value)."""
+    names and scales (x · scale = SI value). The first ``len(names) − len(per_weld)``
+    entries of x are shared by every weld; then each name of ``per_weld`` (the last
+    names) has one entry per weld, ``welds`` of them, weld after weld."""
 
     options: SimulateOptions
     names: tuple[str, ...]
     scales: tuple[float, ...]
+    per_weld: tuple[str, ...] = ()
+    welds: int = 1
 
-    def values(self, x: np.ndarray) -> dict[str, float]:
-        return {n: float(v) * s for n, v, s in zip(self.names, x, self.scales, strict=True)}
+    @property
+    def shared(self) -> int:
+        return len(self.names) - len(self.per_weld)
+
+    def size(self) -> int:
+        """Length of x."""
+        return self.shared + len(self.per_weld) * self.welds
+
+    def index(self, name_index: int, weld: int) -> int:
+        """Where name ``name_index`` sits in x for weld ``weld``."""
+        if name_index < self.shared:
+            return name_index
+        return self.shared + (name_index - self.shared) * self.welds + weld
+
+    def values(self, x: np.ndarray, weld: int = 0) -> dict[str, float]:
+        """The SI values weld ``weld`` is run with."""
+        return {
+            n: float(x[self.index(i, weld)]) * s
+            for i, (n, s) in enumerate(zip(self.names, self.scales, strict=True))
+        }
 
 
 @dataclass(frozen=True)
@@ -88,6 +111,7 @@ class Evaluation:
     path: str
     residual: np.ndarray | None
     reason: str = ""
+    cpu_s: float = 0.0
 
 
 def residual_task(
@@ -95,10 +119,11 @@ def residual_task(
 ) -> Evaluation:
     """Evaluate one (key, weld path, x) in a worker; a failed run or bad weld is reported."""
     key, path, x = item
+    t0 = time.process_time()
     try:
         prep = prepared(path, problem.options)
         machine = machine_for(problem.options.machine_path)
-        values = problem.values(np.asarray(x))
+        values = problem.values(np.asarray(x), key[1])
         result = model_at(prep.weld, machine, values, problem.options, prep.forging_start_s)
     except LfwError as exc:
         return Evaluation(key, path, None, str(exc))
@@ -107,4 +132,4 @@ def residual_task(
     r = residual_vector(prep.plan, result.channels)
     if not np.all(np.isfinite(r)):
         return Evaluation(key, path, None, "simulation gave non-finite outputs")
-    return Evaluation(key, path, r)
+    return Evaluation(key, path, r, cpu_s=time.process_time() - t0)

@@ -8,12 +8,14 @@
 2. The welds are split into fit and held-out welds (:mod:`lfwbatch.calibrate.split`).
 3. The Jacobian at the prior over the fit welds prunes the parameters whose sensitivity
    is below noise (rule 1 of :mod:`lfwbatch.calibrate.identifiability`); the rest are
-   fitted (:mod:`lfwbatch.calibrate.fit`). Collinearity is judged at the solution, not at
+   fitted (:mod:`lfwbatch.calibrate.fit`), the weld friction one value per weld
+   (:mod:`lfwbatch.calibrate.layout`). Collinearity is judged at the solution, not at
    the prior: the Jacobian there is the one that matters, and on the moved plant a pair
    that looked collinear at the prior (the pilot's natural frequency and the 3rd-stage
-   flow gain, r = 0.96) was then left at a prior 15 % off. At the solution all five rules are applied; a
-   parameter that fails is put back at its prior and the others refitted (up to
-   :data:`MAX_ROUNDS` fits).
+   flow gain, r = 0.96) was then left at a prior 15 % off. At the solution all six rules
+   are applied to the shared parameters (per-weld ones profiled out) and rule 6 to the
+   per-weld means; a parameter that fails is put back at its prior and the others
+   refitted from the Jacobian known (up to :data:`MAX_ROUNDS` fits).
 4. The held-out welds are scored at the prior and at the calibrated values; the sheet is
    written only if the held-out objective improves.
 """
@@ -32,17 +34,24 @@ from lfwbatch.batch.loop import run_batch
 from lfwbatch.batch.residuals import residuals
 from lfwbatch.batch.simulate import SimulateOptions, machine_for
 from lfwbatch.calibrate import parameters as P
-from lfwbatch.calibrate.evaluate import Prepared, Problem, model_at, prepared
+from lfwbatch.calibrate.evaluate import Prepared, model_at, prepared
 from lfwbatch.calibrate.fit import (
     CalibrationError,
     Evaluator,
     FitResult,
-    blocks_of,
     jacobian,
     least_squares_fit,
     stacked,
 )
-from lfwbatch.calibrate.identifiability import BELOW_NOISE, Z95, Assessment, assess
+from lfwbatch.calibrate.identifiability import (
+    BELOW_NOISE,
+    PRIOR_SPREAD,
+    Z95,
+    Assessment,
+    Fixed,
+    assess,
+)
+from lfwbatch.calibrate.layout import PER_WELD, Layout, weld_mean
 from lfwbatch.calibrate.sheet import Change, write_calibrated
 from lfwbatch.calibrate.split import Score, WeldRef, default_held_out, score, split
 from lfwbatch.errors import LfwError
@@ -53,7 +62,7 @@ from lfwbatch.sim.run import SimResult
 
 #: Fewest welds calibration takes: screening compares at least three, and one is held out.
 MIN_WELDS = 3
-MAX_ROUNDS = 3
+MAX_ROUNDS = 4
 
 
 @dataclass(frozen=True)
@@ -117,6 +126,8 @@ class CalibrationResult:
     runs: int
     example: HeldOutRun | None
     notes: tuple[str, ...]
+    #: CPU time [s] of the fit's model runs (summed over the workers).
+    cpu_s: float = 0.0
 
     def to_json(self) -> dict[str, Any]:
         return {
@@ -182,61 +193,151 @@ def screen_welds(
     return accepted, dropped
 
 
+@dataclass
+class _Tally:
+    """Model runs and their CPU time [s] over every evaluator of a calibration."""
+
+    runs: int = 0
+    cpu_s: float = 0.0
+
+    def add(self, ev: Evaluator) -> None:
+        self.runs += ev.runs
+        self.cpu_s += ev.cpu_s
+
+
+@dataclass(frozen=True, eq=False)
+class _Rounds:
+    """What the fit rounds found: SI values (an array per name: one entry, or one per
+    weld), the last assessment of the shared parameters, the reasons of those left at
+    their priors, and the fits."""
+
+    values: dict[str, np.ndarray]
+    assessment: Assessment | None
+    reasons: dict[str, str]
+    fits: list[FitResult]
+
+
+def _family_check(p: P.Parameter, values: np.ndarray) -> str:
+    """Rule 6 for a per-weld parameter: "" if the welds' mean is known better than the prior."""
+    mean, half = weld_mean(values)
+    if half <= Z95 * PRIOR_SPREAD * abs(mean):
+        return ""
+    return (
+        f"fitted per weld, its mean is known to ±{100 * half / abs(mean):.3g} % (95 %), no "
+        f"better than the ±{100 * Z95 * PRIOR_SPREAD:.0f} % the sheet's assumed values are "
+        f"taken to be off by: the welds disagree on it"
+    )
+
+
 def _fit_rounds(
-    evaluator_for: Callable[[list[P.Parameter]], Evaluator],
+    evaluator_for: Callable[[Layout], Evaluator],
     params: list[P.Parameter],
+    welds: int,
     noise_norm: float,
     say: Callable[[str], None],
-) -> tuple[dict[str, float], Assessment | None, dict[str, str], list[FitResult], int]:
-    """Prune at the prior, fit, re-assess; returns (values, last assessment, reasons of the
-    parameters left at the prior, fits, runs)."""
+    tally: _Tally,
+) -> _Rounds:
+    """Prune at the prior, fit, re-assess (module docstring). Every fit starts from the
+    Jacobian already known (the prior's for the first, the last fit's columns for a
+    refit), so a round costs one fresh Jacobian at its solution besides the optimiser's
+    residuals."""
     reasons: dict[str, str] = {}
-    runs = 0
-    ev = evaluator_for(params)
-    x0 = np.array([p.x(p.prior) for p in params])
-    lo, hi = P.x_bounds(params)
+    lay = Layout.of(params, welds)
+    ev = evaluator_for(lay)
+    x0 = lay.x({})
+    lo, hi = lay.bounds()
     first = ev.evaluate([x0])[0]
     r0 = stacked(first)
     if r0 is None:
         bad = next(e for e in first if e.residual is None)
         raise CalibrationError(f"weld {bad.path}: {bad.reason}")
-    say(f"Jacobian at the prior: {len(params)} parameters x {len(ev.paths)} welds")
-    blocks = blocks_of(first)
+    say(f"Jacobian at the prior: {len(params)} parameters x {welds} welds")
     j0 = jacobian(ev, x0, r0, lo, hi)
-    runs += ev.runs
-    a0 = assess(j0, r0, blocks, [p.name for p in params], x0, lo, hi, noise_norm, False)
-    for p, why in zip(params, a0.reasons, strict=True):
+    tally.add(ev)
+    one = lay.collapse(j0)  # a per-weld parameter moved alike in every weld
+    xs = np.array([p.x(p.prior) for p in lay.params])
+    a0 = assess(
+        one, r0, ev.blocks, [p.name for p in lay.params], xs, *P.x_bounds(list(lay.params)),
+        noise_norm, False,
+    )  # fmt: skip
+    for p, why in zip(lay.params, a0.reasons, strict=True):
         if why.startswith(BELOW_NOISE):
             reasons[p.name] = why
-    free = [p for p in params if p.name not in reasons]
+    free = [p for p in lay.params if p.name not in reasons]
+    columns = {p.name: one[:, i] for i, p in enumerate(lay.params)}  # the latest of each
     if not free:
         raise LfwError(
             "these welds inform none of the parameters: "
             + "; ".join(f"{k}: {v}" for k, v in reasons.items())
         )
-    values = {p.name: p.prior for p in free}
+    values = lay.values(x0)
+    old, r_start, j_old = lay, r0, j0
     fits, last = [], None
+    trades: set[frozenset[str]] = set()
+    readmitted: set[str] = set()
     for round_ in range(MAX_ROUNDS):
-        say(f"fit {round_ + 1}: {', '.join(p.name for p in free)}")
-        ev = evaluator_for(free)
-        lo, hi = P.x_bounds(free)
-        x_start = np.clip([p.x(values[p.name]) for p in free], lo, hi)
-        fit = least_squares_fit(ev, np.asarray(x_start, dtype=float), lo, hi)
-        runs += ev.runs
+        fl = Layout.of(free, welds)
+        j_start = np.column_stack(
+            [j_old[:, old.columns(p)] if p in old.params else columns[p.name][:, None]
+             for p in fl.params]
+        )  # fmt: skip
+        say(f"fit {round_ + 1}: {', '.join(p.name for p in fl.params)}")
+        ev = evaluator_for(fl)
+        lo, hi = fl.bounds()
+        x_start = np.clip(fl.x(values), lo, hi)
+        if r_start is None:
+            r_start = stacked(ev.evaluate([x_start])[0])
+            if r_start is None:
+                raise CalibrationError(
+                    "the welds cannot be simulated with the parameters left out put back at "
+                    "their priors; leave them out of --params"
+                )
+        fit = least_squares_fit(ev, x_start, lo, hi, (r_start, j_start))
+        tally.add(ev)
         fits.append(fit)
+        values.update(fl.values(fit.x))
+        columns.update(zip((p.name for p in fl.params), fl.collapse(fit.jac).T, strict=True))
+        shared = fl.shared
+        # held values whose error reaches the fitted ones: not those split off by rules
+        # 2-3, whose partner stands in for them
+        held = [p.name for p in params if p not in free and not any(p.name in t for t in trades)]
+        held_cols = np.column_stack([columns[h] for h in held]) if held else fit.jac[:, :0]
+        n = len(shared)
         last = assess(
-            fit.jac, fit.residual, fit.blocks, [p.name for p in free], fit.x, lo, hi, noise_norm
-        )
-        values = {p.name: p.value(x) for p, x in zip(free, fit.x, strict=True)}
-        failed = [p for p, ok in zip(free, last.identifiable, strict=True) if not ok]
-        if not failed:
+            fl.profiled(fit.jac[:, :n], fit.jac, fit.blocks), fit.residual, fit.blocks,
+            [p.name for p in shared], fit.x[:n], lo[:n], hi[:n], noise_norm,
+            fixed=Fixed(tuple(held), fl.profiled(held_cols, fit.jac, fit.blocks)),
+        )  # fmt: skip
+        trades |= last.trades
+        failed = {
+            p.name: why
+            for p, ok, why in zip(shared, last.identifiable, last.reasons, strict=True)
+            if not ok
+        }
+        for p in fl.per_weld:
+            why = _family_check(p, values[p.name])
+            if why:
+                failed[p.name] = why
+        reasons.update(failed)
+        for p in free:
+            if p.name in failed:
+                values[p.name] = np.full(len(fl.columns(p)), p.prior)
+        # a parameter held because it traded off with one that is now held too comes back
+        back = [
+            p for p in params
+            if p.name in reasons and p.name not in readmitted
+            and any(p.name in t and all(q in reasons for q in t) for t in trades)
+        ]  # fmt: skip
+        if not failed and not back:
             break
-        for p in failed:
-            reasons[p.name] = last.reasons[last.names.index(p.name)]
-        free = [p for p in free if p not in failed]
+        for p in back:
+            readmitted.add(p.name)
+            del reasons[p.name]
+        free = [p for p in params if p.name not in reasons]
+        old, r_start, j_old = fl, None, fit.jac
         if not free:
             break
-    return values, last, reasons, fits, runs
+    return _Rounds(values, last, reasons, fits)
 
 
 def calibrate(
@@ -271,19 +372,35 @@ def calibrate(
     params = P.resolve(machine, names, components)
     noise = float(np.sqrt(sum(preps[r.path].plan.noise_norm ** 2 for r in fit_refs)))
 
-    def evaluator_for(subset: list[P.Parameter]) -> Evaluator:
-        problem = Problem(
-            options.simulate, tuple(p.name for p in subset), tuple(p.scale for p in subset)
-        )
-        return Evaluator(
-            [r.path for r in fit_refs], problem, options.jobs, options.backend, options.scheduler
-        )
+    blocks, start = [], 0
+    for r in fit_refs:
+        blocks.append(slice(start, start + preps[r.path].plan.size))
+        start += preps[r.path].plan.size
 
-    values, last, reasons, fits, runs = _fit_rounds(evaluator_for, params, noise, say)
-    kept = {n: v for n, v in values.items() if n not in reasons}
+    def evaluator_for(lay: Layout) -> Evaluator:
+        return Evaluator(
+            [r.path for r in fit_refs], lay.problem(options.simulate), options.jobs,
+            options.backend, options.scheduler, blocks=tuple(blocks),
+        )  # fmt: skip
+
+    tally = _Tally()
+    rounds = _fit_rounds(evaluator_for, params, len(fit_refs), noise, say, tally)
+    last, reasons, fits = rounds.assessment, rounds.reasons, rounds.fits
+    kept = {n: float(np.mean(v)) for n, v in rounds.values.items() if n not in reasons}
     results = []
     for p in params:
-        if p.name in kept:
+        if p.name in kept and p.name in PER_WELD:
+            v, half = weld_mean(rounds.values[p.name])
+            per = ", ".join(f"{x:.4g}" for x in rounds.values[p.name])
+            note = (
+                f"fitted per weld (the weld friction differs from weld to weld): {per} "
+                f"[{p.unit}]; the sheet takes their mean"
+            )
+            results.append(
+                ParameterResult(p.name, p.label, p.prior, v, (v - half, v + half), p.unit,
+                                True, note, p.lower, p.upper)
+            )  # fmt: skip
+        elif p.name in kept:
             se = last.se[last.names.index(p.name)] * p.scale  # type: ignore[union-attr]
             v = kept[p.name]
             note = last.reasons[last.names.index(p.name)]  # type: ignore[union-attr]
@@ -321,5 +438,5 @@ def calibrate(
     return CalibrationResult(
         tuple(results), before, after, tuple(r.weld_id for r in fit_refs),
         tuple(r.weld_id for r in held_refs), tuple(dropped), written, Path(out), last,
-        tuple(fits), runs, example, tuple(notes),
+        tuple(fits), tally.runs, example, tuple(notes), tally.cpu_s,
     )  # fmt: skip
