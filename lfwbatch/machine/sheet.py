@@ -45,7 +45,7 @@ KNOWN_UNITS: frozenset[str] = frozenset(
         "N/m", "N/Pa", "Pa", "US gal/min", "bar", "bit", "cm^2", "cm^3", "dB", "deg", "rad", "degC",
         "kN per bar", "kg", "l", "l/min at 70 bar", "l/min", "l/min/bar", "m", "m/s", "m/s^2",
         "m^2", "m^3", "m^3/s", "m^3/s/Pa", "m^3/s/Pa^0.5", "mm", "ms", "period", "rad/s", "s",
-        "s/m", "sample",
+        "s/m", "sample", "m/N",
     }
 )  # fmt: skip
 

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from lfwbatch.errors import MachineSheetError
+from lfwbatch.machine.sheet import KNOWN_UNITS
 from lfwbatch.sim.terms import TERMS, fit_params
 from lfwbatch.sim.value import load_model
 
@@ -39,3 +40,11 @@ def test_each_fit_parameter_can_be_set_and_switches_its_term_on(term_id):
 def test_a_value_outside_a_terms_bounds_is_refused_naming_it():
     with pytest.raises(MachineSheetError, match="terms.seal-friction.coulomb_n"):
         load_model().with_params({"terms.seal-friction.coulomb_n": -1.0})
+
+
+def test_every_term_parameter_has_a_unit_a_sheet_accepts():
+    """A fitted term is written to a sheet in its own unit (discovery's machine.toml):
+    a unit the sheet reader does not know would make that sheet unloadable."""
+    for term in TERMS.values():
+        for prm in term.params:
+            assert prm.unit in KNOWN_UNITS, (term.id, prm.name, prm.unit)
