@@ -15,11 +15,19 @@ from pathlib import Path
 import numpy as np
 
 from lfwbatch.calibrate.run import CalibrationResult
-from lfwbatch.report.figures import MODEL, RECORDING, embed, mpl_text, new_figure
+from lfwbatch.report.figures import (
+    MODEL,
+    RECORDING,
+    REFITTED,
+    before_after,
+    embed,
+    mpl_text,
+    new_figure,
+    periods_window,
+)
 from lfwbatch.report.render import write_html
-from lfwbatch.report.units import axis_label, display_scale, signal_label
+from lfwbatch.report.units import signal_label
 
-CALIBRATED = "#2a9d3a"
 #: Signals of the overlay and the periods shown.
 OVERLAY_SIGNALS = ("force_n", "actuator_p1_pa", "resonator_p1_pa", "valve_a_spool_m")
 OVERLAY_PERIODS = 4
@@ -36,7 +44,7 @@ def _values_plot(result: CalibrationResult):
         if p.identifiable and p.ci95 is not None:
             lo, hi = sorted((p.ci95[0] / p.prior, p.ci95[1] / p.prior))
             ax.errorbar(p.value / p.prior, yi, xerr=[[p.value / p.prior - lo], [hi - p.value / p.prior]],
-                        fmt="s", color=CALIBRATED, markersize=5, capsize=3)  # fmt: skip
+                        fmt="s", color=REFITTED, markersize=5, capsize=3)  # fmt: skip
     ax.set_yticks(y, [mpl_text(p.name, 48) for p in ps], fontsize=7)
     ax.set_xlabel("value / prior (grey: bounds, blue: prior, green: calibrated ± 95 %)", fontsize=8)
     return embed(fig, "calibrated value relative to the prior for each parameter")
@@ -68,7 +76,7 @@ def _nrmse_plot(result: CalibrationResult):
     x = np.arange(len(signals))
     ax.bar(x - 0.2, [100 * result.before.nrmse[s] for s in signals], 0.4, color=MODEL,
            label="prior sheet")  # fmt: skip
-    ax.bar(x + 0.2, [100 * result.after.nrmse[s] for s in signals], 0.4, color=CALIBRATED,
+    ax.bar(x + 0.2, [100 * result.after.nrmse[s] for s in signals], 0.4, color=REFITTED,
            label="calibrated")  # fmt: skip
     ax.set_yscale("log")
     ax.set_xticks(x, [mpl_text(signal_label(s), 28) for s in signals], rotation=40, ha="right",
@@ -83,30 +91,15 @@ def _overlay_plot(result: CalibrationResult):
     if ex is None:
         return None
     weld = ex.weld.weld
-    start, end = ex.weld.phases.span("conditioning")
-    period = 1.0 / max(ex.weld.phases.frequency_hz, 1.0)
-    mid = 0.5 * (start + end)
-    window = (mid, min(end, mid + OVERLAY_PERIODS * period))
-    signals = [s for s in OVERLAY_SIGNALS if weld.has(s)]
-    fig, axes = new_figure(10.0, 2.0 * len(signals) + 0.5, nrows=len(signals), sharex=True)
-    keep = (weld.time_s >= window[0]) & (weld.time_s <= window[1])
-    t = weld.time_s[keep]
-    for ax, s in zip(axes[:, 0], signals, strict=True):
-        k, _ = display_scale(s)
-        ax.plot(t, weld[s][keep] * k, color=RECORDING, linewidth=1.0, label="recording")
-        ax.plot(t, ex.prior.channels[s][keep] * k, color=MODEL, linewidth=0.9, linestyle="--",
-                label="prior model")  # fmt: skip
-        ax.plot(t, ex.calibrated.channels[s][keep] * k, color=CALIBRATED, linewidth=0.9,
-                label="calibrated model")  # fmt: skip
-        ax.set_ylabel(mpl_text(axis_label(s), 40), fontsize=8)
-    axes[0, 0].legend(fontsize=7, loc="upper right")
-    axes[-1, 0].set_xlabel("time [s]", fontsize=9)
-    return embed(
-        fig,
+    phases = ex.weld.phases
+    window = periods_window(phases.span("conditioning"), phases.frequency_hz, OVERLAY_PERIODS)
+    return before_after(
+        weld, window, [s for s in OVERLAY_SIGNALS if weld.has(s)], ex.prior.channels,
+        ex.calibrated.channels, ("prior model", "calibrated model"),
         f"held-out weld {weld.weld_id}: recording, prior and calibrated model",
-        caption=f"held-out weld {weld.weld_id} ({weld.component}), {OVERLAY_PERIODS} periods "
+        f"held-out weld {weld.weld_id} ({weld.component}), {OVERLAY_PERIODS} periods "
         "in conditioning",
-    )
+    )  # fmt: skip
 
 
 def write_report(result: CalibrationResult, path: str | Path) -> Path:

@@ -15,11 +15,16 @@ import numpy as np
 
 from lfwbatch.channels import MODEL_OUTPUTS, PHASES
 from lfwbatch.discover.run import DiscoveryResult, Finding
-from lfwbatch.report.figures import MODEL, RECORDING, embed, mpl_text, new_figure
+from lfwbatch.report.figures import (
+    before_after,
+    embed,
+    mpl_text,
+    new_figure,
+    periods_window,
+)
 from lfwbatch.report.render import write_html
-from lfwbatch.report.units import axis_label, display_scale, signal_label
+from lfwbatch.report.units import signal_label
 
-NEW_MODEL = "#2a9d3a"
 OVERLAY_PERIODS = 4
 
 
@@ -61,32 +66,14 @@ def _overlay(f: Finding):
         return None
     prep, before, after = f.example
     weld, phases = prep.weld, prep.phases
-    start, end = phases.span(f.phase)
-    period = 1.0 / max(phases.frequency_hz, 1.0)
-    mid = 0.5 * (start + end)
-    window = (mid, min(end, mid + OVERLAY_PERIODS * period))
-    keep = (weld.time_s >= window[0]) & (weld.time_s <= window[1])
-    if not keep.any():
-        keep = np.ones_like(weld.time_s, dtype=bool)
+    window = periods_window(phases.span(f.phase), phases.frequency_hz, OVERLAY_PERIODS)
     signals = [f.signal] + [s for s in ("force_n", "actuator_p1_pa") if s != f.signal]
-    fig, axes = new_figure(10.0, 1.9 * len(signals) + 0.5, nrows=len(signals), sharex=True)
-    t = weld.time_s[keep]
-    for ax, s in zip(axes[:, 0], signals, strict=True):
-        k, _ = display_scale(s)
-        ax.plot(t, weld[s][keep] * k, color=RECORDING, linewidth=1.0, label="recording")
-        ax.plot(t, before.channels[s][keep] * k, color=MODEL, linewidth=0.9, linestyle="--",
-                label="old model")  # fmt: skip
-        if f.effect not in ("unexplained",):
-            ax.plot(t, after.channels[s][keep] * k, color=NEW_MODEL, linewidth=0.9,
-                    label="new model")  # fmt: skip
-        ax.set_ylabel(mpl_text(axis_label(s), 40), fontsize=8)
-    axes[0, 0].legend(fontsize=7, loc="upper right")
-    axes[-1, 0].set_xlabel("time [s]", fontsize=9)
-    return embed(
-        fig,
+    return before_after(
+        weld, window, signals, before.channels,
+        None if f.effect == "unexplained" else after.channels, ("old model", "new model"),
         f"{f.effect}: recording, old and new model on held-out weld {weld.weld_id}",
-        caption=f"held-out weld {weld.weld_id}, {OVERLAY_PERIODS} periods in {f.phase}",
-    )
+        f"held-out weld {weld.weld_id}, {OVERLAY_PERIODS} periods in {f.phase}",
+    )  # fmt: skip
 
 
 def _row(f: Finding) -> dict:

@@ -20,6 +20,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from PIL import Image
 
+from lfwbatch.io.weld import Weld
 from lfwbatch.report.units import axis_label, display_scale
 
 #: Line colours: recording, model, and a third for limits or residuals.
@@ -139,6 +140,48 @@ def overlay(
     ax.set_xlabel("time [s]", fontsize=9)
     ax.set_ylabel(mpl_text(axis_label(channel), 24), fontsize=9)
     legend_outside(ax)
+
+
+#: Colour of a refitted model (calibrated, or with a discovered term) beside the old one.
+REFITTED = "#2a9d3a"
+
+
+def before_after(
+    weld: Weld,
+    window: tuple[float, float],
+    signals: list[str],
+    before: dict[str, np.ndarray],
+    after: dict[str, np.ndarray] | None,
+    labels: tuple[str, str],
+    alt: str,
+    caption: str,
+) -> Plot:
+    """``signals`` of ``weld`` over ``window`` (start, end) [s], one panel each: the
+    recording, the old model's ``before`` channels (dashed) and the refitted ``after``
+    (none: only the old one), named by ``labels``; in display units."""
+    fig, axes = new_figure(10.0, 2.0 * len(signals) + 0.5, nrows=len(signals), sharex=True)
+    keep = (weld.time_s >= window[0]) & (weld.time_s <= window[1])
+    if not keep.any():
+        keep = np.ones_like(weld.time_s, dtype=bool)
+    t = weld.time_s[keep]
+    for ax, s in zip(axes[:, 0], signals, strict=True):
+        k, _ = display_scale(s)
+        ax.plot(t, weld[s][keep] * k, color=RECORDING, linewidth=1.0, label="recording")
+        ax.plot(t, before[s][keep] * k, color=MODEL, linewidth=0.9, linestyle="--",
+                label=labels[0])  # fmt: skip
+        if after is not None:
+            ax.plot(t, after[s][keep] * k, color=REFITTED, linewidth=0.9, label=labels[1])
+        ax.set_ylabel(mpl_text(axis_label(s), 40), fontsize=8)
+    axes[0, 0].legend(fontsize=7, loc="upper right")
+    axes[-1, 0].set_xlabel("time [s]", fontsize=9)
+    return embed(fig, alt, caption=caption)
+
+
+def periods_window(span: tuple[float, float], frequency_hz: float, periods: int) -> tuple:
+    """``periods`` periods [s] from the middle of ``span`` (start, end) [s], within it."""
+    start, end = span
+    mid = 0.5 * (start + end)
+    return mid, min(end, mid + periods / max(frequency_hz, 1.0))
 
 
 def legend_outside(ax: Axes, fontsize: float = 8) -> None:

@@ -10,6 +10,7 @@ import pytest
 from lfwbatch.discover import DiscoverOptions, discover
 from lfwbatch.errors import LfwError
 from lfwbatch.machine import load_machine
+from lfwbatch.report.discover import write_report
 from lfwbatch.sim.value import load_model
 
 FEW = ("supply-pressure-drop", "seal-friction", "sensor-offset")
@@ -64,3 +65,10 @@ def test_too_few_welds_and_unknown_candidates_are_clear_errors(nominal, tmp_path
         discover(nominal[:2], tmp_path, OPTIONS)
     with pytest.raises(LfwError, match="unknown candidate 'seal-fiction'"):
         discover(nominal, tmp_path, DiscoverOptions(candidates=("seal-fiction",)))
+
+
+def test_the_page_overlays_each_finding_before_and_after(found, tmp_path):
+    result, _ = found
+    page = write_report(result, tmp_path / "discover.html").read_text()
+    assert "supply-pressure-drop: recording, old and new model on held-out weld" in page
+    assert page.count("data:image/png;base64,") >= 2  # heat map and the overlay
