@@ -8,7 +8,8 @@ calibration never reads), calibrates the packaged sheet to it with the default p
 set, and prints side by side with the issue's targets:
 
 - recovered vs true value per parameter, the identifiable set and the others' reasons;
-- held-out NRMSE per signal with the prior, the calibrated and the true values;
+- held-out NRMSE per signal with the prior, the calibrated and the true values, and the
+  part of it above the fit's low-pass (``CUTOFF_HZ``: what the objective never sees);
 - wall time of the calibration and the machine load (``os.getloadavg``);
 - the finite-difference check behind ``FD_STEP`` (difference quotients of the residual
   vector at steps 1e-1 ... 1e-6 for the cage mass and the bulk modulus on one weld).
@@ -24,12 +25,13 @@ import time
 from pathlib import Path
 
 import numpy as np
+from scipy.signal import sosfiltfilt
 
 from lfwbatch.batch.simulate import SimulateOptions
 from lfwbatch.calibrate import CalibrateOptions, calibrate
 from lfwbatch.calibrate.evaluate import model_at, prepared
-from lfwbatch.calibrate.residual import residual_vector
-from lfwbatch.calibrate.split import score
+from lfwbatch.calibrate.residual import CUTOFF_HZ, residual_vector
+from lfwbatch.calibrate.split import Score, score
 from lfwbatch.machine import load_machine
 from lfwbatch.synth.archive import synthesize
 
@@ -71,6 +73,24 @@ def sample_friction(
         plant = truth.get(key, float(getattr(machine.weld, key.split(".")[1])))
         out[key] = plant * float(mean)
     return out
+
+
+def bands(held: list, runs: Score) -> dict[str, tuple[float, float]]:
+    """Per signal, (below, above) the fit's low-pass: NRMSE [fraction] of recording − model
+    low-passed as the residual vector is, and of the rest, pooled over the held-out welds
+    like :func:`lfwbatch.calibrate.split.score`."""
+    err2: dict[str, np.ndarray] = {}
+    act2: dict[str, float] = {}
+    for prep, run in zip(held, runs.runs, strict=True):
+        t = prep.weld.time_s
+        for s in prep.plan.signals:
+            a = np.asarray(prep.weld[s], dtype=float)
+            ok = np.isfinite(a)
+            e = np.interp(t, t[ok], a[ok]) - np.asarray(run.channels[s], dtype=float)
+            low = sosfiltfilt(prep.plan.sos, e)
+            err2[s] = err2.get(s, np.zeros(2)) + [np.sum(low[ok] ** 2), np.sum((e - low)[ok] ** 2)]
+            act2[s] = act2.get(s, 0.0) + float(np.sum(a[ok] ** 2))
+    return {s: tuple(np.sqrt(e / act2[s])) for s, e in err2.items()}  # type: ignore[misc]
 
 
 def fd_check(path: Path) -> None:
@@ -162,6 +182,16 @@ def main() -> None:
         f"target: calibrated/true <= {TARGET_NRMSE_RATIO} for every signal: worst {worst:.3f} "
         f"{'PASS' if worst <= TARGET_NRMSE_RATIO else 'MISS'}"
     )
+    calibrated = {p.name: p.value for p in result.parameters if p.identifiable}
+    split = [bands(held, score(held, machine, v, options.simulate))
+             for v in (calibrated, truth, sample)]  # fmt: skip
+    print(f"\nthe same NRMSE below / above the fit's {CUTOFF_HZ:.0f} Hz low-pass (the objective "
+          "sees only the part below):")  # fmt: skip
+    print(f"{'signal':20s} {'calibrated':>17s} {'true':>17s} {'true, fit mu':>17s} "
+          f"{'cal/true below':>15s}")  # fmt: skip
+    for s in split[0]:
+        cells = "".join(f" {100 * lo:7.3f}/{100 * hi:7.3f}%" for lo, hi in (b[s] for b in split))
+        print(f"{s:20s}{cells} {split[0][s][0] / split[1][s][0]:15.3f}")
     print(f"sheet written: {result.written} ({folder / 'calibrated.toml'})")
     print(
         f"\ntarget: wall time <= {TARGET_WALL_S:.0f} s for 8 welds of 6 s on 2 cores: "

@@ -23,6 +23,14 @@ Between fresh Jacobians the optimiser works on a secant one (:class:`_Secant`, B
 update at every residual it evaluates), so a fit costs one finite-difference Jacobian per
 pass (:func:`least_squares_fit`) rather than one per accepted step: on the moved plant
 the first version made 19 Jacobians and 2556 runs, this one 990 runs over two fits.
+
+The optimiser never sees the m = 128 000 residuals (8 welds): each pass works on their
+coordinates in an orthonormal basis of the pass's Jacobian, residual and trial residuals
+(:class:`_Subspace`, at most n + 1 + :data:`MAX_NFEV` of them), in which every quantity the
+trust-region steps read (norms, Jᵀr, the SVD of J) is the full problem's, so the steps are
+the same to rounding (``tests/calibrate/test_fit.py``) while each costs an SVD of a few
+dozen rows instead of m: the main process's SVDs took most of its 58 s of CPU on the moved
+plant, as did a Broyden update of the m x n matrix per trial.
 """
 
 from __future__ import annotations
@@ -32,7 +40,7 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.optimize import least_squares, lsq_linear
+from scipy.optimize import OptimizeResult, least_squares, lsq_linear
 
 from lfwbatch.batch.loop import run_parallel
 from lfwbatch.calibrate.evaluate import Evaluation, Problem, residual_task
@@ -193,13 +201,90 @@ class _Secant:
         return self.jac.copy()
 
 
+class _Subspace:
+    """An orthonormal basis U (m x at most ``capacity``) of every vector one pass of
+    ``least_squares`` works with, so that the optimiser sees coordinates ``Uᵀv`` (a few
+    dozen numbers) instead of m = 128 000 residuals.
+
+    It starts as the QR factors of [J, r] at the pass's start and takes in each residual
+    the optimiser asks for (its part outside U, Gram-Schmidt twice). Broyden's updates
+    combine J with those residuals only, so every J, r and secant J of the pass lies in U:
+    the coordinates are exact (‖Uᵀv‖ = ‖v‖, (UᵀJ)ᵀ(Uᵀr) = Jᵀr, (UᵀJ)ᵀ(UᵀJ) = JᵀJ) and the
+    trust-region steps, which read nothing else, are those of the full problem, with an
+    SVD of a (capacity + n) x n matrix per step instead of one of (m + n) x n. Unused
+    coordinates are zero."""
+
+    def __init__(self, jac: np.ndarray, r: np.ndarray, capacity: int) -> None:
+        m, n = jac.shape
+        q, rr = np.linalg.qr(np.column_stack([jac, r]))
+        self.basis = np.zeros((m, capacity))
+        self.basis[:, : n + 1] = q
+        self.size = n + 1
+        self.jac = np.zeros((capacity, n))
+        self.jac[: n + 1] = rr[:, :n]
+        self.r = np.zeros(capacity)
+        self.r[: n + 1] = rr[:, n]
+
+    def coords(self, v: np.ndarray) -> np.ndarray:
+        """Uᵀv, U first extended by the part of ``v`` outside it (unless rounding-small)."""
+        u = self.basis[:, : self.size]
+        c = u.T @ v
+        rest = v - u @ c
+        again = u.T @ rest
+        c += again
+        rest -= u @ again
+        out = np.zeros(self.basis.shape[1])
+        out[: self.size] = c
+        norm = float(np.linalg.norm(rest))
+        if norm > 1e-12 * float(np.linalg.norm(v)):
+            if self.size == len(out):
+                raise RuntimeError("calibration subspace full: more residuals than max_nfev")
+            self.basis[:, self.size] = rest / norm
+            out[self.size] = norm
+            self.size += 1
+        return out
+
+
 def gauss_newton_step(
     jac: np.ndarray, r: np.ndarray, x: np.ndarray, lower: np.ndarray, upper: np.ndarray
 ) -> tuple[np.ndarray, float]:
-    """(the bounded Gauss-Newton step from ``x``, the share of ‖r‖² it predicts to remove)."""
+    """(the bounded Gauss-Newton step from ``x``, the share of ‖r‖² it predicts to remove).
+
+    ``jac`` and ``r`` may be coordinates in an orthonormal basis holding r and J's columns
+    (:class:`_Subspace`): ‖r + J·step‖ is the same there."""
     step = lsq_linear(jac, -r, bounds=(lower - x, upper - x), method="bvls").x
     rr = float(r @ r)
     return step, (rr - float(np.sum((r + jac @ step) ** 2))) / rr if rr > 0 else 0.0
+
+
+def _trust_region_pass(
+    fun: Callable[[np.ndarray], np.ndarray],
+    sub: _Subspace,
+    x: np.ndarray,
+    lower: np.ndarray,
+    upper: np.ndarray,
+) -> OptimizeResult:
+    """One pass of ``least_squares`` from ``x`` on the coordinates of ``sub`` (which holds
+    J and r at ``x``), its Jacobian the secant one (:class:`_Secant`).
+
+    Method ``trf`` with the exact trust-region solver (an SVD per step, now of the small
+    coordinate matrix): ``tr_solver="lsmr"`` on the full Jacobian ended the moved plant's
+    pilot natural frequency, damping and actuator leakage 7-17 % off with intervals that
+    missed the truth."""
+    seen: dict[bytes, np.ndarray] = {x.tobytes(): sub.r}
+    secant = _Secant(x, sub.r, sub.jac)
+
+    def coords(x: np.ndarray) -> np.ndarray:
+        key = x.tobytes()
+        if key not in seen:
+            seen[key] = sub.coords(fun(x))
+            secant.update(x, seen[key])
+        return seen[key]
+
+    return least_squares(
+        coords, x, jac=lambda x: secant.move(x, coords(x)), bounds=(lower, upper),
+        method="trf", x_scale=1.0, xtol=XTOL, ftol=FTOL, gtol=1e-10, max_nfev=MAX_NFEV,
+    )  # fmt: skip
 
 
 def least_squares_fit(
@@ -234,30 +319,23 @@ def least_squares_fit(
         r_first, jac0 = start
     failed_level = np.sqrt(FAILED_COST_FACTOR * float(r_first @ r_first) / len(r_first))
     cache: dict[bytes, np.ndarray] = {x0.tobytes(): r_first}
-    secant = _Secant(x0, r_first, jac0)
 
     def fun(x: np.ndarray) -> np.ndarray:
         key = x.tobytes()
         if key not in cache:
             r = stacked(evaluator.evaluate([x])[0])
-            if r is not None:
-                secant.update(x, r)
             cache[key] = np.full(len(r_first), failed_level) if r is None else r
         return cache[key]
 
     x, jac, nfev, message = x0, jac0, 0, ""
-    # tr_solver "exact" (an SVD of the m x n Jacobian per step, most of the main process's
-    # time): "lsmr" halved that time but ended the moved plant's pilot natural frequency,
-    # damping and actuator leakage 7-17 % off with intervals that missed the truth
+    capacity = len(x0) + 1 + MAX_NFEV  # [J, r] and every residual a pass may ask for
+    sub = _Subspace(jac0, r_first, capacity)
     for _ in range(MAX_PASSES):
-        secant.x, secant.r, secant.jac = x.copy(), fun(x), jac.copy()
-        res = least_squares(
-            fun, x, jac=lambda x: secant.move(x, fun(x)), bounds=(lower, upper), method="trf",
-            x_scale=1.0, xtol=XTOL, ftol=FTOL, gtol=1e-10, max_nfev=MAX_NFEV,
-        )  # fmt: skip
+        res = _trust_region_pass(fun, sub, x, lower, upper)
         x, nfev, message = np.asarray(res.x), nfev + int(res.nfev), str(res.message)
         jac = jacobian(evaluator, x, fun(x), lower, upper)
-        step, gain = gauss_newton_step(jac, fun(x), x, lower, upper)
+        sub = _Subspace(jac, fun(x), capacity)
+        step, gain = gauss_newton_step(sub.jac, sub.r, x, lower, upper)
         if np.max(np.abs(step)) <= STEP_TOL or gain <= GAIN_TOL:
             break
     r = fun(x)

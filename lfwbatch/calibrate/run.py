@@ -29,6 +29,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from threadpoolctl import threadpool_limits
 
 from lfwbatch.batch.loop import run_batch
 from lfwbatch.batch.residuals import residuals
@@ -384,7 +385,11 @@ def calibrate(
         )  # fmt: skip
 
     tally = _Tally()
-    rounds = _fit_rounds(evaluator_for, params, len(fit_refs), noise, say, tally)
+    # the main process's linear algebra on one BLAS thread: the cores are the workers'.
+    # With OpenBLAS's two threads beside them, JᵀJ of the 128 000 x 21 Jacobian took
+    # 0.30 s of CPU, with one 0.006 s (the assessment makes dozens of them)
+    with threadpool_limits(limits=1):
+        rounds = _fit_rounds(evaluator_for, params, len(fit_refs), noise, say, tally)
     last, reasons, fits = rounds.assessment, rounds.reasons, rounds.fits
     kept = {n: float(np.mean(v)) for n, v in rounds.values.items() if n not in reasons}
     results = []
