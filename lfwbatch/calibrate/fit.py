@@ -24,13 +24,13 @@ update at every residual it evaluates), so a fit costs one finite-difference Jac
 pass (:func:`least_squares_fit`) rather than one per accepted step: on the moved plant
 the first version made 19 Jacobians and 2556 runs, this one 990 runs over two fits.
 
-The optimiser never sees the m = 128 000 residuals (8 welds): each pass works on their
+The optimiser never sees the m = 128 000 residuals (6 welds): each pass works on their
 coordinates in an orthonormal basis of the pass's Jacobian, residual and trial residuals
 (:class:`_Subspace`, at most n + 1 + :data:`MAX_NFEV` of them), in which every quantity the
 trust-region steps read (norms, Jᵀr, the SVD of J) is the full problem's, so the steps are
 the same to rounding (``tests/calibrate/test_fit.py``) while each costs an SVD of a few
-dozen rows instead of m: the main process's SVDs took most of its 58 s of CPU on the moved
-plant, as did a Broyden update of the m x n matrix per trial.
+dozen rows instead of m: on the moved plant the full SVDs were most of the main process's
+44 s of CPU, and it is 7 s now (docs/calibrate.md, "Benchmark").
 """
 
 from __future__ import annotations
