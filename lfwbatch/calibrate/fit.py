@@ -258,14 +258,17 @@ def gauss_newton_step(
 
 
 def _trust_region_pass(
-    fun: Callable[[np.ndarray], np.ndarray],
+    fun: Callable[[np.ndarray], np.ndarray | None],
+    failed: np.ndarray,
     sub: _Subspace,
     x: np.ndarray,
     lower: np.ndarray,
     upper: np.ndarray,
 ) -> OptimizeResult:
     """One pass of ``least_squares`` from ``x`` on the coordinates of ``sub`` (which holds
-    J and r at ``x``), its Jacobian the secant one (:class:`_Secant`).
+    J and r at ``x``), its Jacobian the secant one (:class:`_Secant`). ``fun`` is None where
+    a simulation fails: the optimiser then sees ``failed`` (a large residual) and the secant
+    is left as it was.
 
     Method ``trf`` with the exact trust-region solver (an SVD per step, now of the small
     coordinate matrix): ``tr_solver="lsmr"`` on the full Jacobian ended the moved plant's
@@ -277,8 +280,10 @@ def _trust_region_pass(
     def coords(x: np.ndarray) -> np.ndarray:
         key = x.tobytes()
         if key not in seen:
-            seen[key] = sub.coords(fun(x))
-            secant.update(x, seen[key])
+            r = fun(x)
+            seen[key] = sub.coords(failed if r is None else r)
+            if r is not None:
+                secant.update(x, seen[key])
         return seen[key]
 
     return least_squares(
@@ -317,28 +322,30 @@ def least_squares_fit(
         jac0 = jacobian(evaluator, x0, r_first, lower, upper)
     else:
         r_first, jac0 = start
-    failed_level = np.sqrt(FAILED_COST_FACTOR * float(r_first @ r_first) / len(r_first))
-    cache: dict[bytes, np.ndarray] = {x0.tobytes(): r_first}
+    failed = np.full(
+        len(r_first), np.sqrt(FAILED_COST_FACTOR * float(r_first @ r_first) / len(r_first))
+    )
+    cache: dict[bytes, np.ndarray | None] = {x0.tobytes(): r_first}
 
-    def fun(x: np.ndarray) -> np.ndarray:
+    def fun(x: np.ndarray) -> np.ndarray | None:
         key = x.tobytes()
         if key not in cache:
-            r = stacked(evaluator.evaluate([x])[0])
-            cache[key] = np.full(len(r_first), failed_level) if r is None else r
+            cache[key] = stacked(evaluator.evaluate([x])[0])
         return cache[key]
 
-    x, jac, nfev, message = x0, jac0, 0, ""
+    x, jac, nfev, message, r = x0, jac0, 0, "", r_first
     capacity = len(x0) + 1 + MAX_NFEV  # [J, r] and every residual a pass may ask for
     sub = _Subspace(jac0, r_first, capacity)
     for _ in range(MAX_PASSES):
-        res = _trust_region_pass(fun, sub, x, lower, upper)
+        res = _trust_region_pass(fun, failed, sub, x, lower, upper)
         x, nfev, message = np.asarray(res.x), nfev + int(res.nfev), str(res.message)
-        jac = jacobian(evaluator, x, fun(x), lower, upper)
-        sub = _Subspace(jac, fun(x), capacity)
+        r = fun(x)  # accepted steps lower the cost, so x is never a failed run
+        assert r is not None
+        jac = jacobian(evaluator, x, r, lower, upper)
+        sub = _Subspace(jac, r, capacity)
         step, gain = gauss_newton_step(sub.jac, sub.r, x, lower, upper)
         if np.max(np.abs(step)) <= STEP_TOL or gain <= GAIN_TOL:
             break
-    r = fun(x)
     return FitResult(
         x, r, jac, evaluator.blocks, float(0.5 * r @ r), nfev, message, evaluator.runs - runs0,
         time.perf_counter() - t0,

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 from scipy.optimize import least_squares
 
 from lfwbatch.calibrate.fit import (
@@ -31,19 +32,30 @@ def _fd(x: np.ndarray) -> np.ndarray:
     return np.column_stack([(_residual(x + 1e-6 * e) - _residual(x)) / 1e-6 for e in np.eye(N)])
 
 
-def _full_pass(x: np.ndarray) -> np.ndarray:
-    """The reference: the same secant pass on the full m-row vectors."""
-    secant, seen = _Secant(x, _residual(x), _fd(x)), {}
+def _failing(x: np.ndarray) -> np.ndarray | None:
+    """The residual, but the simulation "fails" beyond x0 = 1.05 (the optimiser's way)."""
+    return None if x[0] > 1.05 else _residual(x)
 
-    def fun(x):
+
+FAILED = np.full(M, 10.0)
+
+
+def _full_pass(x: np.ndarray, fun=_residual) -> np.ndarray:
+    """The reference: the same secant pass on the full m-row vectors (a failed run: the
+    large residual, and no secant update)."""
+    secant, seen = _Secant(x, fun(x), _fd(x)), {}
+
+    def full(x):
         key = x.tobytes()
         if key not in seen:
-            seen[key] = _residual(x)
-            secant.update(x, seen[key])
+            r = fun(x)
+            seen[key] = FAILED if r is None else r
+            if r is not None:
+                secant.update(x, r)
         return seen[key]
 
     return least_squares(
-        fun, x, jac=lambda x: secant.move(x, fun(x)), bounds=(LOWER, UPPER), method="trf",
+        full, x, jac=lambda x: secant.move(x, full(x)), bounds=(LOWER, UPPER), method="trf",
         x_scale=1.0, xtol=XTOL, ftol=FTOL, gtol=1e-10, max_nfev=MAX_NFEV,
     ).x  # fmt: skip
 
@@ -66,13 +78,14 @@ def test_coordinates_keep_norms_gradients_and_gram_matrix_exactly():
     assert sub.size == N + 2
 
 
-def test_a_pass_on_the_subspace_lands_where_the_full_pass_does():
+@pytest.mark.parametrize("fun", [_residual, _failing], ids=["runs", "some trials fail"])
+def test_a_pass_on_the_subspace_lands_where_the_full_pass_does(fun):
     x = np.ones(N)
-    full = _full_pass(x)
+    full = _full_pass(x, fun)
     res = _trust_region_pass(
-        _residual, _Subspace(_fd(x), _residual(x), N + 1 + MAX_NFEV), x, LOWER, UPPER
+        fun, FAILED, _Subspace(_fd(x), _residual(x), N + 1 + MAX_NFEV), x, LOWER, UPPER
     )
-    assert np.max(np.abs(full - 1.0)) > 0.05  # the pass moved
+    assert np.max(np.abs(full - 1.0)) > 0.04  # the pass moved
     np.testing.assert_allclose(res.x, full, rtol=0, atol=1e-9)
 
 
