@@ -138,6 +138,7 @@ class LimitsDatabase:
         self.path = path
         self.manifest = manifest
         self._envelopes: pl.DataFrame | None = None
+        self._limits: dict[str, ComponentLimits] = {}  # per component, made on first use
 
     @classmethod
     def open(cls, path: str | Path) -> LimitsDatabase:
@@ -202,8 +203,15 @@ class LimitsDatabase:
         sheet_sha256: str | None = None,
         model_sha256: str | None = None,
     ) -> ComponentLimits:
-        """The limits of ``component``, checked against the run's sheet and model hashes."""
+        """The limits of ``component``, checked against the run's sheet and model hashes;
+        made once per opened database (every weld of a batch asks for them)."""
         self.check_compatible(component, sheet_sha256, model_sha256)
+        if component not in self._limits:
+            self._limits[component] = self._component_limits(component)
+        return self._limits[component]
+
+    def _component_limits(self, component: str) -> ComponentLimits:
+        """:meth:`component_limits` read from the manifest and the envelope table."""
         entry = self.entry(component)
         settings = LimitSettings.from_dict(entry["settings"], f"{self.path / MANIFEST} settings")
         n_welds = len(entry["welds"])

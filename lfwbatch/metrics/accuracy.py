@@ -19,15 +19,7 @@ def nrmse(actual: ArrayLike, model: ArrayLike) -> float:
     On a signal that sits on a large mean (pressures) this mostly measures the mean;
     :func:`nrmse_std` shows the dynamics.
     """
-    a, m, valid = paired(actual, model)
-    a, m = a[valid], m[valid]
-    if a.size == 0:
-        return float("nan")
-    rms_actual = np.sqrt(np.mean(a * a))
-    if rms_actual == 0.0:
-        return float("nan")
-    err = a - m
-    return float(np.sqrt(np.mean(err * err)) / rms_actual)
+    return nrmse_both(actual, model)[0]
 
 
 def nrmse_std(actual: ArrayLike, model: ArrayLike) -> float:
@@ -36,12 +28,20 @@ def nrmse_std(actual: ArrayLike, model: ArrayLike) -> float:
     The error relative to the recording's own variation about its mean: 1.0 means the
     model explains no more than the mean would.
     """
+    return nrmse_both(actual, model)[1]
+
+
+def nrmse_both(actual: ArrayLike, model: ArrayLike) -> tuple[float, float]:
+    """(:func:`nrmse`, :func:`nrmse_std`) from one pass over the valid samples [fractions]."""
     a, m, valid = paired(actual, model)
     a, m = a[valid], m[valid]
     if a.size == 0:
-        return float("nan")
-    std_actual = np.std(a)
-    if std_actual == 0.0:
-        return float("nan")
+        return float("nan"), float("nan")
     err = a - m
-    return float(np.sqrt(np.mean(err * err)) / std_actual)
+    rms_err = np.sqrt(np.mean(err * err))
+    rms_actual = np.sqrt(np.mean(a * a))
+    std_actual = np.std(a)
+    return (
+        float("nan") if rms_actual == 0.0 else float(rms_err / rms_actual),
+        float("nan") if std_actual == 0.0 else float(rms_err / std_actual),
+    )

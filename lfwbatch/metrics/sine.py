@@ -144,14 +144,15 @@ def _by_fit(
     else:
         seeds = np.full(x.shape[0], f0)
     freqs = _refine(t, x, seeds, span, step)
+    f_fits = freqs[0::2] if f0 is None else np.full(len(pairs), f0)
+    coefs = _linear_fits(t, x.T, np.repeat(f_fits, 2), step)  # (3, rows)
     out = []
     for k in range(len(pairs)):
         xa, freq_a, freq_m = x[2 * k], float(freqs[2 * k]), float(freqs[2 * k + 1])
-        f_fit = f0 if f0 is not None else freq_a
-        if not math.isfinite(f_fit):
+        if not math.isfinite(f_fits[k]):
             out.append(AmplitudePhase(math.nan, math.nan, freq_a, freq_m))
             continue
-        coef = _linear_fit(t, x[2 * k : 2 * k + 2].T, f_fit, step)
+        coef = coefs[:, 2 * k : 2 * k + 2]
         amp = np.hypot(coef[0], coef[1])
         phase = np.arctan2(-coef[1], coef[0])  # x = A·cos(ωt + φ): a = A cos φ, b = −A sin φ
         if amp[0] <= _ZERO_AMPLITUDE * np.max(np.abs(xa)) or amp[0] == 0.0:
@@ -215,6 +216,19 @@ def _linear_fit(t: np.ndarray, x: np.ndarray, f_hz: float, step: float | None) -
     return np.full((3,) + x.shape[1:], np.nan) if coef is None else coef
 
 
+def _linear_fits(
+    t: np.ndarray, x: np.ndarray, f_hz: np.ndarray, step: float | None
+) -> np.ndarray:
+    """:func:`_linear_fit` of each column of ``x`` at its own frequency ``f_hz[k]`` [Hz]:
+    columns that share a frequency in one fit (one set of sines); (3, columns), NaN
+    columns where the frequency is not finite."""
+    out = np.full((3, x.shape[1]), np.nan)
+    for f in np.unique(f_hz[np.isfinite(f_hz)]):
+        cols = np.flatnonzero(f_hz == f)
+        out[:, cols] = _linear_fit(t, x[:, cols], float(f), step)
+    return out
+
+
 def _residual(t: np.ndarray, x: np.ndarray, f_hz: float, step: float | None) -> float:
     coef = _linear_fit(t, x, f_hz, step)
     c, s = _cos_sin(2.0 * math.pi * f_hz, t, step)
@@ -274,9 +288,7 @@ def _gauss_newton(
     at once, each with its own iterations; a row stops when its step is below
     ``_STEP_TOL`` of a bin or below ``_SE_TOL`` of its frequency's own standard error."""
     out = np.full(len(x), np.nan)
-    a, b = np.empty(len(x)), np.empty(len(x))
-    for k in range(len(x)):  # the linear fit at the start
-        a[k], b[k], _ = _linear_fit(t, x[k], float(start_hz[k]), step)
+    a, b, _ = _linear_fits(t, x.T, start_hz, step)  # the linear fit at the start
     scale = np.max(np.abs(x), axis=1)
     live = np.flatnonzero((scale > 0.0) & (np.hypot(a, b) > _ZERO_AMPLITUDE * scale))
     x, a, b = x[live], a[live], b[live]
@@ -306,6 +318,8 @@ def _gauss_newton(
         done = ~failed & (np.abs(dw) <= np.maximum(floor, _SE_TOL * se_w))
         out[live[done]] = f[done]
         keep = ~(failed | done)
+        if keep.all():  # no row finished: nothing to drop (the design is the costly copy)
+            continue
         live, x, a, b, w, seed = live[keep], x[keep], a[keep], b[keep], w[keep], seed[keep]
         design = design[keep]
     return out

@@ -16,7 +16,7 @@ import polars as pl
 
 from lfwbatch.channels import MODEL_OUTPUTS, OSCILLATION, OSCILLATION_PHASES
 from lfwbatch.errors import LfwError
-from lfwbatch.metrics.accuracy import nrmse, nrmse_std
+from lfwbatch.metrics.accuracy import nrmse_both
 from lfwbatch.metrics.sine import amplitude_phase_many
 
 #: Phases in which AR, PD and the frequencies are computed.
@@ -118,8 +118,7 @@ def _row(weld_id, component, weld_kind, signal, phase, a, m, mask):
     seg_a = np.where(inside, a[seg], np.nan)
     seg_m = np.where(inside, m[seg], np.nan)
     row["n_samples"] = int(np.count_nonzero(~(np.isnan(seg_a) | np.isnan(seg_m))))
-    row["nrmse"] = nrmse(seg_a, seg_m)
-    row["nrmse_std"] = nrmse_std(seg_a, seg_m)
+    row["nrmse"], row["nrmse_std"] = nrmse_both(seg_a, seg_m)
     if phase in AR_PD_PHASES and np.nanstd(seg_m) > 0.0:
         return row, (seg_a, seg_m)
     return row, None
