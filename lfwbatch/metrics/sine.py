@@ -216,9 +216,7 @@ def _linear_fit(t: np.ndarray, x: np.ndarray, f_hz: float, step: float | None) -
     return np.full((3,) + x.shape[1:], np.nan) if coef is None else coef
 
 
-def _linear_fits(
-    t: np.ndarray, x: np.ndarray, f_hz: np.ndarray, step: float | None
-) -> np.ndarray:
+def _linear_fits(t: np.ndarray, x: np.ndarray, f_hz: np.ndarray, step: float | None) -> np.ndarray:
     """:func:`_linear_fit` of each column of ``x`` at its own frequency ``f_hz[k]`` [Hz]:
     columns that share a frequency in one fit (one set of sines); (3, columns), NaN
     columns where the frequency is not finite."""
