@@ -30,6 +30,7 @@ from urllib.parse import quote
 import numpy as np
 from matplotlib.axes import Axes
 from matplotlib.collections import PolyCollection
+from matplotlib.figure import Figure
 from matplotlib.transforms import blended_transform_factory
 
 from lfwbatch.channels import PHASES
@@ -102,8 +103,9 @@ def write_diagnosis_report(
     folder = pages_folder(path)
     names = page_names([v.weld_id for v in checked])
     welds = []
+    figures = _Figures()
     for k, (v, name) in enumerate(zip(checked, names, strict=True), start=1):
-        weld = _weld_context(k, v)
+        weld = _weld_context(k, v, figures)
         weld["href"] = f"{quote(folder.name)}/{quote(name)}"
         back = f"../{quote(path.name)}"
         write_html("diagnosis_weld.html", folder / name, title=f"Weld {v.weld_id}", weld=weld,
@@ -162,7 +164,7 @@ def _checked(v: WeldView) -> WeldView:
 
 
 # ------------------------------------------------------------------------------ context
-def _weld_context(k: int, v: WeldView) -> dict:
+def _weld_context(k: int, v: WeldView, figures: _Figures) -> dict:
     base = {
         "anchor": f"weld-{k}",
         "weld_id": v.weld_id,
@@ -196,7 +198,7 @@ def _weld_context(k: int, v: WeldView) -> dict:
                 "peak_ratio": det.peak_ratio,
                 "spike_peak_ratio": det.spike_peak_ratio,
                 "spike": det.spike_detected,
-                "plot": _signal_plot(v, det),
+                "plot": _signal_plot(v, det, figures),
             }
         )
     return {
@@ -298,11 +300,28 @@ def _facts(v: WeldView) -> list[tuple[str, str]]:
 
 
 # -------------------------------------------------------------------------------- plots
-def _signal_plot(v: WeldView, det: SignalDetection) -> fg.Plot:
-    """The four panels (five with the spike detector) of one signal, on one time axis."""
-    spike = det.spike_detected
-    signal = det.signal
-    width, height = TRIPPED_SIZE if det.tripped else HEALTHY_SIZE
+class _Figures:
+    """The signal figures of one report, one per layout (tripped or not, with the spike
+    panel or not), made on first use and cleared for the next signal of that layout
+    (:func:`~lfwbatch.report.figures.clear_data`): the pixels are those of a new figure
+    (``tests/report/test_report_diagnosis.py``), a figure's set-up and its ticks are made
+    once instead of per signal."""
+
+    def __init__(self) -> None:
+        self._made: dict[tuple[bool, bool], tuple[Figure, np.ndarray]] = {}
+
+    def panels(self, tripped: bool, spike: bool) -> tuple[Figure, np.ndarray]:
+        """The figure and its column of axes for this layout, empty."""
+        key = (tripped, spike)
+        if key in self._made:
+            fg.clear_data(self._made[key][0])
+        else:
+            self._made[key] = _new_panels(tripped, spike)
+        return self._made[key]
+
+
+def _new_panels(tripped: bool, spike: bool) -> tuple[Figure, np.ndarray]:
+    width, height = TRIPPED_SIZE if tripped else HEALTHY_SIZE
     ratios = [3.0, 3.0, 1.2, 1.2] + ([2.2] if spike else [])
     height += SPIKE_PANEL_IN if spike else 0.0
     fig, axes = fg.new_figure(
@@ -316,7 +335,14 @@ def _signal_plot(v: WeldView, det: SignalDetection) -> fg.Plot:
         bottom=bottom / height,
         hspace=0.2,
     )
-    ax = axes[:, 0]
+    return fig, axes[:, 0]
+
+
+def _signal_plot(v: WeldView, det: SignalDetection, figures: _Figures) -> fg.Plot:
+    """The four panels (five with the spike detector) of one signal, on one time axis."""
+    spike = det.spike_detected
+    signal = det.signal
+    fig, ax = figures.panels(det.tripped, spike)
     n = np.asarray(v.time_s).size
     series = [det.residual, det.limit, det.trip, det.fault, det.spike_trip, det.spike_fault]
     series += [det.spike_value, det.spike_limit] if spike else []

@@ -83,6 +83,20 @@ def new_figure(
     return fig, axes
 
 
+def clear_data(fig: Figure) -> None:
+    """Take every artist a drawing added out of ``fig`` (lines, collections, texts, patches,
+    images, legends) so that it can be drawn again as if new: the axes keep their layout,
+    style and the tick objects (whose making is much of a figure's cost), and their limits
+    autoscale again from the next data."""
+    for ax in fig.axes:
+        for artist in [*ax.lines, *ax.collections, *ax.texts, *ax.patches, *ax.images]:
+            artist.remove()
+        if ax.legend_ is not None:
+            ax.legend_.remove()
+        ax.ignore_existing_data_limits = True
+        ax.set_autoscale_on(True)
+
+
 def style_axes(ax: Axes) -> None:
     """The house style: light grid below the data, no top/right frame."""
     ax.grid(True, color="#d9dde3", linewidth=0.6)

@@ -22,7 +22,14 @@ from lfwbatch.limits import LimitSettings, build_limits, diagnose_residuals, ope
 from lfwbatch.limits.detect import required_samples
 from lfwbatch.limits.isolate import load_signatures
 from lfwbatch.report.browser import inspect_page
-from lfwbatch.report.diagnosis import WeldView, page_names, pages_folder, write_diagnosis_report
+from lfwbatch.report.diagnosis import (
+    WeldView,
+    _Figures,
+    _signal_plot,
+    page_names,
+    pages_folder,
+    write_diagnosis_report,
+)
 from lfwbatch.report.figures import minmax_decimate
 from tests.limits import synthetic as sy
 
@@ -296,6 +303,24 @@ def test_a_rerun_overwrites_its_pages_and_removes_stale_ones(tmp_path, views):
     assert target.read_text(encoding="utf-8").rstrip().endswith("</html>")
     assert sorted(p.name for p in tmp_path.iterdir()) == ["r", "r.html"]
     assert sorted(p.name for p in (tmp_path / "r").iterdir()) == ["W-bad.html"]
+
+
+def test_figures_drawn_again_are_those_of_new_figures(limits, views):
+    """A report draws every signal of a layout on one figure, cleared between signals: the
+    same PNG bytes as a new figure per signal, over the fault, the healthy weld and a
+    spike weld (tripped, healthy and spike layouts, in the report's order)."""
+    rng = np.random.default_rng(9)
+    t, phases, r = weld_15(rng, 102)
+    sy.fc4(t, phases, r)
+    spiky = view("W-fc4", t, phases, r, diagnose_residuals(r, t, phases, limits))
+    assert any(d.spike_detected for d in spiky.diagnosis.signals.values())
+    shared = _Figures()
+    layouts = set()
+    for v in (views[0], views[1], spiky):
+        for det in v.diagnosis.signals.values():
+            layouts.add((det.tripped, det.spike_detected))
+            assert _signal_plot(v, det, shared).src == _signal_plot(v, det, _Figures()).src
+    assert {(True, False), (False, False)} <= layouts and any(s for _, s in layouts)
 
 
 def test_page_names_are_distinct_and_safe():
