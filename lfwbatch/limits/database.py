@@ -99,10 +99,13 @@ class ComponentLimits:
         time_s: np.ndarray,
         phases: PhaseTimes,
         margin: float | None = None,
+        coordinate: np.ndarray | None = None,
     ) -> np.ndarray:
         """The limit of ``signal`` for detector ``kind`` on a weld's time base [signal unit].
 
-        ``margin`` defaults to the settings' ``margin`` (level) or ``spike_margin`` (spike).
+        ``margin`` defaults to the settings' ``margin`` (level) or ``spike_margin`` (spike);
+        ``coordinate``: the grid's :meth:`~PhaseGrid.coordinate` of ``time_s``, when the
+        caller has it (one per weld, whatever the signal).
         """
         key = (signal, kind)
         if key not in self.envelopes:
@@ -112,7 +115,7 @@ class ComponentLimits:
             )
         if margin is None:
             margin = self.settings.margin if kind == "level" else self.settings.spike_margin
-        return margin * self.grid.to_weld(self.envelopes[key], time_s, phases)
+        return margin * self.grid.to_weld(self.envelopes[key], time_s, phases, coordinate)
 
 
 @dataclass

@@ -136,21 +136,28 @@ def detect_signal(
     limits: ComponentLimits,
     settings: LimitSettings,
     floor: float = 0.0,
+    *,
+    fs: float | None = None,
+    coordinate: np.ndarray | None = None,
 ) -> SignalDetection:
     """Run the level and the spike detector on one residual [signal unit]; the level limit
-    never falls below ``floor`` [signal unit] (the sensor's resolution)."""
+    never falls below ``floor`` [signal unit] (the sensor's resolution). ``fs`` [Hz] and
+    ``coordinate`` (the limits grid's coordinate of ``time_s``), the same for every signal
+    of a weld, are computed here unless :func:`detect` passes them."""
     t = np.asarray(time_s, dtype=np.float64)
     r = np.asarray(residual, dtype=np.float64)
     if r.shape != t.shape:
         raise LimitsError(f"residual {signal} has {r.size} samples, time_s has {t.size}")
-    fs = sample_rate(t)
+    fs = sample_rate(t) if fs is None else fs
+    if coordinate is None:
+        coordinate = limits.grid.coordinate(t, phases)
     values = detector_signals(r, fs, settings)
     out: dict[str, tuple] = {}
     for kind, margin, persistence in (
         ("level", settings.margin, settings.persistence_s),
         ("spike", settings.spike_margin, settings.spike_persistence_s),
     ):
-        limit = limits.limit(signal, kind, t, phases, margin)
+        limit = limits.limit(signal, kind, t, phases, margin, coordinate)
         if kind == "level" and floor > 0.0:
             limit = np.maximum(limit, floor)
         x = values[kind]
@@ -210,9 +217,13 @@ def detect(
         )
     monitored = [s for s in limits.signals if s in residuals]
     unmonitored = tuple(sorted((set(residuals) | set(limits.signals)) - set(monitored)))
+    t = np.asarray(time_s, dtype=np.float64)
+    once = (
+        {"fs": sample_rate(t), "coordinate": limits.grid.coordinate(t, phases)} if monitored else {}
+    )
     detections = {
         s: detect_signal(
-            s, residuals[s], time_s, phases, limits, settings, (floors or {}).get(s, 0.0)
+            s, residuals[s], t, phases, limits, settings, (floors or {}).get(s, 0.0), **once
         )
         for s in monitored
     }

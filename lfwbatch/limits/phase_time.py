@@ -107,15 +107,23 @@ class PhaseGrid:
             out[empty] = np.interp(self.time_of(centre_u, phases), t, v)
         return out
 
-    def to_weld(self, aligned: np.ndarray, time_s: np.ndarray, phases: PhaseTimes) -> np.ndarray:
-        """Aligned grid → weld time base, linear between max-of-neighbours bin edges."""
+    def to_weld(
+        self,
+        aligned: np.ndarray,
+        time_s: np.ndarray,
+        phases: PhaseTimes,
+        coordinate: np.ndarray | None = None,
+    ) -> np.ndarray:
+        """Aligned grid → weld time base, linear between max-of-neighbours bin edges;
+        ``coordinate``: :meth:`coordinate` of ``time_s`` when the caller has it already."""
         a = np.asarray(aligned, dtype=np.float64)
         if a.shape != (self.size,):
             raise LimitsError(f"aligned signal must have {self.size} points, got shape {a.shape}")
         edges = np.empty(self.size + 1)
         edges[0], edges[-1] = a[0], a[-1]
         edges[1:-1] = np.maximum(a[:-1], a[1:])
-        x = self.coordinate(time_s, phases) * self.points_per_phase
+        u = self.coordinate(time_s, phases) if coordinate is None else coordinate
+        x = u * self.points_per_phase
         return np.interp(x, np.arange(self.size + 1, dtype=np.float64), edges)
 
     def phase_at(self, time_s: float, phases: PhaseTimes) -> str:

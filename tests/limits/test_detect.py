@@ -168,3 +168,22 @@ def test_detect_reports_unmonitored_signals_and_refuses_other_envelope_settings(
         detect({"position_m": np.zeros(t.size)}, t, phases, limits, other)
     with pytest.raises(LimitsError, match="samples"):
         detect({"position_m": np.zeros(5)}, t, phases, limits)
+
+
+def test_detect_shares_the_time_base_work_and_gives_each_signal_detected_alone():
+    """``detect`` computes the sample rate and the grid coordinate once per weld and hands
+    them to every signal: the detections are exactly those of ``detect_signal`` alone."""
+    t, phases = cycle()
+    rng = np.random.default_rng(4)
+    grid = PhaseGrid(LimitSettings().points_per_phase)
+    limits = flat_limits(level=1.0, spike=40.0, signals=("position_m", "force_n"))
+    limits = dataclasses.replace(
+        limits, envelopes={k: v * (1 + rng.random(grid.size)) for k, v in limits.envelopes.items()}
+    )
+    residuals = {s: 1.5 * rng.standard_normal(t.size) for s in ("position_m", "force_n")}
+    together, _ = detect(residuals, t, phases, limits)
+    for s, r in residuals.items():
+        alone = detect_signal(s, r, t, phases, limits, limits.settings)
+        for f in dataclasses.fields(alone):
+            a, b = getattr(together[s], f.name), getattr(alone, f.name)
+            assert np.array_equal(a, b) if isinstance(a, np.ndarray) else a == b, f.name
