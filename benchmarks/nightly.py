@@ -14,6 +14,11 @@ seconds per weld by stage, from the workers' lines in the state folder's nightly
 what the rest of the run's CPU went to (start-up, scheduling, ledger, prediction, page).
 
     python benchmarks/nightly.py [--n 500] [--jobs 2] [--out DIR]
+
+With ``--base TREE`` (another checkout, e.g. ``git worktree add /tmp/base REV``) it runs
+only (a') from scratch on N/2 welds, this tree and TREE alternately, twice each, and prints
+the CPU seconds per weld by stage of both side by side (best of two per stage), so that a
+change is compared at one load.
 """
 
 from __future__ import annotations
@@ -33,8 +38,8 @@ ROOT = Path(__file__).resolve().parents[1]
 CLI = [sys.executable, "-m", "lfwbatch.cli"]
 
 
-def cli(*args: str) -> subprocess.CompletedProcess:
-    return subprocess.run([*CLI, *args], check=True, capture_output=True, text=True, cwd=ROOT)
+def cli(*args: str, tree: Path = ROOT) -> subprocess.CompletedProcess:
+    return subprocess.run([*CLI, *args], check=True, capture_output=True, text=True, cwd=tree)
 
 
 def prepare(root: Path, n: int, jobs: int) -> tuple[Path, Path, Path]:
@@ -54,12 +59,15 @@ def prepare(root: Path, n: int, jobs: int) -> tuple[Path, Path, Path]:
     return archive, extra, db
 
 
-def night(archive: Path, state: Path, db: Path, jobs: int) -> tuple[float, float, float, dict]:
-    """(wall [s], CPU [s], peak RSS [MiB] of the run's processes, --json) of one run."""
+def night(
+    archive: Path, state: Path, db: Path, jobs: int, tree: Path = ROOT
+) -> tuple[float, float, float, dict]:
+    """(wall [s], CPU [s], peak RSS [MiB] of the run's processes, --json) of one run of
+    the checkout ``tree``."""
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0 = time.perf_counter()
     args = ["nightly", str(archive), "--state", str(state), "--limits", str(db)]
-    done = cli(*args, "--jobs", str(jobs), "--json")
+    done = cli(*args, "--jobs", str(jobs), "--json", tree=tree)
     wall = time.perf_counter() - t0
     after = resource.getrusage(resource.RUSAGE_CHILDREN)
     cpu = after.ru_utime - before.ru_utime + after.ru_stime - before.ru_stime
@@ -81,11 +89,38 @@ def row(label: str, wall: float, cpu: float, welds: int, rss: float, target: str
     print(f"{label:52s} {wall:8.1f} s {cpu:8.1f} s {rate} {rss:8.0f} {target:>22s}", flush=True)
 
 
+def side_by_side(half: Path, root: Path, db: Path, jobs: int, base: Path) -> None:
+    """(a') from scratch with this tree and ``base`` alternately, twice each: CPU seconds
+    per weld by stage, the best of the two runs of each tree."""
+    best: dict[str, dict[str, float]] = {"this": {}, "base": {}}
+    cpu: dict[str, list[float]] = {"this": [], "base": []}
+    for _ in range(2):
+        for name, tree in (("this", ROOT), ("base", base)):
+            state = root / f"state-{name}"
+            shutil.rmtree(state, ignore_errors=True)
+            _, c, _, _ = night(half, state, db, jobs, tree)
+            welds, total = stages(state / "nightly.log")
+            cpu[name].append(c)
+            for stage, seconds in total.items():
+                per = seconds / welds
+                best[name][stage] = min(best[name].get(stage, per), per)
+    print(f"(a') from scratch, {welds} welds, this tree vs {base}, alternately, twice each; "
+          f"load {os.getloadavg()[0]:.2f} after")  # fmt: skip
+    print(f"    {'stage':10s} {'this':>8s} {'base':>8s} {'this/base':>9s}   CPU per weld [s]")
+    names = sorted(best["base"], key=lambda k: -best["base"][k])
+    for stage in [*names, "all"]:
+        mine = sum(best["this"].values()) if stage == "all" else best["this"].get(stage, 0.0)
+        theirs = sum(best["base"].values()) if stage == "all" else best["base"][stage]
+        print(f"    {stage:10s} {mine:8.3f} {theirs:8.3f} {mine / theirs:9.2f}")
+    print(f"    whole runs' CPU [s]: this {cpu['this']}, base {cpu['base']}".replace("'", ""))
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--n", type=int, default=500, help="welds in the archive")
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--out", type=Path, default=None, help="work folder (kept, reused)")
+    ap.add_argument("--base", type=Path, default=None, help="checkout to compare side by side")
     args = ap.parse_args()
     root = args.out or Path(tempfile.mkdtemp(prefix="lfw-nightly-"))
     archive, extra, db = prepare(root, args.n, args.jobs)
@@ -100,6 +135,9 @@ def main() -> None:
         folder.mkdir()
         for f in files:
             os.link(f, folder / f.name)
+    if args.base:
+        side_by_side(half, root, db, args.jobs, args.base.resolve())
+        return
     for state in (root / "state-half", root / "state"):
         shutil.rmtree(state, ignore_errors=True)
     w, c, rss_half, _ = night(half, root / "state-half", db, args.jobs)

@@ -197,8 +197,11 @@ def _lsq(design: np.ndarray, x: np.ndarray) -> np.ndarray | None:
     scale = np.sqrt(np.diag(gram))
     if not np.all(scale > 0.0):
         return None
+    # One column at a time: one product of many columns is a BLAS GEMM, which with
+    # OpenBLAS's own threads on a loaded machine took up to 0.5 s instead of 0.4 ms.
+    rhs = design @ x if x.ndim == 1 else np.column_stack([design @ col for col in x.T])
     try:
-        coef = np.linalg.solve(gram / np.outer(scale, scale), (design @ x) / _col(scale, x))
+        coef = np.linalg.solve(gram / np.outer(scale, scale), rhs / _col(scale, x))
     except np.linalg.LinAlgError:
         return None
     return coef / _col(scale, x)
