@@ -112,7 +112,8 @@ def side_by_side(half: Path, root: Path, db: Path, jobs: int, base: Path) -> Non
         mine = sum(best["this"].values()) if stage == "all" else best["this"].get(stage, 0.0)
         theirs = sum(best["base"].values()) if stage == "all" else best["base"][stage]
         print(f"    {stage:10s} {mine:8.3f} {theirs:8.3f} {mine / theirs:9.2f}")
-    print(f"    whole runs' CPU [s]: this {cpu['this']}, base {cpu['base']}".replace("'", ""))
+    runs = {name: ", ".join(f"{c:.1f}" for c in values) for name, values in cpu.items()}
+    print(f"    whole runs' CPU [s]: this {runs['this']}; base {runs['base']}")
 
 
 def main() -> None:
