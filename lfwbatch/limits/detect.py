@@ -143,14 +143,13 @@ def detect_signal(
     """Run the level and the spike detector on one residual [signal unit]; the level limit
     never falls below ``floor`` [signal unit] (the sensor's resolution). ``fs`` [Hz] and
     ``coordinate`` (the limits grid's coordinate of ``time_s``), the same for every signal
-    of a weld, are computed here unless :func:`detect` passes them."""
+    of a weld, are computed here (the coordinate by ``limits.limit``) unless :func:`detect`
+    passes them."""
     t = np.asarray(time_s, dtype=np.float64)
     r = np.asarray(residual, dtype=np.float64)
     if r.shape != t.shape:
         raise LimitsError(f"residual {signal} has {r.size} samples, time_s has {t.size}")
     fs = sample_rate(t) if fs is None else fs
-    if coordinate is None:
-        coordinate = limits.grid.coordinate(t, phases)
     values = detector_signals(r, fs, settings)
     out: dict[str, tuple] = {}
     for kind, margin, persistence in (

@@ -28,7 +28,7 @@ class _TinyLimits:
         def phase_at(t, phases):
             return "forging"
 
-    def limit(self, signal, kind, time_s, phases, margin=None):
+    def limit(self, signal, kind, time_s, phases, margin=None, coordinate=None):
         return np.full(time_s.shape, 3e-8 if kind == "level" else 1.0)
 
 
