@@ -99,10 +99,13 @@ class ComponentLimits:
         time_s: np.ndarray,
         phases: PhaseTimes,
         margin: float | None = None,
+        coordinate: np.ndarray | None = None,
     ) -> np.ndarray:
         """The limit of ``signal`` for detector ``kind`` on a weld's time base [signal unit].
 
-        ``margin`` defaults to the settings' ``margin`` (level) or ``spike_margin`` (spike).
+        ``margin`` defaults to the settings' ``margin`` (level) or ``spike_margin`` (spike);
+        ``coordinate``: the grid's :meth:`~PhaseGrid.coordinate` of ``time_s``, when the
+        caller has it (one per weld, whatever the signal).
         """
         key = (signal, kind)
         if key not in self.envelopes:
@@ -112,7 +115,7 @@ class ComponentLimits:
             )
         if margin is None:
             margin = self.settings.margin if kind == "level" else self.settings.spike_margin
-        return margin * self.grid.to_weld(self.envelopes[key], time_s, phases)
+        return margin * self.grid.to_weld(self.envelopes[key], time_s, phases, coordinate)
 
 
 @dataclass
@@ -138,6 +141,7 @@ class LimitsDatabase:
         self.path = path
         self.manifest = manifest
         self._envelopes: pl.DataFrame | None = None
+        self._limits: dict[str, ComponentLimits] = {}  # per component, made on first use
 
     @classmethod
     def open(cls, path: str | Path) -> LimitsDatabase:
@@ -202,8 +206,15 @@ class LimitsDatabase:
         sheet_sha256: str | None = None,
         model_sha256: str | None = None,
     ) -> ComponentLimits:
-        """The limits of ``component``, checked against the run's sheet and model hashes."""
+        """The limits of ``component``, checked against the run's sheet and model hashes;
+        made once per opened database (every weld of a batch asks for them)."""
         self.check_compatible(component, sheet_sha256, model_sha256)
+        if component not in self._limits:
+            self._limits[component] = self._component_limits(component)
+        return self._limits[component]
+
+    def _component_limits(self, component: str) -> ComponentLimits:
+        """:meth:`component_limits` read from the manifest and the envelope table."""
         entry = self.entry(component)
         settings = LimitSettings.from_dict(entry["settings"], f"{self.path / MANIFEST} settings")
         n_welds = len(entry["welds"])
