@@ -416,24 +416,13 @@ def _write_sheet(setup: Setup, values, accepted, outdir: Path, n_train: int) -> 
                 for name in (p.name, *p.tied):
                     entry = _entry(raw, name)
                     if entry is not None:
-                        _annotate(entry, p.unit, ci)
+                        _annotate(entry, ci)
         model = dataclasses.replace(model, machine=dataclasses.replace(model.machine, raw=raw))
     return model.to_sheet(outdir / "machine.toml")
 
 
-#: SI value of one of a sheet unit that an entry may quote without ``value_si`` while it
-#: holds zero (the sheet asks for ``value_si`` once it is not zero).
-_OWN_UNIT_SI = {"kN per bar": 0.01}
-
-
-def _annotate(entry: dict, unit: str, ci: tuple[float, float]) -> None:
-    """Give a fitted sheet entry its ``ci95`` (own unit). An entry that held a zero in a
-    non-SI unit without ``value_si`` gets ``value_si`` / ``unit_si`` and its value in its
-    own unit."""
-    if "value_si" not in entry and entry.get("unit") in _OWN_UNIT_SI:
-        si = float(entry["value"])
-        entry["value"] = si / _OWN_UNIT_SI[entry["unit"]]
-        entry["value_si"], entry["unit_si"] = si, unit
+def _annotate(entry: dict, ci: tuple[float, float]) -> None:
+    """Give a fitted sheet entry its ``ci95`` [SI ``ci``] in the entry's own unit."""
     scale = entry["value"] / entry["value_si"] if entry.get("value_si") else 1.0
     entry["ci95"] = [float(f"{ci[0] * scale:.6g}"), float(f"{ci[1] * scale:.6g}")]
 

@@ -49,6 +49,10 @@ KNOWN_UNITS: frozenset[str] = frozenset(
     }
 )  # fmt: skip
 
+#: Units an entry may quote for its ``value`` only beside ``value_si`` (once it is not
+#: zero): per unit, its SI unit (``unit_si``) and the SI value of one of it.
+NON_SI_UNITS: dict[str, tuple[str, float]] = {"kN per bar": ("N/Pa", 0.01)}
+
 #: Keys (``section.key``) whose value may be zero; every other numeric value must be > 0.
 ZERO_ALLOWED: frozenset[str] = frozenset(
     {
@@ -442,7 +446,9 @@ def set_entry(raw: dict[str, Any], name: str, si: float, note: str = "", unit: s
     """Set the SI value of entry ``name`` (``section.key``, ``section.valve_b.key``,
     ``terms.ID.key``) in a parsed sheet, in place. An existing entry keeps its units: its
     ``value_si`` takes ``si`` and its ``value`` (in the quoted unit) is scaled alike where it
-    can be, else it becomes SI. A missing per-valve or term entry is created from the
+    can be, else it becomes SI; an entry without ``value_si`` in a unit of
+    :data:`NON_SI_UNITS` gets ``value_si`` and ``unit_si``, its ``value`` in its own unit.
+    A missing per-valve or term entry is created from the
     section's (its unit) or in SI ``unit``; any other unknown name is an error."""
     parts = name.split(".")
     table = raw
@@ -476,6 +482,9 @@ def set_entry(raw: dict[str, Any], name: str, si: float, note: str = "", unit: s
             entry["unit"] = entry.get("unit_si", entry["unit"])
             entry.pop("unit_si", None)
             entry.pop("value_si", None)
+    elif entry.get("unit") in NON_SI_UNITS and si != 0:
+        unit_si, one = NON_SI_UNITS[entry["unit"]]
+        entry["value"], entry["value_si"], entry["unit_si"] = si / one, si, unit_si
     else:
         entry["value"] = si
     if note:
@@ -556,10 +565,11 @@ def _entry_value(
         problem = entry_problem(rule, where, value)
     else:
         problem = None if math.isfinite(value) else f"{where}: value must be finite, got {value}"
-    if problem is None and value != 0 and entry["unit"] == "kN per bar" and "value_si" not in entry:
+    if problem is None and value != 0 and entry["unit"] in NON_SI_UNITS and "value_si" not in entry:
+        unit_si, one = NON_SI_UNITS[entry["unit"]]
         problem = (
-            f'{where}: give the SI value as value_si with unit_si = "N/Pa" '
-            "(1 kN per bar = 0.01 N/Pa)"
+            f'{where}: give the SI value as value_si with unit_si = "{unit_si}" '
+            f"(1 {entry['unit']} = {one:g} {unit_si})"
         )
     if problem:
         problems.append(problem)

@@ -109,39 +109,79 @@ def base_vector(machine: Machine) -> np.ndarray:
     return ep
 
 
+#: Per model term the plant has, the ep entries of the term's vector block, in block order:
+#: a name takes the block's value; a number is a shape the plant holds fixed (the block's
+#: value must equal it); None is an entry the plant takes elsewhere (sheet masses) or that
+#: does not act while another is fixed (the Stribeck velocity without a Stribeck force).
+#: A term whose id is not here (or ``flow-force``, handled apart) has no plant counterpart
+#: and is refused when it is not zero. Terms made of sheet entries only (cross-port bleed,
+#: spool friction) reach the plant through ``p`` and have an empty block.
+TERM_ENTRIES: dict[str, tuple[str | float | None, ...]] = {
+    "spool-lap": ("lap_a", "lap_b"),
+    "valve-hysteresis": ("hysteresis_a", "hysteresis_b"),
+    "supply-drop": ("supply_drop_pa_s2_m6", "supply_drop_tau_s"),
+    "seal-friction": ("seal_coulomb_n", "seal_viscous_n_s_m", 0.0, None, COULOMB_VELOCITY_M_S),
+    "resonator-piston-friction": (
+        "n2_friction_n", "resonator_seal_n", RESONATOR_FRICTION_VELOCITY_M_S,
+    ),
+    "weld-friction-hysteresis": ("weld_lag_s",),
+    "sensor-offset": ("position_offset_m", "resonator_x1_offset_m", "resonator_x2_offset_m"),
+    "pressure-sensor-lag": ("pressure_sensor_tau_s",),
+    "structural-compliance": ("compliance_m_n", "compliance_damping", None, None),
+}  # fmt: skip
+
+
 def sheet_values(machine: Machine) -> dict[str, float]:
-    """The ep entries of the physics terms the sheet switches on (lfwbatch.sim.terms: a
-    non-zero ``fourth_stage.overlap``, ``third_stage.hysteresis``, flow force or
-    ``supply.supply_pressure_drop``), from the terms' own vector blocks, so that the plant
-    honours the sheet like the model does. The plant has one flow-force coefficient: a sheet
-    whose four land coefficients (two lands, two valves) differ is refused."""
+    """The ep entries of the physics terms the sheet switches on (lfwbatch.sim.terms), from
+    the terms' own vector blocks (:data:`TERM_ENTRIES`), so that the plant honours the sheet
+    like the model does. What the plant cannot represent is refused, naming the entry: a
+    shape the plant holds fixed set otherwise, a term it does not have, or flow-force land
+    coefficients that differ (the plant has one)."""
     from lfwbatch.sim.terms import TERMS
     from lfwbatch.sim.value import model_from_machine
 
     model = model_from_machine(machine)  # an unknown [terms.ID] is refused here too
-    blocks = {t: TERMS[t].block(model.value) for t in model.terms}
     out: dict[str, float] = {}
-    if "spool-lap" in blocks:
-        out["lap_a"], out["lap_b"] = blocks["spool-lap"]
-    if "valve-hysteresis" in blocks:
-        out["hysteresis_a"], out["hysteresis_b"] = blocks["valve-hysteresis"]
-    if "flow-force" in blocks:
-        k = set(blocks["flow-force"])
-        if len(k) > 1:
-            raise LfwError(
-                f"machine sheet {machine.source}: the synthetic plant has one flow-force "
-                "coefficient; give fourth_stage.flow_force_per_land_1 and _2 one value for "
-                "both valves"
-            )
-        out["flow_force_n_pa"] = k.pop()
-    if "supply-drop" in blocks:
-        out["supply_drop_pa_s2_m6"], out["supply_drop_tau_s"] = blocks["supply-drop"]
+    for term_id in model.terms:
+        block = TERMS[term_id].block(model.value)
+        if term_id == "flow-force":
+            out["flow_force_n_pa"] = _one_flow_force(machine, block)
+            continue
+        entries = TERM_ENTRIES.get(term_id)
+        if entries is None:
+            if any(v != 0.0 for v in block):
+                raise LfwError(
+                    f"machine sheet {machine.source}: the synthetic plant has no "
+                    f"{term_id!r} physics; set its values to 0 or leave [terms.{term_id}] out"
+                )
+            continue
+        names = [prm.name for prm in TERMS[term_id].params]
+        for i, (entry, v) in enumerate(zip(entries, block, strict=True)):
+            if isinstance(entry, str):
+                out[entry] = float(v)
+            elif entry is not None and v != entry:
+                raise LfwError(
+                    f"machine sheet {machine.source}: terms.{term_id}.{names[i]} = {v:g}, but "
+                    f"the synthetic plant holds it at {entry:g}; use that value"
+                )
     return out
+
+
+def _one_flow_force(machine: Machine, block: tuple[float, ...]) -> float:
+    """The plant's one flow-force coefficient from the term's four land coefficients."""
+    k = set(block)
+    if len(k) > 1:
+        raise LfwError(
+            f"machine sheet {machine.source}: the synthetic plant has one flow-force "
+            "coefficient; give fourth_stage.flow_force_per_land_1 and _2 one value for "
+            "both valves"
+        )
+    return k.pop()
 
 
 #: Entries that several sources (machine spread, effects, faults, wear) add up; the others
 #: are set by the last source.
-ADDITIVE = frozenset({"lap_a", "lap_b", "flow_gain_a", "flow_gain_b"})
+ADDITIVE = frozenset({"lap_a", "lap_b", "flow_gain_a", "flow_gain_b", "position_offset_m"})
 
 
 def merge(values: dict[str, float], more: Mapping[str, float]) -> dict[str, float]:
