@@ -120,7 +120,9 @@ def test_unreadable_and_invalid_toml_files(tmp_path):
 def test_a_zero_entry_in_a_non_si_unit_set_to_a_value_gets_value_si(raw):
     """``kN per bar`` holds 0 without ``value_si``; a value set there is written in its own
     unit beside ``value_si`` / ``unit_si``, so the written sheet loads."""
-    m = parse_sheet(raw, source="lf60.toml").with_values({"fourth_stage.flow_force_per_land_1": 4e-4})
+    m = parse_sheet(raw, source="lf60.toml").with_values(
+        {"fourth_stage.flow_force_per_land_1": 4e-4}
+    )
     entry = m.raw["fourth_stage"]["flow_force_per_land_1"]
     assert entry["unit"] == "kN per bar" and entry["value"] == pytest.approx(0.04)
     assert entry["value_si"] == 4e-4 and entry["unit_si"] == "N/Pa"
