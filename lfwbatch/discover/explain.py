@@ -11,12 +11,20 @@ Fitting (:func:`fit`): the candidate's parameters, scaled to order one by their 
 bounded, by ``scipy.optimize.least_squares`` (trust region reflective, 2-point Jacobian)
 from the best grid value. Its ``ci95`` comes from the weld-to-weld spread of one-weld
 linearised estimates at the solution (the samples within a weld are not independent).
+
+The calibrated values were fitted on welds that carry the missing effect, so they have
+taken up what of it they could (a cross-port bleed looks partly like a lower flow gain, a
+friction partly like a stiffer oil). A candidate is therefore fitted with them free
+(:class:`Nuisance`): their Jacobian at the current values (one finite-difference run per
+value and weld) is projected out of every residual (variable projection, linearised), and
+the fit's values include their re-estimates, so the held-out welds judge candidate and
+re-calibrated values together, as the written sheet will hold them.
 """
 
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -27,6 +35,8 @@ from lfwbatch.discover.library import Candidate
 GRID = (1.0, 4.0, 16.0)
 #: Largest number of least-squares evaluations per fit.
 MAX_NFEV = 12
+#: Relative step of the calibrated values' finite-difference Jacobian.
+NUISANCE_STEP = 0.01
 #: Student t quantile (two-sided 95 %) for few welds, by degrees of freedom (then 1.96).
 T95 = {1: 12.71, 2: 4.30, 3: 3.18, 4: 2.78, 5: 2.57, 6: 2.45, 7: 2.36, 8: 2.31, 9: 2.26, 10: 2.23}
 
@@ -118,10 +128,64 @@ def scan(
     return out
 
 
+@dataclass(frozen=True, eq=False)
+class Nuisance:
+    """The calibrated values refitted beside a candidate: their names, SI values at the
+    base, and the orthonormal basis ``q`` of their Jacobian columns (relative steps) with
+    the map ``back`` from its coordinates to relative changes of the values."""
+
+    names: tuple[str, ...]
+    base: tuple[float, ...]
+    q: np.ndarray
+    back: np.ndarray
+
+    def project(self, r: np.ndarray) -> np.ndarray:
+        """``r`` with the part the calibrated values can take removed."""
+        return r - self.q @ (self.q.T @ r)
+
+    def values(self, r: np.ndarray) -> dict[str, float]:
+        """The calibrated values [SI] that remove what they can of residual ``r``."""
+        rel = -self.back @ (self.q.T @ r)
+        return {n: b * (1.0 + float(d)) for n, b, d in zip(self.names, self.base, rel, strict=True)}
+
+
+def nuisance(
+    names: Sequence[str],
+    paths: Sequence[str],
+    base: Mapping[str, float],
+    base_res: Sequence[np.ndarray],
+    setup: Setup,
+    jobs: int,
+    tick=lambda n: None,
+) -> Nuisance | None:
+    """The :class:`Nuisance` of the calibrated values ``names`` (model parameters, SI) on
+    the training welds at the ``base`` values whose residuals are ``base_res`` (None when
+    there are none or a run fails)."""
+    if not names:
+        return None
+    from lfwbatch.discover.engine import model_for
+
+    model = model_for(setup)
+    at = {n: float(base.get(n, model.value(n))) for n in names}
+    items = [(p, {**base, n: at[n] * (1.0 + NUISANCE_STEP)}) for n in names for p in paths]
+    rs = residuals(items, setup, jobs)
+    tick(len(items))
+    if any(r is None for r in rs):
+        return None
+    r0 = np.concatenate(base_res)
+    k = len(paths)
+    cols = [
+        (np.concatenate(rs[i * k : (i + 1) * k]) - r0) / NUISANCE_STEP for i in range(len(names))
+    ]
+    q, rr = np.linalg.qr(np.column_stack(cols))
+    return Nuisance(tuple(names), tuple(at.values()), q, np.linalg.pinv(rr))
+
+
 @dataclass(frozen=True)
 class Fit:
     """A fitted candidate: values [SI, in its parameter order], 95 % intervals, the
-    training objective before and after and the number of residual samples."""
+    training objective before (the base) and after, the number of residual samples and
+    the calibrated values re-estimated beside it (SI, :class:`Nuisance`)."""
 
     candidate: Candidate
     x: tuple[float, ...]
@@ -130,10 +194,11 @@ class Fit:
     sse_after: float
     n_samples: int
     evaluations: int
+    recalibrated: Mapping[str, float] = field(default_factory=dict)
 
     @property
     def values(self) -> dict[str, float]:
-        return values_of(self.candidate, self.x)
+        return {**self.recalibrated, **values_of(self.candidate, self.x)}
 
 
 def fit(
@@ -143,9 +208,10 @@ def fit(
     setup: Setup,
     jobs: int,
     tick=lambda n: None,
+    free: Nuisance | None = None,
 ) -> Fit | None:
-    """Fit ``s``'s candidate on the training welds from its best grid value (None when
-    every run fails)."""
+    """Fit ``s``'s candidate on the training welds from its best grid value, the calibrated
+    values ``free`` refitted beside it (None when every run fails)."""
     from scipy.optimize import least_squares
 
     c = s.candidate
@@ -169,17 +235,33 @@ def fit(
             return np.full(sum(sizes) if sizes else 1, 1e3)
         if not sizes:
             sizes.extend(len(r) for r in rs)
-        return np.concatenate(rs)
+        r = np.concatenate(rs)
+        out = r if free is None else free.project(r)
+        last[:] = [z.copy(), r]
+        if float(out @ out) < lowest[0]:
+            lowest[:] = [float(out @ out), z.copy(), r]
+        return out
 
-    r0 = fun(z0)
+    # the last and the lowest-cost evaluation: (z, unprojected residual), (cost, z, residual)
+    last: list = [None, None]
+    lowest: list = [np.inf, None, None]
+    fun(z0)
     if not sizes:
         return None
     res = least_squares(fun, z0, bounds=(lo, hi), x_scale=1.0, diff_step=0.05,
                         max_nfev=MAX_NFEV, method="trf")  # fmt: skip
     x = res.x * scale
+    recal: dict[str, float] = {}
+    if free is not None:
+        if np.array_equal(lowest[1], res.x):
+            at = lowest[2]
+        else:
+            fun(res.x)
+            at = last[1]
+        recal = free.values(at)
     ci = _intervals(res.jac, res.fun, sizes, scale)
     return Fit(c, tuple(float(v) for v in x), tuple((float(v - h), float(v + h)) for v, h in zip(x, ci, strict=True)),
-               float(r0 @ r0), float(res.fun @ res.fun), int(len(res.fun)), n_eval[0])  # fmt: skip
+               float(np.sum(s.base)), float(res.fun @ res.fun), int(len(res.fun)), n_eval[0], recal)  # fmt: skip
 
 
 def _intervals(

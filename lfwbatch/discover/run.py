@@ -31,7 +31,7 @@ from lfwbatch.calibrate.residual import residual_vector
 from lfwbatch.discover import engine
 from lfwbatch.discover.accept import Verdict, explained_share, verdict
 from lfwbatch.discover.engine import Setup
-from lfwbatch.discover.explain import Fit, Scan, fit, scan
+from lfwbatch.discover.explain import Fit, Scan, fit, nuisance, scan
 from lfwbatch.discover.library import Candidate, candidate, library
 from lfwbatch.discover.locate import Cell, WeldCells, located, stroke_location, weld_cells
 from lfwbatch.errors import LfwError
@@ -170,13 +170,12 @@ class _State:
             )
         machine = engine.model_for(setup).machine
         self.cells: list[WeldCells] = []
-        self.sse = []
+        self.res: list[np.ndarray] = []
         for p, r in zip(paths, self.runs, strict=True):
             prep = engine.weld(p, setup)
             self.cells.append(weld_cells(prep.weld, prep.phases, r.channels, machine))
-            v = residual_vector(prep.plan, r.channels)
-            self.sse.append(float(v @ v))
-        self.sse = np.array(self.sse)
+            self.res.append(residual_vector(prep.plan, r.channels))
+        self.sse = np.array([float(v @ v) for v in self.res])
 
 
 def discover(
@@ -220,7 +219,7 @@ def discover(
     held = [r.path for r in held_refs]
     outdir.mkdir(parents=True, exist_ok=True)
     notes: list[str] = []
-    sheet, calibrated = _calibrate(train, outdir, options, say, notes)
+    sheet, calibrated, recalibrate = _calibrate(train, outdir, options, say, notes)
     cands = library() if options.candidates is None else [candidate(c) for c in options.candidates]
     setup = Setup(sheet, tuple(dict.fromkeys(c.term for c in cands)), options.read)
     say("simulating every weld at the calibrated sheet")
@@ -242,12 +241,14 @@ def discover(
         scans = scan(left, train, values, tr.sse, setup, options.jobs, tick)
         runs += sum(len(s.values) * len(train) for s in scans)
         ranked = sorted(scans, key=lambda s: -s.reduction()[0])
+        free = nuisance(recalibrate, train, values, tr.res, setup, options.jobs, tick)
+        runs += len(recalibrate) * len(train)
         tried: list[tuple[Fit, Verdict, _State]] = []
         for s in ranked[:TOP]:
             if s.reduction()[0] < MIN_SCAN:
                 break
             say(f"fitting {s.candidate.effect} (scan removes {100 * s.reduction()[0]:.0f} %)")
-            f = fit(s, train, values, setup, options.jobs, tick)
+            f = fit(s, train, values, setup, options.jobs, tick, free)
             if f is None:
                 continue
             runs += f.evaluations * len(train)
@@ -284,10 +285,12 @@ def discover(
 
 def _calibrate(
     train: list[str], outdir: Path, options: DiscoverOptions, say, notes: list[str]
-) -> tuple[str | None, bool]:
-    """Calibrate the sheet on the training welds; (sheet to use, whether calibrated)."""
+) -> tuple[str | None, bool, tuple[str, ...]]:
+    """Calibrate the sheet on the training welds; (sheet to use, whether calibrated, the
+    calibrated model parameters a candidate's fit refits beside it: the identifiable ones,
+    components' recipe numbers left out as they are no model parameters)."""
     if not options.calibrate_params or len(train) < 3:
-        return options.machine_path, False
+        return options.machine_path, False, ()
     from lfwbatch.batch.simulate import SimulateOptions
     from lfwbatch.calibrate import CalibrateOptions, calibrate
 
@@ -302,9 +305,14 @@ def _calibrate(
         res = calibrate(train, path, copts, say=lambda line: say("  " + line))
     except LfwError as exc:
         notes.append(f"calibration skipped: {exc}")
-        return options.machine_path, False
+        return options.machine_path, False, ()
     notes.extend(res.notes)
-    return (str(path), True) if res.written else (options.machine_path, False)
+    if not res.written:
+        return options.machine_path, False, ()
+    free = tuple(
+        p.name for p in res.parameters if p.identifiable and not p.name.startswith("components.")
+    )
+    return str(path), True, free
 
 
 def _bootstrap(n: int, seed: int) -> np.ndarray:
