@@ -412,7 +412,8 @@ def _unexplained(tr: _State, ho: _State, held: list[str], setup: Setup, seed: in
 
 def _write_sheet(setup: Setup, values, accepted, outdir: Path, n_train: int) -> Path:
     """``outdir/machine.toml``: the (calibrated) sheet with the accepted terms' values, each
-    fitted entry with its ``ci95`` in the entry's own unit."""
+    fitted entry with its ``ci95`` in the entry's own unit; the calibrated values refitted
+    beside a term take their new value without calibration's now stale interval."""
     import dataclasses
 
     model = load_model(setup.sheet)
@@ -420,6 +421,10 @@ def _write_sheet(setup: Setup, values, accepted, outdir: Path, n_train: int) -> 
         model = model.with_params(values, note=f"discovered from {n_train} welds")
         raw = model.machine.raw
         for f, *_ in accepted:
+            for name in f.recalibrated:  # refitted beside the term: calibration's interval is stale
+                entry = _entry(raw, name)
+                if entry is not None:
+                    entry.pop("ci95", None)
             for p, ci in zip(f.candidate.params, f.ci95, strict=True):
                 for name in (p.name, *p.tied):
                     entry = _entry(raw, name)

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from importlib import resources
+
 import pytest
 
 from lfwbatch.discover.engine import Setup
@@ -24,3 +26,18 @@ def test_every_accepted_value_reads_back_from_the_written_sheet(tmp_path, effect
     for name, v in f.values.items():
         assert model.value(name) == pytest.approx(v, rel=1e-9)
     assert path.read_text().count("ci95") >= len(f.values)
+
+
+def test_calibrated_values_refitted_beside_a_term_are_written_without_a_stale_interval(tmp_path):
+    c = candidate("actuator-leakage")
+    text = resources.files("lfwbatch.machine").joinpath("lf60.toml").read_text("utf-8")
+    calibrated = tmp_path / "calibrated.toml"
+    line = 'unit_si = "Pa", source = "thesis Table 4" }'
+    calibrated.write_text(text.replace(line, 'unit_si = "Pa", ci95 = [0.95, 0.97] }', 1))
+    assert "ci95" in load_model(calibrated).machine.raw["fluid"]["bulk_modulus"]
+    f = Fit(c, (1.5e-6,), ((1.4e-6, 1.6e-6),), 1.0, 0.5, 1000, 3, {"fluid.bulk_modulus": 0.93e9})
+    path = _write_sheet(Setup(str(calibrated), (c.term,)), f.values, [(f,)], tmp_path, 6)
+    model = load_model(path)
+    assert model.value("fluid.bulk_modulus") == pytest.approx(0.93e9, rel=1e-9)
+    assert model.value("actuator.cross_port_bleed") == pytest.approx(1.5e-6, rel=1e-9)
+    assert "ci95" not in model.machine.raw["fluid"]["bulk_modulus"]
