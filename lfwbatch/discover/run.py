@@ -243,6 +243,12 @@ def discover(
         ranked = sorted(scans, key=lambda s: -s.reduction()[0])
         free = nuisance(recalibrate, train, values, tr.res, setup, options.jobs, tick)
         runs += len(recalibrate) * len(train)
+        if recalibrate and free is None:
+            notes.append(
+                f"round {len(rounds) + 1}: a run failed at a 1 % step of the calibrated values; "
+                "the candidates were fitted with them held"
+            )
+            say(notes[-1])
         tried: list[tuple[Fit, Verdict, _State]] = []
         for s in ranked[:TOP]:
             if s.reduction()[0] < MIN_SCAN:
