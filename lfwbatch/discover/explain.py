@@ -252,16 +252,42 @@ def fit(
                         max_nfev=MAX_NFEV, method="trf")  # fmt: skip
     x = res.x * scale
     recal: dict[str, float] = {}
+    sse_after = float(res.fun @ res.fun)
     if free is not None:
         if np.array_equal(lowest[1], res.x):
-            at = lowest[2]
+            held = lowest[2]
         else:
             fun(res.x)
-            at = last[1]
-        recal = free.values(at)
+            held = last[1]
+        sse_after = float(held @ held)
+        recal, sse_after = _recalibrated(
+            free.values(held), sse_after, paths, {**base, **values_of(c, x)}, setup, jobs, tick
+        )
+        n_eval[0] += 1
     ci = _intervals(res.jac, res.fun, sizes, scale)
     return Fit(c, tuple(float(v) for v in x), tuple((float(v - h), float(v + h)) for v, h in zip(x, ci, strict=True)),
-               float(np.sum(s.base)), float(res.fun @ res.fun), int(len(res.fun)), n_eval[0], recal)  # fmt: skip
+               float(np.sum(s.base)), sse_after, int(len(res.fun)), n_eval[0], recal)  # fmt: skip
+
+
+def _recalibrated(
+    recal: dict[str, float],
+    sse_held: float,
+    paths: Sequence[str],
+    at: Mapping[str, float],
+    setup: Setup,
+    jobs: int,
+    tick,
+) -> tuple[dict[str, float], float]:
+    """(``recal``, the training objective there) if a run of the training welds at the
+    linearised re-estimates ``recal`` (the candidate at its fit, values ``at``) beats
+    ``sse_held``, the objective with the calibrated values held; else ({}, ``sse_held``): a
+    re-estimate the linearisation carried too far is not taken."""
+    rs = residuals([(p, {**at, **recal}) for p in paths], setup, jobs)
+    tick(len(paths))
+    if any(r is None for r in rs):
+        return {}, sse_held
+    sse = float(sum(float(r @ r) for r in rs))
+    return (recal, sse) if sse < sse_held else ({}, sse_held)
 
 
 def _intervals(
