@@ -31,7 +31,7 @@ from lfwbatch.calibrate.residual import residual_vector
 from lfwbatch.discover import engine
 from lfwbatch.discover.accept import Verdict, explained_share, verdict
 from lfwbatch.discover.engine import Setup
-from lfwbatch.discover.explain import Fit, Scan, fit, scan
+from lfwbatch.discover.explain import Fit, Scan, fit, nuisance, scan
 from lfwbatch.discover.library import Candidate, candidate, library
 from lfwbatch.discover.locate import Cell, WeldCells, located, stroke_location, weld_cells
 from lfwbatch.errors import LfwError
@@ -170,13 +170,12 @@ class _State:
             )
         machine = engine.model_for(setup).machine
         self.cells: list[WeldCells] = []
-        self.sse = []
+        self.res: list[np.ndarray] = []
         for p, r in zip(paths, self.runs, strict=True):
             prep = engine.weld(p, setup)
             self.cells.append(weld_cells(prep.weld, prep.phases, r.channels, machine))
-            v = residual_vector(prep.plan, r.channels)
-            self.sse.append(float(v @ v))
-        self.sse = np.array(self.sse)
+            self.res.append(residual_vector(prep.plan, r.channels))
+        self.sse = np.array([float(v @ v) for v in self.res])
 
 
 def discover(
@@ -220,7 +219,7 @@ def discover(
     held = [r.path for r in held_refs]
     outdir.mkdir(parents=True, exist_ok=True)
     notes: list[str] = []
-    sheet, calibrated = _calibrate(train, outdir, options, say, notes)
+    sheet, calibrated, recalibrate = _calibrate(train, outdir, options, say, notes)
     cands = library() if options.candidates is None else [candidate(c) for c in options.candidates]
     setup = Setup(sheet, tuple(dict.fromkeys(c.term for c in cands)), options.read)
     say("simulating every weld at the calibrated sheet")
@@ -242,12 +241,20 @@ def discover(
         scans = scan(left, train, values, tr.sse, setup, options.jobs, tick)
         runs += sum(len(s.values) * len(train) for s in scans)
         ranked = sorted(scans, key=lambda s: -s.reduction()[0])
+        free = nuisance(recalibrate, train, values, tr.res, setup, options.jobs, tick)
+        runs += len(recalibrate) * len(train)
+        if recalibrate and free is None:
+            notes.append(
+                f"round {len(rounds) + 1}: a run failed at a 1 % step of the calibrated values; "
+                "the candidates were fitted with them held"
+            )
+            say(notes[-1])
         tried: list[tuple[Fit, Verdict, _State]] = []
         for s in ranked[:TOP]:
             if s.reduction()[0] < MIN_SCAN:
                 break
             say(f"fitting {s.candidate.effect} (scan removes {100 * s.reduction()[0]:.0f} %)")
-            f = fit(s, train, values, setup, options.jobs, tick)
+            f = fit(s, train, values, setup, options.jobs, tick, free)
             if f is None:
                 continue
             runs += f.evaluations * len(train)
@@ -284,10 +291,12 @@ def discover(
 
 def _calibrate(
     train: list[str], outdir: Path, options: DiscoverOptions, say, notes: list[str]
-) -> tuple[str | None, bool]:
-    """Calibrate the sheet on the training welds; (sheet to use, whether calibrated)."""
+) -> tuple[str | None, bool, tuple[str, ...]]:
+    """Calibrate the sheet on the training welds; (sheet to use, whether calibrated, the
+    calibrated model parameters a candidate's fit refits beside it: the identifiable ones,
+    components' recipe numbers left out as they are no model parameters)."""
     if not options.calibrate_params or len(train) < 3:
-        return options.machine_path, False
+        return options.machine_path, False, ()
     from lfwbatch.batch.simulate import SimulateOptions
     from lfwbatch.calibrate import CalibrateOptions, calibrate
 
@@ -302,9 +311,14 @@ def _calibrate(
         res = calibrate(train, path, copts, say=lambda line: say("  " + line))
     except LfwError as exc:
         notes.append(f"calibration skipped: {exc}")
-        return options.machine_path, False
+        return options.machine_path, False, ()
     notes.extend(res.notes)
-    return (str(path), True) if res.written else (options.machine_path, False)
+    if not res.written:
+        return options.machine_path, False, ()
+    free = tuple(
+        p.name for p in res.parameters if p.identifiable and not p.name.startswith("components.")
+    )
+    return str(path), True, free
 
 
 def _bootstrap(n: int, seed: int) -> np.ndarray:
@@ -404,7 +418,8 @@ def _unexplained(tr: _State, ho: _State, held: list[str], setup: Setup, seed: in
 
 def _write_sheet(setup: Setup, values, accepted, outdir: Path, n_train: int) -> Path:
     """``outdir/machine.toml``: the (calibrated) sheet with the accepted terms' values, each
-    fitted entry with its ``ci95`` in the entry's own unit."""
+    fitted entry with its ``ci95`` in the entry's own unit; the calibrated values refitted
+    beside a term take their new value without calibration's now stale interval."""
     import dataclasses
 
     model = load_model(setup.sheet)
@@ -412,28 +427,21 @@ def _write_sheet(setup: Setup, values, accepted, outdir: Path, n_train: int) -> 
         model = model.with_params(values, note=f"discovered from {n_train} welds")
         raw = model.machine.raw
         for f, *_ in accepted:
+            for name in f.recalibrated:  # refitted beside the term: calibration's interval is stale
+                entry = _entry(raw, name)
+                if entry is not None:
+                    entry.pop("ci95", None)
             for p, ci in zip(f.candidate.params, f.ci95, strict=True):
                 for name in (p.name, *p.tied):
                     entry = _entry(raw, name)
                     if entry is not None:
-                        _annotate(entry, p.unit, ci)
+                        _annotate(entry, ci)
         model = dataclasses.replace(model, machine=dataclasses.replace(model.machine, raw=raw))
     return model.to_sheet(outdir / "machine.toml")
 
 
-#: SI value of one of a sheet unit that an entry may quote without ``value_si`` while it
-#: holds zero (the sheet asks for ``value_si`` once it is not zero).
-_OWN_UNIT_SI = {"kN per bar": 0.01}
-
-
-def _annotate(entry: dict, unit: str, ci: tuple[float, float]) -> None:
-    """Give a fitted sheet entry its ``ci95`` (own unit). An entry that held a zero in a
-    non-SI unit without ``value_si`` gets ``value_si`` / ``unit_si`` and its value in its
-    own unit."""
-    if "value_si" not in entry and entry.get("unit") in _OWN_UNIT_SI:
-        si = float(entry["value"])
-        entry["value"] = si / _OWN_UNIT_SI[entry["unit"]]
-        entry["value_si"], entry["unit_si"] = si, unit
+def _annotate(entry: dict, ci: tuple[float, float]) -> None:
+    """Give a fitted sheet entry its ``ci95`` [SI ``ci``] in the entry's own unit."""
     scale = entry["value"] / entry["value_si"] if entry.get("value_si") else 1.0
     entry["ci95"] = [float(f"{ci[0] * scale:.6g}"), float(f"{ci[1] * scale:.6g}")]
 
