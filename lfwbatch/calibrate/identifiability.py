@@ -42,6 +42,11 @@ A parameter is *not identifiable from these welds*, and left at its prior, when
 
 When a parameter is identifiable from the welds together but from no single weld (rules
 2-3 applied to one weld's rows), its note says so: different components separate it.
+
+"A 10 % change", "off by 15 %" and the relative standard errors read each parameter's
+size, |x| (x = value / prior); a parameter whose prior is zero (a term's, such as the
+position feedback's gain error) is scaled by its bound instead (x = 1 at the bound,
+:mod:`lfwbatch.calibrate.parameters`), and its size is 1: its percentages are of its bound.
 """
 
 from __future__ import annotations
@@ -167,7 +172,7 @@ def _normalised_svd(jac: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _collinear(
-    jac: np.ndarray, active: list[int], names: Sequence[str], x: np.ndarray, cov: np.ndarray
+    jac: np.ndarray, active: list[int], names: Sequence[str], size: np.ndarray, cov: np.ndarray
 ) -> tuple[int, int, str] | None:
     """Rule 2 or 3 on the ``active`` columns: (index to drop, its partner, reason), or None."""
     if len(active) < 2:
@@ -176,7 +181,7 @@ def _collinear(
     np.fill_diagonal(corr, 0.0)
     i, j = np.unravel_index(int(np.argmax(np.abs(corr))), corr.shape)
     if abs(corr[i, j]) > CORRELATION_LIMIT:
-        rel = np.sqrt(np.diag(cov)) / np.maximum(np.abs(x[active]), 1e-300)
+        rel = np.sqrt(np.diag(cov)) / np.maximum(size[active], 1e-300)
         drop, keep = (i, j) if rel[i] >= rel[j] else (j, i)
         return (
             active[drop],
@@ -212,22 +217,28 @@ def assess(
     noise_norm: float,
     intervals: bool = True,
     fixed: Fixed | None = None,
+    zero_prior: Sequence[bool] = (),
 ) -> Assessment:
     """Apply the rules of the module docstring to the columns of ``jac``; rules 4-6 only with
     ``intervals`` (at the prior the residual is mostly parameter error, so ``s²`` would
     make every interval wide: there rules 1-3 prune, and rules 4-6 wait for the solution).
     ``fixed``: parameters held at their priors outside ``names`` (for rules 5-6 and
-    ``se``; leave out those held by rules 2-3, whose partner stands in for them)."""
+    ``se``; leave out those held by rules 2-3, whose partner stands in for them).
+    ``zero_prior``: per name, whether its prior is zero (x scaled by its bound, size 1)."""
     n = len(names)
+    zero = np.zeros(n, dtype=bool) if not len(zero_prior) else np.asarray(zero_prior, bool)
+    size = np.where(zero, 1.0, np.abs(x))
+    pct = ["% of its bound" if z else "%" for z in zero]
     reasons = [""] * n
     k = inflation(residual, blocks)
     active = []
     resolvable = Z95 * noise_norm / np.sqrt(len(residual))
     for i in range(n):
-        effect = float(np.linalg.norm(jac[:, i])) * SENSITIVITY_MOVE * abs(x[i])
+        effect = float(np.linalg.norm(jac[:, i])) * SENSITIVITY_MOVE * size[i]
         if effect < resolvable:
             reasons[i] = (
-                f"{BELOW_NOISE}: a 10 % change moves the model by "
+                f"{BELOW_NOISE}: {'a change of 10 % of its bound' if zero[i] else 'a 10 % change'}"
+                f" moves the model by "
                 f"{effect / resolvable:.2g} of what the sensor noise lets these welds resolve"
             )
         else:
@@ -250,7 +261,7 @@ def assess(
     pairs: set[frozenset[str]] = set()  # split by rules 2-3 here
     while active:
         cov = covariance(jac[:, active], residual, k)
-        found = _collinear(jac, active, names, x, cov)
+        found = _collinear(jac, active, names, size, cov)
         if found is None:
             if not intervals:
                 break
@@ -259,7 +270,7 @@ def assess(
             pairs.add(frozenset((names[found[0]], names[found[1]])))
         if found is None:
             found = _too_wide(
-                jac, residual, blocks, active, names, x, lower, upper, k, held(active)
+                jac, residual, blocks, active, names, size, pct, lower, upper, k, held(active)
             )
         if found is None:
             break
@@ -275,7 +286,7 @@ def assess(
         cond = float(sv[0] / sv[-1]) if sv[-1] > 0 else np.inf
         rank = int(np.sum(sv > sv[0] * 1e-10))
         if len(blocks) > 1:
-            alone = _separated(jac, residual, blocks, names, x, active, k)
+            alone = _separated(jac, residual, blocks, names, size, active, k)
             for i in set(active) - alone:
                 reasons[i] = JOINT_NOTE
     return Assessment(
@@ -357,39 +368,41 @@ def _too_wide(
     blocks: Sequence[slice],
     active: list[int],
     names: Sequence[str],
-    x: np.ndarray,
+    size: np.ndarray,
+    pct_of: Sequence[str],
     lower: np.ndarray,
     upper: np.ndarray,
     k: float,
     held: tuple[tuple[str, ...], np.ndarray],
 ) -> tuple[int, int, str] | None:
-    """Rules 5-6 on the ``active`` columns: the widest interval, if too wide."""
+    """Rules 5-6 on the ``active`` columns: the widest interval, if too wide (``size``
+    and ``pct_of``: each parameter's size and what its percentages are of)."""
     held_names, held_jac = held
     parts = interval_parts(jac[:, active], residual, blocks, k, held_jac)
     half = Z95 * _total(parts)
     over_bounds = 2.0 * half / (upper[active] - lower[active])
-    over_prior = half / (Z95 * PRIOR_SPREAD * np.abs(x[active]))
+    over_prior = half / (Z95 * PRIOR_SPREAD * size[active])
     worst = int(np.argmax(np.fmax(over_bounds, over_prior)))
     if max(over_bounds[worst], over_prior[worst]) <= 1.0:
         return None
     i = active[worst]
-    pct = 100 * half[worst] / abs(x[i])
+    pct, of = 100 * half[worst] / size[i], pct_of[i]
     scatter, welds, held_se = parts[:, worst]
     if held_se >= np.fmax(scatter, welds):
         effect = held_effect(jac[:, active], held_jac)[worst]
         j = int(np.argmax(effect))
         why = (
             f"it hangs on {held_names[j]}, held at its prior: ±{100 * PRIOR_SPREAD:.0f} % of "
-            f"that moves it by ±{100 * effect[j] / abs(x[i]):.3g} %"
+            f"that moves it by ±{100 * effect[j] / size[i]:.3g} {of}"
         )
     elif welds >= scatter:
-        why = f"the welds disagree on it (leaving one out moves it by ±{100 * welds / abs(x[i]):.3g} %)"
+        why = f"the welds disagree on it (leaving one out moves it by ±{100 * welds / size[i]:.3g} {of})"
     else:
         why = "the residual's scatter leaves it that uncertain"
     if over_bounds[worst] > 1.0:
-        return i, i, f"95 % interval ±{pct:.3g} % is wider than its bounds: {why}"
+        return i, i, f"95 % interval ±{pct:.3g} {of} is wider than its bounds: {why}"
     return i, i, (
-        f"95 % interval ±{pct:.3g} % is no narrower than the ±{100 * Z95 * PRIOR_SPREAD:.0f} % "
+        f"95 % interval ±{pct:.3g} {of} is no narrower than the ±{100 * Z95 * PRIOR_SPREAD:.0f} % "
         f"the sheet's assumed values are taken to be off by: {why}"
     )  # fmt: skip
 
@@ -399,7 +412,7 @@ def _separated(
     residual: np.ndarray,
     blocks: Sequence[slice],
     names: Sequence[str],
-    x: np.ndarray,
+    size: np.ndarray,
     active: list[int],
     k: float,
 ) -> set[int]:
@@ -412,7 +425,7 @@ def _separated(
         tangled: set[int] = set()
         while keep:
             cov = covariance(jac[b][:, keep], residual[b], k)
-            found = _collinear(jac[b], keep, names, x, cov)
+            found = _collinear(jac[b], keep, names, size, cov)
             if found is None:
                 break
             tangled.update(found[:2])

@@ -1,15 +1,22 @@
 """Which sheet values calibration may fit, their bounds, and their scaling to order one.
 
-Parameters are named by the sheet's own ``section.key`` (``mechanics.friction_constant``)
-or ``components.NAME.key`` for a number of a component's recipe (the nitrogen pre-charge
-``components.blisk-a.resonator_precharge_pa``, which the sheet sets per component), and
-hold SI values. The optimiser sees ``x = value / prior``, so every parameter is of order
-one whatever its unit (a leakage of 1e-11 m^3/s/Pa and a mass of 480 kg alike).
+Parameters are named by the sheet's own ``section.key`` (``mechanics.friction_constant``),
+``components.NAME.key`` for a number of a component's recipe (the nitrogen pre-charge
+``components.blisk-a.resonator_precharge_pa``, which the sheet sets per component), or
+``terms.ID.key`` for a model term's own parameter (:mod:`lfwbatch.sim.terms`), and hold SI
+values. The optimiser sees ``x = value / scale``, so every parameter is of order one
+whatever its unit (a leakage of 1e-11 m^3/s/Pa and a mass of 480 kg alike): the scale is
+the prior's magnitude, or, for a prior of zero (a term's parameter off by default, the
+position feedback's gain error), the larger magnitude of its bounds. The identifiability
+rules read a parameter's size in these units: |x| where the prior is not zero, 1 (its
+bound) where it is, so "off by 15 %" is 15 % of the bound there
+(:func:`lfwbatch.calibrate.identifiability.assess`, ``zero_prior``).
 
-Bounds: an entry may carry ``bounds = [low, high]`` in its own unit; otherwise
-:data:`DEFAULT_BOUNDS` (a factor of 2 either way of the prior), wide enough for the
-"tens of percent" a real machine departs from its sheet and narrow enough to keep the
-model in its physical range (a halved bulk modulus still runs).
+Bounds: an entry may carry ``bounds = [low, high]`` in its own unit; a term's parameter has
+its term's (:class:`lfwbatch.sim.terms.Param`); otherwise :data:`DEFAULT_BOUNDS` (a factor
+of 2 either way of the prior), wide enough for the "tens of percent" a real machine
+departs from its sheet and narrow enough to keep the model in its physical range (a
+halved bulk modulus still runs).
 """
 
 from __future__ import annotations
@@ -20,8 +27,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from lfwbatch.errors import LfwError
+from lfwbatch.errors import LfwError, MachineSheetError
 from lfwbatch.machine import Machine
+from lfwbatch.sim.terms import get_term, param
 
 #: The sheet's assumed entries that the model reads (lfwbatch/machine/lf60.toml says which),
 #: with what they are: the default candidates. Pre-charges are added per component welded.
@@ -43,6 +51,15 @@ CANDIDATES: dict[str, str] = {
     "weld.v0": "weld friction, velocity of the peak",
     "weld.mu_floor": "weld friction, floor coefficient",
     "weld.falling_slope": "weld friction, falling slope",
+}
+#: Model terms' own parameters fitted by default. They are no sheet entries (a term's
+#: parameter is 0 until a sheet names it), but an error every machine has: a calibrated
+#: transducer still reads a few tenths of a percent off, and the position transducer is
+#: the controller's feedback, so its gain error scales the whole motion. Without it the
+#: fit made up for the moved plant's -0.079 % with a bulk modulus 0.35 % stiff, which put
+#: the held-out acceleration at 1.7 times the true values' error (docs/calibrate.md).
+TERM_CANDIDATES: dict[str, str] = {
+    "terms.sensor-gain.position_gain": "cage position feedback, gain error",
 }
 PRECHARGE_KEY = "resonator_precharge_pa"
 #: ``components.*.KEY`` in ``--params`` means KEY of every component welded.
@@ -76,8 +93,8 @@ class Parameter:
 
     @property
     def scale(self) -> float:
-        """The SI value of x = 1 (the prior's magnitude)."""
-        return abs(self.prior)
+        """The SI value of x = 1: the prior's magnitude, or the bounds' for a zero prior."""
+        return abs(self.prior) if self.prior != 0 else max(abs(self.lower), abs(self.upper))
 
     def x(self, value: float) -> float:
         return value / self.scale
@@ -89,6 +106,17 @@ class Parameter:
 def _entry(machine: Machine, name: str) -> tuple[float, str, str, float, list | None]:
     """(SI value, SI unit, own unit, own/SI factor, bounds in own unit) of ``name``."""
     section, _, key = name.partition(".")
+    if section == "terms":  # a term's parameter: the sheet's entry if it names it
+        term_id, _, field = key.partition(".")
+        try:
+            prm = param(get_term(term_id), field)
+        except MachineSheetError:
+            raise KeyError(name) from None
+        entry = machine.raw.get("terms", {}).get(term_id, {}).get(field)
+        if not isinstance(entry, dict):
+            return prm.default, prm.unit, prm.unit, 1.0, [prm.low, prm.high]
+        si, unit, own_unit, factor, bounds = _own(entry)
+        return si, unit, own_unit, factor, bounds or [prm.low * factor, prm.high * factor]
     if section == "components":
         comp, _, field = key.rpartition(".")
         table = machine.raw.get("components", {}).get(comp)
@@ -100,6 +128,11 @@ def _entry(machine: Machine, name: str) -> tuple[float, str, str, float, list | 
     entry = machine.raw.get(section, {}).get(key)
     if section in ("meta", "components") or not isinstance(entry, dict):
         raise KeyError(name)
+    return _own(entry)
+
+
+def _own(entry: dict) -> tuple[float, str, str, float, list | None]:
+    """(SI value, SI unit, own unit, own/SI factor, bounds in own unit) of a sheet entry."""
     si = float(entry["value_si"] if "value_si" in entry else entry["value"])
     own = float(entry["value"])
     factor = own / si if si != 0 and "value_si" in entry else 1.0
@@ -119,14 +152,15 @@ def expand(names: Iterable[str], components: Collection[str]) -> list[str]:
 
 def default_names(components: Collection[str]) -> list[str]:
     """The default candidates for welds of ``components``."""
-    return expand([*CANDIDATES, WILDCARD + PRECHARGE_KEY], components)
+    return expand([*CANDIDATES, *TERM_CANDIDATES, WILDCARD + PRECHARGE_KEY], components)
 
 
 def resolve(machine: Machine, names: Iterable[str], components: Collection[str]) -> list[Parameter]:
     """The :class:`Parameter` of each name (a miss names the valid choices, all at once).
 
     A pre-charge of a component that none of the welds is of cannot be informed by them
-    and is refused, as is a zero prior (it cannot be scaled: give the entry a value).
+    and is refused, as is a zero prior without bounds (it cannot be scaled: give the entry
+    a value or bounds).
     """
     params, unknown, problems = [], [], []
     for name in expand(names, components):
@@ -140,8 +174,11 @@ def resolve(machine: Machine, names: Iterable[str], components: Collection[str])
             if comp not in components:
                 problems.append(f"{name}: no weld of component {comp!r} in the set")
                 continue
-        if si == 0 or not math.isfinite(si):
-            problems.append(f"{name}: prior is {si}; a zero prior cannot be scaled")
+        if not math.isfinite(si) or (si == 0 and bounds is None):
+            problems.append(
+                f"{name}: prior is {si}; a zero prior cannot be scaled without bounds "
+                "(give the entry bounds = [low, high])"
+            )
             continue
         lower, upper = sorted(si * f for f in DEFAULT_BOUNDS)
         if bounds is not None:
@@ -151,13 +188,16 @@ def resolve(machine: Machine, names: Iterable[str], components: Collection[str])
                 problems.append(f"{name}: bounds must be [low, high] around the value")
                 continue
             lower, upper = bounds[0] / factor, bounds[1] / factor
-        label = CANDIDATES.get(name, "nitrogen pre-charge" if PRECHARGE_KEY in name else "")
+        label = {**CANDIDATES, **TERM_CANDIDATES}.get(
+            name, "nitrogen pre-charge" if PRECHARGE_KEY in name else ""
+        )
         params.append(Parameter(name, si, lower, upper, unit, own_unit, factor, label))
     if unknown:
         problems.append(
             f"unknown parameter(s) {', '.join(unknown)}: name a number of the machine sheet as "
-            f"section.key or components.NAME.key (components.*.KEY for every component); "
-            f"the defaults are {', '.join(CANDIDATES)}, {WILDCARD}{PRECHARGE_KEY}"
+            f"section.key, components.NAME.key (components.*.KEY for every component) or "
+            f"terms.ID.key; the defaults are {', '.join([*CANDIDATES, *TERM_CANDIDATES])}, "
+            f"{WILDCARD}{PRECHARGE_KEY}"
         )
     if problems:
         raise LfwError("--params: " + "; ".join(problems))

@@ -259,7 +259,7 @@ def _fit_rounds(
     xs = np.array([p.x(p.prior) for p in lay.params])
     a0 = assess(
         one, r0, ev.blocks, [p.name for p in lay.params], xs, *P.x_bounds(list(lay.params)),
-        noise_norm, False,
+        noise_norm, False, zero_prior=[p.prior == 0 for p in lay.params],
     )  # fmt: skip
     for p, why in zip(lay.params, a0.reasons, strict=True):
         if why.startswith(BELOW_NOISE):
@@ -308,6 +308,7 @@ def _fit_rounds(
             fl.profiled(fit.jac[:, :n], fit.jac, fit.blocks), fit.residual, fit.blocks,
             [p.name for p in shared], fit.x[:n], lo[:n], hi[:n], noise_norm,
             fixed=Fixed(tuple(held), fl.profiled(held_cols, fit.jac, fit.blocks)),
+            zero_prior=[p.prior == 0 for p in shared],
         )  # fmt: skip
         trades |= last.trades
         failed = {

@@ -6,7 +6,10 @@ did. A changed entry keeps its unit, takes the new value in its own unit (and ``
 where it has one), ``source = "calibrated from N welds on DATE"`` and ``ci95 = [low, high]``
 in its own unit. A component's number (the pre-charge) is a plain value in its recipe: it
 is changed in place, its interval goes to the recipe's ``ci95 = {key = [low, high]}`` and
-the recipe's ``source`` says what was calibrated. Where an entry is not written on one line
+the recipe's ``source`` says what was calibrated. A model term's parameter
+(``terms.ID.key``) that the input sheet does not name gets its ``[terms.ID]`` table (before
+the components) and entry added, with the same ``source`` and ``ci95``: the term is then on
+in every command that reads the sheet. Where an entry is not written on one line
 the whole sheet is written from its parsed form instead (same sections and keys, comments
 lost). The result is parsed back and checked before it is written (atomically).
 """
@@ -70,6 +73,37 @@ def sheet_text(machine: Machine) -> str:
         raise MachineSheetError(f"cannot read machine sheet {machine.source}: {exc}") from None
 
 
+def _table_key(name: str) -> tuple[str, str]:
+    """(sheet table, key) of a parameter that is not a component's number: ``fluid``,
+    ``bulk_modulus``; ``terms.sensor-gain``, ``position_gain``."""
+    table, _, key = name.rpartition(".")
+    return table, key
+
+
+def _sheet_entry(raw: dict[str, Any], p: Parameter) -> dict[str, Any]:
+    """The entry of ``p`` in ``raw``; a term's parameter the sheet lacks is created."""
+    table, key = _table_key(p.name)
+    section, _, term_id = table.partition(".")
+    if section != "terms":
+        return raw[table][key]
+    return (
+        raw.setdefault("terms", {})
+        .setdefault(term_id, {})
+        .setdefault(key, {"value": p.prior, "unit": p.own_unit})
+    )
+
+
+def _read_back(machine: Machine, name: str) -> float:
+    """The SI value of parameter ``name`` in ``machine``."""
+    table, key = _table_key(name)
+    section, _, rest = table.partition(".")
+    if section == "components":
+        return float(getattr(machine.component(rest), key))
+    if section == "terms":
+        return float(machine.terms[rest][key])
+    return float(getattr(getattr(machine, table), key))
+
+
 def calibrated_raw(machine: Machine, changes: Sequence[Change], note: str) -> dict[str, Any]:
     """The parsed sheet with ``changes`` applied (see module docstring)."""
     raw = json.loads(json.dumps(machine.raw))
@@ -84,7 +118,7 @@ def calibrated_raw(machine: Machine, changes: Sequence[Change], note: str) -> di
             table.setdefault("ci95", {})[field] = [low, high]
             table["source"] = f"{table['source']}; {field} {note}"
             continue
-        entry = raw[section][key]
+        entry = _sheet_entry(raw, p)
         entry["value"] = ch.value * p.to_own if "value_si" in entry else ch.value
         if "value_si" in entry:
             entry["value_si"] = ch.value
@@ -117,8 +151,13 @@ def _rewrite(text: str, raw: dict[str, Any], changes: Sequence[Change]) -> str |
             for k in (field, "source", "ci95"):
                 edits[(name, k)] = f"{_key(k)} = {_toml(table[k])}"
         else:
-            edits[(section, key)] = f"{_key(key)} = {_toml(raw[section][key])}"
+            table, entry = _table_key(ch.parameter.name)
+            edits[(table, entry)] = f"{_key(entry)} = {_toml(_sheet_entry(raw, ch.parameter))}"
     for (name, key), new in edits.items():
+        if name not in spans and name.startswith("terms."):
+            at = _before_components(lines, spans)
+            lines[at:at] = [f"[{name}]", ""]
+            spans = _section_spans(lines)
         if name not in spans:
             return None
         a, b = spans[name]
@@ -130,13 +169,19 @@ def _rewrite(text: str, raw: dict[str, Any], changes: Sequence[Change]) -> str |
             if key != "ci95" and not _one_line(lines[hits[0]]):
                 return None
             lines[hits[0]] = new
-        elif key == "ci95":
-            last = max(i for i in range(a, b) if lines[i].strip())
+        elif key == "ci95" or name.startswith("terms."):
+            last = max((i for i in range(a, b) if lines[i].strip()), default=a - 1)
             lines.insert(last + 1, new)
             spans = _section_spans(lines)
         else:
             return None
     return "\n".join(lines) + "\n"
+
+
+def _before_components(lines: list[str], spans: dict[str, tuple[int, int]]) -> int:
+    """Where a new table goes: before the first ``[components.NAME]`` header (or at the end)."""
+    heads = [a - 1 for name, (a, _) in spans.items() if name.startswith("components.")]
+    return min(heads, default=len(lines))
 
 
 def _one_line(line: str) -> bool:
@@ -172,12 +217,7 @@ def write_calibrated(
     text = _rewrite(sheet_text(machine), raw, changes) or dump_raw(raw)
     check = parse_sheet(tomllib.loads(text), source=str(path))
     for ch in changes:
-        section, _, key = ch.parameter.name.partition(".")
-        if section == "components":
-            comp, _, field = key.rpartition(".")
-            got = getattr(check.component(comp), field)
-        else:
-            got = getattr(getattr(check, section), key)
+        got = _read_back(check, ch.parameter.name)
         if abs(got - ch.value) > 1e-9 * abs(ch.value):
             raise MachineSheetError(
                 f"internal: {ch.parameter.name} reads back as {got}, not {ch.value}"

@@ -125,6 +125,7 @@ TERM_ENTRIES: dict[str, tuple[str | float | None, ...]] = {
         "n2_friction_n", "resonator_seal_n", RESONATOR_FRICTION_VELOCITY_M_S,
     ),
     "weld-friction-hysteresis": ("weld_lag_s",),
+    "sensor-gain": ("position_gain",),
     "sensor-offset": ("position_offset_m", "resonator_x1_offset_m", "resonator_x2_offset_m"),
     "pressure-sensor-lag": ("pressure_sensor_tau_s",),
     "structural-compliance": ("compliance_m_n", "compliance_damping", None, None),
@@ -181,7 +182,9 @@ def _one_flow_force(machine: Machine, block: tuple[float, ...]) -> float:
 
 #: Entries that several sources (machine spread, effects, faults, wear) add up; the others
 #: are set by the last source.
-ADDITIVE = frozenset({"lap_a", "lap_b", "flow_gain_a", "flow_gain_b", "position_offset_m"})
+ADDITIVE = frozenset(
+    {"lap_a", "lap_b", "flow_gain_a", "flow_gain_b", "position_gain", "position_offset_m"}
+)
 
 
 def merge(values: dict[str, float], more: Mapping[str, float]) -> dict[str, float]:

@@ -127,3 +127,23 @@ def test_a_parameter_that_makes_up_for_a_held_value_is_not_identifiable_and_name
     assert a.identifiable == (False, True)
     assert "weld.falling_slope" in a.reasons[0] and "no narrower" in a.reasons[0]
     assert a.se[1] < 0.1 * PRIOR_SPREAD  # w is nearly orthogonal to both held columns
+
+
+def test_a_zero_prior_is_sized_by_its_bound_not_by_its_value():
+    """A term's parameter at its prior of 0 (scaled by its bound, x = 0): "a 10 % change"
+    and "off by 15 %" are of its bound, so a column that moves the model is sensitive and
+    its interval is judged against 15 % of the bound; sized by |x| = 0 it would be neither."""
+    jac = RNG.normal(size=(M, 2))
+    jac, r, blocks, _, _, _ = _case(jac)
+    x, lo, hi = np.array([1.0, 0.0]), np.array([0.5, -1.0]), np.array([2.0, 1.0])
+    noise = 1e-3 * np.sqrt(M)
+    a = assess(jac, r, blocks, ["s.a", "terms.t.gain"], x, lo, hi, noise, zero_prior=[0, 1])
+    assert a.identifiable == (True, True)
+    blind = assess(jac, r, blocks, ["s.a", "terms.t.gain"], x, lo, hi, noise)
+    assert blind.identifiable == (True, False) and "10 % change" in blind.reasons[1]
+    # too uncertain against 15 % of its bound: the percentages say what they are of
+    weak = jac * [1.0, 0.02]  # se 0.4 of its bound at a residual sigma of 0.5
+    wide = assess(weak, 500 * r, blocks, ["s.a", "terms.t.gain"], x, lo, hi, noise,
+                  zero_prior=[0, 1])  # fmt: skip
+    assert wide.identifiable == (True, False)
+    assert "% of its bound is no narrower than the ±29 %" in wide.reasons[1]

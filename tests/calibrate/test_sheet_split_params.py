@@ -73,3 +73,27 @@ def test_held_out_split_is_deterministic_and_keeps_every_component_fitted():
         split(_refs("abc"), 1)
     with pytest.raises(LfwError, match="--held-out must be between 1 and"):
         split(refs, 0)
+
+
+def test_a_terms_parameter_has_a_zero_prior_scaled_by_its_bound_and_its_table_is_added(tmp_path):
+    m = load_machine()
+    (gain,) = resolve(m, ["terms.sensor-gain.position_gain"], {"cap"})
+    assert (gain.prior, gain.unit, gain.lower, gain.upper) == (0.0, "1", -0.02, 0.02)
+    assert gain.scale == 0.02 and gain.x(gain.prior) == 0.0
+    assert [list(b) for b in x_bounds([gain])] == [[-1.0], [1.0]]
+    assert "terms.sensor-gain.position_gain" in default_names({"cap"})
+    with pytest.raises(LfwError, match="unknown parameter"):
+        resolve(m, ["terms.sensor-gain.nope", "terms.no-such-term.gain"], {"cap"})
+    out = write_calibrated(
+        m, [Change(gain, -7.9e-4, (-8.1e-4, -7.7e-4))], 6, "2026-12-23", tmp_path / "cal.toml"
+    )
+    before, after = sheet_text(m).splitlines(), out.read_text().splitlines()
+    added = [d[1:] for d in difflib.unified_diff(before, after, n=0, lineterm="")
+             if d[:1] == "+" and not d.startswith("+++")]  # fmt: skip
+    assert not any(d[:1] == "-" and not d.startswith("---")
+                   for d in difflib.unified_diff(before, after, lineterm=""))  # fmt: skip
+    assert added[0] == "[terms.sensor-gain]" and added[1].startswith("position_gain = {")
+    assert after.index("[terms.sensor-gain]") < after.index("[components.blisk-a]")
+    entry = tomllib.loads(out.read_text())["terms"]["sensor-gain"]["position_gain"]
+    assert entry["ci95"] == [-8.1e-4, -7.7e-4] and entry["source"].startswith("calibrated")
+    assert load_machine(out).terms == {"sensor-gain": {"position_gain": -7.9e-4}}

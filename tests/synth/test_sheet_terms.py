@@ -64,3 +64,13 @@ def test_term_shapes_and_terms_the_plant_lacks_are_refused():
     leak = load_model().with_params({"terms.valve-leakage.null_leakage_m3_s": 1e-5})
     with pytest.raises(LfwError, match="no 'valve-leakage' physics"):
         E.sheet_values(leak.machine)
+
+
+def test_a_position_feedback_gain_of_the_sheet_adds_to_the_machines():
+    """sensor-gain reaches the plant's position calibration, on top of the machine's own
+    spread (both are small relative gains: they add)."""
+    model = load_model().with_params({"terms.sensor-gain.position_gain": -1e-3})
+    assert E.sheet_values(model.machine) == {"position_gain": -1e-3}
+    assert E.merge({"position_gain": -1e-3}, {"position_gain": 4e-4}) == {
+        "position_gain": pytest.approx(-6e-4)
+    }

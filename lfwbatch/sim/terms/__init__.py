@@ -20,6 +20,7 @@ from lfwbatch.sim.terms import (
     pressure_sensor_lag,
     resonator_friction,
     seal_friction,
+    sensor_gain,
     sensor_offset,
     spool_friction,
     spool_lap,
@@ -32,9 +33,9 @@ from lfwbatch.sim.terms import (
 from lfwbatch.sim.terms.base import Param, Term
 
 _MODULES = (
-    spool_lap, valve_hysteresis, flow_force, supply_drop, seal_friction, sensor_offset,
-    actuator_leakage, resonator_friction, weld_hysteresis, spool_friction, pressure_sensor_lag,
-    structural_compliance, valve_leakage,
+    spool_lap, valve_hysteresis, flow_force, supply_drop, seal_friction, sensor_gain,
+    sensor_offset, actuator_leakage, resonator_friction, weld_hysteresis, spool_friction,
+    pressure_sensor_lag, structural_compliance, valve_leakage,
 )  # fmt: skip
 #: Every term by id, in the order a model composes them.
 TERMS: dict[str, Term] = {m.TERM.id: m.TERM for m in _MODULES}
