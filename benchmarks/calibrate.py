@@ -3,16 +3,31 @@
     python benchmarks/calibrate.py                  # 8 welds of 6 s, 2 held out, 2 jobs
     python benchmarks/calibrate.py --archive DIR    # reuse (or write) the archive in DIR
 
-Writes a ``moved-plant`` archive (``lfwbatch synth``; true values in truth/case.json, which
+Writes a ``moved-plant`` archive (``lfwbatch synth``; true values in truth/, which
 calibration never reads), calibrates the packaged sheet to it with the default parameter
 set, and prints side by side with the issue's targets:
 
 - recovered vs true value per parameter, the identifiable set and the others' reasons;
-- held-out NRMSE per signal with the prior, the calibrated and the true values, and the
-  part of it above the fit's low-pass (``CUTOFF_HZ``: what the objective never sees);
+- NRMSE per signal with the prior, the calibrated and the true values on the split's
+  held-out welds (what the CLI reports), and the part of it above the fit's low-pass
+  (``CUTOFF_HZ``: what the objective never sees);
+- the same on ``--independent`` more welds of the same plant that the fit never saw
+  (``DIR/independent/``: the same seed, so the same moved values and machine, and the
+  case's next per-weld seeds, the archive's components in turn). Two held-out welds are
+  one draw of the weld-to-weld variation (each weld's own friction): their score is
+  mostly that draw, while a dozen welds average it out;
 - wall time of the calibration and the machine load (``os.getloadavg``);
 - the finite-difference check behind ``FD_STEP`` (difference quotients of the residual
   vector at steps 1e-1 ... 1e-6 for the cage mass and the bulk modulus on one weld).
+
+"What the true values give" (the target's denominator, column ``true``) is the plant's
+true sheet: the moved values of truth/case.json and the plant's position-feedback gain
+(truth/WELD.json, ``terms.sensor-gain.position_gain``), with the weld friction at the
+plant's population value, not at any weld's own. Column ``true, fit mu`` has the weld
+friction at the fit welds' mean instead (what a fit from these welds can know at best).
+Left out of ``true`` because the model has no term for them: the plant's sensor
+calibration of the recorded channels (gains up to a few tenths of a percent), the load
+cell's gain, the supply setting.
 """
 
 from __future__ import annotations
@@ -33,7 +48,9 @@ from lfwbatch.calibrate.evaluate import model_at, prepared
 from lfwbatch.calibrate.residual import CUTOFF_HZ, residual_vector
 from lfwbatch.calibrate.split import Score, score
 from lfwbatch.machine import load_machine
-from lfwbatch.synth.archive import synthesize
+from lfwbatch.synth.archive import synthesize, write_specs
+from lfwbatch.synth.cases import case_specs
+from lfwbatch.synth.moved import CASE
 
 TARGET_WITHIN = 0.05  # identifiable: within 5 % of the truth ...
 TARGET_INTERVAL = 0.10  # ... or the truth inside an interval no wider than +-10 %
@@ -43,6 +60,8 @@ TARGET_WALL_S = 120.0  # 8 welds of 6 s on the 2-core machine
 FRICTION_FACTORS = {"mu_max": "weld.mu_max", "mu_v0": "weld.v0", "mu_falling": "weld.falling_slope",
                     "mu_floor": "weld.mu_floor"}  # fmt: skip
 FD_KEYS = ("mechanics.inner_cage_tooling_mass", "fluid.bulk_modulus")
+#: The model's name of the plant's position-feedback gain (truth/WELD.json).
+POSITION_GAIN = "terms.sensor-gain.position_gain"
 
 
 def load() -> str:
@@ -50,12 +69,36 @@ def load() -> str:
 
 
 def archive(folder: Path, n: int, seed: int, jobs: int) -> tuple[list[Path], dict[str, float]]:
+    """The archive's weld files and the plant's true sheet values (module docstring)."""
     case = folder / "truth" / "case.json"
     if not case.exists():
-        synthesize(folder, "moved-plant", n=n, seed=seed, jobs=jobs)
+        synthesize(folder, CASE, n=n, seed=seed, jobs=jobs)
     doc = json.loads(case.read_text())
     files = [folder / w["file"] for w in doc["welds"]]
-    return files, {k: v["true"] for k, v in doc["moved_parameters"].items()}
+    truth = {k: v["true"] for k, v in doc["moved_parameters"].items()}
+    first = json.loads((folder / "truth" / f"{doc['welds'][0]['weld_id']}.json").read_text())
+    truth[POSITION_GAIN] = first["machine"]["plant_parameters"]["position_gain"]
+    return files, truth
+
+
+def independent(folder: Path, n: int, jobs: int) -> list[Path]:
+    """``n`` more welds of the archive's plant in ``folder/independent`` (written once):
+    the archive's seed, so the same moved values and machine; the case's per-weld seeds
+    after the archive's own (weld k of the archive is seed k, these are N ... N + n - 1),
+    so no weld shares a draw with the fit; the archive's components in turn."""
+    out = folder / "independent"
+    doc = json.loads((folder / "truth" / "case.json").read_text())
+    base = len(doc["welds"])
+    comps = list(dict.fromkeys(w["component"] for w in doc["welds"]))
+    machine = load_machine()
+    by_comp = {c: case_specs(CASE, machine, n=base + n, seed=doc["seed"], component=c)
+               for c in comps}  # fmt: skip
+    specs = [by_comp[comps[j % len(comps)]][base + j] for j in range(n)]
+    assert not {s.weld_id for s in specs} & {w["weld_id"] for w in doc["welds"]}
+    files = [out / "welds" / f"{s.weld_id}.parquet" for s in specs]
+    if not all(f.exists() for f in files):
+        files = [w.weld_path for w in write_specs(specs, out, machine, jobs=jobs)]
+    return files
 
 
 def sample_friction(
@@ -121,11 +164,14 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--held-out", type=int, default=2)
+    ap.add_argument("--independent", type=int, default=12, help="welds of the same plant")
     ap.add_argument("--no-fd", action="store_true", help="skip the finite-difference check")
     args = ap.parse_args()
     folder = args.archive or Path(tempfile.mkdtemp(prefix="lfw-calibrate-"))
     files, truth = archive(folder, args.n, args.seed, args.jobs)
-    print(f"archive {folder}: {len(files)} moved-plant welds; {load()}")
+    others = independent(folder, args.independent, args.jobs)
+    print(f"archive {folder}: {len(files)} moved-plant welds, {len(others)} more of the same "
+          f"plant in {folder / 'independent'}; {load()}")  # fmt: skip
     options = CalibrateOptions(held_out=args.held_out, jobs=args.jobs)
     t0, c0 = time.perf_counter(), time.process_time()
     result = calibrate(files, folder / "calibrated.toml", options, say=lambda s: print("  " + s))
@@ -140,7 +186,7 @@ def main() -> None:
     ok_params = True
     for p in result.parameters:
         true = truth.get(p.name, p.prior)
-        err = p.value / true - 1.0
+        err = p.value / true - 1.0 if true != 0 else p.value
         if p.identifiable:
             lo, hi = p.ci95
             inside = lo <= true <= hi and (hi - lo) / 2 <= TARGET_INTERVAL * abs(p.value)
@@ -160,6 +206,7 @@ def main() -> None:
           f"{'PASS' if ok_params else 'MISS'}")  # fmt: skip
 
     machine = load_machine()
+    calibrated = {p.name: p.value for p in result.parameters if p.identifiable}
     held = [prepared(str(f), options.simulate) for f in files]
     held = [p for p in held if p.weld.weld_id in result.welds_held_out]
     true_score = score(held, machine, truth, options.simulate)
@@ -179,12 +226,11 @@ def main() -> None:
             f"{after / best:9.3f} {100 * sample_score.nrmse[s]:12.3f}%"
         )
     print(
-        f"target: calibrated/true <= {TARGET_NRMSE_RATIO} for every signal: worst {worst:.3f} "
+        f"target on the split's {len(held)} held-out welds: calibrated/true <= "
+        f"{TARGET_NRMSE_RATIO} for every signal: worst {worst:.3f} "
         f"{'PASS' if worst <= TARGET_NRMSE_RATIO else 'MISS'}"
     )
-    calibrated = {p.name: p.value for p in result.parameters if p.identifiable}
-    split = [bands(held, score(held, machine, v, options.simulate))
-             for v in (calibrated, truth, sample)]  # fmt: skip
+    split = [bands(held, sc) for sc in (result.after, true_score, sample_score)]
     print(f"\nthe same NRMSE below / above the fit's {CUTOFF_HZ:.0f} Hz low-pass (the objective "
           "sees only the part below):")  # fmt: skip
     print(f"{'signal':20s} {'calibrated':>17s} {'true':>17s} {'true, fit mu':>17s} "
@@ -192,6 +238,28 @@ def main() -> None:
     for s in split[0]:
         cells = "".join(f" {100 * lo:7.3f}/{100 * hi:7.3f}%" for lo, hi in (b[s] for b in split))
         print(f"{s:20s}{cells} {split[0][s][0] / split[1][s][0]:15.3f}")
+
+    more = [prepared(str(f), options.simulate) for f in others]
+    at = {k: score(more, machine, v, options.simulate)
+          for k, v in (("prior", {}), ("calibrated", calibrated), ("true", truth))}  # fmt: skip
+    parts = [bands(more, at[k]) for k in ("calibrated", "true")]
+    print(f"\nNRMSE on {len(more)} independent welds of the same plant (never seen by the fit; "
+          f"{', '.join(sorted({p.weld.component for p in more}))}), and below / above "
+          f"{CUTOFF_HZ:.0f} Hz:")  # fmt: skip
+    print(f"{'signal':20s} {'prior':>9s} {'calibrated':>11s} {'true':>9s} {'cal/true':>9s} "
+          f"{'calibrated':>17s} {'true':>17s}")  # fmt: skip
+    worst_more = 0.0
+    for s, before in at["prior"].nrmse.items():
+        after, best = at["calibrated"].nrmse[s], at["true"].nrmse[s]
+        worst_more = max(worst_more, after / best)
+        cells = "".join(f" {100 * lo:7.3f}/{100 * hi:7.3f}%" for lo, hi in (b[s] for b in parts))
+        print(f"{s:20s} {100 * before:8.3f}% {100 * after:10.3f}% {100 * best:8.3f}% "
+              f"{after / best:9.3f}{cells}")  # fmt: skip
+    print(
+        f"target on the {len(more)} independent welds: calibrated/true <= {TARGET_NRMSE_RATIO} "
+        f"for every signal: worst {worst_more:.3f} "
+        f"{'PASS' if worst_more <= TARGET_NRMSE_RATIO else 'MISS'}"
+    )
     print(f"sheet written: {result.written} ({folder / 'calibrated.toml'})")
     print(
         f"\ntarget: wall time <= {TARGET_WALL_S:.0f} s for 8 welds of 6 s on 2 cores: "
