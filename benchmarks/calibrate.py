@@ -2,6 +2,7 @@
 
     python benchmarks/calibrate.py                  # 8 welds of 6 s, 2 held out, 2 jobs
     python benchmarks/calibrate.py --archive DIR    # reuse (or write) the archive in DIR
+    python benchmarks/calibrate.py --archive DIR --params +terms.sensor-gain.position_gain
 
 Writes a ``moved-plant`` archive (``lfwbatch synth``; true values in truth/, which
 calibration never reads), calibrates the packaged sheet to it with the default parameter
@@ -165,6 +166,7 @@ def main() -> None:
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--held-out", type=int, default=2)
     ap.add_argument("--independent", type=int, default=12, help="welds of the same plant")
+    ap.add_argument("--params", default=None, help="as calibrate's --params (NAME,...; +NAME)")
     ap.add_argument("--no-fd", action="store_true", help="skip the finite-difference check")
     args = ap.parse_args()
     folder = args.archive or Path(tempfile.mkdtemp(prefix="lfw-calibrate-"))
@@ -172,7 +174,8 @@ def main() -> None:
     others = independent(folder, args.independent, args.jobs)
     print(f"archive {folder}: {len(files)} moved-plant welds, {len(others)} more of the same "
           f"plant in {folder / 'independent'}; {load()}")  # fmt: skip
-    options = CalibrateOptions(held_out=args.held_out, jobs=args.jobs)
+    params = None if args.params is None else tuple(args.params.split(","))
+    options = CalibrateOptions(params=params, held_out=args.held_out, jobs=args.jobs)
     t0, c0 = time.perf_counter(), time.process_time()
     result = calibrate(files, folder / "calibrated.toml", options, say=lambda s: print("  " + s))
     wall, main_cpu = time.perf_counter() - t0, time.process_time() - c0
@@ -201,6 +204,19 @@ def main() -> None:
         print(
             f"{p.name:44s} {p.prior:10.4g} {true:10.4g} {p.value:10.4g} {100 * err:7.2f}%  {verdict}"
         )
+    a = result.assessment
+    for name in (n for n in a.correlation_names if n.startswith("terms.")) if a else ():
+        i = a.correlation_names.index(name)
+        r = sorted(
+            (
+                (abs(v), v, n)
+                for n, v in zip(a.correlation_names, a.correlation[i], strict=True)
+                if n != name
+            ),
+            reverse=True,
+        )
+        print(f"{name} correlates most with " + ", ".join(f"{n} (r = {v:+.2f})"
+                                                         for _, v, n in r[:3]))  # fmt: skip
     print(f"target: every identifiable parameter within {100 * TARGET_WITHIN:.0f} % of its true "
           f"value (or truth inside an interval <= +-{100 * TARGET_INTERVAL:.0f} %): "
           f"{'PASS' if ok_params else 'MISS'}")  # fmt: skip

@@ -22,7 +22,7 @@ halved bulk modulus still runs).
 from __future__ import annotations
 
 import math
-from collections.abc import Collection, Iterable
+from collections.abc import Collection, Iterable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -52,15 +52,21 @@ CANDIDATES: dict[str, str] = {
     "weld.mu_floor": "weld friction, floor coefficient",
     "weld.falling_slope": "weld friction, falling slope",
 }
-#: Model terms' own parameters fitted by default. They are no sheet entries (a term's
-#: parameter is 0 until a sheet names it), but an error every machine has: a calibrated
-#: transducer still reads a few tenths of a percent off, and the position transducer is
-#: the controller's feedback, so its gain error scales the whole motion. Without it the
-#: fit made up for the moved plant's -0.079 % with a bulk modulus 0.35 % stiff, which put
-#: the held-out acceleration at 1.7 times the true values' error (docs/calibrate.md).
+#: Model terms' own parameters calibration knows, fitted on request (``--params
+#: +NAME`` adds one to the default set). They are no sheet entries (a term's parameter is
+#: 0 until a sheet names it) but errors every machine has: the position transducer is the
+#: controller's feedback, so its gain error scales the whole motion, and without it the
+#: fit made up for the moved plant's -0.079 % with a bulk modulus 0.35 % stiff. Not in the
+#: default set, measured on the moved plant (docs/calibrate.md, "Benchmark"): with it the
+#: bulk modulus lands on the truth and the acceleration's error falls by a sixth, but the
+#: gain itself ends at about half the truth with an interval that misses it (the recorded
+#: channels' own calibration errors, which no model entry holds, pull it), the pilot
+#: group takes another path (damping 14 % off) and the fit took 2136 model runs, not 990.
 TERM_CANDIDATES: dict[str, str] = {
     "terms.sensor-gain.position_gain": "cage position feedback, gain error",
 }
+#: ``--params`` entries starting with this are added to the default set.
+ADD = "+"
 PRECHARGE_KEY = "resonator_precharge_pa"
 #: ``components.*.KEY`` in ``--params`` means KEY of every component welded.
 WILDCARD = "components.*."
@@ -152,7 +158,18 @@ def expand(names: Iterable[str], components: Collection[str]) -> list[str]:
 
 def default_names(components: Collection[str]) -> list[str]:
     """The default candidates for welds of ``components``."""
-    return expand([*CANDIDATES, *TERM_CANDIDATES, WILDCARD + PRECHARGE_KEY], components)
+    return expand([*CANDIDATES, WILDCARD + PRECHARGE_KEY], components)
+
+
+def requested(names: Sequence[str] | None, components: Collection[str]) -> list[str]:
+    """The names ``--params`` asks for: the default set for None; else the plain names,
+    or the default set where every name is given as ``+NAME``, with those added."""
+    if names is None:
+        return default_names(components)
+    plain = [n for n in names if not n.startswith(ADD)]
+    extra = [n[len(ADD) :] for n in names if n.startswith(ADD)]
+    base = default_names(components) if extra and not plain else plain
+    return expand([*base, *extra], components)
 
 
 def resolve(machine: Machine, names: Iterable[str], components: Collection[str]) -> list[Parameter]:
@@ -196,8 +213,8 @@ def resolve(machine: Machine, names: Iterable[str], components: Collection[str])
         problems.append(
             f"unknown parameter(s) {', '.join(unknown)}: name a number of the machine sheet as "
             f"section.key, components.NAME.key (components.*.KEY for every component) or "
-            f"terms.ID.key; the defaults are {', '.join([*CANDIDATES, *TERM_CANDIDATES])}, "
-            f"{WILDCARD}{PRECHARGE_KEY}"
+            f"terms.ID.key ({', '.join(TERM_CANDIDATES)}); +NAME adds NAME to the defaults, "
+            f"which are {', '.join(CANDIDATES)}, {WILDCARD}{PRECHARGE_KEY}"
         )
     if problems:
         raise LfwError("--params: " + "; ".join(problems))

@@ -359,7 +359,7 @@ def calibrate(
             f"them and one is held out); got {len(files)}"
         )
     if options.params is not None:  # unknown names before any simulation
-        P.resolve(machine, options.params, set(machine.components))
+        P.resolve(machine, P.requested(options.params, machine.components), machine.components)
     say(f"screening {len(files)} welds at the prior")
     accepted, dropped = screen_welds(files, options, say)
     preps = {path: prepared(path, options.simulate) for path in accepted}
@@ -370,8 +370,7 @@ def calibrate(
     k = options.held_out if options.held_out is not None else default_held_out(len(refs))
     fit_refs, held_refs = split(refs, k)
     components = {r.component for r in fit_refs}
-    names = options.params if options.params is not None else P.default_names(components)
-    params = P.resolve(machine, names, components)
+    params = P.resolve(machine, P.requested(options.params, components), components)
     noise = float(np.sqrt(sum(preps[r.path].plan.noise_norm ** 2 for r in fit_refs)))
 
     blocks, start = [], 0

@@ -40,7 +40,9 @@ def command(
             "--params",
             metavar="NAME,...",
             help="Comma-separated sheet keys to fit (section.key, components.NAME.key, "
-            "components.*.KEY); default: the sheet's assumed values these welds inform.",
+            "components.*.KEY, a term's terms.ID.key); default: the sheet's assumed values "
+            "these welds inform; +NAME adds NAME to them "
+            "(+terms.sensor-gain.position_gain: the position feedback's gain error).",
         ),
     ] = None,
     held_out: Annotated[

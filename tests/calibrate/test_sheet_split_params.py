@@ -7,7 +7,7 @@ import tomllib
 
 import pytest
 
-from lfwbatch.calibrate.parameters import default_names, resolve, x_bounds
+from lfwbatch.calibrate.parameters import default_names, requested, resolve, x_bounds
 from lfwbatch.calibrate.sheet import Change, sheet_text, write_calibrated
 from lfwbatch.calibrate.split import WeldRef, split
 from lfwbatch.errors import LfwError
@@ -81,7 +81,17 @@ def test_a_terms_parameter_has_a_zero_prior_scaled_by_its_bound_and_its_table_is
     assert (gain.prior, gain.unit, gain.lower, gain.upper) == (0.0, "1", -0.02, 0.02)
     assert gain.scale == 0.02 and gain.x(gain.prior) == 0.0
     assert [list(b) for b in x_bounds([gain])] == [[-1.0], [1.0]]
-    assert "terms.sensor-gain.position_gain" in default_names({"cap"})
+    assert "terms.sensor-gain.position_gain" not in default_names({"cap"})
+    # +NAME adds to the default set; plain names replace it
+    assert requested(["+terms.sensor-gain.position_gain"], {"cap"}) == [
+        *default_names({"cap"}),
+        "terms.sensor-gain.position_gain",
+    ]
+    assert requested(["fluid.bulk_modulus", "+weld.v0"], {"cap"}) == [
+        "fluid.bulk_modulus",
+        "weld.v0",
+    ]
+    assert requested(None, {"cap"}) == default_names({"cap"})
     with pytest.raises(LfwError, match="unknown parameter"):
         resolve(m, ["terms.sensor-gain.nope", "terms.no-such-term.gain"], {"cap"})
     out = write_calibrated(
