@@ -1,6 +1,8 @@
-"""Where the calibration objective's minimum in the bulk modulus sits at the true values.
+"""Where the calibration objective's minimum in the bulk modulus (or the position-feedback
+gain) sits at the true values.
 
     python benchmarks/calibrate_bias.py --archive DIR    # a moved-plant archive
+    python benchmarks/calibrate_bias.py --archive DIR --gain
 
 On a ``moved-plant`` archive (``benchmarks/calibrate.py`` writes one), every weld is run at
 the plant's true values with its own weld and guide friction (truth/WELD.json) and the
@@ -17,6 +19,11 @@ for three versions of the recordings:
 
 A minimum off 1 in 2 and at 1 in 3 makes the fit's bulk-modulus offset that gain's doing,
 not the optimiser's (docs/calibrate.md, "Where and why the targets are missed").
+
+With ``--gain`` the scan is over the model's position-feedback gain
+(``terms.sensor-gain.position_gain``, :data:`GAINS`) instead, the bulk modulus true, in
+versions 1 and 2 (version 3 would count the gain twice): where the recordings put the gain
+when the model has it, and how far the recorded channels' calibration moves that.
 """
 
 from __future__ import annotations
@@ -37,6 +44,8 @@ from lfwbatch.synth.moved import sheet_value
 
 FACTORS = (0.994, 0.998, 1.0, 1.002, 1.0035, 1.005, 1.008)
 KEY = "fluid.bulk_modulus"
+GAINS = (-1.2e-3, -7.9e-4, -4e-4, 0.0, 4e-4)
+GAIN = "terms.sensor-gain.position_gain"
 #: truth/WELD.json friction factors and the sheet keys they scale.
 FRICTION = {"mu_max": "weld.mu_max", "mu_v0": "weld.v0", "mu_falling": "weld.falling_slope",
             "mu_floor": "weld.mu_floor", "fric_c_n": "mechanics.friction_constant"}  # fmt: skip
@@ -45,7 +54,9 @@ FRICTION = {"mu_max": "weld.mu_max", "mu_v0": "weld.v0", "mu_falling": "weld.fal
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--archive", type=Path, required=True)
-    folder = ap.parse_args().archive
+    ap.add_argument("--gain", action="store_true", help="scan the position-feedback gain")
+    args = ap.parse_args()
+    folder = args.archive
     case = json.loads((folder / "truth" / "case.json").read_text())
     truth = {k: v["true"] for k, v in case["moved_parameters"].items()}
     machine, options = load_machine(), SimulateOptions()
@@ -79,18 +90,22 @@ def main() -> None:
         )
         runs.append((prep, values, versions))
     print(f"position-feedback gain of the plant: {gain:+.3e}")
-    print(
-        f"{KEY} x   objective: 1. as recorded   2. sensor calibration undone   3. and the command"
-    )
-    for f in FACTORS:
-        sums = np.zeros(3)
+    if args.gain:
+        print(f"{GAIN}   objective: 1. as recorded   2. sensor calibration undone")
+        scan = [(f"{g:+.2e}", {GAIN: g}, 2) for g in GAINS]
+    else:
+        print(f"{KEY} x   objective: 1. as recorded   2. sensor calibration undone   3. and "
+              "the command")  # fmt: skip
+        scan = [(f"{f:10.4f}", {KEY: truth[KEY] * f}, 3) for f in FACTORS]
+    for label, change, n_versions in scan:
+        sums = np.zeros(n_versions)
         for prep, values, versions in runs:
-            v = {**values, KEY: truth[KEY] * f}
-            for i, (recorded, plan) in enumerate(versions):
+            v = {**values, **change}
+            for i, (recorded, plan) in enumerate(versions[:n_versions]):
                 run = model_at(recorded, machine, v, options, prep.forging_start_s)
                 r = residual_vector(plan, run.channels)
                 sums[i] += float(r @ r)
-        print(f"{f:10.4f}   " + "   ".join(f"{x:.6e}" for x in sums), flush=True)
+        print(f"{label}   " + "   ".join(f"{x:.6e}" for x in sums), flush=True)
 
 
 if __name__ == "__main__":

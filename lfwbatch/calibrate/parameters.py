@@ -58,7 +58,7 @@ CANDIDATES: dict[str, str] = {
 #: controller's feedback, so its gain error scales the whole motion, and without it the
 #: fit made up for the moved plant's -0.079 % with a bulk modulus 0.35 % stiff. Not in the
 #: default set, measured on the moved plant (docs/calibrate.md, "Benchmark"): with it the
-#: bulk modulus lands on the truth and the acceleration's error falls by a sixth, but the
+#: bulk modulus lands on the truth and the acceleration's error falls by 17-19 %, but the
 #: gain itself ends at about half the truth with an interval that misses it (the recorded
 #: channels' own calibration errors, which no model entry holds, pull it), the pilot
 #: group takes another path (damping 14 % off) and the fit took 2136 model runs, not 990.

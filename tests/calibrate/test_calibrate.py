@@ -97,9 +97,11 @@ def test_written_sheet_keeps_every_key_and_round_trips_through_machine(moved, fi
 def test_unknown_parameter_names_exit_2_before_any_simulation(moved):
     files, _, prior = moved
     code, _, err = invoke(["calibrate", *files, "--out", "x.toml", "--machine", prior,
-                           "--params", "fluid.bulk_modulus,fluid.nope,weld.mu_maxx"])  # fmt: skip
+                           "--params", "fluid.bulk_modulus,fluid.nope,weld.mu_maxx,"
+                           "+terms.sensor-gain.gain"])  # fmt: skip
     assert code == 2
-    assert "unknown parameter(s) fluid.nope, weld.mu_maxx" in err
+    assert "unknown parameter(s) fluid.nope, weld.mu_maxx, terms.sensor-gain.gain" in err
+    assert "terms.ID.key (terms.sensor-gain.position_gain); +NAME adds NAME" in err
 
 
 def test_too_few_welds_exit_2(moved):
