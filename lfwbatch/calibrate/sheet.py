@@ -170,7 +170,9 @@ def _rewrite(text: str, raw: dict[str, Any], changes: Sequence[Change]) -> str |
                 return None
             lines[hits[0]] = new
         elif key == "ci95" or name.startswith("terms."):
-            last = max((i for i in range(a, b) if lines[i].strip()), default=a - 1)
+            # after the table's last entry: comments before the next header go with it
+            entries = (i for i in range(a, b) if lines[i].strip() and not _comment(lines[i]))
+            last = max(entries, default=a - 1)
             lines.insert(last + 1, new)
             spans = _section_spans(lines)
         else:
@@ -179,9 +181,17 @@ def _rewrite(text: str, raw: dict[str, Any], changes: Sequence[Change]) -> str |
 
 
 def _before_components(lines: list[str], spans: dict[str, tuple[int, int]]) -> int:
-    """Where a new table goes: before the first ``[components.NAME]`` header (or at the end)."""
+    """Where a new table goes: before the first ``[components.NAME]`` header and the
+    comment lines right above it (they describe the components), or at the end."""
     heads = [a - 1 for name, (a, _) in spans.items() if name.startswith("components.")]
-    return min(heads, default=len(lines))
+    at = min(heads, default=len(lines))
+    while at > 0 and _comment(lines[at - 1]):
+        at -= 1
+    return at
+
+
+def _comment(line: str) -> bool:
+    return line.lstrip().startswith("#")
 
 
 def _one_line(line: str) -> bool:

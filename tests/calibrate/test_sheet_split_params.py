@@ -104,6 +104,11 @@ def test_a_terms_parameter_has_a_zero_prior_scaled_by_its_bound_and_its_table_is
                    for d in difflib.unified_diff(before, after, lineterm=""))  # fmt: skip
     assert added[0] == "[terms.sensor-gain]" and added[1].startswith("position_gain = {")
     assert after.index("[terms.sensor-gain]") < after.index("[components.blisk-a]")
+    # the comment above the components stays with them
+    assert (
+        after[after.index("[components.blisk-a]") - 1]
+        == before[before.index("[components.blisk-a]") - 1]
+    )
     entry = tomllib.loads(out.read_text())["terms"]["sensor-gain"]["position_gain"]
     assert entry["ci95"] == [-8.1e-4, -7.7e-4] and entry["source"].startswith("calibrated")
     assert load_machine(out).terms == {"sensor-gain": {"position_gain": -7.9e-4}}
