@@ -99,14 +99,19 @@ class Parameter:
 
     @property
     def scale(self) -> float:
-        """The SI value of x = 1: the prior's magnitude, or the bounds' for a zero prior."""
-        return abs(self.prior) if self.prior != 0 else max(abs(self.lower), abs(self.upper))
+        """The SI value of x = 1 (:func:`scale_of`)."""
+        return scale_of(self.prior, self.lower, self.upper)
 
     def x(self, value: float) -> float:
         return value / self.scale
 
     def value(self, x: float) -> float:
         return float(x) * self.scale
+
+
+def scale_of(prior: float, lower: float, upper: float) -> float:
+    """The SI value of x = 1: the prior's magnitude, or the bounds' for a zero prior."""
+    return abs(prior) if prior != 0 else max(abs(lower), abs(upper))
 
 
 def _entry(machine: Machine, name: str) -> tuple[float, str, str, float, list | None]:

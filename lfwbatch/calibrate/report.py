@@ -14,7 +14,8 @@ from pathlib import Path
 
 import numpy as np
 
-from lfwbatch.calibrate.run import CalibrationResult
+from lfwbatch.calibrate.parameters import scale_of
+from lfwbatch.calibrate.run import CalibrationResult, ParameterResult
 from lfwbatch.report.figures import (
     MODEL,
     RECORDING,
@@ -33,20 +34,28 @@ OVERLAY_SIGNALS = ("force_n", "actuator_p1_pa", "resonator_p1_pa", "valve_a_spoo
 OVERLAY_PERIODS = 4
 
 
+def _relative(p: ParameterResult, v: float) -> float:
+    """``v`` [SI] on the plot's axis: value / prior, or 1 + value / bound for a zero prior."""
+    return v / p.prior if p.prior != 0 else 1.0 + v / scale_of(p.prior, p.lower, p.upper)
+
+
 def _values_plot(result: CalibrationResult):
     ps = result.parameters
     fig, axes = new_figure(8.5, 0.35 * len(ps) + 1.0)
     ax = axes[0, 0]
     y = np.arange(len(ps))[::-1]
     for yi, p in zip(y, ps, strict=True):
-        ax.plot([p.lower / p.prior, p.upper / p.prior], [yi, yi], color="#c9ced6", linewidth=4)
+        ax.plot([_relative(p, p.lower), _relative(p, p.upper)], [yi, yi], color="#c9ced6",
+                linewidth=4)  # fmt: skip
         ax.plot(1.0, yi, "o", color=RECORDING, markersize=4)
         if p.identifiable and p.ci95 is not None:
-            lo, hi = sorted((p.ci95[0] / p.prior, p.ci95[1] / p.prior))
-            ax.errorbar(p.value / p.prior, yi, xerr=[[p.value / p.prior - lo], [hi - p.value / p.prior]],
-                        fmt="s", color=REFITTED, markersize=5, capsize=3)  # fmt: skip
+            v = _relative(p, p.value)
+            lo, hi = sorted(_relative(p, c) for c in p.ci95)
+            ax.errorbar(v, yi, xerr=[[v - lo], [hi - v]], fmt="s", color=REFITTED, markersize=5,
+                        capsize=3)  # fmt: skip
     ax.set_yticks(y, [mpl_text(p.name, 48) for p in ps], fontsize=7)
-    ax.set_xlabel("value / prior (grey: bounds, blue: prior, green: calibrated ± 95 %)", fontsize=8)
+    ax.set_xlabel("value / prior, 1 + value / bound for a zero prior (grey: bounds, blue: "
+                  "prior, green: calibrated ± 95 %)", fontsize=8)  # fmt: skip
     return embed(fig, "calibrated value relative to the prior for each parameter")
 
 
@@ -110,7 +119,8 @@ def write_report(result: CalibrationResult, path: str | Path) -> Path:
             {
                 "name": p.name, "label": p.label, "unit": p.unit, "prior": p.prior,
                 "value": p.value, "ci95": p.ci95, "identifiable": p.identifiable,
-                "reason": p.reason, "change": p.value / p.prior - 1.0,
+                "reason": p.reason,
+                "change": p.value / p.prior - 1.0 if p.prior != 0 else None,
             }
         )  # fmt: skip
     signals = [

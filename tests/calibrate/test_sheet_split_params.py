@@ -112,3 +112,19 @@ def test_a_terms_parameter_has_a_zero_prior_scaled_by_its_bound_and_its_table_is
     entry = tomllib.loads(out.read_text())["terms"]["sensor-gain"]["position_gain"]
     assert entry["ci95"] == [-8.1e-4, -7.7e-4] and entry["source"].startswith("calibrated")
     assert load_machine(out).terms == {"sensor-gain": {"position_gain": -7.9e-4}}
+
+
+def test_the_reports_value_plot_takes_a_zero_prior():
+    """A term's parameter (prior 0) sits on the plot's axis at 1 + value / bound."""
+    from types import SimpleNamespace
+
+    from lfwbatch.calibrate.report import _relative, _values_plot
+    from lfwbatch.calibrate.run import ParameterResult
+
+    gain = ParameterResult("terms.sensor-gain.position_gain", "", 0.0, -4e-4, (-5e-4, -3e-4),
+                           "1", True, "", -0.02, 0.02)  # fmt: skip
+    bulk = ParameterResult("fluid.bulk_modulus", "", 9e8, 7.2e8, (7.1e8, 7.3e8), "Pa", True,
+                           "", 4.5e8, 1.8e9)  # fmt: skip
+    assert _relative(gain, -4e-4) == pytest.approx(0.98) and _relative(gain, 0.02) == 2.0
+    assert _relative(bulk, 7.2e8) == pytest.approx(0.8)
+    assert _values_plot(SimpleNamespace(parameters=(gain, bulk)))
