@@ -317,6 +317,8 @@ def column_to_float(
     dtype = series.dtype
     if dtype == pl.Null:
         return np.full(len(series), np.nan)
+    if dtype == pl.Float64 and series.null_count() == 0:
+        return series.to_numpy()  # the export's own buffer, not copied
     if dtype.is_numeric():
         return series.cast(pl.Float64).fill_null(np.nan).to_numpy().astype(np.float64, copy=False)
     if dtype != pl.String or not csv:  # numbers as text only in CSV
