@@ -1,4 +1,5 @@
-"""The scipy-free signal kernels (lfwbatch.dsp) against scipy's own functions."""
+"""The scipy-free signal kernels (lfwbatch.dsp) against scipy's own functions, and the noise
+measurement against noise of known rms."""
 
 from __future__ import annotations
 
@@ -9,6 +10,7 @@ from scipy.ndimage import maximum_filter1d
 from scipy.signal import butter, sosfiltfilt, sosfreqz
 
 from lfwbatch.dsp import filters, spline
+from lfwbatch.dsp.noise import white_noise_rms
 from lfwbatch.dsp.running import running_max
 
 
@@ -41,3 +43,25 @@ def test_natural_cubic_spline_is_scipys_inside_and_beyond_the_knots():
     at = np.linspace(-0.1, 1.1, 777)
     expected = CubicSpline(t, y, bc_type="natural")(at)
     np.testing.assert_allclose(spline.natural_cubic_spline(t, y, at), expected, atol=1e-12)
+
+
+def test_white_noise_rms_recovers_noise_and_quantisation_under_a_trend():
+    """White noise of rms 1 on a ramp and a slow sine, quantised in steps of 0.5: the
+    measured rms is sqrt(1 + 0.5^2/12) (uniform quantisation error's variance LSB^2/12)."""
+    rng = np.random.default_rng(7)
+    t = np.arange(8000) / 2048.0
+    x = 40.0 * t + 30.0 * np.sin(2 * np.pi * 2.0 * t) + rng.normal(0.0, 1.0, t.size)
+    x = 0.5 * np.round(x / 0.5)
+    still = np.ones(t.size, dtype=bool)
+    assert white_noise_rms(x, still) == pytest.approx(np.sqrt(1 + 0.25 / 12), rel=0.03)
+
+
+def test_white_noise_rms_uses_only_the_marked_finite_samples():
+    rng = np.random.default_rng(8)
+    x = rng.normal(0.0, 2.0, 4000)
+    where = np.zeros(x.size, dtype=bool)
+    where[:2000] = True
+    x[2000:] = 1e6 * np.sin(np.arange(2000))  # unmarked: must not count
+    x[100:110] = np.nan
+    assert white_noise_rms(x, where) == pytest.approx(2.0, rel=0.05)
+    assert white_noise_rms(x, np.zeros(x.size, dtype=bool)) is None

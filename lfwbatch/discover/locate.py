@@ -17,8 +17,10 @@ also where the motion reverses), at high velocity and at high pressure differenc
 the actuator, each relative to the density over the phase (1: nowhere in particular).
 
 Against what explains a mismatch without missing physics, both measured on the welds:
-sensor noise and quantisation (the sheet's noise, :func:`lfwbatch.calibrate.residual.
-sensor_noise`, in the cell's share of the band) and weld-to-weld spread (the standard
+sensor noise and quantisation (each weld's own, :func:`lfwbatch.dsp.noise.white_noise_rms`
+of the recording where the machine is still, in contact and forging, in the cell's share of
+the band; the sheet's noise, :func:`lfwbatch.calibrate.residual.sensor_noise`, only for a
+weld too short in those phases to measure it) and weld-to-weld spread (the standard
 deviation of the cell's energy over the welds).
 """
 
@@ -31,6 +33,7 @@ import numpy as np
 
 from lfwbatch.calibrate.residual import sensor_noise
 from lfwbatch.channels import MODEL_OUTPUTS, OSCILLATION_PHASES, PHASES
+from lfwbatch.dsp.noise import white_noise_rms
 from lfwbatch.io.phases import WeldPhases
 from lfwbatch.io.weld import Weld
 from lfwbatch.machine import Machine
@@ -161,7 +164,8 @@ def weld_cells(
             continue
         mod = np.asarray(model[s], dtype=float)
         r = np.where(ok, a - mod, 0.0) / scale
-        sn = (sensor_noise(machine, s) / scale) ** 2
+        measured = white_noise_rms(a, ~osc)
+        sn = ((sensor_noise(machine, s) if measured is None else measured) / scale) ** 2
         for i, ph in enumerate(PHASES):
             if ph not in fits:
                 continue

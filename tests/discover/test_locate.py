@@ -78,3 +78,22 @@ def test_a_cell_beyond_noise_but_within_spread_is_not_significant():
     assert isinstance(steady[0], Cell)
     assert steady[0].significant
     assert not noisy[0].significant
+
+
+def test_noise_floor_is_the_recordings_own_noise(weld):
+    """White noise of a known rms added to one recording (the sheet says otherwise) is the
+    floor of that signal's cells: rms^2 / variance times the kind's share of the band and
+    the phase's share of the weld (a fraction of the band for high-band)."""
+    from lfwbatch.discover.locate import HIGH_BAND_HZ
+
+    phases = detect_phases(weld)
+    model = {k: np.asarray(v) for k, v in weld.channels.items()}
+    s = "force_n"
+    sigma = 2500.0  # N; the sheet's load cell says 161 N
+    rng = np.random.default_rng(3)
+    rec = _with(weld, s, rng.normal(0.0, sigma, weld.time_s.size))
+    cells = weld_cells(rec, phases, model, load_machine())
+    frac = phases.mask("conditioning", weld.time_s).sum() / weld.time_s.size
+    band = 1.0 - HIGH_BAND_HZ / (weld.sample_rate_hz / 2)
+    expect = (sigma / np.std(rec[s])) ** 2 * band * frac
+    assert cells.noise[(s, "conditioning", "high-band")] == pytest.approx(expect, rel=0.05)
