@@ -53,6 +53,7 @@ from lfwbatch.limits.phase_time import PhaseGrid, PhaseTimes
 from lfwbatch.limits.screening import screen
 from lfwbatch.limits.settings import LimitSettings
 from lfwbatch.limits.summary import KINDS, WeldSummary
+from lfwbatch.limits.tolerance import independent_tests, tolerance_bound
 
 MANIFEST = "manifest.json"
 FORMAT = "lfwbatch-limits"
@@ -71,7 +72,8 @@ class ComponentLimits:
     ``envelopes[(signal, kind)]`` is the un-margined aligned envelope [signal unit, or
     signal unit / s for kind ``spike``]; ``weld_counts`` how many welds each signal's
     envelope was learnt from; ``signals`` the monitored ones (learnt from at least
-    ``settings.min_welds`` welds).
+    ``settings.min_welds`` welds); ``spike_floor[signal]`` the tolerance bound the spike
+    limit never falls below (:mod:`lfwbatch.limits.tolerance`, un-margined, aligned).
     """
 
     component: str
@@ -82,6 +84,7 @@ class ComponentLimits:
     weld_counts: Mapping[str, int]
     envelopes: Mapping[tuple[str, str], np.ndarray]
     sample_rate_hz: float = ARCHIVE_RATE_HZ  # [Hz] the rate the limits were learnt at
+    spike_floor: Mapping[str, np.ndarray] = field(default_factory=dict)
 
     @property
     def grid(self) -> PhaseGrid:
@@ -104,7 +107,7 @@ class ComponentLimits:
         """The limit of ``signal`` for detector ``kind`` on a weld's time base [signal unit].
 
         ``margin`` defaults to the settings' ``margin`` (level) or ``spike_margin`` (spike);
-        ``coordinate``: the grid's :meth:`~PhaseGrid.coordinate` of ``time_s``, when the
+        the spike limit is at least the signal's ``spike_floor``; ``coordinate``: the grid's :meth:`~PhaseGrid.coordinate` of ``time_s``, when the
         caller has it (one per weld, whatever the signal).
         """
         key = (signal, kind)
@@ -115,7 +118,10 @@ class ComponentLimits:
             )
         if margin is None:
             margin = self.settings.margin if kind == "level" else self.settings.spike_margin
-        return margin * self.grid.to_weld(self.envelopes[key], time_s, phases, coordinate)
+        aligned = margin * self.envelopes[key]
+        if kind == "spike" and signal in self.spike_floor:
+            aligned = np.maximum(aligned, self.spike_floor[signal])
+        return self.grid.to_weld(aligned, time_s, phases, coordinate)
 
 
 @dataclass
@@ -226,15 +232,28 @@ class LimitsDatabase:
                 f"--component {component}`"
             )
         envelopes = {k: v.astype(np.float64) for k, v in self.maxima(component).items()}
+        counts = dict(entry["signals"])
+        monitored = [s for s in counts if counts[s] >= settings.min_welds]
+        grid = _check_grid(entry, self.path)
+        n_tests = independent_tests(len(monitored), grid.size, settings.spike_jitter_points)
+        spike_floor = {
+            signal: tolerance_bound(
+                welds, n_tests, settings.spike_false_alarm, settings.spike_confidence,
+                settings.spike_jitter_points,
+            )
+            for signal, welds in self.spike_envelopes(component).items()
+            if signal in monitored
+        }  # fmt: skip
         return ComponentLimits(
             component=component,
             settings=settings,
             sheet_sha256=entry["sheet_sha256"],
             model_sha256=entry["model_sha256"],
             n_welds=n_welds,
-            weld_counts=dict(entry["signals"]),
+            weld_counts=counts,
             envelopes=envelopes,
             sample_rate_hz=self.sample_rate_hz(component),
+            spike_floor=spike_floor,
         )
 
     def sample_rate_hz(self, component: str) -> float:
@@ -296,6 +315,21 @@ class LimitsDatabase:
                     f"`lfwbatch limits rebuild {self.path} ARCHIVE`"
                 )
             out[(str(signal), str(kind))] = values.astype(np.float32)
+        return out
+
+    def spike_envelopes(self, component: str) -> dict[str, np.ndarray]:
+        """Per signal the accepted welds' aligned spike envelopes, ``(welds, points)``
+        float32, in weld-id order (the same however the welds were added)."""
+        grid = _check_grid(self.entry(component), self.path)
+        columns = ["weld_id", "signal", "kind", "envelope"]
+        frames = [self._read(name, columns) for name in self.entry(component)["parts"]]
+        if not frames:
+            return {}
+        rows = pl.concat(frames).filter(pl.col("kind") == "spike").sort(["signal", "weld_id"])
+        out = {}
+        for (signal,), part in rows.group_by(["signal"], maintain_order=True):
+            values = np.stack(part["envelope"].to_numpy()).astype(np.float32)
+            out[str(signal)] = values.reshape(len(part), grid.size)
         return out
 
     def weld_summaries(self, component: str, *, statistics_only: bool = False) -> list[WeldSummary]:

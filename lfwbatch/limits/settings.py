@@ -30,7 +30,12 @@ class LimitSettings:
     spike detector (6.3.4) differentiates the residual and high-passes it at
     ``spike_highpass_hz`` [Hz] (Butterworth of ``spike_order``, run forward and backward);
     its own envelope is used with ``spike_margin`` [1] and ``spike_persistence_s`` [s]
-    (0 = one sample over the limit is a spike). Fault runs closer than ``episode_gap_s`` [s]
+    (0 = one sample over the limit is a spike). The spike limit is never below a one-sided
+    tolerance bound of the training welds' spike envelopes (:mod:`lfwbatch.limits.tolerance`),
+    whose coverage does not depend on the number of welds: ``spike_false_alarm`` [1] is the
+    per-weld false-alarm rate it allows, ``spike_confidence`` [1] the confidence of that
+    coverage, ``spike_jitter_points`` the aligned points either side over which a weld's
+    transient may move (about 6 ms in ramp down, 50 ms in burn off). Fault runs closer than ``episode_gap_s`` [s]
     form one episode (isolation features).
 
     Screening: a weld whose per-phase residual statistic lies more than ``screen_z`` robust
@@ -56,6 +61,9 @@ class LimitSettings:
     spike_margin: float = 2.0
     persistence_s: float = 0.003
     spike_persistence_s: float = 0.0
+    spike_false_alarm: float = 0.01
+    spike_confidence: float = 0.9
+    spike_jitter_points: int = 8
     episode_gap_s: float = 0.25
     min_welds: int = 8
     screen_z: float = 8.0
@@ -78,6 +86,13 @@ class LimitSettings:
             value = getattr(self, name)
             if not (isinstance(value, int) and not isinstance(value, bool) and value >= low):
                 problems.append(f"{name} must be an integer >= {low}, got {value!r}")
+        for name in ("spike_false_alarm", "spike_confidence"):
+            value = getattr(self, name)
+            if not (isinstance(value, int | float) and 0 < value < 1):
+                problems.append(f"{name} must lie strictly between 0 and 1, got {value!r}")
+        value = self.spike_jitter_points
+        if not (isinstance(value, int) and not isinstance(value, bool) and value >= 0):
+            problems.append(f"spike_jitter_points must be an integer >= 0, got {value!r}")
         if self.margin < 1 or self.spike_margin < 1:
             problems.append("margin and spike_margin must be >= 1 (a limit below the learnt one)")
         if not 0 <= self.min_score <= 1:

@@ -94,9 +94,11 @@ def test_margin_is_applied_on_use(tmp_path, summaries):
     np.testing.assert_allclose(
         lim.limit("force_n", "level", t, phases), lim.settings.margin * raw, rtol=1e-15
     )
+    # the spike limit: the margined maximum, never below the tolerance bound (not margined)
+    spike = np.maximum(1.5 * lim.envelopes[("force_n", "spike")], lim.spike_floor["force_n"])
     np.testing.assert_allclose(
-        lim.limit("force_n", "spike", t, phases, margin=1.0),
-        lim.grid.to_weld(lim.envelopes[("force_n", "spike")], t, phases),
+        lim.limit("force_n", "spike", t, phases, margin=1.5),
+        lim.grid.to_weld(spike, t, phases),
         rtol=1e-15,
     )
     with pytest.raises(LimitsError, match="no level limits for signal 'upset_m'"):
@@ -111,6 +113,9 @@ def test_extending_equals_building_at_once_and_counts_no_weld_twice(tmp_path, su
     report = build(path, summaries[8:])
     assert report.added == [s.weld_id for s in summaries[8:]] and report.n_welds == 12
     assert_same_envelopes(envelopes_of(path), envelopes_of(at_once))
+    floors = [open_limits(p).component_limits("blisk-a").spike_floor for p in (path, at_once)]
+    assert floors[0].keys() == floors[1].keys()
+    assert all(np.array_equal(floors[0][s], floors[1][s]) for s in floors[0])
     before = (path / "manifest.json").read_text()
     again = build(path, summaries)  # all 12 again: nothing new
     assert (
