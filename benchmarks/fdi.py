@@ -173,21 +173,27 @@ def events(truth: dict[str, Any]) -> list[tuple[float, float]]:
     return sorted(out)
 
 
-def diagnose_one(weld_path: str, truth_path: str, db: str, cache_dir: str, settings: dict):
-    """Diagnose one weld (simulation reused from ``cache_dir``) against its truth."""
+def weld_residuals(weld_path: str, cache_dir: str):
+    """(weld, residuals, phase boundaries, resolution floors) of one weld, its simulation
+    reused from ``cache_dir``."""
     options = SimulateOptions()
-    truth = json.loads(Path(truth_path).read_text())
     weld = read_for(weld_path, options)
     model = simulate_loaded(weld, cache_dir, options, new_row(weld_path))
     if model is None:
         raise RuntimeError(f"{weld_path}: the model failed")
     machine = machine_for(None)
-    limits = _limits(db, weld.component)
     phases = detect_phases(weld).boundaries
+    return weld, residuals(weld, model, machine), phases, resolution_floors(machine)
+
+
+def diagnose_one(weld_path: str, truth_path: str, db: str, cache_dir: str, settings: dict):
+    """Diagnose one weld (simulation reused from ``cache_dir``) against its truth."""
+    truth = json.loads(Path(truth_path).read_text())
+    weld, res, phases, floors = weld_residuals(weld_path, cache_dir)
+    limits = _limits(db, weld.component)
     d = diagnose_residuals(
-        residuals(weld, model, machine), weld.time_s, phases, limits,
-        settings=dataclasses.replace(limits.settings, **settings),
-        floors=resolution_floors(machine),
+        res, weld.time_s, phases, limits,
+        settings=dataclasses.replace(limits.settings, **settings), floors=floors,
     )  # fmt: skip
     t = weld.time_s
     alarm = np.zeros(t.size, dtype=bool)

@@ -13,7 +13,14 @@ import hashlib
 import numpy as np
 
 from lfwbatch.channels import PHASES
-from lfwbatch.limits import WeldResiduals
+from lfwbatch.limits import (
+    ComponentLimits,
+    LimitSettings,
+    WeldResiduals,
+    build_limits,
+    open_limits,
+    summarise,
+)
 
 FS = 2048.0
 #: Nominal phase durations [s]; burn-off is varied per weld.
@@ -70,6 +77,14 @@ def weld(
 def weld_residuals(t, phases, residuals, index: int, component: str = "blisk-a") -> WeldResiduals:
     digest = hashlib.sha256(b"".join(residuals[k].tobytes() for k in sorted(residuals))).hexdigest()
     return WeldResiduals(f"W{index:04d}", component, digest, t, residuals, phases)
+
+
+def learnt_limits(path, welds, settings: LimitSettings | None = None) -> ComponentLimits:
+    """blisk-a's limits built at ``path`` from ``welds`` (WeldResiduals), opened."""
+    settings = settings or LimitSettings()
+    summaries = [summarise(w, settings) for w in welds]
+    build_limits(path, summaries, component="blisk-a", sheet_sha256="s" * 64, model_sha256="m" * 64)
+    return open_limits(path).component_limits("blisk-a")
 
 
 def healthy_welds(

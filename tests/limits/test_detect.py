@@ -15,12 +15,11 @@ from lfwbatch.limits import (
     LimitSettings,
     PhaseGrid,
     WeldResiduals,
-    build_limits,
     detect,
-    open_limits,
-    summarise,
 )
 from lfwbatch.limits.detect import detect_signal, persist, required_samples, runs
+
+from .synthetic import learnt_limits
 
 FS = 2048.0
 
@@ -119,11 +118,8 @@ def ripple_weld(rng, index: int, spike_amplitude: float = 0.0):
 @pytest.fixture(scope="module")
 def ripple_limits(tmp_path_factory):
     rng = np.random.default_rng(5)
-    s = LimitSettings()
-    summaries = [summarise(ripple_weld(rng, i)[0], s) for i in range(8)]
-    path = tmp_path_factory.mktemp("ripple") / "db"
-    build_limits(path, summaries, component="blisk-a", sheet_sha256="s" * 64, model_sha256="m" * 64)
-    return open_limits(path).component_limits("blisk-a")
+    welds = [ripple_weld(rng, i)[0] for i in range(8)]
+    return learnt_limits(tmp_path_factory.mktemp("ripple") / "db", welds)
 
 
 def test_spike_detector_catches_a_small_spike_the_level_detector_misses(ripple_limits):

@@ -16,9 +16,11 @@ import pytest
 
 from lfwbatch.channels import PHASES
 from lfwbatch.errors import LimitsError
-from lfwbatch.limits import LimitSettings, WeldResiduals, build_limits, open_limits, summarise
+from lfwbatch.limits import LimitSettings, WeldResiduals
 from lfwbatch.limits.detect import detect_signal
 from lfwbatch.limits.tolerance import independent_tests, tolerance_bound, tolerance_factor
+
+from .synthetic import learnt_limits
 
 FS = 2048.0
 NOISE = 0.005  # white noise of the residual [signal unit]
@@ -54,11 +56,8 @@ def transient_weld(rng, index: int, spike_at: str | None = None, spike: float = 
 @pytest.fixture(scope="module")
 def ten_weld_limits(tmp_path_factory):
     rng = np.random.default_rng(2026)
-    s = LimitSettings()
-    summaries = [summarise(transient_weld(rng, i)[0], s) for i in range(10)]
-    path = tmp_path_factory.mktemp("tolerance") / "db"
-    build_limits(path, summaries, component="blisk-a", sheet_sha256="s" * 64, model_sha256="m" * 64)
-    return open_limits(path).component_limits("blisk-a")
+    welds = [transient_weld(rng, i)[0] for i in range(10)]
+    return learnt_limits(tmp_path_factory.mktemp("tolerance") / "db", welds)
 
 
 def spike_faults(limits, welds) -> int:
