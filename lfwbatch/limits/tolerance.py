@@ -21,7 +21,8 @@ Owen 1963 / ISO 16269-6 on the logarithm)::
   from the training welds' is compared with theirs, not with the quiet between them);
 - ``k(n, p, gamma) = t'_gamma(n - 1, z_p sqrt(n)) / sqrt(n)`` (noncentral t): with
   confidence ``gamma`` at least a share ``p`` of fault-free welds stays under ``T`` at u,
-  whatever n; k falls from 6.4 at n = 10 to 5.6 at 20 and 4.3 for n -> infinity;
+  whatever n; for 15 signals k falls from 6.4 at n = 10 to 5.6 at 20 and 4.3 for
+  n -> infinity;
 - ``p = 1 - alpha / m``: the per-weld false-alarm rate ``alpha`` (``spike_false_alarm``)
   shared over the ``m`` independent tests of one weld (Bonferroni), ``m`` = monitored
   signals x grid points / (2 x jitter + 1).

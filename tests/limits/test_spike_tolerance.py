@@ -10,13 +10,14 @@ from __future__ import annotations
 
 import dataclasses
 import hashlib
+import json
 
 import numpy as np
 import pytest
 
 from lfwbatch.channels import PHASES
 from lfwbatch.errors import LimitsError
-from lfwbatch.limits import LimitSettings, WeldResiduals
+from lfwbatch.limits import LimitSettings, WeldResiduals, open_limits
 from lfwbatch.limits.detect import detect_signal
 from lfwbatch.limits.tolerance import independent_tests, tolerance_bound, tolerance_factor
 
@@ -126,3 +127,18 @@ def test_settings_refuse_a_false_alarm_rate_outside_0_1():
         LimitSettings(spike_false_alarm=0.0)
     with pytest.raises(LimitsError, match="spike_jitter_points"):
         LimitSettings(spike_jitter_points=-1)
+
+
+def test_a_database_written_before_the_bound_loads_with_it(tmp_path):
+    """Manifests without the three settings (older lfwbatch) take the defaults, and the
+    bound comes from the stored envelopes: no rebuild needed."""
+    rng = np.random.default_rng(3)
+    path = tmp_path / "db"
+    new = learnt_limits(path, [transient_weld(rng, i)[0] for i in range(8)])
+    manifest = json.loads((path / "manifest.json").read_text())
+    for key in ("spike_false_alarm", "spike_confidence", "spike_jitter_points"):
+        del manifest["components"]["blisk-a"]["settings"][key]
+    (path / "manifest.json").write_text(json.dumps(manifest))
+    old = open_limits(path).component_limits("blisk-a")
+    assert old.settings == new.settings
+    np.testing.assert_array_equal(old.spike_floor[SIGNAL], new.spike_floor[SIGNAL])
