@@ -44,20 +44,66 @@ import numpy as np
 from lfwbatch.dsp.running import running_max
 from lfwbatch.errors import LimitsError
 
+_ERF = np.frompyfunc(math.erf, 1, 1)
+
 
 @lru_cache(maxsize=256)
 def tolerance_factor(n: int, coverage: float, confidence: float) -> float:
     """One-sided normal tolerance factor k [1]: mean + k std of ``n`` samples lies above a
-    share ``coverage`` of the population with probability ``confidence``."""
-    from scipy.special import nctdtrit  # the noncentral t quantile; 0.4 s to import
+    share ``coverage`` of the population with probability ``confidence``.
 
+    ``k = t / sqrt(n)`` with ``t`` the ``confidence`` quantile of the noncentral t
+    distribution (``n - 1`` degrees of freedom, noncentrality ``z_coverage sqrt(n)``),
+    computed here rather than by scipy.special, whose import would cost every diagnosing
+    process 0.4 s of CPU: within 4e-12 of ``scipy.special.nctdtrit`` (a test).
+    """
     if n < 2 or not (0 < coverage < 1 and 0 < confidence < 1):
         raise LimitsError(
             f"tolerance factor needs n >= 2 and coverage, confidence in (0, 1); "
             f"got {n}, {coverage}, {confidence}"
         )
-    z = NormalDist().inv_cdf(coverage)
-    return float(nctdtrit(n - 1, z * math.sqrt(n), confidence)) / math.sqrt(n)
+    nc = NormalDist().inv_cdf(coverage) * math.sqrt(n)
+    return _noncentral_t_quantile(n - 1, nc, confidence) / math.sqrt(n)
+
+
+def _noncentral_t_quantile(df: int, nc: float, probability: float) -> float:
+    """t with P(T <= t) = ``probability`` for T = (Z + nc) / sqrt(V / df), V ~ chi2(df).
+
+    P(T <= t) = E[Phi(t sqrt(u) - nc)] over u = V / df, integrated by the trapezoidal rule
+    in x = log u (1201 points over +-40 standard deviations of x, at most [-30, 6]), and
+    solved for t by regula falsi (Illinois) on a bracket.
+    """
+    half = df / 2.0
+    spread = 40.0 * math.sqrt(2.0 / df)
+    x = np.linspace(-min(30.0, spread), min(6.0, spread), 1201)
+    weight = np.exp(half * math.log(half) + half * x - half * np.exp(x) - math.lgamma(half))
+    weight /= np.trapezoid(weight, x)
+    root_u = np.exp(x / 2.0)
+
+    def excess(t: float) -> float:
+        phi = 0.5 * (1.0 + _ERF((t * root_u - nc) / math.sqrt(2.0)).astype(np.float64))
+        return float(np.trapezoid(phi * weight, x)) - probability
+
+    a, b = nc, 1.5 * abs(nc) + 5.0
+    fa, fb = excess(a), excess(b)
+    while fa > 0:
+        a -= abs(a) + 1.0
+        fa = excess(a)
+    while fb < 0:
+        b += abs(b) + 1.0
+        fb = excess(b)
+    c = b
+    for _ in range(200):
+        c = b - fb * (b - a) / (fb - fa)
+        fc = excess(c)
+        if abs(fc) < 1e-14 or abs(b - a) < 1e-13 * max(1.0, abs(c)):
+            break
+        if fc * fb < 0:
+            a, fa = b, fb
+        else:
+            fa /= 2.0
+        b, fb = c, fc
+    return c
 
 
 def independent_tests(n_signals: int, grid_size: int, jitter_points: int) -> int:

@@ -104,10 +104,16 @@ def test_the_bound_never_lowers_the_thesis_limit_and_covers_what_few_welds_miss(
     logs = np.log(welds)
     expected = np.exp(logs.mean(axis=0) + k * logs.std(axis=0, ddof=1))
     np.testing.assert_allclose(bound, expected, rtol=1e-12)
-    from scipy.stats import nct, norm
+    assert k == pytest.approx(5.5385, abs=1e-4)  # tables of one-sided tolerance factors
+    from scipy.special import nctdtrit
+    from scipy.stats import norm
 
-    exact = nct.ppf(0.9, 9, norm.ppf(1 - 1e-4) * np.sqrt(10)) / np.sqrt(10)
-    assert k == pytest.approx(exact, rel=1e-9) and k == pytest.approx(5.5385, abs=1e-4)
+    for n in (3, 8, 10, 20, 100, 5000):
+        for coverage in (0.99, 1 - 1e-4, 1 - 7.3e-6):
+            for confidence in (0.5, 0.9, 0.99):
+                nc = norm.ppf(coverage) * np.sqrt(n)
+                exact = nctdtrit(n - 1, nc, confidence) / np.sqrt(n)
+                assert tolerance_factor(n, coverage, confidence) == pytest.approx(exact, rel=1e-10)
     # the factor shrinks as welds are added, towards the normal quantile z_p = 3.72
     assert tolerance_factor(10, 1 - 1e-4, 0.9) > tolerance_factor(20, 1 - 1e-4, 0.9) > 3.72
     # a weld's transient a few points from the others' is compared with theirs
