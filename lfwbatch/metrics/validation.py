@@ -16,7 +16,7 @@ import polars as pl
 
 from lfwbatch.channels import MODEL_OUTPUTS, OSCILLATION, OSCILLATION_PHASES
 from lfwbatch.errors import LfwError
-from lfwbatch.metrics.accuracy import nrmse_both
+from lfwbatch.metrics.accuracy import nrmse_rows
 from lfwbatch.metrics.sine import amplitude_phase_many
 
 #: Phases in which AR, PD and the frequencies are computed.
@@ -68,24 +68,18 @@ def validation_rows(
     """
     n = np.asarray(time_s).shape[0]
     masks = {name: _mask(weld_id, name, mask, n) for name, mask in phase_masks.items()}
-    rows: list[dict] = []
-    fits: dict[str, list[tuple[dict, np.ndarray, np.ndarray]]] = {}  # phase -> AR/PD to do
-    for signal in compared_signals(actual, model):
-        a = _samples(weld_id, "recording", signal, actual[signal], n)
-        m = _samples(weld_id, "model", signal, model[signal], n)
-        for phase, mask in masks.items():
-            row, segment = _row(weld_id, component, weld_kind, signal, phase, a, m, mask)
-            rows.append(row)
-            if segment is not None:
-                fits.setdefault(phase, []).append((row, *segment))
-    for todo in fits.values():  # a phase's signals fitted together: one set of array ops
-        found = amplitude_phase_many([(seg_a, seg_m) for _, seg_a, seg_m in todo], fs, f0=f0)
-        for (row, _, _), ap in zip(todo, found, strict=True):
-            row["amplitude_ratio"] = ap.amplitude_ratio
-            row["phase_difference_deg"] = ap.phase_difference_deg
-            row["frequency_actual_hz"] = ap.frequency_actual_hz
-            row["frequency_model_hz"] = ap.frequency_model_hz
-    return rows
+    signals = compared_signals(actual, model)
+    if not signals:
+        return []
+    a = np.stack([_samples(weld_id, "recording", s, actual[s], n) for s in signals])
+    m = np.stack([_samples(weld_id, "model", s, model[s], n) for s in signals])
+    by_phase = [_phase_rows(signals, phase, mask, a, m, fs, f0) for phase, mask in masks.items()]
+    base = {"weld_id": weld_id, "component": component, "weld_kind": weld_kind}
+    return [
+        {**base, "signal": signal, "phase": phase, **measures[k]}
+        for k, signal in enumerate(signals)
+        for phase, measures in zip(masks, by_phase, strict=True)
+    ]
 
 
 def validation_frame(rows: list[dict]) -> pl.DataFrame:
@@ -93,35 +87,55 @@ def validation_frame(rows: list[dict]) -> pl.DataFrame:
     return pl.DataFrame(rows, schema=VALIDATION_SCHEMA)
 
 
-def _row(weld_id, component, weld_kind, signal, phase, a, m, mask):
-    """The row without AR/PD, and the segment (actual, model) to take them from, or None."""
+def _phase_rows(
+    signals: list[str], phase: str, mask: np.ndarray, a: np.ndarray, m: np.ndarray,
+    fs: float, f0: float | None,
+) -> list[dict]:  # fmt: skip
+    """The measures of each signal (rows of ``a``, ``m``: recording, model) in one phase.
+
+    The phase's span is taken with the samples outside the mask as lost samples, which
+    keeps the time base. AR, PD and the frequencies only in :data:`AR_PD_PHASES` and where
+    the model is not constant over the phase."""
+    out = [dict(_EMPTY) for _ in signals]
     idx = np.flatnonzero(mask)
-    row = {
-        "weld_id": weld_id,
-        "component": component,
-        "weld_kind": weld_kind,
-        "signal": signal,
-        "phase": phase,
-        "nrmse": float("nan"),
-        "nrmse_std": float("nan"),
-        "amplitude_ratio": float("nan"),
-        "phase_difference_deg": float("nan"),
-        "frequency_actual_hz": float("nan"),
-        "frequency_model_hz": float("nan"),
-        "n_samples": 0,
-    }
     if idx.size == 0:
-        return row, None
-    # The phase's span with samples outside the mask as lost samples keeps the time base.
+        return out
     seg = slice(idx[0], idx[-1] + 1)
     inside = mask[seg]
-    seg_a = np.where(inside, a[seg], np.nan)
-    seg_m = np.where(inside, m[seg], np.nan)
-    row["n_samples"] = int(np.count_nonzero(~(np.isnan(seg_a) | np.isnan(seg_m))))
-    row["nrmse"], row["nrmse_std"] = nrmse_both(seg_a, seg_m)
-    if phase in AR_PD_PHASES and np.nanstd(seg_m) > 0.0:
-        return row, (seg_a, seg_m)
-    return row, None
+    nrmse, nrmse_std, n_samples = nrmse_rows(a[:, seg], m[:, seg], inside)
+    for k, row in enumerate(out):
+        row.update(nrmse=float(nrmse[k]), nrmse_std=float(nrmse_std[k]))
+        row["n_samples"] = int(n_samples[k])
+    if phase not in AR_PD_PHASES:
+        return out
+    seg_a = np.where(inside, a[:, seg], np.nan)
+    seg_m = np.where(inside, m[:, seg], np.nan)
+    has_m = ~np.isnan(seg_m)
+    varies = np.max(np.where(has_m, seg_m, -np.inf), axis=1) > np.min(
+        np.where(has_m, seg_m, np.inf), axis=1
+    )
+    todo = np.flatnonzero(varies)
+    found = amplitude_phase_many([(seg_a[k], seg_m[k]) for k in todo], fs, f0=f0)
+    for k, ap in zip(todo, found, strict=True):
+        out[k].update(
+            amplitude_ratio=ap.amplitude_ratio,
+            phase_difference_deg=ap.phase_difference_deg,
+            frequency_actual_hz=ap.frequency_actual_hz,
+            frequency_model_hz=ap.frequency_model_hz,
+        )
+    return out
+
+
+#: The measures of a row before they are computed (NaN, no samples).
+_EMPTY = {
+    "nrmse": float("nan"),
+    "nrmse_std": float("nan"),
+    "amplitude_ratio": float("nan"),
+    "phase_difference_deg": float("nan"),
+    "frequency_actual_hz": float("nan"),
+    "frequency_model_hz": float("nan"),
+    "n_samples": 0,
+}
 
 
 def _samples(weld_id: str, side: str, signal: str, values: np.ndarray, n: int) -> np.ndarray:

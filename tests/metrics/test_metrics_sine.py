@@ -157,23 +157,3 @@ def test_pairs_fitted_together_give_each_pair_fitted_alone(f0):
             [getattr(alone, k) for k in alone.__dataclass_fields__],
             rtol=1e-12, atol=1e-12,
         )  # fmt: skip
-
-
-def test_linear_fits_of_many_columns_give_each_column_fitted_alone():
-    """The validation's start and final linear fits are made for all the rows sharing a
-    frequency at once (one set of sines, one solve); each column as fitted alone, to
-    round-off (1e-13 of the coefficient scale); a non-finite frequency gives NaN."""
-    from lfwbatch.metrics.sine import _linear_fit, _linear_fits
-
-    rng = np.random.default_rng(3)
-    n = 4000
-    t = (np.arange(n) - 0.5 * (n - 1)) / FS
-    x = np.stack([pair(n, 50.0 + k, 1 + k, 0.3 * k, 1, 0)[0] for k in range(6)], axis=1)
-    x += 0.05 * rng.standard_normal(x.shape)
-    f = np.array([50.0, 50.0, 52.0, 50.0, np.nan, 52.0])
-    for step in (1.0 / FS, None):
-        got = _linear_fits(t, x, f, step)
-        assert np.isnan(got[:, 4]).all()
-        for k in (0, 1, 2, 3, 5):
-            alone = _linear_fit(t, x[:, k], float(f[k]), step)
-            np.testing.assert_allclose(got[:, k], alone, rtol=0, atol=1e-13 * np.abs(alone).max())

@@ -1,0 +1,239 @@
+"""Compiled sine fits of many rows: three-parameter linear fits and the four-parameter
+Gauss-Newton fit (IEEE 1057) of :mod:`lfwbatch.metrics.sine`.
+
+Each row is fitted in one pass over its samples per iteration, with no temporaries: the
+sines of the row's angular frequency ω [rad/s] (on a uniform grid by angle addition over
+blocks of :data:`BLOCK` samples, cos and sin called 2·(n/64 + 64) times instead of 2·n),
+the sums of the column-scaled normal equations, then the residual. The sines are kept
+between rows that share a frequency (the validation's rows of one phase start at the
+weld's set point). Time ``t`` [s] is centred on the segment (better conditioned); ``step``
+[s] is its spacing when it is a uniform grid, else 0.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from lfwbatch.sim.numba_cache import numba_module
+
+nb = numba_module()
+
+#: Gauss-Newton stops when the frequency step is below this fraction of one bin (1/T).
+STEP_TOL = 1e-10
+#: ... or below this fraction of the frequency's standard error (noisy or imperfect sine).
+SE_TOL = 1e-3
+MAX_ITER = 40
+#: Samples per block of the angle-addition sines.
+BLOCK = 64
+#: An amplitude below this fraction of the signal's largest magnitude counts as zero.
+ZERO_AMPLITUDE = 1e-10
+#: The residual's sum of squares is taken from the normal equations (no pass over the
+#: samples) unless it is below this fraction of the signal's (then summed per sample, so
+#: that its relative error stays below about 1e-11).
+EXPAND_MIN = 1e-4
+
+_TWO_PI = 2.0 * math.pi
+
+
+@nb.njit(cache=True)
+def _fill_sines(w, t, step, c, s, cl, sl):
+    """``c``, ``s`` ← cos ωt, sin ωt (``w`` = ω [rad/s]); on a uniform grid (``step`` > 0,
+    at least 4 blocks) ``t[0] + j·step`` by angle addition, within a few ulp of the direct
+    values (whose arguments carry the same rounding, ~1e-16 of ωt)."""
+    n = t.size
+    if step > 0.0 and n >= 4 * BLOCK:
+        ws = w * step
+        for j in range(BLOCK):
+            cl[j] = math.cos(ws * j)
+            sl[j] = math.sin(ws * j)
+        wt0, wb = w * t[0], ws * BLOCK
+        for k in range((n + BLOCK - 1) // BLOCK):
+            ch, sh = math.cos(wt0 + wb * k), math.sin(wt0 + wb * k)
+            base = k * BLOCK
+            for j in range(min(BLOCK, n - base)):
+                c[base + j] = ch * cl[j] - sh * sl[j]
+                s[base + j] = sh * cl[j] + ch * sl[j]
+    else:
+        for i in range(n):
+            c[i] = math.cos(w * t[i])
+            s[i] = math.sin(w * t[i])
+
+
+@nb.njit(cache=True)
+def _solve_scaled(g, rhs, m, inv, coef):
+    """``coef`` ← the solution of the ``m``×``m`` normal equations ``g·coef = rhs``, column-
+    scaled (a handful of terms near-orthogonal over many cycles), and ``inv`` ← the scaled
+    matrix's inverse (Gauss-Jordan, partial pivoting). False, ``coef`` NaN, when singular
+    (a column of zeros included)."""
+    scale = np.empty(m)
+    work = np.empty((m, 2 * m))
+    for i in range(m):
+        scale[i] = math.sqrt(g[i, i])
+        if not scale[i] > 0.0:
+            coef[:m] = np.nan
+            return False
+    for i in range(m):
+        for j in range(m):
+            work[i, j] = g[i, j] / (scale[i] * scale[j])
+            work[i, m + j] = 1.0 if i == j else 0.0
+    for p in range(m):
+        best = p
+        for i in range(p + 1, m):
+            if abs(work[i, p]) > abs(work[best, p]):
+                best = i
+        if work[best, p] == 0.0 or not math.isfinite(work[best, p]):
+            coef[:m] = np.nan
+            return False
+        for j in range(2 * m):
+            work[p, j], work[best, j] = work[best, j], work[p, j]
+        pivot = work[p, p]
+        for j in range(2 * m):
+            work[p, j] /= pivot
+        for i in range(m):
+            if i != p and work[i, p] != 0.0:
+                factor = work[i, p]
+                for j in range(2 * m):
+                    work[i, j] -= factor * work[p, j]
+    for i in range(m):
+        total = 0.0
+        for j in range(m):
+            inv[i, j] = work[i, m + j]
+            total += inv[i, j] * (rhs[j] / scale[j])
+        coef[i] = total / scale[i]
+    return True
+
+
+@nb.njit(cache=True)
+def _linear_row(x, c, s, g, rhs, inv, coef):
+    """``coef`` ← (a, b, c) of ``a·cos ωt + b·sin ωt + c`` fitted to ``x`` (NaN when
+    singular), the sines in ``c``, ``s``."""
+    g00 = g01 = g02 = g11 = g12 = r0 = r1 = r2 = 0.0
+    for i in range(x.size):
+        ci, si, xi = c[i], s[i], x[i]
+        g00 += ci * ci
+        g01 += ci * si
+        g02 += ci
+        g11 += si * si
+        g12 += si
+        r0 += ci * xi
+        r1 += si * xi
+        r2 += xi
+    g[0, 0], g[0, 1], g[0, 2], g[1, 1], g[1, 2], g[2, 2] = g00, g01, g02, g11, g12, x.size
+    g[1, 0], g[2, 0], g[2, 1] = g01, g02, g12
+    rhs[0], rhs[1], rhs[2] = r0, r1, r2
+    _solve_scaled(g, rhs, 3, inv, coef)
+
+
+@nb.njit(cache=True)
+def linear_fits(t, x, f_hz, step, coefs, rss):
+    """Per row ``k`` of ``x`` (rows × samples at times ``t`` [s]): ``coefs[k]`` ← (a, b, c)
+    of ``a·cos ωt + b·sin ωt + c`` at ω = 2π·``f_hz[k]`` and ``rss[k]`` ← its residual sum
+    of squares [x²]; NaN where ``f_hz[k]`` is not finite or the fit is singular."""
+    n = t.size
+    c, s, cl, sl = np.empty(n), np.empty(n), np.empty(BLOCK), np.empty(BLOCK)
+    g, inv, rhs, coef = np.empty((4, 4)), np.empty((4, 4)), np.empty(4), np.empty(4)
+    last_w = math.nan
+    for k in range(x.shape[0]):
+        coefs[k, :] = np.nan
+        rss[k] = np.nan
+        if not math.isfinite(f_hz[k]):
+            continue
+        w = _TWO_PI * f_hz[k]
+        if w != last_w:
+            _fill_sines(w, t, step, c, s, cl, sl)
+            last_w = w
+        _linear_row(x[k], c, s, g, rhs, inv, coef)
+        coefs[k, :] = coef[:3]
+        total = 0.0
+        for i in range(n):
+            r = x[k, i] - (coef[0] * c[i] + coef[1] * s[i] + coef[2])
+            total += r * r
+        rss[k] = total
+
+
+@nb.njit(cache=True)
+def gauss_newton(t, x, start_hz, seed_hz, span_hz, step, freq, iterations):
+    """IEEE 1057 four-parameter fit of each row of ``x`` from ``start_hz`` [Hz]:
+    ``freq[k]`` ← the frequency [Hz] (NaN where it fails: no oscillation, a singular
+    design, a step out of ``seed_hz[k]`` ± ``span_hz`` or no convergence in
+    :data:`MAX_ITER` iterations) and ``iterations[k]`` ← the Gauss-Newton iterations made.
+    A row stops when its frequency step is below :data:`STEP_TOL` of ``span_hz`` (one bin)
+    or below :data:`SE_TOL` of its frequency's standard error."""
+    n = t.size
+    c, s, cl, sl = np.empty(n), np.empty(n), np.empty(BLOCK), np.empty(BLOCK)
+    g, inv, rhs, coef = np.empty((4, 4)), np.empty((4, 4)), np.empty(4), np.empty(4)
+    floor = _TWO_PI * span_hz * STEP_TOL
+    dof = max(n - 4, 1)
+    last_w = math.nan
+    for k in range(x.shape[0]):
+        freq[k] = np.nan
+        iterations[k] = 0
+        xk = x[k]
+        w = _TWO_PI * start_hz[k]
+        if w != last_w:
+            _fill_sines(w, t, step, c, s, cl, sl)
+            last_w = w
+        _linear_row(xk, c, s, g, rhs, inv, coef)  # the linear fit at the start
+        a, b = coef[0], coef[1]
+        scale = xx = 0.0
+        for i in range(n):
+            scale = max(scale, abs(xk[i]))
+            xx += xk[i] * xk[i]
+        if not (scale > 0.0 and math.hypot(a, b) > ZERO_AMPLITUDE * scale):
+            continue
+        for it in range(MAX_ITER):
+            iterations[k] = it + 1
+            if w != last_w:
+                _fill_sines(w, t, step, c, s, cl, sl)
+                last_w = w
+            g00 = g01 = g02 = g03 = g11 = g12 = g13 = g23 = g33 = 0.0
+            r0 = r1 = r2 = r3 = 0.0
+            for i in range(n):  # design per sample: cos, sin, offset, d/dω
+                ci, si, xi = c[i], s[i], xk[i]
+                di = t[i] * (b * ci - a * si)
+                g00 += ci * ci
+                g01 += ci * si
+                g02 += ci
+                g03 += ci * di
+                g11 += si * si
+                g12 += si
+                g13 += si * di
+                g23 += di
+                g33 += di * di
+                r0 += ci * xi
+                r1 += si * xi
+                r2 += xi
+                r3 += di * xi
+            g[0, 0], g[0, 1], g[0, 2], g[0, 3] = g00, g01, g02, g03
+            g[1, 1], g[1, 2], g[1, 3], g[2, 2], g[2, 3], g[3, 3] = g11, g12, g13, n, g23, g33
+            rhs[0], rhs[1], rhs[2], rhs[3] = r0, r1, r2, r3
+            for i in range(4):
+                for j in range(i):
+                    g[i, j] = g[j, i]
+            if not _solve_scaled(g, rhs, 4, inv, coef):
+                break
+            total = xx  # the residual's sum of squares, expanded: x·x − 2 coef·rhs + coefᵀ·g·coef
+            for i in range(4):
+                total -= 2.0 * coef[i] * rhs[i]
+                for j in range(4):
+                    total += coef[i] * g[i, j] * coef[j]
+            if total < EXPAND_MIN * xx:  # too much cancellation: summed sample by sample
+                k0, k1, k2, k3 = coef[0], coef[1], coef[2], coef[3]
+                total = 0.0
+                for i in range(n):
+                    di = t[i] * (b * c[i] - a * s[i])
+                    r = xk[i] - (k0 * c[i] + k1 * s[i] + k2 + k3 * di)
+                    total += r * r
+            var = total / dof * inv[3, 3]  # NaN stays NaN (then the row goes on)
+            se_w = math.sqrt(0.0 if var < 0.0 else var) / math.sqrt(g[3, 3])
+            tol = SE_TOL * se_w
+            a, b, dw = coef[0], coef[1], coef[3]
+            w = w + dw
+            f = w / _TWO_PI
+            if not math.isfinite(f) or abs(f - seed_hz[k]) > span_hz:
+                break
+            if abs(dw) <= (floor if tol < floor else tol):
+                freq[k] = f
+                break
