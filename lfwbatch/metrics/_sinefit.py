@@ -160,9 +160,18 @@ def gauss_newton(t, x, start_hz, seed_hz, span_hz, step, freq, iterations):
     design, a step out of ``seed_hz[k]`` ± ``span_hz`` or no convergence in
     :data:`MAX_ITER` iterations) and ``iterations[k]`` ← the Gauss-Newton iterations made.
     A row stops when its frequency step is below :data:`STEP_TOL` of ``span_hz`` (one bin)
-    or below :data:`SE_TOL` of its frequency's standard error."""
+    or below :data:`SE_TOL` of its frequency's standard error.
+
+    Each iteration solves the normal equations of the design (cos ωt, sin ωt, 1, and
+    ∂/∂ω = t·(b cos ωt − a sin ωt) at the last a, b). On a uniform grid centred on 0 the
+    samples pair up at ±t, where cos is even and sin odd: the sums then take half the
+    sines and factor out a and b (:func:`_pair_sums`)."""
     n = t.size
-    c, s, cl, sl = np.empty(n), np.empty(n), np.empty(BLOCK), np.empty(BLOCK)
+    paired = step > 0.0 and _centred(t)
+    h = n // 2 if paired else n
+    tt = t[n - h :] if paired else t  # the times [s] the sines are taken at
+    c, s, cl, sl = np.empty(h), np.empty(h), np.empty(BLOCK), np.empty(BLOCK)
+    xp, xm, sums = np.empty(h), np.empty(h), np.empty(11)
     g, inv, rhs, coef = np.empty((4, 4)), np.empty((4, 4)), np.empty(4), np.empty(4)
     floor = _TWO_PI * span_hz * STEP_TOL
     dof = max(n - 4, 1)
@@ -171,47 +180,38 @@ def gauss_newton(t, x, start_hz, seed_hz, span_hz, step, freq, iterations):
         freq[k] = np.nan
         iterations[k] = 0
         xk = x[k]
-        w = _TWO_PI * start_hz[k]
-        if w != last_w:
-            _fill_sines(w, t, step, c, s, cl, sl)
-            last_w = w
-        _linear_row(xk, c, s, g, rhs, inv, coef)  # the linear fit at the start
-        a, b = coef[0], coef[1]
-        scale = xx = 0.0
+        scale = xx = x_sum = 0.0
         for i in range(n):
             scale = max(scale, abs(xk[i]))
             xx += xk[i] * xk[i]
-        if not (scale > 0.0 and math.hypot(a, b) > ZERO_AMPLITUDE * scale):
-            continue
-        for it in range(MAX_ITER):
-            iterations[k] = it + 1
+            x_sum += xk[i]
+        if paired:
+            for q in range(h):  # x at +t and at −t: their sum and difference
+                xp[q] = xk[n - h + q] + xk[h - 1 - q]
+                xm[q] = xk[n - h + q] - xk[h - 1 - q]
+        w = _TWO_PI * start_hz[k]
+        a = b = math.nan
+        for it in range(MAX_ITER + 1):
             if w != last_w:
-                _fill_sines(w, t, step, c, s, cl, sl)
+                _fill_sines(w, tt, step, c, s, cl, sl)
                 last_w = w
-            g00 = g01 = g02 = g03 = g11 = g12 = g13 = g23 = g33 = 0.0
-            r0 = r1 = r2 = r3 = 0.0
-            for i in range(n):  # design per sample: cos, sin, offset, d/dω
-                ci, si, xi = c[i], s[i], xk[i]
-                di = t[i] * (b * ci - a * si)
-                g00 += ci * ci
-                g01 += ci * si
-                g02 += ci
-                g03 += ci * di
-                g11 += si * si
-                g12 += si
-                g13 += si * di
-                g23 += di
-                g33 += di * di
-                r0 += ci * xi
-                r1 += si * xi
-                r2 += xi
-                r3 += di * xi
-            g[0, 0], g[0, 1], g[0, 2], g[0, 3] = g00, g01, g02, g03
-            g[1, 1], g[1, 2], g[1, 3], g[2, 2], g[2, 3], g[3, 3] = g11, g12, g13, n, g23, g33
-            rhs[0], rhs[1], rhs[2], rhs[3] = r0, r1, r2, r3
-            for i in range(4):
-                for j in range(i):
-                    g[i, j] = g[j, i]
+            if paired:
+                _pair_sums(tt, c, s, xp, xm, sums)
+            if it == 0:  # the linear fit at the start, then whether there is a sine at all
+                if paired:
+                    _pair_normal(sums, n, xk[h] if n > 2 * h else 0.0, x_sum, 0.0, 0.0, g, rhs)
+                    _solve_scaled(g, rhs, 3, inv, coef)
+                else:
+                    _linear_row(xk, c, s, g, rhs, inv, coef)
+                a, b = coef[0], coef[1]
+                if not (scale > 0.0 and math.hypot(a, b) > ZERO_AMPLITUDE * scale):
+                    break
+                continue
+            iterations[k] = it
+            if paired:
+                _pair_normal(sums, n, xk[h] if n > 2 * h else 0.0, x_sum, a, b, g, rhs)
+            else:
+                _sample_normal(t, c, s, xk, a, b, g, rhs)
             if not _solve_scaled(g, rhs, 4, inv, coef):
                 break
             total = xx  # the residual's sum of squares, expanded: x·x − 2 coef·rhs + coefᵀ·g·coef
@@ -220,12 +220,7 @@ def gauss_newton(t, x, start_hz, seed_hz, span_hz, step, freq, iterations):
                 for j in range(4):
                     total += coef[i] * g[i, j] * coef[j]
             if total < EXPAND_MIN * xx:  # too much cancellation: summed sample by sample
-                k0, k1, k2, k3 = coef[0], coef[1], coef[2], coef[3]
-                total = 0.0
-                for i in range(n):
-                    di = t[i] * (b * c[i] - a * s[i])
-                    r = xk[i] - (k0 * c[i] + k1 * s[i] + k2 + k3 * di)
-                    total += r * r
+                total = _residual_sum(t, tt, c, s, xk, a, b, coef, paired)
             var = total / dof * inv[3, 3]  # NaN stays NaN (then the row goes on)
             se_w = math.sqrt(0.0 if var < 0.0 else var) / math.sqrt(g[3, 3])
             tol = SE_TOL * se_w
@@ -237,3 +232,106 @@ def gauss_newton(t, x, start_hz, seed_hz, span_hz, step, freq, iterations):
             if abs(dw) <= (floor if tol < floor else tol):
                 freq[k] = f
                 break
+
+
+@nb.njit(cache=True)
+def _centred(t):
+    """Whether the times pair up exactly at ±t (``t[i] == −t[n−1−i]``)."""
+    n = t.size
+    for i in range(n // 2 + 1):  # noqa: SIM110 (a loop numba compiles)
+        if t[i] != -t[n - 1 - i]:
+            return False
+    return True
+
+
+@nb.njit(cache=True)
+def _pair_sums(tp, c, s, xp, xm, sums):
+    """``sums`` ← over the pairs ±t (``tp`` > 0, the sines at +t, ``xp``/``xm`` the sum
+    and difference of x at +t and −t): Σc², Σc, Σs², Σt·c·s, Σt·s, Σt²c², Σt²s², Σc·xp,
+    Σs·xm, Σt·c·xm, Σt·s·xp."""
+    s0 = s1 = s2 = s3 = s4 = s5 = s6 = s7 = s8 = s9 = s10 = 0.0
+    for q in range(tp.size):
+        ci, si = c[q], s[q]
+        tc, ts = tp[q] * ci, tp[q] * si
+        s0 += ci * ci
+        s1 += ci
+        s2 += si * si
+        s3 += tc * si
+        s4 += ts
+        s5 += tc * tc
+        s6 += ts * ts
+        s7 += ci * xp[q]
+        s8 += si * xm[q]
+        s9 += tc * xm[q]
+        s10 += ts * xp[q]
+    sums[0], sums[1], sums[2], sums[3], sums[4], sums[5] = s0, s1, s2, s3, s4, s5
+    sums[6], sums[7], sums[8], sums[9], sums[10] = s6, s7, s8, s9, s10
+
+
+@nb.njit(cache=True)
+def _pair_normal(sums, n, x_mid, x_sum, a, b, g, rhs):
+    """``g``, ``rhs`` ← the normal equations from :func:`_pair_sums` (and the sample at
+    t = 0 when ``n`` is odd, ``x_mid``): with d = t·(b c − a s), d(±t) = ±t·(b c ∓ a s),
+    so Σc·s = Σs = 0, Σc·d = −2a Σt·c·s, Σs·d = 2b Σt·c·s, Σd = −2a Σt·s,
+    Σd² = 2(b² Σt²c² + a² Σt²s²) and Σd·x = b Σt·c·xm − a Σt·s·xp."""
+    odd = float(n - 2 * (n // 2))
+    g[0, 0], g[0, 1], g[0, 2] = 2.0 * sums[0] + odd, 0.0, 2.0 * sums[1] + odd
+    g[1, 1], g[1, 2], g[2, 2] = 2.0 * sums[2], 0.0, float(n)
+    g[0, 3], g[1, 3], g[2, 3] = -2.0 * a * sums[3], 2.0 * b * sums[3], -2.0 * a * sums[4]
+    g[3, 3] = 2.0 * (b * b * sums[5] + a * a * sums[6])
+    for i in range(4):
+        for j in range(i):
+            g[i, j] = g[j, i]
+    rhs[0], rhs[1], rhs[2] = sums[7] + odd * x_mid, sums[8], x_sum
+    rhs[3] = b * sums[9] - a * sums[10]
+
+
+@nb.njit(cache=True)
+def _sample_normal(t, c, s, xk, a, b, g, rhs):
+    """``g``, ``rhs`` ← the normal equations summed sample by sample (any grid)."""
+    g00 = g01 = g02 = g03 = g11 = g12 = g13 = g23 = g33 = 0.0
+    r0 = r1 = r2 = r3 = 0.0
+    for i in range(t.size):
+        ci, si, xi = c[i], s[i], xk[i]
+        di = t[i] * (b * ci - a * si)
+        g00 += ci * ci
+        g01 += ci * si
+        g02 += ci
+        g03 += ci * di
+        g11 += si * si
+        g12 += si
+        g13 += si * di
+        g23 += di
+        g33 += di * di
+        r0 += ci * xi
+        r1 += si * xi
+        r2 += xi
+        r3 += di * xi
+    g[0, 0], g[0, 1], g[0, 2], g[0, 3] = g00, g01, g02, g03
+    g[1, 1], g[1, 2], g[1, 3], g[2, 2], g[2, 3], g[3, 3] = g11, g12, g13, t.size, g23, g33
+    for i in range(4):
+        for j in range(i):
+            g[i, j] = g[j, i]
+    rhs[0], rhs[1], rhs[2], rhs[3] = r0, r1, r2, r3
+
+
+@nb.njit(cache=True)
+def _residual_sum(t, tt, c, s, xk, a, b, coef, paired):
+    """Σ (x − coef·design)² sample by sample, the design at the last a, b (sines at
+    ``tt``: the positive half of ``t`` when ``paired``)."""
+    k0, k1, k2, k3 = coef[0], coef[1], coef[2], coef[3]
+    n, total = t.size, 0.0
+    if not paired:
+        for i in range(n):
+            r = xk[i] - (k0 * c[i] + k1 * s[i] + k2 + k3 * t[i] * (b * c[i] - a * s[i]))
+            total += r * r
+        return total
+    h = tt.size
+    if n > 2 * h:  # the sample at t = 0: cos 1, sin 0, d 0
+        total = (xk[h] - (k0 + k2)) ** 2
+    for q in range(h):
+        ci, si, tq = c[q], s[q], tt[q]
+        rp = xk[n - h + q] - (k0 * ci + k1 * si + k2 + k3 * tq * (b * ci - a * si))
+        rn = xk[h - 1 - q] - (k0 * ci - k1 * si + k2 - k3 * tq * (b * ci + a * si))
+        total += rp * rp + rn * rn
+    return total
