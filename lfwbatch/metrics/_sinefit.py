@@ -130,14 +130,16 @@ def _linear_row(x, c, s, g, rhs, inv, coef):
 def linear_fits(t, x, f_hz, step, coefs, rss):
     """Per row ``k`` of ``x`` (rows × samples at times ``t`` [s]): ``coefs[k]`` ← (a, b, c)
     of ``a·cos ωt + b·sin ωt + c`` at ω = 2π·``f_hz[k]`` and ``rss[k]`` ← its residual sum
-    of squares [x²]; NaN where ``f_hz[k]`` is not finite or the fit is singular."""
+    of squares [x²] (an ``rss`` of no length: not wanted, one pass less); NaN where
+    ``f_hz[k]`` is not finite or the fit is singular."""
     n = t.size
     c, s, cl, sl = np.empty(n), np.empty(n), np.empty(BLOCK), np.empty(BLOCK)
     g, inv, rhs, coef = np.empty((4, 4)), np.empty((4, 4)), np.empty(4), np.empty(4)
     last_w = math.nan
     for k in range(x.shape[0]):
         coefs[k, :] = np.nan
-        rss[k] = np.nan
+        if rss.size:
+            rss[k] = np.nan
         if not math.isfinite(f_hz[k]):
             continue
         w = _TWO_PI * f_hz[k]
@@ -146,6 +148,8 @@ def linear_fits(t, x, f_hz, step, coefs, rss):
             last_w = w
         _linear_row(x[k], c, s, g, rhs, inv, coef)
         coefs[k, :] = coef[:3]
+        if rss.size == 0:
+            continue
         total = 0.0
         for i in range(n):
             r = x[k, i] - (coef[0] * c[i] + coef[1] * s[i] + coef[2])

@@ -164,12 +164,13 @@ def _by_fit(
 
 
 def _linear_fits(
-    t: np.ndarray, x: np.ndarray, f_hz: np.ndarray, step: float
+    t: np.ndarray, x: np.ndarray, f_hz: np.ndarray, step: float, with_rss: bool = False
 ) -> tuple[np.ndarray, np.ndarray]:
     """(coefficients (a, b, c) of ``a·cos ωt + b·sin ωt + c`` per row of ``x`` at its own
-    frequency ``f_hz[k]`` [Hz], rows × 3; residual sums of squares [x²]), NaN where the
-    frequency is not finite or the fit singular; ``step`` [s] as :mod:`._sinefit`."""
-    coefs, rss = np.empty((x.shape[0], 3)), np.empty(x.shape[0])
+    frequency ``f_hz[k]`` [Hz], rows × 3; residual sums of squares [x²] if ``with_rss``,
+    else empty), NaN where the frequency is not finite or the fit singular; ``step`` [s]
+    as :mod:`._sinefit`."""
+    coefs, rss = np.empty((x.shape[0], 3)), np.empty(x.shape[0] if with_rss else 0)
     _sinefit.linear_fits(t, x, np.asarray(f_hz, dtype=np.float64), step, coefs, rss)
     return coefs, rss
 
@@ -230,7 +231,7 @@ def _refine(
 def _residual(t: np.ndarray, x: np.ndarray, f_hz: float, step: float) -> float:
     """The three-parameter fit's residual sum of squares of the one row of ``x`` at ``f_hz``
     [Hz] (inf when the fit fails)."""
-    value = float(_linear_fits(t, x, np.array([f_hz]), step)[1][0])
+    value = float(_linear_fits(t, x, np.array([f_hz]), step, with_rss=True)[1][0])
     return value if math.isfinite(value) else math.inf
 
 
