@@ -106,34 +106,19 @@ def _solve_scaled(g, rhs, m, inv, coef):
 
 
 @nb.njit(cache=True)
-def _linear_row(x, c, s, g, rhs, inv, coef):
-    """``coef`` ← (a, b, c) of ``a·cos ωt + b·sin ωt + c`` fitted to ``x`` (NaN when
-    singular), the sines in ``c``, ``s``."""
-    g00 = g01 = g02 = g11 = g12 = r0 = r1 = r2 = 0.0
-    for i in range(x.size):
-        ci, si, xi = c[i], s[i], x[i]
-        g00 += ci * ci
-        g01 += ci * si
-        g02 += ci
-        g11 += si * si
-        g12 += si
-        r0 += ci * xi
-        r1 += si * xi
-        r2 += xi
-    g[0, 0], g[0, 1], g[0, 2], g[1, 1], g[1, 2], g[2, 2] = g00, g01, g02, g11, g12, x.size
-    g[1, 0], g[2, 0], g[2, 1] = g01, g02, g12
-    rhs[0], rhs[1], rhs[2] = r0, r1, r2
-    _solve_scaled(g, rhs, 3, inv, coef)
-
-
-@nb.njit(cache=True)
 def linear_fits(t, x, f_hz, step, coefs, rss):
     """Per row ``k`` of ``x`` (rows × samples at times ``t`` [s]): ``coefs[k]`` ← (a, b, c)
     of ``a·cos ωt + b·sin ωt + c`` at ω = 2π·``f_hz[k]`` and ``rss[k]`` ← its residual sum
     of squares [x²] (an ``rss`` of no length: not wanted, one pass less); NaN where
-    ``f_hz[k]`` is not finite or the fit is singular."""
+    ``f_hz[k]`` is not finite or the fit is singular. The normal equations as
+    :func:`gauss_newton`'s first three columns (summed over the pairs ±t on a centred
+    uniform grid)."""
     n = t.size
-    c, s, cl, sl = np.empty(n), np.empty(n), np.empty(BLOCK), np.empty(BLOCK)
+    paired = step > 0.0 and _centred(t)
+    h = n // 2 if paired else n
+    tt = t[n - h :] if paired else t
+    c, s, cl, sl = np.empty(h), np.empty(h), np.empty(BLOCK), np.empty(BLOCK)
+    xp, xm, sums = np.empty(h), np.empty(h), np.empty(12)
     g, inv, rhs, coef = np.empty((4, 4)), np.empty((4, 4)), np.empty(4), np.empty(4)
     last_w = math.nan
     for k in range(x.shape[0]):
@@ -144,17 +129,20 @@ def linear_fits(t, x, f_hz, step, coefs, rss):
             continue
         w = _TWO_PI * f_hz[k]
         if w != last_w:
-            _fill_sines(w, t, step, c, s, cl, sl)
+            _fill_sines(w, tt, step, c, s, cl, sl)
             last_w = w
-        _linear_row(x[k], c, s, g, rhs, inv, coef)
+        xk = x[k]
+        if paired:
+            _pair_halves(xk, xp, xm)
+            _pair_sums(tt, c, s, xp, xm, sums)
+            _pair_normal(sums, xk, 0.0, 0.0, g, rhs)
+        else:
+            _sample_normal(t, c, s, xk, 0.0, 0.0, g, rhs)
+        _solve_scaled(g, rhs, 3, inv, coef)
         coefs[k, :] = coef[:3]
-        if rss.size == 0:
-            continue
-        total = 0.0
-        for i in range(n):
-            r = x[k, i] - (coef[0] * c[i] + coef[1] * s[i] + coef[2])
-            total += r * r
-        rss[k] = total
+        if rss.size:
+            coef[3] = 0.0
+            rss[k] = _residual_sum(t, tt, c, s, xk, 0.0, 0.0, coef, paired)
 
 
 @nb.njit(cache=True)
@@ -175,7 +163,7 @@ def gauss_newton(t, x, start_hz, seed_hz, span_hz, step, freq, iterations):
     h = n // 2 if paired else n
     tt = t[n - h :] if paired else t  # the times [s] the sines are taken at
     c, s, cl, sl = np.empty(h), np.empty(h), np.empty(BLOCK), np.empty(BLOCK)
-    xp, xm, sums = np.empty(h), np.empty(h), np.empty(11)
+    xp, xm, sums = np.empty(h), np.empty(h), np.empty(12)
     g, inv, rhs, coef = np.empty((4, 4)), np.empty((4, 4)), np.empty(4), np.empty(4)
     floor = _TWO_PI * span_hz * STEP_TOL
     dof = max(n - 4, 1)
@@ -184,15 +172,12 @@ def gauss_newton(t, x, start_hz, seed_hz, span_hz, step, freq, iterations):
         freq[k] = np.nan
         iterations[k] = 0
         xk = x[k]
-        scale = xx = x_sum = 0.0
+        scale = xx = 0.0
         for i in range(n):
             scale = max(scale, abs(xk[i]))
             xx += xk[i] * xk[i]
-            x_sum += xk[i]
         if paired:
-            for q in range(h):  # x at +t and at −t: their sum and difference
-                xp[q] = xk[n - h + q] + xk[h - 1 - q]
-                xm[q] = xk[n - h + q] - xk[h - 1 - q]
+            _pair_halves(xk, xp, xm)
         w = _TWO_PI * start_hz[k]
         a = b = math.nan
         for it in range(MAX_ITER + 1):
@@ -203,17 +188,17 @@ def gauss_newton(t, x, start_hz, seed_hz, span_hz, step, freq, iterations):
                 _pair_sums(tt, c, s, xp, xm, sums)
             if it == 0:  # the linear fit at the start, then whether there is a sine at all
                 if paired:
-                    _pair_normal(sums, n, xk[h] if n > 2 * h else 0.0, x_sum, 0.0, 0.0, g, rhs)
-                    _solve_scaled(g, rhs, 3, inv, coef)
+                    _pair_normal(sums, xk, 0.0, 0.0, g, rhs)
                 else:
-                    _linear_row(xk, c, s, g, rhs, inv, coef)
+                    _sample_normal(t, c, s, xk, 0.0, 0.0, g, rhs)
+                _solve_scaled(g, rhs, 3, inv, coef)
                 a, b = coef[0], coef[1]
                 if not (scale > 0.0 and math.hypot(a, b) > ZERO_AMPLITUDE * scale):
                     break
                 continue
             iterations[k] = it
             if paired:
-                _pair_normal(sums, n, xk[h] if n > 2 * h else 0.0, x_sum, a, b, g, rhs)
+                _pair_normal(sums, xk, a, b, g, rhs)
             else:
                 _sample_normal(t, c, s, xk, a, b, g, rhs)
             if not _solve_scaled(g, rhs, 4, inv, coef):
@@ -252,8 +237,8 @@ def _centred(t):
 def _pair_sums(tp, c, s, xp, xm, sums):
     """``sums`` ← over the pairs ±t (``tp`` > 0, the sines at +t, ``xp``/``xm`` the sum
     and difference of x at +t and −t): Σc², Σc, Σs², Σt·c·s, Σt·s, Σt²c², Σt²s², Σc·xp,
-    Σs·xm, Σt·c·xm, Σt·s·xp."""
-    s0 = s1 = s2 = s3 = s4 = s5 = s6 = s7 = s8 = s9 = s10 = 0.0
+    Σs·xm, Σt·c·xm, Σt·s·xp, Σxp."""
+    s0 = s1 = s2 = s3 = s4 = s5 = s6 = s7 = s8 = s9 = s10 = s11 = 0.0
     for q in range(tp.size):
         ci, si = c[q], s[q]
         tc, ts = tp[q] * ci, tp[q] * si
@@ -268,17 +253,20 @@ def _pair_sums(tp, c, s, xp, xm, sums):
         s8 += si * xm[q]
         s9 += tc * xm[q]
         s10 += ts * xp[q]
+        s11 += xp[q]
     sums[0], sums[1], sums[2], sums[3], sums[4], sums[5] = s0, s1, s2, s3, s4, s5
-    sums[6], sums[7], sums[8], sums[9], sums[10] = s6, s7, s8, s9, s10
+    sums[6], sums[7], sums[8], sums[9], sums[10], sums[11] = s6, s7, s8, s9, s10, s11
 
 
 @nb.njit(cache=True)
-def _pair_normal(sums, n, x_mid, x_sum, a, b, g, rhs):
-    """``g``, ``rhs`` ← the normal equations from :func:`_pair_sums` (and the sample at
-    t = 0 when ``n`` is odd, ``x_mid``): with d = t·(b c − a s), d(±t) = ±t·(b c ∓ a s),
-    so Σc·s = Σs = 0, Σc·d = −2a Σt·c·s, Σs·d = 2b Σt·c·s, Σd = −2a Σt·s,
-    Σd² = 2(b² Σt²c² + a² Σt²s²) and Σd·x = b Σt·c·xm − a Σt·s·xp."""
+def _pair_normal(sums, xk, a, b, g, rhs):
+    """``g``, ``rhs`` ← the normal equations of the row ``xk`` from its :func:`_pair_sums`
+    (and its sample at t = 0 when it has an odd number): with d = t·(b c − a s),
+    d(±t) = ±t·(b c ∓ a s), so Σc·s = Σs = 0, Σc·d = −2a Σt·c·s, Σs·d = 2b Σt·c·s,
+    Σd = −2a Σt·s, Σd² = 2(b² Σt²c² + a² Σt²s²) and Σd·x = b Σt·c·xm − a Σt·s·xp."""
+    n = xk.size
     odd = float(n - 2 * (n // 2))
+    x_mid = xk[n // 2] if odd else 0.0
     g[0, 0], g[0, 1], g[0, 2] = 2.0 * sums[0] + odd, 0.0, 2.0 * sums[1] + odd
     g[1, 1], g[1, 2], g[2, 2] = 2.0 * sums[2], 0.0, float(n)
     g[0, 3], g[1, 3], g[2, 3] = -2.0 * a * sums[3], 2.0 * b * sums[3], -2.0 * a * sums[4]
@@ -286,8 +274,18 @@ def _pair_normal(sums, n, x_mid, x_sum, a, b, g, rhs):
     for i in range(4):
         for j in range(i):
             g[i, j] = g[j, i]
-    rhs[0], rhs[1], rhs[2] = sums[7] + odd * x_mid, sums[8], x_sum
+    rhs[0], rhs[1], rhs[2] = sums[7] + odd * x_mid, sums[8], sums[11] + odd * x_mid
     rhs[3] = b * sums[9] - a * sums[10]
+
+
+@nb.njit(cache=True)
+def _pair_halves(xk, xp, xm):
+    """``xp``, ``xm`` ← the sum and the difference of ``xk`` at +t and at −t (pairs from
+    the centre out to the ends)."""
+    n, h = xk.size, xp.size
+    for q in range(h):
+        xp[q] = xk[n - h + q] + xk[h - 1 - q]
+        xm[q] = xk[n - h + q] - xk[h - 1 - q]
 
 
 @nb.njit(cache=True)
