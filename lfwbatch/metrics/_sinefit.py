@@ -117,6 +117,9 @@ def linear_fits(t, x, f_hz, step, coefs, rss):
     paired = step > 0.0 and _centred(t)
     h = n // 2 if paired else n
     tt = t[n - h :] if paired else t
+    t2_sum = 0.0
+    for tq in tt:
+        t2_sum += tq * tq
     c, s, cl, sl = np.empty(h), np.empty(h), np.empty(BLOCK), np.empty(BLOCK)
     xp, xm, sums = np.empty(h), np.empty(h), np.empty(12)
     g, inv, rhs, coef = np.empty((4, 4)), np.empty((4, 4)), np.empty(4), np.empty(4)
@@ -133,8 +136,8 @@ def linear_fits(t, x, f_hz, step, coefs, rss):
             last_w = w
         xk = x[k]
         if paired:
-            _pair_halves(xk, xp, xm)
-            _pair_sums(tt, c, s, xp, xm, sums)
+            xp_sum = _pair_halves(xk, xp, xm)
+            _pair_sums(tt, c, s, xp, xm, t2_sum, xp_sum, sums)
             _pair_normal(sums, xk, 0.0, 0.0, g, rhs)
         else:
             _sample_normal(t, c, s, xk, 0.0, 0.0, g, rhs)
@@ -162,6 +165,9 @@ def gauss_newton(t, x, start_hz, seed_hz, span_hz, step, freq, iterations):
     paired = step > 0.0 and _centred(t)
     h = n // 2 if paired else n
     tt = t[n - h :] if paired else t  # the times [s] the sines are taken at
+    t2_sum = 0.0
+    for tq in tt:
+        t2_sum += tq * tq
     c, s, cl, sl = np.empty(h), np.empty(h), np.empty(BLOCK), np.empty(BLOCK)
     xp, xm, sums = np.empty(h), np.empty(h), np.empty(12)
     g, inv, rhs, coef = np.empty((4, 4)), np.empty((4, 4)), np.empty(4), np.empty(4)
@@ -172,12 +178,12 @@ def gauss_newton(t, x, start_hz, seed_hz, span_hz, step, freq, iterations):
         freq[k] = np.nan
         iterations[k] = 0
         xk = x[k]
-        scale = xx = 0.0
+        scale = xx = xp_sum = 0.0
         for i in range(n):
             scale = max(scale, abs(xk[i]))
             xx += xk[i] * xk[i]
         if paired:
-            _pair_halves(xk, xp, xm)
+            xp_sum = _pair_halves(xk, xp, xm)
         w = _TWO_PI * start_hz[k]
         a = b = math.nan
         for it in range(MAX_ITER + 1):
@@ -185,7 +191,7 @@ def gauss_newton(t, x, start_hz, seed_hz, span_hz, step, freq, iterations):
                 _fill_sines(w, tt, step, c, s, cl, sl)
                 last_w = w
             if paired:
-                _pair_sums(tt, c, s, xp, xm, sums)
+                _pair_sums(tt, c, s, xp, xm, t2_sum, xp_sum, sums)
             if it == 0:  # the linear fit at the start, then whether there is a sine at all
                 if paired:
                     _pair_normal(sums, xk, 0.0, 0.0, g, rhs)
@@ -234,28 +240,28 @@ def _centred(t):
 
 
 @nb.njit(cache=True)
-def _pair_sums(tp, c, s, xp, xm, sums):
+def _pair_sums(tp, c, s, xp, xm, t2_sum, xp_sum, sums):
     """``sums`` ← over the pairs ±t (``tp`` > 0, the sines at +t, ``xp``/``xm`` the sum
     and difference of x at +t and −t): Σc², Σc, Σs², Σt·c·s, Σt·s, Σt²c², Σt²s², Σc·xp,
-    Σs·xm, Σt·c·xm, Σt·s·xp, Σxp."""
-    s0 = s1 = s2 = s3 = s4 = s5 = s6 = s7 = s8 = s9 = s10 = s11 = 0.0
+    Σs·xm, Σt·c·xm, Σt·s·xp, Σxp. Σs² and Σt²s² from c² + s² = 1 (``t2_sum`` = Σt²) and
+    Σxp given (``xp_sum``): nine sums in the loop, which fit the registers (twelve ran
+    1.6-1.9× slower)."""
+    s0 = s1 = s3 = s4 = s5 = s7 = s8 = s9 = s10 = 0.0
     for q in range(tp.size):
         ci, si = c[q], s[q]
         tc, ts = tp[q] * ci, tp[q] * si
         s0 += ci * ci
         s1 += ci
-        s2 += si * si
         s3 += tc * si
         s4 += ts
         s5 += tc * tc
-        s6 += ts * ts
         s7 += ci * xp[q]
         s8 += si * xm[q]
         s9 += tc * xm[q]
         s10 += ts * xp[q]
-        s11 += xp[q]
-    sums[0], sums[1], sums[2], sums[3], sums[4], sums[5] = s0, s1, s2, s3, s4, s5
-    sums[6], sums[7], sums[8], sums[9], sums[10], sums[11] = s6, s7, s8, s9, s10, s11
+    sums[0], sums[1], sums[2], sums[3], sums[4] = s0, s1, tp.size - s0, s3, s4
+    sums[5], sums[6], sums[7], sums[8], sums[9] = s5, t2_sum - s5, s7, s8, s9
+    sums[10], sums[11] = s10, xp_sum
 
 
 @nb.njit(cache=True)
@@ -281,11 +287,14 @@ def _pair_normal(sums, xk, a, b, g, rhs):
 @nb.njit(cache=True)
 def _pair_halves(xk, xp, xm):
     """``xp``, ``xm`` ← the sum and the difference of ``xk`` at +t and at −t (pairs from
-    the centre out to the ends)."""
+    the centre out to the ends); returns Σxp."""
     n, h = xk.size, xp.size
+    total = 0.0
     for q in range(h):
         xp[q] = xk[n - h + q] + xk[h - 1 - q]
         xm[q] = xk[n - h + q] - xk[h - 1 - q]
+        total += xp[q]
+    return total
 
 
 @nb.njit(cache=True)
