@@ -113,13 +113,8 @@ def linear_fits(t, x, f_hz, step, coefs, rss):
     ``f_hz[k]`` is not finite or the fit is singular. The normal equations as
     :func:`gauss_newton`'s first three columns (summed over the pairs ±t on a centred
     uniform grid)."""
-    n = t.size
-    paired = step > 0.0 and _centred(t)
-    h = n // 2 if paired else n
-    tt = t[n - h :] if paired else t
-    t2_sum = 0.0
-    for tq in tt:
-        t2_sum += tq * tq
+    paired, tt, t2_sum = _grid(t, step)
+    h = tt.size
     c, s, cl, sl = np.empty(h), np.empty(h), np.empty(BLOCK), np.empty(BLOCK)
     xp, xm, sums = np.empty(h), np.empty(h), np.empty(12)
     g, inv, rhs, coef = np.empty((4, 4)), np.empty((4, 4)), np.empty(4), np.empty(4)
@@ -162,12 +157,8 @@ def gauss_newton(t, x, start_hz, seed_hz, span_hz, step, freq, iterations):
     samples pair up at ±t, where cos is even and sin odd: the sums then take half the
     sines and factor out a and b (:func:`_pair_sums`)."""
     n = t.size
-    paired = step > 0.0 and _centred(t)
-    h = n // 2 if paired else n
-    tt = t[n - h :] if paired else t  # the times [s] the sines are taken at
-    t2_sum = 0.0
-    for tq in tt:
-        t2_sum += tq * tq
+    paired, tt, t2_sum = _grid(t, step)
+    h = tt.size
     c, s, cl, sl = np.empty(h), np.empty(h), np.empty(BLOCK), np.empty(BLOCK)
     xp, xm, sums = np.empty(h), np.empty(h), np.empty(12)
     g, inv, rhs, coef = np.empty((4, 4)), np.empty((4, 4)), np.empty(4), np.empty(4)
@@ -227,6 +218,20 @@ def gauss_newton(t, x, start_hz, seed_hz, span_hz, step, freq, iterations):
             if abs(dw) <= (floor if tol < floor else tol):
                 freq[k] = f
                 break
+
+
+@nb.njit(cache=True)
+def _grid(t, step):
+    """(whether the samples pair up at ±t: a uniform grid (``step`` > 0) centred on 0; the
+    times [s] the sines are taken at: the positive half of ``t`` if so, else ``t``; Σt² over
+    them [s²])."""
+    n = t.size
+    paired = step > 0.0 and _centred(t)
+    tt = t[n - n // 2 :] if paired else t
+    t2_sum = 0.0
+    for tq in tt:
+        t2_sum += tq * tq
+    return paired, tt, t2_sum
 
 
 @nb.njit(cache=True)
