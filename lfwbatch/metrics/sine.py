@@ -189,25 +189,19 @@ def _gauss_newton(
     return freq, iterations
 
 
-def refine_frequency(
-    t: np.ndarray, x: np.ndarray, seed_hz: float, span_hz: float, step: float = 0.0
-) -> float:
-    """The frequency [Hz] of the sine that best fits ``x`` at times ``t`` [s], near ``seed_hz``.
-
-    Four-parameter Gauss-Newton (IEEE 1057) from the seed, until the step is below 1e-10
-    of ``span_hz`` (one bin) or 1e-3 of the estimate's standard error; if it leaves ``seed ± span`` or does not converge, a bounded
-    Brent search over that interval on the three-parameter residual, then Gauss-Newton
-    again from there. NaN when ``x`` has no oscillation there. ``step`` [s]: the spacing
-    when ``t`` is a uniform grid (faster sines), else 0.
-    """
-    x = np.asarray(x, dtype=np.float64)[None]
-    return float(_refine(np.asarray(t, dtype=np.float64), x, np.array([seed_hz]), span_hz, step)[0])
-
-
 def _refine(
     t: np.ndarray, x: np.ndarray, seeds: np.ndarray, span_hz: float, step: float
 ) -> np.ndarray:
-    """:func:`refine_frequency` of each row of ``x`` from its seed [Hz]."""
+    """The frequency [Hz] of the sine that best fits each row of ``x`` at times ``t`` [s], near
+    its seed in ``seeds`` [Hz].
+
+    Four-parameter Gauss-Newton (IEEE 1057) from the seed, until the step is below 1e-10
+    of ``span_hz`` (one bin) or 1e-3 of the estimate's standard error; if it leaves
+    ``seed ± span_hz`` or does not converge, a bounded Brent search over that interval on
+    the three-parameter residual, then Gauss-Newton again from there. NaN when a row has no
+    oscillation there. ``step`` [s]: the spacing
+    when ``t`` is a uniform grid (faster sines), else 0.
+    """
     out = np.full(seeds.shape, np.nan)
     ok = np.flatnonzero(np.isfinite(seeds) & (seeds > 0.0))
     rows = x if ok.size == len(x) else x[ok]  # no copy when every seed is usable
