@@ -107,8 +107,9 @@ class ComponentLimits:
         """The limit of ``signal`` for detector ``kind`` on a weld's time base [signal unit].
 
         ``margin`` defaults to the settings' ``margin`` (level) or ``spike_margin`` (spike);
-        the spike limit is at least the signal's ``spike_floor``; ``coordinate``: the grid's :meth:`~PhaseGrid.coordinate` of ``time_s``, when the
-        caller has it (one per weld, whatever the signal).
+        the spike limit is at least the signal's ``spike_floor``; ``coordinate``: the grid's
+        :meth:`~PhaseGrid.coordinate` of ``time_s``, when the caller has it (one per weld,
+        whatever the signal).
         """
         key = (signal, kind)
         if key not in self.envelopes:

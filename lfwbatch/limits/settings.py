@@ -35,8 +35,8 @@ class LimitSettings:
     whose coverage does not depend on the number of welds: ``spike_false_alarm`` [1] is the
     per-weld false-alarm rate it allows, ``spike_confidence`` [1] the confidence of that
     coverage, ``spike_jitter_points`` the aligned points either side over which a weld's
-    transient may move (about 6 ms in ramp down, 45 ms in burn off). Fault runs closer than ``episode_gap_s`` [s]
-    form one episode (isolation features).
+    transient may move (about 6 ms in ramp down, 45 ms in burn off). Fault runs closer than
+    ``episode_gap_s`` [s] form one episode (isolation features).
 
     Screening: a weld whose per-phase residual statistic lies more than ``screen_z`` robust
     standard deviations above the median of the welds (in log scale, spread at least
