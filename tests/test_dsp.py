@@ -7,9 +7,10 @@ import numpy as np
 import pytest
 from scipy.interpolate import CubicSpline
 from scipy.ndimage import maximum_filter1d
-from scipy.signal import butter, sosfiltfilt, sosfreqz
+from scipy.signal import butter, hilbert, sosfiltfilt, sosfreqz
 
 from lfwbatch.dsp import filters, spline
+from lfwbatch.dsp.analytic import quadrature
 from lfwbatch.dsp.noise import white_noise_rms
 from lfwbatch.dsp.running import running_max
 
@@ -65,3 +66,16 @@ def test_white_noise_rms_uses_only_the_marked_finite_samples():
     x[100:110] = np.nan
     assert white_noise_rms(x, where) == pytest.approx(2.0, rel=0.05)
     assert white_noise_rms(x, np.zeros(x.size, dtype=bool)) is None
+
+
+@pytest.mark.parametrize("n", [1, 2, 7, 1000, 1001])
+def test_quadrature_is_scipys_hilbert_imaginary_part(n):
+    x = np.random.default_rng(n).normal(size=n) + np.cos(np.arange(n) * 0.3)
+    np.testing.assert_allclose(quadrature(x), np.imag(hilbert(x)), rtol=0, atol=1e-12)
+
+
+def test_quadrature_of_a_cosine_is_its_sine():
+    """H(cos) = sin for a whole number of cycles (the definition, not scipy)."""
+    t = np.arange(4096) / 4096.0
+    np.testing.assert_allclose(quadrature(np.cos(2 * np.pi * 37 * t)),
+                               np.sin(2 * np.pi * 37 * t), atol=1e-12)  # fmt: skip

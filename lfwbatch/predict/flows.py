@@ -20,6 +20,7 @@ import numba as nb
 import numpy as np
 
 from lfwbatch.channels import OSCILLATION
+from lfwbatch.dsp.analytic import quadrature
 from lfwbatch.errors import RecordingError
 from lfwbatch.io.phases import detect_phases
 from lfwbatch.io.weld import Weld
@@ -157,18 +158,16 @@ class FlowDifference:
 
 def components(d: np.ndarray, reference: np.ndarray) -> tuple[float, float]:
     """The components of ``d`` in phase and in quadrature with ``reference`` [unit of d]:
-    ``mean(d r) / rms(r)`` with r the reference and with its quadrature (the imaginary part
-    of its analytic signal, scipy's Hilbert transform). For ``d = a r + b H(r)`` they are
-    ``a rms(r)`` and ``b rms(H(r))``, signed.
+    ``mean(d r) / rms(r)`` with r the reference and with its quadrature H(r) (the imaginary
+    part of its analytic signal, :func:`lfwbatch.dsp.analytic.quadrature`). For
+    ``d = a r + b H(r)`` they are ``a rms(r)`` and ``b rms(H(r))``, signed.
 
     Why: the RMS of Q1B - Q1A adds a machine's built-in mismatch and the mismatch that wear
     adds like vectors; where they have opposite signs wear first *lowers* the RMS. The two
     components keep the sign, so the change from a healthy baseline is their distance from
     the baseline's point (:mod:`lfwbatch.predict.trend`), whatever the built-in mismatch.
     """
-    from scipy.signal import hilbert
-
-    quad = np.imag(hilbert(reference))
+    quad = quadrature(reference)
     out = []
     for r in (reference, quad):
         rms = float(np.sqrt(np.mean(r * r)))
