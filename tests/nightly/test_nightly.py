@@ -170,6 +170,10 @@ def _run_cli(archive: Path, state: Path) -> subprocess.Popen:
     )
 
 
+def _lines(path: Path) -> int:
+    return len(path.read_text().splitlines()) if path.exists() else 0
+
+
 def test_killed_runs_resume_to_the_results_of_an_uninterrupted_run(tmp_path):
     archive = tmp_path / "archive"
     write_model_welds(archive, 6, seed=11)
@@ -178,14 +182,23 @@ def test_killed_runs_resume_to_the_results_of_an_uninterrupted_run(tmp_path):
     state = tmp_path / "killed"
     rng = np.random.default_rng(2026)
     kills = 0
-    for delay in rng.uniform(1.0, 6.0, size=4):
+    # each run is killed at a random point of its progress, not of the clock (however fast
+    # the chain): after a random number of its welds are logged (always fewer than are
+    # left), then a random fraction of a weld's time, often inside the next weld's writes
+    targets, delays = rng.integers(0, 4, size=4), rng.uniform(0.0, 0.3, size=4)
+    for target, delay in zip(targets, delays, strict=True):
+        log = state / "nightly.log"
+        logged = _lines(log)
+        left = 6 - sum(e.state == "processed" for e in Ledger(state).entries.values())
         proc = _run_cli(archive, state)
+        while proc.poll() is None and _lines(log) < logged + min(int(target), left - 1):
+            time.sleep(0.01)
         time.sleep(delay)
         if proc.poll() is None:
             proc.send_signal(signal.SIGKILL)
             kills += 1
         proc.wait()
-    assert kills >= 2, "the runs ended before they could be killed: lengthen the archive"
+    assert kills >= 2, "the runs ended before they could be killed"
     code, _ = nightly(archive, state)
     assert code == 0
     assert status(state)["counts"] == status(clean)["counts"] == {
