@@ -196,6 +196,11 @@ def main() -> None:
             good = abs(err) <= TARGET_WITHIN or inside
             ok_params &= good
             verdict = f"identifiable, ci95 [{lo:.4g}, {hi:.4g}] {'PASS' if good else 'MISS'}"
+        elif p.stands_in_for:
+            verdict = (
+                f"stand-in (not identifiable by itself) for {', '.join(p.stands_in_for)} "
+                f"({', '.join('moved' if n in truth else 'at sheet value' for n in p.stands_in_for)})"
+            )
         else:
             verdict = (
                 f"not identifiable ({'moved' if p.name in truth else 'at sheet value'}): "
@@ -222,7 +227,7 @@ def main() -> None:
           f"{'PASS' if ok_params else 'MISS'}")  # fmt: skip
 
     machine = load_machine()
-    calibrated = {p.name: p.value for p in result.parameters if p.identifiable}
+    calibrated = {p.name: p.value for p in result.parameters if p.fitted}
     held = [prepared(str(f), options.simulate) for f in files]
     held = [p for p in held if p.weld.weld_id in result.welds_held_out]
     true_score = score(held, machine, truth, options.simulate)
@@ -257,24 +262,28 @@ def main() -> None:
 
     more = [prepared(str(f), options.simulate) for f in others]
     at = {k: score(more, machine, v, options.simulate)
-          for k, v in (("prior", {}), ("calibrated", calibrated), ("true", truth))}  # fmt: skip
+          for k, v in (("prior", {}), ("calibrated", calibrated), ("true", truth),
+                       ("true, fit mu", sample))}  # fmt: skip
     parts = [bands(more, at[k]) for k in ("calibrated", "true")]
     print(f"\nNRMSE on {len(more)} independent welds of the same plant (never seen by the fit; "
           f"{', '.join(sorted({p.weld.component for p in more}))}), and below / above "
           f"{CUTOFF_HZ:.0f} Hz:")  # fmt: skip
     print(f"{'signal':20s} {'prior':>9s} {'calibrated':>11s} {'true':>9s} {'cal/true':>9s} "
-          f"{'calibrated':>17s} {'true':>17s}")  # fmt: skip
-    worst_more = 0.0
+          f"{'calibrated':>17s} {'true':>17s} {'fit mu/true':>12s}")  # fmt: skip
+    worst_more, floor = 0.0, 0.0
     for s, before in at["prior"].nrmse.items():
         after, best = at["calibrated"].nrmse[s], at["true"].nrmse[s]
-        worst_more = max(worst_more, after / best)
+        oracle = at["true, fit mu"].nrmse[s] / best
+        worst_more, floor = max(worst_more, after / best), max(floor, oracle)
         cells = "".join(f" {100 * lo:7.3f}/{100 * hi:7.3f}%" for lo, hi in (b[s] for b in parts))
         print(f"{s:20s} {100 * before:8.3f}% {100 * after:10.3f}% {100 * best:8.3f}% "
-              f"{after / best:9.3f}{cells}")  # fmt: skip
+              f"{after / best:9.3f}{cells} {oracle:12.3f}")  # fmt: skip
     print(
         f"target on the {len(more)} independent welds: calibrated/true <= {TARGET_NRMSE_RATIO} "
         f"for every signal: worst {worst_more:.3f} "
-        f"{'PASS' if worst_more <= TARGET_NRMSE_RATIO else 'MISS'}"
+        f"{'PASS' if worst_more <= TARGET_NRMSE_RATIO else 'MISS'}; the true machine with the "
+        f"weld friction at the fit welds' mean ('fit mu/true': what the fit welds' sample of "
+        f"the weld friction allows at best) scores {floor:.3f} at worst"
     )
     print(f"sheet written: {result.written} ({folder / 'calibrated.toml'})")
     print(

@@ -18,7 +18,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from lfwbatch.batch.simulate import SimulateOptions, forging_start, machine_for, read_for
-from lfwbatch.calibrate.residual import ResidualPlan, plan_residuals, residual_vector
+from lfwbatch.calibrate.residual import ResidualPlan, plan_residuals, weld_residual
+from lfwbatch.calibrate.transducers import TransducerColumns
 from lfwbatch.errors import LfwError
 from lfwbatch.io.phases import WeldPhases, detect_phases
 from lfwbatch.io.weld import Weld
@@ -105,13 +106,15 @@ class Problem:
 
 @dataclass(frozen=True)
 class Evaluation:
-    """One task's answer: the residual vector of weld ``path`` at ``x`` (None on failure)."""
+    """One task's answer: the residual vector of weld ``path`` at ``x`` (None on failure),
+    and what its transducers' calibration is fitted on."""
 
     key: tuple[int, int]
     path: str
     residual: np.ndarray | None
     reason: str = ""
     cpu_s: float = 0.0
+    transducers: TransducerColumns | None = None
 
 
 def residual_task(
@@ -129,7 +132,12 @@ def residual_task(
         return Evaluation(key, path, None, str(exc))
     if not result.ok:
         return Evaluation(key, path, None, f"simulation failed: {result.reason}")
-    r = residual_vector(prep.plan, result.channels)
+    r, transducers = weld_residual(prep.plan, result.channels, machine_of(prep.weld))
     if not np.all(np.isfinite(r)):
         return Evaluation(key, path, None, "simulation gave non-finite outputs")
-    return Evaluation(key, path, r, cpu_s=time.process_time() - t0)
+    return Evaluation(key, path, r, cpu_s=time.process_time() - t0, transducers=transducers)
+
+
+def machine_of(weld: Weld) -> str:
+    """The weld's machine id ("" when the recording does not say): whose sensors it has."""
+    return str(weld.metadata.get("machine_id") or "")

@@ -44,6 +44,7 @@ from scipy.optimize import OptimizeResult, least_squares, lsq_linear
 
 from lfwbatch.batch.loop import run_parallel
 from lfwbatch.calibrate.evaluate import Evaluation, Problem, residual_task
+from lfwbatch.calibrate.transducers import without_calibration
 from lfwbatch.errors import LfwError
 
 FD_STEP = 1e-2
@@ -109,10 +110,14 @@ class Evaluator:
 
 
 def stacked(evals: list[Evaluation]) -> np.ndarray | None:
-    """The welds' vectors one after the other, or None if any run failed."""
+    """The welds' vectors one after the other, with their transducers' calibration taken
+    out (:mod:`lfwbatch.calibrate.transducers`), or None if any run failed."""
     if any(e.residual is None for e in evals):
         return None
-    return np.concatenate([e.residual for e in evals])  # type: ignore[misc]
+    residuals = [e.residual for e in evals]
+    if all(e.transducers is not None for e in evals):
+        residuals = without_calibration(residuals, [e.transducers for e in evals])  # type: ignore[arg-type,misc]
+    return np.concatenate(residuals)  # type: ignore[arg-type]
 
 
 @dataclass(frozen=True, eq=False)
@@ -148,7 +153,9 @@ def jacobian(
     A shared parameter is one trial vector (every weld runs); a per-weld one
     (:class:`~lfwbatch.calibrate.evaluate.Problem`) is one trial that moves every weld's
     own entry at once, since weld w's entry moves weld w's rows alone: its column is that
-    weld's rows of the trial, zero elsewhere."""
+    weld's rows of the trial, zero elsewhere. (Through the transducer gains, which a
+    machine's welds share, it also moves the other welds' rows of those channels, by
+    about 1/W as much; that coupling is left out.)"""
     problem, blocks = evaluator.problem, evaluator.blocks
     steps = FD_STEP * np.maximum(1.0, np.abs(x))
     steps = np.where(x + steps > upper, -steps, steps)

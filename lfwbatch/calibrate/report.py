@@ -48,7 +48,7 @@ def _values_plot(result: CalibrationResult):
         ax.plot([_relative(p, p.lower), _relative(p, p.upper)], [yi, yi], color="#c9ced6",
                 linewidth=4)  # fmt: skip
         ax.plot(1.0, yi, "o", color=RECORDING, markersize=4)
-        if p.identifiable and p.ci95 is not None:
+        if p.fitted and p.ci95 is not None:
             v = _relative(p, p.value)
             lo, hi = sorted(_relative(p, c) for c in p.ci95)
             ax.errorbar(v, yi, xerr=[[v - lo], [hi - v]], fmt="s", color=REFITTED, markersize=5,
@@ -119,7 +119,7 @@ def write_report(result: CalibrationResult, path: str | Path) -> Path:
             {
                 "name": p.name, "label": p.label, "unit": p.unit, "prior": p.prior,
                 "value": p.value, "ci95": p.ci95, "identifiable": p.identifiable,
-                "reason": p.reason,
+                "reason": p.reason, "stands_in_for": p.stands_in_for,
                 "change": p.value / p.prior - 1.0 if p.prior != 0 else None,
             }
         )  # fmt: skip

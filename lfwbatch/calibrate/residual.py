@@ -25,6 +25,10 @@ position of 1.5 mm weigh alike, and a long weld weighs as much as a short one. T
   of squares needs no Nyquist rate: the harmonics above 128 Hz alias, but their squares
   still average over the weld's hundreds of periods.
 
+- the transducers' own calibration (gain and zero of each channel the controller does
+  not read, per machine) is fitted and taken out before the optimiser sees the vector
+  (:mod:`lfwbatch.calibrate.transducers`).
+
 Only the recording fixes the scales, never the model, so the objective is a smooth
 function of the parameters. NaN samples (lost samples) are left out.
 """
@@ -37,6 +41,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.signal import butter, sosfiltfilt
 
+from lfwbatch.calibrate.transducers import CALIBRATED_CHANNELS, TransducerColumns
 from lfwbatch.channels import MODEL_OUTPUTS, PHASES
 from lfwbatch.io.phases import WeldPhases
 from lfwbatch.io.weld import Weld
@@ -128,9 +133,21 @@ def plan_residuals(weld: Weld, phases: WeldPhases, machine: Machine) -> Residual
 
 def residual_vector(plan: ResidualPlan, model: Mapping[str, np.ndarray]) -> np.ndarray:
     """Normalised recording − model of every planned signal, concatenated."""
-    return np.concatenate(
-        [
-            (plan.actual[s] - plan.smooth(np.asarray(model[s]))) * plan.factor[s]
-            for s in plan.signals
-        ]
-    )
+    return weld_residual(plan, model, "")[0]
+
+
+def weld_residual(
+    plan: ResidualPlan, model: Mapping[str, np.ndarray], machine_id: str
+) -> tuple[np.ndarray, TransducerColumns]:
+    """The residual vector and the columns that the transducers' calibration of the weld's
+    machine ``machine_id`` is fitted on (:mod:`lfwbatch.calibrate.transducers`)."""
+    smooth = {s: plan.smooth(np.asarray(model[s])) for s in plan.signals}
+    residual = np.concatenate([(plan.actual[s] - smooth[s]) * plan.factor[s] for s in plan.signals])
+    columns = np.zeros((2, len(residual)))
+    spans = []
+    for s, sl in plan.slices().items():
+        if s in CALIBRATED_CHANNELS:
+            columns[0, sl] = smooth[s] * plan.factor[s]
+            columns[1, sl] = plan.factor[s]
+            spans.append((s, sl.start, sl.stop))
+    return residual, TransducerColumns(columns, tuple(spans), machine_id)

@@ -92,12 +92,21 @@ class ParameterResult:
     reason: str
     lower: float
     upper: float
+    #: The parameters held at their priors that this one was fitted in the stead of (rule
+    #: 2-3 partners): not identifiable by itself, its value carries their combination.
+    stands_in_for: tuple[str, ...] = ()
+
+    @property
+    def fitted(self) -> bool:
+        """Whether the value is the fit's (identifiable, or standing in for a partner)."""
+        return self.identifiable or bool(self.stands_in_for)
 
     def to_json(self) -> dict[str, Any]:
         return {
             "name": self.name, "prior": self.prior, "value": self.value,
             "ci95": None if self.ci95 is None else list(self.ci95), "unit": self.unit,
             "identifiable": self.identifiable, "reason": self.reason,
+            "stands_in_for": list(self.stands_in_for),
         }  # fmt: skip
 
 
@@ -216,6 +225,17 @@ class _Rounds:
     assessment: Assessment | None
     reasons: dict[str, str]
     fits: list[FitResult]
+    trades: frozenset[frozenset[str]] = frozenset()
+
+    def stand_ins(self) -> dict[str, tuple[str, ...]]:
+        """Fitted parameter -> the held partners (rules 2-3) it was fitted in the stead of."""
+        out: dict[str, list[str]] = {}
+        for pair in self.trades:
+            a, b = sorted(pair)
+            for kept, held in ((a, b), (b, a)):
+                if kept not in self.reasons and held in self.reasons:
+                    out.setdefault(kept, []).append(held)
+        return {k: tuple(sorted(v)) for k, v in out.items()}
 
 
 def _family_check(p: P.Parameter, values: np.ndarray) -> str:
@@ -339,7 +359,16 @@ def _fit_rounds(
         old, r_start, j_old = fl, None, fit.jac
         if not free:
             break
-    return _Rounds(values, last, reasons, fits)
+    return _Rounds(values, last, reasons, fits, frozenset(trades))
+
+
+def _stand_in_note(partners: Sequence[str]) -> str:
+    return (
+        f"not identifiable by itself: these welds tell only its combination with "
+        f"{' and '.join(partners)} (held at the prior, rules 2-3), so it was fitted in their "
+        "stead and its value makes up for their priors' error: the sheet takes it so the "
+        "model keeps the combination; its interval is the combination's, not its own"
+    )
 
 
 def calibrate(
@@ -392,6 +421,7 @@ def calibrate(
         rounds = _fit_rounds(evaluator_for, params, len(fit_refs), noise, say, tally)
     last, reasons, fits = rounds.assessment, rounds.reasons, rounds.fits
     kept = {n: float(np.mean(v)) for n, v in rounds.values.items() if n not in reasons}
+    stand_ins = rounds.stand_ins()
     results = []
     for p in params:
         if p.name in kept and p.name in PER_WELD:
@@ -409,9 +439,12 @@ def calibrate(
             se = last.se[last.names.index(p.name)] * p.scale  # type: ignore[union-attr]
             v = kept[p.name]
             note = last.reasons[last.names.index(p.name)]  # type: ignore[union-attr]
+            partners = stand_ins.get(p.name, ())
+            if partners:
+                note = _stand_in_note(partners)
             results.append(
                 ParameterResult(p.name, p.label, p.prior, v, (v - Z95 * se, v + Z95 * se),
-                                p.unit, True, note, p.lower, p.upper)
+                                p.unit, not partners, note, p.lower, p.upper, partners)
             )  # fmt: skip
         else:
             results.append(
@@ -429,7 +462,7 @@ def calibrate(
         changes = [
             Change(next(p for p in params if p.name == r.name), r.value, r.ci95)  # type: ignore[arg-type]
             for r in results
-            if r.identifiable
+            if r.fitted
         ]
         write_calibrated(machine, changes, len(fit_refs), day or dt.date.today().isoformat(), out)
     else:

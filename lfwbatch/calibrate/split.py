@@ -9,8 +9,9 @@ scores the calibration as it will be used: on welds made after it.
 
 Score: NRMSE per signal (thesis eq 1, RMS(recording − model) / RMS(recording), as
 :func:`lfwbatch.metrics.nrmse`) over all samples of the held-out welds pooled, and the fit's own objective (sum of squares of the normalised
-residual vector, :mod:`lfwbatch.calibrate.residual`) on them, which decides whether the
-calibrated sheet is written.
+residual vector, :mod:`lfwbatch.calibrate.residual`, the held-out welds' transducer
+calibration taken out as the fit's is) on them, which decides whether the calibrated
+sheet is written.
 """
 
 from __future__ import annotations
@@ -22,8 +23,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from lfwbatch.batch.simulate import SimulateOptions
-from lfwbatch.calibrate.evaluate import Prepared, model_at
-from lfwbatch.calibrate.residual import residual_vector
+from lfwbatch.calibrate.evaluate import Prepared, machine_of, model_at
+from lfwbatch.calibrate.residual import weld_residual
+from lfwbatch.calibrate.transducers import without_calibration
 from lfwbatch.errors import LfwError
 from lfwbatch.machine import Machine
 from lfwbatch.sim.run import SimResult
@@ -87,14 +89,15 @@ def score(
     """Run every weld at ``values`` and score it; a failed run is an error naming it."""
     err2: Counter[str] = Counter()
     act2: Counter[str] = Counter()
-    objective = 0.0
+    residuals, transducers = [], []
     runs = []
     for prep in welds:
         result = model_at(prep.weld, machine, values, options, prep.forging_start_s)
         if not result.ok:
             raise LfwError(f"weld {prep.weld.weld_id}: simulation failed: {result.reason}")
-        r = residual_vector(prep.plan, result.channels)
-        objective += float(r @ r)
+        r, columns = weld_residual(prep.plan, result.channels, machine_of(prep.weld))
+        residuals.append(r)
+        transducers.append(columns)
         runs.append(result)
         for s in prep.plan.signals:
             a, m = prep.weld[s], result.channels[s]
@@ -103,4 +106,5 @@ def score(
             act2[s] += float(np.sum(a[ok] ** 2))
     signals = [s for s in welds[0].plan.signals if act2[s] > 0] if welds else []
     pooled = {s: float(np.sqrt(err2[s] / act2[s])) for s in signals}
+    objective = sum(float(r @ r) for r in without_calibration(residuals, transducers))
     return Score(pooled, objective, tuple(runs))

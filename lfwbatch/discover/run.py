@@ -316,7 +316,7 @@ def _calibrate(
     if not res.written:
         return options.machine_path, False, ()
     free = tuple(
-        p.name for p in res.parameters if p.identifiable and not p.name.startswith("components.")
+        p.name for p in res.parameters if p.fitted and not p.name.startswith("components.")
     )
     return str(path), True, free
 
