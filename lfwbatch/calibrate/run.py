@@ -295,7 +295,7 @@ def _fit_rounds(
     old, r_start, j_old = lay, r0, j0
     fits, last = [], None
     trades: set[frozenset[str]] = set()
-    readmitted: set[str] = set()
+    readmitted: dict[str, str] = {}  # name -> the reason it was held before
     for round_ in range(MAX_ROUNDS):
         fl = Layout.of(free, welds)
         j_start = np.column_stack(
@@ -353,12 +353,21 @@ def _fit_rounds(
         if not failed and not back:
             break
         for p in back:
-            readmitted.add(p.name)
-            del reasons[p.name]
+            readmitted[p.name] = reasons.pop(p.name)
         free = [p for p in params if p.name not in reasons]
         old, r_start, j_old = fl, None, fit.jac
         if not free:
             break
+    # the rounds ran out with a readmitted parameter not refitted, or held again in the
+    # last assessment: it stays held
+    for p in params:
+        if p.name in reasons or p.name in PER_WELD:
+            continue
+        i = last.names.index(p.name) if last is not None and p.name in last.names else None
+        if i is None or not last.identifiable[i]:  # type: ignore[union-attr]
+            last_word = last.reasons[i] if i is not None else ""  # type: ignore[union-attr]
+            reasons[p.name] = readmitted.get(p.name) or last_word or "not refitted: no rounds left"
+            values[p.name] = np.array([p.prior])
     return _Rounds(values, last, reasons, fits, frozenset(trades))
 
 

@@ -38,9 +38,10 @@ CALIBRATED_CHANNELS: tuple[str, ...] = (
     "stroke_m", "acceleration_m_s2", "actuator_p1_pa", "actuator_p2_pa", "resonator_load_n",
     "resonator_p1_pa", "resonator_p2_pa", "resonator_x1_m", "resonator_x2_m",
 )  # fmt: skip
-#: Largest transducer gain error [1] taken out (2 %: a transducer out of its calibration
-#: by more than this is a fault of its own).
-GAIN_LIMIT = 0.02
+#: Largest transducer gain error [1] taken out: 1 %, twice the 0.25-0.5 % accuracy class
+#: of industrial pressure transducers and LVDTs; a larger error is a fault of its own, and
+#: a wider limit lets the parameters wander further along a gain-like valley.
+GAIN_LIMIT = 0.01
 
 
 @dataclass(frozen=True, eq=False)
