@@ -6,7 +6,9 @@ from lfwbatch.calibrate.run import _Rounds
 
 
 def _rounds(trades, held):
-    return _Rounds({}, None, dict.fromkeys(held, "collinear"), [], frozenset(map(frozenset, trades)))
+    return _Rounds(
+        {}, None, dict.fromkeys(held, "collinear"), [], frozenset(map(frozenset, trades))
+    )
 
 
 def test_the_fitted_partner_of_a_held_one_stands_in_for_it():
