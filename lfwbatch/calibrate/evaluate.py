@@ -81,6 +81,8 @@ class Problem:
     scales: tuple[float, ...]
     per_weld: tuple[str, ...] = ()
     welds: int = 1
+    #: Whether the transducers' own calibration is taken out (:mod:`~lfwbatch.calibrate.transducers`).
+    transducers: bool = True
 
     @property
     def shared(self) -> int:
@@ -135,7 +137,10 @@ def residual_task(
     r, transducers = weld_residual(prep.plan, result.channels, machine_of(prep.weld))
     if not np.all(np.isfinite(r)):
         return Evaluation(key, path, None, "simulation gave non-finite outputs")
-    return Evaluation(key, path, r, cpu_s=time.process_time() - t0, transducers=transducers)
+    return Evaluation(
+        key, path, r, cpu_s=time.process_time() - t0,
+        transducers=transducers if problem.transducers else None,
+    )  # fmt: skip
 
 
 def machine_of(weld: Weld) -> str:

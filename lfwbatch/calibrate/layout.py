@@ -59,10 +59,10 @@ class Layout:
         start = n + (i - n) * self.welds
         return list(range(start, start + self.welds))
 
-    def problem(self, options: SimulateOptions) -> Problem:
+    def problem(self, options: SimulateOptions, transducers: bool = True) -> Problem:
         return Problem(
             options, tuple(p.name for p in self.params), tuple(p.scale for p in self.params),
-            tuple(p.name for p in self.per_weld), self.welds,
+            tuple(p.name for p in self.per_weld), self.welds, transducers,
         )  # fmt: skip
 
     def x(self, values: Mapping[str, np.ndarray]) -> np.ndarray:

@@ -76,6 +76,10 @@ class CalibrateOptions:
     jobs: int = 1
     backend: str = "loky"
     scheduler: str | None = None
+    #: Take the recorded transducers' own gain and zero out of the residual
+    #: (:mod:`lfwbatch.calibrate.transducers`); off where what follows reads the
+    #: recordings as they are (missing-physics discovery).
+    transducers: bool = True
 
 
 @dataclass(frozen=True)
@@ -418,7 +422,8 @@ def calibrate(
 
     def evaluator_for(lay: Layout) -> Evaluator:
         return Evaluator(
-            [r.path for r in fit_refs], lay.problem(options.simulate), options.jobs,
+            [r.path for r in fit_refs], lay.problem(options.simulate, options.transducers),
+            options.jobs,
             options.backend, options.scheduler, blocks=tuple(blocks),
         )  # fmt: skip
 
@@ -463,8 +468,8 @@ def calibrate(
             )  # fmt: skip
     held = [preps[r.path] for r in held_refs]
     say(f"scoring {len(held)} held-out welds")
-    before = score(held, machine, {}, options.simulate)
-    after = score(held, machine, kept, options.simulate)
+    before = score(held, machine, {}, options.simulate, options.transducers)
+    after = score(held, machine, kept, options.simulate, options.transducers)
     written = bool(kept) and after.objective < before.objective
     notes = []
     if written:

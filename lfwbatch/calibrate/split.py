@@ -85,11 +85,13 @@ def score(
     machine: Machine,
     values: Mapping[str, float],
     options: SimulateOptions,
+    transducers: bool = True,
 ) -> Score:
-    """Run every weld at ``values`` and score it; a failed run is an error naming it."""
+    """Run every weld at ``values`` and score it; a failed run is an error naming it.
+    ``transducers``: the objective with the transducers' calibration taken out."""
     err2: Counter[str] = Counter()
     act2: Counter[str] = Counter()
-    residuals, transducers = [], []
+    residuals, calibration = [], []
     runs = []
     for prep in welds:
         result = model_at(prep.weld, machine, values, options, prep.forging_start_s)
@@ -97,7 +99,7 @@ def score(
             raise LfwError(f"weld {prep.weld.weld_id}: simulation failed: {result.reason}")
         r, columns = weld_residual(prep.plan, result.channels, machine_of(prep.weld))
         residuals.append(r)
-        transducers.append(columns)
+        calibration.append(columns)
         runs.append(result)
         for s in prep.plan.signals:
             a, m = prep.weld[s], result.channels[s]
@@ -106,5 +108,7 @@ def score(
             act2[s] += float(np.sum(a[ok] ** 2))
     signals = [s for s in welds[0].plan.signals if act2[s] > 0] if welds else []
     pooled = {s: float(np.sqrt(err2[s] / act2[s])) for s in signals}
-    objective = sum(float(r @ r) for r in without_calibration(residuals, transducers))
+    if transducers:
+        residuals = without_calibration(residuals, calibration)
+    objective = sum(float(r @ r) for r in residuals)
     return Score(pooled, objective, tuple(runs))

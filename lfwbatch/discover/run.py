@@ -306,6 +306,7 @@ def _calibrate(
         simulate=SimulateOptions(machine_path=options.machine_path, read=options.read),
         params=options.calibrate_params,
         jobs=options.jobs,
+        transducers=False,  # discovery reads the recordings as they are (docs/discover.md)
     )
     try:
         res = calibrate(train, path, copts, say=lambda line: say("  " + line))
