@@ -27,7 +27,8 @@ A parameter is *not identifiable from these welds*, and left at its prior, when
    95 % half-interval the parameter would have from white sensor noise alone is wider than
    10 %). Cheap, and needs no fit: it prunes at the prior what no fit could use;
 2. it is nearly collinear with another (|r| > :data:`CORRELATION_LIMIT`): of the pair,
-   the one with the larger relative standard error goes, named with its partner;
+   the one with the larger relative standard error goes, named with its partner (which
+   :mod:`lfwbatch.calibrate.run` then reports as its stand-in);
 3. the column-normalised J has a near-null singular vector (condition number above
    :data:`CONDITION_LIMIT`): the parameter with the largest share of that vector goes,
    named with the one with the next largest share (they trade off along it);
