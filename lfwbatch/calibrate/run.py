@@ -375,6 +375,24 @@ def _fit_rounds(
     return _Rounds(values, last, reasons, fits, frozenset(trades))
 
 
+#: A held-out signal whose NRMSE the calibrated values raise by more than this share is
+#: named in the output's notes (the sheet is judged on the objective of all signals).
+WORSE_BY = 0.10
+
+
+def worse_signals(before: dict[str, float], after: dict[str, float]) -> list[str]:
+    """Notes naming the held-out signals the calibrated values fit worse than the prior
+    by more than :data:`WORSE_BY` (NRMSE fractions per signal): a sheet that trades one
+    signal for the others, or a fit in a wrong valley, says so where users look."""
+    worse = [s for s, b in before.items() if s in after and after[s] > (1.0 + WORSE_BY) * b]
+    return [
+        f"held-out NRMSE of {s} rose from {100 * before[s]:.3g} % at the prior to "
+        f"{100 * after[s]:.3g} % calibrated: the fit trades it for the other signals; if "
+        "that signal matters, check the parameters it hangs on (the report's correlations)"
+        for s in worse
+    ]
+
+
 def _stand_in_note(partners: Sequence[str]) -> str:
     return (
         f"not identifiable by itself: these welds tell only its combination with "
@@ -471,7 +489,7 @@ def calibrate(
     before = score(held, machine, {}, options.simulate, options.transducers)
     after = score(held, machine, kept, options.simulate, options.transducers)
     written = bool(kept) and after.objective < before.objective
-    notes = []
+    notes = worse_signals(before.nrmse, after.nrmse) if kept else []
     if written:
         changes = [
             Change(next(p for p in params if p.name == r.name), r.value, r.ci95)  # type: ignore[arg-type]

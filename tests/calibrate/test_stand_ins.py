@@ -1,4 +1,4 @@
-"""Which fitted parameter stands in for a partner held by rules 2-3 (lfwbatch.calibrate.run)."""
+"""Stand-ins for held partners, and notes on held-out signals (lfwbatch.calibrate.run)."""
 
 from __future__ import annotations
 
@@ -22,3 +22,13 @@ def test_no_stand_in_when_both_are_held_or_both_fitted():
     pair = [("a", "b")]
     assert _rounds(pair, {"a", "b"}).stand_ins() == {}
     assert _rounds(pair, set()).stand_ins() == {}  # the held one came back (readmitted)
+
+
+def test_a_held_out_signal_fitted_worse_than_the_prior_is_named():
+    from lfwbatch.calibrate.run import worse_signals
+
+    before = {"force_n": 0.30, "servo_drive": 0.010, "position_m": 0.0070}
+    after = {"force_n": 0.03, "servo_drive": 0.026, "position_m": 0.0075}  # +160 %, +7 %
+    notes = worse_signals(before, after)
+    assert len(notes) == 1 and notes[0].startswith("held-out NRMSE of servo_drive rose")
+    assert worse_signals(before, before) == []
