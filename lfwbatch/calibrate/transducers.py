@@ -1,9 +1,9 @@
 """The recorded transducers' own calibration, taken out of the residual before the fit.
 
 Every transducer that no controller reads (actuator and resonator pressures, the actuator
-LVDT, the nitrogen-piston positions, the accelerometer) has a gain
-and a zero of its own, set when it was last calibrated: typically within a few tenths of
-a percent and a fraction of its noise. The model cannot know them, and the parameters
+LVDT, the nitrogen-piston positions, the accelerometer) has a gain and a zero of its own,
+set when it was last calibrated: typically within a few tenths of a percent and a
+fraction of its noise. The model cannot know them, and the parameters
 would bend to make up for them: on the moved plant (``benchmarks/calibrate.py``) the fit
 ended with the bulk modulus 0.35 % and the resonator pre-charges 0.3 % off, outside their
 own intervals, because the resonator pressure transducers read up to 0.4 % low; the
@@ -23,8 +23,9 @@ the load cell's change the weld itself (the physics term ``sensor-gain``), the 4
 spool LVDTs close the valves' own analog loops (and carry what tells the pilot's
 parameters apart: with their gains free, the pilot's natural frequency and delay ended
 14 % and 32 % off on the moved plant), and the force and servo-drive channels are made
-by the controller. ``resonator_load_n`` is A1 · (P1 −
-P2), two calibrated pressures, so it gets a gain and zero of its own too.
+by the controller. ``resonator_load_n`` is A1 · (P1 − P2), two calibrated pressures, so
+it gets a gain and zero of its own too. Missing-physics discovery calibrates without this
+(``CalibrateOptions.transducers``): its later steps read the recordings as they are.
 """
 
 from __future__ import annotations
