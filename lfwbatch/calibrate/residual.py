@@ -23,10 +23,9 @@ position of 1.5 mm weigh alike, and a long weld weighs as much as a short one. T
   optimiser's and the identifiability rules' linear algebra in the main process scales
   with its rows (at 512 Hz it took 89 s of CPU of a 523 s calibration of 8 welds). A sum
   of squares needs no Nyquist rate: the harmonics above 128 Hz alias, but their squares
-  still average over the weld's hundreds of periods.
-
-- the transducers' own calibration (gain and zero of each channel the controller does
-  not read, per machine) is fitted and taken out before the optimiser sees the vector
+  still average over the weld's hundreds of periods;
+- the transducers' own calibration (gain and zero of each channel that no controller
+  reads, per machine) is fitted and taken out before the optimiser sees the vector
   (:mod:`lfwbatch.calibrate.transducers`).
 
 Only the recording fixes the scales, never the model, so the objective is a smooth

@@ -441,8 +441,7 @@ def calibrate(
     def evaluator_for(lay: Layout) -> Evaluator:
         return Evaluator(
             [r.path for r in fit_refs], lay.problem(options.simulate, options.transducers),
-            options.jobs,
-            options.backend, options.scheduler, blocks=tuple(blocks),
+            options.jobs, options.backend, options.scheduler, blocks=tuple(blocks),
         )  # fmt: skip
 
     tally = _Tally()
