@@ -143,6 +143,16 @@ def _sindy(train, held, setup, values, signal) -> tuple[float, float] | str:
     return float(np.sqrt(e_before / a2)), float(np.sqrt(e_after / a2))
 
 
+def _ids(c) -> tuple[str, ...]:
+    """Every effect id a library candidate can name."""
+    return (c.effect, *(c.by_sign or ()))
+
+
+def _without(effect: str) -> tuple[str, ...]:
+    """The library's candidates but the one that names ``effect``."""
+    return tuple(c.effect for c in library() if effect not in _ids(c))
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", type=Path, default=Path("bench-discover"))
@@ -153,6 +163,7 @@ def main() -> None:
     ap.add_argument("--effects", default=",".join(EFFECTS))
     ap.add_argument("--no-calibrate", action="store_true")
     ap.add_argument("--skip-nominal", action="store_true", help="score the effects only")
+    ap.add_argument("--withhold", action="store_true", help="each effect's own term left out")
     args = ap.parse_args()
     print(f"load: {os.getloadavg()}; {args.n} welds per archive, magnitude {args.magnitude}")
     nominal = _archive(args.out, "nominal", args.n, 1.0, args.seed)
@@ -168,16 +179,28 @@ def main() -> None:
             else _archive(args.out, case, args.n, args.magnitude, args.seed)
         )
         paths = [str(p) for p in find_weld_files([folder / "welds"])]
-        opts = DiscoverOptions(
-            jobs=args.jobs, **({"calibrate_params": ()} if args.no_calibrate else {})
-        )
-        t0, c0 = time.time(), time.process_time()
-        res = discover(paths, args.out / "found" / case, opts)
-        wall, cpu = time.time() - t0, time.process_time() - c0
         plant = case.removeprefix("effect-")
         expected = EXPECTED.get(plant, "none")
+        withheld = args.withhold and case != "nominal"
+        opts = DiscoverOptions(
+            jobs=args.jobs,
+            **({"calibrate_params": ()} if args.no_calibrate else {}),
+            **({"candidates": _without(expected)} if withheld else {}),
+        )
+        t0, c0 = time.time(), time.process_time()
+        res = discover(paths, args.out / ("found-withheld" if withheld else "found") / case, opts)
+        wall, cpu = time.time() - t0, time.process_time() - c0
         top = res.findings[0].effect if res.findings else "none"
-        known = {e for c in library() for e in (c.effect, *(c.by_sign or ()))}
+        known = {e for c in library() for e in _ids(c)}
+        if withheld:
+            named = [g.effect for g in res.findings if g.effect != "unexplained"]
+            verdict = "WRONG" if named else ("yes" if top == "unexplained" else "miss")
+            row = [case, f"unexplained (no {expected})", top, verdict]
+            f = res.findings[0] if res.findings else None
+            where = f"{f.signal}, {f.phase}, {f.kind}" if f else "-"
+            print(" | ".join([*row, where, f"named: {','.join(named) or '-'}",
+                              f"{wall:.0f}", f"{cpu:.0f}"]), flush=True)  # fmt: skip
+            continue
         if case == "nominal":
             ok = not res.findings
         elif expected not in known:  # no such term: "unexplained" is the right answer

@@ -12,7 +12,15 @@ A candidate is accepted only if all of these hold:
 4. the candidate removes at least :data:`MIN_EXPLAINED` of the energy of the located
    mismatch (the significant cells of :mod:`lfwbatch.discover.locate`) on the held-out
    welds: physics that shaves a little off everywhere but leaves the mismatch where it was
-   is the wrong physics, and naming it is worse than saying "unexplained".
+   is the wrong physics, and naming it is worse than saying "unexplained";
+5. no signal contradicts it: no signal's held-out residual energy (its (RMS error / std)²,
+   all phases and kinds) grows in every held-out weld by more, on average, than the energy
+   of the smallest mismatch that locating calls one (:data:`MIN_CELL_NRMSE` squared).
+   Physics that removes a mismatch from some signals by putting one into another is
+   contradicted there (measured: with the seal-friction term withheld from the library,
+   the resonator-piston friction took 69 % off the acceleration's mismatch of a plant with
+   actuator seal friction and raised the load cell's from 5 to 15 % of its std: the seal
+   acts inside the load cell, the resonator pistons outside it).
 """
 
 from __future__ import annotations
@@ -23,6 +31,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from lfwbatch.discover.explain import Fit
+from lfwbatch.discover.locate import MIN_CELL_NRMSE
 
 Z_HELD_OUT = 2.0
 MIN_GAIN = 0.10
@@ -43,9 +52,16 @@ class Verdict:
     reason: str
 
 
-def verdict(f: Fit, held_before: np.ndarray, held_after: np.ndarray, explained: float) -> Verdict:
-    """Judge ``f`` from the held-out per-weld objectives before/after and the share of the
-    located mismatch energy it removes there."""
+def verdict(
+    f: Fit,
+    held_before: np.ndarray,
+    held_after: np.ndarray,
+    explained: float,
+    worse: Sequence[tuple[str, float, float]] = (),
+) -> Verdict:
+    """Judge ``f`` from the held-out per-weld objectives before/after, the share of the
+    located mismatch energy it removes there and the signals it makes worse
+    (:func:`contradicting`)."""
     d = np.asarray(held_before) - np.asarray(held_after)
     n = len(d)
     gain = 1.0 - float(np.sum(held_after)) / max(float(np.sum(held_before)), 1e-300)
@@ -67,6 +83,11 @@ def verdict(f: Fit, held_before: np.ndarray, held_after: np.ndarray, explained: 
         problems.append(f"information criterion does not fall (dBIC = {delta_bic:.3g})")
     if explained < MIN_EXPLAINED:
         problems.append(f"explains {100 * explained:.0f} % of the located mismatch only")
+    for signal, rms_before, rms_after in worse:
+        problems.append(
+            f"contradicted by {signal}: every held-out weld fits it worse ({100 * rms_before:.1f} "
+            f"-> {100 * rms_after:.1f} % of its std)"
+        )
     return Verdict(not problems, gain, z, delta_bic, explained, "; ".join(problems) or "accepted")
 
 
@@ -76,3 +97,17 @@ def explained_share(before: Sequence[dict], after: Sequence[dict], keys: Sequenc
     b = sum(w.get(k, 0.0) for w in before for k in keys)
     a = sum(w.get(k, 0.0) for w in after for k in keys)
     return 1.0 - a / b if b > 0 else 0.0
+
+
+def contradicting(before: Sequence[dict], after: Sequence[dict]) -> list[tuple[str, float, float]]:
+    """Signals that ``after`` fits worse than ``before`` (per-weld cell energies keyed by
+    (signal, phase, kind)) in every weld, by more than ``MIN_CELL_NRMSE**2`` of energy on
+    average (rule 5): (signal, RMS error before, after) [share of its std], pooled over the
+    welds."""
+    out = []
+    for signal in sorted({k[0] for w in before for k in w}):
+        b = np.array([sum(v for k, v in w.items() if k[0] == signal) for w in before])
+        a = np.array([sum(v for k, v in w.items() if k[0] == signal) for w in after])
+        if np.all(a > b) and float(np.mean(a - b)) > MIN_CELL_NRMSE**2:
+            out.append((signal, float(np.sqrt(np.mean(b))), float(np.sqrt(np.mean(a)))))
+    return out

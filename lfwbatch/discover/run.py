@@ -29,7 +29,7 @@ import numpy as np
 
 from lfwbatch.calibrate.residual import residual_vector
 from lfwbatch.discover import engine
-from lfwbatch.discover.accept import Verdict, explained_share, verdict
+from lfwbatch.discover.accept import Verdict, contradicting, explained_share, verdict
 from lfwbatch.discover.engine import Setup
 from lfwbatch.discover.explain import Fit, Scan, fit, nuisance, scan
 from lfwbatch.discover.library import Candidate, candidate, library
@@ -261,10 +261,9 @@ def discover(
             new = {**values, **f.values}
             h2 = _State(setup, held, new, options.jobs)
             keys = [(c.signal, c.phase, c.kind) for c in sig]
-            share = explained_share(
-                [dict(w.energy) for w in ho.cells], [dict(w.energy) for w in h2.cells], keys
-            )
-            v = verdict(f, ho.sse, h2.sse, share)
+            before, after = [dict(w.energy) for w in ho.cells], [dict(w.energy) for w in h2.cells]
+            share = explained_share(before, after, keys)
+            v = verdict(f, ho.sse, h2.sse, share, contradicting(before, after))
             say(f"  {s.candidate.effect}: {v.reason}")
             tried.append((f, v, h2))
         ok = [t for t in tried if t[1].accepted]
