@@ -78,6 +78,9 @@ def command(
     ] = None,
     channels: common.ChannelsOpt = None,
     meta: common.MetaOpt = None,
+    repair: common.RepairOpt = False,
+    repair_max_gap: common.RepairGapOpt = 0.02,
+    resample: common.ResampleOpt = None,
     json_out: common.JsonOpt = False,
 ) -> None:
     """Find the physics the model leaves out: calibrate the sheet on training welds,
@@ -100,7 +103,7 @@ def command(
     files = find_weld_files(welds)
     options = DiscoverOptions(
         machine_path=str(machine) if machine else None,
-        read=read_options(channels, meta, False, 0.02, None),
+        read=read_options(channels, meta, repair, repair_max_gap, resample),
         jobs=jobs,
         held_out=held_out,
         candidates=None

@@ -2,8 +2,12 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 
+import numpy as np
+
+from lfwbatch.io.recording import read_weld, write_weld
 from tests.cli.conftest import invoke
 
 
@@ -41,3 +45,20 @@ def test_too_few_welds_exits_2(nominal, tmp_path):
     code, _, stderr = invoke(["discover", nominal[0], "--out", tmp_path / "o"])
     assert code == 2
     assert "at least 3 welds" in stderr
+
+
+def test_a_lost_sample_burst_is_repaired_on_request(nominal, tmp_path):
+    """A 30 ms NaN run is refused with "raise --repair-max-gap"; discover takes the option."""
+    weld = read_weld(nominal[0])
+    p1 = weld.channels["actuator_p1_pa"].copy()
+    p1[1000 : 1000 + int(0.03 * weld.sample_rate_hz)] = np.nan
+    gap = write_weld(
+        dataclasses.replace(weld, channels={**weld.channels, "actuator_p1_pa": p1}),
+        tmp_path / "gap.parquet",
+    )
+    args = ["discover", gap, *nominal[1:], "--out", tmp_path / "o", "--no-calibrate",
+            "--candidates", "sensor-offset"]  # fmt: skip
+    code, _, stderr = invoke(args)
+    assert code == 2 and "--repair-max-gap" in stderr
+    code, _, stderr = invoke([*args, "--repair", "--repair-max-gap", "0.05"])
+    assert code == 0, stderr
