@@ -9,7 +9,9 @@ A recording is usable when it has no error (warnings are allowed):
 1. it reads and meets the data contract (:func:`lfwbatch.io.recording.load_recording`);
 2. its component is a recipe of the machine sheet;
 3. its weld-cycle phases can be found (which needs an oscillating command, so a
-   two-sample recording is refused here, not simulated);
+   two-sample recording is refused here, not simulated), and no required channel holds
+   one value through that oscillation (a dead sensor, :func:`lfwbatch.io.validate.
+   check_flat`);
 4. its metadata set points agree with the signal (:mod:`lfwbatch.io.crosscheck`: a
    mismatch is a warning and the measured value is used).
 
@@ -29,7 +31,7 @@ from lfwbatch.io.options import ReadOptions
 from lfwbatch.io.phases import WeldPhases, detect_phases
 from lfwbatch.io.problems import Problems
 from lfwbatch.io.recording import load_recording
-from lfwbatch.io.validate import default_machine
+from lfwbatch.io.validate import check_flat, default_machine
 from lfwbatch.io.weld import Weld
 from lfwbatch.machine.sheet import Machine
 
@@ -76,6 +78,7 @@ def inspect_weld(
             where="column command_position_m",
         )
     if phases is not None:
+        check_flat(weld.channels, problems, options.channel_map if options else None)
         weld = cross_check(weld, phases, problems)
     return Inspection(None if problems.has_errors() else weld, problems, metadata, phases)
 

@@ -45,6 +45,7 @@ KINDS: tuple[str, ...] = (
     "short_nan_runs",
     "out_of_range",
     "unit_suspect",
+    "flat_channel",
     "phases",
 )
 

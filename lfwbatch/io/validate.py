@@ -13,7 +13,7 @@ from typing import Any
 
 import numpy as np
 
-from lfwbatch.channels import PRESSURE_CHANNELS
+from lfwbatch.channels import PRESSURE_CHANNELS, REQUIRED_CHANNELS
 from lfwbatch.io.channel_map import ChannelMap, describe_column
 from lfwbatch.io.options import MIN_SAMPLE_RATE_HZ
 from lfwbatch.io.problems import Problems
@@ -231,6 +231,27 @@ def check_values(
                     f"(working stroke / 2 + buffer), max |x| {np.abs(x[finite]).max():.6g} m",
                     "positions are in m: check the column's unit in the channel map (mm → 'mm')",
                 )
+
+
+def check_flat(
+    channels: Mapping[str, np.ndarray], problems: Problems, cmap: ChannelMap | None = None
+) -> None:
+    """A required channel that holds one value through a weld whose command oscillates is
+    an error: each moves (with its sensor's noise at least) while the axis welds, so the
+    column is a dead or disconnected sensor or a placeholder the export filled in, which
+    calibration and discovery would leave out without a word and diagnosis would read as
+    a fault of the machine."""
+    for name, x in channels.items():
+        finite = x[np.isfinite(x)]
+        if name in REQUIRED_CHANNELS and len(finite) > 1 and np.ptp(finite) == 0:
+            problems.add(
+                "flat_channel",
+                f"holds one value ({finite[0]:.6g}) for the whole weld: its sensor is dead "
+                "or disconnected, or the export filled the column in",
+                "check the sensor, its wiring and the export's channel list, then re-export; "
+                "leave the file out until then",
+                where=describe_column(name, cmap),
+            )
 
 
 def check_nan_runs(

@@ -1,5 +1,6 @@
 """The usability gate every command shares: metadata cross-checks, unknown components,
-two-sample recordings, duplicates and CSV dialects (files written by the tests)."""
+two-sample recordings, dead sensors, duplicates and CSV dialects (files written by the
+tests)."""
 
 from __future__ import annotations
 
@@ -67,14 +68,21 @@ def _first_samples(weld, n):
     return dataclasses.replace(weld, time_s=weld.time_s[:n], channels=channels)
 
 
+def _dead(weld, name):
+    """``weld`` with channel ``name`` stuck at 0 (a disconnected sensor)."""
+    return dataclasses.replace(weld, channels={**weld.channels, name: 0.0 * weld[name]})
+
+
 @pytest.mark.parametrize(
     ("weld", "kind", "text"),
     [
         (_with_meta(make_weld(), component="blisk-z"), "unknown_component",
          "component 'blisk-z' is not a recipe of the machine sheet"),
         (_first_samples(make_weld(), 2), "phases", "the weld-cycle phases cannot be found"),
+        (_dead(make_weld(), "valve_b_spool_m"), "flat_channel",
+         "column valve_b_spool_m: holds one value (0) for the whole weld"),
     ],
-    ids=["unknown component", "two samples"],
+    ids=["unknown component", "two samples", "dead sensor"],
 )  # fmt: skip
 def test_check_and_the_batch_reader_refuse_alike(tmp_path, weld, kind, text):
     path = write_weld(weld, tmp_path / "w.parquet")
