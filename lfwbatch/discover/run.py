@@ -9,7 +9,9 @@
 3. Rounds, up to ``max_effects``: locate the mismatch on the training welds
    (:mod:`lfwbatch.discover.locate`); if nothing is significant, stop. Rank the candidates
    (:func:`lfwbatch.discover.explain.scan`), fit the best few, judge them on the held-out
-   welds (:mod:`lfwbatch.discover.accept`) and take the best accepted one into the model.
+   welds (:mod:`lfwbatch.discover.accept`) and take the best accepted one that the
+   resamples of step 5 choose into the model (:func:`_take`); an accepted one they do not
+   choose is reported as uncertain, left out of the model, and the rounds stop.
 4. What stays significant is an ``unexplained`` finding.
 5. Stability: the training welds are resampled with replacement (:data:`BOOTSTRAP` times,
    seeded) and each round's choice is made again from the kept per-weld sums of squares
@@ -228,6 +230,7 @@ def discover(
     first_cells = located(tr.cells)
     rounds: list[Round] = []
     accepted: list[tuple[Fit, Verdict, _State, _State, list[Cell], Scan]] = []
+    unstable: list[tuple[Fit, Verdict, _State, _State, list[Cell], Scan]] = []
     left = list(cands)
     runs = 0
     for _ in range(options.max_effects):
@@ -267,9 +270,10 @@ def discover(
             v = verdict(f, ho.sse, h2.sse, share)
             say(f"  {s.candidate.effect}: {v.reason}")
             tried.append((f, v, h2))
-        ok = [t for t in tried if t[1].accepted]
-        best = min(ok, key=lambda t: t[0].sse_after) if ok else None
+        best, shaky = _take(tried, scans, _bootstrap(len(train), options.seed))
         rounds.append(Round(cells, scans, [(f, v) for f, v, _ in tried], best[0] if best else None))
+        if shaky is not None:
+            unstable.append((shaky[0], shaky[1], ho, shaky[2], sig, scans))
         if best is None:
             break
         f, v, h2 = best
@@ -278,7 +282,7 @@ def discover(
         accepted.append((f, v, ho, h2, sig, scans))
         left = [c for c in left if c is not f.candidate]
         tr, ho = tr_new, h2
-    findings = _findings(accepted, held, setup, options.seed)
+    findings = _findings(accepted + unstable, held, setup, options.seed)
     unexplained = _unexplained(tr, ho, held, setup, options.seed)
     every = findings + unexplained
     sheet_out = _write_sheet(setup, values, accepted, outdir, len(train))
@@ -336,6 +340,23 @@ def _chosen_share(scans: list[Scan], effect: str, counts: np.ndarray) -> float:
         top = max(red)
         hits += top[1] == effect and top[0] >= MIN_SCAN
     return hits / len(counts)
+
+
+def _take(tried: list, scans: list[Scan], counts: np.ndarray) -> tuple[Any, Any]:
+    """(the accepted fit taken into the model, or None; the accepted fit left out as
+    unstable, or None) of one round's ``tried`` (fit, verdict, held-out state) triples.
+
+    The model takes the accepted fit with the lowest training objective among those the
+    resamples ``counts`` choose (:func:`_chosen_share` at least :data:`STABLE`). An accepted
+    fit they do not choose is reported as uncertain and the model goes on without it: on
+    a plant whose sheet values are off beyond what the calibration step fits (the moved
+    plant: cage mass and weld friction 28 % off) a term that stands in for them passes
+    the held-out tests, while the resamples pick another candidate every time."""
+    ok = [t for t in tried if t[1].accepted]
+    sure = [t for t in ok if _chosen_share(scans, t[0].candidate.effect, counts) >= STABLE]
+    best = min(sure, key=lambda t: t[0].sse_after) if sure else None
+    shaky = min(ok, key=lambda t: t[0].sse_after) if ok and best is None else None
+    return best, shaky
 
 
 def _findings(accepted, held: list[str], setup: Setup, seed: int) -> list[Finding]:
