@@ -59,6 +59,14 @@ CUTOFF_HZ = 200.0
 FILTER_ORDER = 4
 
 
+def independent_share(sample_rate_hz: float) -> float:
+    """Share [1] of a weld's residual samples that are independent: the residual is
+    low-passed at :data:`CUTOFF_HZ` and taken every :data:`DECIMATION`-th sample, so at a
+    residual rate above 2·CUTOFF_HZ neighbouring samples share information (each counts
+    2·CUTOFF_HZ / rate); at or below it (256 Hz from the archive's 2048 Hz) every one is."""
+    return min(1.0, 2.0 * CUTOFF_HZ * DECIMATION / sample_rate_hz)
+
+
 def sensor_noise(machine: Machine, signal: str) -> float:
     """The rms sensor noise of ``signal`` [its unit] that the sheet's [sensors] states."""
     s = machine.sensors

@@ -7,8 +7,9 @@ A candidate is accepted only if all of these hold:
 2. the held-out objective falls by at least :data:`MIN_GAIN` (a smaller gain is within what
    calibrated sheets of fault-free welds leave; measured on effect-free synthetic archives);
 3. the Bayesian information criterion on the training welds falls (each fitted parameter
-   costs ln(n) with n the residual samples counted at the residual's bandwidth: samples at
-   512 Hz low-passed at 200 Hz, so about one independent sample in 1.3);
+   costs ln(n) with n the independent residual samples,
+   :func:`lfwbatch.calibrate.residual.independent_share`: all of them at 256 Hz, low-passed
+   at 200 Hz, from the archive's 2048 Hz);
 4. the candidate removes at least :data:`MIN_EXPLAINED` of the energy of the located
    mismatch (the significant cells of :mod:`lfwbatch.discover.locate`) on the held-out
    welds: physics that shaves a little off everywhere but leaves the mismatch where it was
@@ -36,8 +37,6 @@ from lfwbatch.discover.locate import MIN_CELL_NRMSE
 Z_HELD_OUT = 2.0
 MIN_GAIN = 0.10
 MIN_EXPLAINED = 0.5
-#: Residual samples per independent sample (512 Hz decimation, 200 Hz low-pass: 512/400).
-SAMPLES_PER_DOF = 1.28
 
 
 @dataclass(frozen=True)
@@ -67,7 +66,7 @@ def verdict(
     gain = 1.0 - float(np.sum(held_after)) / max(float(np.sum(held_before)), 1e-300)
     sd = float(np.std(d, ddof=1)) if n > 1 else 0.0
     z = float(np.mean(d)) / (sd / np.sqrt(n)) if sd > 0 else (np.inf if np.all(d > 0) else 0.0)
-    n_eff = f.n_samples / SAMPLES_PER_DOF
+    n_eff = f.n_independent
     k = len(f.x)
     delta_bic = n_eff * float(
         np.log(max(f.sse_after, 1e-300) / max(f.sse_before, 1e-300))
