@@ -45,6 +45,9 @@ def command(
     machine: common.MachineOpt = None,
     channels: common.ChannelsOpt = None,
     meta: common.MetaOpt = None,
+    repair: common.RepairOpt = False,
+    repair_max_gap: common.RepairGapOpt = 0.02,
+    resample: common.ResampleOpt = None,
     jobs: common.JobsOpt = 1,
     backend: common.BackendOpt = "loky",
     scheduler: common.SchedulerOpt = None,
@@ -54,7 +57,9 @@ def command(
 
     A weld is new by content (a renamed or copied file is not); an unchanged archive is not
     re-read. Every file ends as processed, quarantined (with check's reason) or failed (with
-    the error; retried on the next runs). Safe to kill and run again. Writes
+    the error; retried on the next runs; a quarantined file is read again when it changes or
+    when the run reads differently: --repair, --resample, a channel map). Safe to kill and
+    run again. Writes
     DIR/ledger.parquet, DIR/results/ (Parquet tables), DIR/nightly.log and DIR/index.html
     (the morning page); --status shows the ledger without running. docs/nightly.md has
     the details and pipelines/nightly.sh the cron job.
@@ -75,12 +80,11 @@ def command(
         return
     if archive is None:
         raise typer.BadParameter("give the ARCHIVE folder (or --status)", param_hint="ARCHIVE")
-    _run(archive, state, limits, learn, machine, channels, meta, jobs, backend, scheduler, json_out)
+    read = (channels, meta, repair, repair_max_gap, resample)
+    _run(archive, state, limits, learn, machine, read, jobs, backend, scheduler, json_out)
 
 
-def _run(
-    archive, state, limits, learn, machine, channels, meta, jobs, backend, scheduler, json_out
-):
+def _run(archive, state, limits, learn, machine, read, jobs, backend, scheduler, json_out):
     from dataclasses import asdict
 
     from lfwbatch.io.lock import LockHeld, folder_lock
@@ -94,7 +98,7 @@ def _run(
     )
     from lfwbatch.nightly.weld import NightlyOptions
 
-    sim = common.simulate_options(machine, channels, meta, False, 0.02, None)
+    sim = common.simulate_options(machine, *read)
     options = NightlyOptions(str(state), sim, str(limits) if limits else None)
     state_writable(state)  # before the lock, which would create the folder
     try:

@@ -6,7 +6,9 @@ original named in ``reason``), ``quarantined`` (the usability gate refused it: t
 from ``check``) or ``failed`` (its simulation or diagnosis failed: the error; retried on
 the next runs up to :data:`MAX_ATTEMPTS` times against one limits database; its count
 starts again when the database changes, so a weld that failed against stale limits is
-tried again once they are rebuilt).
+tried again once they are rebuilt). A quarantined file is read again when its file changes
+or the run reads files differently from the run that refused it (``--repair``,
+``--resample``, a channel map: :func:`read_key`).
 
 Crash safety: ``ledger.parquet`` is rewritten atomically once per run; while a run goes
 on, each decision is a small JSON file in ``journal/`` written atomically as the weld
@@ -28,6 +30,7 @@ from pathlib import Path
 import polars as pl
 
 from lfwbatch.errors import LfwError
+from lfwbatch.io.options import ReadOptions
 from lfwbatch.io.store import write_json, write_parquet
 
 PROCESSED = "processed"
@@ -60,6 +63,7 @@ class Entry:
     fault: bool = False
     updated_at: str = ""
     limits_sha256: str = ""  # the limits database's manifest at the last attempt
+    read_key: str = ""  # how the file was read (:func:`read_key`)
 
     @property
     def stamp(self) -> tuple[int, int, int, int]:
@@ -81,7 +85,16 @@ SCHEMA = {
     "started_at": pl.String, "size": pl.Int64, "mtime_ns": pl.Int64,
     "sidecar_size": pl.Int64, "sidecar_mtime_ns": pl.Int64, "attempts": pl.Int64,
     "fault": pl.Boolean, "updated_at": pl.String, "limits_sha256": pl.String,
+    "read_key": pl.String,
 }  # fmt: skip
+
+
+def read_key(read: ReadOptions) -> str:
+    """How a run reads the archive's files, as a key: "" with the default read options
+    (what a ledger written before the key existed holds), else a hash of the options."""
+    if read == ReadOptions():
+        return ""
+    return hashlib.sha256(repr(read).encode()).hexdigest()[:16]
 
 
 def _journal_name(path: str) -> str:

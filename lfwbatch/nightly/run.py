@@ -4,7 +4,8 @@
    its ledger entry is unchanged and not opened; any other is hashed.
 2. Plan: a file whose content hash is already processed (a copy or a renamed file) is
    ``processed`` at once, naming the original; a failed weld is retried while it has
-   attempts left; a quarantined one stays so until its file changes; everything else is new.
+   attempts left; a quarantined one stays so until its file changes or the run reads files
+   differently (``--repair``, ``--resample``, a channel map); everything else is new.
    Two new files with one content are processed once.
 3. Process the new welds in parallel (:func:`lfwbatch.batch.loop.run_parallel`: joblib
    loky, or a dask.distributed cluster), in chunks, each weld's results and its ledger entry
@@ -39,6 +40,7 @@ from lfwbatch.nightly.ledger import (
     STATES,
     Entry,
     Ledger,
+    read_key,
     state_writable,
     updated,
 )
@@ -97,16 +99,27 @@ class Plan:
     waiting: dict[str, list[tuple[ArchiveFile, str]]]
 
 
-def plan(ledger: Ledger, found: list[ArchiveFile], summary: RunSummary, limits_sha256: str) -> Plan:
+def plan(
+    ledger: Ledger,
+    found: list[ArchiveFile],
+    summary: RunSummary,
+    limits_sha256: str,
+    reading: str = "",
+) -> Plan:
     """Decide each file's fate (steps 1-2 of the module docstring); records copies now.
-    ``limits_sha256``: the run's limits database (:func:`limits_manifest`; "" for none)."""
+    ``limits_sha256``: the run's limits database (:func:`limits_manifest`; "" for none);
+    ``reading``: the run's :func:`~lfwbatch.nightly.ledger.read_key`."""
     processed = ledger.by_sha()
     owners = _id_owners(ledger, {f.path for f in found})
     todo: list[tuple[ArchiveFile, str, Entry | None]] = []
     waiting: dict[str, list[tuple[ArchiveFile, str]]] = {}
     for f in found:
         old = ledger.get(f.path)
-        if old is not None and old.stamp == f.stamp and not _due(old, owners, limits_sha256):
+        if (
+            old is not None
+            and old.stamp == f.stamp
+            and not _due(old, owners, limits_sha256, reading)
+        ):
             summary.unchanged += 1
             continue
         sha = old.sha256 if old is not None and old.stamp == f.stamp else file_sha256(f.path)
@@ -125,16 +138,17 @@ def plan(ledger: Ledger, found: list[ArchiveFile], summary: RunSummary, limits_s
     return Plan(todo, waiting)
 
 
-def _due(entry: Entry, owners: dict[str, Entry], limits_sha256: str) -> bool:
+def _due(entry: Entry, owners: dict[str, Entry], limits_sha256: str, reading: str) -> bool:
     """An unchanged file is done again if it failed with attempts left (against this limits
-    database), or was refused for a weld id whose other file has left the archive."""
+    database), was refused for a weld id whose other file has left the archive, or was
+    refused by the gate when read otherwise than this run reads (``reading``)."""
     if entry.retry_due(limits_sha256):
         return True
-    return (
-        entry.state == QUARANTINED
-        and entry.reason.startswith(DUPLICATE_ID)
-        and entry.weld_id not in owners
-    )
+    if entry.state != QUARANTINED:
+        return False
+    if entry.reason.startswith(DUPLICATE_ID):
+        return entry.weld_id not in owners
+    return entry.read_key != reading
 
 
 def _copy_entry(f: ArchiveFile, sha: str, original: Entry) -> Entry:
@@ -146,7 +160,12 @@ def _copy_entry(f: ArchiveFile, sha: str, original: Entry) -> Entry:
 
 
 def _entry(
-    f: ArchiveFile, sha: str, result: dict[str, Any], old: Entry | None, limits_sha256: str
+    f: ArchiveFile,
+    sha: str,
+    result: dict[str, Any],
+    old: Entry | None,
+    limits_sha256: str,
+    reading: str,
 ) -> Entry:
     attempts = (old.attempts_with(limits_sha256) if old is not None else 0) + (
         result["state"] == FAILED
@@ -157,7 +176,7 @@ def _entry(
         machine_id=result.get("machine_id"), started_at=result.get("started_at") or None,
         size=f.size, mtime_ns=f.mtime_ns, sidecar_size=f.sidecar_size,
         sidecar_mtime_ns=f.sidecar_mtime_ns, attempts=attempts, fault=result["fault"],
-        updated_at=_now(), limits_sha256=limits_sha256,
+        updated_at=_now(), limits_sha256=limits_sha256, read_key=reading,
     )  # fmt: skip
 
 
@@ -247,7 +266,7 @@ def prepare(archive: str | Path, options: NightlyOptions) -> Night:
     found = list(list_archive(archive))
     summary.files = len(found)
     gone = bool(set(ledger.entries) - {f.path for f in found})
-    work = plan(ledger, found, summary, limits_sha)
+    work = plan(ledger, found, summary, limits_sha, read_key(options.sim.read))
     night = Night(options, ledger, found, work, summary, t0, gone, limits_sha256=limits_sha)
     if night.todo:  # the model and the limits are loaded only for a night with work
         from lfwbatch.batch.diagnose import open_database
@@ -275,6 +294,7 @@ def execute(
     by_path = {f.path: (f, sha, old) for f, sha, old in work.todo}
     owners = _id_owners(ledger, {f.path for f in night.found})
     items = [(f.path, sha) for f, sha, _ in work.todo]
+    reading = read_key(night.options.sim.read)
     with open(state / LOG_FILE, "a", encoding="utf-8") as log:
         for chunk in _chunks(items, CHUNK):
             work_items = run_parallel(
@@ -282,7 +302,8 @@ def execute(
             )
             for result in work_items:
                 f, sha, old = by_path[result["path"]]
-                entry = _claim_id(_entry(f, sha, result, old, night.limits_sha256), owners, state)
+                entry = _entry(f, sha, result, old, night.limits_sha256, reading)
+                entry = _claim_id(entry, owners, state)
                 ledger.record(entry)
                 for copy, copy_sha in work.waiting.get(sha, []):
                     ledger.record(

@@ -47,16 +47,15 @@ class NightlyOptions:
 
 
 def _gate(path: str, options: NightlyOptions) -> tuple[Weld | None, str]:
-    """The weld, or None and the reason ``check`` gives for refusing it (the same gate)."""
+    """The weld, or None and the reason ``check`` gives for refusing it (the same gate),
+    with what to do."""
     from lfwbatch.io.gate import inspect_weld
 
     found = inspect_weld(path, options.sim.read, machine_for(options.sim.machine_path))
     if found.weld is not None:
         return found.weld, ""
     return None, "; ".join(
-        f"{p.kind}: {p.location() + ': ' if p.location() else ''}{p.message}"
-        for p in found.problems.items
-        if p.is_error
+        f"{p.kind}: {p.text(with_file=False)}" for p in found.problems.items if p.is_error
     )
 
 

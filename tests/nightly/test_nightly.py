@@ -123,6 +123,30 @@ def test_copies_edits_and_fixed_files(archive, tmp_path):
     assert after["weld_id"].n_unique() == before["weld_id"].n_unique() + 1  # the copy: once
 
 
+def test_a_refused_file_is_read_again_when_the_run_reads_otherwise(tmp_path):
+    """A 30 ms lost-sample burst is quarantined; the next night with --repair takes it, and
+    the night after, with the same options, does not read it again."""
+    work = tmp_path / "archive"
+    work.mkdir()
+    w = model_weld(3, seed=7)
+    p1 = w.channels["actuator_p1_pa"].copy()
+    p1[1000 : 1000 + int(0.03 * w.sample_rate_hz)] = np.nan
+    write_weld(Weld(w.time_s, {**w.channels, "actuator_p1_pa": p1}, w.metadata,
+                    w.sample_rate_hz), work / "gap.parquet")  # fmt: skip
+    state = tmp_path / "state"
+    code, run = nightly(work, state)
+    assert code == 0 and run["done"]["quarantined"] == 1
+    (entry,) = status(state)["files"]
+    assert entry["state"] == "quarantined" and "--repair-max-gap" in entry["reason"]
+    code, run = nightly(work, state)  # the same options: still refused, not read again
+    assert code == 0 and run["unchanged"] == 1 and run["new"] == 0
+    code, run = nightly(work, state, "--repair", "--repair-max-gap", "0.05")
+    assert code == 0 and run["done"]["processed"] == 1, run
+    code, run = nightly(work, state, "--repair", "--repair-max-gap", "0.05")
+    assert code == 0 and run["unchanged"] == 1 and run["new"] == 0
+    assert status(state)["counts"]["processed"] == 1
+
+
 def test_one_weld_id_in_two_files_is_counted_once(archive, tmp_path):
     work = tmp_path / "archive"
     work.mkdir()
