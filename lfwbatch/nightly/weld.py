@@ -116,14 +116,16 @@ def process_weld(path: str, sha256: str, options: NightlyOptions) -> dict[str, A
             )
         with stage("predict"):
             flow = _flow_frame(weld, path, model)
-        with stage("write"):
-            write_parquet(table, result_path(options.state_dir, VALIDATION_TABLE, weld, sha256))
-            write_parquet(flow, result_path(options.state_dir, FLOW_TABLE, weld, sha256))
+        record = None
         if options.limits:
             with stage("diagnose"):
                 found = diagnose(weld, model, open_database(options.limits), result)
                 record = found.to_record()
             out["fault"] = bool(record["fault_detected"])
+        with stage("write"):  # only a weld that went through every stage has results
+            write_parquet(table, result_path(options.state_dir, VALIDATION_TABLE, weld, sha256))
+            write_parquet(flow, result_path(options.state_dir, FLOW_TABLE, weld, sha256))
+        if record is not None:
             if out["fault"] and options.fault_reports:
                 with stage("report"):
                     out["report"] = str(_fault_report(found, path, sha256, options.state_dir))

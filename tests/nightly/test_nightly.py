@@ -295,6 +295,7 @@ def test_failed_welds_get_their_attempts_back_when_the_limits_database_changes(t
         assert code == 0 and run["retried"] == (0 < night < MAX_ATTEMPTS), (night, run)
     (entry,) = Ledger(state).entries.values()
     assert entry.state == "failed" and entry.attempts == MAX_ATTEMPTS and entry.reason
+    assert not (state / "results").exists() or not list((state / "results").rglob("*.parquet"))
     (db / "manifest.json").write_text(json.dumps({**manifest, "note": "rebuilt"}))
     code, run = nightly(archive, state, "--limits", db)  # other limits: tried again
     assert code == 0 and run["retried"] == 1
