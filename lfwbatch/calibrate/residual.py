@@ -18,8 +18,11 @@ position of 1.5 mm weigh alike, and a long weld weighs as much as a short one. T
   oscillate in the parameters (measured on a blisk-a weld: the difference quotient with
   respect to the bulk modulus falls from 14 at a step of 1e-5 to 0.64 at 1e-1, so a
   Gauss-Newton step stalls in a local minimum);
-- the residual is taken at every :data:`DECIMATION`-th sample (256 Hz at the archive's
-  2048 Hz: five samples per period of a 50 Hz weld), which keeps the Jacobian small: the
+- the residual is taken at about :data:`RESIDUAL_RATE_HZ`, every :func:`decimation`-th
+  sample (every 8th at the archive's 2048 Hz, every 20th at 5 kHz, every 4th at 1 kHz:
+  five samples per period of a 50 Hz weld, and a Jacobian of one size whatever the
+  recording's rate; below twice the low-pass, so every sample counts as independent in
+  discovery's information criterion), which keeps the Jacobian small: the
   optimiser's and the identifiability rules' linear algebra in the main process scales
   with its rows (at 512 Hz it took 89 s of CPU of a 523 s calibration of 8 welds). A sum
   of squares needs no Nyquist rate: the harmonics above 128 Hz alias, but their squares
@@ -54,17 +57,16 @@ SIGNAL_WEIGHTS: dict[str, float] = {
     "resonator_load_n": 0.5,
 }
 PHASE_WEIGHTS: dict[str, float] = {**{p: 1.0 for p in PHASES}, "contact": 0.5}
-DECIMATION = 8
+#: Rate [Hz] the residual is taken at (the nearest whole fraction of the weld's rate).
+RESIDUAL_RATE_HZ = 256.0
 CUTOFF_HZ = 200.0
 FILTER_ORDER = 4
 
 
-def independent_share(sample_rate_hz: float) -> float:
-    """Share [1] of a weld's residual samples that are independent: the residual is
-    low-passed at :data:`CUTOFF_HZ` and taken every :data:`DECIMATION`-th sample, so at a
-    residual rate above 2·CUTOFF_HZ neighbouring samples share information (each counts
-    2·CUTOFF_HZ / rate); at or below it (256 Hz from the archive's 2048 Hz) every one is."""
-    return min(1.0, 2.0 * CUTOFF_HZ * DECIMATION / sample_rate_hz)
+def decimation(sample_rate_hz: float) -> int:
+    """Every how many samples of a weld recorded at ``sample_rate_hz`` [Hz] the residual
+    is taken: the whole number nearest to reaching :data:`RESIDUAL_RATE_HZ`, at least 1."""
+    return max(1, round(sample_rate_hz / RESIDUAL_RATE_HZ))
 
 
 def sensor_noise(machine: Machine, signal: str) -> float:
@@ -112,7 +114,7 @@ class ResidualPlan:
 
 def plan_residuals(weld: Weld, phases: WeldPhases, machine: Machine) -> ResidualPlan:
     """The :class:`ResidualPlan` of a recorded weld (see module docstring)."""
-    index = np.arange(0, len(weld.time_s), DECIMATION)
+    index = np.arange(0, len(weld.time_s), decimation(weld.sample_rate_hz))
     sos = butter(FILTER_ORDER, CUTOFF_HZ, fs=weld.sample_rate_hz, output="sos")
     phase_w = np.array([PHASE_WEIGHTS[p] for p in PHASES])[phases.phase_index(weld.time_s[index])]
     signals, actual, factor = [], {}, {}

@@ -7,9 +7,8 @@ A candidate is accepted only if all of these hold:
 2. the held-out objective falls by at least :data:`MIN_GAIN` (a smaller gain is within what
    calibrated sheets of fault-free welds leave; measured on effect-free synthetic archives);
 3. the Bayesian information criterion on the training welds falls (each fitted parameter
-   costs ln(n) with n the independent residual samples,
-   :func:`lfwbatch.calibrate.residual.independent_share`: all of them at 256 Hz, low-passed
-   at 200 Hz, from the archive's 2048 Hz);
+   costs ln(n) with n the residual samples, each independent: they are taken at about
+   256 Hz, below twice their 200 Hz low-pass, :mod:`lfwbatch.calibrate.residual`);
 4. the candidate removes at least :data:`MIN_EXPLAINED` of the energy of the located
    mismatch (the significant cells of :mod:`lfwbatch.discover.locate`) on the held-out
    welds: physics that shaves a little off everywhere but leaves the mismatch where it was

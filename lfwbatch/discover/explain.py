@@ -28,8 +28,6 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from lfwbatch.calibrate.residual import independent_share
-from lfwbatch.discover import engine
 from lfwbatch.discover.engine import Setup, residuals
 from lfwbatch.discover.library import Candidate
 
@@ -194,8 +192,9 @@ class Fit:
     ci95: tuple[tuple[float, float], ...]
     sse_before: float
     sse_after: float
-    #: Independent residual samples of the training welds (for the information criterion).
-    n_independent: float
+    #: Residual samples of the training welds, each independent (taken at about 256 Hz,
+    #: below twice the 200 Hz low-pass: :mod:`lfwbatch.calibrate.residual`).
+    n_independent: int
     evaluations: int
     recalibrated: Mapping[str, float] = field(default_factory=dict)
 
@@ -269,15 +268,7 @@ def fit(
         n_eval[0] += 1
     ci = _intervals(res.jac, res.fun, sizes, scale)
     return Fit(c, tuple(float(v) for v in x), tuple((float(v - h), float(v + h)) for v, h in zip(x, ci, strict=True)),
-               float(np.sum(s.base)), sse_after, _independent(paths, sizes, setup), n_eval[0], recal)  # fmt: skip
-
-
-def _independent(paths: Sequence[str], sizes: Sequence[int], setup: Setup) -> float:
-    """Independent residual samples of welds ``paths`` with ``sizes`` residual samples."""
-    return sum(
-        n * independent_share(engine.weld(p, setup).weld.sample_rate_hz)
-        for p, n in zip(paths, sizes, strict=True)
-    )
+               float(np.sum(s.base)), sse_after, int(len(res.fun)), n_eval[0], recal)  # fmt: skip
 
 
 def _recalibrated(
