@@ -226,6 +226,7 @@ class Night:
     t0: float
     files_gone: bool = False
     limits_sha256: str = ""
+    read_key: str = ""
     processed: list[Entry] = field(default_factory=list)
 
     @property
@@ -266,8 +267,12 @@ def prepare(archive: str | Path, options: NightlyOptions) -> Night:
     found = list(list_archive(archive))
     summary.files = len(found)
     gone = bool(set(ledger.entries) - {f.path for f in found})
-    work = plan(ledger, found, summary, limits_sha, read_key(options.sim.read))
-    night = Night(options, ledger, found, work, summary, t0, gone, limits_sha256=limits_sha)
+    reading = read_key(options.sim.read)
+    work = plan(ledger, found, summary, limits_sha, reading)
+    night = Night(
+        options, ledger, found, work, summary, t0, gone, limits_sha256=limits_sha,
+        read_key=reading,
+    )  # fmt: skip
     if night.todo:  # the model and the limits are loaded only for a night with work
         from lfwbatch.batch.diagnose import open_database
         from lfwbatch.batch.simulate import model_for
@@ -294,7 +299,6 @@ def execute(
     by_path = {f.path: (f, sha, old) for f, sha, old in work.todo}
     owners = _id_owners(ledger, {f.path for f in night.found})
     items = [(f.path, sha) for f, sha, _ in work.todo]
-    reading = read_key(night.options.sim.read)
     with open(state / LOG_FILE, "a", encoding="utf-8") as log:
         for chunk in _chunks(items, CHUNK):
             work_items = run_parallel(
@@ -302,7 +306,7 @@ def execute(
             )
             for result in work_items:
                 f, sha, old = by_path[result["path"]]
-                entry = _entry(f, sha, result, old, night.limits_sha256, reading)
+                entry = _entry(f, sha, result, old, night.limits_sha256, night.read_key)
                 entry = _claim_id(entry, owners, state)
                 ledger.record(entry)
                 for copy, copy_sha in work.waiting.get(sha, []):
