@@ -109,6 +109,31 @@ def _parallel(
     )
 
 
+def start_workers(
+    jobs: int, backend: str, task: Callable[..., Any], args: tuple[Any, ...]
+) -> Callable[[], None]:
+    """Start this machine's worker processes now, each running ``task(*args)`` (loading what
+    the batch's tasks need: modules, the model), while this process goes on with its own
+    work; returns the function that waits for them (call it before :func:`run_parallel`,
+    whose loky workers are then these). A cluster's workers (dask) are already running and
+    ``jobs`` 1 runs in this process: then there is nothing to start."""
+    if backend != "loky" or jobs == 1:
+        return lambda: None
+    from joblib import Parallel, delayed
+
+    n = jobs if jobs > 0 else os.cpu_count() or 1
+    started = Parallel(n_jobs=jobs, backend=backend, return_as="generator_unordered")(
+        delayed(task)(*args) for _ in range(n)
+    )
+
+    def wait() -> None:
+        with contextlib.suppress(Exception):  # a task that fails here fails again, reported
+            for _ in started:
+                pass
+
+    return wait
+
+
 def _sweep_after_kill(root: Path | None) -> None:
     """Remove temp files of killed workers (waiting a moment for them to be gone)."""
     if root is None:

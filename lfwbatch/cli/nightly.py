@@ -103,7 +103,7 @@ def _run(archive, state, limits, learn, machine, read, jobs, backend, scheduler,
     state_writable(state)  # before the lock, which would create the folder
     try:
         with folder_lock(state, what=f"the nightly state folder {state}"):
-            night = prepare(archive, options)
+            night = prepare(archive, options, jobs, backend)
             stage(f"{night.summary.files} files in the archive, {night.todo} to process")
             with weld_progress(night.todo, "nightly") as advance:
                 summary = execute(night, jobs, backend, scheduler, on_weld=advance)

@@ -3,6 +3,8 @@
 
 from __future__ import annotations
 
+from functools import lru_cache
+
 import numpy as np
 
 from lfwbatch.sim.numba_cache import numba_module
@@ -35,29 +37,45 @@ def butter_highpass(order: int, corner_hz: float, sample_rate_hz: float) -> np.n
 
 @nb.njit(cache=True)
 def _sosfilt(sos: np.ndarray, x: np.ndarray, zi: np.ndarray) -> np.ndarray:
-    """Cascade of direct-form-II-transposed sections from the states ``zi`` (n_sections, 2)."""
-    y = x.copy()
-    for s in range(sos.shape[0]):
-        b0, b1, b2, a1, a2 = sos[s, 0], sos[s, 1], sos[s, 2], sos[s, 4], sos[s, 5]
-        z0, z1 = zi[s, 0], zi[s, 1]
-        for i in range(y.size):
-            xi = y[i]
-            yi = b0 * xi + z0
-            z0 = b1 * xi - a1 * yi + z1
-            z1 = b2 * xi - a2 * yi
-            y[i] = yi
+    """Cascade of direct-form-II-transposed sections from the states ``zi`` (n_sections, 2).
+
+    Every section takes its sample in one pass (sample loop outside): each section's
+    recursion is a chain of dependent multiply-adds, and the sections' chains then overlap
+    in the processor; the arithmetic per section and sample is the same as one section
+    after the other, so the result is bit for bit the same."""
+    n_sec = sos.shape[0]
+    z = zi.copy()
+    y = np.empty_like(x)
+    for i in range(x.size):
+        v = x[i]
+        for s in range(n_sec):
+            out = sos[s, 0] * v + z[s, 0]
+            z[s, 0] = sos[s, 1] * v - sos[s, 4] * out + z[s, 1]
+            z[s, 1] = sos[s, 2] * v - sos[s, 5] * out
+            v = out
+        y[i] = v
     return y
 
 
-def _steady_states(sos: np.ndarray) -> np.ndarray:
+@lru_cache(maxsize=32)
+def _steady_states_of(sos_bytes: bytes, n_sections: int) -> np.ndarray:
     """Each section's states for a unit step in steady state (``scipy.signal.sosfilt_zi``)."""
-    zi = np.zeros((sos.shape[0], 2))
+    sos = np.frombuffer(sos_bytes, dtype=np.float64).reshape(n_sections, 6)
+    zi = np.zeros((n_sections, 2))
     scale = 1.0
     for s, (b0, b1, b2, _, a1, a2) in enumerate(sos):
         i_minus_a = np.array([[1.0 + a1, -1.0], [a2, 1.0]])
         zi[s] = scale * np.linalg.solve(i_minus_a, [b1 - a1 * b0, b2 - a2 * b0])
         scale *= (b0 + b1 + b2) / (1.0 + a1 + a2)
+    zi.flags.writeable = False
     return zi
+
+
+def _steady_states(sos: np.ndarray) -> np.ndarray:
+    """:func:`_steady_states_of` of ``sos`` (kept per filter: a weld filters 15 residuals
+    with one)."""
+    sos = np.ascontiguousarray(sos, dtype=np.float64)
+    return _steady_states_of(sos.tobytes(), sos.shape[0])
 
 
 def pad_length(sos: np.ndarray) -> int:

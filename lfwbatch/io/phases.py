@@ -32,6 +32,7 @@ The rules never use recipe durations (real welds end burn-off on upset, not on a
 from __future__ import annotations
 
 import math
+import weakref
 from dataclasses import dataclass
 from typing import Any
 
@@ -256,11 +257,25 @@ def _burn_off_start(
     return float(t[idx[j - 1]] + frac * (t[idx[j]] - t[idx[j - 1]]))
 
 
+#: Phases already found, per weld object: a :class:`Weld` is an immutable value (a change
+#: makes a new one), and a nightly weld asks for its phases in the gate, the simulation's
+#: forging start, validation, diagnosis and the flow difference (1.8 ms each at 2048 Hz).
+_FOUND: weakref.WeakKeyDictionary[Weld, WeldPhases] = weakref.WeakKeyDictionary()
+
+
 def detect_phases(weld: Weld) -> WeldPhases:
-    """The weld-cycle phases of ``weld`` by the rules of this module's docstring.
+    """The weld-cycle phases of ``weld`` by the rules of this module's docstring (found
+    once per weld object).
 
     Raises :class:`~lfwbatch.errors.RecordingError` when the command does not oscillate.
     """
+    found = _FOUND.get(weld)
+    if found is None:
+        found = _FOUND[weld] = _detect(weld)
+    return found
+
+
+def _detect(weld: Weld) -> WeldPhases:
     where = weld.source or weld.metadata.get("weld_id", "weld")
     if "command_position_m" not in weld.channels or len(weld.time_s) < 4:
         raise RecordingError(f"{where}: no command_position_m samples to find the phases from")

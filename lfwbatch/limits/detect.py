@@ -102,12 +102,15 @@ def runs(mask: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 def persist(trip: np.ndarray, n_required: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Persistence filter: the fault mask and the (start, end) of the trip runs that last
     ``n_required`` samples; the fault is set from the sample the run reaches that length."""
+    if not trip.any():  # most signals of most welds
+        none = np.empty(0, dtype=np.int64)
+        return np.zeros(trip.size, dtype=bool), none, none
     starts, ends = runs(trip)
     keep = (ends - starts) >= n_required
     starts, ends = starts[keep], ends[keep]
     counter = np.zeros(trip.size + 1, dtype=np.int64)
-    np.add.at(counter, starts + n_required - 1, 1)
-    np.add.at(counter, ends, -1)
+    counter[starts + n_required - 1] += 1  # runs are disjoint: no index twice in either
+    counter[ends] -= 1
     return np.cumsum(counter[:-1]) > 0, starts, ends
 
 

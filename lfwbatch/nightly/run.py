@@ -30,6 +30,7 @@ from typing import Any
 
 import polars as pl
 
+from lfwbatch.batch.loop import check_backend, start_workers
 from lfwbatch.batch.options import machine_for
 from lfwbatch.errors import LfwError, LimitsError
 from lfwbatch.io.store import remove_temp_files, write_json
@@ -51,6 +52,7 @@ from lfwbatch.nightly.weld import (
     RESULTS_DIR,
     VALIDATION_TABLE,
     NightlyOptions,
+    load_worker,
     process_item,
     remove_results,
 )
@@ -115,14 +117,11 @@ def plan(
     waiting: dict[str, list[tuple[ArchiveFile, str]]] = {}
     for f in found:
         old = ledger.get(f.path)
-        if (
-            old is not None
-            and old.stamp == f.stamp
-            and not _due(old, owners, limits_sha256, reading)
-        ):
+        changed = _changed(old, f)
+        if not changed and not _due(old, owners, limits_sha256, reading):
             summary.unchanged += 1
             continue
-        sha = old.sha256 if old is not None and old.stamp == f.stamp else file_sha256(f.path)
+        sha = file_sha256(f.path) if changed else old.sha256
         original = processed.get(sha)
         if original is not None and original.path != f.path:
             ledger.record(_copy_entry(f, sha, original))
@@ -136,6 +135,11 @@ def plan(
         todo.append((f, sha, old if old is not None and old.sha256 == sha else None))
     summary.new = len(todo) - summary.retried
     return Plan(todo, waiting)
+
+
+def _changed(entry: Entry | None, f: ArchiveFile) -> bool:
+    """A file not in the ledger, or whose size or mtime moved (it will be hashed)."""
+    return entry is None or entry.stamp != f.stamp
 
 
 def _due(entry: Entry, owners: dict[str, Entry], limits_sha256: str, reading: str) -> bool:
@@ -228,6 +232,7 @@ class Night:
     limits_sha256: str = ""
     read_key: str = ""
     processed: list[Entry] = field(default_factory=list)
+    wait_workers: Callable[[], None] = lambda: None  # workers started by prepare
 
     @property
     def todo(self) -> int:
@@ -253,9 +258,14 @@ def limits_manifest(limits: str | Path) -> str:
         ) from None
 
 
-def prepare(archive: str | Path, options: NightlyOptions) -> Night:
-    """Steps 1-2: check the state folder and the sheet, list the archive, plan the work."""
+def prepare(
+    archive: str | Path, options: NightlyOptions, jobs: int = 1, backend: str = "loky"
+) -> Night:
+    """Steps 1-2: check the state folder and the sheet, list the archive, plan the work.
+    When a file has changed, the ``jobs`` workers of ``backend`` are started first, so that
+    they load the chain while this process hashes the archive."""
     t0 = time.perf_counter()
+    check_backend(jobs, backend)
     state = Path(options.state_dir)
     state_writable(state)
     machine_for(options.sim.machine_path)  # a broken sheet is one error, before any work
@@ -268,19 +278,27 @@ def prepare(archive: str | Path, options: NightlyOptions) -> Night:
     summary.files = len(found)
     gone = bool(set(ledger.entries) - {f.path for f in found})
     reading = read_key(options.sim.read)
-    work = plan(ledger, found, summary, limits_sha, reading)
-    night = Night(
-        options, ledger, found, work, summary, t0, gone, limits_sha256=limits_sha,
-        read_key=reading,
-    )  # fmt: skip
-    if night.todo:  # the model and the limits are loaded only for a night with work
-        from lfwbatch.batch.diagnose import open_database
-        from lfwbatch.batch.simulate import model_for
+    wait_workers = (
+        start_workers(jobs, backend, load_worker, (options,))
+        if any(_changed(ledger.get(f.path), f) for f in found)
+        else lambda: None
+    )
+    try:
+        work = plan(ledger, found, summary, limits_sha, reading)
+        if work.todo:  # the model and the limits are loaded only for a night with work
+            from lfwbatch.batch.diagnose import open_database
+            from lfwbatch.batch.simulate import model_for
 
-        model_for(options.sim)
-        if options.limits:
-            open_database(options.limits)
-    return night
+            model_for(options.sim)
+            if options.limits:
+                open_database(options.limits)
+    except BaseException:
+        wait_workers()
+        raise
+    return Night(
+        options, ledger, found, work, summary, t0, gone, limits_sha256=limits_sha,
+        read_key=reading, wait_workers=wait_workers,
+    )  # fmt: skip
 
 
 def execute(
@@ -299,6 +317,7 @@ def execute(
     by_path = {f.path: (f, sha, old) for f, sha, old in work.todo}
     owners = _id_owners(ledger, {f.path for f in night.found})
     items = [(f.path, sha) for f, sha, _ in work.todo]
+    night.wait_workers()
     with open(state / LOG_FILE, "a", encoding="utf-8") as log:
         for chunk in _chunks(items, CHUNK):
             work_items = run_parallel(

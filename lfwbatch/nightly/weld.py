@@ -196,6 +196,20 @@ DIAGNOSIS_SCHEMA = {
 }  # fmt: skip
 
 
+def load_worker(options: NightlyOptions) -> None:
+    """Load in a worker what every weld needs (the chain's modules, the model, the limits
+    database), so that the first weld does not wait for it."""
+    import lfwbatch.api  # noqa: F401  (the modules process_weld imports)
+    import lfwbatch.io.gate  # noqa: F401
+    import lfwbatch.metrics.validation  # noqa: F401
+    from lfwbatch.batch.diagnose import open_database
+    from lfwbatch.batch.simulate import model_for
+
+    model_for(options.sim)
+    if options.limits:
+        open_database(options.limits)
+
+
 def process_item(item: tuple[str, str], options: NightlyOptions) -> dict[str, Any]:
     """:func:`process_weld` of a (path, sha256) work item."""
     return process_weld(item[0], item[1], options)

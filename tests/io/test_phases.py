@@ -142,3 +142,22 @@ def test_to_dict_is_json_ready(weld):
     assert list(d["phases"]) == list(PHASES)
     assert d[OSCILLATION]["start_s"] == d["phases"]["ramp_up"]["start_s"]
     assert d["combined_burn_off"] is False
+
+
+def test_phases_are_found_once_per_weld_and_again_for_a_changed_weld():
+    """The nightly chain asks for a weld's phases five times: the first answer is kept with
+    the weld object, and a weld made from it with other samples gets its own."""
+    import dataclasses
+
+    cycle = Cycle()
+    weld = make_weld(cycle=cycle, ramp_metadata=False, seed=11)
+    first = detect_phases(weld)
+    assert detect_phases(weld) is first
+    later = 0.5  # [s] the same recording with its command delayed
+    shift = int(round(later * weld.sample_rate_hz))
+    command = np.concatenate((np.zeros(shift), weld["command_position_m"][:-shift]))
+    moved = dataclasses.replace(weld, channels={**weld.channels, "command_position_m": command})
+    again = detect_phases(moved)
+    assert again is not first
+    assert again.edges[1] == pytest.approx(first.edges[1] + later, abs=1 / 50)
+    assert detect_phases(weld) is first

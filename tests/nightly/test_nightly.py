@@ -105,6 +105,28 @@ def test_a_night_with_nothing_new_imports_neither_the_model_nor_scipy(archive, t
     assert json.loads(done.stderr.strip().splitlines()[-1]) == []
 
 
+def test_two_workers_started_early_give_the_results_of_one_process(
+    archive, tmp_path, monkeypatch
+):
+    """With --jobs 2 the workers start while the archive is hashed; the results are one
+    process's, and a night with no changed file starts none."""
+    import lfwbatch.nightly.run as nightly_run
+
+    started = []
+    start = nightly_run.start_workers
+    monkeypatch.setattr(
+        nightly_run, "start_workers", lambda *a: started.append(a[:2]) or start(*a)
+    )
+    assert nightly(archive, tmp_path / "one")[0] == 0
+    code, run = nightly(archive, tmp_path / "two", "--jobs", "2")
+    assert code == 0 and run["done"]["processed"] == 3, run
+    assert started == [(1, "loky"), (2, "loky")]
+    assert status(tmp_path / "one")["counts"] == status(tmp_path / "two")["counts"]
+    assert results(tmp_path / "one", "validation").equals(results(tmp_path / "two", "validation"))
+    code, run = nightly(archive, tmp_path / "two", "--jobs", "2")
+    assert code == 0 and run["unchanged"] == 6 and len(started) == 2
+
+
 def test_copies_edits_and_fixed_files(archive, tmp_path):
     work = tmp_path / "archive"
     shutil.copytree(archive, work)
