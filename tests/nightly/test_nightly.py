@@ -105,18 +105,14 @@ def test_a_night_with_nothing_new_imports_neither_the_model_nor_scipy(archive, t
     assert json.loads(done.stderr.strip().splitlines()[-1]) == []
 
 
-def test_two_workers_started_early_give_the_results_of_one_process(
-    archive, tmp_path, monkeypatch
-):
+def test_two_workers_started_early_give_the_results_of_one_process(archive, tmp_path, monkeypatch):
     """With --jobs 2 the workers start while the archive is hashed; the results are one
     process's, and a night with no changed file starts none."""
     import lfwbatch.nightly.run as nightly_run
 
     started = []
     start = nightly_run.start_workers
-    monkeypatch.setattr(
-        nightly_run, "start_workers", lambda *a: started.append(a[:2]) or start(*a)
-    )
+    monkeypatch.setattr(nightly_run, "start_workers", lambda *a: started.append(a[:2]) or start(*a))
     assert nightly(archive, tmp_path / "one")[0] == 0
     code, run = nightly(archive, tmp_path / "two", "--jobs", "2")
     assert code == 0 and run["done"]["processed"] == 3, run
