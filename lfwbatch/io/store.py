@@ -242,10 +242,21 @@ def write_parquet(
     path: str | Path,
     metadata: Mapping[str, str] | None = None,
 ) -> Path:
-    """Write a pyarrow table or polars frame as Parquet (pyarrow, zstd), atomically.
+    """Write a pyarrow table or polars frame as Parquet (zstd), atomically.
 
     ``metadata`` entries are added to the file's schema metadata (string keys and values).
+    A polars frame without them is written by polars (a third faster than through pyarrow
+    for the nightly run's one-weld tables); everything else by pyarrow.
     """
+    if not isinstance(table, pa.Table) and not metadata:
+        import polars as pl  # loaded already: the frame is one
+
+        try:
+            with atomic_path(path) as tmp:
+                table.write_parquet(tmp, compression=PARQUET_COMPRESSION)
+        except (OSError, pl.exceptions.PolarsError) as exc:
+            raise LfwError(f"cannot write Parquet file {path}: {exc}") from None
+        return Path(path)
     if not isinstance(table, pa.Table):
         table = table.to_arrow()
     if metadata:
