@@ -49,7 +49,7 @@ from lfwbatch.channels import PHASES
 from lfwbatch.errors import LimitsError
 from lfwbatch.io.lock import folder_lock
 from lfwbatch.io.store import PARQUET_COMPRESSION, atomic_write_bytes, write_json
-from lfwbatch.limits.phase_time import PhaseGrid, PhaseTimes
+from lfwbatch.limits.phase_time import GridPosition, PhaseGrid, PhaseTimes
 from lfwbatch.limits.screening import screen
 from lfwbatch.limits.settings import LimitSettings
 from lfwbatch.limits.summary import KINDS, WeldSummary
@@ -102,13 +102,13 @@ class ComponentLimits:
         time_s: np.ndarray,
         phases: PhaseTimes,
         margin: float | None = None,
-        coordinate: np.ndarray | None = None,
+        position: GridPosition | None = None,
     ) -> np.ndarray:
         """The limit of ``signal`` for detector ``kind`` on a weld's time base [signal unit].
 
         ``margin`` defaults to the settings' ``margin`` (level) or ``spike_margin`` (spike);
-        the spike limit is at least the signal's ``spike_floor``; ``coordinate``: the grid's
-        :meth:`~PhaseGrid.coordinate` of ``time_s``, when the caller has it (one per weld,
+        the spike limit is at least the signal's ``spike_floor``; ``position``: the grid's
+        :meth:`~PhaseGrid.position` of ``time_s``, when the caller has it (one per weld,
         whatever the signal).
         """
         key = (signal, kind)
@@ -122,7 +122,7 @@ class ComponentLimits:
         aligned = margin * self.envelopes[key]
         if kind == "spike" and signal in self.spike_floor:
             aligned = np.maximum(aligned, self.spike_floor[signal])
-        return self.grid.to_weld(aligned, time_s, phases, coordinate)
+        return self.grid.to_weld(aligned, time_s, phases, position)
 
 
 @dataclass

@@ -24,7 +24,7 @@ import numpy as np
 
 from lfwbatch.errors import LimitsError
 from lfwbatch.limits.database import ComponentLimits
-from lfwbatch.limits.phase_time import PhaseTimes
+from lfwbatch.limits.phase_time import GridPosition, PhaseTimes
 from lfwbatch.limits.settings import LimitSettings
 from lfwbatch.limits.summary import detector_signals, sample_rate
 
@@ -141,12 +141,12 @@ def detect_signal(
     floor: float = 0.0,
     *,
     fs: float | None = None,
-    coordinate: np.ndarray | None = None,
+    position: GridPosition | None = None,
 ) -> SignalDetection:
     """Run the level and the spike detector on one residual [signal unit]; the level limit
     never falls below ``floor`` [signal unit] (the sensor's resolution). ``fs`` [Hz] and
-    ``coordinate`` (the limits grid's coordinate of ``time_s``), the same for every signal
-    of a weld, are computed here (the coordinate by ``limits.limit``) unless :func:`detect`
+    ``position`` (the limits grid's position of ``time_s``), the same for every signal
+    of a weld, are computed here (the position by ``limits.limit``) unless :func:`detect`
     passes them."""
     t = np.asarray(time_s, dtype=np.float64)
     r = np.asarray(residual, dtype=np.float64)
@@ -159,7 +159,7 @@ def detect_signal(
         ("level", settings.margin, settings.persistence_s),
         ("spike", settings.spike_margin, settings.spike_persistence_s),
     ):
-        limit = limits.limit(signal, kind, t, phases, margin, coordinate)
+        limit = limits.limit(signal, kind, t, phases, margin, position)
         if kind == "level" and floor > 0.0:
             limit = np.maximum(limit, floor)
         x = values[kind]
@@ -220,9 +220,7 @@ def detect(
     monitored = [s for s in limits.signals if s in residuals]
     unmonitored = tuple(sorted((set(residuals) | set(limits.signals)) - set(monitored)))
     t = np.asarray(time_s, dtype=np.float64)
-    once = (
-        {"fs": sample_rate(t), "coordinate": limits.grid.coordinate(t, phases)} if monitored else {}
-    )
+    once = {"fs": sample_rate(t), "position": limits.grid.position(t, phases)} if monitored else {}
     detections = {
         s: detect_signal(
             s, residuals[s], t, phases, limits, settings, (floors or {}).get(s, 0.0), **once

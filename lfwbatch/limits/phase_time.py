@@ -29,6 +29,15 @@ from lfwbatch.errors import LimitsError
 PhaseTimes = Mapping[str, tuple[float, float]]
 
 
+@dataclass(frozen=True, eq=False)
+class GridPosition:
+    """Where each sample of a weld sits on the grid: between bin edges ``index`` and
+    ``index + 1``, the fraction ``weight`` [1] of the way (one per weld, for every signal)."""
+
+    index: np.ndarray
+    weight: np.ndarray
+
+
 @dataclass(frozen=True)
 class PhaseGrid:
     """The aligned grid: ``points_per_phase`` bins for each phase of ``phases``."""
@@ -107,24 +116,31 @@ class PhaseGrid:
             out[empty] = np.interp(self.time_of(centre_u, phases), t, v)
         return out
 
+    def position(self, time_s: np.ndarray, phases: PhaseTimes) -> GridPosition:
+        """Each time's place between the bin edges (:meth:`to_weld`'s interpolation)."""
+        x = self.coordinate(time_s, phases) * self.points_per_phase
+        index = np.minimum(x.astype(np.int64), self.size - 1)
+        return GridPosition(index, x - index)
+
     def to_weld(
         self,
         aligned: np.ndarray,
         time_s: np.ndarray,
         phases: PhaseTimes,
-        coordinate: np.ndarray | None = None,
+        position: GridPosition | None = None,
     ) -> np.ndarray:
-        """Aligned grid → weld time base, linear between max-of-neighbours bin edges;
-        ``coordinate``: :meth:`coordinate` of ``time_s`` when the caller has it already."""
+        """Aligned grid → weld time base, linear between max-of-neighbours bin edges (the
+        arithmetic of ``np.interp``); ``position``: :meth:`position` of ``time_s`` when the
+        caller has it already."""
         a = np.asarray(aligned, dtype=np.float64)
         if a.shape != (self.size,):
             raise LimitsError(f"aligned signal must have {self.size} points, got shape {a.shape}")
         edges = np.empty(self.size + 1)
         edges[0], edges[-1] = a[0], a[-1]
         edges[1:-1] = np.maximum(a[:-1], a[1:])
-        u = self.coordinate(time_s, phases) if coordinate is None else coordinate
-        x = u * self.points_per_phase
-        return np.interp(x, np.arange(self.size + 1, dtype=np.float64), edges)
+        at = self.position(time_s, phases) if position is None else position
+        low = edges[at.index]
+        return low + at.weight * (edges[1:][at.index] - low)
 
     def phase_at(self, time_s: float, phases: PhaseTimes) -> str:
         """The phase id a time [s] falls in (first/last phase outside the weld cycle)."""

@@ -39,8 +39,8 @@ def spike_signal(
 ) -> np.ndarray:
     """|high-pass(d r / dt)| [residual unit / s] of a residual sampled at ``sample_rate_hz`` [Hz].
 
-    The derivative is the central difference (``np.gradient``; at the two end samples the
-    neighbouring one). NaN samples (lost data) are bridged by linear interpolation before
+    The derivative is the central difference (as ``np.gradient``; at the two end samples
+    the neighbouring one). NaN samples (lost data) are bridged by linear interpolation before
     filtering and are 0 in the result, so they never trip.
     """
     r = np.asarray(residual, dtype=np.float64)
@@ -57,7 +57,8 @@ def spike_signal(
     padlen = pad_length(sos)
     if r.size <= padlen:
         raise LimitsError(f"spike detector needs more than {padlen} samples, got {r.size}")
-    derivative = np.gradient(r, 1.0 / sample_rate_hz)
+    derivative = np.empty_like(r)  # np.gradient's central difference, its arithmetic
+    derivative[1:-1] = (r[2:] - r[:-2]) / (2.0 * (1.0 / sample_rate_hz))
     # one-sided differences at the ends carry twice the noise of the central ones
     derivative[0], derivative[-1] = derivative[1], derivative[-2]
     out = np.abs(sosfiltfilt(sos, derivative))

@@ -108,12 +108,18 @@ def _phase_rows(
         row["n_samples"] = int(n_samples[k])
     if phase not in AR_PD_PHASES:
         return out
-    seg_a = np.where(inside, a[:, seg], np.nan)
-    seg_m = np.where(inside, m[:, seg], np.nan)
-    has_m = ~np.isnan(seg_m)
-    varies = np.max(np.where(has_m, seg_m, -np.inf), axis=1) > np.min(
-        np.where(has_m, seg_m, np.inf), axis=1
-    )
+    if inside.all():  # a phase is one span: views, no copies
+        seg_a, seg_m = a[:, seg], m[:, seg]
+    else:
+        seg_a = np.where(inside, a[:, seg], np.nan)
+        seg_m = np.where(inside, m[:, seg], np.nan)
+    if np.isnan(seg_m).any():
+        has_m = ~np.isnan(seg_m)
+        high = np.max(np.where(has_m, seg_m, -np.inf), axis=1)
+        low = np.min(np.where(has_m, seg_m, np.inf), axis=1)
+    else:
+        high, low = seg_m.max(axis=1), seg_m.min(axis=1)
+    varies = high > low
     todo = np.flatnonzero(varies)
     found = amplitude_phase_many([(seg_a[k], seg_m[k]) for k in todo], fs, f0=f0)
     for k, ap in zip(todo, found, strict=True):

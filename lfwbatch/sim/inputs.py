@@ -54,9 +54,14 @@ def resample_trace(
 
 
 def step_mode(time_s: np.ndarray, mode: np.ndarray, t_ctrl: np.ndarray) -> np.ndarray:
-    """A recorded control mode held from each sample to the next (zero-order hold)."""
-    idx = np.searchsorted(time_s, t_ctrl + 1e-12, side="right") - 1
-    return (np.nan_to_num(mode[np.clip(idx, 0, len(mode) - 1)]) > 0.5).astype(np.int8)
+    """A recorded control mode held from each sample to the next (zero-order hold).
+
+    The controller sample i takes the last recorded sample j with time_s[j] <= t_ctrl[i]
+    (within 1e-12 s); found from where each recorded sample's hold starts on the controller
+    grid, a search of the shorter array in the longer one."""
+    starts = np.searchsorted(t_ctrl + 1e-12, time_s, side="left")
+    held = np.cumsum(np.bincount(starts, minlength=t_ctrl.size + 1)[: t_ctrl.size]) - 1
+    return (np.nan_to_num(mode[np.clip(held, 0, len(mode) - 1)]) > 0.5).astype(np.int8)
 
 
 @dataclass(frozen=True)

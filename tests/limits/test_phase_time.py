@@ -75,6 +75,19 @@ def test_round_trip_never_lowers_a_welds_own_envelope(burn_off, points, seed):
     assert np.all(back >= x)  # exact by construction (max-of-neighbours edges)
 
 
+@pytest.mark.parametrize("points", [4, 64, 256])
+def test_to_weld_is_np_interp_between_the_max_of_neighbours_edges(points):
+    grid = PhaseGrid(points)
+    t, phases = phases_with(1.3)
+    aligned = np.random.default_rng(points).random(grid.size)
+    edges = np.r_[aligned[0], np.maximum(aligned[:-1], aligned[1:]), aligned[-1]]
+    x = grid.coordinate(t, phases) * points
+    expected = np.interp(x, np.arange(grid.size + 1.0), edges)
+    np.testing.assert_array_equal(grid.to_weld(aligned, t, phases), expected)
+    at = grid.position(t, phases)  # what detect computes once per weld
+    np.testing.assert_array_equal(grid.to_weld(aligned, t, phases, at), expected)
+
+
 def test_mapping_back_onto_a_longer_weld_interpolates_smoothly():
     grid = PhaseGrid(256)
     t1, p1 = phases_with(1.0)
