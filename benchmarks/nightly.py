@@ -43,7 +43,8 @@ def cli(*args: str, tree: Path = ROOT) -> subprocess.CompletedProcess:
 
 
 def prepare(root: Path, n: int, jobs: int) -> tuple[Path, Path, Path]:
-    """(archive of n welds, 20 more welds, limits database), made once."""
+    """(archive of n welds, 20 more welds, limits database): the archives made once, the
+    limits built again by every run (they must have been built with this tree's model)."""
     archive, extra, db = root / "archive", root / "extra", root / "limits"  # never changed
     if not (root / "ready").exists():
         shutil.rmtree(root / "synth", ignore_errors=True)
@@ -53,9 +54,10 @@ def prepare(root: Path, n: int, jobs: int) -> tuple[Path, Path, Path]:
         for name, dest in (("archive", archive), ("extra", extra)):
             shutil.rmtree(dest, ignore_errors=True)
             shutil.copytree(root / "synth" / name / "welds", dest)
-        cli("limits", "build", str(root / "synth" / "train" / "welds"), "--out", str(db),
-            "--jobs", str(jobs))  # fmt: skip
         (root / "ready").write_text("")
+    shutil.rmtree(db, ignore_errors=True)
+    cli("limits", "build", str(root / "synth" / "train" / "welds"), "--out", str(db),
+        "--jobs", str(jobs))  # fmt: skip
     return archive, extra, db
 
 
@@ -89,16 +91,24 @@ def row(label: str, wall: float, cpu: float, welds: int, rss: float, target: str
     print(f"{label:52s} {wall:8.1f} s {cpu:8.1f} s {rate} {rss:8.0f} {target:>22s}", flush=True)
 
 
-def side_by_side(half: Path, root: Path, db: Path, jobs: int, base: Path) -> None:
+def side_by_side(half: Path, root: Path, jobs: int, base: Path) -> None:
     """(a') from scratch with this tree and ``base`` alternately, twice each: CPU seconds
-    per weld by stage, the best of the two runs of each tree."""
+    per weld by stage, the best of the two runs of each tree. Each tree diagnoses against
+    limits it built itself (limits name the model version they were built with)."""
     best: dict[str, dict[str, float]] = {"this": {}, "base": {}}
     cpu: dict[str, list[float]] = {"this": [], "base": []}
+    trees = (("this", ROOT), ("base", base))
+    dbs = {}
+    for name, tree in trees:
+        dbs[name] = root / f"limits-{name}"
+        shutil.rmtree(dbs[name], ignore_errors=True)
+        cli("limits", "build", str(root / "synth" / "train" / "welds"), "--out", str(dbs[name]),
+            "--jobs", str(jobs), tree=tree)  # fmt: skip
     for _ in range(2):
-        for name, tree in (("this", ROOT), ("base", base)):
+        for name, tree in trees:
             state = root / f"state-{name}"
             shutil.rmtree(state, ignore_errors=True)
-            _, c, _, _ = night(half, state, db, jobs, tree)
+            _, c, _, _ = night(half, state, dbs[name], jobs, tree)
             welds, total = stages(state / "nightly.log")
             cpu[name].append(c)
             for stage, seconds in total.items():
@@ -137,14 +147,16 @@ def main() -> None:
         for f in files:
             os.link(f, folder / f.name)
     if args.base:
-        side_by_side(half, root, db, args.jobs, args.base.resolve())
+        side_by_side(half, root, args.jobs, args.base.resolve())
         return
     for state in (root / "state-half", root / "state"):
         shutil.rmtree(state, ignore_errors=True)
     w, c, rss_half, _ = night(half, root / "state-half", db, args.jobs)
     row(f"(a') from scratch, {args.n // 2} welds", w, c, args.n // 2, rss_half, "")
-    w, c, rss, _ = night(grown, root / "state", db, args.jobs)
+    w, c, rss, out = night(grown, root / "state", db, args.jobs)
     row(f"(a) from scratch, {args.n} welds", w, c, args.n, rss, ">= 1000 welds/min")
+    if out["done"]["processed"] != args.n:  # a failed weld is not a weld processed
+        print(f"    NOT A VALID RUN: {out['done']} (see {root / 'state' / 'nightly.log'})")
     scratch_cpu, (welds, cpu) = c, stages(root / "state" / "nightly.log")
     print(f"{'peak memory: ' + f'{rss_half:.0f} MiB at {args.n // 2}, {rss:.0f} MiB at {args.n}':52s}"
           f"{'':>50s}{'<= 1.5 GB, flat':>22s}")  # fmt: skip
