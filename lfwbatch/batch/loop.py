@@ -111,14 +111,15 @@ def _parallel(
 
 def start_workers(
     jobs: int, backend: str, task: Callable[..., Any], args: tuple[Any, ...]
-) -> Callable[[], None]:
+) -> Callable[..., None] | None:
     """Start this machine's worker processes now, each running ``task(*args)`` (loading what
     the batch's tasks need: modules, the model), while this process goes on with its own
-    work; returns the function that waits for them (call it before :func:`run_parallel`,
-    whose loky workers are then these). A cluster's workers (dask) are already running and
-    ``jobs`` 1 runs in this process: then there is nothing to start."""
+    work. Returns the function that waits for them (call it before :func:`run_parallel`,
+    whose loky workers are then these), raising the first task's error unless
+    ``check=False``; None when there is nothing to start: a cluster's workers (dask) are
+    already running, and ``jobs`` 1 runs in this process."""
     if backend != "loky" or jobs == 1:
-        return lambda: None
+        return None
     from joblib import Parallel, delayed
 
     n = jobs if jobs > 0 else os.cpu_count() or 1
@@ -126,10 +127,13 @@ def start_workers(
         delayed(task)(*args) for _ in range(n)
     )
 
-    def wait() -> None:
-        with contextlib.suppress(Exception):  # a task that fails here fails again, reported
+    def wait(check: bool = True) -> None:
+        try:
             for _ in started:
                 pass
+        except Exception:
+            if check:
+                raise
 
     return wait
 

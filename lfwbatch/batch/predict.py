@@ -26,13 +26,11 @@ from typing import Any
 import polars as pl
 
 from lfwbatch.batch.loop import run_batch
-from lfwbatch.batch.simulate import SimulateOptions, machine_for
+from lfwbatch.batch.options import SimulateOptions, machine_for
 from lfwbatch.errors import LfwError
-from lfwbatch.io.gate import inspect_weld
 from lfwbatch.io.store import write_json, write_parquet
 from lfwbatch.io.weld import Weld
 from lfwbatch.machine import Machine
-from lfwbatch.predict.flows import SPOOL_CHANNELS, flow_difference
 from lfwbatch.predict.machine import MachinePrediction, PredictSettings, predict_machine
 from lfwbatch.predict.service import Service
 from lfwbatch.predict.sheet import sheet_limit
@@ -80,6 +78,8 @@ def _text(value: Any) -> str | None:
 
 def flow_fields(weld: Weld, machine: Machine) -> dict[str, Any]:
     """A usable weld's sub-model fields of its row (status ``ok``) [l/min]."""
+    from lfwbatch.predict.flows import flow_difference  # compiled: off the trend's path
+
     fd = flow_difference(weld, machine)
     return {
         "status": "ok",
@@ -94,6 +94,9 @@ def flow_fields(weld: Weld, machine: Machine) -> dict[str, Any]:
 def flow_row(path: str, options: SimulateOptions) -> dict[str, Any]:
     """Read one weld and run the 4th-stage sub-model; returns its row (never raises the
     project's errors: a weld that cannot be used is a row with its status and reason)."""
+    from lfwbatch.io.gate import inspect_weld
+    from lfwbatch.predict.flows import SPOOL_CHANNELS
+
     t0 = time.perf_counter()
     row: dict[str, Any] = {k: None for k in FLOW_SCHEMA}
     row.update(source=str(path), status="unreadable", reason="")

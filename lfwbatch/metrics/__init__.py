@@ -2,44 +2,45 @@
 
 Definitions are in docs/metrics.md. Every function takes plain arrays (NaN = lost sample,
 left out) or a validation table, and returns floats, frozen dataclasses or tables.
+
+The names below are loaded from their modules on first use, so that importing one light
+module (``lfwbatch.metrics.thesis``: the morning page's thesis figures) does not compile or
+load the sine fits' kernels.
 """
 
-from lfwbatch.metrics.accuracy import nrmse, nrmse_std
-from lfwbatch.metrics.sine import AmplitudePhase, amplitude_phase, wrap_deg
-from lfwbatch.metrics.step import StepMetrics, step_metrics
-from lfwbatch.metrics.summary import (
-    AR_LIMIT,
-    PD_LIMIT_DEG,
-    per_signal,
-    summarize,
-    worst_welds,
-)
-from lfwbatch.metrics.thesis import THESIS_LABEL, THESIS_TABLE6, ThesisFigures
-from lfwbatch.metrics.validation import (
-    AR_PD_PHASES,
-    VALIDATION_SCHEMA,
-    validation_frame,
-    validation_rows,
-)
+from __future__ import annotations
 
-__all__ = [
-    "AR_LIMIT",
-    "AR_PD_PHASES",
-    "PD_LIMIT_DEG",
-    "THESIS_LABEL",
-    "THESIS_TABLE6",
-    "VALIDATION_SCHEMA",
-    "AmplitudePhase",
-    "StepMetrics",
-    "ThesisFigures",
-    "amplitude_phase",
-    "nrmse",
-    "nrmse_std",
-    "per_signal",
-    "step_metrics",
-    "summarize",
-    "validation_frame",
-    "validation_rows",
-    "worst_welds",
-    "wrap_deg",
-]
+import importlib
+from typing import Any
+
+#: Each public name and the module of this package that defines it.
+_HOMES = {
+    "nrmse": "accuracy",
+    "nrmse_std": "accuracy",
+    "AmplitudePhase": "sine",
+    "amplitude_phase": "sine",
+    "wrap_deg": "sine",
+    "StepMetrics": "step",
+    "step_metrics": "step",
+    "AR_LIMIT": "summary",
+    "PD_LIMIT_DEG": "summary",
+    "per_signal": "summary",
+    "summarize": "summary",
+    "worst_welds": "summary",
+    "THESIS_LABEL": "thesis",
+    "THESIS_TABLE6": "thesis",
+    "ThesisFigures": "thesis",
+    "AR_PD_PHASES": "validation",
+    "VALIDATION_SCHEMA": "validation",
+    "validation_frame": "validation",
+    "validation_rows": "validation",
+}
+
+__all__ = sorted(_HOMES)
+
+
+def __getattr__(name: str) -> Any:
+    home = _HOMES.get(name)
+    if home is None:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    return getattr(importlib.import_module(f"{__name__}.{home}"), name)

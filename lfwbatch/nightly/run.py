@@ -232,7 +232,6 @@ class Night:
     limits_sha256: str = ""
     read_key: str = ""
     processed: list[Entry] = field(default_factory=list)
-    wait_workers: Callable[[], None] = lambda: None  # workers started by prepare
 
     @property
     def todo(self) -> int:
@@ -263,7 +262,9 @@ def prepare(
 ) -> Night:
     """Steps 1-2: check the state folder and the sheet, list the archive, plan the work.
     When a file has changed, the ``jobs`` workers of ``backend`` are started first, so that
-    they load the chain while this process hashes the archive."""
+    they load the chain while this process hashes the archive; their loading the model and
+    the limits is then the check that both load (else this process loads them), so that a
+    broken model is one error before any weld."""
     t0 = time.perf_counter()
     check_backend(jobs, backend)
     state = Path(options.state_dir)
@@ -278,26 +279,24 @@ def prepare(
     summary.files = len(found)
     gone = bool(set(ledger.entries) - {f.path for f in found})
     reading = read_key(options.sim.read)
-    wait_workers = (
+    workers = (
         start_workers(jobs, backend, load_worker, (options,))
         if any(_changed(ledger.get(f.path), f) for f in found)
-        else lambda: None
+        else None
     )
     try:
         work = plan(ledger, found, summary, limits_sha, reading)
-        if work.todo:  # the model and the limits are loaded only for a night with work
-            from lfwbatch.batch.diagnose import open_database
-            from lfwbatch.batch.simulate import model_for
-
-            model_for(options.sim)
-            if options.limits:
-                open_database(options.limits)
     except BaseException:
-        wait_workers()
+        if workers is not None:
+            workers(check=False)
         raise
+    if workers is not None:
+        workers(check=bool(work.todo))
+    elif work.todo:  # the model and the limits are loaded only for a night with work
+        load_worker(options)
     return Night(
         options, ledger, found, work, summary, t0, gone, limits_sha256=limits_sha,
-        read_key=reading, wait_workers=wait_workers,
+        read_key=reading,
     )  # fmt: skip
 
 
@@ -317,7 +316,6 @@ def execute(
     by_path = {f.path: (f, sha, old) for f, sha, old in work.todo}
     owners = _id_owners(ledger, {f.path for f in night.found})
     items = [(f.path, sha) for f, sha, _ in work.todo]
-    night.wait_workers()
     with open(state / LOG_FILE, "a", encoding="utf-8") as log:
         for chunk in _chunks(items, CHUNK):
             work_items = run_parallel(
@@ -396,14 +394,13 @@ def update_prediction(state_dir: str | Path, options: NightlyOptions) -> dict[st
     object) from every weld's flow difference in the state folder; written to
     ``prediction.json``. The table is one row per weld, so this stays small."""
     from lfwbatch.batch.predict import predict_rows, summary_json
-    from lfwbatch.batch.simulate import model_for
     from lfwbatch.predict.machine import PredictSettings
     from lfwbatch.predict.sheet import sheet_limit
 
     state = Path(state_dir)
     flows = _table(state, FLOW_TABLE)
     rows = flows.sort("source").to_dicts() if not flows.is_empty() else []
-    limit = sheet_limit(model_for(options.sim).machine)
+    limit = sheet_limit(machine_for(options.sim.machine_path))
     machines, _ = predict_rows(rows, PredictSettings(), limit_from_sheet=limit)
     doc = summary_json(machines)
     write_json(doc, state / PREDICTION_FILE)

@@ -105,6 +105,20 @@ def test_a_night_with_nothing_new_imports_neither_the_model_nor_scipy(archive, t
     assert json.loads(done.stderr.strip().splitlines()[-1]) == []
 
 
+def test_with_workers_the_main_process_imports_neither_the_model_nor_scipy(archive, tmp_path):
+    """With --jobs 2 the workers load the model (the check that it loads): the process
+    that hashes the archive, keeps the ledger and writes the page does not pay for it."""
+    args = ["nightly", str(archive), "--state", str(tmp_path / "state"), "--json", "--jobs", "2"]
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    done = subprocess.run(
+        [sys.executable, "-c", HEAVY_PROBE, *args], cwd=ROOT, env=env, capture_output=True,
+        text=True, check=False,
+    )  # fmt: skip
+    assert done.returncode == 0, done.stderr
+    assert json.loads(done.stdout)["done"]["processed"] == 3
+    assert json.loads(done.stderr.strip().splitlines()[-1]) == []
+
+
 def test_two_workers_started_early_give_the_results_of_one_process(archive, tmp_path, monkeypatch):
     """With --jobs 2 the workers start while the archive is hashed; the results are one
     process's, and a night with no changed file starts none."""
