@@ -91,32 +91,30 @@ print(json.dumps([m for m in heavy if m in sys.modules]), file=sys.stderr)
 """
 
 
-def test_a_night_with_nothing_new_imports_neither_the_model_nor_scipy(archive, tmp_path):
-    state = tmp_path / "state"
-    assert nightly(archive, state)[0] == 0
-    args = ["nightly", str(archive), "--state", str(state), "--json"]
+def probed_night(archive: Path, state: Path, *extra: str) -> tuple[dict, list[str]]:
+    """(the run's --json, the heavy modules its process imported) of a fresh process."""
+    args = ["nightly", str(archive), "--state", str(state), "--json", *extra]
     env = dict(os.environ, PYTHONPATH=str(ROOT))
     done = subprocess.run(
         [sys.executable, "-c", HEAVY_PROBE, *args], cwd=ROOT, env=env, capture_output=True,
         text=True, check=False,
     )  # fmt: skip
     assert done.returncode == 0, done.stderr
-    assert json.loads(done.stdout)["unchanged"] == 6
-    assert json.loads(done.stderr.strip().splitlines()[-1]) == []
+    return json.loads(done.stdout), json.loads(done.stderr.strip().splitlines()[-1])
+
+
+def test_a_night_with_nothing_new_imports_neither_the_model_nor_scipy(archive, tmp_path):
+    state = tmp_path / "state"
+    assert nightly(archive, state)[0] == 0
+    run, heavy = probed_night(archive, state)
+    assert run["unchanged"] == 6 and heavy == []
 
 
 def test_with_workers_the_main_process_imports_neither_the_model_nor_scipy(archive, tmp_path):
     """With --jobs 2 the workers load the model (the check that it loads): the process
     that hashes the archive, keeps the ledger and writes the page does not pay for it."""
-    args = ["nightly", str(archive), "--state", str(tmp_path / "state"), "--json", "--jobs", "2"]
-    env = dict(os.environ, PYTHONPATH=str(ROOT))
-    done = subprocess.run(
-        [sys.executable, "-c", HEAVY_PROBE, *args], cwd=ROOT, env=env, capture_output=True,
-        text=True, check=False,
-    )  # fmt: skip
-    assert done.returncode == 0, done.stderr
-    assert json.loads(done.stdout)["done"]["processed"] == 3
-    assert json.loads(done.stderr.strip().splitlines()[-1]) == []
+    run, heavy = probed_night(archive, tmp_path / "state", "--jobs", "2")
+    assert run["done"]["processed"] == 3 and heavy == []
 
 
 def test_two_workers_started_early_give_the_results_of_one_process(archive, tmp_path, monkeypatch):
