@@ -9,7 +9,8 @@ from 10 more, then runs `lfwbatch nightly` as fresh processes, side by side in o
 (a) from scratch on N welds, (b) with 20 new welds, (c) with none, (d) with none on an
 archive of 10,000 files (the N welds plus copies under other names: every file is in the
 ledger, so (d) measures the fast path of listing and the ledger, not processing), and
-peak memory (max RSS of the run's processes) of (a) at N/2 and N welds. Then (a)'s CPU
+peak memory (max RSS of the run's processes) of (a) at N/2 and N welds, and the host's speed
+before and after (the simulation alone, 20 welds in one process). Then (a)'s CPU
 seconds per weld by stage, from the workers' lines in the state folder's nightly.log, and
 what the rest of the run's CPU went to (start-up, scheduling, ledger, prediction, page).
 
@@ -59,6 +60,35 @@ def prepare(root: Path, n: int, jobs: int) -> tuple[Path, Path, Path]:
     cli("limits", "build", str(root / "synth" / "train" / "welds"), "--out", str(db),
         "--jobs", str(jobs))  # fmt: skip
     return archive, extra, db
+
+
+#: The simulation alone, in one fresh process of this tree: the host's speed at the time.
+HOST_PROBE = """
+import sys, time
+from lfwbatch.api import simulate
+from lfwbatch.batch.options import SimulateOptions
+from lfwbatch.batch.simulate import model_for
+from lfwbatch.io.recording import load_recording
+welds = [load_recording(p).weld for p in sys.argv[1:]]
+model = model_for(SimulateOptions())
+simulate(welds[0], model)
+t0 = time.process_time()
+for w in welds:
+    simulate(w, model)
+print((time.process_time() - t0) / len(welds))
+"""
+
+
+def host_speed(archive: Path, n: int = 20) -> float:
+    """CPU seconds [s] per weld of the simulation alone on ``n`` of the archive's welds:
+    printed before and after the runs, so that runs at other hours can be set side by side
+    (the shared host's speed moves by tens of percent within an hour)."""
+    files = [str(p) for p in sorted(archive.glob("*.parquet"))[:n]]
+    done = subprocess.run(
+        [sys.executable, "-c", HOST_PROBE, *files], check=True, capture_output=True, text=True,
+        cwd=ROOT,
+    )  # fmt: skip
+    return float(done.stdout.split()[-1])
 
 
 def night(
@@ -136,6 +166,8 @@ def main() -> None:
     root = args.out or Path(tempfile.mkdtemp(prefix="lfw-nightly-"))
     archive, extra, db = prepare(root, args.n, args.jobs)
     print(f"{os.cpu_count()} cores, load {os.getloadavg()[0]:.2f} before; {args.n} welds of 6 s")
+    before = host_speed(archive)
+    print(f"host speed: the simulation alone {before:.4f} s of CPU per weld (20 welds)")
     print(
         f"{'run':52s} {'wall':>10s} {'CPU':>10s} {'welds/min':>9s} {'RSS MiB':>8s} {'target':>22s}"
     )
@@ -186,6 +218,8 @@ def main() -> None:
     )
     cores = os.cpu_count() or 1
     print(f"    floor on {cores} cores at this CPU per weld: {60 * cores / per_weld:.0f} welds/min")
+    print(f"host speed after: the simulation alone {host_speed(archive):.4f} s per weld "
+          f"(before: {before:.4f})")  # fmt: skip
 
 
 if __name__ == "__main__":
