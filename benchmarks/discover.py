@@ -15,7 +15,10 @@ discover`` runs on the weld files only; this script alone reads truth/ to score 
 - held-out NRMSE of the most affected signal before -> after, and the part of it the effect
   causes: NRMSE on the effect welds minus NRMSE of the same model on the twin nominal welds
   (target: down by at least half);
-- fitted parameter vs truth (target: within 25 %); wall time (target: 10 min, 12 welds).
+- fitted parameter vs truth (target: within 25 %); wall time (target: 10 min, 12 welds);
+- what each phase with at least a tenth of a fit's information alone makes of the
+  candidate's magnitude, as a ratio to the fit (rule 6 of ``lfwbatch.discover.accept``),
+  for every candidate fitted.
 
 Side by side, a generic baseline as a user of a sparse-regression library would set it up:
 PySINDy (the ``test`` extra; skipped with a note when it is not installed) fitting the
@@ -153,6 +156,22 @@ def _without(effect: str) -> tuple[str, ...]:
     return tuple(c.effect for c in library() if effect not in _ids(c))
 
 
+def _phases(res) -> str:
+    """What each informative phase alone makes of every fitted candidate's magnitude (ratio
+    to its fit; rule 6 of lfwbatch.discover.accept), round by round."""
+    from lfwbatch.discover.accept import MIN_PHASE_SHARE
+
+    out = []
+    for rd in res.rounds:
+        for f, v in rd.fits:
+            shown = [
+                f"{k} {e.ratio:.3f}" for k, e in f.phases.items() if e.share >= MIN_PHASE_SHARE
+            ]
+            mark = "accepted" if v.accepted else "refused"
+            out.append(f"{f.candidate.effect} ({mark}): {', '.join(shown) or '-'}")
+    return "; ".join(out) or "-"
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", type=Path, default=Path("bench-discover"))
@@ -170,7 +189,8 @@ def main() -> None:
     cases = [] if args.skip_nominal else ["nominal"]
     cases += [f"effect-{e}" for e in args.effects.split(",") if e]
     header = ("archive", "expected", "named top-1", "ok", "explained", "signal", "NRMSE before->after",
-              "effect part before->after", "param fit / truth", "wall s", "cpu s", "sindy before->after")  # fmt: skip
+              "effect part before->after", "param fit / truth", "wall s", "cpu s", "sindy before->after",
+              "phases / fit")  # fmt: skip
     print(" | ".join(header))
     for case in cases:
         folder = (
@@ -199,7 +219,7 @@ def main() -> None:
             f = res.findings[0] if res.findings else None
             where = f"{f.signal}, {f.phase}, {f.kind}" if f else "-"
             print(" | ".join([*row, where, f"named: {','.join(named) or '-'}",
-                              f"{wall:.0f}", f"{cpu:.0f}"]), flush=True)  # fmt: skip
+                              f"{wall:.0f}", f"{cpu:.0f}", _phases(res)]), flush=True)  # fmt: skip
             continue
         if case == "nominal":
             ok = not res.findings
@@ -234,7 +254,7 @@ def main() -> None:
         else:
             sindy_txt = "-"
             row += ["-", f.signal if f else "-", "-", "-", "-"]
-        row += [f"{wall:.0f}", f"{cpu:.0f}", sindy_txt]
+        row += [f"{wall:.0f}", f"{cpu:.0f}", sindy_txt, _phases(res)]
         print(" | ".join(row), flush=True)
     print(f"load: {os.getloadavg()}")
 

@@ -85,7 +85,8 @@ class ResidualPlan:
     """How one weld's residual vector is made: the samples used (``index``), each signal's
         recording there and its per-sample factor (weight / (scale · √N)); ``noise_norm`` is
         the norm that the sheet's sensor noise alone would give (same normalisation; white noise,
-    not low-passed: an upper bound); ``sos`` the low-pass filter."""
+    not low-passed: an upper bound); ``sos`` the low-pass filter; ``phase`` the index (in
+    :data:`lfwbatch.channels.PHASES`) of the phase each sample of ``index`` lies in."""
 
     weld_id: str
     signals: tuple[str, ...]
@@ -94,6 +95,7 @@ class ResidualPlan:
     factor: Mapping[str, np.ndarray]
     noise_norm: float
     sos: np.ndarray
+    phase: np.ndarray
 
     def smooth(self, x: np.ndarray) -> np.ndarray:
         """``x`` (full rate) low-passed and taken at ``index``."""
@@ -102,6 +104,10 @@ class ResidualPlan:
     @property
     def size(self) -> int:
         return sum(len(self.factor[s]) for s in self.signals)
+
+    def phase_labels(self) -> np.ndarray:
+        """The phase index of every entry of the residual vector, in its order."""
+        return np.tile(self.phase, len(self.signals))
 
     def slices(self) -> dict[str, slice]:
         """Where each signal sits in the vector."""
@@ -116,7 +122,8 @@ def plan_residuals(weld: Weld, phases: WeldPhases, machine: Machine) -> Residual
     """The :class:`ResidualPlan` of a recorded weld (see module docstring)."""
     index = np.arange(0, len(weld.time_s), decimation(weld.sample_rate_hz))
     sos = butter(FILTER_ORDER, CUTOFF_HZ, fs=weld.sample_rate_hz, output="sos")
-    phase_w = np.array([PHASE_WEIGHTS[p] for p in PHASES])[phases.phase_index(weld.time_s[index])]
+    phase = phases.phase_index(weld.time_s[index])
+    phase_w = np.array([PHASE_WEIGHTS[p] for p in PHASES])[phase]
     signals, actual, factor = [], {}, {}
     noise2 = 0.0
     for s in MODEL_OUTPUTS:
@@ -136,7 +143,7 @@ def plan_residuals(weld: Weld, phases: WeldPhases, machine: Machine) -> Residual
         factor[s] = np.where(valid, np.sqrt(w / n) / scale, 0.0)
         noise2 += float(np.sum(w[valid]) / n) * (sensor_noise(machine, s) / scale) ** 2
     return ResidualPlan(
-        weld.weld_id, tuple(signals), index, actual, factor, float(np.sqrt(noise2)), sos
+        weld.weld_id, tuple(signals), index, actual, factor, float(np.sqrt(noise2)), sos, phase
     )
 
 

@@ -20,7 +20,20 @@ A candidate is accepted only if all of these hold:
    contradicted there (measured: with the seal-friction term withheld from the library,
    the resonator-piston friction took 69 % off the acceleration's mismatch of a plant with
    actuator seal friction and raised the load cell's from 5 to 15 % of its std: the seal
-   acts inside the load cell, the resonator pistons outside it).
+   acts inside the load cell, the resonator pistons outside it);
+6. its magnitude is a constant of the machine: each phase that carries at least
+   :data:`MIN_PHASE_SHARE` of the fit's information on it, alone, puts it within
+   :data:`PHASE_TOLERANCE` of the fitted value, or within :data:`Z_PHASE` standard errors
+   of its weld-to-weld spread (:func:`lfwbatch.discover.explain.by_phase`). A physical
+   parameter does not depend on the operating point; a term that stands in for other
+   physics fits each regime (amplitude, pressure, velocity) with a different value.
+   Measured (synthetic plant, 10 blisk-a welds per archive at magnitude 4, 2026-12-24):
+   on the ten archives whose effect the library names, the right term's phases agreed
+   within 0.2-6.3 % (the 6.3 % a forging estimate within 1.3 standard errors); with the
+   spool-lap term withheld, cross-port leakage standing in for a spool overlap was put
+   at 1.16 x its fit by ramp up and 0.87 x by ramp down (each beyond 3 standard errors),
+   and had been named. The tolerance lies between the two; it is read off those archives,
+   as rule 2's gain is.
 """
 
 from __future__ import annotations
@@ -36,6 +49,9 @@ from lfwbatch.discover.locate import MIN_CELL_NRMSE
 Z_HELD_OUT = 2.0
 MIN_GAIN = 0.10
 MIN_EXPLAINED = 0.5
+MIN_PHASE_SHARE = 0.10
+PHASE_TOLERANCE = 0.10
+Z_PHASE = 2.0
 
 
 @dataclass(frozen=True)
@@ -86,7 +102,24 @@ def verdict(
             f"contradicted by {signal}: every held-out weld fits it worse ({100 * rms_before:.1f} "
             f"-> {100 * rms_after:.1f} % of its std)"
         )
+    apart = inconstant_phases(f)
+    if apart:
+        said = ", ".join(f"{phase} alone {ratio:.2f}" for phase, ratio in apart)
+        problems.append(
+            f"not a constant of the machine: {f.candidate.params[0].name} differs by phase "
+            f"({said} x the fit)"
+        )
     return Verdict(not problems, gain, z, delta_bic, explained, "; ".join(problems) or "accepted")
+
+
+def inconstant_phases(f: Fit) -> list[tuple[str, float]]:
+    """(phase, ratio to the fit) of each informative phase that puts the fitted magnitude
+    elsewhere (rule 6)."""
+    return [
+        (phase, e.ratio)
+        for phase, e in f.phases.items()
+        if e.share >= MIN_PHASE_SHARE and abs(e.ratio - 1.0) > max(PHASE_TOLERANCE, Z_PHASE * e.se)
+    ]
 
 
 def explained_share(before: Sequence[dict], after: Sequence[dict], keys: Sequence[tuple]) -> float:

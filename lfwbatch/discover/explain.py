@@ -11,6 +11,10 @@ Fitting (:func:`fit`): the candidate's parameters, scaled to order one by their 
 bounded, by ``scipy.optimize.least_squares`` (trust region reflective, 2-point Jacobian)
 from the best grid value. Its ``ci95`` comes from the weld-to-weld spread of one-weld
 linearised estimates at the solution (the samples within a weld are not independent).
+The same linearisation, restricted to each phase's samples, says what each phase alone
+would make of the candidate's magnitude (:func:`by_phase`): a physical constant of the
+machine comes out the same in every phase that informs it, a term standing in for other
+physics does not (:mod:`lfwbatch.discover.accept`, rule 6).
 
 The calibrated values were fitted on welds that carry the missing effect, so they have
 taken up what of it they could (a cross-port bleed looks partly like a lower flow gain, a
@@ -28,7 +32,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from lfwbatch.discover.engine import Setup, residuals
+from lfwbatch.channels import PHASES
+from lfwbatch.discover.engine import Setup, residuals, weld
 from lfwbatch.discover.library import Candidate
 
 #: Grid factors of the probe value the scan tries.
@@ -182,10 +187,53 @@ def nuisance(
 
 
 @dataclass(frozen=True)
+class PhaseEstimate:
+    """What one phase of the training welds alone makes of a fitted candidate's magnitude:
+    ``ratio`` to the fitted value, its standard error ``se`` (from the weld-to-weld spread)
+    and the phase's ``share`` of the fit's information on the magnitude."""
+
+    ratio: float
+    se: float
+    share: float
+
+
+def by_phase(
+    jac: np.ndarray, r: np.ndarray, sizes: Sequence[int], labels: Sequence[np.ndarray], z0: float
+) -> dict[str, PhaseEstimate]:
+    """Each phase's estimate of the magnitude (parameter 0, at ``z0`` in the fit's scaled
+    units) from the fit's Jacobian ``jac`` and residual ``r`` at the solution (per-weld
+    blocks of ``sizes`` rows; ``labels``: each row's phase index, per weld): per weld the
+    one-step Gauss-Newton estimate from that phase's rows alone, the candidate's other
+    parameters and the calibrated values held; then the mean over the welds. A phase's
+    information is its squared sensitivity, sum(J_0^2). Empty when ``z0`` is 0."""
+    if z0 == 0:
+        return {}
+    estimates: dict[int, list[float]] = {}
+    info = np.zeros(len(PHASES))
+    start = 0
+    for n, lab in zip(sizes, labels, strict=True):
+        j, rr = jac[start : start + n, 0], r[start : start + n]
+        start += n
+        for k in range(len(PHASES)):
+            m = lab == k
+            jj = float(j[m] @ j[m])
+            if jj > 0:
+                info[k] += jj
+                estimates.setdefault(k, []).append(1.0 - float(j[m] @ rr[m]) / jj / z0)
+    total = float(info.sum())
+    out = {}
+    for k, e in estimates.items():
+        se = float(np.std(e, ddof=1) / np.sqrt(len(e))) if len(e) > 1 else np.inf
+        out[PHASES[k]] = PhaseEstimate(float(np.mean(e)), se, float(info[k]) / total)
+    return out
+
+
+@dataclass(frozen=True)
 class Fit:
     """A fitted candidate: values [SI, in its parameter order], 95 % intervals, the
-    training objective before (the base) and after, the number of residual samples and
-    the calibrated values re-estimated beside it (SI, :class:`Nuisance`)."""
+    training objective before (the base) and after, the number of residual samples, the
+    calibrated values re-estimated beside it (SI, :class:`Nuisance`) and what each phase
+    alone makes of its magnitude (:func:`by_phase`)."""
 
     candidate: Candidate
     x: tuple[float, ...]
@@ -197,6 +245,7 @@ class Fit:
     n_independent: int
     evaluations: int
     recalibrated: Mapping[str, float] = field(default_factory=dict)
+    phases: Mapping[str, PhaseEstimate] = field(default_factory=dict)
 
     @property
     def values(self) -> dict[str, float]:
@@ -267,8 +316,10 @@ def fit(
         )
         n_eval[0] += 1
     ci = _intervals(res.jac, res.fun, sizes, scale)
+    labels = [weld(p, setup).plan.phase_labels() for p in paths]
+    phases = by_phase(res.jac, res.fun, sizes, labels, float(res.x[0]))
     return Fit(c, tuple(float(v) for v in x), tuple((float(v - h), float(v + h)) for v, h in zip(x, ci, strict=True)),
-               float(np.sum(s.base)), sse_after, int(len(res.fun)), n_eval[0], recal)  # fmt: skip
+               float(np.sum(s.base)), sse_after, int(len(res.fun)), n_eval[0], recal, phases)  # fmt: skip
 
 
 def _recalibrated(

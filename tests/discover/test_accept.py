@@ -5,8 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from lfwbatch.channels import PHASES
 from lfwbatch.discover.accept import contradicting, verdict
-from lfwbatch.discover.explain import Fit
+from lfwbatch.discover.explain import Fit, PhaseEstimate, by_phase
 from lfwbatch.discover.library import library
 
 CAND = library()[0]
@@ -76,3 +77,53 @@ def test_a_signal_slightly_worse_or_worse_in_one_weld_only_does_not_contradict()
     one = [_cells(0.005, 0.03), _cells(0.005, 0.002)]  # one weld worse, the other better
     assert contradicting(before, one) == []
     assert contradicting(before, [_cells(0.005, 0.03), _cells(0.005, 0.0031)])[0][0] == "force_n"
+
+
+def _phased(ratio: float, se: float, share: float) -> Fit:
+    """A clear fit whose conditioning puts its magnitude at ``ratio`` x the fit."""
+    phases = {
+        "conditioning": PhaseEstimate(ratio, se, share),
+        "burn_off": PhaseEstimate(1.0, 0.01, 1.0 - share),
+    }
+    return Fit(CAND, (0.5,), ((0.4, 0.6),), 10.0, 2.0, 30000, 5, {}, phases)
+
+
+def _judged(f: Fit):
+    return verdict(f, np.array([3.0, 3.2, 2.9]), np.array([0.6, 0.7, 0.5]), 0.8)
+
+
+def test_a_magnitude_that_an_informative_phase_puts_elsewhere_is_refused():
+    # cross-port leakage standing in for a spool overlap (measured, accept.py): ramp up
+    # alone put it at 1.16 x the fit, 0.022 weld-to-weld over 7 welds
+    v = _judged(_phased(1.16, 0.008, 0.17))
+    assert not v.accepted
+    assert "not a constant of the machine" in v.reason and "conditioning alone 1.16" in v.reason
+
+
+def test_phases_that_agree_within_the_tolerance_or_their_noise_or_carry_little_are_accepted():
+    assert _judged(_phased(1.06, 0.01, 0.4)).accepted  # within 10 %
+    assert _judged(_phased(1.3, 0.2, 0.4)).accepted  # 1.5 standard errors off
+    assert _judged(_phased(1.5, 0.01, 0.05)).accepted  # 5 % of the information
+
+
+def test_each_phase_alone_recovers_its_own_value_of_a_linear_parameter():
+    # residual r(z) = y - a*z, the data of phase k made with z = theta_k: one Gauss-Newton
+    # step from any z on a linear residual lands on the phase's own least-squares value
+    rng = np.random.default_rng(4)
+    theta = {1: 0.8, 2: 1.1, 3: 1.3}
+    sizes, labels, jac, res = [], [], [], []
+    z_fit = 1.05
+    for _ in range(3):  # welds
+        lab = rng.integers(1, 4, 200)
+        a = rng.normal(size=200)
+        y = a * np.array([theta[k] for k in lab])
+        sizes.append(200)
+        labels.append(lab)
+        jac.append(np.column_stack([-a, rng.normal(size=200)]))  # a second parameter, held
+        res.append(y - a * z_fit)
+    got = by_phase(np.vstack(jac), np.concatenate(res), sizes, labels, z_fit)
+    assert set(got) == {PHASES[k] for k in theta}
+    for k, t in theta.items():
+        assert got[PHASES[k]].ratio == pytest.approx(t / z_fit, rel=1e-12)
+        assert got[PHASES[k]].se == pytest.approx(0.0, abs=1e-12)
+    assert sum(e.share for e in got.values()) == pytest.approx(1.0)
