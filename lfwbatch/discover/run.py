@@ -15,7 +15,8 @@
 4. What stays significant is an ``unexplained`` finding.
 5. Stability: the training welds are resampled with replacement (:data:`BOOTSTRAP` times,
    seeded) and each round's choice is made again from the kept per-weld sums of squares
-   (the scan's grid) and each unexplained cell's significance is judged again; a finding's
+   (the scan's grid), among the candidates the round's held-out welds did not refuse
+   (:func:`_contenders`), and each unexplained cell's significance is judged again; a finding's
    ``stability`` is the share of resamples that make the same call. Below
    :data:`STABLE` a finding is reported as uncertain, not as a finding.
 """
@@ -269,16 +270,17 @@ def discover(
             v = verdict(f, ho.sse, h2.sse, share, contradicting(before, after))
             say(f"  {s.candidate.effect}: {v.reason}")
             tried.append((f, v, h2))
-        best, shaky = _take(tried, scans, _bootstrap(len(train), options.seed))
+        rivals = _contenders(scans, tried)
+        best, shaky = _take(tried, rivals, _bootstrap(len(train), options.seed))
         rounds.append(Round(cells, scans, [(f, v) for f, v, _ in tried], best[0] if best else None))
         if shaky is not None:
-            unstable.append((shaky[0], shaky[1], ho, shaky[2], sig, scans))
+            unstable.append((shaky[0], shaky[1], ho, shaky[2], sig, rivals))
         if best is None:
             break
         f, v, h2 = best
         values = {**values, **f.values}
         tr_new = _State(setup, train, values, options.jobs)
-        accepted.append((f, v, ho, h2, sig, scans))
+        accepted.append((f, v, ho, h2, sig, rivals))
         left = [c for c in left if c is not f.candidate]
         tr, ho = tr_new, h2
     findings = _findings(accepted + unstable, held, setup, options.seed)
@@ -329,6 +331,14 @@ def _bootstrap(n: int, seed: int) -> np.ndarray:
     """Weld counts of :data:`BOOTSTRAP` resamples with replacement of ``n`` welds."""
     rng = np.random.default_rng(seed)
     return np.array([np.bincount(rng.integers(0, n, n), minlength=n) for _ in range(BOOTSTRAP)])
+
+
+def _contenders(scans: list[Scan], tried: list) -> list[Scan]:
+    """The round's scans but those of the candidates its held-out welds refused: a refit on
+    a resample would fit those and refuse them again, and choose among the rest (the
+    candidates accepted and those not fitted)."""
+    refused = {f.candidate.effect for f, v, _ in tried if not v.accepted}
+    return [s for s in scans if s.candidate.effect not in refused]
 
 
 def _chosen_share(scans: list[Scan], effect: str, counts: np.ndarray) -> float:
