@@ -12,7 +12,10 @@ From the Jacobian J of the normalised residual at the solution (scaled parameter
 - the values held at their priors (not fitted, not identifiable): each is taken to be off
   by :data:`PRIOR_SPREAD` (1 sigma) and moves the fitted ones by the linearised refit
   ``−J⁺·J_held·δ`` (:func:`held_effect`). The scatter alone cannot see this error: a
-  parameter that makes up for a wrong held value fits tightly and wrongly.
+  parameter that makes up for a wrong held value fits tightly and wrongly. A value held
+  by rules 2-3 counts against all but its partner, which stands in for it
+  (:attr:`Fixed.stand_ins`): a pair at |r| = 0.95 leaves a tenth of its variance to the
+  others.
 
 ``se = √(max(scatter, jackknife)² + held²)``; 95 % intervals are ±1.96 se; the correlation
 matrix is the scatter part's; the singular values of J with unit columns give the rank
@@ -39,7 +42,8 @@ A parameter is *not identifiable from these welds*, and left at its prior, when
 6. its 95 % interval is no narrower than the ±1.96·:data:`PRIOR_SPREAD` the prior is
    taken to be off by: the welds do not tell it better than the sheet does. The reason
    names what dominates (a held value it hangs on, the welds' disagreement, or the
-   scatter).
+   scatter). One that fails 5-6 only by hanging on a held value (the scatter and weld
+   parts alone pass) stays fitted, in that value's stead (:attr:`Assessment.conditional`).
 
 When a parameter is identifiable from the welds together but from no single weld (rules
 2-3 applied to one weld's rows), its note says so: different components separate it.
@@ -52,8 +56,8 @@ position feedback's gain error) is scaled by its bound instead (x = 1 at the bou
 
 from __future__ import annotations
 
-from collections.abc import Sequence
-from dataclasses import dataclass
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -94,6 +98,9 @@ class Assessment:
     se_parts: np.ndarray
     #: Pairs split by rules 2-3 here (one held, one fitted in its stead).
     trades: frozenset[frozenset[str]] = frozenset()
+    #: Not identifiable, yet fitted: name -> the held value it hangs on (rules 5-6: that
+    #: value's error alone makes its interval too wide; the welds tell it given that value).
+    conditional: Mapping[str, str] = field(default_factory=dict)
 
 
 def inflation(residual: np.ndarray, blocks: Sequence[slice]) -> float:
@@ -246,20 +253,30 @@ def assess(
             active.append(i)
     sensitive = list(active)
 
-    def held(act: list[int]) -> tuple[tuple[str, ...], np.ndarray]:
-        """Names and Jacobian columns of what is held at its prior besides ``act``, but for
-        one held by rules 2-3: its partner stands in for it (the welds tell their
-        combination), so its error is its partner's, not the others'."""
-        split = {j for pair in pairs for j, name in enumerate(names) if name in pair}
-        out = [i for i in range(n) if i not in act and i not in split]
-        names_held = (*(names[i] for i in out), *(fixed.names if fixed else ()))
+    def partners(name: str) -> tuple[str, ...]:
+        """The fitted partners of rules 2-3 that stand in for ``name`` (split here)."""
+        return tuple(q for pair in pairs if name in pair for q in pair if q != name)
+
+    def held(act: list[int]) -> tuple[tuple[str, ...], np.ndarray, np.ndarray]:
+        """Names and Jacobian columns of what is held at its prior besides ``act``, and
+        (act x held) whether each one's error counts against each fitted one: not
+        against its partner of rules 2-3, which stands in for it (the welds tell their
+        combination); the others' share of it is theirs."""
+        out = [i for i in range(n) if i not in act]
+        fixed_names = fixed.names if fixed else ()
+        fixed_ins = fixed.stand_ins if fixed and fixed.stand_ins else ((),) * len(fixed_names)
+        names_held = (*(names[i] for i in out), *fixed_names)
+        stand_ins = [*(partners(names[i]) for i in out), *fixed_ins]
+        counted = np.array([[names[a] not in s for s in stand_ins] for a in act], dtype=bool)
         cols = [jac[:, out], *((fixed.jac,) if fixed else ())]
-        return names_held, np.column_stack(cols) if cols else np.zeros((len(residual), 0))
+        jac_held = np.column_stack(cols) if cols else np.zeros((len(residual), 0))
+        return names_held, jac_held, counted.reshape(len(act), len(names_held))
 
     corr_all = np.zeros((0, 0))
     if sensitive:
         corr_all = _correlation(covariance(jac[:, sensitive], residual, k))
     pairs: set[frozenset[str]] = set()  # split by rules 2-3 here
+    conditional: dict[int, str] = {}  # fitted, but hangs on this held value (rule 5-6)
     while active:
         cov = covariance(jac[:, active], residual, k)
         found = _collinear(jac, active, names, size, cov)
@@ -270,13 +287,21 @@ def assess(
         else:
             pairs.add(frozenset((names[found[0]], names[found[1]])))
         if found is None:
-            found = _too_wide(
-                jac, residual, blocks, active, names, size, pct, lower, upper, k, held(active)
-            )
-        if found is None:
-            break
+            wide = _too_wide(
+                jac, residual, blocks, active, names, size, pct, lower, upper, k, held(active),
+                list(conditional),
+            )  # fmt: skip
+            if wide is None:
+                break
+            i, hung, reasons[i] = wide
+            if hung is None:
+                active.remove(i)
+            else:  # the welds tell it given the held value: fitted in that value's stead
+                conditional[i] = hung
+            continue
         reasons[found[0]] = found[2]
         active.remove(found[0])
+        conditional.pop(found[0], None)
     se_all = np.full(n, np.nan)
     parts = np.full((3, n), np.nan)
     cond, rank = np.nan, 0
@@ -288,11 +313,12 @@ def assess(
         rank = int(np.sum(sv > sv[0] * 1e-10))
         if len(blocks) > 1:
             alone = _separated(jac, residual, blocks, names, size, active, k)
-            for i in set(active) - alone:
+            for i in set(active) - alone - set(conditional):
                 reasons[i] = JOINT_NOTE
     return Assessment(
-        tuple(names), tuple(i in active for i in range(n)), tuple(reasons), se_all,
-        corr_all, tuple(names[i] for i in sensitive), cond, rank, k, parts, frozenset(pairs),
+        tuple(names), tuple(i in active and i not in conditional for i in range(n)),
+        tuple(reasons), se_all, corr_all, tuple(names[i] for i in sensitive), cond, rank, k,
+        parts, frozenset(pairs), {names[i]: h for i, h in sorted(conditional.items())},
     )  # fmt: skip
 
 
@@ -303,6 +329,9 @@ class Fixed:
 
     names: tuple[str, ...]
     jac: np.ndarray
+    #: Per held name, the fitted names that stand in for it (rules 2-3): its error is
+    #: theirs to make up, not counted against them ((): none).
+    stand_ins: tuple[tuple[str, ...], ...] = ()
 
 
 def weld_jackknife(jac: np.ndarray, residual: np.ndarray, blocks: Sequence[slice]) -> np.ndarray:
@@ -330,13 +359,17 @@ def weld_jackknife(jac: np.ndarray, residual: np.ndarray, blocks: Sequence[slice
     return out
 
 
-def held_effect(jac: np.ndarray, held_jac: np.ndarray) -> np.ndarray:
+def held_effect(
+    jac: np.ndarray, held_jac: np.ndarray, counted: np.ndarray | None = None
+) -> np.ndarray:
     """(fitted x held) shift of each fitted parameter [scaled] when a held value is off by
-    :data:`PRIOR_SPREAD`: the linearised refit moves x by −J⁺·J_held·δ."""
+    :data:`PRIOR_SPREAD`: the linearised refit moves x by −J⁺·J_held·δ; zero where
+    ``counted`` (fitted x held) is False (a stand-in's own move)."""
     if held_jac.shape[1] == 0:
         return np.zeros((jac.shape[1], 0))
     shift = np.linalg.lstsq(jac.T @ jac, jac.T @ held_jac, rcond=None)[0]
-    return np.abs(shift) * PRIOR_SPREAD
+    effect = np.abs(shift) * PRIOR_SPREAD
+    return effect if counted is None else np.where(counted, effect, 0.0)
 
 
 def interval_parts(
@@ -345,6 +378,7 @@ def interval_parts(
     blocks: Sequence[slice],
     k: float,
     held_jac: np.ndarray,
+    counted: np.ndarray | None = None,
 ) -> np.ndarray:
     """Rows: the standard error from the residual's scatter (s²k(JᵀJ)⁻¹), from the welds'
     disagreement (:func:`weld_jackknife`) and from the values held at their priors
@@ -353,7 +387,7 @@ def interval_parts(
     welds = (
         weld_jackknife(jac, residual, blocks) if len(blocks) > 1 else np.full_like(scatter, np.nan)
     )
-    held = np.sqrt(np.sum(held_effect(jac, held_jac) ** 2, axis=1))
+    held = np.sqrt(np.sum(held_effect(jac, held_jac, counted) ** 2, axis=1))
     return np.vstack([scatter, welds, held])
 
 
@@ -374,35 +408,44 @@ def _too_wide(
     lower: np.ndarray,
     upper: np.ndarray,
     k: float,
-    held: tuple[tuple[str, ...], np.ndarray],
-) -> tuple[int, int, str] | None:
-    """Rules 5-6 on the ``active`` columns: the widest interval, if too wide (``size``
-    and ``pct_of``: each parameter's size and what its percentages are of)."""
-    held_names, held_jac = held
-    parts = interval_parts(jac[:, active], residual, blocks, k, held_jac)
+    held: tuple[tuple[str, ...], np.ndarray, np.ndarray],
+    skip: Sequence[int] = (),
+) -> tuple[int, str | None, str] | None:
+    """Rules 5-6 on the ``active`` columns but ``skip``: the widest interval, if too wide
+    (``size`` and ``pct_of``: each parameter's size and what its percentages are of), as
+    (index, the held name it hangs on or None, reason). It hangs on a held value when that
+    value's error dominates its interval and the welds alone (scatter and weld-to-weld
+    parts) would pass both rules: the welds tell it, given the held value."""
+    held_names, held_jac, counted = held
+    parts = interval_parts(jac[:, active], residual, blocks, k, held_jac, counted)
+    span, prior_half = upper[active] - lower[active], Z95 * PRIOR_SPREAD * size[active]
     half = Z95 * _total(parts)
-    over_bounds = 2.0 * half / (upper[active] - lower[active])
-    over_prior = half / (Z95 * PRIOR_SPREAD * size[active])
-    worst = int(np.argmax(np.fmax(over_bounds, over_prior)))
-    if max(over_bounds[worst], over_prior[worst]) <= 1.0:
+    over = np.fmax(2.0 * half / span, half / prior_half)
+    over[[active.index(i) for i in skip]] = 0.0
+    worst = int(np.argmax(over))
+    if over[worst] <= 1.0:
         return None
     i = active[worst]
     pct, of = 100 * half[worst] / size[i], pct_of[i]
     scatter, welds, held_se = parts[:, worst]
+    data_half = Z95 * np.fmax(scatter, welds)
+    hung = None
     if held_se >= np.fmax(scatter, welds):
-        effect = held_effect(jac[:, active], held_jac)[worst]
+        effect = held_effect(jac[:, active], held_jac, counted)[worst]
         j = int(np.argmax(effect))
         why = (
             f"it hangs on {held_names[j]}, held at its prior: ±{100 * PRIOR_SPREAD:.0f} % of "
             f"that moves it by ±{100 * effect[j] / size[i]:.3g} {of}"
         )
+        if 2.0 * data_half <= span[worst] and data_half <= prior_half[worst]:
+            hung = held_names[j]
     elif welds >= scatter:
         why = f"the welds disagree on it (leaving one out moves it by ±{100 * welds / size[i]:.3g} {of})"
     else:
         why = "the residual's scatter leaves it that uncertain"
-    if over_bounds[worst] > 1.0:
-        return i, i, f"95 % interval ±{pct:.3g} {of} is wider than its bounds: {why}"
-    return i, i, (
+    if 2.0 * half[worst] > span[worst]:
+        return i, hung, f"95 % interval ±{pct:.3g} {of} is wider than its bounds: {why}"
+    return i, hung, (
         f"95 % interval ±{pct:.3g} {of} is no narrower than the ±{100 * Z95 * PRIOR_SPREAD:.0f} % "
         f"the sheet's assumed values are taken to be off by: {why}"
     )  # fmt: skip

@@ -232,8 +232,12 @@ class _Rounds:
     trades: frozenset[frozenset[str]] = frozenset()
 
     def stand_ins(self) -> dict[str, tuple[str, ...]]:
-        """Fitted parameter -> the held partners (rules 2-3) it was fitted in the stead of."""
+        """Fitted parameter -> the held values it was fitted in the stead of: its partners
+        of rules 2-3, or the one it hangs on (rules 5-6, :attr:`Assessment.conditional`)."""
         out: dict[str, list[str]] = {}
+        if self.assessment is not None:
+            for name, held in self.assessment.conditional.items():
+                out[name] = [held]
         for pair in self.trades:
             a, b = sorted(pair)
             for kept, held in ((a, b), (b, a)):
@@ -323,22 +327,23 @@ def _fit_rounds(
         values.update(fl.values(fit.x))
         columns.update(zip((p.name for p in fl.params), fl.collapse(fit.jac).T, strict=True))
         shared = fl.shared
-        # held values whose error reaches the fitted ones: not those split off by rules
-        # 2-3, whose partner stands in for them
-        held = [p.name for p in params if p not in free and not any(p.name in t for t in trades)]
+        # held values whose error reaches the fitted ones (one split off by rules 2-3:
+        # but for its partner, which stands in for it)
+        held = [p.name for p in params if p not in free]
         held_cols = np.column_stack([columns[h] for h in held]) if held else fit.jac[:, :0]
+        stand_ins = tuple(tuple(q for t in trades if h in t for q in t if q != h) for h in held)
         n = len(shared)
         last = assess(
             fl.profiled(fit.jac[:, :n], fit.jac, fit.blocks), fit.residual, fit.blocks,
             [p.name for p in shared], fit.x[:n], lo[:n], hi[:n], noise_norm,
-            fixed=Fixed(tuple(held), fl.profiled(held_cols, fit.jac, fit.blocks)),
+            fixed=Fixed(tuple(held), fl.profiled(held_cols, fit.jac, fit.blocks), stand_ins),
             zero_prior=[p.prior == 0 for p in shared],
         )  # fmt: skip
         trades |= last.trades
         failed = {
             p.name: why
             for p, ok, why in zip(shared, last.identifiable, last.reasons, strict=True)
-            if not ok
+            if not ok and p.name not in last.conditional
         }
         for p in fl.per_weld:
             why = _family_check(p, values[p.name])
@@ -368,7 +373,7 @@ def _fit_rounds(
         if p.name in reasons or p.name in PER_WELD:
             continue
         i = last.names.index(p.name) if last is not None and p.name in last.names else None
-        if i is None or not last.identifiable[i]:  # type: ignore[union-attr]
+        if i is None or not (last.identifiable[i] or p.name in last.conditional):  # type: ignore[union-attr]
             last_word = last.reasons[i] if i is not None else ""  # type: ignore[union-attr]
             reasons[p.name] = readmitted.get(p.name) or last_word or "not refitted: no rounds left"
             values[p.name] = np.array([p.prior])
@@ -399,6 +404,15 @@ def _stand_in_note(partners: Sequence[str]) -> str:
         f"{' and '.join(partners)} (held at the prior, rules 2-3), so it was fitted in their "
         "stead and its value makes up for their priors' error: the sheet takes it so the "
         "model keeps the combination; its interval is the combination's, not its own"
+    )
+
+
+def _hangs_on_note(held: str, why: str) -> str:
+    return (
+        f"not identifiable by itself: {why}. The welds tell it given {held}'s prior, so it "
+        f"was fitted at that prior and its value makes up for that prior's error: the sheet "
+        f"takes it so the model keeps what the welds tell; its interval is the welds' alone, "
+        f"given {held}"
     )
 
 
@@ -467,11 +481,15 @@ def calibrate(
                                 True, note, p.lower, p.upper)
             )  # fmt: skip
         elif p.name in kept:
-            se = last.se[last.names.index(p.name)] * p.scale  # type: ignore[union-attr]
+            i = last.names.index(p.name)  # type: ignore[union-attr]
+            se = last.se[i] * p.scale  # type: ignore[union-attr]
             v = kept[p.name]
-            note = last.reasons[last.names.index(p.name)]  # type: ignore[union-attr]
+            note = last.reasons[i]  # type: ignore[union-attr]
             partners = stand_ins.get(p.name, ())
-            if partners:
+            if p.name in last.conditional:  # type: ignore[union-attr]
+                se = np.fmax(*last.se_parts[:2, i]) * p.scale  # type: ignore[union-attr]
+                note = _hangs_on_note(last.conditional[p.name], note)  # type: ignore[union-attr]
+            elif partners:
                 note = _stand_in_note(partners)
             results.append(
                 ParameterResult(p.name, p.label, p.prior, v, (v - Z95 * se, v + Z95 * se),

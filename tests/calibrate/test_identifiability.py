@@ -127,6 +127,34 @@ def test_a_parameter_that_makes_up_for_a_held_value_is_not_identifiable_and_name
     assert a.identifiable == (False, True)
     assert "weld.falling_slope" in a.reasons[0] and "no narrower" in a.reasons[0]
     assert a.se[1] < 0.1 * PRIOR_SPREAD  # w is nearly orthogonal to both held columns
+    # the welds alone tell it (given c): fitted in c's stead, not put back at its prior
+    assert a.conditional == {"mechanics.friction_constant": "weld.falling_slope"}
+
+
+def test_a_parameter_the_welds_do_not_tell_even_given_the_held_value_is_not_kept():
+    # the held c dominates a's interval again, but the residual's scatter alone leaves a
+    # wider than the prior's spread: a goes back to its prior, fitted in nobody's stead
+    u, w = RNG.normal(size=M), RNG.normal(size=M)
+    jac, r, blocks, x, lo, hi = _case(np.column_stack([0.01 * u, w]), sigma=0.2)
+    held = Fixed(("weld.falling_slope",), (10.0 * 0.01 * u)[:, None])
+    names = ["mechanics.friction_constant", "weld.mu_max"]
+    a = assess(jac, r, blocks, names, x, lo, hi, noise_norm=1e-3 * np.sqrt(M), fixed=held)
+    assert 0.2 / np.linalg.norm(0.01 * u) > PRIOR_SPREAD  # the welds alone do not tell it
+    assert a.identifiable == (False, True) and "weld.falling_slope" in a.reasons[0]
+    assert a.conditional == {}
+
+
+def test_a_held_value_split_off_by_rules_2_3_still_reaches_the_fitted_ones_but_its_partner():
+    """h is held, its near-twin a stands in for it; h = 2a + eps*c: a refit with h off by
+    delta moves a by -2 delta (the stand-in's own move, not its error) and c by -eps delta
+    (exactly: h lies in the span of a and c), so c's held part is eps * PRIOR_SPREAD."""
+    a_col, c_col = RNG.normal(size=M), RNG.normal(size=M)
+    eps = 0.3
+    jac, r, blocks, x, lo, hi = _case(np.column_stack([a_col, c_col]), sigma=1e-4)
+    held = Fixed(("h.v",), (2.0 * a_col + eps * c_col)[:, None], stand_ins=(("a.v",),))
+    a = assess(jac, r, blocks, ["a.v", "c.v"], x, lo, hi, 1e-4 * np.sqrt(M), fixed=held)
+    np.testing.assert_allclose(a.se_parts[2], [0.0, eps * PRIOR_SPREAD], rtol=1e-9, atol=1e-12)
+    assert a.identifiable == (True, True) and a.conditional == {}
 
 
 def test_a_zero_prior_is_sized_by_its_bound_not_by_its_value():

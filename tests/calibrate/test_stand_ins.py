@@ -24,6 +24,14 @@ def test_no_stand_in_when_both_are_held_or_both_fitted():
     assert _rounds(pair, set()).stand_ins() == {}  # the held one came back (readmitted)
 
 
+def test_a_parameter_that_hangs_on_a_held_value_stands_in_for_it():
+    from types import SimpleNamespace
+
+    last = SimpleNamespace(conditional={"pilot.delay": "pilot.flow_constant"})
+    rounds = _Rounds({}, last, {"pilot.flow_constant": "collinear"}, [], frozenset())
+    assert rounds.stand_ins() == {"pilot.delay": ("pilot.flow_constant",)}
+
+
 def test_a_held_out_signal_fitted_worse_than_the_prior_is_named():
     from lfwbatch.calibrate.run import worse_signals
 
