@@ -40,3 +40,54 @@ def test_a_held_out_signal_fitted_worse_than_the_prior_is_named():
     notes = worse_signals(before, after)
     assert len(notes) == 1 and notes[0].startswith("held-out NRMSE of servo_drive rose")
     assert worse_signals(before, before) == []
+
+
+def test_a_parameter_that_hangs_on_a_held_value_stays_fitted_through_the_rounds(monkeypatch):
+    """_fit_rounds on a linear problem whose assessment calls ``c.v`` conditional (it hangs
+    on a held value): ``c.v`` keeps its fitted value (the truth, 1.2 of its prior) and is
+    reported as a stand-in, instead of going back to its prior with a reason."""
+    import dataclasses
+    from types import SimpleNamespace
+
+    import numpy as np
+
+    from lfwbatch.calibrate import run
+    from lfwbatch.calibrate.evaluate import Evaluation
+    from lfwbatch.calibrate.parameters import Parameter
+
+    rng = np.random.default_rng(7)
+    names, truth, welds, m = ("a.v", "b.v", "c.v"), np.array([0.9, 1.1, 1.2]), 3, 400
+    cols = [rng.normal(size=(m, 3)) for _ in range(welds)]
+    noise = [rng.normal(0.0, 1e-4, m) for _ in range(welds)]
+
+    class Linear:  # the Evaluator's interface on r_w(x) = A_w (x - truth) + noise_w
+        problem = SimpleNamespace(shared=3, names=names, welds=welds, index=None)
+        blocks = tuple(slice(w * m, (w + 1) * m) for w in range(welds))
+        runs, cpu_s = 0, 0.0
+
+        def evaluate(self, xs):
+            self.runs += len(xs) * welds
+            return [
+                [Evaluation((i, w), f"w{w}", cols[w] @ (np.asarray(x) - truth) + noise[w])
+                 for w in range(welds)]
+                for i, x in enumerate(xs)
+            ]  # fmt: skip
+
+    real = run.assess
+
+    def hangs(*args, **kwargs):
+        a = real(*args, **kwargs)
+        if not kwargs.get("fixed") or "c.v" not in a.names:  # at the prior: as it is
+            return a
+        i = a.names.index("c.v")
+        ok = tuple(v and j != i for j, v in enumerate(a.identifiable))
+        return dataclasses.replace(a, identifiable=ok, conditional={"c.v": "h.v"})
+
+    monkeypatch.setattr(run, "assess", hangs)
+    params = [Parameter(n, 1.0, 0.5, 2.0, "1", "1", 1.0) for n in names]
+    rounds = run._fit_rounds(
+        lambda lay: Linear(), params, welds, 1e-4 * np.sqrt(welds * m), lambda _: None, run._Tally()
+    )
+    assert "c.v" not in rounds.reasons
+    np.testing.assert_allclose([rounds.values[n][0] for n in names], truth, rtol=1e-4)
+    assert rounds.stand_ins() == {"c.v": ("h.v",)}
