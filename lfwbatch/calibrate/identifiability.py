@@ -293,7 +293,8 @@ def assess(
             )  # fmt: skip
             if wide is None:
                 break
-            i, hung, reasons[i] = wide
+            i, hung, why = wide
+            reasons[i] = why
             if hung is None:
                 active.remove(i)
             else:  # the welds tell it given the held value: fitted in that value's stead
