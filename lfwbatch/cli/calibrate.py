@@ -10,9 +10,13 @@ from typing import TYPE_CHECKING, Annotated
 import typer
 
 from lfwbatch.cli import common
+from lfwbatch.cli.output import print_table
 
 if TYPE_CHECKING:
+    from collections.abc import Sequence
+
     from lfwbatch.calibrate import CalibrationResult
+    from lfwbatch.calibrate.run import ParameterResult
 
 
 def _si(value: float | None) -> str:
@@ -104,20 +108,28 @@ def command(
         raise typer.Exit(common.EXIT_FOUND)
 
 
-def _print(result: CalibrationResult) -> None:
-    from rich.table import Table
+PARAMETER_COLUMNS = ("parameter", "prior", "value", "95 % interval", "unit", "identifiable",
+                     "reason")  # fmt: skip
 
-    table = Table("parameter", "prior", "value", "95 % interval", "unit", "identifiable",
-                  title="calibration [SI]")  # fmt: skip
-    for p in result.parameters:
-        interval = "–" if p.ci95 is None else f"{_si(p.ci95[0])} … {_si(p.ci95[1])}"
-        table.add_row(p.name, _si(p.prior), _si(p.value), interval, p.unit,
-                      "yes" if p.identifiable else f"no: {p.reason}")  # fmt: skip
-    common.out.print(table)
-    nrmse = Table("signal", "NRMSE prior", "NRMSE calibrated",
-                  title=f"held-out welds: {', '.join(result.welds_held_out)}")  # fmt: skip
-    for s, before in result.before.nrmse.items():
-        nrmse.add_row(s, f"{100 * before:.2f} %", f"{100 * result.after.nrmse[s]:.2f} %")
-    common.out.print(nrmse)
+
+def parameter_rows(parameters: Sequence[ParameterResult]) -> list[tuple[str, ...]]:
+    """One row per parameter [SI] (:data:`PARAMETER_COLUMNS`); ``identifiable`` is ``yes``,
+    ``no`` or ``stand-in`` (fitted in the stead of held values it cannot be told from)."""
+    rows = []
+    for p in parameters:
+        interval = "–" if p.ci95 is None else f"{_si(p.ci95[0])} to {_si(p.ci95[1])}"
+        verdict = "yes" if p.identifiable else ("stand-in" if p.stands_in_for else "no")
+        rows.append((p.name, _si(p.prior), _si(p.value), interval, p.unit, verdict, p.reason))
+    return rows
+
+
+def _print(result: CalibrationResult) -> None:
+    print_table(PARAMETER_COLUMNS, parameter_rows(result.parameters), title="calibration [SI]")
+    print_table(
+        ("signal", "NRMSE prior [%]", "NRMSE calibrated [%]"),
+        [(s, f"{100 * b:.2f}", f"{100 * result.after.nrmse[s]:.2f}")
+         for s, b in result.before.nrmse.items()],
+        title=f"held-out welds: {', '.join(result.welds_held_out)}",
+    )  # fmt: skip
     if result.written:
         common.out.print(f"wrote {result.out}", highlight=False, soft_wrap=True)

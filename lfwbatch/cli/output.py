@@ -54,9 +54,9 @@ def print_table(
         if len(row) != len(columns):
             raise ValueError(f"table row has {len(row)} cells for {len(columns)} columns")
     if console.is_terminal:
-        table = Table(*columns, title=title)
-        for column in table.columns:
-            column.overflow = "fold"
+        table = Table(title=None if title is None else _rich(title))
+        for column in columns:  # text, not markup: "wall [s]" keeps its unit
+            table.add_column(_rich(column), overflow="fold")
         for row in rows:
             table.add_row(*(_rich(c) for c in row))
         console.print(table, soft_wrap=False)

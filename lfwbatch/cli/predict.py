@@ -9,9 +9,9 @@ from typing import Annotated
 
 import typer
 from rich.markup import escape
-from rich.table import Table
 
 from lfwbatch.cli import common
+from lfwbatch.cli.output import print_table
 from lfwbatch.cli.progress import weld_progress
 
 
@@ -114,17 +114,17 @@ def command(
     if json_out:
         sys.stdout.write(json.dumps(result.summary) + "\n")
     else:
-        table = Table("machine", "status", "latest \\[l/min]", "limit \\[l/min]", "forecast weld",
-                      "interval", "date", title="valve A/B flow difference")  # fmt: skip
+        rows = []
         for m in result.summary["machines"]:
             low, high = m["forecast_interval"]
             interval = "" if low is None else f"{low}-{'' if high is None else high}"
-            table.add_row(
-                escape(m["machine_id"]), m["status"], _num(m["latest"]), _num(m["limit"]),
+            rows.append((
+                m["machine_id"], m["status"], _num(m["latest"]), _num(m["limit"]),
                 "" if m["forecast_weld"] is None else str(m["forecast_weld"]), interval,
                 m["forecast_date"] or "",
-            )  # fmt: skip
-        common.out.print(table)
+            ))  # fmt: skip
+        print_table(("machine", "status", "latest [l/min]", "limit [l/min]", "forecast weld",
+                     "interval", "date"), rows, title="valve A/B flow difference")  # fmt: skip
         for m in result.summary["machines"]:
             common.out.print(f"{escape(m['machine_id'])}: {escape(m['message'])}",
                              highlight=False, soft_wrap=True)  # fmt: skip

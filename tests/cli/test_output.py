@@ -79,3 +79,33 @@ def test_no_progress_or_stage_line_off_a_terminal(capsys):
         advance({"weld_id": "W-1"})
     progress.stage("writing the report")
     assert capsys.readouterr() == ("", "")
+
+
+def test_on_a_terminal_a_header_keeps_its_unit_in_brackets():
+    # "[s]" is rich markup for strike-through: read as markup it would vanish
+    buf = io.StringIO()
+    console = Console(file=buf, width=80, force_terminal=True, color_system=None)
+    print_table(("wall [s]", "latest [l/min]"), [("1", "2")], title="runs [SI]", console=console)
+    text = buf.getvalue()
+    assert "wall [s]" in text and "latest [l/min]" in text and "runs [SI]" in text
+
+
+def test_the_calibration_table_keeps_every_name_and_reason_whole():
+    from lfwbatch.calibrate.run import ParameterResult
+    from lfwbatch.cli.calibrate import PARAMETER_COLUMNS, parameter_rows
+
+    name = "components.blisk-a.resonator_precharge_pa"
+    why = "not identifiable from these welds: " + "a reason long enough to wrap " * 4
+    params = [
+        ParameterResult(name, "", 1.57e6, 1.316e6, (1.31e6, 1.32e6), "Pa", True, "", 1e5, 1e7),
+        ParameterResult("pilot.delay", "", 1e-4, 1.15e-4, (1.1e-4, 1.2e-4), "s", False, why,
+                        5e-5, 2e-4, ("pilot.flow_constant",)),
+        ParameterResult("weld.mu_floor", "", 0.3, 0.3, None, "1", False, why, 0.1, 0.6),
+    ]  # fmt: skip
+    buf = io.StringIO()
+    print_table(PARAMETER_COLUMNS, parameter_rows(params), console=Console(file=buf, width=80))
+    lines = buf.getvalue().splitlines()
+    assert lines[0].split("\t") == list(PARAMETER_COLUMNS)
+    assert lines[1].split("\t")[:1] + lines[1].split("\t")[-2:] == [name, "yes", ""]
+    assert lines[2].split("\t")[-2:] == ["stand-in", why]
+    assert lines[3].split("\t")[3:6] == ["–", "1", "no"]
