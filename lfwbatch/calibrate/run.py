@@ -15,7 +15,8 @@
    flow gain, r = 0.96) was then left at a prior 15 % off. At the solution all six rules
    are applied to the shared parameters (per-weld ones profiled out) and rule 6 to the
    per-weld means; a parameter that fails is put back at its prior and the others
-   refitted from the Jacobian known (up to :data:`MAX_ROUNDS` fits).
+   refitted from the Jacobian known (up to :data:`MAX_ROUNDS` fits), but for one that
+   fails only by hanging on a held value, which stays fitted as that value's stand-in.
 4. The held-out welds are scored at the prior and at the calibrated values; the sheet is
    written only if the held-out objective improves.
 """
