@@ -45,10 +45,12 @@ from lfwbatch.report.units import display_scale, signal_label
 
 #: Points kept per plotted trace (min/max decimation).
 MAX_POINTS = 2000
-#: Figure sizes [in]: a tripped signal's panels, a healthy signal's (lower); 12 in at
+#: Figure sizes [in]: a tripped signal's panels, a healthy signal's (lower), a quiet
+#: signal's (never above a limit: no trip panels, whose lines would stay at 0); 12 in at
 #: 96 dpi is the page's content width (the stylesheet's 1240 px less the margins).
 TRIPPED_SIZE = (12.0, 6.4)
 HEALTHY_SIZE = (12.0, 4.4)
+QUIET_SIZE = (12.0, 3.3)
 #: Extra height [in] of the spike detector's panel.
 SPIKE_PANEL_IN = 1.3
 #: Fixed margins [in]: left (tick labels, y label), right (legends), top (title, phase
@@ -301,28 +303,28 @@ def _facts(v: WeldView) -> list[tuple[str, str]]:
 
 # -------------------------------------------------------------------------------- plots
 class _Figures:
-    """The signal figures of one report, one per layout (tripped or not, with the spike
-    panel or not), made on first use and cleared for the next signal of that layout
-    (:func:`~lfwbatch.report.figures.clear_data`): the pixels are those of a new figure
-    (``tests/report/test_report_diagnosis.py``), a figure's set-up and its ticks are made
-    once instead of per signal."""
+    """The signal figures of one report, one per layout (tripped or not, with the trip
+    panels or not, with the spike panel or not), made on first use and cleared for the
+    next signal of that layout (:func:`~lfwbatch.report.figures.clear_data`): the pixels
+    are those of a new figure (``tests/report/test_report_diagnosis.py``), a figure's
+    set-up and its ticks are made once instead of per signal."""
 
     def __init__(self) -> None:
-        self._made: dict[tuple[bool, bool], tuple[Figure, np.ndarray]] = {}
+        self._made: dict[tuple[bool, bool, bool], tuple[Figure, np.ndarray]] = {}
 
-    def panels(self, tripped: bool, spike: bool) -> tuple[Figure, np.ndarray]:
+    def panels(self, tripped: bool, steps: bool, spike: bool) -> tuple[Figure, np.ndarray]:
         """The figure and its column of axes for this layout, empty."""
-        key = (tripped, spike)
+        key = (tripped, steps, spike)
         if key in self._made:
             fg.clear_data(self._made[key][0])
         else:
-            self._made[key] = _new_panels(tripped, spike)
+            self._made[key] = _new_panels(tripped, steps, spike)
         return self._made[key]
 
 
-def _new_panels(tripped: bool, spike: bool) -> tuple[Figure, np.ndarray]:
-    width, height = TRIPPED_SIZE if tripped else HEALTHY_SIZE
-    ratios = [3.0, 3.0, 1.2, 1.2] + ([2.2] if spike else [])
+def _new_panels(tripped: bool, steps: bool, spike: bool) -> tuple[Figure, np.ndarray]:
+    width, height = TRIPPED_SIZE if tripped else HEALTHY_SIZE if steps else QUIET_SIZE
+    ratios = [3.0, 3.0] + ([1.2, 1.2] if steps else []) + ([2.2] if spike else [])
     height += SPIKE_PANEL_IN if spike else 0.0
     fig, axes = fg.new_figure(
         width, height, nrows=len(ratios), sharex=True, height_ratios=ratios, layout=None
@@ -339,10 +341,14 @@ def _new_panels(tripped: bool, spike: bool) -> tuple[Figure, np.ndarray]:
 
 
 def _signal_plot(v: WeldView, det: SignalDetection, figures: _Figures) -> fg.Plot:
-    """The four panels (five with the spike detector) of one signal, on one time axis."""
+    """The panels of one signal on one time axis: recording vs model, the residual in its
+    limits, then the level and the spike detector's trips and faults (left out for a quiet
+    signal, one never above a limit: lines at 0 tell nothing), and the spike detector's
+    own signal where it found a fault."""
     spike = det.spike_detected
+    steps = bool(det.trip.any() or det.spike_trip.any())
     signal = det.signal
-    fig, ax = figures.panels(det.tripped, spike)
+    fig, ax = figures.panels(det.tripped, steps, spike)
     n = np.asarray(v.time_s).size
     series = [det.residual, det.limit, det.trip, det.fault, det.spike_trip, det.spike_fault]
     series += [det.spike_value, det.spike_limit] if spike else []
@@ -353,10 +359,11 @@ def _signal_plot(v: WeldView, det: SignalDetection, figures: _Figures) -> fg.Plo
 
     _signal_panel(ax[0], t, thin[-2:] if overlay else None, signal)
     _residual_panel(ax[1], t, thin[0], thin[1], signal)
-    _step(ax[2], t, thin[2], thin[4], spike, "limit trip")
-    _step(ax[3], t, thin[3], thin[5], spike, "fault")
+    if steps:
+        _step(ax[2], t, thin[2], thin[4], spike, "limit trip")
+        _step(ax[3], t, thin[3], thin[5], spike, "fault")
     if spike:
-        _spike_panel(ax[4], t, thin[6], thin[7], signal)
+        _spike_panel(ax[-1], t, thin[6], thin[7], signal)
     for a in ax:
         _shade_phases(a, v.phases)
         if det.first_trip_s is not None:
@@ -364,7 +371,7 @@ def _signal_plot(v: WeldView, det: SignalDetection, figures: _Figures) -> fg.Plo
     _label_phases(ax[0], v.phases)
     if det.first_trip_s is not None:
         ax[1].plot([], [], color=fg.ALARM, linewidth=1.0, linestyle=":", label="first fault")
-    for a in ax[:2].tolist() + ([ax[4]] if spike else []):
+    for a in ax[:2].tolist() + ([ax[-1]] if spike else []):
         a.legend(loc="upper left", bbox_to_anchor=(1.0, 1.0), fontsize=7, frameon=False)
     ax[-1].set_xlabel("time [s]", fontsize=9)
     if t.size >= 2 and t[-1] > t[0]:
@@ -379,7 +386,11 @@ def _signal_plot(v: WeldView, det: SignalDetection, figures: _Figures) -> fg.Plo
     )
     alt = (
         f"{signal_label(signal)} ({signal}) of weld {v.weld_id}, {state}: recording vs model, "
-        f"residual with its limit, limit trips and fault detection"
+        + (
+            "residual with its limit, limit trips and fault detection"
+            if steps
+            else "residual with its limit, never above it"
+        )
         + (", and the spike detector" if spike else "")
     )
     return fg.embed(fig, alt)

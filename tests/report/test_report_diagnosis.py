@@ -308,7 +308,7 @@ def test_a_rerun_overwrites_its_pages_and_removes_stale_ones(tmp_path, views):
 def test_figures_drawn_again_are_those_of_new_figures(limits, views):
     """A report draws every signal of a layout on one figure, cleared between signals: the
     same PNG bytes as a new figure per signal, over the fault, the healthy weld and a
-    spike weld (tripped, healthy and spike layouts, in the report's order)."""
+    spike weld (tripped, healthy, quiet and spike layouts, in the report's order)."""
     rng = np.random.default_rng(9)
     t, phases, r = weld_15(rng, 102)
     sy.fc4(t, phases, r)
@@ -318,9 +318,25 @@ def test_figures_drawn_again_are_those_of_new_figures(limits, views):
     layouts = set()
     for v in (views[0], views[1], spiky):
         for det in v.diagnosis.signals.values():
-            layouts.add((det.tripped, det.spike_detected))
+            steps = bool(det.trip.any() or det.spike_trip.any())
+            layouts.add((det.tripped, steps, det.spike_detected))
             assert _signal_plot(v, det, shared).src == _signal_plot(v, det, _Figures()).src
-    assert {(True, False), (False, False)} <= layouts and any(s for _, s in layouts)
+    assert {(True, True, False), (False, False, False)} <= layouts
+    assert any(spike for *_, spike in layouts)
+
+
+def test_a_quiet_signal_has_no_trip_panels(limits, views):
+    """A signal never above a limit is drawn without the limit-trip and fault panels (their
+    lines would stay at 0); one that crossed a limit, even without a fault, keeps them."""
+    quiet = [d for d in views[1].diagnosis.signals.values() if not d.trip.any()]
+    crossed = [d for d in views[0].diagnosis.signals.values() if d.trip.any()]
+    assert quiet and crossed
+    figures = _Figures()
+    cases = ((views[1], quiet[0], 2), (views[0], crossed[0], 4 + crossed[0].spike_detected))
+    for view_, det, panels in cases:
+        plot = _signal_plot(view_, det, figures)
+        assert len(figures.panels(det.tripped, panels > 2, det.spike_detected)[1]) == panels
+        assert ("never above it" in plot.alt) == (panels == 2)
 
 
 def test_page_names_are_distinct_and_safe():
