@@ -9,6 +9,9 @@ from 10 more, then runs `lfwbatch nightly` as fresh processes, side by side in o
 (a) from scratch on N welds, (b) with 20 new welds, (c) with none, (d) with none on an
 archive of 10,000 files (the N welds plus copies under other names: every file is in the
 ledger, so (d) measures the fast path of listing and the ledger, not processing), and
+(e) the prediction and the morning page over 20 times (a)'s results (every result file
+linked 20 times under other names), first from the part files (writing the partitions'
+caches), then from the caches after 20 new welds' parts in one partition;
 peak memory (max RSS of the run's processes) of (a) at N/2 and N welds, and the host's speed
 before and after (the simulation alone, 20 welds in one process). Then (a)'s CPU
 seconds per weld by stage, from the workers' lines in the state folder's nightly.log, and
@@ -91,6 +94,45 @@ def host_speed(archive: Path, n: int = 20) -> float:
     return float(done.stdout.split()[-1])
 
 
+#: The prediction and the morning page of a state folder, in one fresh process of this tree.
+PAGE_PROBE = """
+import sys, time
+from lfwbatch.batch.options import SimulateOptions
+from lfwbatch.nightly.run import update_prediction, write_morning_page
+from lfwbatch.nightly.weld import NightlyOptions
+t0 = time.perf_counter()
+update_prediction(sys.argv[1], NightlyOptions(sys.argv[1], SimulateOptions()))
+t1 = time.perf_counter()
+write_morning_page(sys.argv[1])
+print(t1 - t0, time.perf_counter() - t1)
+"""
+
+
+def page_times(state: Path) -> tuple[float, float]:
+    """(prediction, morning page) wall seconds [s] of ``state`` in a fresh process."""
+    done = subprocess.run(
+        [sys.executable, "-c", PAGE_PROBE, str(state)], check=True, capture_output=True,
+        text=True, cwd=ROOT,
+    )  # fmt: skip
+    prediction, page = (float(v) for v in done.stdout.split()[-2:])
+    return prediction, page
+
+
+def results_grown(state: Path, big: Path, copies: int) -> Path:
+    """A copy of ``state`` (ledger, last run) whose every result file is there ``copies``
+    times over, under other names: the results tables of ``copies`` times the welds."""
+    shutil.rmtree(big, ignore_errors=True)
+    big.mkdir()
+    for name in ("ledger.parquet", "last_run.json"):
+        shutil.copy2(state / name, big / name)
+    for part in (state / "results").rglob("*.parquet"):
+        dest = big / part.relative_to(state).parent
+        dest.mkdir(parents=True, exist_ok=True)
+        for k in range(copies):
+            os.link(part, dest / f"{part.stem}-{k:02d}.parquet")
+    return big
+
+
 def night(
     archive: Path, state: Path, db: Path, jobs: int, tree: Path = ROOT
 ) -> tuple[float, float, float, dict]:
@@ -104,6 +146,11 @@ def night(
     after = resource.getrusage(resource.RUSAGE_CHILDREN)
     cpu = after.ru_utime - before.ru_utime + after.ru_stime - before.ru_stime
     return wall, cpu, after.ru_maxrss / 1024, json.loads(done.stdout.splitlines()[-1])
+
+
+def out_welds(root: Path) -> int:
+    """Welds with results in the benchmark's main state folder."""
+    return sum(1 for _ in (root / "state" / "results" / "flow").rglob("*.parquet"))
 
 
 def stages(log: Path) -> tuple[int, dict[str, float]]:
@@ -208,6 +255,20 @@ def main() -> None:
         night(big, root / "state-big", db, args.jobs)  # ledger every file (copies: hashed once)
     w, c, rss, out = night(big, root / "state-big", db, args.jobs)
     row(f"(d) no new welds, {out['files']} files", w, c, 0, rss, "< 5 s")
+    grown_results = results_grown(root / "state", root / "state-results", 20)
+    parts = sum(1 for _ in (grown_results / "results").rglob("*.parquet"))
+    cold = page_times(grown_results)  # reads every part file, writes the partitions' caches
+    newest = max((grown_results / "results" / "validation").glob("component=*/date=*"))
+    for table in ("validation", "diagnosis", "flow"):  # a night's 20 new welds in one partition
+        folder = grown_results / "results" / table / newest.parent.name / newest.name
+        for k, part in enumerate(sorted(folder.glob("*.parquet"))[:20]):
+            shutil.copy2(part, folder / f"new-{k:02d}.parquet")
+    warm = page_times(grown_results)
+    print(
+        f"(e) prediction + page over 20 x {out_welds(root)} welds' results ({parts} part "
+        f"files, copies): {cold[0]:.1f} + {cold[1]:.1f} s from the part files, "
+        f"{warm[0]:.1f} + {warm[1]:.1f} s from the caches with 20 new welds"
+    )
     per_weld = sum(cpu.values()) / welds
     print(f"(a) CPU per weld by stage [s], {welds} welds (workers' process time):")
     for name, seconds in sorted(cpu.items(), key=lambda kv: -kv[1]):

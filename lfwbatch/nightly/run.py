@@ -24,7 +24,7 @@ import socket
 import time
 from collections.abc import Callable, Iterator
 from dataclasses import asdict, dataclass, field
-from datetime import UTC, datetime, timedelta
+from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
 
@@ -46,10 +46,10 @@ from lfwbatch.nightly.ledger import (
     updated,
 )
 from lfwbatch.nightly.scan import ArchiveFile, file_sha256, list_archive
+from lfwbatch.nightly.tables import read_table
 from lfwbatch.nightly.weld import (
     DIAGNOSIS_TABLE,
     FLOW_TABLE,
-    RESULTS_DIR,
     VALIDATION_TABLE,
     NightlyOptions,
     load_worker,
@@ -372,23 +372,6 @@ def status(state_dir: str | Path) -> dict[str, Any]:
     }
 
 
-def _table(state: Path, name: str, days: int | None = None) -> pl.DataFrame:
-    """A results table (every weld's part file); with ``days``, only the welds of the last
-    ``days`` days before the newest weld date in it (archives are often replayed late)."""
-    root = state / RESULTS_DIR / name
-    folders = sorted(root.glob("component=*/date=*"))
-    if days is not None and folders:
-        newest = max(datetime.fromisoformat(f.name.removeprefix("date=")) for f in folders)
-        since = (newest - timedelta(days=days)).date().isoformat()
-        folders = [f for f in folders if f.name.removeprefix("date=") >= since]
-    files = sorted(
-        str(f) for folder in folders for f in folder.glob("*.parquet") if not f.name.startswith(".")
-    )
-    if not files:
-        return pl.DataFrame()
-    return pl.read_parquet(files, hive_partitioning=False)
-
-
 def update_prediction(state_dir: str | Path, options: NightlyOptions) -> dict[str, Any]:
     """Each machine's valve-wear prediction (``lfwbatch predict``'s method and ``--json``
     object) from every weld's flow difference in the state folder; written to
@@ -398,7 +381,7 @@ def update_prediction(state_dir: str | Path, options: NightlyOptions) -> dict[st
     from lfwbatch.predict.sheet import sheet_limit
 
     state = Path(state_dir)
-    flows = _table(state, FLOW_TABLE)
+    flows = read_table(state, FLOW_TABLE)
     rows = flows.sort("source").to_dicts() if not flows.is_empty() else []
     limit = sheet_limit(machine_for(options.sim.machine_path))
     machines, _ = predict_rows(rows, PredictSettings(), limit_from_sheet=limit)
@@ -415,7 +398,7 @@ def write_morning_page(state_dir: str | Path, drift_days: int = DRIFT_DAYS) -> P
     ledger = Ledger(state)
     last = state / LAST_RUN_FILE
     run = json.loads(last.read_text()) if last.exists() else {}
-    diagnosis = _table(state, DIAGNOSIS_TABLE)
+    diagnosis = read_table(state, DIAGNOSIS_TABLE)
     faults = (
         diagnosis.filter(pl.col("fault_detected")).sort("started_at", descending=True).to_dicts()
         if not diagnosis.is_empty()
@@ -431,7 +414,7 @@ def write_morning_page(state_dir: str | Path, drift_days: int = DRIFT_DAYS) -> P
     machines = json.loads(prediction.read_text())["machines"] if prediction.exists() else []
     return write_page(
         state / PAGE_FILE, run, ledger.counts(), faults, problems,
-        _table(state, VALIDATION_TABLE, drift_days), diagnosed=not diagnosis.is_empty(),
+        read_table(state, VALIDATION_TABLE, drift_days), diagnosed=not diagnosis.is_empty(),
         prediction=machines,
     )  # fmt: skip
 
