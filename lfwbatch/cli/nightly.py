@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 import sys
 from pathlib import Path
 from typing import Annotated
@@ -80,7 +81,12 @@ def command(
         return
     if archive is None:
         raise typer.BadParameter("give the ARCHIVE folder (or --status)", param_hint="ARCHIVE")
+    if learn and limits is None:
+        raise typer.BadParameter("--learn adds welds to a limits database: give --limits DB")
     read = (channels, meta, repair, repair_max_gap, resample)
+    # absolute paths: the ledger, the results and the page's links are the same whether the
+    # run starts by hand in one folder or from cron in another
+    archive, state = Path(os.path.abspath(archive)), Path(os.path.abspath(state))
     _run(archive, state, limits, learn, machine, read, jobs, backend, scheduler, json_out)
 
 

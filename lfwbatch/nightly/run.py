@@ -36,6 +36,8 @@ from lfwbatch.errors import LfwError, LimitsError
 from lfwbatch.io.store import remove_temp_files, write_json
 from lfwbatch.nightly.ledger import (
     FAILED,
+    JOURNAL_DIR,
+    LEDGER_FILE,
     PROCESSED,
     QUARANTINED,
     STATES,
@@ -194,13 +196,42 @@ def _id_owners(ledger: Ledger, present: set[str]) -> dict[str, Entry]:
     return owners
 
 
-def _claim_id(entry: Entry, owners: dict[str, Entry], state: Path) -> Entry:
+@dataclass
+class _Claims:
+    """Which file holds each weld id in this run (one weld id, one weld): ``owners``, the
+    processed entries of the archive's unchanged files by weld id; ``earlier``, by weld id,
+    the processed entries whose file left the archive or changed (the weld's earlier
+    contents, whose results a new holder of the id replaces); ``held``, the sha256 of
+    every content the archive holds now (results another file still stands for stay)."""
+
+    owners: dict[str, Entry]
+    earlier: dict[str, list[Entry]]
+    held: set[str]
+
+
+def _claims(ledger: Ledger, present: set[str], work: Plan) -> _Claims:
+    changed = {f.path for f, _, _ in work.todo}
+    earlier: dict[str, list[Entry]] = {}
+    for e in ledger.entries.values():
+        if e.state == PROCESSED and e.weld_id and (e.path not in present or e.path in changed):
+            earlier.setdefault(e.weld_id, []).append(e)
+    held = {sha for _, sha, _ in work.todo}
+    held |= {ledger.entries[p].sha256 for p in present - changed if p in ledger.entries}
+    return _Claims(_id_owners(ledger, present - changed), earlier, held)
+
+
+def _claim_id(entry: Entry, claims: _Claims, state: Path) -> Entry:
     """A processed weld whose id another file (other content) owns is quarantined and its
-    results removed: one weld id, one weld, never counted twice."""
+    results removed: one weld id, one weld, never counted twice. A weld that takes its id
+    (a file edited in place, or the other file of its id gone) replaces the results of
+    the id's earlier contents that no file of the archive holds any more."""
     if entry.state != PROCESSED or not entry.weld_id:
         return entry
-    owner = owners.setdefault(entry.weld_id, entry)
+    owner = claims.owners.setdefault(entry.weld_id, entry)
     if owner.sha256 == entry.sha256:
+        for e in claims.earlier.pop(entry.weld_id, []):
+            if e.sha256 != entry.sha256 and e.sha256 not in claims.held:
+                remove_results(state, e.sha256)
         return entry
     remove_results(state, entry.sha256)
     return updated(
@@ -276,6 +307,12 @@ def prepare(
     summary = RunSummary(started_at=_now(), archive=str(archive))
     ledger = Ledger(state)
     found = list(list_archive(archive))
+    if not found and ledger.entries:  # an unmounted share, not an archive emptied for good
+        raise LfwError(
+            f"{archive} holds no weld files, but the ledger in {state} knows "
+            f"{len(ledger.entries)}: is the archive mounted? Nothing was changed (to start "
+            f"again from an empty archive, remove {state / LEDGER_FILE})"
+        )
     summary.files = len(found)
     gone = bool(set(ledger.entries) - {f.path for f in found})
     reading = read_key(options.sim.read)
@@ -314,7 +351,7 @@ def execute(
     ledger, summary, work = night.ledger, night.summary, night.plan
     remove_temp_files(state, before=time.time())  # left by a killed run
     by_path = {f.path: (f, sha, old) for f, sha, old in work.todo}
-    owners = _id_owners(ledger, {f.path for f in night.found})
+    claims = _claims(ledger, {f.path for f in night.found}, work)
     items = [(f.path, sha) for f, sha, _ in work.todo]
     with open(state / LOG_FILE, "a", encoding="utf-8") as log:
         for chunk in _chunks(items, CHUNK):
@@ -324,7 +361,7 @@ def execute(
             for result in work_items:
                 f, sha, old = by_path[result["path"]]
                 entry = _entry(f, sha, result, old, night.limits_sha256, night.read_key)
-                entry = _claim_id(entry, owners, state)
+                entry = _claim_id(entry, claims, state)
                 ledger.record(entry)
                 for copy, copy_sha in work.waiting.get(sha, []):
                     ledger.record(
@@ -359,9 +396,16 @@ def _log_line(entry: Entry, result: dict[str, Any]) -> str:
 
 
 def status(state_dir: str | Path) -> dict[str, Any]:
-    """The ``nightly --status --json`` document: counts, every file, the last run."""
+    """The ``nightly --status --json`` document: counts, every file, the last run. A
+    folder no run has used is an error (a mistyped ``--state`` is not an empty state)."""
+    state = Path(state_dir)
+    if not any((state / name).exists() for name in (LEDGER_FILE, JOURNAL_DIR, LAST_RUN_FILE)):
+        raise LfwError(
+            f"no nightly state at {state}: no run has used it (check the --state path; "
+            "`lfwbatch nightly ARCHIVE --state DIR` makes it)"
+        )
     ledger = Ledger(state_dir)
-    last = Path(state_dir) / LAST_RUN_FILE
+    last = state / LAST_RUN_FILE
     return {
         "counts": ledger.counts(),
         "files": [

@@ -190,10 +190,73 @@ def test_one_weld_id_in_two_files_is_counted_once(archive, tmp_path):
     assert doc["b.parquet"]["state"] == "quarantined"
     assert doc["b.parquet"]["reason"].startswith("duplicate_weld_id")
     assert results(state, "validation")["weld_id"].n_unique() == 1
+    one_weld = results(state, "validation").height
     (work / "a.parquet").unlink()  # the wrong file is removed: b is processed next night
     nightly(work, state)
     doc = {Path(f["path"]).name: f for f in status(state)["files"]}
     assert set(doc) == {"b.parquet"} and doc["b.parquet"]["state"] == "processed"
+    assert results(state, "validation").height == one_weld  # b's rows, a's gone
+    assert results(state, "flow").height == 1
+
+
+def test_a_file_edited_in_place_replaces_its_old_results(archive, tmp_path):
+    """A re-export under the same name and weld id is the weld's new content: processed
+    that night (not a duplicate of itself), its old content's results gone."""
+    work = tmp_path / "archive"
+    shutil.copytree(archive, work)
+    state = tmp_path / "state"
+    nightly(work, state)
+    before = results(state, "validation")
+    edited = model_weld(0, seed=8, weld_id=model_weld(0, seed=7).weld_id)  # other noise
+    write_weld(edited, work / "weld07000.parquet")
+    code, run = nightly(work, state)
+    assert code == 0 and run["new"] == 1 and run["done"]["processed"] == 1, run
+    doc = {Path(f["path"]).name: f for f in status(state)["files"]}
+    assert doc["weld07000.parquet"]["state"] == "processed", doc["weld07000.parquet"]
+    after = results(state, "validation")
+    assert after.height == before.height and after["weld_id"].n_unique() == 3
+    assert results(state, "flow")["weld_id"].sort().to_list() == sorted(before["weld_id"].unique())
+    assert not after.equals(before)  # the new content's rows
+
+
+def test_relative_and_absolute_spellings_are_one_archive(archive, tmp_path, monkeypatch):
+    """A run by hand with relative paths and one from cron with absolute paths (another
+    working folder) see one archive: nothing is new or a copy the second time."""
+    shutil.copytree(archive, tmp_path / "archive")
+    monkeypatch.chdir(tmp_path)
+    code, first = nightly(Path("archive"), Path("state"))
+    assert code == 0
+    monkeypatch.chdir(ROOT)
+    code, run = nightly(tmp_path / "archive", tmp_path / "state")
+    assert code == 0 and run["unchanged"] == first["files"] and run["copies"] == 0, run
+    paths = [f["path"] for f in status(tmp_path / "state")["files"]]
+    assert all(Path(p).is_absolute() for p in paths)
+
+
+def test_an_emptied_archive_is_refused_and_its_ledger_kept(archive, tmp_path):
+    """An archive that holds no file where the ledger knows some (an unmounted share) is
+    exit 2 with nothing changed; the files back, the night finds them unchanged."""
+    work, away = tmp_path / "archive", tmp_path / "away"
+    shutil.copytree(archive, work)
+    state = tmp_path / "state"
+    code, first = nightly(work, state)
+    counts = status(state)["counts"]
+    work.rename(away)
+    work.mkdir()
+    code, run = nightly(work, state)
+    assert code == 2 and "is the archive mounted" in run["stderr"]
+    assert status(state)["counts"] == counts
+    work.rmdir()
+    away.rename(work)
+    code, run = nightly(work, state)
+    assert code == 0 and run["unchanged"] == first["files"]
+
+
+def test_status_of_a_folder_no_run_used_and_learn_without_limits_are_exit_2(archive, tmp_path):
+    code, _, err = invoke(["nightly", "--status", "--state", tmp_path / "typo", "--json"])
+    assert code == 2 and "no nightly state" in err and "Traceback" not in err
+    code, _, err = invoke(["nightly", archive, "--state", tmp_path / "s", "--learn"])
+    assert code == 2 and "--limits" in err
 
 
 def test_a_second_run_exits_75_and_a_dead_owner_does_not_block(archive, tmp_path):
