@@ -50,8 +50,22 @@ KNOWN_UNITS: frozenset[str] = frozenset(
 )  # fmt: skip
 
 #: Units an entry may quote for its ``value`` only beside ``value_si`` (once it is not
-#: zero): per unit, its SI unit (``unit_si``) and the SI value of one of it.
-NON_SI_UNITS: dict[str, tuple[str, float]] = {"kN per bar": ("N/Pa", 0.01)}
+#: zero): per unit, its SI unit (``unit_si``) and the SI value of one of it. Where an entry
+#: gives both, they must agree (to 0.1 %: the sheet rounds): a ``value`` edited without its
+#: ``value_si`` is refused rather than silently ignored.
+NON_SI_UNITS: dict[str, tuple[str, float]] = {
+    "kN per bar": ("N/Pa", 0.01), "GPa": ("Pa", 1e9), "bar": ("Pa", 1e5), "mm": ("m", 1e-3),
+    "1/mm": ("1/m", 1e3), "ms": ("s", 1e-3), "cm^2": ("m^2", 1e-4), "cm^3": ("m^3", 1e-6),
+    "l": ("m^3", 1e-3), "l/min": ("m^3/s", 1.0 / 60e3), "l/min/bar": ("m^3/s/Pa", 1.0 / 6e9),
+    "US gal/min": ("m^3/s", 3.785411784e-3 / 60.0), "deg": ("rad", math.pi / 180.0),
+}  # fmt: skip
+#: Units that need ``value_si`` too but convert by no one factor (the controller's sample
+#: time, a leakage quoted as a flow at a reference pressure): not checked against it.
+NON_SI_BY_MACHINE: frozenset[str] = frozenset(
+    {"1/sample", "sample", "l/min at 70 bar", "(l/min)^2"}
+)
+#: An SI unit quoted beside another SI unit of its quantity: the factor between them.
+SI_CONVERSIONS: dict[tuple[str, str], float] = {("Hz", "rad/s"): 2.0 * math.pi}
 
 #: Keys (``section.key``) whose value may be zero; every other numeric value must be > 0.
 ZERO_ALLOWED: frozenset[str] = frozenset(
@@ -565,15 +579,41 @@ def _entry_value(
         problem = entry_problem(rule, where, value)
     else:
         problem = None if math.isfinite(value) else f"{where}: value must be finite, got {value}"
-    if problem is None and value != 0 and entry["unit"] in NON_SI_UNITS and "value_si" not in entry:
-        unit_si, one = NON_SI_UNITS[entry["unit"]]
-        problem = (
-            f'{where}: give the SI value as value_si with unit_si = "{unit_si}" '
-            f"(1 {entry['unit']} = {one:g} {unit_si})"
-        )
+    if problem is None:
+        problem = _units_problem(where, entry, value)
     if problem:
         problems.append(problem)
     return value
+
+
+def _units_problem(where: str, entry: dict[str, Any], value_si: float) -> str | None:
+    """An entry whose ``value`` is in a non-SI unit without ``value_si`` (it would be read as
+    SI), or whose ``value`` and ``value_si`` disagree (one edited without the other)."""
+    unit, unit_si = entry["unit"], entry.get("unit_si")
+    if "value_si" not in entry:
+        if value_si == 0 or (unit not in NON_SI_UNITS and unit not in NON_SI_BY_MACHINE):
+            return None
+        hint = unit_si_hint = ""
+        if unit in NON_SI_UNITS:
+            unit_si_hint, one = NON_SI_UNITS[unit]
+            hint = f' with unit_si = "{unit_si_hint}" (1 {unit} = {one:g} {unit_si_hint})'
+        return (
+            f"{where}: {unit} is not an SI unit, so the value must come with its SI value: "
+            f"give it as value_si{hint}, or quote value in SI"
+        )
+    factor = SI_CONVERSIONS.get((unit, unit_si))
+    if unit in NON_SI_UNITS and NON_SI_UNITS[unit][0] == unit_si:
+        factor = NON_SI_UNITS[unit][1]
+    value = entry["value"]
+    if factor is None or isinstance(value, bool) or not isinstance(value, int | float):
+        return None
+    if math.isclose(value * factor, value_si, rel_tol=1e-3, abs_tol=1e-300):
+        return None
+    return (
+        f"{where}: value {value:g} {unit} is {value * factor:g} {unit_si}, but value_si is "
+        f"{value_si:g} {unit_si}: the two disagree (one was edited without the other); "
+        "change both, or give only value in SI"
+    )
 
 
 def _parse_section(section: str, cls: type, table: Any, problems: list[str]) -> Any:

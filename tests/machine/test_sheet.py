@@ -49,6 +49,11 @@ def test_shipped_sheet_is_the_shared_one():
         (lambda r: r["resonator"]["piston_area"].update(value=0.0), "resonator.piston_area: zero is not physical"),
         (lambda r: r["components"]["blisk-a"].update(frequency_hz=-5), "components.blisk-a.frequency_hz: must be a positive number"),
         (lambda r: r.update(extra={}), "[extra]: unknown section"),
+        # a value in a non-SI unit read as SI, or edited without its value_si
+        (lambda r: r["fluid"]["bulk_modulus"].pop("value_si"), "fluid.bulk_modulus: GPa is not an SI unit"),
+        (lambda r: r["controller"]["outer_ki"].pop("value_si"), "controller.outer_ki: 1/sample is not an SI unit"),
+        (lambda r: r["fluid"]["bulk_modulus"].update(value=1.5), "fluid.bulk_modulus: value 1.5 GPa is 1.5e+09 Pa, but value_si is 9e+08 Pa"),
+        (lambda r: r["pilot"]["natural_frequency"].update(value=800), "pilot.natural_frequency: value 800 Hz is 5026.55 rad/s"),
     ],
 )  # fmt: skip
 def test_bad_sheets_name_the_key(raw, edit, message):
