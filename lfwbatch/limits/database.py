@@ -200,10 +200,17 @@ class LimitsDatabase:
             ("model", entry["model_sha256"], model_sha256),
         ):
             if given is not None and given != stored:
+                todo = (
+                    "run with the sheet they were built with (--machine SHEET), or recompute "
+                    f"them for this one with `lfwbatch limits rebuild {self.path} ARCHIVE "
+                    "--machine SHEET`"
+                    if what == "machine sheet"
+                    else f"recompute them with `lfwbatch limits rebuild {self.path} ARCHIVE`"
+                )
                 raise LimitsError(
                     f"limits for component {component!r} in {self.path} were built with "
                     f"{what} {stored[:12]}, this run uses {what} {given[:12]}: they do not fit "
-                    f"any more; recompute them with `lfwbatch limits rebuild {self.path} ARCHIVE`"
+                    f"any more; {todo}"
                 )
 
     def component_limits(

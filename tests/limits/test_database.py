@@ -214,7 +214,9 @@ def test_incompatible_use_names_the_fix(tmp_path, summaries, settings):
         LimitsError, match="no limits for component 'blisk-b'.*limits build ARCHIVE"
     ):
         db.component_limits("blisk-b")
-    with pytest.raises(LimitsError, match="machine sheet 555555555555.*`lfwbatch limits rebuild"):
+    with pytest.raises(
+        LimitsError, match="machine sheet 555555555555.*--machine SHEET.*`lfwbatch limits rebuild"
+    ):
         db.component_limits("blisk-a", sheet_sha256="0" * 64)
     with pytest.raises(LimitsError, match="model mmmmmmmmmmmm.*`lfwbatch limits rebuild"):
         db.component_limits("blisk-a", model_sha256="1" * 64)
