@@ -152,6 +152,7 @@ class CalibrationResult:
             "welds_fit": list(self.welds_fit),
             "welds_held_out": list(self.welds_held_out),
             "written": self.written,
+            "welds_dropped": [{"weld_id": w, "reason": r} for w, r in self.dropped],
         }
 
 
@@ -198,8 +199,7 @@ def screen_welds(
         if v.accepted:
             accepted.append(path)
         else:
-            dropped.append((v.weld_id, v.reason))
-            say(f"dropped weld {v.weld_id} ({path}): not fault-free: {v.reason}")
+            dropped.append((v.weld_id, f"{v.reason} (file {path})"))
     if len(accepted) < MIN_WELDS:
         raise LfwError(
             f"only {len(accepted)} fault-free weld(s) left after screening; calibration needs "

@@ -8,9 +8,11 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Annotated
 
 import typer
+from rich.markup import escape
 
 from lfwbatch.cli import common
 from lfwbatch.cli.output import print_table
+from lfwbatch.cli.progress import stage
 
 if TYPE_CHECKING:
     from collections.abc import Sequence
@@ -91,9 +93,11 @@ def command(
         backend=backend,
         scheduler=scheduler,
     )
-    result = calibrate(
-        files, out, options, say=lambda line: common.err.print(line, highlight=False)
-    )
+    result = calibrate(files, out, options, say=stage)
+    for weld_id, reason in result.dropped:  # a message, not progress: cron logs keep it
+        common.err.print(
+            f"dropped weld {escape(weld_id)}: not fault-free: {escape(reason)}", highlight=False
+        )
     if report is not None:
         from lfwbatch.calibrate.report import write_report
 

@@ -11,6 +11,7 @@ import typer
 
 from lfwbatch.cli import common
 from lfwbatch.cli.output import Cell, print_table
+from lfwbatch.cli.progress import stage
 
 
 def command(
@@ -47,7 +48,7 @@ def command(
 
     result = run_demo(
         out, DemoPlan(n_train=n_train, seed=seed), jobs=jobs,
-        say=lambda msg: common.err.print(f"[bold]>[/] {msg}", highlight=False),
+        say=stage,
     )  # fmt: skip
     if json_out:
         sys.stdout.write(

@@ -132,6 +132,6 @@ def test_a_faulty_weld_is_screened_out_with_its_reason(with_fault):
     accepted, dropped = screen_welds([str(p) for p in [*nominal, faulty]], options, say.append)
     assert accepted == sorted(str(p) for p in nominal)
     assert len(dropped) == 1 and "times the median" in dropped[0][1]
-    assert str(faulty) in say[0]
+    assert str(faulty) in dropped[0][1]
     with pytest.raises(LfwError, match="only 2 fault-free weld"):
         screen_welds([str(p) for p in [*nominal[:2], faulty]], options, say.append)
