@@ -61,7 +61,13 @@ def stop_on_signals() -> Iterator[None]:
             signal.signal(s, handler)
 
 
-def check_backend(jobs: int, backend: str) -> None:
+def check_backend(jobs: int, backend: str, scheduler: str | None = None) -> None:
+    """A bad --backend, --jobs, or a --scheduler without --backend dask is an error."""
+    if scheduler and backend != "dask":
+        raise LfwError(
+            f"--scheduler {scheduler} is for --backend dask: add --backend dask to run on that "
+            "cluster, or drop --scheduler to run on this machine"
+        )
     if backend not in BACKENDS:
         raise LfwError(f"unknown --backend {backend!r}; use loky, threading or dask")
     if jobs == 0 or jobs < -1:
@@ -171,7 +177,7 @@ def run_batch(
     ``out_root`` the folder the tasks write into (swept of killed runs' temp files);
     ``on_item`` is called with each item as it arrives (progress).
     """
-    check_backend(jobs, backend)
+    check_backend(jobs, backend, scheduler)
     paths = [str(p) for p in files]
     root = Path(out_root) if out_root is not None else None
     if root is not None:
@@ -207,7 +213,7 @@ def run_parallel(
     """Yield ``task(path, *args)`` for every item of ``paths`` as it finishes, stopping the
     workers and sweeping ``out_root`` of their temp files on SIGTERM or SIGINT; no duplicate
     check (for callers that decide what is new themselves, such as the nightly run)."""
-    check_backend(jobs, backend)
+    check_backend(jobs, backend, scheduler)
     root = Path(out_root) if out_root is not None else None
     with stop_on_signals():
         results = _parallel(paths, task, args, jobs, backend, scheduler)

@@ -70,6 +70,7 @@ def command(
 
     Example: lfwbatch nightly archive/welds --state lfw-state --limits limits-db --jobs 2
     """
+    from lfwbatch.batch.loop import check_backend
     from lfwbatch.nightly.run import status
 
     if show_status:
@@ -81,6 +82,7 @@ def command(
         return
     if archive is None:
         raise typer.BadParameter("give the ARCHIVE folder (or --status)", param_hint="ARCHIVE")
+    check_backend(jobs, backend, scheduler)
     if learn and limits is None:
         raise typer.BadParameter("--learn adds welds to a limits database: give --limits DB")
     read = (channels, meta, repair, repair_max_gap, resample)

@@ -33,7 +33,8 @@ def command(
 
     Writes OUT/model/component=C/date=D/WELD.parquet (the contract's columns, model values)
     and OUT/simulation_summary.parquet (weld, component, status, reason, wall time).
-    Results already stored for the same weld, model and machine are reused.
+    Results already stored for the same weld, model and machine are reused. --json prints
+    one JSON object per weld, a line each (JSON Lines: the summary's columns).
     Exit code 1 when a simulation failed (whatever else happened), else 2 when an input was
     unusable, else 0; a byte-identical copy of another file is a duplicate row, not run.
 

@@ -60,6 +60,7 @@ def test_bad_jobs_and_backend_are_usage_errors(tmp_path):
     for extra, words in (
         (["--jobs", "0"], "--jobs must be"),
         (["--backend", "nonsense"], "--backend"),
+        (["--scheduler", "tcp://127.0.0.1:1"], "is for --backend dask"),
     ):
         code, out, err = invoke(
             ["simulate", tmp_path / "w.parquet", "--out", tmp_path / "o", *extra]
