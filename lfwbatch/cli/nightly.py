@@ -133,7 +133,7 @@ def _run(archive, state, limits, learn, machine, read, jobs, backend, scheduler,
         done = ", ".join(f"{n} {state_}" for state_, n in summary.done.items())
         common.out.print(
             f"{summary.files} files: {summary.unchanged} unchanged, {summary.copies} copies, "
-            f"{night.todo} processed now ({done}); {summary.faults} with a fault; "
+            f"{night.todo} read now ({done}); {summary.faults} with a fault; "
             f"{summary.wall_s:.1f} s; morning page {page}",
             soft_wrap=True, highlight=False,
         )  # fmt: skip

@@ -363,7 +363,8 @@ def execute(
                 entry = _entry(f, sha, result, old, night.limits_sha256, night.read_key)
                 entry = _claim_id(entry, claims, state)
                 ledger.record(entry)
-                for copy, copy_sha in work.waiting.get(sha, []):
+                for copy, copy_sha in work.waiting.get(sha, []):  # found in this run
+                    summary.copies += 1
                     ledger.record(
                         _copy_entry(copy, copy_sha, entry)
                         if entry.state == PROCESSED

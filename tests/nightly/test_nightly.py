@@ -394,3 +394,13 @@ def test_failed_welds_get_their_attempts_back_when_the_limits_database_changes(t
     assert code == 0 and run["retried"] == 1
     (entry,) = Ledger(state).entries.values()
     assert entry.state == "failed" and entry.attempts == 1
+
+
+def test_the_counts_add_up_when_two_new_files_share_content(archive, tmp_path):
+    work = tmp_path / "archive"
+    shutil.copytree(archive, work)
+    shutil.copy(work / "weld07000.parquet", work / "twin.parquet")
+    code, run = nightly(work, tmp_path / "state")
+    assert code == 0 and run["copies"] == 1
+    assert run["files"] == run["unchanged"] + run["copies"] + run["new"] + run["retried"]
+    assert sum(run["done"].values()) == run["new"] + run["retried"]
