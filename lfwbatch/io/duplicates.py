@@ -7,7 +7,7 @@ Real archives hold copies and re-exports. Two rules, applied before any weld is 
   duplicate of it (a warning in ``check``, a ``duplicate`` row in the batch commands).
 - *One weld id, different content*: results and limits are kept per weld id, so none of
   these files can be processed; each is an error naming the others, for those files only
-  (the rest of the batch goes on).
+  (the rest of the batch goes on), and so is a copy of one of them.
 
 Weld ids are peeked from the metadata alone (Parquet schema key or CSV sidecar, merged with
 the read options' defaults), so finding duplicates reads each file's bytes once and parses
@@ -54,6 +54,13 @@ class Duplicates:
                 where="metadata weld_id",
                 severity=ERROR,
             )
+        original = self.copies.get(path)
+        if original in self.clashes:  # a copy of a file that cannot be processed: nor can it
+            clash = self.problem(original)
+            return Problem(
+                file=path, kind=clash.kind, severity=ERROR, fix=clash.fix, where=clash.where,
+                message=f"byte-identical copy of {original}, whose {clash.message}",
+            )  # fmt: skip
         if path in self.copies:
             return Problem(
                 file=path,

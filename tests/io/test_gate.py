@@ -113,6 +113,10 @@ def test_copies_are_warnings_and_clashing_ids_errors_for_those_files_only(tmp_pa
     for mine, other in ((b1, b2), (b2, b1)):
         assert "duplicate_weld_id" in reports[str(mine)].kinds()
         assert str(other) in reports[str(mine)].errors[-1].message
+    b1_copy = shutil.copy(b1, tmp_path / "copy" / "b1.parquet")  # a copy of a refused file
+    report = {r.path: r for r in check_paths([tmp_path])}[str(b1_copy)]
+    assert not report.usable and "duplicate_weld_id" in report.kinds()
+    assert f"byte-identical copy of {b1}, whose weld_id 'w-b'" in report.errors[-1].message
 
 
 def _european_csv(tmp_path, weld):
