@@ -183,6 +183,12 @@ def _message(status: str, p: dict[str, Any]) -> str:
             "instability; notify the mechanical engineer to confirm the fault and work with "
             "maintenance to mitigate it (plan a valve service)"
         )
+    if p["ahead"] <= 0:  # the fit is at the limit at the latest weld; the median lags
+        return (
+            f"Valve A/B flow difference is at its limit by the fitted trend, though its median "
+            f"over the last welds ({p['latest']:.3g} l/min from the healthy baseline) is still "
+            f"under the limit of {p['limit']:.3g} l/min: plan a valve service now"
+        )
     high = "later" if p["high"] is None else f"{p['high']}"
     return (
         f"Valve A/B flow difference will reach its limit in about {p['ahead']} welds "
@@ -283,7 +289,7 @@ def predict_machine(
     if status == "warning":
         msg = _message(status, {"ahead": weld - last, "low": max((interval[0] or last) - last, 0),
                                 "high": None if interval[1] is None else interval[1] - last,
-                                "date": date_of(weld)})  # fmt: skip
+                                "date": date_of(weld), "latest": latest, "limit": limit})  # fmt: skip
     elif weld is None:
         msg = (
             f"flow difference moved {latest:.3g} l/min from its baseline (limit {limit:.3g} l/min); "

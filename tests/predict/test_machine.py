@@ -161,3 +161,20 @@ def test_the_sheet_limit_is_read_and_checked(tmp_path):
     odd.write_text(text + '\n[prediction]\nlimit = { value = 1.6, unit = "l/min" }\n')
     with pytest.raises(MachineSheetError, match="unknown key"):
         sheet_limit(load_machine(odd))
+
+
+def test_a_fit_at_the_limit_at_the_latest_weld_says_now_not_in_0_welds():
+    """The fitted curve can reach the limit at the latest weld while the trailing median,
+    which the out-of-limit rule reads, lags below it: the warning says service now."""
+    from lfwbatch.predict.machine import _message
+
+    text = _message(
+        "warning",
+        {"ahead": 0, "low": 0, "high": 0, "date": None, "latest": 1.19, "limit": 1.3},
+    )
+    assert "plan a valve service now" in text and "1.19" in text and "0 welds" not in text
+    later = _message(
+        "warning",
+        {"ahead": 12, "low": 8, "high": 20, "date": "2024-03-01", "latest": 1.0, "limit": 1.3},
+    )
+    assert "in about 12 welds (between 8 and 20), around 2024-03-01" in later
