@@ -133,7 +133,7 @@ def command(
     if bad.height == result.welds.height:
         raise LfwError(
             f"none of the {bad.height} weld(s) could be used (reasons above); "
-            "the prediction needs recordings with both spool positions"
+            "the prediction needs readable recordings with both spool positions"
         )
 
 

@@ -170,7 +170,14 @@ def diagnose_residuals(
     iso = isolate(detections, time_s, phases, table, settings.min_score)
     leading: tuple[str, ...] = ()
     if not faulted:
-        text = f"Healthy: all {len(detections)} monitored signals stayed within their limits."
+        crossed = [s for s, d in detections.items() if d.trip.any() or d.spike_trip.any()]
+        text = (
+            f"Healthy: all {len(detections)} monitored signals stayed within their limits."
+            if not crossed
+            else f"Healthy: no fault on the {len(detections)} monitored signals; "
+            f"{len(crossed)} crossed a limit for less than the persistence time "
+            f"({', '.join(crossed[:3])}{', ...' if len(crossed) > 3 else ''})."
+        )
         status, case, action = "healthy", None, "None: carry on welding."
     else:
         lead = faulted[0]

@@ -235,6 +235,7 @@ def test_a_healthy_weld_that_crossed_a_limit_says_why(tmp_path, limits):
     longest = int(np.max(edges[1::2] - edges[::2]))  # samples in the longest crossing
     assert 0 < longest < required_samples(LimitSettings().persistence_s, fs)
     assert d.status == "healthy" and d.signals["force_n"].peak_ratio > 1
+    assert "crossed a limit for less than the persistence time (force_n" in d.diagnosis
     path = write_diagnosis_report([view("W-cross", t, phases, r, d)], tmp_path / "c.html")
     page = (tmp_path / "c" / "W-cross.html").read_text(encoding="utf-8")
     why = page[page.index('id="crossings"') :].split("</p>")[0]
