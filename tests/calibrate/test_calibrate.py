@@ -40,7 +40,8 @@ def test_moved_parameters_are_recovered_and_held_out_welds_improve(moved, fitted
     _, truth, prior = moved
     doc, _, _ = fitted
     assert set(doc) == {"parameters", "nrmse_before", "nrmse_after", "welds_fit",
-                        "welds_held_out", "written"}  # fmt: skip
+                        "welds_held_out", "written", "welds_dropped"}  # fmt: skip
+    assert doc["welds_dropped"] == []  # every weld of the archive is fault-free
     by_name = {p["name"]: p for p in doc["parameters"]}
     assert set(by_name) == set(FITTED)
     for name in FITTED:
