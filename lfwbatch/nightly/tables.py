@@ -2,9 +2,10 @@
 
 Each weld writes its own part file (``results/TABLE/component=C/date=D/WELD-SHA.parquet``),
 so a table of a year's welds is tens of thousands of files, and the morning page and the
-prediction read three tables every night that has new welds. Opening the files costs about
-1 ms each: on 10,000 welds' results the prediction and the page took 22 s, growing with
-the archive, though a night touches only the partitions of its own welds.
+prediction read three tables every night that has new welds: on 10,400 welds' results
+(31,200 part files) they took 9-11 s, growing with the archive, though a night touches
+only the partitions of its own welds; 6.1-6.6 s through these caches, most of it the
+valve-wear fit itself (docs/nightly.md).
 
 :func:`read_table` therefore reads a partition's parts once into
 ``cache/TABLE/component=C/date=D.parquet`` and takes the cache while the partition's parts
