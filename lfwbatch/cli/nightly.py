@@ -95,6 +95,8 @@ def command(
 def _run(archive, state, limits, learn, machine, read, jobs, backend, scheduler, json_out):
     from dataclasses import asdict
 
+    from lfwbatch.batch.options import machine_for
+    from lfwbatch.errors import LfwError
     from lfwbatch.io.lock import LockHeld, folder_lock
     from lfwbatch.nightly.ledger import state_writable
     from lfwbatch.nightly.run import (
@@ -108,6 +110,9 @@ def _run(archive, state, limits, learn, machine, read, jobs, backend, scheduler,
 
     sim = common.simulate_options(machine, *read)
     options = NightlyOptions(str(state), sim, str(limits) if limits else None)
+    if not archive.is_dir():  # bad input leaves no state folder behind
+        raise LfwError(f"{archive}: no such archive folder")
+    machine_for(sim.machine_path)
     state_writable(state)  # before the lock, which would create the folder
     try:
         with folder_lock(state, what=f"the nightly state folder {state}"):

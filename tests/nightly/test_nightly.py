@@ -257,6 +257,11 @@ def test_status_of_a_folder_no_run_used_and_learn_without_limits_are_exit_2(arch
     assert code == 2 and "no nightly state" in err and "Traceback" not in err
     code, _, err = invoke(["nightly", archive, "--state", tmp_path / "s", "--learn"])
     assert code == 2 and "--limits" in err
+    for bad in (["nightly", tmp_path / "no-archive", "--state", tmp_path / "s"],
+                ["nightly", archive, "--state", tmp_path / "s", "--machine", tmp_path / "no.toml"]):  # fmt: skip
+        code, _, err = invoke(bad)
+        assert code == 2 and "Traceback" not in err
+        assert not (tmp_path / "s").exists()  # bad input leaves no state folder behind
 
 
 def test_a_second_run_exits_75_and_a_dead_owner_does_not_block(archive, tmp_path):
