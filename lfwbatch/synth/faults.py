@@ -213,6 +213,12 @@ def plan_faults(
         magnitude, onset = faults[name]
         start, end = fault_window(name, phases)
         if onset is not None:
+            if name != "fc2" and float(onset) >= end:  # fc2 spans the whole weld
+                raise LfwError(
+                    f"--onset {float(onset):g} s is past the end of {name}'s window in this weld "
+                    f"({start:.3f}-{end:.3f} s): the weld would hold no fault; give an onset "
+                    "before the window's end, or none (the window's start)"
+                )
             start = min(max(float(onset), start), end)
         if name == "fc1":
             params = _fc1(t_ctrl, start, end, magnitude, rng, out)

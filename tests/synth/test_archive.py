@@ -176,3 +176,5 @@ def test_fault_onset_moves_the_start_within_its_window():
     assert onsets == {"fc1": 1.25, "fc3": 3.2}  # fc3 acts in forging only: clipped to it
     assert np.all(planned.supply_delta_pa[t < 1.25] == 0.0)
     assert np.min(planned.supply_delta_pa) < -10e5  # tolerance: most of the 15 bar dip
+    with pytest.raises(LfwError, match="past the end of fc1's window"):  # a weld with no fault
+        plan_faults({"fc1": (1.0, 100.0)}, "blisk-a", phases, t, rng)
