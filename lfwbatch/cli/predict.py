@@ -104,6 +104,15 @@ def command(
         result = predict_archive(
             files, out, options, settings, services, jobs, machine_ids, on_row=advance
         )
+    predicted = {m["machine_id"] for m in result.summary["machines"]}
+    for machine_id in sorted({s.machine_id for s in services} - predicted):
+        common.err.print(
+            f"[yellow]warning:[/] the service log {escape(str(service_log))} names machine "
+            f"{escape(machine_id)}, which none of these welds is from: its services are not "
+            "used (check the machine_id spelling)",
+            highlight=False,
+            soft_wrap=True,
+        )
     bad = result.welds.filter(result.welds["status"] != "ok")
     for row in bad.iter_rows(named=True):
         common.err.print(

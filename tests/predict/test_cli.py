@@ -117,6 +117,24 @@ def test_bad_inputs_exit_2(archive, tmp_path, invoke):
     assert code == 2 and "none of the 1 weld(s) could be used" in stderr
 
 
+def test_a_service_log_naming_another_machine_is_a_warning(archive, tmp_path, invoke):
+    log = tmp_path / "services.csv"
+    log.write_text("machine_id,date,note\nLF60-9,2024-01-01,new valve\n")
+    code, _, stderr = invoke(
+        [
+            "predict",
+            archive,
+            "--out",
+            tmp_path / "o",
+            "--service-log",
+            log,
+            "--machine-id",
+            "M-WEAR",
+        ]
+    )
+    assert code == 0 and "names machine LF60-9, which none of these welds is from" in stderr
+
+
 def test_results_do_not_depend_on_jobs(archive, predicted, tmp_path, invoke):
     code, stdout, _ = invoke(["predict", archive, "--out", tmp_path, "--baseline-welds", "24",
                               "--json", "--jobs", "1"])  # fmt: skip
