@@ -70,7 +70,6 @@ def command(
 
     Example: lfwbatch nightly archive/welds --state lfw-state --limits limits-db --jobs 2
     """
-    from lfwbatch.batch.loop import check_backend
     from lfwbatch.nightly.run import status
 
     if show_status:
@@ -82,7 +81,6 @@ def command(
         return
     if archive is None:
         raise typer.BadParameter("give the ARCHIVE folder (or --status)", param_hint="ARCHIVE")
-    check_backend(jobs, backend, scheduler)
     if learn and limits is None:
         raise typer.BadParameter("--learn adds welds to a limits database: give --limits DB")
     read = (channels, meta, repair, repair_max_gap, resample)
@@ -95,11 +93,9 @@ def command(
 def _run(archive, state, limits, learn, machine, read, jobs, backend, scheduler, json_out):
     from dataclasses import asdict
 
-    from lfwbatch.batch.options import machine_for
-    from lfwbatch.errors import LfwError
     from lfwbatch.io.lock import LockHeld, folder_lock
-    from lfwbatch.nightly.ledger import state_writable
     from lfwbatch.nightly.run import (
+        check_inputs,
         execute,
         learn_limits,
         prepare,
@@ -110,10 +106,7 @@ def _run(archive, state, limits, learn, machine, read, jobs, backend, scheduler,
 
     sim = common.simulate_options(machine, *read)
     options = NightlyOptions(str(state), sim, str(limits) if limits else None)
-    if not archive.is_dir():  # bad input leaves no state folder behind
-        raise LfwError(f"{archive}: no such archive folder")
-    machine_for(sim.machine_path)
-    state_writable(state)  # before the lock, which would create the folder
+    check_inputs(archive, options, jobs, backend, scheduler)  # before the lock makes DIR
     try:
         with folder_lock(state, what=f"the nightly state folder {state}"):
             night = prepare(archive, options, jobs, backend)

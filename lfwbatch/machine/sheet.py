@@ -593,10 +593,10 @@ def _units_problem(where: str, entry: dict[str, Any], value_si: float) -> str | 
     if "value_si" not in entry:
         if value_si == 0 or (unit not in NON_SI_UNITS and unit not in NON_SI_BY_MACHINE):
             return None
-        hint = unit_si_hint = ""
+        hint = ""
         if unit in NON_SI_UNITS:
-            unit_si_hint, one = NON_SI_UNITS[unit]
-            hint = f' with unit_si = "{unit_si_hint}" (1 {unit} = {one:g} {unit_si_hint})'
+            si_unit, one = NON_SI_UNITS[unit]
+            hint = f' with unit_si = "{si_unit}" (1 {unit} = {one:g} {si_unit})'
         return (
             f"{where}: {unit} is not an SI unit, so the value must come with its SI value: "
             f"give it as value_si{hint}, or quote value in SI"

@@ -288,6 +288,25 @@ def limits_manifest(limits: str | Path) -> str:
         ) from None
 
 
+def check_inputs(
+    archive: str | Path,
+    options: NightlyOptions,
+    jobs: int = 1,
+    backend: str = "loky",
+    scheduler: str | None = None,
+) -> str:
+    """The run's inputs checked before anything is written (so bad input leaves no state
+    folder behind): the backend, a writable state folder, the archive folder, the machine
+    sheet and the limits database; returns :func:`limits_manifest` ("" without limits)."""
+    check_backend(jobs, backend, scheduler)
+    if not Path(archive).is_dir():
+        raise LfwError(f"{archive}: no such archive folder")
+    machine_for(options.sim.machine_path)  # a broken sheet is one error, before any work
+    limits_sha = limits_manifest(options.limits) if options.limits else ""
+    state_writable(Path(options.state_dir))  # last: it makes the folder
+    return limits_sha
+
+
 def prepare(
     archive: str | Path, options: NightlyOptions, jobs: int = 1, backend: str = "loky"
 ) -> Night:
@@ -297,13 +316,8 @@ def prepare(
     the limits is then the check that both load (else this process loads them), so that a
     broken model is one error before any weld."""
     t0 = time.perf_counter()
-    check_backend(jobs, backend)
+    limits_sha = check_inputs(archive, options, jobs, backend)
     state = Path(options.state_dir)
-    state_writable(state)
-    machine_for(options.sim.machine_path)  # a broken sheet is one error, before any work
-    limits_sha = limits_manifest(options.limits) if options.limits else ""
-    if not Path(archive).exists():
-        raise LfwError(f"{archive}: no such archive folder")
     summary = RunSummary(started_at=_now(), archive=str(archive))
     ledger = Ledger(state)
     found = list(list_archive(archive))
