@@ -26,7 +26,15 @@ residual of the most affected signal from the model's states, scored on the same
 welds. Figures are from the synthetic plant.
 
     python benchmarks/discover.py [--out DIR] [--n 10] [--magnitude 4] [--jobs 2]
-        [--effects a,b] [--no-calibrate] [--skip-nominal]
+        [--effects a,b] [--no-calibrate] [--skip-nominal] [--moved SEED [--calibrate-first]]
+
+``--moved SEED``: every archive's plant is a machine the sheet does not describe, its
+assumed values moved 10-30 % as in ``lfwbatch synth --case moved-plant --seed SEED``
+(cage mass, guide friction, bulk modulus, 4th-stage flow gain, pilot natural frequency,
+actuator leakage, peak weld friction, pre-charges), beside the effect; archives under
+``DIR/moved-SEED/``. ``--calibrate-first`` runs ``lfwbatch calibrate`` (its default set)
+on discovery's own training welds first and gives discovery its sheet (``--machine``),
+the workflow docs/discover.md gives for a machine the tool has not seen.
 """
 
 from __future__ import annotations
@@ -39,12 +47,16 @@ from pathlib import Path
 
 import numpy as np
 
+from lfwbatch.calibrate import CalibrateOptions, calibrate
+from lfwbatch.calibrate.split import WeldRef, default_held_out, split
 from lfwbatch.discover import DiscoverOptions, discover, engine
 from lfwbatch.discover.library import library
+from lfwbatch.io.options import ReadOptions
 from lfwbatch.io.recording import find_weld_files
-from lfwbatch.machine import load_machine
+from lfwbatch.machine import Machine, load_machine
 from lfwbatch.synth.archive import synthesize
 from lfwbatch.synth.effects import EFFECTS
+from lfwbatch.synth.moved import moved_values
 
 #: The library's effect id for each plant effect (None: the library has no such term, so
 #: "unexplained" is the right answer).
@@ -81,11 +93,28 @@ TRUTH = {
 }  # fmt: skip
 
 
-def _archive(root: Path, case: str, n: int, magnitude: float, seed: int) -> Path:
+def _archive(
+    root: Path, case: str, n: int, magnitude: float, seed: int, plant: Machine | None
+) -> Path:
     folder = root / case
     if not (folder / "truth" / "case.json").exists():
-        synthesize(folder, case, n=n, seed=seed, component="blisk-a", magnitude=magnitude)
+        synthesize(folder, case, plant, n=n, seed=seed, component="blisk-a", magnitude=magnitude)
     return folder
+
+
+def _calibrated_first(paths: list[str], folder: Path, jobs: int) -> str:
+    """``lfwbatch calibrate`` (default set) on the welds discovery will train on (its own
+    split), written to ``folder/calibrated-first.toml``; returns the sheet's path."""
+    refs = []
+    for p in paths:
+        w = engine.weld(p, engine.Setup(None, (), ReadOptions())).weld
+        refs.append(WeldRef(p, w.weld_id, w.component, str(w.metadata.get("started_at", ""))))
+    train, _ = split(refs, default_held_out(len(refs)))
+    out = folder / "calibrated-first.toml"
+    res = calibrate([r.path for r in train], out, CalibrateOptions(jobs=jobs), say=lambda _: None)
+    if not res.written:
+        raise SystemExit(f"calibration of {folder} wrote no sheet: {res.notes}")
+    return str(out)
 
 
 def _truth_entries(folder: Path) -> dict[str, float]:
@@ -183,9 +212,19 @@ def main() -> None:
     ap.add_argument("--no-calibrate", action="store_true")
     ap.add_argument("--skip-nominal", action="store_true", help="score the effects only")
     ap.add_argument("--withhold", action="store_true", help="each effect's own term left out")
+    ap.add_argument("--moved", type=int, default=None, metavar="SEED",
+                    help="plants moved 10-30 %% from the sheet (moved-plant's values)")  # fmt: skip
+    ap.add_argument("--calibrate-first", action="store_true",
+                    help="lfwbatch calibrate on the training welds first, its sheet as --machine")  # fmt: skip
     args = ap.parse_args()
     print(f"load: {os.getloadavg()}; {args.n} welds per archive, magnitude {args.magnitude}")
-    nominal = _archive(args.out, "nominal", args.n, 1.0, args.seed)
+    plant = None
+    if args.moved is not None:
+        sheet = load_machine()
+        plant = sheet.with_values(moved_values(sheet, args.moved), "moved plant (benchmark)")
+        args.out = args.out / f"moved-{args.moved}"
+        print(f"plants moved from the sheet as moved-plant --seed {args.moved}")
+    nominal = _archive(args.out, "nominal", args.n, 1.0, args.seed, plant)
     cases = [] if args.skip_nominal else ["nominal"]
     cases += [f"effect-{e}" for e in args.effects.split(",") if e]
     header = ("archive", "expected", "named top-1", "ok", "explained", "signal", "NRMSE before->after",
@@ -196,18 +235,20 @@ def main() -> None:
         folder = (
             nominal
             if case == "nominal"
-            else _archive(args.out, case, args.n, args.magnitude, args.seed)
+            else _archive(args.out, case, args.n, args.magnitude, args.seed, plant)
         )
         paths = [str(p) for p in find_weld_files([folder / "welds"])]
+        t0, c0 = time.time(), time.process_time()
+        first = _calibrated_first(paths, folder, args.jobs) if args.calibrate_first else None
         plant = case.removeprefix("effect-")
         expected = EXPECTED.get(plant, "none")
         withheld = args.withhold and case != "nominal"
         opts = DiscoverOptions(
+            machine_path=first,
             jobs=args.jobs,
             **({"calibrate_params": ()} if args.no_calibrate else {}),
             **({"candidates": _without(expected)} if withheld else {}),
         )
-        t0, c0 = time.time(), time.process_time()
         res = discover(paths, args.out / ("found-withheld" if withheld else "found") / case, opts)
         wall, cpu = time.time() - t0, time.process_time() - c0
         top = res.findings[0].effect if res.findings else "none"
@@ -235,7 +276,7 @@ def main() -> None:
             held = [p for p in paths if engine.weld(p, setup).weld.weld_id in res.welds_held_out]
             twins = [str(nominal / "welds" / Path(p).name) for p in held]
             base_setup = engine.Setup(
-                str(args.out / "found" / case / "calibrated.toml") if res.calibrated else None,
+                str(args.out / "found" / case / "calibrated.toml") if res.calibrated else first,
                 (),
                 opts.read,
             )

@@ -31,6 +31,9 @@ from lfwbatch.io.store import atomic_write_text
 from lfwbatch.machine import Machine
 from lfwbatch.machine.sheet import DEFAULT_SHEET, parse_sheet
 
+#: How the ``source`` of an entry this module wrote begins.
+CALIBRATED_FROM = "calibrated from"
+
 
 @dataclass(frozen=True)
 class Change:
@@ -222,7 +225,7 @@ def write_calibrated(
     machine: Machine, changes: Sequence[Change], n_welds: int, day: str, path: str | Path
 ) -> Path:
     """Write the calibrated sheet to ``path`` (see module docstring); returns the path."""
-    note = f"calibrated from {n_welds} welds on {day}"
+    note = f"{CALIBRATED_FROM} {n_welds} welds on {day}"
     raw = calibrated_raw(machine, changes, note)
     text = _rewrite(sheet_text(machine), raw, changes) or dump_raw(raw)
     check = parse_sheet(tomllib.loads(text), source=str(path))

@@ -31,6 +31,7 @@ from typing import Any
 import numpy as np
 
 from lfwbatch.calibrate.residual import residual_vector
+from lfwbatch.calibrate.sheet import CALIBRATED_FROM
 from lfwbatch.discover import engine
 from lfwbatch.discover.accept import Verdict, contradicting, explained_share, verdict
 from lfwbatch.discover.engine import Setup
@@ -298,10 +299,13 @@ def _calibrate(
     train: list[str], outdir: Path, options: DiscoverOptions, say, notes: list[str]
 ) -> tuple[str | None, bool, tuple[str, ...]]:
     """Calibrate the sheet on the training welds; (sheet to use, whether calibrated, the
-    calibrated model parameters a candidate's fit refits beside it: the identifiable ones,
-    components' recipe numbers left out as they are no model parameters)."""
+    calibrated model parameters a candidate's fit refits beside it: the identifiable ones
+    of this calibration and the values an earlier ``lfwbatch calibrate`` wrote into the
+    input sheet (:func:`sheet_calibrated`), components' recipe numbers left out as they
+    are no model parameters)."""
     if not options.calibrate_params or len(train) < 3:
         return options.machine_path, False, ()
+    earlier = sheet_calibrated(options.machine_path)
     from lfwbatch.batch.simulate import SimulateOptions
     from lfwbatch.calibrate import CalibrateOptions, calibrate
 
@@ -317,14 +321,37 @@ def _calibrate(
         res = calibrate(train, path, copts, say=lambda line: say("  " + line))
     except LfwError as exc:
         notes.append(f"calibration skipped: {exc}")
-        return options.machine_path, False, ()
+        return options.machine_path, False, earlier
     notes.extend(res.notes)
     if not res.written:
-        return options.machine_path, False, ()
-    free = tuple(
-        p.name for p in res.parameters if p.fitted and not p.name.startswith("components.")
-    )
-    return str(path), True, free
+        return options.machine_path, False, earlier
+    own = [p.name for p in res.parameters if p.fitted and not p.name.startswith("components.")]
+    return str(path), True, tuple(dict.fromkeys([*own, *earlier]))
+
+
+def sheet_calibrated(machine_path: str | None) -> tuple[str, ...]:
+    """The model parameters whose entries in the sheet at ``machine_path`` an earlier
+    ``lfwbatch calibrate`` wrote (``source = "calibrated from N welds ..."``), in sheet
+    order; () for the packaged sheet. Fitted on welds that may carry the missing effect,
+    they may have taken up part of it as any calibrated value (a seal friction raises
+    the weld friction's peak), so a candidate's fit refits them beside it too."""
+    if machine_path is None:
+        return ()
+    model = load_model(machine_path)
+    found: list[str] = []
+
+    def walk(table: dict[str, Any], path: tuple[str, ...]) -> None:
+        for key, value in table.items():
+            if not isinstance(value, dict) or key == "components":
+                continue
+            source = value.get("source")
+            if isinstance(source, str) and source.startswith(CALIBRATED_FROM):
+                found.append(".".join((*path, key)))
+            else:
+                walk(value, (*path, key))
+
+    walk(model.machine.raw, ())
+    return tuple(name for name in found if name in model.params)
 
 
 def _bootstrap(n: int, seed: int) -> np.ndarray:

@@ -19,7 +19,8 @@ from lfwbatch.machine.sheet import Machine
 
 _HEADER = re.compile(r"^\s*\[([^\[\]]+)\]\s*(#.*)?$")
 _ENTRY = re.compile(r"^\s*([A-Za-z0-9_-]+)\s*=\s*\{")
-_PLAIN = ("meta", "components")  # tables of plain values, never edited
+_NUMBER = re.compile(r"^(\s*([A-Za-z0-9_-]+)\s*=\s*)[-+0-9.eE_]+(\s*(#.*)?)$")
+_PLAIN = ("meta", "components")  # tables of plain values: only a component's numbers change
 
 
 def _scalar(v: Any) -> str:
@@ -81,7 +82,9 @@ def sheet_text(machine: Machine) -> str:
     """``machine`` as sheet text: its original text edited where its values differ."""
     if not machine.text:
         return dump(machine.raw)
-    old, new = _tables(tomllib.loads(machine.text)), _tables(machine.raw)
+    old_raw = tomllib.loads(machine.text)
+    old, new = _tables(old_raw), _tables(machine.raw)
+    old_plain = old_raw.get("components", {})
     out: list[str] = []
     ends: dict[tuple[str, ...], int] = {}  # a table's last line in ``out`` (+1)
     seen: dict[tuple[str, ...], set[str]] = {}
@@ -92,6 +95,10 @@ def sheet_text(machine: Machine) -> str:
             table = tuple(header.group(1).strip().split("."))
             out.append(line)
             ends[table] = len(out)
+            continue
+        number = _NUMBER.match(line)
+        if number and table is not None and len(table) == 2 and table[0] == "components":
+            out.append(_component_number(line, number, machine.raw, old_plain, table[1]))
             continue
         if entry and table in new:
             key = entry.group(1)
@@ -120,3 +127,15 @@ def sheet_text(machine: Machine) -> str:
     for at, lines in sorted(inserts, key=lambda item: -item[0]):
         out[at:at] = lines
     return "\n".join(out + appended) + "\n"
+
+
+def _component_number(
+    line: str, number: re.Match, raw: dict[str, Any], old: dict[str, Any], component: str
+) -> str:
+    """A component's ``key = number`` line, its number replaced where ``raw`` holds another
+    (``Machine.with_values({"components.NAME.key": x})``), its comment kept."""
+    key = number.group(2)
+    value = raw.get("components", {}).get(component, {}).get(key)
+    if value is None or value == old.get(component, {}).get(key):
+        return line
+    return f"{number.group(1)}{_scalar(value)}{number.group(3)}"

@@ -5,7 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import lfwbatch.calibrate as calibrate_package
-from lfwbatch.discover.run import DiscoverOptions, _calibrate
+from lfwbatch.discover.run import DiscoverOptions, _calibrate, sheet_calibrated
 from lfwbatch.errors import LfwError
 
 
@@ -23,3 +23,51 @@ def test_the_transducers_calibration_stays_in(monkeypatch, tmp_path: Path):
     )
     assert seen["options"].transducers is False
     assert not calibrated and free == () and notes == ["calibration skipped: stop here"]
+
+
+def _calibrated_sheet(tmp_path: Path) -> Path:
+    """A sheet an earlier ``lfwbatch calibrate`` wrote: bulk modulus, weld friction peak and
+    a pre-charge (a component's number, no model parameter) calibrated."""
+    from lfwbatch.calibrate.parameters import resolve
+    from lfwbatch.calibrate.sheet import Change, write_calibrated
+    from lfwbatch.machine import load_machine
+
+    m = load_machine()
+    names = ["fluid.bulk_modulus", "weld.mu_max", "components.cap.resonator_precharge_pa"]
+    bulk, mu, pre = resolve(m, names, {"cap"})
+    changes = [Change(bulk, 0.75e9, (0.74e9, 0.76e9)), Change(mu, 0.6, (0.59, 0.61)),
+               Change(pre, 1.9e6, (1.88e6, 1.92e6))]  # fmt: skip
+    return write_calibrated(m, changes, 6, "2026-12-24", tmp_path / "cal.toml")
+
+
+def test_values_an_earlier_calibration_wrote_are_refitted_beside_a_candidate(
+    monkeypatch, tmp_path: Path
+):
+    from types import SimpleNamespace
+
+    sheet = _calibrated_sheet(tmp_path)
+    assert sheet_calibrated(str(sheet)) == ("fluid.bulk_modulus", "weld.mu_max")
+    assert sheet_calibrated(None) == ()
+
+    def failing(paths, out, options, say):
+        raise LfwError("stop here")
+
+    monkeypatch.setattr(calibrate_package, "calibrate", failing)
+    opts = DiscoverOptions(machine_path=str(sheet))
+    got = _calibrate(["a", "b", "c"], tmp_path, opts, print, [])
+    assert got == (str(sheet), False, ("fluid.bulk_modulus", "weld.mu_max"))
+    fitted = [SimpleNamespace(name=n, fitted=f) for n, f in
+              (("fourth_stage.flow_constant", True), ("fluid.bulk_modulus", True),
+               ("components.cap.resonator_precharge_pa", True), ("pilot.delay", False))]  # fmt: skip
+    monkeypatch.setattr(
+        calibrate_package, "calibrate",
+        lambda paths, out, options, say: SimpleNamespace(notes=[], written=True, parameters=fitted),
+    )  # fmt: skip
+    own_and_earlier = ("fourth_stage.flow_constant", "fluid.bulk_modulus", "weld.mu_max")
+    assert _calibrate(["a", "b", "c"], tmp_path, opts, print, [])[1:] == (True, own_and_earlier)
+    no_calibration = DiscoverOptions(machine_path=str(sheet), calibrate_params=())
+    assert _calibrate(["a", "b", "c"], tmp_path, no_calibration, print, []) == (
+        str(sheet),
+        False,
+        (),
+    )

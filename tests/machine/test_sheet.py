@@ -132,3 +132,21 @@ def test_a_zero_entry_in_a_non_si_unit_set_to_a_value_gets_value_si(raw):
     assert entry["unit"] == "kN per bar" and entry["value"] == pytest.approx(0.04)
     assert entry["value_si"] == 4e-4 and entry["unit_si"] == "N/Pa"
     assert m.fourth_stage.flow_force_per_land_1 == 4e-4
+
+
+def test_a_changed_component_number_is_written_back_and_nothing_else_moves(tmp_path: Path):
+    from lfwbatch.machine.writer import sheet_text
+
+    m = load_machine()
+    key = "components.blisk-a.resonator_precharge_pa"
+    text = sheet_text(m.with_values({key: 1.9e6}))
+    back = parse_sheet(tomllib.loads(text))
+    assert back.component("blisk-a").resonator_precharge_pa == 1.9e6
+    assert (
+        back.component("blisk-b").resonator_precharge_pa
+        == m.component("blisk-b").resonator_precharge_pa
+    )
+    changed = [
+        (a, b) for a, b in zip(sheet_text(m).splitlines(), text.splitlines(), strict=True) if a != b
+    ]
+    assert changed == [("resonator_precharge_pa = 15.7e5", "resonator_precharge_pa = 1900000.0")]
