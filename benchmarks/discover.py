@@ -185,6 +185,13 @@ def _without(effect: str) -> tuple[str, ...]:
     return tuple(c.effect for c in library() if effect not in _ids(c))
 
 
+def _also_named(res, expected: str) -> str:
+    """The findings after the first that name physics, each marked WRONG unless it is the
+    plant's own effect (naming the wrong physics is worse than "unexplained")."""
+    named = [f.effect for f in res.findings[1:] if f.effect not in ("unexplained", "data-driven")]
+    return ", ".join(e if e == expected else f"{e} (WRONG)" for e in named) or "-"
+
+
 def _phases(res) -> str:
     """What each informative phase alone makes of every fitted candidate's magnitude (ratio
     to its fit; rule 6 of lfwbatch.discover.accept), round by round."""
@@ -218,24 +225,24 @@ def main() -> None:
                     help="lfwbatch calibrate on the training welds first, its sheet as --machine")  # fmt: skip
     args = ap.parse_args()
     print(f"load: {os.getloadavg()}; {args.n} welds per archive, magnitude {args.magnitude}")
-    plant = None
+    moved = None
     if args.moved is not None:
         sheet = load_machine()
-        plant = sheet.with_values(moved_values(sheet, args.moved), "moved plant (benchmark)")
+        moved = sheet.with_values(moved_values(sheet, args.moved), "moved plant (benchmark)")
         args.out = args.out / f"moved-{args.moved}"
         print(f"plants moved from the sheet as moved-plant --seed {args.moved}")
-    nominal = _archive(args.out, "nominal", args.n, 1.0, args.seed, plant)
+    nominal = _archive(args.out, "nominal", args.n, 1.0, args.seed, moved)
     cases = [] if args.skip_nominal else ["nominal"]
     cases += [f"effect-{e}" for e in args.effects.split(",") if e]
     header = ("archive", "expected", "named top-1", "ok", "explained", "signal", "NRMSE before->after",
               "effect part before->after", "param fit / truth", "wall s", "cpu s", "sindy before->after",
-              "phases / fit")  # fmt: skip
+              "also named", "phases / fit")  # fmt: skip
     print(" | ".join(header))
     for case in cases:
         folder = (
             nominal
             if case == "nominal"
-            else _archive(args.out, case, args.n, args.magnitude, args.seed, plant)
+            else _archive(args.out, case, args.n, args.magnitude, args.seed, moved)
         )
         paths = [str(p) for p in find_weld_files([folder / "welds"])]
         t0, c0 = time.time(), time.process_time()
@@ -295,7 +302,7 @@ def main() -> None:
         else:
             sindy_txt = "-"
             row += ["-", f.signal if f else "-", "-", "-", "-"]
-        row += [f"{wall:.0f}", f"{cpu:.0f}", sindy_txt, _phases(res)]
+        row += [f"{wall:.0f}", f"{cpu:.0f}", sindy_txt, _also_named(res, expected), _phases(res)]
         print(" | ".join(row), flush=True)
     print(f"load: {os.getloadavg()}")
 

@@ -50,6 +50,15 @@ CALIBRATE_PARAMS: tuple[str, ...] = (
     "fluid.bulk_modulus",
     "components.*.resonator_precharge_pa",
 )
+#: Said with every named effect when the sheet is not one ``lfwbatch calibrate`` wrote.
+UNCALIBRATED_NOTE = (
+    "the sheet was not calibrated to this machine by `lfwbatch calibrate` (no value in it "
+    "says 'calibrated from'); discovery calibrates only "
+    f"{', '.join(CALIBRATE_PARAMS)} (none with --no-calibrate), and on a machine the sheet "
+    "does not describe the error of the other values can be named as physics: run "
+    "`lfwbatch calibrate` on these welds first and give its sheet with --machine "
+    "(docs/discover.md, 'A machine the sheet does not describe')"
+)
 #: Candidates fitted per round (the best of the scan).
 TOP = 3
 #: Smallest share of the training objective a candidate's grid must remove to be fitted.
@@ -285,6 +294,8 @@ def discover(
         left = [c for c in left if c is not f.candidate]
         tr, ho = tr_new, h2
     findings = _findings(accepted + unstable, held, setup, options.seed)
+    if accepted and not sheet_calibrated(options.machine_path):
+        notes.append(UNCALIBRATED_NOTE)
     unexplained = _unexplained(tr, ho, held, setup, options.seed)
     every = findings + unexplained
     sheet_out = _write_sheet(setup, values, accepted, outdir, len(train))

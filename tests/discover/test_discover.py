@@ -8,6 +8,7 @@ from pathlib import Path
 import pytest
 
 from lfwbatch.discover import DiscoverOptions, discover
+from lfwbatch.discover.run import UNCALIBRATED_NOTE
 from lfwbatch.errors import LfwError
 from lfwbatch.machine import load_machine
 from lfwbatch.report.discover import write_report
@@ -42,6 +43,7 @@ def test_a_concealed_supply_drop_is_named_and_fitted(found, supply_drop):
     assert lo < fitted < hi
     worst = max(f.nrmse_before, key=lambda s: f.nrmse_before[s] - f.nrmse_after[s])
     assert f.nrmse_after[worst] < f.nrmse_before[worst]
+    assert UNCALIBRATED_NOTE in result.notes  # the packaged sheet: calibrate first, it says
 
 
 def test_the_written_sheet_carries_the_accepted_term(found):
