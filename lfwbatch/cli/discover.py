@@ -94,6 +94,12 @@ def command(
     Example: lfwbatch discover archive/welds --out found --jobs 2
 
     Example: lfwbatch discover archive/welds --out found --json --no-calibrate
+
+    A machine the sheet does not describe: calibrate it first, then discover on its sheet.
+
+    Example: lfwbatch calibrate archive/welds --out cal.toml --jobs 2
+
+    Example: lfwbatch discover archive/welds --machine cal.toml --out found --jobs 2
     """
     from lfwbatch.discover import DiscoverOptions, discover  # scipy: imported on use
     from lfwbatch.io.options import read_options
