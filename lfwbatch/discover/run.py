@@ -232,7 +232,8 @@ def discover(
     held = [r.path for r in held_refs]
     outdir.mkdir(parents=True, exist_ok=True)
     notes: list[str] = []
-    sheet, calibrated, recalibrate = _calibrate(train, outdir, options, say, notes)
+    earlier = sheet_calibrated(options.machine_path)
+    sheet, calibrated, recalibrate = _calibrate(train, outdir, options, say, notes, earlier)
     cands = library() if options.candidates is None else [candidate(c) for c in options.candidates]
     setup = Setup(sheet, tuple(dict.fromkeys(c.term for c in cands)), options.read)
     say("simulating every weld at the calibrated sheet")
@@ -294,7 +295,7 @@ def discover(
         left = [c for c in left if c is not f.candidate]
         tr, ho = tr_new, h2
     findings = _findings(accepted + unstable, held, setup, options.seed)
-    if accepted and not sheet_calibrated(options.machine_path):
+    if accepted and not earlier:
         notes.append(UNCALIBRATED_NOTE)
     unexplained = _unexplained(tr, ho, held, setup, options.seed)
     every = findings + unexplained
@@ -307,16 +308,20 @@ def discover(
 
 
 def _calibrate(
-    train: list[str], outdir: Path, options: DiscoverOptions, say, notes: list[str]
+    train: list[str],
+    outdir: Path,
+    options: DiscoverOptions,
+    say,
+    notes: list[str],
+    earlier: tuple[str, ...] = (),
 ) -> tuple[str | None, bool, tuple[str, ...]]:
     """Calibrate the sheet on the training welds; (sheet to use, whether calibrated, the
     calibrated model parameters a candidate's fit refits beside it: the identifiable ones
-    of this calibration and the values an earlier ``lfwbatch calibrate`` wrote into the
-    input sheet (:func:`sheet_calibrated`), components' recipe numbers left out as they
-    are no model parameters)."""
+    of this calibration and ``earlier``, the values an earlier ``lfwbatch calibrate``
+    wrote into the input sheet (:func:`sheet_calibrated`), components' recipe numbers left
+    out as they are no model parameters)."""
     if not options.calibrate_params or len(train) < 3:
         return options.machine_path, False, ()
-    earlier = sheet_calibrated(options.machine_path)
     from lfwbatch.batch.simulate import SimulateOptions
     from lfwbatch.calibrate import CalibrateOptions, calibrate
 

@@ -54,7 +54,8 @@ def test_values_an_earlier_calibration_wrote_are_refitted_beside_a_candidate(
 
     monkeypatch.setattr(calibrate_package, "calibrate", failing)
     opts = DiscoverOptions(machine_path=str(sheet))
-    got = _calibrate(["a", "b", "c"], tmp_path, opts, print, [])
+    earlier = sheet_calibrated(opts.machine_path)
+    got = _calibrate(["a", "b", "c"], tmp_path, opts, print, [], earlier)
     assert got == (str(sheet), False, ("fluid.bulk_modulus", "weld.mu_max"))
     fitted = [SimpleNamespace(name=n, fitted=f) for n, f in
               (("fourth_stage.flow_constant", True), ("fluid.bulk_modulus", True),
@@ -64,9 +65,12 @@ def test_values_an_earlier_calibration_wrote_are_refitted_beside_a_candidate(
         lambda paths, out, options, say: SimpleNamespace(notes=[], written=True, parameters=fitted),
     )  # fmt: skip
     own_and_earlier = ("fourth_stage.flow_constant", "fluid.bulk_modulus", "weld.mu_max")
-    assert _calibrate(["a", "b", "c"], tmp_path, opts, print, [])[1:] == (True, own_and_earlier)
+    assert _calibrate(["a", "b", "c"], tmp_path, opts, print, [], earlier)[1:] == (
+        True,
+        own_and_earlier,
+    )
     no_calibration = DiscoverOptions(machine_path=str(sheet), calibrate_params=())
-    assert _calibrate(["a", "b", "c"], tmp_path, no_calibration, print, []) == (
+    assert _calibrate(["a", "b", "c"], tmp_path, no_calibration, print, [], earlier) == (
         str(sheet),
         False,
         (),
