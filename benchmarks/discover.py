@@ -48,10 +48,9 @@ from pathlib import Path
 import numpy as np
 
 from lfwbatch.calibrate import CalibrateOptions, calibrate
-from lfwbatch.calibrate.split import WeldRef, default_held_out, split
 from lfwbatch.discover import DiscoverOptions, discover, engine
 from lfwbatch.discover.library import library
-from lfwbatch.io.options import ReadOptions
+from lfwbatch.discover.run import split_welds
 from lfwbatch.io.recording import find_weld_files
 from lfwbatch.machine import Machine, load_machine
 from lfwbatch.synth.archive import synthesize
@@ -105,11 +104,7 @@ def _archive(
 def _calibrated_first(paths: list[str], folder: Path, jobs: int) -> str:
     """``lfwbatch calibrate`` (default set) on the welds discovery will train on (its own
     split), written to ``folder/calibrated-first.toml``; returns the sheet's path."""
-    refs = []
-    for p in paths:
-        w = engine.weld(p, engine.Setup(None, (), ReadOptions())).weld
-        refs.append(WeldRef(p, w.weld_id, w.component, str(w.metadata.get("started_at", ""))))
-    train, _ = split(refs, default_held_out(len(refs)))
+    train, _ = split_welds(sorted(paths), DiscoverOptions())
     out = folder / "calibrated-first.toml"
     res = calibrate([r.path for r in train], out, CalibrateOptions(jobs=jobs), say=lambda _: None)
     if not res.written:

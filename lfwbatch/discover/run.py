@@ -26,7 +26,7 @@ from __future__ import annotations
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -41,6 +41,9 @@ from lfwbatch.discover.locate import Cell, WeldCells, located, stroke_location, 
 from lfwbatch.errors import LfwError
 from lfwbatch.io.options import ReadOptions
 from lfwbatch.sim.value import load_model
+
+if TYPE_CHECKING:
+    from lfwbatch.calibrate.split import WeldRef
 
 #: Fewest welds: two to train on (a spread needs two) and one held out.
 MIN_WELDS = 3
@@ -200,8 +203,6 @@ def discover(
 ) -> DiscoveryResult:
     """Discover missing physics in the welds at ``paths``; writes ``out/machine.toml``
     (see module docstring). ``say`` gets progress lines, ``tick`` the number of runs done."""
-    from lfwbatch.calibrate.split import WeldRef, default_held_out, split
-
     files = sorted(str(p) for p in paths)
     outdir = Path(out)
     if len(files) < MIN_WELDS:
@@ -211,23 +212,7 @@ def discover(
         )
     for c in options.candidates or ():
         candidate(c)  # an unknown id: one error before any weld is read
-    base_setup = Setup(options.machine_path, (), options.read)
-    engine.model_for(base_setup)  # a broken sheet: one error before any weld
-    problems, refs = [], []
-    for p in files:
-        try:
-            w = engine.weld(p, base_setup).weld
-        except LfwError as exc:
-            problems.append(f"{p}: {exc}")
-            continue
-        refs.append(WeldRef(p, w.weld_id, w.component, str(w.metadata.get("started_at", ""))))
-    if problems:
-        raise LfwError(
-            f"{len(problems)} weld(s) cannot be used; fix or leave them out:\n  "
-            + "\n  ".join(problems)
-        )
-    k = options.held_out if options.held_out is not None else default_held_out(len(refs))
-    fit_refs, held_refs = split(refs, k)
+    fit_refs, held_refs = split_welds(files, options)
     train = [r.path for r in fit_refs]
     held = [r.path for r in held_refs]
     outdir.mkdir(parents=True, exist_ok=True)
@@ -305,6 +290,33 @@ def discover(
         rounds, [r.weld_id for r in fit_refs], [r.weld_id for r in held_refs], sheet_out,
         calibrated, notes, runs,
     )  # fmt: skip
+
+
+def split_welds(
+    files: Sequence[str], options: DiscoverOptions
+) -> tuple[list[WeldRef], list[WeldRef]]:
+    """(training welds, held-out welds) of ``files`` as discovery splits them
+    (:func:`lfwbatch.calibrate.split.split`, ``options.held_out`` or a quarter held out);
+    a broken sheet or any unusable weld is an error naming each."""
+    from lfwbatch.calibrate.split import WeldRef, default_held_out, split
+
+    base_setup = Setup(options.machine_path, (), options.read)
+    engine.model_for(base_setup)  # a broken sheet: one error before any weld
+    problems, refs = [], []
+    for p in files:
+        try:
+            w = engine.weld(p, base_setup).weld
+        except LfwError as exc:
+            problems.append(f"{p}: {exc}")
+            continue
+        refs.append(WeldRef(p, w.weld_id, w.component, str(w.metadata.get("started_at", ""))))
+    if problems:
+        raise LfwError(
+            f"{len(problems)} weld(s) cannot be used; fix or leave them out:\n  "
+            + "\n  ".join(problems)
+        )
+    k = options.held_out if options.held_out is not None else default_held_out(len(refs))
+    return split(refs, k)
 
 
 def _calibrate(
