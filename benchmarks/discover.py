@@ -27,6 +27,7 @@ welds. Figures are from the synthetic plant.
 
     python benchmarks/discover.py [--out DIR] [--n 10] [--magnitude 4] [--jobs 2]
         [--effects a,b] [--no-calibrate] [--skip-nominal] [--moved SEED [--calibrate-first]]
+        [--calibrate-params NAME,...]
 
 ``--moved SEED``: every archive's plant is a machine the sheet does not describe, its
 assumed values moved 10-30 % as in ``lfwbatch synth --case moved-plant --seed SEED``
@@ -35,6 +36,8 @@ actuator leakage, peak weld friction, pre-charges), beside the effect; archives 
 ``DIR/moved-SEED/``. ``--calibrate-first`` runs ``lfwbatch calibrate`` (its default set)
 on discovery's own training welds first and gives discovery its sheet (``--machine``),
 the workflow docs/discover.md gives for a machine the tool has not seen.
+``--calibrate-params`` sets the values discovery's own calibration step fits (its
+``calibrate_params``; default ``lfwbatch.discover.run.CALIBRATE_PARAMS``), to compare sets.
 """
 
 from __future__ import annotations
@@ -218,6 +221,8 @@ def main() -> None:
                     help="plants moved 10-30 %% from the sheet (moved-plant's values)")  # fmt: skip
     ap.add_argument("--calibrate-first", action="store_true",
                     help="lfwbatch calibrate on the training welds first, its sheet as --machine")  # fmt: skip
+    ap.add_argument("--calibrate-params", default=None, metavar="NAME,...",
+                    help="discovery's own calibration step fits these (default: its own set)")  # fmt: skip
     args = ap.parse_args()
     print(f"load: {os.getloadavg()}; {args.n} welds per archive, magnitude {args.magnitude}")
     moved = None
@@ -249,6 +254,11 @@ def main() -> None:
             machine_path=first,
             jobs=args.jobs,
             **({"calibrate_params": ()} if args.no_calibrate else {}),
+            **(
+                {"calibrate_params": tuple(args.calibrate_params.split(","))}
+                if args.calibrate_params
+                else {}
+            ),  # fmt: skip
             **({"candidates": _without(expected)} if withheld else {}),
         )
         res = discover(paths, args.out / ("found-withheld" if withheld else "found") / case, opts)

@@ -47,11 +47,19 @@ if TYPE_CHECKING:
 
 #: Fewest welds: two to train on (a spread needs two) and one held out.
 MIN_WELDS = 3
-#: Sheet values calibrated first: the assumed values a machine's spread moves most.
+#: Sheet values calibrated first: the assumed values a machine's spread moves most, and
+#: the cage and tooling mass, which sets the resonance every signal rides on and which no
+#: candidate imitates. Without the mass, on a plant whose mass is 24 % below the sheet's,
+#: a weld-friction hysteresis was accepted beside the seal friction, standing in for it;
+#: with it, the same benchmark archives name every effect they named before, none wrong
+#: (docs/discover.md, "A machine the sheet does not describe"). The weld-friction
+#: constants and the guide friction are left out: a seal friction looks like a higher
+#: weld-friction peak where the parts rub, and calibrated first they took half of it.
 CALIBRATE_PARAMS: tuple[str, ...] = (
     "fourth_stage.flow_constant",
     "fluid.bulk_modulus",
     "components.*.resonator_precharge_pa",
+    "mechanics.inner_cage_tooling_mass",
 )
 #: Said with every named effect when the sheet is not one ``lfwbatch calibrate`` wrote.
 UNCALIBRATED_NOTE = (
