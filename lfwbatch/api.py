@@ -119,6 +119,11 @@ class Diagnosis:
         }  # fmt: skip
 
 
+#: What was done to a weld on read that its diagnosis says (``Weld.processing`` entries):
+#: metadata taken from the measured signals, a repair of lost samples, a resampling.
+NOTED_PROCESSING = ("metadata:", "repair:", "resample:")
+
+
 def diagnose(
     weld: Weld, model: Model, limits: LimitsDatabase, result: SimResult | None = None
 ) -> Diagnosis:
@@ -132,7 +137,7 @@ def diagnose(
     comp_limits = limits.component_limits(
         weld.component, sheet_sha256=machine.sha256, model_sha256=model.key
     )
-    notes = []
+    notes = [p for p in weld.processing if p.startswith(NOTED_PROCESSING)]
     if not same_rate(weld.sample_rate_hz, comp_limits.sample_rate_hz):
         recorded = weld.sample_rate_hz
         weld = onto_rate(weld, comp_limits.sample_rate_hz, f"the limits of {weld.component!r}")
@@ -141,7 +146,6 @@ def diagnose(
             f"{comp_limits.sample_rate_hz:g} Hz: resampled onto {comp_limits.sample_rate_hz:g} Hz"
         )
         result = None  # the run was on the recorded rate
-    notes.extend(p for p in weld.processing if p.startswith("metadata:"))
     if result is None or result.model is not model:
         result = simulate(weld, model)
     if not result.ok:

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 from collections import defaultdict
 from collections.abc import Callable, Collection, Iterable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -107,6 +107,15 @@ class BuildResult:
 
     reports: list[BuildReport]
     simulation: pl.DataFrame
+    #: Components that could not be built, with the reason (too few welds, for one): the
+    #: others are built all the same.
+    failed: dict[str, str] = field(default_factory=dict)
+
+    @property
+    def unmatched(self) -> list[str]:
+        """``--exclude``/``--include`` weld ids that match no weld of any component."""
+        sets = [set(r.unmatched) for r in self.reports]
+        return sorted(set.intersection(*sets)) if sets else []
 
 
 def stored_settings(db_path: Path) -> dict[str, LimitSettings]:
@@ -223,28 +232,31 @@ def _build(
             + ": "
             + "; ".join(f"{r['source']}: {r['reason']}" for r in rows if r["reason"])[:2000]
         )
-    reports = []
+    reports, failed = [], {}
     key = model_hash(options)
     machine = machine_for(options.machine_path)
     for name in sorted(by_component):
         summaries = sorted(by_component[name], key=lambda s: s.weld_id)
-        reports.append(
-            build_limits(
-                db,
-                summaries,
-                component=name,
-                sheet_sha256=machine.sha256,
-                model_sha256=key,
-                sample_rate_hz=learnt[name],
-                settings=settings,
-                exclude=exclude,
-                include=include,
-                replace=rebuild,
+        try:
+            reports.append(
+                build_limits(
+                    db,
+                    summaries,
+                    component=name,
+                    sheet_sha256=machine.sha256,
+                    model_sha256=key,
+                    sample_rate_hz=learnt[name],
+                    settings=settings,
+                    exclude=exclude,
+                    include=include,
+                    replace=rebuild,
+                )
             )
-        )
+        except LimitsError as exc:  # this component alone: the others are built
+            failed[name] = str(exc)
     conflicts = {(r.component, w): why for r in reports for w, why in r.conflicts}
     for row in rows:  # a weld id clashing with the database's: bad input for that weld alone
         why = conflicts.get((row["component"], row["weld_id"]))
         if why is not None and row["status"] in ("ok", "cached"):
             row.update(status="unreadable", reason=why)
-    return BuildResult(reports, pl.DataFrame(rows, schema=SUMMARY_SCHEMA).sort("source"))
+    return BuildResult(reports, pl.DataFrame(rows, schema=SUMMARY_SCHEMA).sort("source"), failed)

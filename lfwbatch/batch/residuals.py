@@ -18,7 +18,33 @@ def residuals(weld: Weld, model: dict[str, np.ndarray], machine: Machine) -> dic
     out = {s: weld[s] - model[s] for s in MODEL_OUTPUTS if weld.has(s) and s in model}
     if weld.has(SUPPLY):
         out[SUPPLY] = weld[SUPPLY] - machine.supply.supply_pressure
+    unjudged = near_filled(weld)
+    if unjudged is not None:
+        out = {s: np.where(unjudged, np.nan, r) for s, r in out.items()}
     return out
+
+
+#: How long [s] before and after a sample ``--repair`` filled in an input the model's run
+#: is not judged: the model answers the filled stretch, not what the machine was given (a
+#: command filled 0.7 % off over 4 ms tripped the servo drive's limits), and its position
+#: and pressure loops settle within a few cycles of 50 Hz; before, for the zero-phase
+#: filters of the spike detector.
+FILLED_BEFORE_S, FILLED_AFTER_S = 0.02, 0.06
+
+
+def near_filled(weld: Weld) -> np.ndarray | None:
+    """The samples within :data:`FILLED_BEFORE_S` / :data:`FILLED_AFTER_S` of one that
+    ``--repair`` filled (``Weld.filled``), or None when none was."""
+    if weld.filled is None or not weld.filled.any():
+        return None
+    fs = weld.sample_rate_hz
+    before, after = int(np.ceil(FILLED_BEFORE_S * fs)), int(np.ceil(FILLED_AFTER_S * fs))
+    n = len(weld.filled)
+    edges = np.zeros(n + 1, dtype=np.int64)
+    idx = np.flatnonzero(weld.filled)
+    np.add.at(edges, np.maximum(idx - before, 0), 1)
+    np.add.at(edges, np.minimum(idx + after + 1, n), -1)
+    return np.cumsum(edges[:-1]) > 0
 
 
 def model_view(model: dict[str, np.ndarray], machine: Machine, n: int) -> dict[str, np.ndarray]:

@@ -32,9 +32,10 @@ from typing import Any
 import numpy as np
 from threadpoolctl import threadpool_limits
 
+from lfwbatch.batch.limits import learning_rate
 from lfwbatch.batch.loop import run_batch
 from lfwbatch.batch.residuals import residuals
-from lfwbatch.batch.simulate import SimulateOptions, machine_for
+from lfwbatch.batch.simulate import SimulateOptions, forging_start, machine_for
 from lfwbatch.calibrate import parameters as P
 from lfwbatch.calibrate.evaluate import Prepared, model_at, prepared
 from lfwbatch.calibrate.fit import (
@@ -57,6 +58,8 @@ from lfwbatch.calibrate.layout import PER_WELD, Layout, weld_mean
 from lfwbatch.calibrate.sheet import Change, write_calibrated
 from lfwbatch.calibrate.split import Score, WeldRef, default_held_out, score, split
 from lfwbatch.errors import LfwError
+from lfwbatch.io.phases import detect_phases
+from lfwbatch.io.repair import onto_rate, same_rate
 from lfwbatch.limits.screening import screen
 from lfwbatch.limits.settings import LimitSettings
 from lfwbatch.limits.summary import WeldResiduals, summarise
@@ -156,46 +159,67 @@ class CalibrationResult:
         }
 
 
-def _screen_task(path: str, options: SimulateOptions) -> tuple[str, Any, str]:
-    """Simulate one weld at the prior and summarise its residuals (in a worker)."""
+def _screen_task(
+    path: str, options: SimulateOptions, rate_hz: float | None = None
+) -> tuple[str, Any, str, float]:
+    """Simulate one weld at the prior and summarise its residuals (in a worker), on
+    ``rate_hz`` [Hz] when given (:func:`lfwbatch.io.repair.onto_rate`); returns (path,
+    summary or None, reason, the rate it was summarised at)."""
     try:
         prep = prepared(path, options)
+        weld, start = prep.weld, prep.forging_start_s
+        if rate_hz is not None and not same_rate(weld.sample_rate_hz, rate_hz):
+            weld = onto_rate(weld, rate_hz, "the other welds' screening")
+            start = forging_start(weld)
         machine = machine_for(options.machine_path)
-        result = model_at(prep.weld, machine, {}, options, prep.forging_start_s)
+        result = model_at(weld, machine, {}, options, start)
         if not result.ok:
-            return path, None, f"its simulation fails at the prior sheet: {result.reason}"
+            return path, None, f"its simulation fails at the prior sheet: {result.reason}", 0.0
         w = WeldResiduals(
-            prep.weld.weld_id, prep.weld.component, "", prep.weld.time_s,
-            residuals(prep.weld, result.channels, machine), prep.phases.boundaries,
+            weld.weld_id, weld.component, "", weld.time_s,
+            residuals(weld, result.channels, machine), detect_phases(weld).boundaries,
         )  # fmt: skip
-        return path, summarise(w, LimitSettings()), ""
+        return path, summarise(w, LimitSettings()), "", weld.sample_rate_hz
     except LfwError as exc:
-        return path, None, str(exc)
+        return path, None, str(exc), 0.0
 
 
 def screen_welds(
     paths: Sequence[str], options: CalibrateOptions, say: Callable[[str], None]
 ) -> tuple[list[str], list[tuple[str, str]]]:
-    """(accepted paths, [(weld id, reason)] dropped); bad welds are one error."""
-    found = list(
-        run_batch(
-            list(paths), _screen_task, (options.simulate,),
-            lambda path, status, reason: (path, None, f"{status}: {reason}"),
-            read=options.simulate.read, jobs=options.jobs, backend=options.backend,
-            scheduler=options.scheduler,
-        )
-    )  # fmt: skip
+    """(accepted paths, [(weld id, reason)] dropped); bad welds are one error. Welds are
+    compared on one sample rate, their most common (the others decimated onto it, as
+    ``limits build`` does): a residual's spread per sample depends on the rate."""
+
+    def batch(items: list[str], rate: float | None) -> list[tuple[str, Any, str, float]]:
+        return list(
+            run_batch(
+                items, _screen_task, (options.simulate, rate),
+                lambda path, status, reason: (path, None, f"{status}: {reason}", 0.0),
+                read=options.simulate.read, jobs=options.jobs, backend=options.backend,
+                scheduler=options.scheduler,
+            )
+        )  # fmt: skip
+
+    found = batch(list(paths), None)
+    rates = [f[3] for f in found if f[1] is not None]
+    if rates:
+        common = learning_rate(rates)
+        redo = [f[0] for f in found if f[1] is not None and not same_rate(f[3], common)]
+        if redo:
+            again = {f[0]: f for f in batch(redo, common)}
+            found = [again.get(f[0], f) for f in found]
     found.sort(key=lambda f: f[0])
-    bad = [f"{path}: {reason}" for path, summary, reason in found if summary is None]
+    bad = [f"{path}: {reason}" for path, summary, reason, _ in found if summary is None]
     if bad:
         raise LfwError(
             f"{len(bad)} weld(s) cannot be used; fix or leave them out:\n  " + "\n  ".join(bad)
         )
-    summaries = [s for _, s, _ in found]
+    summaries = [f[1] for f in found]
     settings = replace(LimitSettings(), min_welds=MIN_WELDS)
     verdicts = screen(summaries, [], settings, component="(all components)")
     accepted, dropped = [], []
-    for (path, _, _), v in zip(found, verdicts, strict=True):
+    for (path, *_), v in zip(found, verdicts, strict=True):
         if v.accepted:
             accepted.append(path)
         else:

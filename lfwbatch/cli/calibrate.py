@@ -13,6 +13,7 @@ from rich.markup import escape
 from lfwbatch.cli import common
 from lfwbatch.cli.output import print_table
 from lfwbatch.cli.progress import stage
+from lfwbatch.errors import LfwError
 
 if TYPE_CHECKING:
     from collections.abc import Sequence
@@ -82,12 +83,18 @@ def command(
     from lfwbatch.calibrate import CalibrateOptions, calibrate  # scipy: imported on use
     from lfwbatch.io.recording import find_weld_files
 
+    names = None if params is None else tuple(p.strip() for p in params.split(",") if p.strip())
+    if names is not None and (not names or any(n == "+" for n in names)):
+        raise LfwError(
+            f"--params {params!r} names no parameter: give NAME,... (or +NAME to add to the "
+            "default set); lfwbatch calibrate --help lists them"
+        )
     files = find_weld_files(welds)
     options = CalibrateOptions(
         simulate=common.simulate_options(
             machine, channels, meta, repair, repair_max_gap, resample, measured_supply
         ),
-        params=None if params is None else tuple(p.strip() for p in params.split(",") if p.strip()),
+        params=names,
         held_out=held_out,
         jobs=jobs,
         backend=backend,

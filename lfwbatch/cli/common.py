@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import sys
 import traceback
 from collections.abc import Collection, Iterable
@@ -67,7 +68,10 @@ def run(app: typer.Typer) -> int:
         if STATE.debug:
             traceback.print_exc()
         err.print(f"[bold red]error:[/] {escape(str(exc))}", highlight=False, soft_wrap=True)
-        return EXIT_LOCKED if type(exc).__name__ == "LockHeld" else EXIT_BAD_INPUT
+        code = EXIT_LOCKED if type(exc).__name__ == "LockHeld" else EXIT_BAD_INPUT
+        if "--json" in sys.argv[1:]:  # a script reading stdout gets the error too
+            sys.stdout.write(json.dumps({"error": str(exc), "exit_code": code}) + "\n")
+        return code
     except typer.Exit as exc:
         return int(exc.exit_code or 0)
     except SystemExit as exc:
@@ -126,7 +130,13 @@ MetaOpt = Annotated[
     ),
 ]
 RepairOpt = Annotated[
-    bool, typer.Option("--repair", help="Interpolate NaN runs up to --repair-max-gap on read.")
+    bool,
+    typer.Option(
+        "--repair",
+        help="Fill NaN runs up to --repair-max-gap in the channels that drive the model "
+        "(command, forge force, control mode, supply pressure) on read; lost samples of the "
+        "others are left out of every comparison.",
+    ),
 ]
 RepairGapOpt = Annotated[
     float,

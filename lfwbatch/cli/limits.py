@@ -101,27 +101,37 @@ def _report(result: Any, json_out: bool) -> None:
             "screened_out": [{"weld_id": w, "reason": why} for w, why in r.screened_out],
             "excluded": r.excluded,
             "written": r.written,
+            "reason": "",
         }
         for r in result.reports
     ]
+    records += [
+        {"component": c, "welds": 0, "added": [], "already_present": [], "screened_out": [],
+         "excluded": [], "written": False, "reason": why}
+        for c, why in result.failed.items()
+    ]  # fmt: skip
+    records.sort(key=lambda r: r["component"])
     from lfwbatch.batch.loop import input_counts
 
     failed = result.simulation.filter(
         result.simulation["status"].is_in(["unreadable", "failed", "duplicate", "skipped"])
     ).select("source", "status", "reason")
     code = common.batch_exit_code(result.simulation["status"], ("failed",), ("unreadable",))
+    if result.failed and code == 0:
+        code = 2  # a component could not be built from these inputs
     if json_out:
         doc = {
             "components": records,
             "not_used": failed.to_dicts(),
             "inputs": input_counts(result.simulation.to_dicts()),
+            "unmatched": result.unmatched,
         }
         sys.stdout.write(json.dumps(doc) + "\n")
         raise typer.Exit(code)  # --json never changes the exit code
     print_table(
         ("component", "welds", "added", "already in", "screened out", "excluded"),
         (
-            (r["component"], str(r["welds"]), str(len(r["added"])),
+            (r["component"], "not built" if r["reason"] else str(r["welds"]), str(len(r["added"])),
              str(len(r["already_present"])), str(len(r["screened_out"])),
              str(len(r["excluded"])))
             for r in records
@@ -135,6 +145,13 @@ def _report(result: Any, json_out: bool) -> None:
     for row in failed.iter_rows(named=True):
         common.err.print(
             f"[yellow]{row['status']}:[/] {escape(row['source'])}: {escape(row['reason'])}"
+        )
+    for c, why in result.failed.items():
+        common.err.print(f"[bold red]not built:[/] {escape(c)}: {escape(why)}")
+    for weld_id in result.unmatched:
+        common.err.print(
+            f"[yellow]no such weld:[/] {escape(weld_id)} (--exclude/--include) matches no weld "
+            "of these inputs or the database; check the id"
         )
     raise typer.Exit(code)  # nothing is dropped silently: an unusable input is exit code 2
 
@@ -188,8 +205,10 @@ def build(
 
     Welds whose residuals stand out from the others are screened out with the reason; welds
     already in the database are not counted twice; old welds are not recomputed. The
-    database is locked while it is written. Exit code 1 when a simulation failed, else 2
-    when an input was unusable, 75 when another writer holds the database, else 0.
+    database is locked while it is written. A component with too few welds is not built,
+    with the reason; the others are. Exit code 1 when a simulation failed, else 2 when an
+    input was unusable or a component could not be built, 75 when another writer holds the
+    database, else 0.
 
     Example: lfwbatch limits build archive/welds --out limits-db --component blisk-a
     """

@@ -59,7 +59,10 @@ def command(
     A weld is new by content (a renamed or copied file is not); an unchanged archive is not
     re-read. Every file ends as processed, quarantined (with check's reason) or failed (with
     the error; retried on the next runs; a quarantined file is read again when it changes or
-    when the run reads differently: --repair, --resample, a channel map). Safe to kill and
+    when the run reads differently: --repair, --resample, a channel map). A weld that could
+    not be diagnosed (its component has no limits yet) is processed, its validation and
+    valve-flow results kept, with the reason "not diagnosed: ..."; it is diagnosed again
+    when the limits database changes. Safe to kill and
     run again. Writes
     DIR/ledger.parquet, DIR/results/ (Parquet tables), DIR/nightly.log and DIR/index.html
     (the morning page); --status shows the ledger without running. docs/nightly.md has
@@ -129,6 +132,8 @@ def _run(archive, state, limits, learn, machine, read, jobs, backend, scheduler,
         sys.stdout.write(json.dumps({**asdict(summary), "page": str(page)}) + "\n")
     else:
         done = ", ".join(f"{n} {state_}" for state_, n in summary.done.items())
+        if summary.not_diagnosed:
+            done += f"; {summary.not_diagnosed} of the processed not diagnosed"
         common.out.print(
             f"{summary.files} files: {summary.unchanged} unchanged, {summary.copies} copies, "
             f"{night.todo} read now ({done}); {summary.faults} with a fault; "

@@ -13,7 +13,8 @@ A recording is usable when it has no error (warnings are allowed):
    one value through that oscillation (a dead sensor, :func:`lfwbatch.io.validate.
    check_flat`);
 4. its metadata set points agree with the signal (:mod:`lfwbatch.io.crosscheck`: a
-   mismatch is a warning and the measured value is used).
+   mismatch is a warning and the measured value is used);
+5. it holds the weld to its forging hold (:func:`check_complete`).
 
 Clashing weld ids and copies among the files of one batch are the batch's to find
 (:mod:`lfwbatch.io.duplicates`); they are added to the same report.
@@ -25,6 +26,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from lfwbatch.channels import PHASES
 from lfwbatch.errors import RecordingError
 from lfwbatch.io.crosscheck import cross_check
 from lfwbatch.io.options import ReadOptions
@@ -80,7 +82,31 @@ def inspect_weld(
     if phases is not None:
         check_flat(weld.channels, problems, options.channel_map if options else None)
         weld = cross_check(weld, phases, problems)
+        check_complete(weld, phases, problems)
     return Inspection(None if problems.has_errors() else weld, problems, metadata, phases)
+
+
+#: A forging hold shorter than this many oscillation periods was not recorded.
+MIN_FORGING_PERIODS = 2.0
+
+
+def check_complete(weld: Weld, phases: WeldPhases, problems: Problems) -> None:
+    """A recording that stops before the forging hold is an error: nothing of the hold,
+    where the forging faults show, is in it."""
+    t0, t1 = phases.span("forging")
+    period = 1.0 / phases.frequency_hz
+    if t1 - t0 < MIN_FORGING_PERIODS * period:
+        last = next(
+            (p for p in reversed(PHASES) if phases.span(p)[1] - phases.span(p)[0] > period),
+            PHASES[0],
+        )
+        problems.add(
+            "incomplete_weld",
+            f"the recording stops in {last} at {weld.time_s[-1]:.4g} s: the ramp down and the "
+            "forging hold are not in it (or the command never ramps down)",
+            "export the whole weld, to the end of the forging hold",
+            where="column command_position_m",
+        )
 
 
 def read_usable(

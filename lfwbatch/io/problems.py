@@ -43,10 +43,13 @@ KINDS: tuple[str, ...] = (
     "sample_rate_mismatch",
     "nan_run",
     "short_nan_runs",
+    "nan_in_input",
+    "empty_channel",
     "out_of_range",
     "unit_suspect",
     "flat_channel",
     "phases",
+    "incomplete_weld",
 )
 
 

@@ -33,13 +33,14 @@ from lfwbatch.io.raw import (
     load_raw,
     sidecar_path,
 )
-from lfwbatch.io.repair import repair_channels, resample
+from lfwbatch.io.repair import repair_channels, resample, resample_mask
 from lfwbatch.io.validate import (
     PhysicalLimits,
     check_nan_runs,
     check_rate_metadata,
     check_time,
     check_values,
+    without_empty_optional,
 )
 from lfwbatch.io.weld import Weld
 from lfwbatch.machine.sheet import Machine
@@ -100,9 +101,11 @@ def load_recording(
     check_values(channels, problems, PhysicalLimits.from_machine(machine), time, cmap)
     if rate is None:
         return Loaded(None, problems, metadata)
+    channels = without_empty_optional(channels, problems, cmap)
     repairing = opts.repair_max_gap_s is not None
+    filled_at = None
     if repairing:
-        channels, filled = repair_channels(channels, opts.repair_max_gap_s, rate)
+        channels, filled, filled_at = repair_channels(channels, opts.repair_max_gap_s, rate)
         processing.append(f"repair:max_gap_s={opts.repair_max_gap_s:g}:filled={filled}")
     check_nan_runs(channels, rate, opts.nan_limit_s, problems, repairing, time, cmap)
     rate_origin = "the metadata defaults" if "sample_rate_hz" in taken else raw.origin
@@ -111,6 +114,7 @@ def load_recording(
         return Loaded(None, problems, metadata)
     sample_rate = float(metadata.get("sample_rate_hz", rate))
     if opts.resample_hz is not None:
+        filled_at = resample_mask(time, filled_at, opts.resample_hz)
         time, channels = resample(time, channels, opts.resample_hz)
         sample_rate = float(opts.resample_hz)
         processing.append(f"resample:rate_hz={opts.resample_hz:g}")
@@ -123,6 +127,7 @@ def load_recording(
         sample_rate_hz=sample_rate,
         source=str(path),
         processing=tuple(processing),
+        filled=filled_at,
     )
     return Loaded(weld, problems, metadata)
 

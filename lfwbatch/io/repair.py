@@ -2,6 +2,16 @@
 
 Neither touches the user's files; :mod:`lfwbatch.io.recording` records both in
 ``Weld.processing`` (``repair:max_gap_s=0.02:filled=12``, ``resample:rate_hz=2048``).
+
+Only the channels that drive the model are filled (:data:`REPAIRED`): the simulation needs
+every sample of them. A lost sample of any other channel stays NaN and is left out of every
+comparison (validation, limits, diagnosis), so nothing that was not measured is ever judged:
+interpolated across a few milliseconds of a 50 Hz oscillation, a linear fill is off by a
+large part of the amplitude, which the spike detector read as a loose connection (FC4).
+The command, a smooth sine, is filled by a natural cubic through the samples either side
+(:data:`SPLINE_SIDE`; across 5 ms of a 50 Hz sine about 2 % of the amplitude, where a
+straight line is 30 % off); the forge force and the supply pressure by a straight line;
+the control mode holds the sample before the gap.
 """
 
 from __future__ import annotations
@@ -27,8 +37,21 @@ def max_run_samples(max_gap_s: float, sample_rate_hz: float) -> int:
     return int(np.floor(max_gap_s * sample_rate_hz + 1e-9))
 
 
-def fill_gaps(values: np.ndarray, max_samples: int) -> tuple[np.ndarray, int]:
-    """Linear interpolation across interior NaN runs of at most ``max_samples`` samples.
+#: The channels :func:`repair_channels` fills (the model's inputs), and how.
+REPAIRED: dict[str, str] = {
+    "command_position_m": "cubic",
+    "forge_force_n": "linear",
+    "supply_pressure_pa": "linear",
+    "control_mode": "hold",
+}
+#: Valid samples on each side of a gap that its cubic fill passes through.
+SPLINE_SIDE = 8
+
+
+def fill_gaps(values: np.ndarray, max_samples: int, how: str = "linear") -> tuple[np.ndarray, int]:
+    """Fill the interior NaN runs of at most ``max_samples`` samples: ``"linear"`` (a straight
+    line between the neighbours), ``"cubic"`` (a natural cubic through :data:`SPLINE_SIDE`
+    valid samples on each side) or ``"hold"`` (the sample before the gap).
 
     Runs touching the first or last sample have only one neighbour and stay NaN, as do
     longer runs. Returns the repaired copy and the number of samples filled.
@@ -47,21 +70,48 @@ def fill_gaps(values: np.ndarray, max_samples: int) -> tuple[np.ndarray, int]:
     index = np.arange(len(values))
     good = ~nan
     out = values.copy()
-    out[fill_mask] = np.interp(index[fill_mask], index[good], values[good])
+    if how == "hold":
+        before = np.maximum.accumulate(np.where(good, index, 0))
+        out[fill_mask] = values[before[fill_mask]]
+    elif how == "cubic":
+        from scipy.interpolate import CubicSpline
+
+        valid = index[good]
+        for a, n in zip(starts[interior], lengths[interior], strict=True):
+            k = np.searchsorted(valid, a)
+            near = valid[max(k - SPLINE_SIDE, 0) : k + SPLINE_SIDE]
+            gap = np.arange(a, a + n)
+            out[gap] = CubicSpline(near, values[near], bc_type="natural")(gap)
+    else:
+        out[fill_mask] = np.interp(index[fill_mask], index[good], values[good])
     return out, int(fill_mask.sum())
 
 
 def repair_channels(
     channels: dict[str, np.ndarray], max_gap_s: float, sample_rate_hz: float
-) -> tuple[dict[str, np.ndarray], int]:
-    """:func:`fill_gaps` on every channel; runs up to ``max_gap_s`` [s]. Returns the
-    repaired channels and the total number of samples filled."""
+) -> tuple[dict[str, np.ndarray], int, np.ndarray | None]:
+    """:func:`fill_gaps` on the channels of :data:`REPAIRED` (each as it says), runs up to
+    ``max_gap_s`` [s]; every other channel as it is. Returns the channels, the total number
+    of samples filled and the samples at which any channel was filled (None: none)."""
     limit = max_run_samples(max_gap_s, sample_rate_hz)
-    out, total = {}, 0
-    for name, values in channels.items():
-        out[name], filled = fill_gaps(values, limit)
-        total += filled
-    return out, total
+    out, total, mask = dict(channels), 0, None
+    for name, how in REPAIRED.items():
+        if name in channels:
+            out[name], filled = fill_gaps(channels[name], limit, how)
+            if filled:
+                total += filled
+                was = np.isnan(channels[name]) & ~np.isnan(out[name])
+                mask = was if mask is None else mask | was
+    return out, total, mask
+
+
+def resample_mask(time_s: np.ndarray, mask: np.ndarray | None, rate_hz: float) -> np.ndarray | None:
+    """A sample mask (:attr:`Weld.filled`) on :func:`resample`'s grid: a new sample is
+    marked when a sample it depends on is."""
+    if mask is None:
+        return None
+    _, out = resample(time_s, {"m": mask.astype(np.float64)}, rate_hz)
+    return out["m"] > 0.0
 
 
 #: Channels resampled by holding the previous sample instead of interpolating (states).
@@ -124,6 +174,7 @@ def resample_weld(weld: Weld, rate_hz: float) -> Weld:
     return dataclasses.replace(
         weld, time_s=time_s, channels=channels, metadata=metadata,
         sample_rate_hz=float(rate_hz), processing=weld.processing + (note,),
+        filled=resample_mask(weld.time_s, weld.filled, rate_hz),
     )  # fmt: skip
 
 

@@ -13,7 +13,7 @@ from typing import Any
 
 import numpy as np
 
-from lfwbatch.channels import PRESSURE_CHANNELS, REQUIRED_CHANNELS
+from lfwbatch.channels import MODEL_INPUTS, PRESSURE_CHANNELS, REQUIRED_CHANNELS
 from lfwbatch.io.channel_map import ChannelMap, describe_column
 from lfwbatch.io.options import MIN_SAMPLE_RATE_HZ
 from lfwbatch.io.problems import Problems
@@ -254,6 +254,25 @@ def check_flat(
             )
 
 
+def without_empty_optional(
+    channels: Mapping[str, np.ndarray], problems: Problems, cmap: ChannelMap | None = None
+) -> dict[str, np.ndarray]:
+    """``channels`` without the optional ones that hold no sample at all (a dead sensor
+    exported as a column of NaN), each with a warning: read as if the column were absent."""
+    kept = {}
+    for name, x in channels.items():
+        if name not in REQUIRED_CHANNELS and np.isnan(x).all():
+            problems.warn(
+                "empty_channel",
+                "holds no samples (every value NaN): read as absent",
+                "check the sensor or leave the column out of the export",
+                where=describe_column(name, cmap),
+            )
+            continue
+        kept[name] = x
+    return kept
+
+
 def check_nan_runs(
     channels: Mapping[str, np.ndarray],
     sample_rate_hz: float,
@@ -263,7 +282,9 @@ def check_nan_runs(
     time_s: np.ndarray | None = None,
     cmap: ChannelMap | None = None,
 ) -> None:
-    """NaN runs longer than ``limit_s`` [s] are errors; shorter ones are warnings."""
+    """NaN runs longer than ``limit_s`` [s] are errors; shorter ones are warnings, except in
+    the channels that drive the model (:data:`~lfwbatch.channels.MODEL_INPUTS`), which the
+    simulation cannot run on with a sample missing."""
     limit = max_run_samples(limit_s, sample_rate_hz)
     for name, x in channels.items():
         starts, lengths = runs(np.isnan(x))
@@ -271,6 +292,20 @@ def check_nan_runs(
             continue
         where = describe_column(name, cmap)
         long = lengths > limit
+        if name in MODEL_INPUTS and not long.any():
+            problems.add(
+                "nan_in_input",
+                f"{int(lengths.sum())} lost sample(s) in {len(starts)} run(s) of a channel that "
+                "drives the model (the simulation needs every sample)"
+                + (", at the start or end, where they cannot be interpolated" if repairing else ""),
+                "re-export the channel"
+                if repairing
+                else f"run with --repair (interpolates runs up to {limit_s * 1e3:g} ms)",
+                where=where,
+                row=starts[0],
+                time_s=None if time_s is None else time_s[starts[0]],
+            )
+            continue
         if long.any():
             k = _first(long)
             longest = int(lengths.max())
@@ -289,11 +324,8 @@ def check_nan_runs(
             k = _first(short)
             problems.warn(
                 "short_nan_runs",
-                f"{int(short.sum())} short NaN run(s), {int(lengths[short].sum())} lost sample(s)"
-                + (" at the start or end, where they cannot be interpolated" if repairing else ""),
-                "they stay NaN"
-                if repairing
-                else f"--repair interpolates runs up to {limit_s * 1e3:g} ms",
+                f"{int(short.sum())} short NaN run(s), {int(lengths[short].sum())} lost sample(s)",
+                "none needed: lost samples are left out of validation, limits and diagnosis",
                 where=where,
                 row=starts[k],
                 time_s=None if time_s is None else time_s[starts[k]],

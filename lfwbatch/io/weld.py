@@ -15,7 +15,9 @@ class Weld:
     ``time_s`` [s] starts at 0 and increases strictly; ``channels`` maps contract channel
     names to float64 arrays of the same length in SI units; ``metadata`` is the contract's
     metadata object; ``processing`` records what was applied on read (for example
-    ``"repair:max_gap_s=0.02"``) so that results can say so.
+    ``"repair:max_gap_s=0.02"``) so that results can say so; ``filled`` marks the samples
+    at which ``--repair`` filled a channel that drives the model (None: none), whose model
+    run is then not judged (:func:`lfwbatch.batch.residuals.residuals`).
     """
 
     time_s: np.ndarray
@@ -24,6 +26,7 @@ class Weld:
     sample_rate_hz: float
     source: str = ""
     processing: tuple[str, ...] = field(default=())
+    filled: np.ndarray | None = field(default=None, repr=False)
 
     @property
     def weld_id(self) -> str:

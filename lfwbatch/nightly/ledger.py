@@ -37,6 +37,9 @@ PROCESSED = "processed"
 QUARANTINED = "quarantined"
 FAILED = "failed"
 STATES = (PROCESSED, QUARANTINED, FAILED)
+#: The reason of a processed weld that was simulated and validated (its results and flows
+#: are in the tables) but could not be diagnosed, e.g. its component has no limits yet.
+NOT_DIAGNOSED = "not diagnosed"
 #: Runs that try a failed weld before it is left failed until its file changes.
 MAX_ATTEMPTS = 3
 LEDGER_FILE = "ledger.parquet"
@@ -69,10 +72,18 @@ class Entry:
     def stamp(self) -> tuple[int, int, int, int]:
         return self.size, self.mtime_ns, self.sidecar_size, self.sidecar_mtime_ns
 
+    @property
+    def undiagnosed(self) -> bool:
+        """Processed, but not diagnosed (:data:`NOT_DIAGNOSED`)."""
+        return self.state == PROCESSED and self.reason.startswith(NOT_DIAGNOSED)
+
     def retry_due(self, limits_sha256: str) -> bool:
         """A failed weld is tried again until it has failed :data:`MAX_ATTEMPTS` times
-        against the run's limits database (``limits_sha256``, as :attr:`limits_sha256`)."""
-        return self.state == FAILED and self.attempts_with(limits_sha256) < MAX_ATTEMPTS
+        against the run's limits database (``limits_sha256``, as :attr:`limits_sha256`; a
+        changed database starts the count again); an undiagnosed one once per database
+        (its diagnosis depends on nothing else)."""
+        tries = self.attempts_with(limits_sha256)
+        return (self.state == FAILED and tries < MAX_ATTEMPTS) or (self.undiagnosed and tries == 0)
 
     def attempts_with(self, limits_sha256: str) -> int:
         """Failed attempts against the limits database ``limits_sha256`` (0 once it changed)."""

@@ -3,8 +3,8 @@
 1. List the archive (:mod:`lfwbatch.nightly.scan`): a file whose path, size and mtime match
    its ledger entry is unchanged and not opened; any other is hashed.
 2. Plan: a file whose content hash is already processed (a copy or a renamed file) is
-   ``processed`` at once, naming the original; a failed weld is retried while it has
-   attempts left; a quarantined one stays so until its file changes or the run reads files
+   ``processed`` at once, naming the original; a failed weld, or one processed but not
+   diagnosed (its validation and flows are kept), is retried while it has attempts left; a quarantined one stays so until its file changes or the run reads files
    differently (``--repair``, ``--resample``, a channel map); everything else is new.
    Two new files with one content are processed once.
 3. Process the new welds in parallel (:func:`lfwbatch.batch.loop.run_parallel`: joblib
@@ -38,6 +38,7 @@ from lfwbatch.nightly.ledger import (
     FAILED,
     JOURNAL_DIR,
     LEDGER_FILE,
+    NOT_DIAGNOSED,
     PROCESSED,
     QUARANTINED,
     STATES,
@@ -86,6 +87,7 @@ class RunSummary:
     retried: int = 0
     done: dict[str, int] = field(default_factory=lambda: dict.fromkeys(STATES, 0))
     faults: int = 0
+    not_diagnosed: int = 0
     wall_s: float = 0.0
     host: str = field(default_factory=socket.gethostname)
     pid: int = field(default_factory=os.getpid)
@@ -133,7 +135,9 @@ def plan(
             waiting[sha].append((f, sha))
             continue
         waiting[sha] = []
-        summary.retried += old is not None and old.sha256 == sha and old.state == FAILED
+        summary.retried += (
+            old is not None and old.sha256 == sha and (old.state == FAILED or old.undiagnosed)
+        )
         todo.append((f, sha, old if old is not None and old.sha256 == sha else None))
     summary.new = len(todo) - summary.retried
     return Plan(todo, waiting)
@@ -174,7 +178,7 @@ def _entry(
     reading: str,
 ) -> Entry:
     attempts = (old.attempts_with(limits_sha256) if old is not None else 0) + (
-        result["state"] == FAILED
+        result["state"] == FAILED or result["reason"].startswith(NOT_DIAGNOSED)
     )
     return Entry(
         path=f.path, sha256=sha, state=result["state"], reason=result["reason"],
@@ -299,6 +303,11 @@ def check_inputs(
     folder behind): the backend, a writable state folder, the archive folder, the machine
     sheet and the limits database; returns :func:`limits_manifest` ("" without limits)."""
     check_backend(jobs, backend, scheduler)
+    if Path(archive).is_file():
+        raise LfwError(
+            f"{archive} is a file: nightly runs over an archive folder; give the folder that "
+            "holds the welds (lfwbatch diagnose takes single files)"
+        )
     if not Path(archive).is_dir():
         raise LfwError(f"{archive}: no such archive folder")
     machine_for(options.sim.machine_path)  # a broken sheet is one error, before any work
@@ -387,6 +396,7 @@ def execute(
                 night.processed.append(entry)
                 summary.done[entry.state] += 1
                 summary.faults += entry.fault
+                summary.not_diagnosed += entry.undiagnosed
                 log.write(_log_line(entry, result))
                 log.flush()
                 if on_weld is not None:
@@ -466,7 +476,7 @@ def write_morning_page(state_dir: str | Path, drift_days: int = DRIFT_DAYS) -> P
     for f in faults:  # links from the page to each weld's fault report
         f["href"] = Path(os.path.relpath(f["report"], state)).as_posix() if f["report"] else None
     problems = sorted(
-        (asdict(e) for e in ledger.entries.values() if e.state != PROCESSED),
+        (asdict(e) for e in ledger.entries.values() if e.state != PROCESSED or e.undiagnosed),
         key=lambda e: e["path"],
     )
     prediction = state / PREDICTION_FILE
@@ -483,7 +493,11 @@ def learn_limits(night: Night, limits: str | Path, jobs: int, backend: str, sche
     ``limits build`` does; the database's own lock keeps other writers out)."""
     from lfwbatch.batch.limits import build_from_archive
 
-    healthy = [e.path for e in night.processed if e.state == PROCESSED and not e.fault]
+    healthy = [
+        e.path
+        for e in night.processed
+        if e.state == PROCESSED and not e.fault and not e.undiagnosed
+    ]
     if healthy:
         build_from_archive(
             healthy, limits, night.options.sim, jobs=jobs, backend=backend, scheduler=scheduler

@@ -23,7 +23,7 @@ import polars as pl
 from lfwbatch.batch.options import SimulateOptions, machine_for
 from lfwbatch.errors import LfwError
 from lfwbatch.io.store import weld_file, write_parquet
-from lfwbatch.nightly.ledger import FAILED, PROCESSED, QUARANTINED
+from lfwbatch.nightly.ledger import FAILED, NOT_DIAGNOSED, PROCESSED, QUARANTINED
 
 if TYPE_CHECKING:
     from lfwbatch.io.weld import Weld
@@ -85,7 +85,7 @@ def process_weld(path: str, sha256: str, options: NightlyOptions) -> dict[str, A
     """Run one weld through the chain; returns its ledger fields (never raises LfwError),
     with ``wall_s`` [s] and ``cpu_s`` (CPU seconds per stage) for the log."""
     from lfwbatch.api import diagnose, simulate, validate
-    from lfwbatch.batch.diagnose import open_database
+    from lfwbatch.batch.diagnose import FAILED_FIELDS, open_database
     from lfwbatch.batch.simulate import model_for
     from lfwbatch.metrics.validation import validation_frame
 
@@ -116,13 +116,18 @@ def process_weld(path: str, sha256: str, options: NightlyOptions) -> dict[str, A
             )
         with stage("predict"):
             flow = _flow_frame(weld, path, model)
-        record = None
+        record = found = None
         if options.limits:
             with stage("diagnose"):
-                found = diagnose(weld, model, open_database(options.limits), result)
-                record = found.to_record()
+                try:
+                    found = diagnose(weld, model, open_database(options.limits), result)
+                    record = found.to_record()
+                except LfwError as exc:  # validation and flows stand; the ledger says why
+                    out["reason"] = f"{NOT_DIAGNOSED}: {exc}"
+                    record = {"weld_id": weld.weld_id, "component": weld.component}
+                    record.update(FAILED_FIELDS, error=str(exc))
             out["fault"] = bool(record["fault_detected"])
-        with stage("write"):  # only a weld that went through every stage has results
+        with stage("write"):
             write_parquet(table, result_path(options.state_dir, VALIDATION_TABLE, weld, sha256))
             write_parquet(flow, result_path(options.state_dir, FLOW_TABLE, weld, sha256))
         if record is not None:

@@ -237,7 +237,7 @@ def predict_machine(
     usable = [r for r in seg if r.get("status") == "ok"]
     values = np.array([r["change_l_min"] for r in usable], dtype=float)
     base = base if usable else None  # the last segment's
-    limit, source = _limit(settings.limit, sheet_limit, base)
+    limit, source = _limit(settings.limit, sheet_limit, base, ts.baseline_welds)
     latest = next((r["trend_l_min"] for r in reversed(seg) if r["trend_l_min"] is not None), None)
     common = dict(machine_id=machine_id, limit=limit, limit_source=source, latest=latest,
                   welds=ordered, baseline=base,
@@ -321,12 +321,15 @@ def predict_machine(
 
 
 def _limit(
-    spec: LimitSpec, sheet_limit: float | None, base: Baseline | None
+    spec: LimitSpec, sheet_limit: float | None, base: Baseline | None, baseline_welds: int
 ) -> tuple[float | None, str]:
+    """(limit [l/min], where it comes from): given, the sheet's, or :data:`LIMIT_SIGMA` times
+    the healthy baseline's scatter once the baseline is whole (``baseline_welds``; from fewer
+    welds the scatter is no measure: from one weld it is the 1e-9 floor)."""
     if spec.value is not None:
         return spec.value, spec.source
     if sheet_limit is not None:
         return LimitSpec(sheet_limit, "machine sheet").value, "machine sheet"
-    if base is None or base.welds == 0:
+    if base is None or base.welds < baseline_welds:
         return None, "healthy history"
     return LIMIT_SIGMA * base.sigma, "healthy history"

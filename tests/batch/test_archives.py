@@ -238,3 +238,25 @@ def test_a_new_database_learns_at_the_common_rate_and_resamples_the_rest(tmp_pat
     assert "recorded at 1000 Hz, below the 2048 Hz the limits of 'blisk-a'" in slow["reason"]
     manifest = json.loads((tmp_path / "db" / "manifest.json").read_text())
     assert manifest["components"]["blisk-a"]["sample_rate_hz"] == 2048.0
+
+
+def test_lost_samples_raise_no_alarm_and_a_repair_is_said(root, tmp_path):
+    """A lost stretch of an output is left out (never filled, never judged); the lost
+    samples of an input are filled by --repair, which the diagnosis says. Filled by a
+    straight line, 10 ms of a 50 Hz position tripped the spike detector: a false FC4."""
+    weld = model_weld(77, seed=4)
+    channels = dict(weld.channels)
+    for name, start, n in (
+        ("position_m", 1500, 20),
+        ("force_n", 2500, 20),
+        ("command_position_m", 3000, 8),
+    ):
+        lost = channels[name].copy()
+        lost[start : start + n] = float("nan")
+        channels[name] = lost
+    path = write_weld(dataclasses.replace(weld, channels=channels), tmp_path / "lost.parquet")
+    code, (rec,), _ = _diagnose(path, "--limits", root / "db")
+    assert code == 2 and "command_position_m" in rec["error"]  # the model needs its input
+    code, (rec,), stderr = _diagnose(path, "--limits", root / "db", "--repair")
+    assert code == 0 and rec["status"] == "healthy", (rec, stderr)
+    assert rec["notes"] == ["repair:max_gap_s=0.02:filled=8"]

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 
 import pytest
@@ -44,6 +45,29 @@ def test_too_few_welds_is_refused_with_how_many_more(tmp_path):
     code, _, stderr = invoke(["limits", "build", tmp_path / "few", "--out", tmp_path / "db"])
     assert code == 2
     assert "8 are needed: add 5 more fault-free welds" in stderr
+
+
+def test_a_component_short_of_welds_is_reported_and_the_others_built(tmp_path):
+    """A real archive has a rare component: it is not built, with the reason, in the table
+    and the --json, and the others are (before: an error, no report, and the components
+    sorted before it written, those after never tried). A mistyped --exclude is said."""
+    write_model_welds(tmp_path / "mixed", 8, seed=2)
+    for i in range(2):
+        w = model_weld(60 + i, seed=2)
+        meta = {**w.metadata, "component": "blisk-b", "weld_id": f"{w.weld_id}-b"}
+        write_weld(dataclasses.replace(w, metadata=meta), tmp_path / "mixed" / f"b{i}.parquet")
+    args = ["limits", "build", tmp_path / "mixed", "--out", tmp_path / "db", "--json"]
+    code, stdout, stderr = invoke([*args, "--exclude", "NO-SUCH-WELD"])
+    assert code == 2, stderr
+    doc = json.loads(stdout)
+    by_name = {c["component"]: c for c in doc["components"]}
+    assert by_name["blisk-a"]["written"] and by_name["blisk-a"]["welds"] == 8
+    assert not by_name["blisk-b"]["written"] and "8 are needed" in by_name["blisk-b"]["reason"]
+    assert doc["unmatched"] == ["NO-SUCH-WELD"]
+    code, stdout, _ = invoke(["limits", "show", tmp_path / "db", "--json"])
+    assert list(json.loads(stdout)["components"]) == ["blisk-a"]
+    code, _, stderr = invoke(args[:-1] + ["--exclude", "NO-SUCH-WELD"])
+    assert code == 2 and "not built: blisk-b" in stderr and "no such weld: NO-SUCH-WELD" in stderr
 
 
 def test_diagnose_healthy_and_faulty_welds(database, tmp_path):

@@ -18,7 +18,7 @@ from lfwbatch.errors import LfwError
 from lfwbatch.machine import load_machine
 from lfwbatch.sim.run import simulate_weld
 from lfwbatch.sim.value import model_from_machine
-from tests.calibrate.conftest import FITTED
+from tests.calibrate.conftest import FITTED, SHORT
 from tests.cli.conftest import invoke
 
 
@@ -107,6 +107,13 @@ def test_unknown_parameter_names_exit_2_before_any_simulation(moved):
     assert "terms.ID.key (terms.sensor-gain.position_gain); +NAME adds NAME" in err
 
 
+@pytest.mark.parametrize("given", [",", "", "+"])
+def test_params_that_name_nothing_exit_2_before_any_simulation(moved, given):
+    files, _, prior = moved
+    code, _, err = invoke(["calibrate", *files, "--out", "x.toml", "--params", given])
+    assert code == 2 and "names no parameter" in err and "internal error" not in err
+
+
 def test_too_few_welds_exit_2(moved):
     files, _, prior = moved
     code, _, err = invoke(["calibrate", *files[:2], "--out", "x.toml", "--machine", prior])
@@ -136,3 +143,24 @@ def test_a_faulty_weld_is_screened_out_with_its_reason(with_fault):
     assert str(faulty) in dropped[0][1]
     with pytest.raises(LfwError, match="only 2 fault-free weld"):
         screen_welds([str(p) for p in [*nominal[:2], faulty]], options, say.append)
+
+
+def test_a_weld_at_another_rate_is_screened_on_the_others_rate(tmp_path):
+    """Screening compares residual statistics whose spread per sample depends on the rate:
+    a healthy weld recorded at twice the rate was dropped as "not fault-free" (servo-drive
+    spike detector 12 x the median) where limits build and diagnose decimate it and find it
+    healthy. It is now decimated onto the others' rate first."""
+    from lfwbatch.calibrate import CalibrateOptions
+    from lfwbatch.calibrate.run import screen_welds
+    from lfwbatch.io.recording import read_weld, write_weld
+    from lfwbatch.io.repair import resample_weld
+    from lfwbatch.synth.archive import synthesize
+
+    report = synthesize(
+        tmp_path, "nominal", n=4, seed=11, component="blisk-a", duration_scale=SHORT
+    )
+    files = [str(w.weld_path) for w in report.welds]
+    fast = write_weld(resample_weld(read_weld(files[0]), 4096.0), tmp_path / "fast.parquet")
+    paths = [*files[1:], str(fast)]
+    accepted, dropped = screen_welds(paths, CalibrateOptions(simulate=SimulateOptions()), print)
+    assert dropped == [] and sorted(accepted) == sorted(paths)

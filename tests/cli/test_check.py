@@ -255,7 +255,12 @@ def test_short_nan_runs_are_a_warning_and_repair_fills_them(invoke, small, tmp_p
     path = write_weld(_nan_run(small, "force_n", 20), tmp_path / "w.parquet")  # 9.8 ms
     code, out, _ = invoke(["check", path])
     assert code == 0 and "warning column force_n, row 400" in out
-    assert "--repair interpolates runs up to 20 ms" in out
+    assert "none needed: lost samples are left out of validation" in out
+    code, out, _ = invoke(["check", "--repair", path])  # a measured output is never filled
+    assert code == 0 and "applied on read: repair:max_gap_s=0.02:filled=0" in out
+    path = write_weld(_nan_run(small, "forge_force_n", 20), tmp_path / "input.parquet")
+    code, out, _ = invoke(["check", path])  # the model needs every sample of its inputs
+    assert code == 2 and "column forge_force_n" in out and "run with --repair" in out
     code, out, _ = invoke(["check", "--repair", path])
     assert code == 0 and "applied on read: repair:max_gap_s=0.02:filled=20" in out
 
@@ -265,6 +270,8 @@ def test_repair_max_gap(invoke, small, tmp_path):
     assert invoke(["check", "--repair", path])[0] == 2
     code, out, _ = invoke(["check", "--repair-max-gap", "0.05", path])  # limit, no repair
     assert code == 0 and "1 short NaN run(s), 60 lost sample(s)" in out
+    path = write_weld(_nan_run(small, "forge_force_n", 60), tmp_path / "input.parquet")
+    assert invoke(["check", "--repair", path])[0] == 2
     code, out, _ = invoke(["check", "--repair", "--repair-max-gap", "0.05", path])
     assert code == 0 and "repair:max_gap_s=0.05:filled=60" in out
 

@@ -143,3 +143,23 @@ def test_a_semicolon_decimal_comma_csv_is_named_with_the_channel_map_keys(tmp_pa
     (report,) = check_paths([path], ReadOptions(channel_map=load_channel_map(cmap)))
     assert [p.kind for p in report.errors] == ["csv_dialect"]
     assert "decimal = ','" in report.errors[0].fix and "separated" not in report.errors[0].message
+
+
+def _cut(weld, end_s):
+    keep = weld.time_s < end_s
+    return dataclasses.replace(
+        weld, time_s=weld.time_s[keep], channels={k: v[keep] for k, v in weld.channels.items()}
+    )
+
+
+def test_a_recording_that_stops_before_the_forging_hold_is_refused(tmp_path):
+    """Cut in burn-off, a weld has nothing of the hold where the forging faults show: it
+    was reported healthy. Cut in the hold, it is usable."""
+    weld = make_weld()  # forging 4.0-6.0 s, the blisk-a recipe's 2 s
+    found = inspect_weld(write_weld(_cut(weld, 3.0), tmp_path / "burn_off.parquet"))
+    assert not found.usable
+    assert [p.kind for p in found.problems.errors] == ["incomplete_weld"]
+    assert "stops in burn_off" in found.problems.errors[0].message
+    found = inspect_weld(write_weld(_cut(weld, 4.02), tmp_path / "ramp_down.parquet"))
+    assert [p.kind for p in found.problems.errors] == ["incomplete_weld"]
+    assert inspect_weld(write_weld(_cut(weld, 4.9), tmp_path / "most.parquet")).problems.items == []

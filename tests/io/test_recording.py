@@ -107,19 +107,23 @@ def test_meta_option_rejects_unknown_keys_and_bad_values():
 
 def test_repair_and_resample_are_applied_and_recorded(tmp_path, weld):
     channels = dict(weld.channels)
-    force = channels["force_n"].copy()
-    force[1000:1030] = np.nan  # 30 samples = 14.6 ms, shorter than 20 ms
-    channels["force_n"] = force
+    for name in ("force_n", "forge_force_n"):
+        lost = channels[name].copy()
+        lost[1000:1030] = np.nan  # 30 samples = 14.6 ms, shorter than 20 ms
+        channels[name] = lost
     path = write_weld(Weld(weld.time_s, channels, weld.metadata, 2048.0), tmp_path / "w.parquet")
-    plain = read_weld(path)
-    assert np.isnan(plain["force_n"][1000:1030]).all()
+    with pytest.raises(RecordingError, match="drives the model"):  # it needs every sample
+        read_weld(path)
     got = read_weld(path, read_options(repair=True, resample_hz=1024.0))
     assert got.processing == ("repair:max_gap_s=0.02:filled=30", "resample:rate_hz=1024")
     assert got.sample_rate_hz == 1024.0 and got.metadata["sample_rate_hz"] == 1024.0
     np.testing.assert_allclose(np.diff(got.time_s), 1 / 1024, rtol=0, atol=1e-12)  # [s]
-    assert not np.isnan(got["force_n"]).any()
+    assert not np.isnan(got["forge_force_n"]).any()  # the model's input is filled
+    # a measured output's lost samples stay lost (the even ones of 1000..1029 at half rate)
+    assert np.isnan(got["force_n"]).sum() == 15
     # the user's file is untouched
-    assert np.isnan(read_weld(path)["force_n"][1000:1030]).all()
+    with pytest.raises(RecordingError):
+        read_weld(path)
 
 
 def test_write_refuses_non_contract_welds(tmp_path, weld):

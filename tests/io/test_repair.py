@@ -57,9 +57,31 @@ def test_fill_gaps_interpolates_short_interior_runs_exactly():
 def test_repair_limit_in_seconds():
     assert max_run_samples(0.02, 2048.0) == 40  # 40 / 2048 = 19.5 ms <= 20 ms
     assert max_run_samples(0.02, 1000.0) == 20
-    channels = {"a": np.r_[1.0, [np.nan] * 40, 2.0], "b": np.r_[1.0, [np.nan] * 41, 2.0]}
-    out, filled = repair_channels(channels, 0.02, 2048.0)
-    assert filled == 40 and not np.isnan(out["a"]).any() and np.isnan(out["b"]).sum() == 41
+    channels = {
+        "forge_force_n": np.r_[1.0, [np.nan] * 40, 2.0],
+        "command_position_m": np.r_[[1.0] * 9, [np.nan] * 41, [2.0] * 9],
+    }
+    out, filled, mask = repair_channels(channels, 0.02, 2048.0)
+    assert mask.sum() == 40 and mask[1:41].all()
+    assert filled == 40 and not np.isnan(out["forge_force_n"]).any()
+    assert np.isnan(out["command_position_m"]).sum() == 41
+
+
+def test_only_the_model_inputs_are_filled_the_command_by_a_cubic():
+    """A lost sample of a measured output stays lost (never judged); across 5 ms of a 50 Hz
+    sine the cubic fill of the command is within 0.5 % of the amplitude, where a straight
+    line is 30 % off (chord sag 1 - cos(pi/4) of the quarter period it spans)."""
+    t = np.arange(0.0, 0.2, 1 / 2048)
+    sine = np.sin(2 * np.pi * 50 * t)
+    gap = slice(200, 210)  # 10 samples, 4.9 ms
+    lost = sine.copy()
+    lost[gap] = np.nan
+    out, filled, _ = repair_channels(
+        {"command_position_m": lost, "forge_force_n": lost, "position_m": lost}, 0.02, 2048.0
+    )
+    assert filled == 20 and np.isnan(out["position_m"][gap]).all()
+    assert np.abs(out["command_position_m"] - sine).max() < 5e-3
+    assert np.abs(out["forge_force_n"] - sine).max() > 0.04  # linear: fine for a slow force
 
 
 def test_uniform_grid_includes_the_end():

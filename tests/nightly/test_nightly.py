@@ -15,6 +15,7 @@ import numpy as np
 import polars as pl
 import pytest
 
+from lfwbatch.errors import LfwError
 from lfwbatch.io.lock import folder_lock
 from lfwbatch.io.recording import write_weld
 from lfwbatch.io.weld import Weld
@@ -253,8 +254,12 @@ def test_an_emptied_archive_is_refused_and_its_ledger_kept(archive, tmp_path):
 
 
 def test_status_of_a_folder_no_run_used_and_learn_without_limits_are_exit_2(archive, tmp_path):
-    code, _, err = invoke(["nightly", "--status", "--state", tmp_path / "typo", "--json"])
+    code, out, err = invoke(["nightly", "--status", "--state", tmp_path / "typo", "--json"])
     assert code == 2 and "no nightly state" in err and "Traceback" not in err
+    doc = json.loads(out)  # a script reading stdout gets the error too
+    assert doc["exit_code"] == 2 and "no nightly state" in doc["error"]
+    code, _, err = invoke(["nightly", archive / "weld07000.parquet", "--state", tmp_path / "s"])
+    assert code == 2 and "is a file" in err
     code, _, err = invoke(["nightly", archive, "--state", tmp_path / "s", "--learn"])
     assert code == 2 and "--limits" in err
     for bad in (["nightly", tmp_path / "no-archive", "--state", tmp_path / "s"],
@@ -380,21 +385,58 @@ def test_learn_adds_the_new_healthy_welds_to_the_limits(tmp_path):
     assert len(welds) == 11 and welds[new.weld_id]["state"] == "accepted"
 
 
-def test_failed_welds_get_their_attempts_back_when_the_limits_database_changes(tmp_path):
+def _empty_database(db: Path, note: str = "") -> None:
+    """A limits database without any component (every diagnosis fails)."""
+    db.mkdir(exist_ok=True)
+    manifest = {"format": "lfwbatch-limits", "schema_version": 1, "files": {}, "components": {}}
+    (db / "manifest.json").write_text(json.dumps({**manifest, "note": note}))
+
+
+def test_a_weld_without_limits_keeps_its_results_and_is_diagnosed_when_the_limits_change(
+    tmp_path,
+):
     archive = tmp_path / "archive"
     write_model_welds(archive, 1, seed=5)
-    db = tmp_path / "db"  # a database without the weld's component: diagnosis fails
-    db.mkdir()
-    manifest = {"format": "lfwbatch-limits", "schema_version": 1, "files": {}, "components": {}}
-    (db / "manifest.json").write_text(json.dumps(manifest))
-    state = tmp_path / "state"
+    db, state = tmp_path / "db", tmp_path / "state"
+    _empty_database(db)
+    code, run = nightly(archive, state, "--limits", db)
+    assert code == 0 and run["done"]["processed"] == 1 and run["not_diagnosed"] == 1
+    (entry,) = Ledger(state).entries.values()
+    assert entry.state == "processed" and entry.reason.startswith("not diagnosed: ")
+    assert "blisk-a" in entry.reason
+    # simulated and validated: its validation rows and valve flows are kept for the trend
+    assert results(state, "validation").height > 0
+    assert results(state, "flow")["status"].to_list() == ["ok"]
+    assert results(state, "diagnosis")["status"].to_list() == ["failed"]
+    assert "not diagnosed" in (state / "index.html").read_text()
+    code, run = nightly(archive, state, "--limits", db)  # same database: nothing to redo
+    assert code == 0 and run["retried"] == 0 and run["unchanged"] == 1
+    _empty_database(db, note="rebuilt")
+    code, run = nightly(archive, state, "--limits", db)  # other limits: diagnosed again
+    assert code == 0 and run["retried"] == 1 and run["new"] == 0
+    assert results(state, "validation").height == results(state, "validation").unique().height
+
+
+def test_failed_welds_get_their_attempts_back_when_the_limits_database_changes(
+    tmp_path, monkeypatch
+):
+    import lfwbatch.api
+
+    def broken(*args, **kwargs):
+        raise LfwError("the model could not be loaded")
+
+    monkeypatch.setattr(lfwbatch.api, "simulate", broken)
+    archive = tmp_path / "archive"
+    write_model_welds(archive, 1, seed=5)
+    db, state = tmp_path / "db", tmp_path / "state"
+    _empty_database(db)
     for night in range(MAX_ATTEMPTS + 1):  # tried MAX_ATTEMPTS times, then left failed
         code, run = nightly(archive, state, "--limits", db)
         assert code == 0 and run["retried"] == (0 < night < MAX_ATTEMPTS), (night, run)
     (entry,) = Ledger(state).entries.values()
     assert entry.state == "failed" and entry.attempts == MAX_ATTEMPTS and entry.reason
     assert not (state / "results").exists() or not list((state / "results").rglob("*.parquet"))
-    (db / "manifest.json").write_text(json.dumps({**manifest, "note": "rebuilt"}))
+    _empty_database(db, note="rebuilt")
     code, run = nightly(archive, state, "--limits", db)  # other limits: tried again
     assert code == 0 and run["retried"] == 1
     (entry,) = Ledger(state).entries.values()

@@ -65,6 +65,16 @@ def test_wear_free_history_stays_ok_with_the_learnt_limit():
     assert p.limit == pytest.approx(10 * 0.02, rel=0.35)  # 10 baseline sigma
 
 
+def test_no_limit_is_learnt_from_less_than_a_whole_baseline():
+    """From a few welds the scatter is no measure (from one it was the 1e-9 floor, and a
+    tiny positive trend on a fresh machine read "Out of limit")."""
+    for n in (1, 9, 47):
+        p = predict_machine("M1", rows(growth(n, seed=n) + np.linspace(0, 1e-3, n)))
+        assert p.status == "ok" and p.limit is None, (n, p.limit, p.status)
+        assert "a forecast needs at least" in p.message
+    assert predict_machine("M1", rows(growth(48, rate=0.0))).limit is not None
+
+
 def test_far_crossing_is_ok_and_horizon_in_days_brings_it_in():
     # 4 welds a day; reaches 0.8 at weld 448, about 62 days after the last weld (199)
     r = rows(growth(200, rate=0.002), per_day=4)
