@@ -58,6 +58,14 @@ def split(welds: Sequence[WeldRef], k: int) -> tuple[list[WeldRef], list[WeldRef
     for _ in range(k):
         left = Counter(w.component for w in fit)
         choices = sorted((c for c, n in left.items() if n >= 2), key=lambda c: (-left[c], c))
+        if not choices and not held:
+            counts = Counter(w.component for w in ordered)
+            raise LfwError(
+                "no weld can be held out: every component has a single weld ("
+                + ", ".join(f"{c}: {n}" for c, n in sorted(counts.items()))
+                + "), and a held-out weld's component must keep a weld in the fit; give at "
+                "least two welds of one component"
+            )
         if not choices:
             raise LfwError(
                 f"--held-out {k}: only {len(held)} weld(s) can be held out so that every "

@@ -59,9 +59,24 @@ def _click_errors() -> tuple[type, type]:
     return usage, typer.Abort
 
 
+class _Watched:
+    """``sys.stdout`` that remembers whether anything was written to it."""
+
+    def __init__(self, stream):
+        self.stream, self.written = stream, False
+
+    def write(self, text: str) -> int:
+        self.written = self.written or bool(text)
+        return self.stream.write(text)
+
+    def __getattr__(self, name: str):
+        return getattr(self.stream, name)
+
+
 def run(app: typer.Typer) -> int:
     """Run the Typer app, turning project errors into messages and exit code 2."""
     usage, abort = _click_errors()
+    stdout = sys.stdout = _Watched(sys.stdout)
     try:
         code = app(standalone_mode=False, prog_name="lfwbatch")  # returns typer.Exit's code
     except LfwError as exc:
@@ -69,8 +84,8 @@ def run(app: typer.Typer) -> int:
             traceback.print_exc()
         err.print(f"[bold red]error:[/] {escape(str(exc))}", highlight=False, soft_wrap=True)
         code = EXIT_LOCKED if type(exc).__name__ == "LockHeld" else EXIT_BAD_INPUT
-        if "--json" in sys.argv[1:]:  # a script reading stdout gets the error too
-            sys.stdout.write(json.dumps({"error": str(exc), "exit_code": code}) + "\n")
+        if "--json" in sys.argv[1:] and not stdout.written:  # a script gets one document
+            stdout.write(json.dumps({"error": str(exc), "exit_code": code}) + "\n")
         return code
     except typer.Exit as exc:
         return int(exc.exit_code or 0)
@@ -96,6 +111,8 @@ def run(app: typer.Typer) -> int:
             highlight=False,
         )
         return EXIT_BAD_INPUT
+    finally:
+        sys.stdout = stdout.stream
     return code if isinstance(code, int) else EXIT_OK
 
 

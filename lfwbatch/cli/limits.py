@@ -339,3 +339,13 @@ def remove(
         component = found.pop()
     removed = remove_welds(db, component, weld_ids, lock_wait_s=lock_wait)
     common.out.print(f"removed {len(removed)} weld(s) from {component}: {', '.join(removed)}")
+    entry = open_limits(db).entry(component)
+    need = entry["settings"].get("min_welds", 0)
+    if len(entry["welds"]) < need:
+        common.err.print(
+            f"[yellow]warning:[/] {escape(component)} now has {len(entry['welds'])} accepted "
+            f"welds, {need} are needed: its welds cannot be diagnosed until fault-free welds "
+            f"are added (`lfwbatch limits build ARCHIVE --out {escape(str(db))} --component "
+            f"{escape(component)}`)",
+            highlight=False,
+        )

@@ -141,6 +141,20 @@ class BuildReport:
     written: bool = False
 
 
+def no_database(path: str | Path) -> LimitsError:
+    """The error for a ``--limits`` path that holds no limits database."""
+    path = Path(path)
+    if path.is_file():
+        return LimitsError(
+            f"{path} is a file, not a limits database (a folder holding {MANIFEST}): give "
+            "the folder `lfwbatch limits build ARCHIVE --out DB` made"
+        )
+    return LimitsError(
+        f"no limits database at {path} ({MANIFEST} not found): build one with "
+        f"`lfwbatch limits build ARCHIVE --out {path}`"
+    )
+
+
 class LimitsDatabase:
     """An opened limits database (read-only view of its manifest and envelopes)."""
 
@@ -156,10 +170,7 @@ class LimitsDatabase:
         path = Path(path)
         file = path / MANIFEST
         if not file.is_file():
-            raise LimitsError(
-                f"no limits database at {path} ({MANIFEST} not found): build one with "
-                f"`lfwbatch limits build ARCHIVE --out {path}`"
-            )
+            raise no_database(path)
         try:
             manifest = json.loads(file.read_text(encoding="utf-8"))
         except (OSError, ValueError) as exc:

@@ -32,7 +32,7 @@ import polars as pl
 
 from lfwbatch.batch.loop import check_backend, start_workers
 from lfwbatch.batch.options import machine_for
-from lfwbatch.errors import LfwError, LimitsError
+from lfwbatch.errors import LfwError
 from lfwbatch.io.store import remove_temp_files, write_json
 from lfwbatch.nightly.ledger import (
     FAILED,
@@ -286,10 +286,9 @@ def limits_manifest(limits: str | Path) -> str:
     try:
         return hashlib.sha256(manifest.read_bytes()).hexdigest()
     except OSError:
-        raise LimitsError(
-            f"no limits database at {limits} ({LIMITS_MANIFEST} not found): build one with "
-            f"`lfwbatch limits build ARCHIVE --out {limits}`"
-        ) from None
+        from lfwbatch.limits.database import no_database
+
+        raise no_database(limits) from None
 
 
 def check_inputs(

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import shutil
 
 import pytest
 
@@ -107,6 +108,15 @@ def test_diagnose_of_an_unreadable_file_exits_2_and_says_why(database, tmp_path)
     assert len(failed) == 1 and "bad.parquet" in failed[0]["error"]
 
 
+def test_a_remove_below_the_weld_count_needed_warns(database, tmp_path):
+    root, built = database
+    db = tmp_path / "db"
+    shutil.copytree(root / "db", db)
+    code, _, stderr = invoke(["limits", "remove", db, *built["components"][0]["added"][:3]])
+    welds = built["components"][0]["welds"] - 3
+    assert code == 0 and f"blisk-a now has {welds} accepted welds, 8 are needed" in stderr
+
+
 def test_remove_takes_a_weld_out(database):
     root, built = database
     weld_id = built["components"][0]["added"][0]
@@ -123,6 +133,9 @@ def test_a_missing_database_is_one_error_for_the_batch(tmp_path):
     code, stdout, stderr = invoke(["diagnose", tmp_path / "w", "--limits", tmp_path / "nope"])
     assert code == 2
     assert stderr.count("no limits database") == 1 and stdout == ""
+    (tmp_path / "README.txt").write_text("not a database")
+    code, _, stderr = invoke(["diagnose", tmp_path / "w", "--limits", tmp_path / "README.txt"])
+    assert code == 2 and "README.txt is a file, not a limits database" in stderr
 
 
 def test_diagnose_off_a_terminal_prints_whole_ids_and_paths(database, tmp_path):

@@ -69,8 +69,10 @@ def test_held_out_split_is_deterministic_and_keeps_every_component_fitted():
     assert [w.weld_id for w in held] == ["w1", "w4"]  # latest of b (most welds), then of a/b
     assert split(list(reversed(refs)), 2) == (fit, held)
     assert all(any(f.component == h.component for f in fit) for h in held)
-    with pytest.raises(LfwError, match="every held-out weld's component keeps a weld"):
-        split(_refs("abc"), 1)
+    with pytest.raises(LfwError, match="every component has a single weld .a: 1, b: 1, c: 1"):
+        split(_refs("abc"), 1)  # no --held-out of the user's to blame
+    with pytest.raises(LfwError, match="--held-out 2: only 1 weld.s. can be held out"):
+        split(_refs("aabc"), 2)
     with pytest.raises(LfwError, match="--held-out must be between 1 and"):
         split(refs, 0)
 
