@@ -31,6 +31,7 @@ from lfwbatch.io.recording import read_weld as _read_weld
 from lfwbatch.io.repair import onto_rate, same_rate
 from lfwbatch.io.weld import Weld
 from lfwbatch.limits import LimitsDatabase, diagnose_residuals, open_limits
+from lfwbatch.limits.database import ComponentLimits
 from lfwbatch.limits.diagnose import Diagnosis as SignalDiagnosis
 from lfwbatch.sim.run import SimResult, simulate_weld
 from lfwbatch.sim.value import Model, load_model
@@ -119,6 +120,24 @@ class Diagnosis:
         }  # fmt: skip
 
 
+#: A forging hold shorter than this share of the limits' welds' (their median) is a cut
+#: recording: stretched onto their phase-aligned grid, its early transient met the late
+#: hold's tight limits (a hold cut at 0.9 s of 2 s was diagnosed FC3, "Stop welding").
+SHORT_HOLD = 0.5
+
+
+def check_whole_hold(weld: Weld, limits: ComponentLimits) -> None:
+    """Raise LfwError when ``weld``'s forging hold is much shorter than that of the welds
+    its ``limits`` were learnt on (:data:`SHORT_HOLD`): it is not diagnosed."""
+    start, end = detect_phases(weld).span("forging")
+    if np.isfinite(limits.forging_s) and end - start < SHORT_HOLD * limits.forging_s:
+        raise LfwError(
+            f"the recording's forging hold lasts {end - start:.3g} s, the limits' welds "
+            f"{limits.forging_s:.3g} s (median): it looks cut short, and a cut hold cannot be "
+            "compared with theirs; export the whole weld"
+        )
+
+
 #: What was done to a weld on read that its diagnosis says (``Weld.processing`` entries):
 #: metadata taken from the measured signals, a repair of lost samples, a resampling.
 NOTED_PROCESSING = ("metadata:", "repair:", "resample:")
@@ -137,6 +156,7 @@ def diagnose(
     comp_limits = limits.component_limits(
         weld.component, sheet_sha256=machine.sha256, model_sha256=model.key
     )
+    check_whole_hold(weld, comp_limits)
     notes = [p for p in weld.processing if p.startswith(NOTED_PROCESSING)]
     if not same_rate(weld.sample_rate_hz, comp_limits.sample_rate_hz):
         recorded = weld.sample_rate_hz

@@ -85,6 +85,8 @@ class ComponentLimits:
     envelopes: Mapping[tuple[str, str], np.ndarray]
     sample_rate_hz: float = ARCHIVE_RATE_HZ  # [Hz] the rate the limits were learnt at
     spike_floor: Mapping[str, np.ndarray] = field(default_factory=dict)
+    #: Median forging hold [s] of the accepted welds (NaN: a database built before it was kept).
+    forging_s: float = float("nan")
 
     @property
     def grid(self) -> PhaseGrid:
@@ -273,6 +275,7 @@ class LimitsDatabase:
             envelopes=envelopes,
             sample_rate_hz=self.sample_rate_hz(component),
             spike_floor=spike_floor,
+            forging_s=_median_forging(entry["welds"]),
         )
 
     def sample_rate_hz(self, component: str) -> float:
@@ -658,10 +661,18 @@ def _write_manifest(
     _collect_garbage(path, manifest)
 
 
+def _median_forging(welds: list[dict[str, Any]]) -> float:
+    """Median forging hold [s] of the accepted welds' records that keep it (NaN: none)."""
+    held = [w["forging_s"] for w in welds if isinstance(w.get("forging_s"), int | float)]
+    return float(np.median(held)) if held else float("nan")
+
+
 def _record(
     s: WeldSummary, reason: str | None = None, by: str | None = None, added_at: str | None = None
 ) -> dict[str, Any]:
     rec: dict[str, Any] = {"weld_id": s.weld_id, "sha256": s.sha256}
+    if np.isfinite(s.forging_s):
+        rec["forging_s"] = round(float(s.forging_s), 4)
     if added_at is not None:
         rec["added_at"] = added_at
     if reason is not None:

@@ -42,7 +42,8 @@ class WeldResiduals:
 @dataclass(frozen=True, eq=False)
 class WeldSummary:
     """A weld's contribution: ``envelopes[i, j]`` of signal i, kind j on the aligned grid
-    (float32, un-margined) and ``rms``/``peak`` [signal unit] per signal, kind and phase."""
+    (float32, un-margined) and ``rms``/``peak`` [signal unit] per signal, kind and phase;
+    ``forging_s`` [s] how long its forging hold lasted (NaN: not known)."""
 
     weld_id: str
     component: str
@@ -52,6 +53,7 @@ class WeldSummary:
     rms: np.ndarray  # (n_signals, len(KINDS), n_phases)
     peak: np.ndarray  # (n_signals, len(KINDS), n_phases)
     build_key: dict[str, Any] = field(default_factory=dict)
+    forging_s: float = float("nan")
 
 
 def sample_rate(time_s: np.ndarray, where: str = "time_s") -> float:
@@ -116,4 +118,5 @@ def summarise(weld: WeldResiduals, settings: LimitSettings) -> WeldSummary:
         rms=rms,
         peak=peak,
         build_key=settings.build_key(),
+        forging_s=float(np.diff(weld.phases["forging"])[0]) if "forging" in weld.phases else np.nan,
     )

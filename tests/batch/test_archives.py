@@ -260,3 +260,21 @@ def test_lost_samples_raise_no_alarm_and_a_repair_is_said(root, tmp_path):
     code, (rec,), stderr = _diagnose(path, "--limits", root / "db", "--repair")
     assert code == 0 and rec["status"] == "healthy", (rec, stderr)
     assert rec["notes"] == ["repair:max_gap_s=0.02:filled=8"]
+
+
+def test_a_recording_cut_in_the_forging_hold_is_not_diagnosed(root, tmp_path):
+    """The limits keep their welds' forging hold (median 0.6 s here); a recording whose
+    hold is cut to a third is not compared with them (a hold cut at 0.9 s of 2 s was
+    diagnosed FC3, "Stop welding": its early transient stretched onto the late hold)."""
+    weld = model_weld(78, seed=4)
+    keep = weld.time_s < weld.time_s[-1] - 0.4  # forging 1.6-2.2 s cut to 1.6-1.8 s
+    cut = dataclasses.replace(
+        weld, time_s=weld.time_s[keep], channels={k: v[keep] for k, v in weld.channels.items()}
+    )
+    path = write_weld(cut, tmp_path / "cut.parquet")
+    code, (rec,), _ = _diagnose(path, "--limits", root / "db")
+    assert code == 2 and rec["status"] == "failed"
+    assert "forging hold lasts 0.199 s, the limits' welds 0.599 s (median)" in rec["error"]
+    whole = write_weld(weld, tmp_path / "whole.parquet")
+    code, (rec,), _ = _diagnose(whole, "--limits", root / "db")
+    assert code == 0 and rec["status"] == "healthy"
