@@ -53,7 +53,7 @@ import numpy as np
 from lfwbatch.calibrate import CalibrateOptions, calibrate
 from lfwbatch.discover import DiscoverOptions, discover, engine
 from lfwbatch.discover.library import library
-from lfwbatch.discover.run import split_welds
+from lfwbatch.discover.run import CALIBRATE_PARAMS, split_welds
 from lfwbatch.io.recording import find_weld_files
 from lfwbatch.machine import Machine, load_machine
 from lfwbatch.synth.archive import synthesize
@@ -253,12 +253,11 @@ def main() -> None:
         opts = DiscoverOptions(
             machine_path=first,
             jobs=args.jobs,
-            **({"calibrate_params": ()} if args.no_calibrate else {}),
-            **(
-                {"calibrate_params": tuple(args.calibrate_params.split(","))}
-                if args.calibrate_params
-                else {}
-            ),  # fmt: skip
+            calibrate_params=()
+            if args.no_calibrate
+            else tuple(args.calibrate_params.split(","))
+            if args.calibrate_params
+            else CALIBRATE_PARAMS,
             **({"candidates": _without(expected)} if withheld else {}),
         )
         res = discover(paths, args.out / ("found-withheld" if withheld else "found") / case, opts)

@@ -157,7 +157,9 @@ def diagnose(
         weld.component, sheet_sha256=machine.sha256, model_sha256=model.key
     )
     check_whole_hold(weld, comp_limits)
-    notes = [p for p in weld.processing if p.startswith(NOTED_PROCESSING)]
+    notes = [
+        p for p in weld.processing if p.startswith(NOTED_PROCESSING) and not p.endswith(":filled=0")
+    ]
     if not same_rate(weld.sample_rate_hz, comp_limits.sample_rate_hz):
         recorded = weld.sample_rate_hz
         weld = onto_rate(weld, comp_limits.sample_rate_hz, f"the limits of {weld.component!r}")

@@ -111,11 +111,9 @@ class BuildResult:
     #: others are built all the same.
     failed: dict[str, str] = field(default_factory=dict)
 
-    @property
-    def unmatched(self) -> list[str]:
-        """``--exclude``/``--include`` weld ids that match no weld of any component."""
-        sets = [set(r.unmatched) for r in self.reports]
-        return sorted(set.intersection(*sets)) if sets else []
+    #: ``--exclude``/``--include`` weld ids that match no input weld and no weld of the
+    #: database.
+    unmatched: list[str] = field(default_factory=list)
 
 
 def stored_settings(db_path: Path) -> dict[str, LimitSettings]:
@@ -259,4 +257,8 @@ def _build(
         why = conflicts.get((row["component"], row["weld_id"]))
         if why is not None and row["status"] in ("ok", "cached"):
             row.update(status="unreadable", reason=why)
-    return BuildResult(reports, pl.DataFrame(rows, schema=SUMMARY_SCHEMA).sort("source"), failed)
+    given = set(exclude) | set(include)
+    known = {r["weld_id"] for r in rows if r.get("weld_id")}
+    unmatched = set.intersection(given - known, *(set(r.unmatched) for r in reports))
+    frame = pl.DataFrame(rows, schema=SUMMARY_SCHEMA).sort("source")
+    return BuildResult(reports, frame, failed, sorted(unmatched))

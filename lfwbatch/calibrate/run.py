@@ -206,8 +206,8 @@ def screen_welds(
     if rates:
         common = learning_rate(rates)
         redo = [f[0] for f in found if f[1] is not None and not same_rate(f[3], common)]
-        if redo:
-            again = {f[0]: f for f in batch(redo, common)}
+        if redo:  # a weld that cannot be brought onto it is compared at its own rate
+            again = {f[0]: f for f in batch(redo, common) if f[1] is not None}
             found = [again.get(f[0], f) for f in found]
     found.sort(key=lambda f: f[0])
     bad = [f"{path}: {reason}" for path, summary, reason, _ in found if summary is None]

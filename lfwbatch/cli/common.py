@@ -151,8 +151,8 @@ RepairOpt = Annotated[
     typer.Option(
         "--repair",
         help="Fill NaN runs up to --repair-max-gap in the channels that drive the model "
-        "(command, forge force, control mode, supply pressure) on read; lost samples of the "
-        "others are left out of every comparison.",
+        "(command, forge force, control mode) on read; lost samples of the others are left "
+        "out of every comparison.",
     ),
 ]
 RepairGapOpt = Annotated[

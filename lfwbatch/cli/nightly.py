@@ -143,12 +143,14 @@ def _run(archive, state, limits, learn, machine, read, jobs, backend, scheduler,
 
 
 def _print_status(doc: dict) -> None:
+    from lfwbatch.nightly.ledger import NOT_DIAGNOSED
+
     counts = doc["counts"]
     common.out.print(
         ", ".join(f"{n} {k}" for k, n in counts.items()), soft_wrap=True, highlight=False
     )
     for f in doc["files"]:
-        if f["state"] != "processed":
+        if f["state"] != "processed" or f["reason"].startswith(NOT_DIAGNOSED):
             common.out.print(
                 f"{f['state']}\t{escape(f['path'])}\t{escape(f['reason'])}",
                 soft_wrap=True, highlight=False,

@@ -28,6 +28,7 @@ from typing import Any
 
 from lfwbatch.channels import PHASES
 from lfwbatch.errors import RecordingError
+from lfwbatch.io.channel_map import describe_column
 from lfwbatch.io.crosscheck import cross_check
 from lfwbatch.io.options import ReadOptions
 from lfwbatch.io.phases import WeldPhases, detect_phases
@@ -82,7 +83,8 @@ def inspect_weld(
     if phases is not None:
         check_flat(weld.channels, problems, options.channel_map if options else None)
         weld = cross_check(weld, phases, problems)
-        check_complete(weld, phases, problems)
+        cmap = options.channel_map if options else None
+        check_complete(weld, phases, problems, describe_column("command_position_m", cmap))
     return Inspection(None if problems.has_errors() else weld, problems, metadata, phases)
 
 
@@ -90,7 +92,9 @@ def inspect_weld(
 MIN_FORGING_PERIODS = 2.0
 
 
-def check_complete(weld: Weld, phases: WeldPhases, problems: Problems) -> None:
+def check_complete(
+    weld: Weld, phases: WeldPhases, problems: Problems, where: str = "column command_position_m"
+) -> None:
     """A recording that stops before the forging hold is an error: nothing of the hold,
     where the forging faults show, is in it."""
     t0, t1 = phases.span("forging")
@@ -100,12 +104,17 @@ def check_complete(weld: Weld, phases: WeldPhases, problems: Problems) -> None:
             (p for p in reversed(PHASES) if phases.span(p)[1] - phases.span(p)[0] > period),
             PHASES[0],
         )
+        missing = (
+            "the forging hold is"
+            if last in ("ramp_down", "forging")
+            else ("the ramp down and the forging hold are")
+        )
         problems.add(
             "incomplete_weld",
-            f"the recording stops in {last} at {weld.time_s[-1]:.4g} s: the ramp down and the "
-            "forging hold are not in it (or the command never ramps down)",
+            f"the recording stops in {last} at {weld.time_s[-1]:.4g} s: {missing} not in it "
+            "(or the command never ramps down)",
             "export the whole weld, to the end of the forging hold",
-            where="column command_position_m",
+            where=where,
         )
 
 

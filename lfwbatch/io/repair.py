@@ -10,8 +10,8 @@ interpolated across a few milliseconds of a 50 Hz oscillation, a linear fill is 
 large part of the amplitude, which the spike detector read as a loose connection (FC4).
 The command, a smooth sine, is filled by a natural cubic through the samples either side
 (:data:`SPLINE_SIDE`; across 5 ms of a 50 Hz sine about 2 % of the amplitude, where a
-straight line is 30 % off); the forge force and the supply pressure by a straight line;
-the control mode holds the sample before the gap.
+straight line is 30 % off); the forge force by a straight line; the control mode holds the
+sample before the gap.
 """
 
 from __future__ import annotations
@@ -41,7 +41,6 @@ def max_run_samples(max_gap_s: float, sample_rate_hz: float) -> int:
 REPAIRED: dict[str, str] = {
     "command_position_m": "cubic",
     "forge_force_n": "linear",
-    "supply_pressure_pa": "linear",
     "control_mode": "hold",
 }
 #: Valid samples on each side of a gap that its cubic fill passes through.
@@ -73,6 +72,8 @@ def fill_gaps(values: np.ndarray, max_samples: int, how: str = "linear") -> tupl
     if how == "hold":
         before = np.maximum.accumulate(np.where(good, index, 0))
         out[fill_mask] = values[before[fill_mask]]
+    elif how not in ("cubic", "linear"):
+        raise ValueError(f"fill_gaps: unknown method {how!r}; use 'linear', 'cubic' or 'hold'")
     elif how == "cubic":
         from scipy.interpolate import CubicSpline
 

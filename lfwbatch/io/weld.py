@@ -16,8 +16,8 @@ class Weld:
     names to float64 arrays of the same length in SI units; ``metadata`` is the contract's
     metadata object; ``processing`` records what was applied on read (for example
     ``"repair:max_gap_s=0.02"``) so that results can say so; ``filled`` marks the samples
-    at which ``--repair`` filled a channel that drives the model (None: none), whose model
-    run is then not judged (:func:`lfwbatch.batch.residuals.residuals`).
+    at which ``--repair`` filled a channel that drives the model (None: none); limits and
+    diagnosis do not judge the model's run near them (:func:`lfwbatch.batch.residuals.residuals`).
     """
 
     time_s: np.ndarray

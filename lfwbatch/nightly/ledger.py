@@ -3,10 +3,11 @@
 Every file ends each run as exactly one of :data:`STATES`: ``processed`` (its results are
 in the state folder's tables; a copy of a processed file is processed too, with the
 original named in ``reason``), ``quarantined`` (the usability gate refused it: the reason
-from ``check``) or ``failed`` (its simulation or diagnosis failed: the error; retried on
-the next runs up to :data:`MAX_ATTEMPTS` times against one limits database; its count
-starts again when the database changes, so a weld that failed against stale limits is
-tried again once they are rebuilt). A quarantined file is read again when its file changes
+from ``check``) or ``failed`` (it could not be simulated or validated: the error; retried
+on the next runs up to :data:`MAX_ATTEMPTS` times against one limits database, its count
+starting again when the database changes). A processed weld that could not be diagnosed
+(:data:`NOT_DIAGNOSED`: its component has no limits, or limits of another model) keeps
+its results and is diagnosed again once its component's limits change. A quarantined file is read again when its file changes
 or the run reads files differently from the run that refused it (``--repair``,
 ``--resample``, a channel map: :func:`read_key`).
 
@@ -23,9 +24,10 @@ from __future__ import annotations
 import hashlib
 import json
 import os
-from collections.abc import Iterable
+from collections.abc import Iterable, Mapping
 from dataclasses import asdict, dataclass, replace
 from pathlib import Path
+from typing import Any
 
 import polars as pl
 
@@ -65,7 +67,9 @@ class Entry:
     attempts: int = 0
     fault: bool = False
     updated_at: str = ""
-    limits_sha256: str = ""  # the limits database's manifest at the last attempt
+    #: The limits at the last attempt: the database's manifest (sha256), or for an
+    #: undiagnosed weld its component's entry in it (:func:`component_key`).
+    limits_sha256: str = ""
     read_key: str = ""  # how the file was read (:func:`read_key`)
 
     @property
@@ -77,17 +81,35 @@ class Entry:
         """Processed, but not diagnosed (:data:`NOT_DIAGNOSED`)."""
         return self.state == PROCESSED and self.reason.startswith(NOT_DIAGNOSED)
 
-    def retry_due(self, limits_sha256: str) -> bool:
+    def retry_due(self, limits_sha256: str, components: Mapping[str, str] | None = None) -> bool:
         """A failed weld is tried again until it has failed :data:`MAX_ATTEMPTS` times
         against the run's limits database (``limits_sha256``, as :attr:`limits_sha256`; a
-        changed database starts the count again); an undiagnosed one once per database
-        (its diagnosis depends on nothing else)."""
-        tries = self.attempts_with(limits_sha256)
-        return (self.state == FAILED and tries < MAX_ATTEMPTS) or (self.undiagnosed and tries == 0)
+        changed database starts the count again). An undiagnosed one is diagnosed again
+        when its component's limits changed (``components``: :func:`component_keys` of
+        the run's database; None, a run without limits: never)."""
+        if self.undiagnosed:
+            return components is not None and self.limits_sha256 != component_key(
+                components, self.component
+            )
+        return self.state == FAILED and self.attempts_with(limits_sha256) < MAX_ATTEMPTS
 
     def attempts_with(self, limits_sha256: str) -> int:
         """Failed attempts against the limits database ``limits_sha256`` (0 once it changed)."""
         return self.attempts if self.limits_sha256 == limits_sha256 else 0
+
+
+def component_keys(manifest: Mapping[str, Any]) -> dict[str, str]:
+    """sha256 [hex] of each component's entry in a limits database's manifest (its welds,
+    settings, model: whatever a diagnosis of that component depends on)."""
+    return {
+        name: hashlib.sha256(json.dumps(entry, sort_keys=True).encode()).hexdigest()
+        for name, entry in manifest.get("components", {}).items()
+    }
+
+
+def component_key(components: Mapping[str, str], component: str | None) -> str:
+    """``component``'s key in :func:`component_keys`' map ("absent" without limits)."""
+    return components.get(component or "", "absent")
 
 
 SCHEMA = {

@@ -32,7 +32,7 @@ import polars as pl
 
 from lfwbatch.batch.loop import check_backend, start_workers
 from lfwbatch.batch.options import machine_for
-from lfwbatch.errors import LfwError
+from lfwbatch.errors import LfwError, LimitsError
 from lfwbatch.io.store import remove_temp_files, write_json
 from lfwbatch.nightly.ledger import (
     FAILED,
@@ -44,6 +44,8 @@ from lfwbatch.nightly.ledger import (
     STATES,
     Entry,
     Ledger,
+    component_key,
+    component_keys,
     read_key,
     state_writable,
     updated,
@@ -109,11 +111,11 @@ def plan(
     ledger: Ledger,
     found: list[ArchiveFile],
     summary: RunSummary,
-    limits_sha256: str,
+    limits: LimitsState,
     reading: str = "",
 ) -> Plan:
     """Decide each file's fate (steps 1-2 of the module docstring); records copies now.
-    ``limits_sha256``: the run's limits database (:func:`limits_manifest`; "" for none);
+    ``limits``: the run's limits database (:func:`limits_manifest`; empty for none);
     ``reading``: the run's :func:`~lfwbatch.nightly.ledger.read_key`."""
     processed = ledger.by_sha()
     owners = _id_owners(ledger, {f.path for f in found})
@@ -122,12 +124,13 @@ def plan(
     for f in found:
         old = ledger.get(f.path)
         changed = _changed(old, f)
-        if not changed and not _due(old, owners, limits_sha256, reading):
+        if not changed and not _due(old, owners, limits, reading):
             summary.unchanged += 1
             continue
         sha = file_sha256(f.path) if changed else old.sha256
+        again = old is not None and old.sha256 == sha  # a retry of this very file
         original = processed.get(sha)
-        if original is not None and original.path != f.path:
+        if original is not None and original.path != f.path and not again:
             ledger.record(_copy_entry(f, sha, original))
             summary.copies += 1
             continue
@@ -135,10 +138,8 @@ def plan(
             waiting[sha].append((f, sha))
             continue
         waiting[sha] = []
-        summary.retried += (
-            old is not None and old.sha256 == sha and (old.state == FAILED or old.undiagnosed)
-        )
-        todo.append((f, sha, old if old is not None and old.sha256 == sha else None))
+        summary.retried += again and (old.state == FAILED or old.undiagnosed)
+        todo.append((f, sha, old if again else None))
     summary.new = len(todo) - summary.retried
     return Plan(todo, waiting)
 
@@ -148,11 +149,12 @@ def _changed(entry: Entry | None, f: ArchiveFile) -> bool:
     return entry is None or entry.stamp != f.stamp
 
 
-def _due(entry: Entry, owners: dict[str, Entry], limits_sha256: str, reading: str) -> bool:
+def _due(entry: Entry, owners: dict[str, Entry], limits: LimitsState, reading: str) -> bool:
     """An unchanged file is done again if it failed with attempts left (against this limits
-    database), was refused for a weld id whose other file has left the archive, or was
-    refused by the gate when read otherwise than this run reads (``reading``)."""
-    if entry.retry_due(limits_sha256):
+    database), was not diagnosed and its component's limits changed, was refused for a weld
+    id whose other file has left the archive, or was refused by the gate when read
+    otherwise than this run reads (``reading``)."""
+    if entry.retry_due(limits.manifest, limits.components):
         return True
     if entry.state != QUARANTINED:
         return False
@@ -174,19 +176,22 @@ def _entry(
     sha: str,
     result: dict[str, Any],
     old: Entry | None,
-    limits_sha256: str,
+    limits: LimitsState,
     reading: str,
 ) -> Entry:
-    attempts = (old.attempts_with(limits_sha256) if old is not None else 0) + (
-        result["state"] == FAILED or result["reason"].startswith(NOT_DIAGNOSED)
-    )
+    undiagnosed = result["state"] == PROCESSED and result["reason"].startswith(NOT_DIAGNOSED)
+    failed = result["state"] == FAILED
+    attempts = (old.attempts_with(limits.manifest) if old is not None and failed else 0) + failed
+    key = limits.manifest
+    if undiagnosed and limits.components is not None:
+        key = component_key(limits.components, result.get("component"))
     return Entry(
         path=f.path, sha256=sha, state=result["state"], reason=result["reason"],
         weld_id=result.get("weld_id"), component=result.get("component"),
         machine_id=result.get("machine_id"), started_at=result.get("started_at") or None,
         size=f.size, mtime_ns=f.mtime_ns, sidecar_size=f.sidecar_size,
         sidecar_mtime_ns=f.sidecar_mtime_ns, attempts=attempts, fault=result["fault"],
-        updated_at=_now(), limits_sha256=limits_sha256, read_key=reading,
+        updated_at=_now(), limits_sha256=key, read_key=reading,
     )  # fmt: skip
 
 
@@ -214,7 +219,7 @@ class _Claims:
 
 
 def _claims(ledger: Ledger, present: set[str], work: Plan) -> _Claims:
-    changed = {f.path for f, _, _ in work.todo}
+    changed = {f.path for f, _, old in work.todo if old is None}  # new or other content
     earlier: dict[str, list[Entry]] = {}
     for e in ledger.entries.values():
         if e.state == PROCESSED and e.weld_id and (e.path not in present or e.path in changed):
@@ -253,6 +258,16 @@ def _chunks(items: list, size: int) -> Iterator[list]:
         yield items[start : start + size]
 
 
+@dataclass(frozen=True)
+class LimitsState:
+    """The run's limits database as the ledger keys it: the sha256 [hex] of its manifest,
+    which every change of its limits rewrites, and each component's key in it
+    (:func:`~lfwbatch.nightly.ledger.component_keys`); None for a run without limits."""
+
+    manifest: str = ""
+    components: dict[str, str] | None = None
+
+
 @dataclass
 class Night:
     """A run prepared by :func:`prepare`: its ledger, the files found and the plan."""
@@ -264,7 +279,7 @@ class Night:
     summary: RunSummary
     t0: float
     files_gone: bool = False
-    limits_sha256: str = ""
+    limits: LimitsState = field(default_factory=LimitsState)
     read_key: str = ""
     processed: list[Entry] = field(default_factory=list)
 
@@ -279,16 +294,21 @@ class Night:
         return self.files_gone or self.summary.unchanged < len(self.found)
 
 
-def limits_manifest(limits: str | Path) -> str:
-    """sha256 [hex] of the limits database's manifest, which every change of its limits
-    rewrites; a folder without one is the error ``diagnose`` gives (without loading it)."""
+def limits_manifest(limits: str | Path) -> LimitsState:
+    """The :class:`LimitsState` of the database at ``limits``; a folder without a manifest
+    is the error ``diagnose`` gives (without loading the database)."""
     manifest = Path(limits) / LIMITS_MANIFEST
     try:
-        return hashlib.sha256(manifest.read_bytes()).hexdigest()
+        data = manifest.read_bytes()
     except OSError:
         from lfwbatch.limits.database import no_database
 
         raise no_database(limits) from None
+    try:
+        keys = component_keys(json.loads(data))
+    except ValueError as exc:
+        raise LimitsError(f"limits database {manifest} cannot be read: {exc}") from None
+    return LimitsState(hashlib.sha256(data).hexdigest(), keys)
 
 
 def check_inputs(
@@ -297,10 +317,10 @@ def check_inputs(
     jobs: int = 1,
     backend: str = "loky",
     scheduler: str | None = None,
-) -> str:
+) -> LimitsState:
     """The run's inputs checked before anything is written (so bad input leaves no state
     folder behind): the backend, a writable state folder, the archive folder, the machine
-    sheet and the limits database; returns :func:`limits_manifest` ("" without limits)."""
+    sheet and the limits database; returns :func:`limits_manifest` (empty without limits)."""
     check_backend(jobs, backend, scheduler)
     if Path(archive).is_file():
         raise LfwError(
@@ -310,9 +330,9 @@ def check_inputs(
     if not Path(archive).is_dir():
         raise LfwError(f"{archive}: no such archive folder")
     machine_for(options.sim.machine_path)  # a broken sheet is one error, before any work
-    limits_sha = limits_manifest(options.limits) if options.limits else ""
+    limits = limits_manifest(options.limits) if options.limits else LimitsState()
     state_writable(Path(options.state_dir))  # last: it makes the folder
-    return limits_sha
+    return limits
 
 
 def prepare(
@@ -324,7 +344,7 @@ def prepare(
     the limits is then the check that both load (else this process loads them), so that a
     broken model is one error before any weld."""
     t0 = time.perf_counter()
-    limits_sha = check_inputs(archive, options, jobs, backend)
+    limits = check_inputs(archive, options, jobs, backend)
     state = Path(options.state_dir)
     summary = RunSummary(started_at=_now(), archive=str(archive))
     ledger = Ledger(state)
@@ -344,7 +364,7 @@ def prepare(
         else None
     )
     try:
-        work = plan(ledger, found, summary, limits_sha, reading)
+        work = plan(ledger, found, summary, limits, reading)
     except BaseException:
         if workers is not None:
             workers(check=False)
@@ -354,7 +374,7 @@ def prepare(
     elif work.todo:  # the model and the limits are loaded only for a night with work
         load_worker(options)
     return Night(
-        options, ledger, found, work, summary, t0, gone, limits_sha256=limits_sha,
+        options, ledger, found, work, summary, t0, gone, limits=limits,
         read_key=reading,
     )  # fmt: skip
 
@@ -382,7 +402,7 @@ def execute(
             )
             for result in work_items:
                 f, sha, old = by_path[result["path"]]
-                entry = _entry(f, sha, result, old, night.limits_sha256, night.read_key)
+                entry = _entry(f, sha, result, old, night.limits, night.read_key)
                 entry = _claim_id(entry, claims, state)
                 ledger.record(entry)
                 for copy, copy_sha in work.waiting.get(sha, []):  # found in this run
@@ -482,7 +502,8 @@ def write_morning_page(state_dir: str | Path, drift_days: int = DRIFT_DAYS) -> P
     machines = json.loads(prediction.read_text())["machines"] if prediction.exists() else []
     return write_page(
         state / PAGE_FILE, run, ledger.counts(), faults, problems,
-        read_table(state, VALIDATION_TABLE, drift_days), diagnosed=not diagnosis.is_empty(),
+        read_table(state, VALIDATION_TABLE, drift_days),
+        diagnosed=not diagnosis.is_empty() and (diagnosis["status"] != "failed").any(),
         prediction=machines,
     )  # fmt: skip
 

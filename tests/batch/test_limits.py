@@ -58,7 +58,8 @@ def test_a_component_short_of_welds_is_reported_and_the_others_built(tmp_path):
         meta = {**w.metadata, "component": "blisk-b", "weld_id": f"{w.weld_id}-b"}
         write_weld(dataclasses.replace(w, metadata=meta), tmp_path / "mixed" / f"b{i}.parquet")
     args = ["limits", "build", tmp_path / "mixed", "--out", tmp_path / "db", "--json"]
-    code, stdout, stderr = invoke([*args, "--exclude", "NO-SUCH-WELD"])
+    b_id = f"{model_weld(60, seed=2).weld_id}-b"  # a weld of the component not built
+    code, stdout, stderr = invoke([*args, "--exclude", "NO-SUCH-WELD", "--exclude", b_id])
     assert code == 2, stderr
     doc = json.loads(stdout)
     by_name = {c["component"]: c for c in doc["components"]}

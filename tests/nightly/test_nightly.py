@@ -409,12 +409,48 @@ def test_a_weld_without_limits_keeps_its_results_and_is_diagnosed_when_the_limit
     assert results(state, "flow")["status"].to_list() == ["ok"]
     assert results(state, "diagnosis")["status"].to_list() == ["failed"]
     assert "not diagnosed" in (state / "index.html").read_text()
-    code, run = nightly(archive, state, "--limits", db)  # same database: nothing to redo
+    code, run = nightly(archive, state)  # a night without limits: nothing to redo
     assert code == 0 and run["retried"] == 0 and run["unchanged"] == 1
-    _empty_database(db, note="rebuilt")
-    code, run = nightly(archive, state, "--limits", db)  # other limits: diagnosed again
-    assert code == 0 and run["retried"] == 1 and run["new"] == 0
+    _empty_database(db, note="another component's limits changed")
+    code, run = nightly(archive, state, "--limits", db)  # not its component's: nothing
+    assert code == 0 and run["retried"] == 0 and run["unchanged"] == 1
+    shutil.rmtree(db)
+    write_model_welds(tmp_path / "train", 3, seed=6)
+    code, _, err = invoke(["limits", "build", tmp_path / "train", "--out", db, "--min-welds", "3"])
+    assert code == 0, err
+    code, run = nightly(archive, state, "--limits", db)  # its limits now: diagnosed
+    assert code == 0 and run["retried"] == 1 and run["new"] == 0 and run["not_diagnosed"] == 0
+    (entry,) = Ledger(state).entries.values()
+    assert entry.state == "processed" and not entry.undiagnosed
+    assert results(state, "diagnosis")["status"].to_list() != ["failed"]
     assert results(state, "validation").height == results(state, "validation").unique().height
+
+
+def test_an_undiagnosed_weld_keeps_its_retry_and_its_id_beside_copies_and_newcomers(tmp_path):
+    """A copy whose path sorts first must not take the retry (both entries then named each
+    other as the original and the weld was never diagnosed), and a new file claiming the
+    same weld id must not take the id of a weld whose results stand."""
+    archive = tmp_path / "archive"
+    archive.mkdir()
+    write_weld(model_weld(0, seed=5, weld_id="W1"), archive / "z_old.parquet")
+    db, state = tmp_path / "db", tmp_path / "state"
+    _empty_database(db)
+    assert nightly(archive, state, "--limits", db)[1]["not_diagnosed"] == 1
+    shutil.copy(archive / "z_old.parquet", archive / "a_copy.parquet")
+    code, run = nightly(archive, state, "--limits", db)
+    assert code == 0 and run["copies"] == 1
+    write_weld(model_weld(1, seed=6, weld_id="W1"), archive / "b_new.parquet")
+    write_model_welds(tmp_path / "train", 3, seed=6)
+    shutil.rmtree(db)
+    code, _, err = invoke(["limits", "build", tmp_path / "train", "--out", db, "--min-welds", "3"])
+    assert code == 0, err
+    code, run = nightly(archive, state, "--limits", db)
+    assert code == 0 and run["retried"] == 1, run
+    entries = {Path(e.path).name: e for e in Ledger(state).entries.values()}
+    assert entries["z_old.parquet"].state == "processed" and not entries["z_old.parquet"].reason
+    assert entries["a_copy.parquet"].reason.endswith("z_old.parquet")
+    assert entries["b_new.parquet"].state == "quarantined"  # the id is z_old's
+    assert results(state, "validation")["weld_id"].unique().to_list() == ["W1"]
 
 
 def test_failed_welds_get_their_attempts_back_when_the_limits_database_changes(
