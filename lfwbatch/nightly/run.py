@@ -403,6 +403,8 @@ def execute(
             for result in work_items:
                 f, sha, old = by_path[result["path"]]
                 entry = _entry(f, sha, result, old, night.limits, night.read_key)
+                if entry.state == FAILED and old is not None and old.undiagnosed:
+                    remove_results(state, sha)  # a failed weld has no results
                 entry = _claim_id(entry, claims, state)
                 ledger.record(entry)
                 for copy, copy_sha in work.waiting.get(sha, []):  # found in this run

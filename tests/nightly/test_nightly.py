@@ -426,6 +426,29 @@ def test_a_weld_without_limits_keeps_its_results_and_is_diagnosed_when_the_limit
     assert results(state, "validation").height == results(state, "validation").unique().height
 
 
+def test_an_undiagnosed_weld_whose_retry_fails_keeps_no_results(tmp_path, monkeypatch):
+    import lfwbatch.api
+
+    archive = tmp_path / "archive"
+    write_model_welds(archive, 1, seed=5)
+    db, state = tmp_path / "db", tmp_path / "state"
+    _empty_database(db)
+    assert nightly(archive, state, "--limits", db)[1]["not_diagnosed"] == 1
+    assert results(state, "validation").height > 0
+    write_model_welds(tmp_path / "train", 3, seed=6)
+    shutil.rmtree(db)
+    code, _, err = invoke(["limits", "build", tmp_path / "train", "--out", db, "--min-welds", "3"])
+    assert code == 0, err
+
+    def broken(*args, **kwargs):
+        raise LfwError("the model could not be loaded")
+
+    monkeypatch.setattr(lfwbatch.api, "simulate", broken)  # in-process: --jobs 1
+    code, run = nightly(archive, state, "--limits", db)
+    assert code == 0 and run["retried"] == 1 and run["done"]["failed"] == 1
+    assert not list((state / "results").rglob("*.parquet"))  # one state, one set of results
+
+
 def test_an_undiagnosed_weld_keeps_its_retry_and_its_id_beside_copies_and_newcomers(tmp_path):
     """A copy whose path sorts first must not take the retry (both entries then named each
     other as the original and the weld was never diagnosed), and a new file claiming the
