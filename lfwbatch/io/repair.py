@@ -5,9 +5,11 @@ Neither touches the user's files; :mod:`lfwbatch.io.recording` records both in
 
 Only the channels that drive the model are filled (:data:`REPAIRED`): the simulation needs
 every sample of them. A lost sample of any other channel stays NaN and is left out of every
-comparison (validation, limits, diagnosis), so nothing that was not measured is ever judged:
-interpolated across a few milliseconds of a 50 Hz oscillation, a linear fill is off by a
-large part of the amplitude, which the spike detector read as a loose connection (FC4).
+comparison (validation, limits, diagnosis), so no recorded sample that was not measured is
+compared: interpolated across a few milliseconds of a 50 Hz oscillation, a linear fill is
+off by a large part of the amplitude, which the spike detector read as a loose connection
+(FC4). Where an input was filled, limits and diagnosis also leave the model's run near the
+fill unjudged (:func:`lfwbatch.batch.residuals.near_filled`).
 The command, a smooth sine, is filled by a natural cubic through the samples either side
 (:data:`SPLINE_SIDE`; across 5 ms of a 50 Hz sine about 2 % of the amplitude, where a
 straight line is 30 % off); the forge force by a straight line; the control mode holds the
