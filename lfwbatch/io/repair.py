@@ -11,8 +11,8 @@ off by a large part of the amplitude, which the spike detector read as a loose c
 (FC4). Where an input was filled, limits and diagnosis also leave the model's run near the
 fill unjudged (:func:`lfwbatch.batch.residuals.near_filled`).
 The command, a smooth sine, is filled by a natural cubic through the samples either side
-(:data:`SPLINE_SIDE`; across 5 ms of a 50 Hz sine about 2 % of the amplitude, where a
-straight line is 30 % off); the forge force by a straight line; the control mode holds the
+(:data:`SPLINE_SIDE`; across 4.9 ms of a 50 Hz sine at most 2.4 % of the amplitude, where
+a straight line is up to 33 % off); the forge force by a straight line; the control mode holds the
 sample before the gap.
 """
 

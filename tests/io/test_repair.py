@@ -68,9 +68,9 @@ def test_repair_limit_in_seconds():
 
 
 def test_only_the_model_inputs_are_filled_the_command_by_a_cubic():
-    """A lost sample of a measured output stays lost (never judged); across 5 ms of a 50 Hz
-    sine the cubic fill of the command is within 0.5 % of the amplitude, where a straight
-    line is 30 % off (chord sag 1 - cos(pi/4) of the quarter period it spans)."""
+    """A lost sample of a measured output stays lost (never compared); across 4.9 ms of a
+    50 Hz sine at this gap's phase the cubic fill of the command is within 0.5 % of the
+    amplitude where a straight line is 4.7 % off (at the worst phase, 2.4 % and 33 %)."""
     t = np.arange(0.0, 0.2, 1 / 2048)
     sine = np.sin(2 * np.pi * 50 * t)
     gap = slice(200, 210)  # 10 samples, 4.9 ms
