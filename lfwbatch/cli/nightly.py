@@ -101,7 +101,6 @@ def _run(archive, state, limits, learn, machine, read, jobs, backend, scheduler,
         check_inputs,
         execute,
         learn_limits,
-        preload_page_modules,
         prepare,
         update_prediction,
         write_morning_page,
@@ -115,8 +114,6 @@ def _run(archive, state, limits, learn, machine, read, jobs, backend, scheduler,
         with folder_lock(state, what=f"the nightly state folder {state}"):
             night = prepare(archive, options, jobs, backend)
             stage(f"{night.summary.files} files in the archive, {night.todo} to process")
-            if night.todo:
-                preload_page_modules()
             with weld_progress(night.todo, "nightly") as advance:
                 summary = execute(night, jobs, backend, scheduler, on_weld=advance)
             if learn and limits:

@@ -18,11 +18,9 @@ Everything runs under the state folder's lock; a second run exits at once.
 from __future__ import annotations
 
 import hashlib
-import importlib
 import json
 import os
 import socket
-import threading
 import time
 from collections.abc import Callable, Iterator
 from dataclasses import asdict, dataclass, field
@@ -462,30 +460,6 @@ def status(state_dir: str | Path) -> dict[str, Any]:
         ],
         "last_run": json.loads(last.read_text()) if last.exists() else None,
     }
-
-
-#: Modules the prediction and the morning page import: loaded beside the welds (while the
-#: main process waits on its workers) instead of after them, about a second of a run.
-PAGE_MODULES = (
-    "lfwbatch.report.morning", "lfwbatch.batch.predict", "lfwbatch.predict.machine",
-    "lfwbatch.predict.sheet",
-)  # fmt: skip
-
-
-def preload_page_modules() -> threading.Thread:
-    """Import :data:`PAGE_MODULES` in a background thread (an import that fails there fails
-    again, with its message, where the page is written)."""
-
-    def load() -> None:
-        for name in PAGE_MODULES:
-            try:
-                importlib.import_module(name)
-            except Exception:  # noqa: BLE001 - reported by the import that needs it
-                return
-
-    thread = threading.Thread(target=load, name="lfwbatch-page-imports", daemon=True)
-    thread.start()
-    return thread
 
 
 def update_prediction(state_dir: str | Path, options: NightlyOptions) -> dict[str, Any]:
