@@ -62,7 +62,7 @@ def command(
     when the run reads differently: --repair, --resample, a channel map). A weld that could
     not be diagnosed (its component has no limits yet) is processed, its validation and
     valve-flow results kept, with the reason "not diagnosed: ..."; it is diagnosed again
-    when the limits database changes. Safe to kill and
+    when its component's limits change. Safe to kill and
     run again. Writes
     DIR/ledger.parquet, DIR/results/ (Parquet tables), DIR/nightly.log and DIR/index.html
     (the morning page); --status shows the ledger without running. docs/nightly.md has

@@ -3,10 +3,11 @@
 1. List the archive (:mod:`lfwbatch.nightly.scan`): a file whose path, size and mtime match
    its ledger entry is unchanged and not opened; any other is hashed.
 2. Plan: a file whose content hash is already processed (a copy or a renamed file) is
-   ``processed`` at once, naming the original; a failed weld, or one processed but not
-   diagnosed (its validation and flows are kept), is retried while it has attempts left; a quarantined one stays so until its file changes or the run reads files
-   differently (``--repair``, ``--resample``, a channel map); everything else is new.
-   Two new files with one content are processed once.
+   ``processed`` at once, naming the original; a failed weld is retried while it has
+   attempts left; one processed but not diagnosed (its validation and flows are kept) is
+   done again when its component's limits change; a quarantined one stays so until its
+   file changes or the run reads files differently (``--repair``, ``--resample``, a channel
+   map); everything else is new. Two new files with one content are processed once.
 3. Process the new welds in parallel (:func:`lfwbatch.batch.loop.run_parallel`: joblib
    loky, or a dask.distributed cluster), in chunks, each weld's results and its ledger entry
    written as it finishes, so memory does not grow with the archive.
@@ -115,7 +116,7 @@ def plan(
     reading: str = "",
 ) -> Plan:
     """Decide each file's fate (steps 1-2 of the module docstring); records copies now.
-    ``limits``: the run's limits database (:func:`limits_manifest`; empty for none);
+    ``limits``: the run's limits database (:func:`limits_state`; empty for none);
     ``reading``: the run's :func:`~lfwbatch.nightly.ledger.read_key`."""
     processed = ledger.by_sha()
     owners = _id_owners(ledger, {f.path for f in found})
@@ -294,7 +295,7 @@ class Night:
         return self.files_gone or self.summary.unchanged < len(self.found)
 
 
-def limits_manifest(limits: str | Path) -> LimitsState:
+def limits_state(limits: str | Path) -> LimitsState:
     """The :class:`LimitsState` of the database at ``limits``; a folder without a manifest
     is the error ``diagnose`` gives (without loading the database)."""
     manifest = Path(limits) / LIMITS_MANIFEST
@@ -320,7 +321,7 @@ def check_inputs(
 ) -> LimitsState:
     """The run's inputs checked before anything is written (so bad input leaves no state
     folder behind): the backend, a writable state folder, the archive folder, the machine
-    sheet and the limits database; returns :func:`limits_manifest` (empty without limits)."""
+    sheet and the limits database; returns :func:`limits_state` (empty without limits)."""
     check_backend(jobs, backend, scheduler)
     if Path(archive).is_file():
         raise LfwError(
@@ -330,7 +331,7 @@ def check_inputs(
     if not Path(archive).is_dir():
         raise LfwError(f"{archive}: no such archive folder")
     machine_for(options.sim.machine_path)  # a broken sheet is one error, before any work
-    limits = limits_manifest(options.limits) if options.limits else LimitsState()
+    limits = limits_state(options.limits) if options.limits else LimitsState()
     state_writable(Path(options.state_dir))  # last: it makes the folder
     return limits
 
