@@ -20,13 +20,11 @@ import numpy as np
 
 from lfwbatch.api import Diagnosis, diagnose, residuals
 from lfwbatch.batch.loop import run_batch
+from lfwbatch.batch.options import SimulateOptions, machine_for
 from lfwbatch.batch.residuals import model_view
-from lfwbatch.batch.simulate import (
-    SimulateOptions,
-    model_for,
-    read_for,
-)
+from lfwbatch.batch.simulate import model_for
 from lfwbatch.errors import LfwError
+from lfwbatch.io.gate import inspect_weld
 from lfwbatch.io.phases import detect_phases
 from lfwbatch.limits import LimitsDatabase, open_limits
 
@@ -64,7 +62,13 @@ def diagnose_file(path: str, options: DiagnoseOptions) -> dict[str, Any]:
     view = None
     notes: list[str] = []
     try:
-        weld = read_for(path, options.sim)
+        loaded = inspect_weld(path, options.sim.read, machine_for(options.sim.machine_path))
+        for key in ("weld_id", "component"):  # read before a refusal, they name it too
+            value = loaded.metadata.get(key)
+            record[key] = None if value is None else str(value)
+        if loaded.weld is None:
+            raise loaded.problems.error()
+        weld = loaded.weld
         record.update(weld_id=weld.weld_id, component=weld.component)
         found = diagnose(weld, model_for(options.sim), open_database(options.limits))
         weld = found.weld

@@ -13,7 +13,7 @@ fill unjudged (:func:`lfwbatch.batch.residuals.near_filled`).
 The command, a smooth sine, is filled by a natural cubic through the samples either side
 (:data:`SPLINE_SIDE`; across 4.9 ms of a 50 Hz sine at most 2.4 % of the amplitude, where
 a straight line is up to 33 % off); the forge force by a straight line; the control mode holds the
-sample before the gap.
+sample before the gap (at the first samples, the first one recorded).
 """
 
 from __future__ import annotations
@@ -55,13 +55,17 @@ def fill_gaps(values: np.ndarray, max_samples: int, how: str = "linear") -> tupl
     valid samples on each side) or ``"hold"`` (the sample before the gap).
 
     Runs touching the first or last sample have only one neighbour and stay NaN, as do
-    longer runs. Returns the repaired copy and the number of samples filled.
+    longer runs; but a held state takes that neighbour (a mode column whose first sample
+    was lost starts in the mode of its first recorded one). Returns the repaired copy and
+    the number of samples filled.
     """
     nan = np.isnan(values)
-    if not nan.any() or max_samples < 1:
+    if not nan.any() or max_samples < 1 or nan.all():
         return values, 0
     starts, lengths = runs(nan)
-    interior = (starts > 0) & (starts + lengths < len(values)) & (lengths <= max_samples)
+    interior = lengths <= max_samples
+    if how != "hold":
+        interior &= (starts > 0) & (starts + lengths < len(values))
     if not interior.any():
         return values, 0
     fill = np.zeros(len(values) + 1, dtype=np.int64)
@@ -72,7 +76,8 @@ def fill_gaps(values: np.ndarray, max_samples: int, how: str = "linear") -> tupl
     good = ~nan
     out = values.copy()
     if how == "hold":
-        before = np.maximum.accumulate(np.where(good, index, 0))
+        first = int(np.argmax(good))  # a leading run holds the first recorded sample
+        before = np.maximum.accumulate(np.where(good, index, first))
         out[fill_mask] = values[before[fill_mask]]
     elif how not in ("cubic", "linear"):
         raise ValueError(f"fill_gaps: unknown method {how!r}; use 'linear', 'cubic' or 'hold'")

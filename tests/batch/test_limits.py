@@ -109,6 +109,20 @@ def test_diagnose_of_an_unreadable_file_exits_2_and_says_why(database, tmp_path)
     assert len(failed) == 1 and "bad.parquet" in failed[0]["error"]
 
 
+def test_a_refused_weld_whose_metadata_was_read_keeps_its_id(database, tmp_path):
+    """A weld the gate refuses (here a component the sheet has no recipe for) is named by
+    the id and component its metadata gives (before: null, as for a file never read)."""
+    root, _ = database
+    w = model_weld(53, seed=3)
+    meta = {**w.metadata, "component": "no-such-blisk"}
+    path = write_weld(dataclasses.replace(w, metadata=meta), tmp_path / "odd.parquet")
+    code, stdout, _ = invoke(["diagnose", path, "--limits", root / "db", "--json"])
+    assert code == 2
+    (rec,) = [json.loads(line) for line in stdout.splitlines()]
+    assert rec["status"] == "failed" and "no-such-blisk" in rec["error"]
+    assert rec["weld_id"] == w.weld_id and rec["component"] == "no-such-blisk"
+
+
 def test_a_remove_below_the_weld_count_needed_warns(database, tmp_path):
     root, built = database
     db = tmp_path / "db"

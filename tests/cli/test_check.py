@@ -265,6 +265,19 @@ def test_short_nan_runs_are_a_warning_and_repair_fills_them(invoke, small, tmp_p
     assert code == 0 and "applied on read: repair:max_gap_s=0.02:filled=20" in out
 
 
+def test_repair_fills_the_control_mode_lost_at_the_first_sample(invoke, small, tmp_path):
+    """The mode has one neighbour at the weld's start, and a state is known from it (before:
+    refused even with --repair; earlier still, silently taken as position control)."""
+    assert small.has("control_mode")
+    mode = small["control_mode"].copy()
+    mode[:2] = np.nan
+    path = write_weld(_changed(small, control_mode=mode), tmp_path / "w.parquet")
+    code, out, _ = invoke(["check", path])
+    assert code == 2 and "column control_mode" in out and "run with --repair" in out
+    code, out, _ = invoke(["check", "--repair", path])
+    assert code == 0 and "repair:max_gap_s=0.02:filled=2" in out
+
+
 def test_repair_max_gap(invoke, small, tmp_path):
     path = write_weld(_nan_run(small, "force_n", 60), tmp_path / "w.parquet")  # 29.3 ms
     assert invoke(["check", "--repair", path])[0] == 2

@@ -54,6 +54,20 @@ def test_fill_gaps_interpolates_short_interior_runs_exactly():
     assert np.isnan(y[10:13]).all()  # the input is not modified
 
 
+def test_a_held_state_takes_its_one_neighbour_at_either_end():
+    """The control mode lost at the first samples starts in the mode of its first recorded
+    sample, and lost at the last ones stays in the last (a state, unlike a signal, is
+    known from one side); longer runs and an all-lost column stay NaN."""
+    mode = np.r_[[np.nan] * 3, [0.0] * 5, [1.0] * 5, [np.nan] * 2]
+    out, filled = fill_gaps(mode, max_samples=3, how="hold")
+    np.testing.assert_array_equal(out, np.r_[[0.0] * 8, [1.0] * 7])
+    assert filled == 5
+    out, filled = fill_gaps(mode, max_samples=2, how="hold")  # the leading 3 are too many
+    assert filled == 2 and np.isnan(out[:3]).all() and (out[-2:] == 1.0).all()
+    out, filled = fill_gaps(np.full(4, np.nan), max_samples=9, how="hold")
+    assert filled == 0 and np.isnan(out).all()
+
+
 def test_repair_limit_in_seconds():
     assert max_run_samples(0.02, 2048.0) == 40  # 40 / 2048 = 19.5 ms <= 20 ms
     assert max_run_samples(0.02, 1000.0) == 20
