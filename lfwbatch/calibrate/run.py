@@ -534,7 +534,7 @@ def calibrate(
     notes = worse_signals(before.nrmse, after.nrmse) if kept else []
     if written:
         changes = [
-            Change(next(p for p in params if p.name == r.name), r.value, r.ci95)  # type: ignore[arg-type]
+            Change(next(p for p in params if p.name == r.name), r.value, r.ci95, r.stands_in_for)  # type: ignore[arg-type]
             for r in results
             if r.fitted
         ]

@@ -4,7 +4,9 @@ The input sheet's text is kept line for line (comments, order, every section and
 only the lines of changed entries are rewritten, so ``diff`` shows exactly what calibration
 did. A changed entry keeps its unit, takes the new value in its own unit (and ``value_si``
 where it has one), ``source = "calibrated from N welds on DATE"`` and ``ci95 = [low, high]``
-in its own unit. A component's number (the pre-charge) is a plain value in its recipe: it
+in its own unit; a stand-in (fitted in the stead of a held value, not identifiable by
+itself) says so in its ``source`` and names what it stands in for in ``stands_in_for``.
+A component's number (the pre-charge) is a plain value in its recipe: it
 is changed in place, its interval goes to the recipe's ``ci95 = {key = [low, high]}`` and
 the recipe's ``source`` says what was calibrated. A model term's parameter
 (``terms.ID.key``) that the input sheet does not name gets its ``[terms.ID]`` table (before
@@ -37,11 +39,24 @@ CALIBRATED_FROM = "calibrated from"
 
 @dataclass(frozen=True)
 class Change:
-    """A fitted value [SI] with its 95 % interval [SI]."""
+    """A fitted value [SI] with its 95 % interval [SI]; ``stands_in_for`` names the held
+    values it was fitted in the stead of (then not identifiable by itself, its interval
+    the welds' given them)."""
 
     parameter: Parameter
     value: float
     ci95: tuple[float, float]
+    stands_in_for: tuple[str, ...] = ()
+
+    def source(self, note: str) -> str:
+        """The entry's ``source``: ``note`` ("calibrated from N welds on DATE"), and for a
+        stand-in what it stands in for, so that the sheet does not read as certain."""
+        if not self.stands_in_for:
+            return note
+        return (
+            f"{note}, standing in for {', '.join(self.stands_in_for)} (held at the prior): "
+            "not identifiable by itself, its value carries the combination the welds tell"
+        )
 
 
 def _toml(value: Any) -> str:
@@ -119,14 +134,17 @@ def calibrated_raw(machine: Machine, changes: Sequence[Change], note: str) -> di
             table = raw["components"][comp]
             table[field] = ch.value
             table.setdefault("ci95", {})[field] = [low, high]
-            table["source"] = f"{table['source']}; {field} {note}"
+            table["source"] = f"{table['source']}; {field} {ch.source(note)}"
             continue
         entry = _sheet_entry(raw, p)
         entry["value"] = ch.value * p.to_own if "value_si" in entry else ch.value
         if "value_si" in entry:
             entry["value_si"] = ch.value
-        entry["source"] = note
+        entry["source"] = ch.source(note)
         entry["ci95"] = [low, high]
+        entry.pop("stands_in_for", None)  # a value calibrated again says what it is now
+        if ch.stands_in_for:
+            entry["stands_in_for"] = list(ch.stands_in_for)
     return raw
 
 

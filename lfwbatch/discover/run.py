@@ -226,7 +226,15 @@ def discover(
     outdir.mkdir(parents=True, exist_ok=True)
     notes: list[str] = []
     earlier = sheet_calibrated(options.machine_path)
-    sheet, calibrated, recalibrate = _calibrate(train, outdir, options, say, notes, earlier)
+    todo, kept = calibration_plan(options, {r.component for r in fit_refs})
+    if kept:
+        notes.append(
+            f"not calibrated again: {', '.join(kept)} (the sheet has them from `lfwbatch "
+            "calibrate`, whose objective takes the transducers' own calibration out; each "
+            "candidate's fit still refits the sheet's calibrated values beside it)"
+        )
+        say(notes[-1])
+    sheet, calibrated, recalibrate = _calibrate(train, outdir, options, todo, say, notes, earlier)
     cands = library() if options.candidates is None else [candidate(c) for c in options.candidates]
     setup = Setup(sheet, tuple(dict.fromkeys(c.term for c in cands)), options.read)
     say("simulating every weld at the calibrated sheet")
@@ -300,6 +308,26 @@ def discover(
     )  # fmt: skip
 
 
+#: What an unexplained mismatch of a kind also is, besides missing physics.
+NOT_PHYSICS_HINTS = {
+    "offset": "a constant offset is also what a transducer's zero error gives: check that "
+    "channel's calibration",
+    "fundamental-amplitude": "an amplitude error in phase with the model is also what a "
+    "transducer's gain error gives: check that channel's calibration",
+}
+
+
+def _unexplained_text(c: Cell) -> str:
+    """The plain words of an unexplained located mismatch ``c``."""
+    article = "an" if c.kind[0] in "aeiou" else "a"
+    text = (
+        f"the model's {c.signal} misses {article} {c.kind} error in {c.phase} "
+        f"({100 * c.nrmse:.0f} % of the signal's std) that no candidate physics explains"
+    )
+    hint = NOT_PHYSICS_HINTS.get(c.kind)
+    return f"{text}; {hint}" if hint else text
+
+
 def split_welds(
     files: Sequence[str], options: DiscoverOptions
 ) -> tuple[list[WeldRef], list[WeldRef]]:
@@ -327,29 +355,64 @@ def split_welds(
     return split(refs, k)
 
 
+def calibration_plan(
+    options: DiscoverOptions, components: set[str]
+) -> tuple[tuple[str, ...], tuple[str, ...]]:
+    """(values discovery's step calibrates, values it leaves as the sheet has them):
+    ``options.calibrate_params`` split by whether an earlier ``lfwbatch calibrate`` wrote
+    them into the input sheet (a model parameter :func:`sheet_calibrated` finds, a recipe's
+    pre-charge whose ``source`` says so), ``components.*.KEY`` spelt out per component of
+    ``components``. ``lfwbatch calibrate`` takes the transducers' own gain and zero out of
+    its objective; discovery's step does not, so fitting such a value again moves it
+    towards a sensor error (on a plant the tool had not seen, the bulk modulus went 6 %
+    below the calibrated value and 8 held-out signals got worse)."""
+    from lfwbatch.calibrate.parameters import WILDCARD
+
+    earlier = set(sheet_calibrated(options.machine_path))
+    recipes = load_model(options.machine_path).machine.raw.get("components", {})
+
+    def done(name: str) -> bool:
+        if not name.startswith("components."):
+            return name in earlier
+        component, _, key = name[len("components.") :].rpartition(".")
+        source = recipes.get(component, {}).get("source", "")
+        return isinstance(source, str) and f"{key} {CALIBRATED_FROM}" in source
+
+    names: list[str] = []
+    for name in options.calibrate_params:
+        if name.startswith(WILDCARD):
+            names += [f"components.{c}.{name[len(WILDCARD) :]}" for c in sorted(components)]
+        else:
+            names.append(name)
+    return tuple(n for n in names if not done(n)), tuple(n for n in names if done(n))
+
+
 def _calibrate(
     train: list[str],
     outdir: Path,
     options: DiscoverOptions,
+    params: tuple[str, ...],
     say,
     notes: list[str],
     earlier: tuple[str, ...] = (),
 ) -> tuple[str | None, bool, tuple[str, ...]]:
-    """Calibrate the sheet on the training welds; (sheet to use, whether calibrated, the
+    """Calibrate ``params`` on the training welds; (sheet to use, whether calibrated, the
     calibrated model parameters a candidate's fit refits beside it: the identifiable ones
     of this calibration and ``earlier``, the values an earlier ``lfwbatch calibrate``
     wrote into the input sheet (:func:`sheet_calibrated`), components' recipe numbers left
     out as they are no model parameters)."""
     if not options.calibrate_params or len(train) < 3:
         return options.machine_path, False, ()
+    if not params:  # every value was calibrated before: the sheet is a calibrated one
+        return options.machine_path, True, earlier
     from lfwbatch.batch.simulate import SimulateOptions
     from lfwbatch.calibrate import CalibrateOptions, calibrate
 
     path = outdir / "calibrated.toml"
-    say(f"calibrating {', '.join(options.calibrate_params)} on {len(train)} training welds")
+    say(f"calibrating {', '.join(params)} on {len(train)} training welds")
     copts = CalibrateOptions(
         simulate=SimulateOptions(machine_path=options.machine_path, read=options.read),
-        params=options.calibrate_params,
+        params=params,
         jobs=options.jobs,
         transducers=False,  # discovery reads the recordings as they are (docs/discover.md)
     )
@@ -498,8 +561,7 @@ def _unexplained(tr: _State, ho: _State, held: list[str], setup: Setup, seed: in
                 c.share,
                 0.0,
                 "unexplained",
-                f"the model's {c.signal} misses a {c.kind} error in {c.phase} "
-                f"({100 * c.nrmse:.0f} % of the signal's std) that no candidate physics explains",
+                _unexplained_text(c),
                 {},
                 nr,
                 nr,

@@ -37,6 +37,30 @@ def test_calibrated_sheet_changes_only_the_fitted_lines(tmp_path):
     assert cal.component("cap").resonator_precharge_pa == 1.9e6
 
 
+def test_a_stand_in_says_so_in_the_sheet_and_loses_the_mark_when_identifiable(tmp_path):
+    """A value fitted in the stead of a held partner is not its own value: its entry says
+    what it stands in for (before: a plain "calibrated from" and a narrow ci95 that read as
+    certain). Calibrated again as identifiable, the mark goes."""
+    m = load_machine()
+    (fn,) = resolve(m, ["pilot.natural_frequency"], set())
+    first = write_calibrated(
+        m, [Change(fn, 3600.0, (3590.0, 3610.0), ("pilot.damping_ratio",))], 6, "2026-12-24",
+        tmp_path / "a.toml",
+    )  # fmt: skip
+    entry = tomllib.loads(first.read_text())["pilot"]["natural_frequency"]
+    assert entry["source"].startswith("calibrated from 6 welds on 2026-12-24, standing in for")
+    assert entry["stands_in_for"] == ["pilot.damping_ratio"]
+    assert load_machine(first).pilot.natural_frequency == 3600.0
+    again = load_machine(first)
+    (fn,) = resolve(again, ["pilot.natural_frequency"], set())
+    second = write_calibrated(
+        again, [Change(fn, 3650.0, (3640.0, 3660.0))], 8, "2026-12-25", tmp_path / "b.toml"
+    )
+    entry = tomllib.loads(second.read_text())["pilot"]["natural_frequency"]
+    assert entry["source"] == "calibrated from 8 welds on 2026-12-25"
+    assert "stands_in_for" not in entry
+
+
 def test_parameter_names_bounds_and_scaling():
     m = load_machine()
     names = default_names({"blisk-a", "cap"})
