@@ -422,6 +422,11 @@ def _calibrate(
         notes.append(f"calibration skipped: {exc}")
         return options.machine_path, False, earlier
     notes.extend(res.notes)
+    notes.append(
+        f"calibration fitted {len(res.welds_fit)} of the {len(train)} training welds and "
+        f"scored the other {len(res.welds_held_out)} (its own held-out check, which decides "
+        "whether its sheet is taken)"
+    )
     if not res.written:
         return options.machine_path, False, earlier
     own = [p.name for p in res.parameters if p.fitted and not p.name.startswith("components.")]

@@ -165,7 +165,12 @@ def limits_sentence(summary: list[dict]) -> str:
     )
     if not unfit:
         return head + "."
-    return head + f"; not on {_and(unfit)}, where limits would be wider and detect less."
+    return head + (
+        f"; not on {_and(unfit)}, where limits would be wider and detect less. If the "
+        "machine sheet was not calibrated to this machine, its assumed values may be what "
+        "is off: `lfwbatch calibrate` fits them to fault-free welds, and `lfwbatch validate "
+        "--machine CALIBRATED.toml` shows what is left."
+    )
 
 
 def _and(names: list[str]) -> str:

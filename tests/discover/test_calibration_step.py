@@ -70,7 +70,9 @@ def test_values_an_earlier_calibration_wrote_are_refitted_beside_a_candidate(
                ("components.cap.resonator_precharge_pa", True), ("pilot.delay", False))]  # fmt: skip
     monkeypatch.setattr(
         calibrate_package, "calibrate",
-        lambda paths, out, options, say: SimpleNamespace(notes=[], written=True, parameters=fitted),
+        lambda paths, out, options, say: SimpleNamespace(
+            notes=[], written=True, parameters=fitted, welds_fit=("a", "b"), welds_held_out=("c",)
+        ),
     )  # fmt: skip
     own_and_earlier = ("fourth_stage.flow_constant", "fluid.bulk_modulus", "weld.mu_max")
     assert _calibrate(["a", "b", "c"], tmp_path, opts, todo, print, [], earlier)[1:] == (

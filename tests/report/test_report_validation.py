@@ -190,6 +190,8 @@ def test_the_report_opens_with_its_verdict_per_signal(report, small_validation):
         judged += fit
     sentence = html[html.index('id="limits-verdict">') :].split("</p>")[0]
     assert f"fit to learn residual limits on {judged} of the 2 signals" in sentence
+    # where the model is not fit, the page says what a new machine most often needs
+    assert ("lfwbatch calibrate" in sentence) == (judged < 2)
 
 
 def test_a_synthetic_archive_says_its_figures_are_not_the_thesis_s(tmp_path, small_validation):
@@ -234,3 +236,15 @@ def test_nrmse_bars_on_a_log_scale_and_legends_off_the_data(monkeypatch, small_v
         plot_right = max(a.get_window_extent().x1 for a in fig.axes)
         for legend in legends:
             assert legend.get_window_extent().x0 >= plot_right - 1  # [px]
+
+
+def test_the_verdict_points_to_calibrate_where_the_model_is_not_fit():
+    """A new machine's first validation is mostly the sheet's assumed values: the page says
+    what to run (a field review's new user did not find it; calibrated, the same welds went
+    from 11.7 % to 0.3 % on the valve spools)."""
+    from lfwbatch.report.validation import limits_sentence
+
+    fit = {"verdict": {"fit_for_limits": True}, "label": "In-plane force"}
+    unfit = {"verdict": {"fit_for_limits": False}, "label": "In-plane valve displacement"}
+    assert "lfwbatch calibrate" in limits_sentence([fit, unfit])
+    assert "calibrate" not in limits_sentence([fit])
