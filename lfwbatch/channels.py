@@ -60,6 +60,14 @@ MODEL_OUTPUTS: tuple[str, ...] = (
 
 PRESSURE_CHANNELS: tuple[str, ...] = tuple(c for c in ALL_CHANNELS if c.endswith("_pa"))
 
+#: Transducers no controller reads (the loops read the position feedback, the load cell and
+#: the spool LVDTs): a gain or zero error of one of them changes its recording, never the
+#: weld. ``resonator_load_n`` is made of two of them.
+UNREAD_TRANSDUCERS: tuple[str, ...] = (
+    "stroke_m", "acceleration_m_s2", "actuator_p1_pa", "actuator_p2_pa", "resonator_load_n",
+    "resonator_p1_pa", "resonator_p2_pa", "resonator_x1_m", "resonator_x2_m",
+)  # fmt: skip
+
 #: Required metadata keys and their Python types.
 REQUIRED_METADATA: dict[str, type | tuple[type, ...]] = {
     "schema_version": int,

@@ -35,10 +35,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-CALIBRATED_CHANNELS: tuple[str, ...] = (
-    "stroke_m", "acceleration_m_s2", "actuator_p1_pa", "actuator_p2_pa", "resonator_load_n",
-    "resonator_p1_pa", "resonator_p2_pa", "resonator_x1_m", "resonator_x2_m",
-)  # fmt: skip
+from lfwbatch.channels import UNREAD_TRANSDUCERS
+
+#: The channels whose gain and zero are taken out: every transducer no controller reads.
+CALIBRATED_CHANNELS: tuple[str, ...] = UNREAD_TRANSDUCERS
 #: Largest transducer gain error [1] taken out: 1 %, twice the 0.25-0.5 % accuracy class
 #: of industrial pressure transducers and LVDTs; a larger error is a fault of its own, and
 #: a wider limit lets the parameters wander further along a gain-like valley.

@@ -16,6 +16,7 @@ from typing import Any
 
 import numpy as np
 
+from lfwbatch.channels import UNREAD_TRANSDUCERS
 from lfwbatch.limits.database import ComponentLimits
 from lfwbatch.limits.detect import SignalDetection, detect
 from lfwbatch.limits.isolate import Candidate, SignatureTable, isolate, load_signatures
@@ -195,7 +196,7 @@ def diagnose_residuals(
             text = (
                 f"{table.unknown_diagnosis}: {_signals_words(tripped)} out of limits, "
                 f"first the {where}; the closest known fault, {best.fault_case} ({name}), "
-                f"scores only {best.score:.2f}."
+                f"scores only {best.score:.2f}.{_transducer_hint(faulted)}"
             )
     return Diagnosis(
         component=limits.component,
@@ -213,6 +214,21 @@ def diagnose_residuals(
         time_s=np.asarray(time_s, dtype=np.float64),
         leading=leading,
         settings=settings,
+    )
+
+
+def _transducer_hint(faulted: list[SignalDetection]) -> str:
+    """What an unknown pattern of transducers no controller reads, out from the contact hold
+    on, is most likely: a transducer's zero or gain changed since the limits were built
+    (the loop cannot answer a reading it does not take, so its own signals stay in)."""
+    if not faulted or any(d.signal not in UNREAD_TRANSDUCERS for d in faulted):
+        return ""
+    if faulted[0].first_trip_phase != "contact":
+        return ""
+    return (
+        " Only transducers that no controller reads are out, from the contact hold on, and "
+        "the loop's own signals stay within limits: a transducer re-zeroed, replaced or "
+        "drifted since the limits were built gives this pattern; check its calibration."
     )
 
 

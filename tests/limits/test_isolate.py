@@ -169,6 +169,21 @@ def test_a_pattern_no_signature_matches_is_an_unknown_fault(limits):
     assert d.candidates[0].score < limits.settings.min_score
 
 
+def p2_re_zeroed(t, phases, r, magnitude=1.0):
+    r["actuator_p2_pa"] = r["actuator_p2_pa"] + 2.0e5  # a transducer's zero moved 2 bar
+
+
+def test_an_unknown_pattern_of_unread_transducers_from_contact_points_to_calibration(limits):
+    """A transducer re-zeroed after the limits were built (a field review's foreign export:
+    actuator p2 +2 %, every healthy weld an unknown fault, closest fc2): the words say what
+    that pattern most likely is. A pattern that starts later, or trips a signal the loop
+    reads, does not get them."""
+    d = diagnose(limits, p2_re_zeroed)
+    assert d.status == "fault" and d.fault_case is None and d.tripped == ("actuator_p2_pa",)
+    assert "check its calibration" in d.diagnosis
+    assert "check its calibration" not in diagnose(limits, resonator_only).diagnosis
+
+
 SITE = """
 [fault.site-accumulator]
 name = "Resonator accumulator fault"
