@@ -223,7 +223,14 @@ def _read_csv(
             _REEXPORT,
         )
         return None
-    header = next(csv.reader(io.StringIO(text.split("\n", 1)[0]), delimiter=separator), [])
+    try:
+        header = next(csv.reader(io.StringIO(text.split("\n", 1)[0]), delimiter=separator), [])
+    except csv.Error as exc:  # a stray carriage return in the first line, for one
+        problems.add(
+            "corrupt_file", f"line 1 is not a CSV header ({exc}): corrupt or not a CSV file",
+            _REEXPORT, where="line 1",
+        )  # fmt: skip
+        return None
     if _dialect_problem(
         header, data.split(b"\n", 6)[:6], separator, decimal, dialect_set, problems
     ):

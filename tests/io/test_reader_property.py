@@ -105,6 +105,17 @@ def test_corrupted_csv_gives_a_weld_or_a_project_error(damage, repair):
         read_or_project_error(path, ReadOptions(repair_max_gap_s=0.02 if repair else None))
 
 
+def test_a_stray_carriage_return_in_the_header_is_a_corrupt_file(tmp_path):
+    """Hypothesis found it: a first line holding a bare CR raised the csv module's own
+    error (a traceback) instead of the project's."""
+    path = tmp_path / "w.csv"
+    path.write_bytes(b"\r\xc2\x80ime_s,position_m\n0.0,1.0\n")
+    path.with_suffix(".json").write_text(json.dumps({"schema_version": 1}))
+    errors = [p for p in check_file(path).problems if p.is_error]
+    assert [p.kind for p in errors] == ["corrupt_file"]
+    assert "line 1 is not a CSV header" in errors[0].message
+
+
 @st.composite
 def nan_weld(draw):
     """SHORT with random NaN runs and wrongly typed metadata values."""
