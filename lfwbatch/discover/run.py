@@ -70,6 +70,16 @@ UNCALIBRATED_NOTE = (
     "`lfwbatch calibrate` on these welds first and give its sheet with --machine "
     "(docs/discover.md, 'A machine the sheet does not describe')"
 )
+#: Said when ``machine.toml`` keeps the values ``lfwbatch calibrate`` wrote (issue 12's
+#: field review: on a plant the tool had not seen, nothing concealed, discovery's own step
+#: moved the bulk modulus 6 % off and made 8 held-out signals worse, and wrote that sheet).
+KEPT_NOTE = (
+    "machine.toml is the input sheet, whose values `lfwbatch calibrate` fitted with the "
+    "transducers' own gain and zero taken out, plus the accepted terms' own parameters; "
+    "discovery's own calibration (calibrated.toml) and the refits of those values beside a "
+    "term read the recordings with the transducers' errors in them, and served the analysis "
+    "only"
+)
 #: Candidates fitted per round (the best of the scan).
 TOP = 3
 #: Smallest share of the training objective a candidate's grid must remove to be fitted.
@@ -226,15 +236,7 @@ def discover(
     outdir.mkdir(parents=True, exist_ok=True)
     notes: list[str] = []
     earlier = sheet_calibrated(options.machine_path)
-    todo, kept = calibration_plan(options, {r.component for r in fit_refs})
-    if kept:
-        notes.append(
-            f"not calibrated again: {', '.join(kept)} (the sheet has them from `lfwbatch "
-            "calibrate`, whose objective takes the transducers' own calibration out; each "
-            "candidate's fit still refits the sheet's calibrated values beside it)"
-        )
-        say(notes[-1])
-    sheet, calibrated, recalibrate = _calibrate(train, outdir, options, todo, say, notes, earlier)
+    sheet, calibrated, recalibrate = _calibrate(train, outdir, options, say, notes, earlier)
     cands = library() if options.candidates is None else [candidate(c) for c in options.candidates]
     setup = Setup(sheet, tuple(dict.fromkeys(c.term for c in cands)), options.read)
     say("simulating every weld at the calibrated sheet")
@@ -300,7 +302,13 @@ def discover(
         notes.append(UNCALIBRATED_NOTE)
     unexplained = _unexplained(tr, ho, held, setup, options.seed)
     every = findings + unexplained
-    sheet_out = _write_sheet(setup, values, accepted, outdir, len(train))
+    if earlier and calibrated:  # the input's values, not this step's, go to machine.toml
+        base = Setup(options.machine_path, setup.terms, options.read)
+        sheet_out = _write_sheet(base, _term_values(values, accepted), accepted, outdir,
+                                 len(train), refits=False)  # fmt: skip
+        notes.append(KEPT_NOTE)
+    else:
+        sheet_out = _write_sheet(setup, values, accepted, outdir, len(train))
     return DiscoveryResult(
         [f for f in every if not f.uncertain], [f for f in every if f.uncertain], first_cells,
         rounds, [r.weld_id for r in fit_refs], [r.weld_id for r in held_refs], sheet_out,
@@ -355,64 +363,29 @@ def split_welds(
     return split(refs, k)
 
 
-def calibration_plan(
-    options: DiscoverOptions, components: set[str]
-) -> tuple[tuple[str, ...], tuple[str, ...]]:
-    """(values discovery's step calibrates, values it leaves as the sheet has them):
-    ``options.calibrate_params`` split by whether an earlier ``lfwbatch calibrate`` wrote
-    them into the input sheet (a model parameter :func:`sheet_calibrated` finds, a recipe's
-    pre-charge whose ``source`` says so), ``components.*.KEY`` spelt out per component of
-    ``components``. ``lfwbatch calibrate`` takes the transducers' own gain and zero out of
-    its objective; discovery's step does not, so fitting such a value again moves it
-    towards a sensor error (on a plant the tool had not seen, the bulk modulus went 6 %
-    below the calibrated value and 8 held-out signals got worse)."""
-    from lfwbatch.calibrate.parameters import WILDCARD
-
-    earlier = set(sheet_calibrated(options.machine_path))
-    recipes = load_model(options.machine_path).machine.raw.get("components", {})
-
-    def done(name: str) -> bool:
-        if not name.startswith("components."):
-            return name in earlier
-        component, _, key = name[len("components.") :].rpartition(".")
-        source = recipes.get(component, {}).get("source", "")
-        return isinstance(source, str) and f"{key} {CALIBRATED_FROM}" in source
-
-    names: list[str] = []
-    for name in options.calibrate_params:
-        if name.startswith(WILDCARD):
-            names += [f"components.{c}.{name[len(WILDCARD) :]}" for c in sorted(components)]
-        else:
-            names.append(name)
-    return tuple(n for n in names if not done(n)), tuple(n for n in names if done(n))
-
-
 def _calibrate(
     train: list[str],
     outdir: Path,
     options: DiscoverOptions,
-    params: tuple[str, ...],
     say,
     notes: list[str],
     earlier: tuple[str, ...] = (),
 ) -> tuple[str | None, bool, tuple[str, ...]]:
-    """Calibrate ``params`` on the training welds; (sheet to use, whether calibrated, the
+    """Calibrate the sheet on the training welds; (sheet to use, whether calibrated, the
     calibrated model parameters a candidate's fit refits beside it: the identifiable ones
     of this calibration and ``earlier``, the values an earlier ``lfwbatch calibrate``
     wrote into the input sheet (:func:`sheet_calibrated`), components' recipe numbers left
     out as they are no model parameters)."""
     if not options.calibrate_params or len(train) < 3:
         return options.machine_path, False, ()
-    if not params:  # every value was calibrated before: the sheet is a calibrated one
-        return options.machine_path, True, earlier
     from lfwbatch.batch.simulate import SimulateOptions
     from lfwbatch.calibrate import CalibrateOptions, calibrate
 
     path = outdir / "calibrated.toml"
-    say(f"calibrating {', '.join(params)} on {len(train)} training welds")
+    say(f"calibrating {', '.join(options.calibrate_params)} on {len(train)} training welds")
     copts = CalibrateOptions(
         simulate=SimulateOptions(machine_path=options.machine_path, read=options.read),
-        params=params,
+        params=options.calibrate_params,
         jobs=options.jobs,
         transducers=False,  # discovery reads the recordings as they are (docs/discover.md)
     )
@@ -577,10 +550,19 @@ def _unexplained(tr: _State, ho: _State, held: list[str], setup: Setup, seed: in
     return out
 
 
-def _write_sheet(setup: Setup, values, accepted, outdir: Path, n_train: int) -> Path:
+def _term_values(values: dict[str, float], accepted) -> dict[str, float]:
+    """Of ``values``, the accepted terms' own parameters (tied ones included)."""
+    names = {n for f, *_ in accepted for p in f.candidate.params for n in (p.name, *p.tied)}
+    return {k: v for k, v in values.items() if k in names}
+
+
+def _write_sheet(
+    setup: Setup, values, accepted, outdir: Path, n_train: int, refits: bool = True
+) -> Path:
     """``outdir/machine.toml``: the (calibrated) sheet with the accepted terms' values, each
-    fitted entry with its ``ci95`` in the entry's own unit; the calibrated values refitted
-    beside a term take their new value without calibration's now stale interval."""
+    fitted entry with its ``ci95`` in the entry's own unit; with ``refits`` the calibrated
+    values refitted beside a term take their new value (in ``values``) without
+    calibration's now stale interval."""
     import dataclasses
 
     model = load_model(setup.sheet)
@@ -588,7 +570,7 @@ def _write_sheet(setup: Setup, values, accepted, outdir: Path, n_train: int) -> 
         model = model.with_params(values, note=f"discovered from {n_train} welds")
         raw = model.machine.raw
         for f, *_ in accepted:
-            for name in f.recalibrated:  # refitted beside the term: calibration's interval is stale
+            for name in f.recalibrated if refits else ():  # calibration's interval is stale
                 entry = _entry(raw, name)
                 if entry is not None:
                     entry.pop("ci95", None)

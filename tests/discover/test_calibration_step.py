@@ -5,13 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import lfwbatch.calibrate as calibrate_package
-from lfwbatch.discover.run import (
-    CALIBRATE_PARAMS,
-    DiscoverOptions,
-    _calibrate,
-    calibration_plan,
-    sheet_calibrated,
-)
+from lfwbatch.discover.run import DiscoverOptions, _calibrate, sheet_calibrated
 from lfwbatch.errors import LfwError
 
 
@@ -25,9 +19,8 @@ def test_the_transducers_calibration_stays_in(monkeypatch, tmp_path: Path):
     monkeypatch.setattr(calibrate_package, "calibrate", fake_calibrate)
     notes: list[str] = []
     sheet, calibrated, free = _calibrate(
-        ["a.parquet", "b.parquet", "c.parquet"], tmp_path, DiscoverOptions(), CALIBRATE_PARAMS,
-        print, notes,
-    )  # fmt: skip
+        ["a.parquet", "b.parquet", "c.parquet"], tmp_path, DiscoverOptions(), print, notes
+    )
     assert seen["options"].transducers is False
     assert not calibrated and free == () and notes == ["calibration skipped: stop here"]
 
@@ -62,8 +55,7 @@ def test_values_an_earlier_calibration_wrote_are_refitted_beside_a_candidate(
     monkeypatch.setattr(calibrate_package, "calibrate", failing)
     opts = DiscoverOptions(machine_path=str(sheet))
     earlier = sheet_calibrated(opts.machine_path)
-    todo = CALIBRATE_PARAMS  # as if none were calibrated: what the step returns
-    got = _calibrate(["a", "b", "c"], tmp_path, opts, todo, print, [], earlier)
+    got = _calibrate(["a", "b", "c"], tmp_path, opts, print, [], earlier)
     assert got == (str(sheet), False, ("fluid.bulk_modulus", "weld.mu_max"))
     fitted = [SimpleNamespace(name=n, fitted=f) for n, f in
               (("fourth_stage.flow_constant", True), ("fluid.bulk_modulus", True),
@@ -75,56 +67,21 @@ def test_values_an_earlier_calibration_wrote_are_refitted_beside_a_candidate(
         ),
     )  # fmt: skip
     own_and_earlier = ("fourth_stage.flow_constant", "fluid.bulk_modulus", "weld.mu_max")
-    assert _calibrate(["a", "b", "c"], tmp_path, opts, todo, print, [], earlier)[1:] == (
+    assert _calibrate(["a", "b", "c"], tmp_path, opts, print, [], earlier)[1:] == (
         True,
         own_and_earlier,
     )
     no_calibration = DiscoverOptions(machine_path=str(sheet), calibrate_params=())
-    assert _calibrate(["a", "b", "c"], tmp_path, no_calibration, (), print, [], earlier) == (
+    assert _calibrate(["a", "b", "c"], tmp_path, no_calibration, print, [], earlier) == (
         str(sheet),
         False,
         (),
     )
 
 
-def test_values_an_earlier_calibration_wrote_are_not_calibrated_again(monkeypatch, tmp_path: Path):
-    """``lfwbatch calibrate`` then ``discover --machine`` (the README's route): discovery's
-    step, which keeps the transducers' errors in its objective, does not fit again what
-    calibrate fitted without them (before: on a plant the tool had not seen it moved the
-    bulk modulus 6 % off and made 8 held-out signals worse, then wrote that sheet)."""
-    sheet = _calibrated_sheet(tmp_path)  # bulk modulus, weld friction peak, cap's pre-charge
-    opts = DiscoverOptions(machine_path=str(sheet))
-    todo, kept = calibration_plan(opts, {"cap", "blisk-a"})
-    assert todo == (
-        "fourth_stage.flow_constant",
-        "components.blisk-a.resonator_precharge_pa",
-        "mechanics.inner_cage_tooling_mass",
-    )
-    assert kept == ("fluid.bulk_modulus", "components.cap.resonator_precharge_pa")
-    assert calibration_plan(DiscoverOptions(), {"cap"}) == (
-        ("fourth_stage.flow_constant", "fluid.bulk_modulus",
-         "components.cap.resonator_precharge_pa", "mechanics.inner_cage_tooling_mass"),
-        (),
-    )  # fmt: skip
-    seen = {}
-
-    def fake_calibrate(paths, out, options, say):
-        seen["params"] = options.params
-        raise LfwError("stop here")
-
-    monkeypatch.setattr(calibrate_package, "calibrate", fake_calibrate)
-    earlier = sheet_calibrated(str(sheet))
-    _calibrate(["a", "b", "c"], tmp_path, opts, todo, print, [], earlier)
-    assert seen["params"] == todo
-    only_mu = DiscoverOptions(str(sheet), calibrate_params=("weld.mu_max",))
-    assert calibration_plan(only_mu, {"cap"}) == ((), ("weld.mu_max",))
-    got = _calibrate(["a", "b", "c"], tmp_path, only_mu, (), print, [], earlier)
-    assert got == (str(sheet), True, earlier)  # nothing left to fit: the sheet as it is
-
-
 def test_an_unexplained_offset_names_a_transducer_zero_as_the_other_cause():
-    """On a plant the tool had not seen, a pressure transducer's zero error stayed as an
-    unexplained offset: right, and the words now say what else gives that signature."""
+    """On a plant the tool had not seen, a pressure transducer's zero error can stay as an
+    unexplained offset: right, and the words say what else gives that signature."""
     from lfwbatch.discover.locate import Cell
     from lfwbatch.discover.run import _unexplained_text
 

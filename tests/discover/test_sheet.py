@@ -41,3 +41,30 @@ def test_calibrated_values_refitted_beside_a_term_are_written_without_a_stale_in
     assert model.value("fluid.bulk_modulus") == pytest.approx(0.93e9, rel=1e-9)
     assert model.value("actuator.cross_port_bleed") == pytest.approx(1.5e-6, rel=1e-9)
     assert "ci95" not in model.machine.raw["fluid"]["bulk_modulus"]
+
+
+def test_a_sheet_lfwbatch_calibrate_wrote_keeps_its_values_beside_the_terms(tmp_path):
+    """With --machine a sheet `lfwbatch calibrate` wrote, machine.toml is that sheet plus
+    the accepted terms' own parameters: discovery's own calibration and the refits beside
+    a term, which keep the transducers' errors in their objective, do not replace the
+    calibrated values (a field review on an unseen plant: the bulk modulus 6 % off, 8
+    held-out signals worse, written although nothing was found)."""
+    from lfwbatch.discover.run import _term_values
+
+    c = candidate("actuator-leakage")
+    text = resources.files("lfwbatch.machine").joinpath("lf60.toml").read_text("utf-8")
+    calibrated = tmp_path / "calibrated.toml"
+    line = 'unit_si = "Pa", source = "thesis Table 4" }'
+    calibrated.write_text(text.replace(line, 'unit_si = "Pa", ci95 = [0.95, 0.97] }', 1))
+    bulk = load_model(calibrated).value("fluid.bulk_modulus")
+    f = Fit(c, (1.5e-6,), ((1.4e-6, 1.6e-6),), 1.0, 0.5, 1000, 3, {"fluid.bulk_modulus": 0.93e9})
+    values = {**f.values, "fourth_stage.flow_constant": 1.0e-5}  # discovery's own step
+    own = _term_values(values, [(f,)])
+    assert own == {"actuator.cross_port_bleed": 1.5e-6}
+    path = _write_sheet(Setup(str(calibrated), (c.term,)), own, [(f,)], tmp_path, 6, refits=False)
+    model = load_model(path)
+    assert model.value("actuator.cross_port_bleed") == pytest.approx(1.5e-6, rel=1e-9)
+    assert model.value("fluid.bulk_modulus") == bulk  # the calibrated value, its ci95 kept
+    assert model.machine.raw["fluid"]["bulk_modulus"]["ci95"] == [0.95, 0.97]
+    empty = _write_sheet(Setup(str(calibrated), ()), {}, [], tmp_path / "none", 6, refits=False)
+    assert load_model(empty).value("fluid.bulk_modulus") == bulk  # nothing found: as given
