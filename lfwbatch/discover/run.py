@@ -70,15 +70,14 @@ UNCALIBRATED_NOTE = (
     "`lfwbatch calibrate` on these welds first and give its sheet with --machine "
     "(docs/discover.md, 'A machine the sheet does not describe')"
 )
-#: Said when ``machine.toml`` keeps the values ``lfwbatch calibrate`` wrote (issue 12's
-#: field review: on a plant the tool had not seen, nothing concealed, discovery's own step
-#: moved the bulk modulus 6 % off and made 8 held-out signals worse, and wrote that sheet).
+#: Said when ``machine.toml`` is the input sheet as given (:func:`keeps_input_sheet`; a
+#: field review on a plant the tool had not seen, nothing concealed: discovery's own step
+#: had moved the bulk modulus 6 % off, made 8 held-out signals worse, and was written).
 KEPT_NOTE = (
-    "machine.toml is the input sheet, whose values `lfwbatch calibrate` fitted with the "
-    "transducers' own gain and zero taken out, plus the accepted terms' own parameters; "
-    "discovery's own calibration (calibrated.toml) and the refits of those values beside a "
-    "term read the recordings with the transducers' errors in them, and served the analysis "
-    "only"
+    "nothing found: machine.toml is the input sheet as given, whose values `lfwbatch "
+    "calibrate` fitted with the transducers' own gain and zero taken out; discovery's own "
+    "calibration (calibrated.toml) reads the recordings with those errors in them and "
+    "served the analysis only"
 )
 #: Candidates fitted per round (the best of the scan).
 TOP = 3
@@ -302,13 +301,11 @@ def discover(
         notes.append(UNCALIBRATED_NOTE)
     unexplained = _unexplained(tr, ho, held, setup, options.seed)
     every = findings + unexplained
-    if earlier and calibrated:  # the input's values, not this step's, go to machine.toml
-        base = Setup(options.machine_path, setup.terms, options.read)
-        sheet_out = _write_sheet(base, _term_values(values, accepted), accepted, outdir,
-                                 len(train), refits=False)  # fmt: skip
+    written = setup
+    if keeps_input_sheet(earlier, calibrated, accepted):
+        written = Setup(options.machine_path, setup.terms, options.read)
         notes.append(KEPT_NOTE)
-    else:
-        sheet_out = _write_sheet(setup, values, accepted, outdir, len(train))
+    sheet_out = _write_sheet(written, values, accepted, outdir, len(train))
     return DiscoveryResult(
         [f for f in every if not f.uncertain], [f for f in every if f.uncertain], first_cells,
         rounds, [r.weld_id for r in fit_refs], [r.weld_id for r in held_refs], sheet_out,
@@ -550,19 +547,17 @@ def _unexplained(tr: _State, ho: _State, held: list[str], setup: Setup, seed: in
     return out
 
 
-def _term_values(values: dict[str, float], accepted) -> dict[str, float]:
-    """Of ``values``, the accepted terms' own parameters (tied ones included)."""
-    names = {n for f, *_ in accepted for p in f.candidate.params for n in (p.name, *p.tied)}
-    return {k: v for k, v in values.items() if k in names}
+def keeps_input_sheet(earlier: tuple[str, ...], calibrated: bool, accepted: list) -> bool:
+    """Whether ``machine.toml`` is the input sheet as given: it was one ``lfwbatch
+    calibrate`` wrote (``earlier``), discovery calibrated again for its analysis and found
+    nothing to add. With an accepted term the refitted values go with it (below)."""
+    return bool(earlier) and calibrated and not accepted
 
 
-def _write_sheet(
-    setup: Setup, values, accepted, outdir: Path, n_train: int, refits: bool = True
-) -> Path:
+def _write_sheet(setup: Setup, values, accepted, outdir: Path, n_train: int) -> Path:
     """``outdir/machine.toml``: the (calibrated) sheet with the accepted terms' values, each
-    fitted entry with its ``ci95`` in the entry's own unit; with ``refits`` the calibrated
-    values refitted beside a term take their new value (in ``values``) without
-    calibration's now stale interval."""
+    fitted entry with its ``ci95`` in the entry's own unit; the calibrated values refitted
+    beside a term take their new value without calibration's now stale interval."""
     import dataclasses
 
     model = load_model(setup.sheet)
@@ -570,7 +565,7 @@ def _write_sheet(
         model = model.with_params(values, note=f"discovered from {n_train} welds")
         raw = model.machine.raw
         for f, *_ in accepted:
-            for name in f.recalibrated if refits else ():  # calibration's interval is stale
+            for name in f.recalibrated:  # refitted beside the term: calibration's interval is stale
                 entry = _entry(raw, name)
                 if entry is not None:
                     entry.pop("ci95", None)

@@ -43,28 +43,18 @@ def test_calibrated_values_refitted_beside_a_term_are_written_without_a_stale_in
     assert "ci95" not in model.machine.raw["fluid"]["bulk_modulus"]
 
 
-def test_a_sheet_lfwbatch_calibrate_wrote_keeps_its_values_beside_the_terms(tmp_path):
-    """With --machine a sheet `lfwbatch calibrate` wrote, machine.toml is that sheet plus
-    the accepted terms' own parameters: discovery's own calibration and the refits beside
-    a term, which keep the transducers' errors in their objective, do not replace the
-    calibrated values (a field review on an unseen plant: the bulk modulus 6 % off, 8
-    held-out signals worse, written although nothing was found)."""
-    from lfwbatch.discover.run import _term_values
+def test_machine_toml_is_the_calibrated_input_when_nothing_is_found():
+    """With --machine a sheet `lfwbatch calibrate` wrote and nothing found, machine.toml is
+    that sheet as given (a field review on an unseen plant, nothing concealed: discovery's
+    own step, which keeps the transducers' errors in its objective, had moved the bulk
+    modulus 6 % off and made 8 held-out signals worse). With an accepted term the refitted
+    values go with it: written onto the input's values instead, the cross-port bleed of the
+    moved plant took the held-out spools from 0.34 to 11.8 % NRMSE, the calibrated
+    4th-stage flow gain having taken up part of the bleed."""
+    from lfwbatch.discover.run import keeps_input_sheet
 
-    c = candidate("actuator-leakage")
-    text = resources.files("lfwbatch.machine").joinpath("lf60.toml").read_text("utf-8")
-    calibrated = tmp_path / "calibrated.toml"
-    line = 'unit_si = "Pa", source = "thesis Table 4" }'
-    calibrated.write_text(text.replace(line, 'unit_si = "Pa", ci95 = [0.95, 0.97] }', 1))
-    bulk = load_model(calibrated).value("fluid.bulk_modulus")
-    f = Fit(c, (1.5e-6,), ((1.4e-6, 1.6e-6),), 1.0, 0.5, 1000, 3, {"fluid.bulk_modulus": 0.93e9})
-    values = {**f.values, "fourth_stage.flow_constant": 1.0e-5}  # discovery's own step
-    own = _term_values(values, [(f,)])
-    assert own == {"actuator.cross_port_bleed": 1.5e-6}
-    path = _write_sheet(Setup(str(calibrated), (c.term,)), own, [(f,)], tmp_path, 6, refits=False)
-    model = load_model(path)
-    assert model.value("actuator.cross_port_bleed") == pytest.approx(1.5e-6, rel=1e-9)
-    assert model.value("fluid.bulk_modulus") == bulk  # the calibrated value, its ci95 kept
-    assert model.machine.raw["fluid"]["bulk_modulus"]["ci95"] == [0.95, 0.97]
-    empty = _write_sheet(Setup(str(calibrated), ()), {}, [], tmp_path / "none", 6, refits=False)
-    assert load_model(empty).value("fluid.bulk_modulus") == bulk  # nothing found: as given
+    earlier = ("fluid.bulk_modulus",)
+    assert keeps_input_sheet(earlier, True, [])
+    assert not keeps_input_sheet(earlier, True, [("a term",)])
+    assert not keeps_input_sheet((), True, [])  # the packaged sheet: discovery's calibration
+    assert not keeps_input_sheet(earlier, False, [])  # not re-calibrated: the input anyway
