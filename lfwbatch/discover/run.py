@@ -74,7 +74,7 @@ UNCALIBRATED_NOTE = (
 #: field review on a plant the tool had not seen, nothing concealed: discovery's own step
 #: had moved the bulk modulus 6 % off, made 8 held-out signals worse, and was written).
 KEPT_NOTE = (
-    "nothing found: machine.toml is the input sheet as given, whose values `lfwbatch "
+    "no term accepted: machine.toml is the input sheet as given, whose values `lfwbatch "
     "calibrate` fitted with the transducers' own gain and zero taken out; discovery's own "
     "calibration (calibrated.toml) reads the recordings with those errors in them and "
     "served the analysis only"
