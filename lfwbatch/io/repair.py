@@ -50,7 +50,7 @@ SPLINE_SIDE = 8
 
 
 def fill_gaps(values: np.ndarray, max_samples: int, how: str = "linear") -> tuple[np.ndarray, int]:
-    """Fill the interior NaN runs of at most ``max_samples`` samples: ``"linear"`` (a straight
+    """Fill the NaN runs of at most ``max_samples`` samples: ``"linear"`` (a straight
     line between the neighbours), ``"cubic"`` (a natural cubic through :data:`SPLINE_SIDE`
     valid samples on each side) or ``"hold"`` (the sample before the gap).
 
@@ -63,14 +63,14 @@ def fill_gaps(values: np.ndarray, max_samples: int, how: str = "linear") -> tupl
     if not nan.any() or max_samples < 1 or nan.all():
         return values, 0
     starts, lengths = runs(nan)
-    interior = lengths <= max_samples
-    if how != "hold":
-        interior &= (starts > 0) & (starts + lengths < len(values))
-    if not interior.any():
+    fillable = lengths <= max_samples
+    if how != "hold":  # a signal needs both neighbours
+        fillable &= (starts > 0) & (starts + lengths < len(values))
+    if not fillable.any():
         return values, 0
     fill = np.zeros(len(values) + 1, dtype=np.int64)
-    np.add.at(fill, starts[interior], 1)
-    np.add.at(fill, starts[interior] + lengths[interior], -1)
+    np.add.at(fill, starts[fillable], 1)
+    np.add.at(fill, starts[fillable] + lengths[fillable], -1)
     fill_mask = np.cumsum(fill[:-1]) > 0
     index = np.arange(len(values))
     good = ~nan
@@ -85,7 +85,7 @@ def fill_gaps(values: np.ndarray, max_samples: int, how: str = "linear") -> tupl
         from scipy.interpolate import CubicSpline
 
         valid = index[good]
-        for a, n in zip(starts[interior], lengths[interior], strict=True):
+        for a, n in zip(starts[fillable], lengths[fillable], strict=True):
             k = np.searchsorted(valid, a)
             near = valid[max(k - SPLINE_SIDE, 0) : k + SPLINE_SIDE]
             gap = np.arange(a, a + n)
