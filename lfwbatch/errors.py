@@ -30,6 +30,11 @@ class LimitsError(LfwError):
     """A residual-limits database is missing, incompatible or cannot be built."""
 
 
+class WriteError(LfwError):
+    """A file could not be written (a full disk, permissions): the output folder's fault,
+    not the input's."""
+
+
 class Interrupted(BaseException):
     """A batch was stopped by a signal (SIGTERM, SIGINT): its workers are stopped and its
     temporary files removed; the command line exits with 128 + ``signum``. Not an

@@ -136,7 +136,7 @@ def _run(archive, state, limits, learn, machine, read, jobs, backend, scheduler,
             done += f"; {summary.not_diagnosed} of the processed not diagnosed"
         common.out.print(
             f"{summary.files} files: {summary.unchanged} unchanged, {summary.copies} copies, "
-            f"{night.todo} read now ({done}); {summary.faults} with a fault; "
+            f"{sum(summary.done.values())} read now ({done}); {summary.faults} with a fault; "
             f"{summary.wall_s:.1f} s; morning page {page}",
             soft_wrap=True, highlight=False,
         )  # fmt: skip

@@ -19,6 +19,7 @@ from lfwbatch.io.gate import inspect_weld
 from lfwbatch.io.options import ReadOptions
 from lfwbatch.io.phases import WeldPhases
 from lfwbatch.io.problems import Problem
+from lfwbatch.io.raw import utf8_path
 from lfwbatch.io.recording import find_weld_files
 from lfwbatch.machine.sheet import Machine
 
@@ -82,11 +83,11 @@ def check_file(
     if weld is None:
         weld_id = found.metadata.get("weld_id")
         return FileReport(
-            str(path), tuple(problems), weld_id if isinstance(weld_id, str) else None,
+            utf8_path(str(path)), tuple(problems), weld_id if isinstance(weld_id, str) else None,
             phases=found.phases,
         )  # fmt: skip
     return FileReport(
-        path=str(path),
+        path=utf8_path(str(path)),
         problems=tuple(problems),
         weld_id=weld.weld_id,
         samples=len(weld.time_s),

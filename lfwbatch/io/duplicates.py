@@ -50,7 +50,8 @@ class Duplicates:
                 kind="duplicate_weld_id",
                 message=f"weld_id {self.weld_ids[path]!r} is also the weld_id of {others}, "
                 "with other content",
-                fix="give every weld a unique weld_id (results are stored by weld id)",
+                fix="give every weld a unique weld_id (results are stored by weld id); for "
+                "one weld exported twice (as Parquet and as CSV, say), keep one export",
                 where="metadata weld_id",
                 severity=ERROR,
             )

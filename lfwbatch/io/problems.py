@@ -18,6 +18,8 @@ WARNING = "warning"
 KINDS: tuple[str, ...] = (
     "empty_file",
     "corrupt_file",
+    "unreadable_file",
+    "bad_file_name",
     "truncated_file",
     "missing_sidecar",
     "bad_sidecar",

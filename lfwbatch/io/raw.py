@@ -282,6 +282,34 @@ def _read_csv(
     return RawRecording(frame, metadata, origin, reason, kind, csv=True)
 
 
+#: A file name that is not UTF-8 (a Latin-1 share, say): results and ledgers store names
+#: as UTF-8 text, so such a file is refused with what to do.
+BAD_NAME_TEXT = "the file name is not valid UTF-8 (shown with its odd bytes escaped)"
+BAD_NAME_FIX = "rename it to a UTF-8 name (e.g. `convmv -f latin1 -t utf-8 --notest FILE`)"
+
+
+def utf8_path(path: str) -> str:
+    """``path`` as valid UTF-8 text: the bytes of a name that is not UTF-8 (which Python
+    keeps as lone surrogates) escaped as ``\\xNN``; any other path unchanged."""
+    return path.encode("utf-8", "surrogateescape").decode("utf-8", "backslashreplace")
+
+
+def _unreadable(exc: OSError) -> tuple[str, str, str]:
+    """(kind, message, fix) of a file the system would not open: ``unreadable_file`` for
+    missing permission (nothing wrong with the file itself), else ``corrupt_file``."""
+    if isinstance(exc, PermissionError):
+        return (
+            "unreadable_file",
+            f"cannot be read: {exc.strerror}",
+            "give the user who runs lfwbatch read access to the file",
+        )
+    return (
+        "corrupt_file",
+        f"cannot be read: {exc.strerror or exc}",
+        "check the path and permissions",
+    )
+
+
 def load_raw(
     path: Path,
     problems: Problems,
@@ -294,12 +322,13 @@ def load_raw(
     (a channel map's, when ``dialect_set``); a CSV in another dialect (semicolons, decimal
     commas) is one ``csv_dialect`` error naming the dialect found and the channel-map keys
     that read it."""
+    if utf8_path(str(path)) != str(path):
+        problems.add("bad_file_name", BAD_NAME_TEXT, BAD_NAME_FIX)
+        return None
     try:
         size = path.stat().st_size
     except OSError as exc:
-        problems.add(
-            "corrupt_file", f"cannot be read: {exc.strerror}", "check the path and permissions"
-        )
+        problems.add(*_unreadable(exc))
         return None
     if size == 0:
         problems.add("empty_file", "the file is empty (0 bytes)", _REEXPORT)
@@ -311,11 +340,7 @@ def load_raw(
             else _read_parquet(path, problems)
         )
     except OSError as exc:
-        problems.add(
-            "corrupt_file",
-            f"cannot be read: {exc.strerror or exc}",
-            "check the path and permissions",
-        )
+        problems.add(*_unreadable(exc))
         return None
     if raw is not None and raw.frame.height == 0:
         problems.add("empty_file", "the file has columns but no samples", _REEXPORT)

@@ -32,6 +32,7 @@ from lfwbatch.io.raw import (
     PARQUET_SUFFIXES,
     load_raw,
     sidecar_path,
+    utf8_path,
 )
 from lfwbatch.io.repair import repair_channels, resample, resample_mask
 from lfwbatch.io.validate import (
@@ -67,7 +68,7 @@ def load_recording(
     path = Path(path)
     opts = options if options is not None else ReadOptions()
     cmap = opts.channel_map
-    problems = Problems(str(path))
+    problems = Problems(utf8_path(str(path)))
     raw = load_raw(
         path,
         problems,
@@ -213,7 +214,7 @@ def write_weld(weld: Weld, path: str | Path, fmt: str | None = None) -> Path:
     fmt = fmt or ("csv" if path.suffix.lower() in CSV_SUFFIXES else "parquet")
     if fmt not in ("parquet", "csv"):
         raise RecordingError(f"cannot write {path}: format {fmt!r} is not 'parquet' or 'csv'")
-    problems = Problems(str(path))
+    problems = Problems(utf8_path(str(path)))
     check_metadata(weld.metadata, "the weld's metadata", problems)
     if problems.has_errors():
         raise problems.error()

@@ -28,7 +28,7 @@ from typing import TYPE_CHECKING, Any
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from lfwbatch.errors import LfwError
+from lfwbatch.errors import LfwError, WriteError
 
 if TYPE_CHECKING:
     import polars as pl
@@ -163,7 +163,7 @@ def atomic_path(path: str | Path) -> Iterator[Path]:
     try:
         final.parent.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
-        raise LfwError(f"cannot create folder {final.parent}: {exc.strerror}") from None
+        raise WriteError(f"cannot create folder {final.parent}: {exc.strerror}") from None
     # unique per process and thread (the threading backend writes from several threads)
     tmp = final.with_name(f".{final.name}{TEMP_MARK}{os.getpid()}-{threading.get_ident()}")
     try:
@@ -219,7 +219,7 @@ def atomic_write_bytes(path: str | Path, data: bytes) -> Path:
         with atomic_path(path) as tmp:
             tmp.write_bytes(data)
     except OSError as exc:
-        raise LfwError(f"cannot write {path}: {exc.strerror or exc}") from None
+        raise WriteError(f"cannot write {path}: {exc.strerror or exc}") from None
     return Path(path)
 
 
@@ -255,7 +255,7 @@ def write_parquet(
             with atomic_path(path) as tmp:
                 table.write_parquet(tmp, compression=PARQUET_COMPRESSION)
         except (OSError, pl.exceptions.PolarsError) as exc:
-            raise LfwError(f"cannot write Parquet file {path}: {exc}") from None
+            raise WriteError(f"cannot write Parquet file {path}: {exc}") from None
         return Path(path)
     if not isinstance(table, pa.Table):
         table = table.to_arrow()
@@ -269,5 +269,5 @@ def write_parquet(
         with atomic_path(path) as tmp:
             pq.write_table(table, tmp, compression=PARQUET_COMPRESSION, use_dictionary=dictionary)
     except (OSError, pa.ArrowException) as exc:
-        raise LfwError(f"cannot write Parquet file {path}: {exc}") from None
+        raise WriteError(f"cannot write Parquet file {path}: {exc}") from None
     return Path(path)

@@ -33,7 +33,7 @@ import polars as pl
 
 from lfwbatch.batch.loop import check_backend, start_workers
 from lfwbatch.batch.options import machine_for
-from lfwbatch.errors import LfwError, LimitsError
+from lfwbatch.errors import LfwError, LimitsError, WriteError
 from lfwbatch.io.store import remove_temp_files, write_json
 from lfwbatch.nightly.ledger import (
     FAILED,
@@ -72,6 +72,8 @@ DRIFT_DAYS = 42
 #: Welds handed to the workers at once (bounds what is held in memory).
 CHUNK = 256
 DUPLICATE_ID = "duplicate_weld_id"
+#: The reason kind of a file the run could not open (kind as ``check``'s).
+UNREADABLE = "unreadable_file"
 #: The limits database's manifest (lfwbatch.limits.database.MANIFEST).
 LIMITS_MANIFEST = "manifest.json"
 
@@ -106,6 +108,7 @@ class Plan:
 
     todo: list[tuple[ArchiveFile, str, Entry | None]]
     waiting: dict[str, list[tuple[ArchiveFile, str]]]
+    vanished: set[str] = field(default_factory=set)  # listed, gone before it was hashed
 
 
 def plan(
@@ -122,13 +125,33 @@ def plan(
     owners = _id_owners(ledger, {f.path for f in found})
     todo: list[tuple[ArchiveFile, str, Entry | None]] = []
     waiting: dict[str, list[tuple[ArchiveFile, str]]] = {}
+    vanished: set[str] = set()
     for f in found:
         old = ledger.get(f.path)
         changed = _changed(old, f)
         if not changed and not _due(old, owners, limits, reading):
             summary.unchanged += 1
             continue
-        sha = file_sha256(f.path) if changed else old.sha256
+        try:
+            sha = file_sha256(f.open_path) if changed or not old.sha256 else old.sha256
+            reason = f.problem
+        except FileNotFoundError:  # moved or removed since it was listed: not in the archive
+            if not f.problem:  # (a link to nothing is in the archive, with its reason)
+                vanished.add(f.path)
+                continue
+            sha, reason = "", f.problem
+        except OSError as exc:
+            sha, reason = (
+                "",
+                (
+                    f"{UNREADABLE}: cannot be read ({exc.strerror}): give the user who runs the "
+                    "nightly read access; it is tried again every night"
+                ),
+            )
+        if reason:
+            ledger.record(_refused(f, sha, reason))
+            summary.done[QUARANTINED] += 1
+            continue
         again = old is not None and old.sha256 == sha  # a retry of this very file
         original = processed.get(sha)
         if original is not None and original.path != f.path and not again:
@@ -142,7 +165,7 @@ def plan(
         summary.retried += again and (old.state == FAILED or old.undiagnosed)
         todo.append((f, sha, old if again else None))
     summary.new = len(todo) - summary.retried
-    return Plan(todo, waiting)
+    return Plan(todo, waiting, vanished)
 
 
 def _changed(entry: Entry | None, f: ArchiveFile) -> bool:
@@ -159,9 +182,20 @@ def _due(entry: Entry, owners: dict[str, Entry], limits: LimitsState, reading: s
         return True
     if entry.state != QUARANTINED:
         return False
+    if entry.reason.startswith(UNREADABLE):  # a fixed permission changes no stamp
+        return True
     if entry.reason.startswith(DUPLICATE_ID):
         return entry.weld_id not in owners
     return entry.read_key != reading
+
+
+def _refused(f: ArchiveFile, sha: str, reason: str) -> Entry:
+    """The quarantine entry of a file no command can read (``reason`` says why)."""
+    return Entry(
+        path=f.path, sha256=sha, state=QUARANTINED, reason=reason, size=f.size,
+        mtime_ns=f.mtime_ns, sidecar_size=f.sidecar_size, sidecar_mtime_ns=f.sidecar_mtime_ns,
+        updated_at=_now(),
+    )  # fmt: skip
 
 
 def _copy_entry(f: ArchiveFile, sha: str, original: Entry) -> Entry:
@@ -249,7 +283,8 @@ def _claim_id(entry: Entry, claims: _Claims, state: Path) -> Entry:
         reason=(
             f"{DUPLICATE_ID}: weld_id {entry.weld_id!r} is already the weld of "
             f"{owner.path} (other content); give every weld a unique weld_id, or remove the "
-            "file that is wrong (this one is processed the next night once it is the only one)"
+            "file that is wrong, or, for one weld exported twice (as Parquet and as CSV, say), "
+            "one of the exports (this one is processed the next night once it is the only one)"
         ),
     )  # fmt: skip
 
@@ -349,15 +384,13 @@ def prepare(
     state = Path(options.state_dir)
     summary = RunSummary(started_at=_now(), archive=str(archive))
     ledger = Ledger(state)
-    found = list(list_archive(archive))
+    found = list(list_archive(archive, skip=state))
     if not found and ledger.entries:  # an unmounted share, not an archive emptied for good
         raise LfwError(
             f"{archive} holds no weld files, but the ledger in {state} knows "
             f"{len(ledger.entries)}: is the archive mounted? Nothing was changed (to start "
             f"again from an empty archive, remove {state / LEDGER_FILE})"
         )
-    summary.files = len(found)
-    gone = bool(set(ledger.entries) - {f.path for f in found})
     reading = read_key(options.sim.read)
     workers = (
         start_workers(jobs, backend, load_worker, (options,))
@@ -374,6 +407,9 @@ def prepare(
         workers(check=bool(work.todo))
     elif work.todo:  # the model and the limits are loaded only for a night with work
         load_worker(options)
+    found = [f for f in found if f.path not in work.vanished]
+    summary.files = len(found)
+    gone = bool(set(ledger.entries) - {f.path for f in found})
     return Night(
         options, ledger, found, work, summary, t0, gone, limits=limits,
         read_key=reading,
@@ -402,6 +438,13 @@ def execute(
                 chunk, process_item, (night.options,), jobs, backend, scheduler, state
             )
             for result in work_items:
+                if result.get("write_error"):  # every weld after it would fail alike
+                    work_items.close()  # the workers are stopped
+                    raise WriteError(
+                        f"the nightly run stopped: {result['reason']}. Nothing is lost: "
+                        f"free space or fix the permissions under {state}, then run again "
+                        "(it goes on where this run stopped)"
+                    )
                 f, sha, old = by_path[result["path"]]
                 entry = _entry(f, sha, result, old, night.limits, night.read_key)
                 if entry.state == FAILED and old is not None and old.undiagnosed:

@@ -21,7 +21,7 @@ from typing import TYPE_CHECKING, Any
 import polars as pl
 
 from lfwbatch.batch.options import SimulateOptions, machine_for
-from lfwbatch.errors import LfwError
+from lfwbatch.errors import LfwError, WriteError
 from lfwbatch.io.store import weld_file, write_parquet
 from lfwbatch.nightly.ledger import FAILED, NOT_DIAGNOSED, PROCESSED, QUARANTINED
 
@@ -83,7 +83,8 @@ class _Stages:
 
 def process_weld(path: str, sha256: str, options: NightlyOptions) -> dict[str, Any]:
     """Run one weld through the chain; returns its ledger fields (never raises LfwError),
-    with ``wall_s`` [s] and ``cpu_s`` (CPU seconds per stage) for the log."""
+    with ``wall_s`` [s] and ``cpu_s`` (CPU seconds per stage) for the log, and
+    ``write_error`` when its results could not be written into the state folder."""
     from lfwbatch.api import diagnose, simulate, validate
     from lfwbatch.batch.diagnose import FAILED_FIELDS, open_database
     from lfwbatch.batch.simulate import model_for
@@ -140,6 +141,8 @@ def process_weld(path: str, sha256: str, options: NightlyOptions) -> dict[str, A
                     result_path(options.state_dir, DIAGNOSIS_TABLE, weld, sha256),
                 )
         out.update(state=PROCESSED)
+    except WriteError as exc:  # the state folder's fault (full, permissions), not the weld's
+        out.update(state=FAILED, reason=str(exc), write_error=True)
     except LfwError as exc:
         out.update(state=FAILED, reason=str(exc))
     finally:

@@ -5,7 +5,9 @@ tests)."""
 from __future__ import annotations
 
 import dataclasses
+import os
 import shutil
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -163,3 +165,22 @@ def test_a_recording_that_stops_before_the_forging_hold_is_refused(tmp_path):
     found = inspect_weld(write_weld(_cut(weld, 4.02), tmp_path / "ramp_down.parquet"))
     assert [p.kind for p in found.problems.errors] == ["incomplete_weld"]
     assert inspect_weld(write_weld(_cut(weld, 4.9), tmp_path / "most.parquet")).problems.items == []
+
+
+def test_a_name_that_is_not_utf8_and_a_file_without_permission_say_so(tmp_path, monkeypatch):
+    """Neither is a corrupt file: the name or the permission is the problem, and what to do
+    differs (rename it; give read access)."""
+    good = write_weld(make_weld(), tmp_path / "w.parquet")
+    latin1 = os.path.join(os.fsencode(tmp_path), b"Schwei\xdfung.parquet")
+    shutil.copy(good, latin1)
+    (report,) = check_paths([os.fsdecode(latin1)])
+    assert [p.kind for p in report.errors] == ["bad_file_name"]
+    assert report.path.endswith("Schwei\\xdfung.parquet")  # printable, valid UTF-8
+
+    def refused(self, *args, **kwargs):
+        raise PermissionError(13, "Permission denied")
+
+    monkeypatch.setattr(Path, "stat", refused)
+    problems = inspect_weld(good).problems
+    assert [p.kind for p in problems.items] == ["unreadable_file"]
+    assert "read access" in problems.items[0].fix
