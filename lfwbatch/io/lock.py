@@ -4,9 +4,11 @@ nightly run).
 The lock is a file ``.lfwbatch.lock`` in the folder, created atomically (written under a
 temporary name, then hard-linked to the lock name, which fails when it exists), holding its
 owner as JSON: ``{"pid", "host", "started_at", "command"}``. It is removed when the
-``with`` block ends, however it ends. A lock whose owner pid is dead on this host is stale
-(its owner was killed) and is broken; a lock held by a live process, or by another host,
-raises :class:`LockHeld` naming the owner, after waiting up to ``wait_s`` for it.
+``with`` block ends, however it ends. A lock of this host is stale, and is broken, when its
+owner pid is dead (its owner was killed) or belongs to a process that started after the lock
+was taken (its owner died in a crash or a reboot and the pid went to another process; known
+from ``/proc``, so on Linux only). A lock held by a live owner, or by another host, raises
+:class:`LockHeld` naming the owner, after waiting up to ``wait_s`` for it.
 
 Breaking a stale lock renames it away first, so of two processes that find the same stale
 lock only one breaks it; the other then finds the new owner's lock.
@@ -31,6 +33,9 @@ from lfwbatch.errors import LfwError
 LOCK_FILE = ".lfwbatch.lock"
 #: Seconds between two looks at a held lock while waiting.
 POLL_S = 0.2
+#: Seconds a lock's pid may seem to have started after the lock's ``started_at`` and still
+#: be its owner: both times are whole seconds (``started_at``, the boot time in /proc/stat).
+START_TOLERANCE_S = 5.0
 
 
 class LockHeld(LfwError):
@@ -67,6 +72,33 @@ def pid_alive(pid: int) -> bool:
     return True
 
 
+def process_started(pid: int) -> float | None:
+    """When process ``pid`` of this host started [s, epoch], from ``/proc``; None where it
+    cannot be read (no such process, or no ``/proc``)."""
+    try:
+        after_name = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[-1].split()
+        ticks = int(after_name[19])  # field 22, starttime: clock ticks after boot
+        boot = next(
+            int(line.split()[1])
+            for line in Path("/proc/stat").read_text().splitlines()
+            if line.startswith("btime ")
+        )
+        return boot + ticks / os.sysconf("SC_CLK_TCK")
+    except (OSError, ValueError, IndexError, StopIteration):
+        return None
+
+
+def pid_reused(owner: LockOwner) -> bool:
+    """True when the process now under ``owner.pid`` started after the lock was taken, so
+    it is not the owner (False when either time is unknown)."""
+    started = process_started(owner.pid)
+    try:
+        taken = datetime.fromisoformat(owner.started_at).timestamp()
+    except ValueError:
+        return False
+    return started is not None and started > taken + START_TOLERANCE_S
+
+
 def read_owner(lock: Path) -> LockOwner | None:
     """The owner recorded in ``lock``, or None when it holds no readable owner."""
     try:
@@ -81,7 +113,9 @@ def read_owner(lock: Path) -> LockOwner | None:
 def _stale(owner: LockOwner | None) -> bool:
     if owner is None:
         return True  # never written by this module (links appear with their content)
-    return owner.host == socket.gethostname() and not pid_alive(owner.pid)
+    if owner.host != socket.gethostname():
+        return False
+    return not pid_alive(owner.pid) or pid_reused(owner)
 
 
 def _try_take(lock: Path, me: LockOwner) -> bool:

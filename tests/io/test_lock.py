@@ -1,4 +1,5 @@
-"""The folder lock: atomic, exclusive across real processes, stale when its owner died."""
+"""The folder lock: atomic, exclusive across real processes, stale when its owner died
+(its pid dead, or given to a process that started after the lock was taken)."""
 
 from __future__ import annotations
 
@@ -10,11 +11,12 @@ import subprocess
 import sys
 import textwrap
 import time
+from datetime import UTC, datetime, timedelta
 from pathlib import Path
 
 import pytest
 
-from lfwbatch.io.lock import LOCK_FILE, LockHeld, folder_lock, read_owner
+from lfwbatch.io.lock import LOCK_FILE, LockHeld, folder_lock, process_started, read_owner
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -82,6 +84,51 @@ def test_a_lock_of_another_host_is_never_broken(tmp_path):
         pytest.raises(LockHeld, match=f"pid 1 on elsewhere.*remove {tmp_path / LOCK_FILE}"),
         folder_lock(tmp_path),
     ):
+        pass
+
+
+def _write_lock(folder: Path, pid: int, started_at: str) -> Path:
+    lock = folder / LOCK_FILE
+    doc = {"pid": pid, "host": socket.gethostname(), "started_at": started_at, "command": "x"}
+    lock.write_text(json.dumps(doc))
+    return lock
+
+
+needs_proc = pytest.mark.skipif(not Path("/proc/stat").exists(), reason="needs Linux /proc")
+
+
+@needs_proc
+def test_a_process_start_time_comes_from_proc():
+    child = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(30)"])
+    try:
+        assert abs(process_started(child.pid) - time.time()) < 3
+    finally:
+        child.kill()
+        child.wait()
+    assert process_started(child.pid) is None  # gone
+
+
+@needs_proc
+def test_a_lock_whose_pid_went_to_a_later_process_is_stale(tmp_path):
+    # the lock's owner died in a crash an hour ago and its pid is now another live process
+    child = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(30)"])
+    try:
+        an_hour_ago = datetime.now(UTC) - timedelta(hours=1)
+        _write_lock(tmp_path, child.pid, an_hour_ago.isoformat(timespec="seconds"))
+        with folder_lock(tmp_path) as me:
+            assert read_owner(tmp_path / LOCK_FILE) == me
+    finally:
+        child.kill()
+        child.wait()
+
+
+def test_a_live_owner_that_started_before_its_lock_holds(tmp_path):
+    # this process started before now: the lock is its own, taken now (Linux or not)
+    _write_lock(tmp_path, os.getpid(), datetime.now(UTC).isoformat(timespec="seconds"))
+    with pytest.raises(LockHeld, match=f"pid {os.getpid()} on "), folder_lock(tmp_path):
+        pass
+    _write_lock(tmp_path, os.getpid(), "")  # no readable start time: a live pid holds
+    with pytest.raises(LockHeld), folder_lock(tmp_path):
         pass
 
 

@@ -280,6 +280,20 @@ def test_a_second_run_exits_75_and_a_dead_owner_does_not_block(archive, tmp_path
     lock.write_text(json.dumps({"pid": dead.pid, "host": os.uname().nodename, "started_at": ""}))
     code, _ = nightly(archive, state)
     assert code == 0 and not lock.exists()
+    if Path("/proc/stat").exists():  # a crash left the lock; its pid went to a later process
+        later = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(30)"])
+        doc = {
+            "pid": later.pid,
+            "host": os.uname().nodename,
+            "started_at": "2026-01-01T02:30:00+00:00",
+        }
+        lock.write_text(json.dumps(doc))
+        try:
+            code, _ = nightly(archive, state)
+        finally:
+            later.kill()
+            later.wait()
+        assert code == 0 and not lock.exists()
 
 
 def test_an_unwritable_state_folder_is_exit_2(archive, tmp_path):
