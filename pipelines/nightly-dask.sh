@@ -7,8 +7,9 @@
 # Start the cluster once, for example:
 #   on the scheduler host:  dask scheduler --port 8786
 #   on each worker host:    dask worker tcp://SCHEDULER:8786 --nworkers 2 --nthreads 1
-# then schedule this script from cron instead of nightly.sh, with LFW_SCHEDULER set.
+# then schedule this script from cron instead of nightly.sh, with LFW_SCHEDULER (the
+# scheduler's address, e.g. tcp://scheduler:8786) set in the environment or nightly.sh's
+# settings file; nightly.sh exits 2 naming it when it is not.
 set -euo pipefail
-: "${LFW_SCHEDULER:?set LFW_SCHEDULER to the scheduler address, e.g. tcp://scheduler:8786}"
-export LFW_BACKEND=dask LFW_SCHEDULER
+export LFW_BACKEND=dask
 exec "$(dirname "$0")/nightly.sh" "$@"
