@@ -481,11 +481,19 @@ def update_prediction(state_dir: str | Path, options: NightlyOptions) -> dict[st
     return doc
 
 
-def write_morning_page(state_dir: str | Path, drift_days: int = DRIFT_DAYS) -> Path:
-    """``STATE/index.html`` from the ledger and the results tables."""
+def write_morning_page(
+    state_dir: str | Path, drift_days: int = DRIFT_DAYS, now: datetime | None = None
+) -> Path:
+    """``STATE/index.html`` from the ledger and the results tables; the drift plot's window
+    ends at the latest on the UTC date of ``now`` (the run's time, default: now)."""
+    from urllib.parse import quote
+
+    from lfwbatch.nightly.tables import day_window
+    from lfwbatch.report.diagnosis import page_names, pages_folder
     from lfwbatch.report.morning import write_morning_page as write_page
 
     state = Path(state_dir)
+    today = (now or datetime.now(UTC)).astimezone(UTC).date()
     ledger = Ledger(state)
     last = state / LAST_RUN_FILE
     run = json.loads(last.read_text()) if last.exists() else {}
@@ -495,19 +503,21 @@ def write_morning_page(state_dir: str | Path, drift_days: int = DRIFT_DAYS) -> P
         if not diagnosis.is_empty()
         else []
     )
-    for f in faults:  # links from the page to each weld's fault report
-        f["href"] = Path(os.path.relpath(f["report"], state)).as_posix() if f["report"] else None
+    for f in faults:  # links to each weld's own page of its fault report (a one-weld report)
+        page = pages_folder(f["report"]) / page_names([f["weld_id"]])[0] if f["report"] else None
+        f["href"] = quote(Path(os.path.relpath(page, state)).as_posix()) if page else None
     problems = sorted(
         (asdict(e) for e in ledger.entries.values() if e.state != PROCESSED or e.undiagnosed),
         key=lambda e: e["path"],
     )
     prediction = state / PREDICTION_FILE
     machines = json.loads(prediction.read_text())["machines"] if prediction.exists() else []
+    window = day_window(state, VALIDATION_TABLE, drift_days, today)
+    validation = read_table(state, VALIDATION_TABLE, since=window[0]) if window else pl.DataFrame()
     return write_page(
-        state / PAGE_FILE, run, ledger.counts(), faults, problems,
-        read_table(state, VALIDATION_TABLE, drift_days),
+        state / PAGE_FILE, run, ledger.counts(), faults, problems, validation,
         diagnosed=not diagnosis.is_empty() and (diagnosis["status"] != "failed").any(),
-        prediction=machines,
+        today=today, window=window, prediction=machines,
     )  # fmt: skip
 
 

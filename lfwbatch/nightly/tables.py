@@ -19,7 +19,7 @@ is the same with or without it (``tests/nightly/test_tables.py``).
 from __future__ import annotations
 
 import hashlib
-from datetime import datetime, timedelta
+from datetime import date, timedelta
 from pathlib import Path
 
 import polars as pl
@@ -33,22 +33,41 @@ CACHE_DIR = "cache"
 PARTS_KEY = "lfwbatch.parts_sha256"
 
 
-def read_table(state: str | Path, name: str, days: int | None = None) -> pl.DataFrame:
-    """A results table (every weld's part file), empty when it has none; with ``days``,
-    only the welds of the last ``days`` days before the newest weld date in it (archives
-    are often replayed late)."""
+def read_table(state: str | Path, name: str, since: date | None = None) -> pl.DataFrame:
+    """A results table (every weld's part file), empty when it has none; with ``since``,
+    only the welds dated that day or later."""
     state = Path(state)
-    folders = sorted((state / RESULTS_DIR / name).glob("component=*/date=*"))
-    if days is not None and folders:
-        newest = max(datetime.fromisoformat(f.name.removeprefix("date=")) for f in folders)
-        since = (newest - timedelta(days=days)).date().isoformat()
-        folders = [f for f in folders if f.name.removeprefix("date=") >= since]
+    folders = _folders(state, name)
+    if since is not None:
+        folders = [f for f in folders if _day(f) >= since]
     frames = [
         frame
         for folder in folders
         if (frame := _partition(folder, state / CACHE_DIR / name)) is not None
     ]
     return pl.concat(frames, how="vertical") if frames else pl.DataFrame()
+
+
+def day_window(
+    state: str | Path, name: str, days: int, today: date | None = None
+) -> tuple[date, date] | None:
+    """(first, last) day of the ``days`` days before the newest weld date of a results
+    table on or before ``today`` (archives are often replayed late, and a recorder with a
+    wrong clock dates its welds in the future); ``today`` without such welds; None without
+    welds."""
+    dates = [_day(f) for f in _folders(Path(state), name)]
+    if not dates:
+        return None
+    last = max((d for d in dates if today is None or d <= today), default=today)
+    return last - timedelta(days=days), last
+
+
+def _folders(state: Path, name: str) -> list[Path]:
+    return sorted((state / RESULTS_DIR / name).glob("component=*/date=*"))
+
+
+def _day(folder: Path) -> date:
+    return date.fromisoformat(folder.name.removeprefix("date="))
 
 
 def _partition(folder: Path, cache_root: Path) -> pl.DataFrame | None:

@@ -4,12 +4,15 @@ what is drifting, and which files could not be used.
 Self-contained and offline like every report. The validation drift plot shows, per signal,
 the median over each day's welds of the oscillation-phase NRMSE against the date the welds
 were made, on a log scale, so that a slowly worsening fit stands out from weld-to-weld
-scatter.
+scatter. Its window (stated in its caption) ends at the newest weld date on or before
+the run's date; welds dated after it (a recorder with a wrong clock) are left out and
+counted on the page.
 """
 
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
+from datetime import date
 from pathlib import Path
 from typing import Any
 
@@ -28,14 +31,17 @@ DRIFT_SIGNALS = (
 BADGES = {"ok": "healthy", "warning": "failed", "out_of_limit": "fault"}
 
 
-def drift_plot(validation: pl.DataFrame) -> fg.Plot | None:
-    """Daily median oscillation NRMSE per signal; None without dated rows."""
+def drift_plot(validation: pl.DataFrame, window: tuple[date, date]) -> fg.Plot | None:
+    """Daily median oscillation NRMSE per signal over the welds dated in ``window``
+    (first, last day); None without such rows."""
     if validation.is_empty() or "started_at" not in validation.columns:
         return None
+    first, last = (d.isoformat() for d in window)
     daily = (
         validation.filter(pl.col("phase") == "oscillation", pl.col("signal").is_in(DRIFT_SIGNALS))
         .with_columns(pl.col("started_at").str.slice(0, 10).alias("day"))
         .filter(pl.col("day").str.len_chars() == 10, pl.col("nrmse").is_finite())
+        .filter(pl.col("day").is_between(pl.lit(first), pl.lit(last)))
         .group_by("signal", "day")
         .agg(pl.col("nrmse").median())
         .sort("day")
@@ -59,7 +65,31 @@ def drift_plot(validation: pl.DataFrame) -> fg.Plot | None:
     step = max(1, len(days) // 12)
     ax.set_xticks(range(0, len(days), step), days[::step], rotation=30, ha="right")
     ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False)
-    return fg.embed(fig, "validation NRMSE per signal over the days the welds were made")
+    return fg.embed(
+        fig,
+        "validation NRMSE per signal over the days the welds were made",
+        f"Welds dated {first} to {last}.",
+    )
+
+
+def future_welds(validation: pl.DataFrame, today: date) -> str | None:
+    """What the page says of the welds dated after ``today`` (None without any)."""
+    if validation.is_empty() or "started_at" not in validation.columns:
+        return None
+    welds = (
+        validation.select("weld_id", "machine_id", pl.col("started_at").str.slice(0, 10))
+        .filter(pl.col("started_at") > today.isoformat())
+        .unique()
+    )
+    if welds.is_empty():
+        return None
+    n = welds["weld_id"].n_unique()
+    machines = ", ".join(sorted(welds["machine_id"].drop_nulls().unique()))
+    on = f" on {machines}" if machines else ""
+    return (
+        f"{n} weld{'s' if n > 1 else ''}{on} dated in the future (latest "
+        f"{welds['started_at'].max()}) left out of the plot: check the recorder's clock."
+    )
 
 
 def write_morning_page(
@@ -70,9 +100,14 @@ def write_morning_page(
     problems: Sequence[Mapping[str, Any]],
     validation: pl.DataFrame,
     diagnosed: bool,
+    today: date,
+    window: tuple[date, date] | None,
     prediction: Sequence[Mapping[str, Any]] = (),
 ) -> Path:
-    """Write the page; ``faults`` are diagnosis rows, ``problems`` ledger entries."""
+    """Write the page; ``faults`` are diagnosis rows (``href``: the link to the weld's
+    report), ``problems`` ledger entries, ``validation`` the validation rows of the drift
+    plot's ``window`` (first, last day, None without rows) and later ones, ``today`` the
+    run's date."""
     return write_html(
         "morning.html",
         path,
@@ -81,7 +116,9 @@ def write_morning_page(
         counts=counts,
         faults=faults,
         problems=problems,
-        drift=drift_plot(validation),
+        drift=drift_plot(validation, window) if window else None,
+        window=window,
+        future=future_welds(validation, today),
         diagnosed=diagnosed,
         prediction=[{**m, "badge": BADGES.get(m["status"], "failed")} for m in prediction],
     )

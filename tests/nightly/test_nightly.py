@@ -4,12 +4,14 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import shutil
 import signal
 import subprocess
 import sys
 import time
 from pathlib import Path
+from urllib.parse import unquote
 
 import numpy as np
 import polars as pl
@@ -20,6 +22,7 @@ from lfwbatch.io.lock import folder_lock
 from lfwbatch.io.recording import write_weld
 from lfwbatch.io.weld import Weld
 from lfwbatch.nightly.ledger import MAX_ATTEMPTS, Ledger
+from lfwbatch.report.diagnosis import page_names, pages_folder
 from tests.cli.conftest import invoke
 from tests.modelwelds import model_weld, with_forging_oscillation, write_model_welds
 
@@ -358,9 +361,11 @@ def test_faults_get_a_report_linked_from_the_morning_page_and_machines_a_predict
     row = diagnosis[faulty.weld_id]
     assert row["fault_detected"] and Path(row["report"]).exists()
     page = (state / "index.html").read_text()
-    for r in diagnosis.values():  # every fault linked to its report, healthy welds not listed
+    linked = {(state / unquote(h)).resolve() for h in re.findall(r'href="([^"]*)"', page)}
+    for r in diagnosis.values():  # every fault linked to its page, healthy welds not listed
         if r["fault_detected"]:
-            assert f'href="{Path(r["report"]).relative_to(state).as_posix()}"' in page
+            weld_page = pages_folder(r["report"]) / page_names([r["weld_id"]])[0]
+            assert weld_page.is_file() and weld_page.resolve() in linked
         else:
             assert r["report"] is None and r["weld_id"] not in page
     prediction = json.loads((state / "prediction.json").read_text())

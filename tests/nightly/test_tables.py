@@ -4,12 +4,13 @@ reading every part file, and a partition read again exactly when its parts chang
 from __future__ import annotations
 
 import os
+from datetime import date
 from pathlib import Path
 
 import polars as pl
 import pytest
 
-from lfwbatch.nightly.tables import CACHE_DIR, read_table
+from lfwbatch.nightly.tables import CACHE_DIR, day_window, read_table
 
 TABLE = "validation"
 
@@ -75,6 +76,13 @@ def test_a_damaged_cache_is_made_again_and_temporary_files_are_not_parts(state):
     assert read_table(state, TABLE).equals(_every_part(state))
 
 
-def test_days_keeps_the_last_days_before_the_newest_date(state):
-    assert read_table(state, TABLE, days=10).equals(_every_part(state, since="2024-03-10"))
+def test_the_window_ends_at_the_newest_date_not_after_today_and_since_keeps_its_welds(state):
+    assert day_window(state, TABLE, 10) == (date(2024, 3, 10), date(2024, 3, 20))
+    assert day_window(state, TABLE, 10, date(2024, 3, 1)) == (date(2024, 2, 9), date(2024, 2, 19))
+    assert day_window(state, TABLE, 10, date(2024, 1, 1)) == (date(2023, 12, 22), date(2024, 1, 1))
+    assert day_window(state, TABLE, 10, date(2025, 1, 1)) == (date(2024, 3, 10), date(2024, 3, 20))
+    assert read_table(state, TABLE, since=date(2024, 3, 10)).equals(
+        _every_part(state, since="2024-03-10")
+    )
+    assert day_window(state / "nothing", TABLE, 10) is None
     assert read_table(state / "nothing", TABLE).is_empty()
