@@ -532,8 +532,8 @@ def write_morning_page(
     from urllib.parse import quote
 
     from lfwbatch.nightly.tables import day_window
-    from lfwbatch.report.diagnosis import page_names, pages_folder
     from lfwbatch.report.morning import write_morning_page as write_page
+    from lfwbatch.report.pages import page_names, pages_folder
 
     state = Path(state_dir)
     today = (now or datetime.now(UTC)).astimezone(UTC).date()

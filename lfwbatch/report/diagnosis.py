@@ -35,11 +35,11 @@ from matplotlib.transforms import blended_transform_factory
 
 from lfwbatch.channels import PHASES
 from lfwbatch.errors import LfwError
-from lfwbatch.io.store import safe_name
 from lfwbatch.limits.detect import SignalDetection
 from lfwbatch.limits.diagnose import Diagnosis, label
 from lfwbatch.metrics.summary import signal_order
 from lfwbatch.report import figures as fg
+from lfwbatch.report.pages import page_names, pages_folder
 from lfwbatch.report.render import write_html
 from lfwbatch.report.units import display_scale, signal_label
 
@@ -121,25 +121,6 @@ def write_diagnosis_report(
         "diagnosis.html", path, title=title, welds=welds, counts=counts, headlines=HEADLINES,
         pages=folder.name,
     )  # fmt: skip
-
-
-def pages_folder(path: str | Path) -> Path:
-    """Where the per-weld pages of the report at ``path`` go: ``faults.html`` → ``faults/``
-    (``faults`` → ``faults_welds/``)."""
-    path = Path(path)
-    return path.with_suffix("") if path.suffix else path.with_name(f"{path.name}_welds")
-
-
-def page_names(weld_ids: list[str]) -> list[str]:
-    """Deterministic, distinct page names for welds (``WELD.html``; a repeated id gets
-    ``WELD~2.html``): a rerun overwrites the same pages."""
-    seen: dict[str, int] = {}
-    out = []
-    for weld_id in weld_ids:
-        stem = safe_name(weld_id)
-        seen[stem] = seen.get(stem, 0) + 1
-        out.append(f"{stem}.html" if seen[stem] == 1 else f"{stem}~{seen[stem]}.html")
-    return out
 
 
 # ------------------------------------------------------------------------------- checks

@@ -22,7 +22,7 @@ from lfwbatch.io.lock import folder_lock
 from lfwbatch.io.recording import write_weld
 from lfwbatch.io.weld import Weld
 from lfwbatch.nightly.ledger import MAX_ATTEMPTS, Ledger
-from lfwbatch.report.diagnosis import page_names, pages_folder
+from lfwbatch.report.pages import page_names, pages_folder
 from tests.cli.conftest import invoke
 from tests.modelwelds import model_weld, with_forging_oscillation, write_model_welds
 

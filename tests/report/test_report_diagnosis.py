@@ -26,11 +26,10 @@ from lfwbatch.report.diagnosis import (
     WeldView,
     _Figures,
     _signal_plot,
-    page_names,
-    pages_folder,
     write_diagnosis_report,
 )
 from lfwbatch.report.figures import minmax_decimate
+from lfwbatch.report.pages import page_names, pages_folder
 from tests.limits import synthetic as sy
 
 SHEET, MODEL = "5" * 64, "m" * 64
