@@ -24,7 +24,7 @@ from lfwbatch.batch.residuals import residuals as _residuals
 from lfwbatch.batch.residuals import resolution_floors
 from lfwbatch.batch.simulate import forging_start
 from lfwbatch.batch.validate import weld_rows
-from lfwbatch.errors import LfwError
+from lfwbatch.errors import LfwError, LimitsError
 from lfwbatch.io.options import read_options
 from lfwbatch.io.phases import detect_phases
 from lfwbatch.io.recording import read_weld as _read_weld
@@ -138,28 +138,59 @@ def check_whole_hold(weld: Weld, limits: ComponentLimits) -> None:
         )
 
 
+def check_machine(
+    weld: Weld, limits: ComponentLimits, where: str | Path, any_machine: bool = False
+) -> str | None:
+    """Raise LimitsError when ``weld`` is of a machine the ``limits`` (of database
+    ``where``) were not learnt from; with ``any_machine`` return the note saying so instead
+    (None: the machine fits, or the weld or the limits do not say)."""
+    machine_id, machines = weld.machine_id, limits.machines
+    if machine_id is None or machines is None or machine_id in machines:
+        return None
+    learnt = ", ".join(machines)
+    if not any_machine:
+        raise LimitsError(
+            f"no limits for machine {machine_id} in {where} for {limits.component} (learnt "
+            f"from {learnt}): build limits from fault-free welds of {machine_id} (`lfwbatch "
+            f"limits build WELDS --out {where}` adds them), or pass --any-machine to diagnose "
+            "against another machine's limits"
+        )
+    return (
+        f"machine {machine_id}: diagnosed against the limits of {learnt} (--any-machine); "
+        "machines differ, so a fault may be only the difference"
+    )
+
+
 #: What was done to a weld on read that its diagnosis says (``Weld.processing`` entries):
 #: metadata taken from the measured signals, a repair of lost samples, a resampling.
 NOTED_PROCESSING = ("metadata:", "repair:", "resample:")
 
 
 def diagnose(
-    weld: Weld, model: Model, limits: LimitsDatabase, result: SimResult | None = None
+    weld: Weld,
+    model: Model,
+    limits: LimitsDatabase,
+    result: SimResult | None = None,
+    any_machine: bool = False,
 ) -> Diagnosis:
     """Diagnose ``weld`` against ``limits`` (:func:`open_limits`): simulate ``model``,
     residuals against the component's limits (which must have been built with this model:
     ``model.key``), trips, persistence, spikes, isolation to a fault and an action. Raises
     :class:`~lfwbatch.errors.LfwError` when the weld cannot be diagnosed. ``result``, a run of
     ``model`` beside this weld (:func:`simulate`), is reused when the weld is already at the
-    limits' sample rate."""
+    limits' sample rate. A weld of a machine the limits were not learnt from is a
+    :class:`~lfwbatch.errors.LimitsError`, unless ``any_machine`` (a note says so)."""
     machine = model.machine
     comp_limits = limits.component_limits(
         weld.component, sheet_sha256=machine.sha256, model_sha256=model.key
     )
+    other_machine = check_machine(weld, comp_limits, limits.path, any_machine)
     check_whole_hold(weld, comp_limits)
     notes = [
         p for p in weld.processing if p.startswith(NOTED_PROCESSING) and not p.endswith(":filled=0")
     ]
+    if other_machine is not None:
+        notes.append(other_machine)
     if not same_rate(weld.sample_rate_hz, comp_limits.sample_rate_hz):
         recorded = weld.sample_rate_hz
         weld = onto_rate(weld, comp_limits.sample_rate_hz, f"the limits of {weld.component!r}")

@@ -58,9 +58,10 @@ def model_weld(
     weld_id: str | None = None,
     noise: bool = True,
     rate_hz: float = RATE_HZ,
+    machine_id: str = "LF60-T",
 ) -> Weld:
-    """Weld ``index``: the clean run at ``rate_hz`` [Hz] plus independent sensor noise (the
-    same rms per sample at any rate; unless ``noise`` is off)."""
+    """Weld ``index`` of machine ``machine_id``: the clean run at ``rate_hz`` [Hz] plus
+    independent sensor noise (the same rms per sample at any rate; unless ``noise`` is off)."""
     t, clean, _ = clean_run(rate_hz=rate_hz)
     rng = np.random.default_rng([seed, index])
     channels = {k: v.copy() for k, v in clean.items()}
@@ -70,9 +71,9 @@ def model_weld(
         channels["supply_pressure_pa"] += rng.normal(0, 2e4, t.shape)
     meta = {
         "schema_version": 1,
-        "weld_id": weld_id or f"LF60-T_20261201_{seed:02d}{index:03d}",
+        "weld_id": weld_id or f"{machine_id}_20261201_{seed:02d}{index:03d}",
         "component": "blisk-a",
-        "machine_id": "LF60-T",
+        "machine_id": machine_id,
         "started_at": f"2026-12-01T08:{index % 60:02d}:00+00:00",
         "frequency_hz": 50.0,
         "amplitude_m": 1.5e-3,
@@ -82,10 +83,15 @@ def model_weld(
     return Weld(t, channels, meta, rate_hz)
 
 
-def write_model_welds(folder: Path, n: int, seed: int = 0, noise: bool = True) -> list[Path]:
-    """``n`` healthy model welds as Parquet files in ``folder``."""
+def write_model_welds(
+    folder: Path, n: int, seed: int = 0, noise: bool = True, machine_id: str = "LF60-T"
+) -> list[Path]:
+    """``n`` healthy model welds of ``machine_id`` as Parquet files in ``folder``."""
     return [
-        write_weld(model_weld(i, seed, noise=noise), folder / f"weld{seed:02d}{i:03d}.parquet")
+        write_weld(
+            model_weld(i, seed, noise=noise, machine_id=machine_id),
+            folder / f"weld{seed:02d}{i:03d}.parquet",
+        )
         for i in range(n)
     ]
 

@@ -4,7 +4,7 @@ persistence, spikes, isolation to a named fault and an action.
 Each weld: read through the usability gate, resampled onto the rate the limits were learnt
 at when it was recorded at another (``notes`` says so), simulate (in memory), residuals
 against the component's limits, :func:`lfwbatch.limits.diagnose_residuals`. A weld that
-cannot be read, simulated or matched to limits is a ``failed`` record with its error, never
+cannot be read, simulated or matched to limits (of its component and machine) is a ``failed`` record with its error, never
 dropped; a byte-identical copy of another file of the batch is a ``duplicate`` record.
 """
 
@@ -54,6 +54,7 @@ class DiagnoseOptions:
     limits: str
     sim: SimulateOptions
     keep_arrays: bool = False  # for the HTML report
+    any_machine: bool = False  # diagnose welds of machines the limits were not learnt from
 
 
 def diagnose_file(path: str, options: DiagnoseOptions) -> dict[str, Any]:
@@ -70,7 +71,10 @@ def diagnose_file(path: str, options: DiagnoseOptions) -> dict[str, Any]:
             raise loaded.problems.error()
         weld = loaded.weld
         record.update(weld_id=weld.weld_id, component=weld.component)
-        found = diagnose(weld, model_for(options.sim), open_database(options.limits))
+        found = diagnose(
+            weld, model_for(options.sim), open_database(options.limits),
+            any_machine=options.any_machine,
+        )  # fmt: skip
         weld = found.weld
         record.update(found.to_record(), source=str(path))
         if options.keep_arrays:

@@ -82,6 +82,7 @@ def summarise_file(
                 weld.time_s,
                 residuals(weld, model, machine),
                 detect_phases(weld).boundaries,
+                weld.machine_id,
             )
             summary = summarise(w, settings_for.get(weld.component, default))
     return {"row": row, "summary": summary, "rate": rate}

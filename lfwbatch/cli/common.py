@@ -168,6 +168,14 @@ ResampleOpt = Annotated[
 JobsOpt = Annotated[
     int, typer.Option("--jobs", "-j", help="Parallel worker processes.", metavar="N")
 ]
+AnyMachineOpt = Annotated[
+    bool,
+    typer.Option(
+        "--any-machine",
+        help="Diagnose welds of a machine the limits were not learnt from against them anyway "
+        "(machines differ: expect false faults; the record notes it).",
+    ),
+]
 JsonOpt = Annotated[bool, typer.Option("--json", help="Print machine-readable JSON on stdout.")]
 BackendOpt = Annotated[
     str,

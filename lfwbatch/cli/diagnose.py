@@ -36,6 +36,7 @@ def command(
             metavar="REPORT.html",
         ),
     ] = None,
+    any_machine: common.AnyMachineOpt = False,
     jobs: common.JobsOpt = 1,
     machine: common.MachineOpt = None,
     channels: common.ChannelsOpt = None,
@@ -58,6 +59,9 @@ def command(
     limit and the time [s] of that closest approach, to trend the margin to the limits
     over welds.
 
+    Limits are learnt per machine: a weld of a machine its component's limits were not
+    learnt from (its machine_id) is not diagnosed (exit 2), unless --any-machine.
+
     Example: lfwbatch diagnose weld.parquet --limits limits-db --report weld.html
     """
     from lfwbatch.batch.diagnose import DiagnoseOptions, diagnose_batch
@@ -68,6 +72,7 @@ def command(
         limits=str(limits),
         sim=common.simulate_options(machine, channels, meta, repair, repair_max_gap, resample),
         keep_arrays=report is not None,
+        any_machine=any_machine,
     )
     with weld_progress(len(files), "diagnose") as advance:
         results = diagnose_batch(files, options, jobs, backend, scheduler, on_row=advance)

@@ -262,8 +262,10 @@ def show(
 ) -> None:
     """Print what a limits database holds.
 
-    Its components, settings and sample rate, and every weld it knows per component
-    (accepted, screened out with the reason, excluded or removed by the user).
+    Its components, the machines their limits were learnt from ("unknown": a weld or an
+    older database did not say, any machine is accepted), settings and sample rate, and
+    every weld it knows per component (accepted, screened out with the reason, excluded or
+    removed by the user).
 
     Example: lfwbatch limits show limits-db --json
     """
@@ -274,9 +276,11 @@ def show(
         sys.stdout.write(json.dumps(info) + "\n")
         return
     print_table(
-        ("component", "welds", "screened out", "rate [Hz]", "hold [s]", "margin [1]", "updated"),
+        ("component", "machines", "welds", "screened out", "rate [Hz]", "hold [s]", "margin [1]",
+         "updated"),
         (
-            (name, str(c["welds"]), str(len(c["screened_out"])), f"{c['sample_rate_hz']:g}",
+            (name, ", ".join(c["machines"] or ["unknown"]), str(c["welds"]),
+             str(len(c["screened_out"])), f"{c['sample_rate_hz']:g}",
              str(c["settings"]["hold_s"]), str(c["settings"]["margin"]), c["updated_at"])
             for name, c in info["components"].items()
         ),

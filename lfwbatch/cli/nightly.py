@@ -39,6 +39,7 @@ def command(
         bool,
         typer.Option("--learn", help="Add the new welds diagnosed healthy to the limits database."),
     ] = False,
+    any_machine: common.AnyMachineOpt = False,
     show_status: Annotated[
         bool,
         typer.Option("--status", help="Show the ledger's counts and the last run; run nothing."),
@@ -60,10 +61,10 @@ def command(
     re-read. Every file ends as processed, quarantined (with check's reason) or failed (with
     the error; retried on the next runs; a quarantined file is read again when it changes or
     when the run reads differently: --repair, --resample, a channel map). A weld that could
-    not be diagnosed (its component has no limits yet) is processed, its validation and
-    valve-flow results kept, with the reason "not diagnosed: ..."; it is diagnosed again
-    when its component's limits change. Safe to kill and
-    run again. Writes
+    not be diagnosed (its component has no limits yet, or none learnt on its machine:
+    --any-machine uses another machine's) is processed, its validation and valve-flow
+    results kept, with the reason "not diagnosed: ..."; it is diagnosed again when its
+    component's limits change. Safe to kill and run again. Writes
     DIR/ledger.parquet, DIR/results/ (Parquet tables), DIR/nightly.log and DIR/index.html
     (the morning page); --status shows the ledger without running. docs/nightly.md has
     the details and pipelines/nightly.sh the cron job.
@@ -86,14 +87,22 @@ def command(
         raise typer.BadParameter("give the ARCHIVE folder (or --status)", param_hint="ARCHIVE")
     if learn and limits is None:
         raise typer.BadParameter("--learn adds welds to a limits database: give --limits DB")
+    if learn and any_machine:
+        raise typer.BadParameter(
+            "--learn would add welds diagnosed against another machine's limits to them: "
+            "give --learn or --any-machine, not both"
+        )
     read = (channels, meta, repair, repair_max_gap, resample)
     # absolute paths: the ledger, the results and the page's links are the same whether the
     # run starts by hand in one folder or from cron in another
     archive, state = Path(os.path.abspath(archive)), Path(os.path.abspath(state))
-    _run(archive, state, limits, learn, machine, read, jobs, backend, scheduler, json_out)
+    _run(archive, state, limits, learn, any_machine, machine, read, jobs, backend, scheduler,
+         json_out)  # fmt: skip
 
 
-def _run(archive, state, limits, learn, machine, read, jobs, backend, scheduler, json_out):
+def _run(
+    archive, state, limits, learn, any_machine, machine, read, jobs, backend, scheduler, json_out
+):
     from dataclasses import asdict
 
     from lfwbatch.io.lock import LockHeld, folder_lock
@@ -108,7 +117,9 @@ def _run(archive, state, limits, learn, machine, read, jobs, backend, scheduler,
     from lfwbatch.nightly.weld import NightlyOptions
 
     sim = common.simulate_options(machine, *read)
-    options = NightlyOptions(str(state), sim, str(limits) if limits else None)
+    options = NightlyOptions(
+        str(state), sim, str(limits) if limits else None, any_machine=any_machine
+    )
     check_inputs(archive, options, jobs, backend, scheduler)  # before the lock makes DIR
     try:
         with folder_lock(state, what=f"the nightly state folder {state}"):

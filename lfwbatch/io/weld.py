@@ -37,6 +37,12 @@ class Weld:
         return str(self.metadata["component"])
 
     @property
+    def machine_id(self) -> str | None:
+        """The welder the recording was made on (None when its metadata does not say)."""
+        value = self.metadata.get("machine_id")
+        return None if value is None or str(value) == "" else str(value)
+
+    @property
     def duration_s(self) -> float:
         return float(self.time_s[-1] - self.time_s[0]) if len(self.time_s) else 0.0
 

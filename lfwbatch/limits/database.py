@@ -27,6 +27,12 @@ Each component records the sample rate its limits were learnt at (``sample_rate_
 the model key (``model_sha256``: equations, sheet and run options); a weld at another rate
 is resampled onto the learnt rate before it is compared (the spike detector's signal, a
 derivative, scales with the rate).
+
+Each component also records the welders its limits were learnt from (``machines``: the
+sorted ``machine_id`` of its accepted welds, each weld's kept in its record): machines
+differ, so a weld of another machine is not diagnosed against them
+(:func:`lfwbatch.api.diagnose`). ``machines`` is null when one of the welds did not say
+(and absent in databases written before it was kept): any machine is then accepted.
 """
 
 from __future__ import annotations
@@ -87,6 +93,8 @@ class ComponentLimits:
     spike_floor: Mapping[str, np.ndarray] = field(default_factory=dict)
     #: Median forging hold [s] of the accepted welds (NaN: a database built before it was kept).
     forging_s: float = float("nan")
+    #: Machine ids of the accepted welds (None: not known for all of them, any machine fits).
+    machines: tuple[str, ...] | None = None
 
     @property
     def grid(self) -> PhaseGrid:
@@ -276,7 +284,14 @@ class LimitsDatabase:
             sample_rate_hz=self.sample_rate_hz(component),
             spike_floor=spike_floor,
             forging_s=_median_forging(entry["welds"]),
+            machines=self.machines(component),
         )
+
+    def machines(self, component: str) -> tuple[str, ...] | None:
+        """The machine ids the component's limits were learnt from (None: not recorded, or
+        not known for every weld)."""
+        machines = self.entry(component).get("machines")
+        return tuple(machines) if isinstance(machines, list) and machines else None
 
     def sample_rate_hz(self, component: str) -> float:
         """The sample rate [Hz] the component's limits were learnt at (databases written
@@ -314,6 +329,7 @@ class LimitsDatabase:
                 "screened_out": e["screened_out"],
                 "weld_list": self.weld_states(name),
                 "sample_rate_hz": self.sample_rate_hz(name),
+                "machines": self.machines(name),
                 "signals": e["signals"],
                 "sheet_sha256": e["sheet_sha256"],
                 "model_sha256": e["model_sha256"],
@@ -532,6 +548,7 @@ def build_limits(
     start = db.maxima(component) if old is not None else {}
     maxima, counts = _maxima(accepted, start, (old or {}).get("signals"))
     added = {s.weld_id for s in accepted}
+    welds = list(accepted_old.values()) + [_record(s, added_at=now) for s in accepted]
     entry = {
         "component": component,
         "sheet_sha256": sheet_sha256,
@@ -540,7 +557,8 @@ def build_limits(
         "settings": settings.to_dict(),
         "grid": {"phases": list(PHASES), "points_per_phase": settings.points_per_phase},
         "signals": counts,
-        "welds": list(accepted_old.values()) + [_record(s, added_at=now) for s in accepted],
+        "machines": _machines(welds),
+        "welds": welds,
         "screened_out": [r for w, r in rejected_old.items() if w not in added] + new_rejected,
         "parts": list((old or {}).get("parts", [])),
         "created_at": (old or {}).get("created_at", now),
@@ -626,9 +644,11 @@ def _remove(path: Path, component: str, weld_ids: Collection[str]) -> list[str]:
         {"weld_id": w, "sha256": known[w]["sha256"], "reason": _REMOVED_REASON, "by": "user"}
         for w in sorted(drop)
     ]
+    kept = [w for w in entry["welds"] if w["weld_id"] not in drop]
     entry.update(
         signals=counts,
-        welds=[w for w in entry["welds"] if w["weld_id"] not in drop],
+        machines=_machines(kept),
+        welds=kept,
         screened_out=entry["screened_out"] + removed,
         parts=[_write_table(path, "welds", _part_table(component, remaining))] if remaining else [],
         updated_at=_now(),
@@ -667,10 +687,19 @@ def _median_forging(welds: list[dict[str, Any]]) -> float:
     return float(np.median(held)) if held else float("nan")
 
 
+def _machines(welds: list[dict[str, Any]]) -> list[str] | None:
+    """The sorted machine ids of the weld records; None when a record has none (a weld
+    whose metadata did not say, a database written before they were kept)."""
+    ids = [w.get("machine_id") for w in welds]
+    return sorted(set(ids)) if ids and all(isinstance(i, str) and i for i in ids) else None
+
+
 def _record(
     s: WeldSummary, reason: str | None = None, by: str | None = None, added_at: str | None = None
 ) -> dict[str, Any]:
     rec: dict[str, Any] = {"weld_id": s.weld_id, "sha256": s.sha256}
+    if s.machine_id is not None:
+        rec["machine_id"] = s.machine_id
     if np.isfinite(s.forging_s):
         rec["forging_s"] = round(float(s.forging_s), 4)
     if added_at is not None:

@@ -37,13 +37,15 @@ class WeldResiduals:
     time_s: np.ndarray
     residuals: Mapping[str, np.ndarray]
     phases: PhaseTimes
+    machine_id: str | None = None  # the welder it was made on (metadata; None: not known)
 
 
 @dataclass(frozen=True, eq=False)
 class WeldSummary:
     """A weld's contribution: ``envelopes[i, j]`` of signal i, kind j on the aligned grid
     (float32, un-margined) and ``rms``/``peak`` [signal unit] per signal, kind and phase;
-    ``forging_s`` [s] how long its forging hold lasted (NaN: not known)."""
+    ``forging_s`` [s] how long its forging hold lasted (NaN: not known); ``machine_id`` the
+    welder it was made on (None: not known)."""
 
     weld_id: str
     component: str
@@ -54,6 +56,7 @@ class WeldSummary:
     peak: np.ndarray  # (n_signals, len(KINDS), n_phases)
     build_key: dict[str, Any] = field(default_factory=dict)
     forging_s: float = float("nan")
+    machine_id: str | None = None
 
 
 def sample_rate(time_s: np.ndarray, where: str = "time_s") -> float:
@@ -119,4 +122,5 @@ def summarise(weld: WeldResiduals, settings: LimitSettings) -> WeldSummary:
         peak=peak,
         build_key=settings.build_key(),
         forging_s=float(np.diff(weld.phases["forging"])[0]) if "forging" in weld.phases else np.nan,
+        machine_id=weld.machine_id,
     )

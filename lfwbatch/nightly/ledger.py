@@ -6,10 +6,11 @@ original named in ``reason``), ``quarantined`` (the usability gate refused it: t
 from ``check``) or ``failed`` (it could not be simulated or validated: the error; retried
 on the next runs up to :data:`MAX_ATTEMPTS` times against one limits database, its count
 starting again when the database changes). A processed weld that could not be diagnosed
-(:data:`NOT_DIAGNOSED`: its component has no limits, or limits of another model) keeps
-its results and is diagnosed again once its component's limits change. A quarantined
-file is read again when its file changes or the run reads files differently from the run
-that refused it (``--repair``, ``--resample``, a channel map: :func:`read_key`).
+(:data:`NOT_DIAGNOSED`: its component has no limits, none of its machine, or limits of
+another model) keeps its results and is diagnosed again once its component's limits
+change. A quarantined file is read again when its file changes or the run reads files
+differently from the run that refused it (``--repair``, ``--resample``, a channel map:
+:func:`read_key`).
 
 Crash safety: ``ledger.parquet`` is rewritten atomically once per run; while a run goes
 on, each decision is a small JSON file in ``journal/`` written atomically as the weld

@@ -44,6 +44,7 @@ class NightlyOptions:
     sim: SimulateOptions
     limits: str | None = None
     fault_reports: bool = True
+    any_machine: bool = False  # diagnose welds of machines the limits were not learnt from
 
 
 def _gate(path: str, options: NightlyOptions) -> tuple[Weld | None, str]:
@@ -120,7 +121,8 @@ def process_weld(path: str, sha256: str, options: NightlyOptions) -> dict[str, A
         if options.limits:
             with stage("diagnose"):
                 try:
-                    found = diagnose(weld, model, open_database(options.limits), result)
+                    db = open_database(options.limits)
+                    found = diagnose(weld, model, db, result, options.any_machine)
                     record = found.to_record()
                 except LfwError as exc:  # validation and flows stand; the ledger says why
                     out["reason"] = f"{NOT_DIAGNOSED}: {exc}"

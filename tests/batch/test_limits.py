@@ -123,6 +123,56 @@ def test_a_refused_weld_whose_metadata_was_read_keeps_its_id(database, tmp_path)
     assert rec["weld_id"] == w.weld_id and rec["component"] == "no-such-blisk"
 
 
+def test_a_weld_of_another_machine_is_not_diagnosed_unless_any_machine(database, tmp_path):
+    """Limits are learnt per machine (before: a healthy LF60-2 weld was diagnosed against
+    LF60-1's limits, and came out as FC3): the weld is not diagnosed (exit 2), saying what
+    to do; --any-machine diagnoses it, with a note; show lists the machines."""
+    root, _ = database
+    other = model_weld(54, seed=3, machine_id="LF60-2")
+    same = model_weld(55, seed=3)
+    paths = [write_weld(w, tmp_path / f"{w.weld_id}.parquet") for w in (other, same)]
+    code, stdout, _ = invoke(["diagnose", *paths, "--limits", root / "db", "--json"])
+    assert code == 2
+    recs = {r["weld_id"]: r for r in map(json.loads, stdout.splitlines())}
+    assert recs[same.weld_id]["status"] == "healthy"
+    refused = recs[other.weld_id]
+    assert refused["status"] == "failed" and not refused["fault_detected"]
+    assert refused["error"].startswith(
+        f"no limits for machine LF60-2 in {root / 'db'} for blisk-a (learnt from LF60-T): "
+        "build limits from fault-free welds of LF60-2"
+    )
+    assert "--any-machine" in refused["error"]
+    code, stdout, _ = invoke(
+        ["diagnose", paths[0], "--limits", root / "db", "--json", "--any-machine"]
+    )
+    assert code == 0
+    (rec,) = map(json.loads, stdout.splitlines())
+    assert rec["status"] == "healthy" and any("--any-machine" in n for n in rec["notes"])
+    code, stdout, _ = invoke(["limits", "show", root / "db", "--json"])
+    assert json.loads(stdout)["components"]["blisk-a"]["machines"] == ["LF60-T"]
+    code, stdout, _ = invoke(["limits", "show", root / "db"])
+    assert code == 0 and "LF60-T" in stdout
+
+
+def test_a_database_written_before_machines_were_kept_diagnoses_any_machine(database, tmp_path):
+    root, _ = database
+    db = tmp_path / "old-db"
+    shutil.copytree(root / "db", db, ignore=shutil.ignore_patterns("model-cache"))
+    manifest = json.loads((db / "manifest.json").read_text())
+    entry = manifest["components"]["blisk-a"]
+    del entry["machines"]
+    for w in entry["welds"]:
+        del w["machine_id"]
+    (db / "manifest.json").write_text(json.dumps(manifest))
+    path = write_weld(model_weld(56, seed=3, machine_id="LF60-2"), tmp_path / "w.parquet")
+    code, stdout, _ = invoke(["diagnose", path, "--limits", db, "--json"])
+    assert code == 0
+    (rec,) = map(json.loads, stdout.splitlines())
+    assert rec["status"] == "healthy" and rec["notes"] == []
+    code, stdout, _ = invoke(["limits", "show", db])
+    assert code == 0 and "unknown" in stdout
+
+
 def test_a_remove_below_the_weld_count_needed_warns(database, tmp_path):
     root, built = database
     db = tmp_path / "db"

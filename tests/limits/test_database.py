@@ -164,6 +164,33 @@ def test_removal_recomputes_from_the_remaining_welds(tmp_path, summaries):
     assert list(states.values()).count("accepted") == 10
 
 
+def test_the_machines_of_the_accepted_welds_are_kept(tmp_path, summaries):
+    """Limits are learnt per machine: the database names the machines of its welds (before:
+    none, so an LF60-2 weld was diagnosed against LF60-1's limits, as FC3); two machines'
+    welds cover both; a weld that does not say, or an older database, leaves it unknown."""
+    path = tmp_path / "db"
+    one = [dataclasses.replace(s, machine_id="LF60-1") for s in summaries[:8]]
+    two = [dataclasses.replace(s, machine_id="LF60-2") for s in summaries[8:]]
+    build(path, one)
+    db = open_limits(path)
+    assert db.machines("blisk-a") == ("LF60-1",)
+    assert db.component_limits("blisk-a").machines == ("LF60-1",)
+    assert db.describe()["components"]["blisk-a"]["machines"] == ("LF60-1",)
+    entry = json.loads((path / "manifest.json").read_text())["components"]["blisk-a"]
+    assert entry["machines"] == ["LF60-1"]
+    assert {w["machine_id"] for w in entry["welds"]} == {"LF60-1"}
+    added = build(path, two).added
+    assert added and open_limits(path).machines("blisk-a") == ("LF60-1", "LF60-2")
+    remove_welds(path, "blisk-a", added)
+    assert open_limits(path).machines("blisk-a") == ("LF60-1",)
+    build(tmp_path / "unknown", [*one[:7], summaries[7]])  # one weld does not say
+    assert open_limits(tmp_path / "unknown").component_limits("blisk-a").machines is None
+    manifest = json.loads((path / "manifest.json").read_text())
+    del manifest["components"]["blisk-a"]["machines"]  # as written before they were kept
+    (path / "manifest.json").write_text(json.dumps(manifest))
+    assert open_limits(path).component_limits("blisk-a").machines is None
+
+
 def test_too_few_welds_say_how_many_more_are_needed(tmp_path, summaries):
     path = tmp_path / "db"
     with pytest.raises(LimitsError, match="has 5 welds.*8 are needed: add 3 more"):

@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import time
 
 import numpy as np
 import pytest
 
+from lfwbatch.errors import LimitsError
 from lfwbatch.limits import diagnose_residuals
 
 from . import synthetic as sy
@@ -130,3 +132,29 @@ def test_an_unknown_pattern_of_many_signals_reads_as_a_sentence():
     assert _signals_words(many) == "5 signals"
     assert _signals_words(many[:3]) == "in-plane force, in-plane position and actuator C1 pressure"
     assert _signals_words(many[:1]) == "in-plane force"
+
+
+def test_a_weld_of_a_machine_the_limits_were_not_learnt_from_is_refused(limits, weld):
+    """Machines differ: a weld is diagnosed only against limits learnt on its machine
+    (before: any machine's, and healthy LF60-2 welds came out as FC3); limits of two
+    machines take both; a weld or limits that do not say, any (as before)."""
+    from lfwbatch.api import check_machine
+
+    def of(machine_id):
+        return dataclasses.replace(weld, metadata={**weld.metadata, "machine_id": machine_id})
+
+    both = dataclasses.replace(limits, machines=("LF60-1", "LF60-2"))
+    assert check_machine(of("LF60-1"), both, "DB") is None
+    assert check_machine(of("LF60-2"), both, "DB") is None
+    one = dataclasses.replace(limits, machines=("LF60-1",))
+    with pytest.raises(LimitsError) as refused:
+        check_machine(of("LF60-2"), one, "DB")
+    assert str(refused.value) == (
+        "no limits for machine LF60-2 in DB for blisk-a (learnt from LF60-1): build limits "
+        "from fault-free welds of LF60-2 (`lfwbatch limits build WELDS --out DB` adds them), "
+        "or pass --any-machine to diagnose against another machine's limits"
+    )
+    note = check_machine(of("LF60-2"), one, "DB", any_machine=True)
+    assert "LF60-2" in note and "LF60-1" in note and "--any-machine" in note
+    assert check_machine(of(None), one, "DB") is None  # the weld does not say
+    assert check_machine(of("LF60-2"), limits, "DB") is None  # nor do the limits

@@ -426,6 +426,32 @@ def test_a_weld_without_limits_keeps_its_results_and_is_diagnosed_when_the_limit
     assert results(state, "validation").height == results(state, "validation").unique().height
 
 
+def test_a_weld_of_another_machine_is_not_diagnosed_until_its_machine_has_limits(tmp_path):
+    """Before, an LF60-2 weld was diagnosed against limits learnt on LF60-T (a false FC3 on
+    the morning page); now it is processed, not diagnosed, saying why, and diagnosed once
+    welds of its machine are added to the limits (which then cover both machines)."""
+    archive, db, state = tmp_path / "archive", tmp_path / "db", tmp_path / "state"
+    write_model_welds(tmp_path / "train", 3, seed=6)
+    build = ["limits", "build", tmp_path / "train", "--out", db, "--min-welds", "3"]
+    assert invoke(build)[0] == 0
+    write_weld(model_weld(0, seed=5), archive / "t.parquet")
+    write_weld(model_weld(0, seed=5, machine_id="LF60-2"), archive / "two.parquet")
+    code, run = nightly(archive, state, "--limits", db)
+    assert code == 0 and run["done"]["processed"] == 2 and run["not_diagnosed"] == 1
+    entries = {e.machine_id: e for e in Ledger(state).entries.values()}
+    assert not entries["LF60-T"].undiagnosed and entries["LF60-2"].undiagnosed
+    assert entries["LF60-2"].reason.startswith("not diagnosed: no limits for machine LF60-2")
+    code, run = nightly(archive, state, "--limits", db, "--any-machine", "--learn")
+    assert code == 2 and "--any-machine" in run["stderr"]
+    code, run = nightly(archive, tmp_path / "any", "--limits", db, "--any-machine")
+    assert code == 0 and run["not_diagnosed"] == 0
+    write_model_welds(tmp_path / "train2", 3, seed=8, machine_id="LF60-2")
+    assert invoke(["limits", "build", tmp_path / "train2", "--out", db])[0] == 0
+    code, run = nightly(archive, state, "--limits", db)  # its machine's limits now
+    assert code == 0 and run["retried"] == 1 and run["not_diagnosed"] == 0
+    assert "failed" not in results(state, "diagnosis")["status"].to_list()
+
+
 def test_an_undiagnosed_weld_whose_retry_fails_keeps_no_results(tmp_path, monkeypatch):
     import lfwbatch.api
 
