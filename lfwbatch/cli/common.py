@@ -73,6 +73,13 @@ class _Watched:
         return getattr(self.stream, name)
 
 
+def _json_error(stdout: _Watched, message: str, code: int) -> None:
+    """Under ``--json``, a command stopped before it printed anything prints one document
+    ``{"error", "exit_code"}``, so a script always gets one."""
+    if "--json" in sys.argv[1:] and not stdout.written:
+        stdout.write(json.dumps({"error": message, "exit_code": code}) + "\n")
+
+
 def run(app: typer.Typer) -> int:
     """Run the Typer app, turning project errors into messages and exit code 2."""
     usage, abort = _click_errors()
@@ -84,8 +91,7 @@ def run(app: typer.Typer) -> int:
             traceback.print_exc()
         err.print(f"[bold red]error:[/] {escape(str(exc))}", highlight=False, soft_wrap=True)
         code = EXIT_LOCKED if type(exc).__name__ == "LockHeld" else EXIT_BAD_INPUT
-        if "--json" in sys.argv[1:] and not stdout.written:  # a script gets one document
-            stdout.write(json.dumps({"error": str(exc), "exit_code": code}) + "\n")
+        _json_error(stdout, str(exc), code)
         return code
     except typer.Exit as exc:
         return int(exc.exit_code or 0)
@@ -105,11 +111,13 @@ def run(app: typer.Typer) -> int:
     except Exception as exc:  # anything unexpected
         if STATE.debug:
             traceback.print_exc()
+        text = f"{type(exc).__name__}: {exc}"
         err.print(
-            f"[bold red]internal error:[/] {type(exc).__name__}: {escape(str(exc))} "
+            f"[bold red]internal error:[/] {escape(text)} "
             "(run with --debug for the traceback and report it)",
             highlight=False,
         )
+        _json_error(stdout, f"internal error: {text}", EXIT_BAD_INPUT)
         return EXIT_BAD_INPUT
     finally:
         sys.stdout = stdout.stream

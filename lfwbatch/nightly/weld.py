@@ -55,9 +55,15 @@ def _gate(path: str, options: NightlyOptions) -> tuple[Weld | None, str]:
     found = inspect_weld(path, options.sim.read, machine_for(options.sim.machine_path))
     if found.weld is not None:
         return found.weld, ""
-    return None, "; ".join(
-        f"{p.kind}: {p.text(with_file=False)}" for p in found.problems.items if p.is_error
-    )
+    errors = [p for p in found.problems.items if p.is_error]
+    reason = "; ".join(f"{p.kind}: {p.text(with_file=False)}" for p in errors)
+    if any(p.kind in CUT_SHORT for p in errors):
+        reason += " (a file still being copied when the run started is read again once it changes)"
+    return None, reason
+
+
+#: Problem kinds of a file that may only have been caught half-copied.
+CUT_SHORT = ("corrupt_file", "truncated_file", "incomplete_weld")
 
 
 def result_path(state_dir: str | Path, table: str, weld: Weld, sha256: str) -> Path:

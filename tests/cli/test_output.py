@@ -3,12 +3,15 @@
 from __future__ import annotations
 
 import io
+import json
 
 import pytest
 from rich.console import Console
 
+import lfwbatch.nightly.run as nightly_run
 from lfwbatch.cli import common, progress
 from lfwbatch.cli.output import Cell, print_table
+from tests.cli.conftest import invoke
 
 LONG_ID = "LF60-1-20240319-31415926-a-weld-id-long-enough-to-pass-eighty-columns-alone"
 LONG_PATH = "/data/" + "a-long-folder-name/" * 6 + "report.html"
@@ -109,3 +112,15 @@ def test_the_calibration_table_keeps_every_name_and_reason_whole():
     assert lines[1].split("\t")[:1] + lines[1].split("\t")[-2:] == [name, "yes", ""]
     assert lines[2].split("\t")[-2:] == ["stand-in", why]
     assert lines[3].split("\t")[3:6] == ["–", "1", "no"]
+
+
+def test_an_internal_error_under_json_is_one_error_document(tmp_path, monkeypatch):
+    """A script reading --json gets one object even when the tool itself failed."""
+
+    def broken(state_dir):
+        raise RuntimeError("boom")
+
+    monkeypatch.setattr(nightly_run, "status", broken)
+    code, out, err = invoke(["nightly", "--status", "--state", tmp_path, "--json"])
+    assert code == 2 and "internal error" in err
+    assert json.loads(out) == {"error": "internal error: RuntimeError: boom", "exit_code": 2}

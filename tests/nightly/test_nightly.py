@@ -73,6 +73,8 @@ def test_every_file_ends_in_one_state_and_an_unchanged_archive_is_not_reread(arc
     for name in ("corrupt.parquet", "truncated.parquet", "in_bar.parquet"):
         assert by_name[name]["state"] == "quarantined" and by_name[name]["reason"], name
     assert "actuator_p1_pa" in by_name["in_bar.parquet"]["reason"]
+    assert "still being copied" in by_name["truncated.parquet"]["reason"]  # not only "corrupt"
+    assert "still being copied" not in by_name["in_bar.parquet"]["reason"]
     assert all(len(f["sha256"]) == 64 for f in doc["files"])
     assert doc["last_run"]["files"] == 6
     page = (state / "index.html").stat().st_mtime_ns
