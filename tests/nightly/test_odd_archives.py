@@ -26,29 +26,42 @@ def _files(state: Path) -> dict[str, dict]:
     return {Path(f["path"]).name: f for f in status(state)["files"]}
 
 
+def _archive(tmp_path: Path, welds: list[Path]) -> Path:
+    archive = tmp_path / "archive"
+    archive.mkdir()
+    for w in welds:
+        shutil.copy(w, archive / w.name)
+    return archive
+
+
+def _on_hashing(monkeypatch, path: Path, before) -> None:
+    """Run ``before(path)`` when the nightly hashes ``path`` (then hash it)."""
+    real = nightly_run.file_sha256
+
+    def hashing(p):
+        if str(p) == str(path):
+            before(p)
+        return real(p)
+
+    monkeypatch.setattr(nightly_run, "file_sha256", hashing)
+
+
+def _no_permission(path) -> None:
+    raise PermissionError(13, "Permission denied")
+
+
 def test_an_unreadable_file_is_quarantined_and_read_again_each_night(welds, tmp_path, monkeypatch):
     """A file without read permission (hashing fails) is quarantined with the reason and
     tried every night, since a fixed permission changes neither size nor mtime."""
-    archive = tmp_path / "archive"
-    archive.mkdir()
-    for w in welds[:2]:
-        shutil.copy(w, archive / w.name)
-    locked = str(archive / welds[1].name)
-    real = nightly_run.file_sha256
-
-    def no_permission(path):
-        if str(path) == locked:
-            raise PermissionError(13, "Permission denied")
-        return real(path)
-
-    monkeypatch.setattr(nightly_run, "file_sha256", no_permission)
+    archive = _archive(tmp_path, welds[:2])
+    _on_hashing(monkeypatch, archive / welds[1].name, _no_permission)
     state = tmp_path / "state"
     code, run = nightly(archive, state)
     assert code == 0, run
     entry = _files(state)[welds[1].name]
     assert entry["state"] == "quarantined" and entry["reason"].startswith("unreadable_file")
     assert "read access" in entry["reason"]
-    monkeypatch.setattr(nightly_run, "file_sha256", real)  # the site fixes the permission
+    monkeypatch.undo()  # the site fixes the permission
     code, run = nightly(archive, state)
     assert code == 0 and run["done"]["processed"] == 1
     assert _files(state)[welds[1].name]["state"] == "processed"
@@ -57,19 +70,8 @@ def test_an_unreadable_file_is_quarantined_and_read_again_each_night(welds, tmp_
 def test_a_file_gone_between_listing_and_hashing_is_not_in_the_archive(
     welds, tmp_path, monkeypatch
 ):
-    archive = tmp_path / "archive"
-    archive.mkdir()
-    for w in welds[:2]:
-        shutil.copy(w, archive / w.name)
-    gone = str(archive / welds[0].name)
-    real = nightly_run.file_sha256
-
-    def moved_away(path):
-        if str(path) == gone:
-            os.unlink(path)  # the archive's mover took it after the listing
-        return real(path)
-
-    monkeypatch.setattr(nightly_run, "file_sha256", moved_away)
+    archive = _archive(tmp_path, welds[:2])
+    _on_hashing(monkeypatch, archive / welds[0].name, os.unlink)  # the archive's mover
     code, run = nightly(archive, tmp_path / "state")
     assert code == 0, run
     assert run["files"] == 1 and set(_files(tmp_path / "state")) == {welds[1].name}
@@ -78,9 +80,7 @@ def test_a_file_gone_between_listing_and_hashing_is_not_in_the_archive(
 def test_names_that_are_not_utf8_and_links_to_nothing_are_quarantined_with_the_reason(
     welds, tmp_path
 ):
-    archive = tmp_path / "archive"
-    archive.mkdir()
-    shutil.copy(welds[0], archive / welds[0].name)
+    archive = _archive(tmp_path, welds[:1])
     latin1 = os.path.join(os.fsencode(archive), b"Schwei\xdfung.parquet")
     shutil.copy(welds[1], latin1)
     os.symlink(tmp_path / "nowhere.parquet", archive / "link.parquet")
@@ -121,9 +121,7 @@ def test_a_state_folder_that_cannot_take_the_results_stops_the_run_with_exit_2(
     """A full disk or a results folder someone made read-only is the run's problem, not
     the weld's: exit 2 naming the folder, the weld not counted as failed, and the next run
     (space freed) processes it."""
-    archive = tmp_path / "archive"
-    archive.mkdir()
-    shutil.copy(welds[0], archive / welds[0].name)
+    archive = _archive(tmp_path, welds[:1])
     real = nightly_weld.write_parquet
 
     def disk_full(table, path, *args, **kwargs):
