@@ -157,9 +157,10 @@ def _print_status(doc: dict) -> None:
     from lfwbatch.nightly.ledger import NOT_DIAGNOSED
 
     counts = doc["counts"]
-    common.out.print(
-        ", ".join(f"{n} {k}" for k, n in counts.items()), soft_wrap=True, highlight=False
-    )
+    line = ", ".join(f"{n} {k}" for k, n in counts.items())
+    if doc["welds"] != counts["processed"]:
+        line += f" (files; {doc['welds']} distinct welds processed, the rest copies)"
+    common.out.print(line, soft_wrap=True, highlight=False)
     for f in doc["files"]:
         if f["state"] != "processed" or f["reason"].startswith(NOT_DIAGNOSED):
             common.out.print(

@@ -198,6 +198,11 @@ class Ledger:
         self.entries = {p: self.entries[p] for p in keep}
         self.changed = False
 
+    def welds(self) -> int:
+        """Distinct welds processed: the processed files' contents (a copy is one file more,
+        not one weld more)."""
+        return len(self.by_sha())
+
     def counts(self) -> dict[str, int]:
         out = dict.fromkeys(STATES, 0)
         for e in self.entries.values():

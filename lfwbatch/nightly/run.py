@@ -486,7 +486,8 @@ def _log_line(entry: Entry, result: dict[str, Any]) -> str:
 
 
 def status(state_dir: str | Path) -> dict[str, Any]:
-    """The ``nightly --status --json`` document: counts, every file, the last run. A
+    """The ``nightly --status --json`` document: counts of files, distinct welds processed,
+    every file, the last run. A
     folder no run has used is an error (a mistyped ``--state`` is not an empty state)."""
     state = Path(state_dir)
     if not any((state / name).exists() for name in (LEDGER_FILE, JOURNAL_DIR, LAST_RUN_FILE)):
@@ -498,6 +499,7 @@ def status(state_dir: str | Path) -> dict[str, Any]:
     last = state / LAST_RUN_FILE
     return {
         "counts": ledger.counts(),
+        "welds": ledger.welds(),
         "files": [
             {"path": e.path, "sha256": e.sha256, "state": e.state, "reason": e.reason}
             for e in sorted(ledger.entries.values(), key=lambda e: e.path)
@@ -559,6 +561,7 @@ def write_morning_page(
     validation = read_table(state, VALIDATION_TABLE, since=window[0]) if window else pl.DataFrame()
     return write_page(
         state / PAGE_FILE, run, ledger.counts(), faults, problems, validation,
+        welds=ledger.welds(),
         diagnosed=not diagnosis.is_empty() and (diagnosis["status"] != "failed").any(),
         today=today, window=window, prediction=machines,
     )  # fmt: skip

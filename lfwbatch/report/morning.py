@@ -103,8 +103,10 @@ def write_morning_page(
     today: date,
     window: tuple[date, date] | None,
     prediction: Sequence[Mapping[str, Any]] = (),
+    welds: int | None = None,
 ) -> Path:
-    """Write the page; ``faults`` are diagnosis rows (``href``: the link to the weld's
+    """Write the page; ``counts`` are files per state and ``welds`` the distinct welds
+    processed (copies are files, not welds); ``faults`` are diagnosis rows (``href``: the link to the weld's
     report), ``problems`` ledger entries, ``validation`` the validation rows of the drift
     plot's ``window`` (first, last day, None without rows) and later ones, ``today`` the
     run's date."""
@@ -114,6 +116,7 @@ def write_morning_page(
         title="lfwbatch nightly: the morning page",
         run=run,
         counts=counts,
+        welds=welds,
         faults=faults,
         problems=problems,
         drift=drift_plot(validation, window) if window else None,

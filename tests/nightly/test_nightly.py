@@ -155,6 +155,9 @@ def test_copies_edits_and_fixed_files(archive, tmp_path):
     assert doc["renamed_copy.parquet"]["state"] == "processed"
     assert "same content as" in doc["renamed_copy.parquet"]["reason"]
     assert doc["truncated.parquet"]["state"] == "processed"
+    whole = status(state)  # files are counted as files, welds as welds
+    assert whole["welds"] == whole["counts"]["processed"] - 1
+    assert "the other processed files are copies" in (state / "index.html").read_text()
     after = results(state, "validation")
     assert after["weld_id"].n_unique() == before["weld_id"].n_unique() + 1  # the copy: once
 
