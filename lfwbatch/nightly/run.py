@@ -72,6 +72,8 @@ DRIFT_DAYS = 42
 #: Welds handed to the workers at once (bounds what is held in memory).
 CHUNK = 256
 DUPLICATE_ID = "duplicate_weld_id"
+#: The reason of a processed copy, before the original's path.
+SAME_CONTENT = "same content as "
 #: The reason kind of a file the run could not open (kind as ``check``'s).
 UNREADABLE = "unreadable_file"
 #: The limits database's manifest (lfwbatch.limits.database.MANIFEST).
@@ -198,10 +200,28 @@ def _refused(f: ArchiveFile, sha: str, reason: str) -> Entry:
     )  # fmt: skip
 
 
+def _rename_originals(ledger: Ledger, present: set[str]) -> None:
+    """A copy whose original left the archive names the first file of its content still
+    there instead (or, the only one left, none: it holds the weld's results itself)."""
+    holders: dict[str, str] = {}
+    for path in sorted(present):
+        e = ledger.get(path)
+        if e is not None and e.state == PROCESSED and e.sha256 not in holders:
+            holders[e.sha256] = path
+    for path in sorted(present):
+        e = ledger.get(path)
+        if e is None or e.state != PROCESSED or not e.reason.startswith(SAME_CONTENT):
+            continue
+        if e.reason[len(SAME_CONTENT) :] not in present:
+            holder = holders[e.sha256]
+            reason = "" if holder == path else f"{SAME_CONTENT}{holder}"
+            ledger.record(updated(e, reason=reason, updated_at=_now()))
+
+
 def _copy_entry(f: ArchiveFile, sha: str, original: Entry) -> Entry:
     return updated(
         original, path=f.path, size=f.size, mtime_ns=f.mtime_ns, sidecar_size=f.sidecar_size,
-        sidecar_mtime_ns=f.sidecar_mtime_ns, reason=f"same content as {original.path}",
+        sidecar_mtime_ns=f.sidecar_mtime_ns, reason=f"{SAME_CONTENT}{original.path}",
         updated_at=_now(),
     )  # fmt: skip
 
@@ -466,6 +486,8 @@ def execute(
                 log.flush()
                 if on_weld is not None:
                     on_weld(asdict(entry))
+    if night.files_gone:
+        _rename_originals(ledger, {f.path for f in night.found})
     ledger.compact(f.path for f in night.found)
     summary.finished_at = _now()
     summary.wall_s = time.perf_counter() - night.t0

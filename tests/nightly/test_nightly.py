@@ -160,6 +160,12 @@ def test_copies_edits_and_fixed_files(archive, tmp_path):
     assert "the other processed files are copies" in (state / "index.html").read_text()
     after = results(state, "validation")
     assert after["weld_id"].n_unique() == before["weld_id"].n_unique() + 1  # the copy: once
+    (work / "weld07000.parquet").unlink()  # the original leaves: the copy names no gone file
+    code, run = nightly(work, state)
+    assert code == 0 and run["done"] == {"processed": 0, "quarantined": 0, "failed": 0}
+    doc = {Path(f["path"]).name: f for f in status(state)["files"]}
+    assert doc["renamed_copy.parquet"] == {**doc["renamed_copy.parquet"], "state": "processed",
+                                           "reason": ""}  # fmt: skip
 
 
 def test_a_refused_file_is_read_again_when_the_run_reads_otherwise(tmp_path):
