@@ -28,7 +28,7 @@ from lfwbatch.errors import LfwError, LimitsError
 from lfwbatch.io.options import read_options
 from lfwbatch.io.phases import detect_phases
 from lfwbatch.io.recording import read_weld as _read_weld
-from lfwbatch.io.repair import onto_rate, same_rate
+from lfwbatch.io.repair import check_onto_rate, onto_rate, recorded_rate, same_rate
 from lfwbatch.io.weld import Weld
 from lfwbatch.limits import LimitsDatabase, diagnose_residuals, open_limits
 from lfwbatch.limits.database import ComponentLimits
@@ -161,6 +161,39 @@ def check_machine(
     )
 
 
+#: A weld whose oscillation frequency is off that of its limits' welds by more than this
+#: share is another recipe, most often another component mislabelled: blisk-b's 60 Hz weld
+#: labelled blisk-a tripped 14 of 15 signals from the start and read as FC4, "Stop welding".
+FREQUENCY_TOLERANCE = 0.05
+
+
+def check_frequency(weld: Weld, limits: ComponentLimits) -> None:
+    """Raise LimitsError when ``weld``'s oscillation frequency (its metadata's, which the
+    gate takes from the command when they disagree) is off the frequency of the welds its
+    ``limits`` were learnt from by more than :data:`FREQUENCY_TOLERANCE`."""
+    f, learnt = float(weld.metadata.get("frequency_hz", np.nan)), limits.frequency_hz
+    if np.isfinite(f) and np.isfinite(learnt) and abs(f / learnt - 1.0) > FREQUENCY_TOLERANCE:
+        raise LimitsError(
+            f"the weld oscillates at {f:.4g} Hz, the welds the {limits.component} limits were "
+            f"learnt from at {learnt:.4g} Hz: another recipe cannot be compared with them. Is "
+            f"its component right (metadata component = {limits.component!r})? Correct it "
+            "(`--meta component=...`), or build limits from welds of this recipe"
+        )
+
+
+def check_recorded_rate(weld: Weld, limits: ComponentLimits) -> None:
+    """Raise a RecordingError when ``weld`` was resampled on read (``--resample``) from a
+    rate [Hz] that cannot be compared with the rate its ``limits``' welds were recorded at
+    (:func:`~lfwbatch.io.repair.check_onto_rate`): resampling does not make a 1024 Hz
+    recording a 2048 Hz one (read so, a healthy weld was diagnosed FC4, "Stop welding")."""
+    recorded = recorded_rate(weld)
+    if not same_rate(recorded, weld.sample_rate_hz):
+        check_onto_rate(
+            f"{weld.source or weld.weld_id} (read with --resample, which does not change that)",
+            recorded, limits.recorded_rate_hz, f"the limits of {weld.component!r}",
+        )  # fmt: skip
+
+
 #: What was done to a weld on read that its diagnosis says (``Weld.processing`` entries):
 #: metadata taken from the measured signals, a repair of lost samples, a resampling.
 NOTED_PROCESSING = ("metadata:", "repair:", "resample:")
@@ -185,15 +218,18 @@ def diagnose(
         weld.component, sheet_sha256=machine.sha256, model_sha256=model.key
     )
     other_machine = check_machine(weld, comp_limits, limits.path, any_machine)
+    check_frequency(weld, comp_limits)
     check_whole_hold(weld, comp_limits)
     notes = [
         p for p in weld.processing if p.startswith(NOTED_PROCESSING) and not p.endswith(":filled=0")
     ]
     if other_machine is not None:
         notes.append(other_machine)
+    learnt = f"the limits of {weld.component!r}"
+    check_recorded_rate(weld, comp_limits)
     if not same_rate(weld.sample_rate_hz, comp_limits.sample_rate_hz):
         recorded = weld.sample_rate_hz
-        weld = onto_rate(weld, comp_limits.sample_rate_hz, f"the limits of {weld.component!r}")
+        weld = onto_rate(weld, comp_limits.sample_rate_hz, learnt)
         notes.append(
             f"recorded at {recorded:g} Hz, the limits were learnt at "
             f"{comp_limits.sample_rate_hz:g} Hz: resampled onto {comp_limits.sample_rate_hz:g} Hz"

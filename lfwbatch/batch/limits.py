@@ -33,7 +33,7 @@ from lfwbatch.errors import LimitsError
 from lfwbatch.io.fingerprint import content_hash
 from lfwbatch.io.lock import folder_lock
 from lfwbatch.io.phases import detect_phases
-from lfwbatch.io.repair import onto_rate, same_rate
+from lfwbatch.io.repair import onto_rate, recorded_rate, same_rate
 from lfwbatch.limits import (
     BuildReport,
     LimitSettings,
@@ -83,6 +83,8 @@ def summarise_file(
                 residuals(weld, model, machine),
                 detect_phases(weld).boundaries,
                 weld.machine_id,
+                float(weld.metadata.get("frequency_hz", "nan")),
+                recorded_rate(weld),
             )
             summary = summarise(w, settings_for.get(weld.component, default))
     return {"row": row, "summary": summary, "rate": rate}

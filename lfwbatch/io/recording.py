@@ -117,8 +117,8 @@ def load_recording(
     if opts.resample_hz is not None:
         filled_at = resample_mask(time, filled_at, opts.resample_hz)
         time, channels = resample(time, channels, opts.resample_hz)
+        processing.append(f"resample:rate_hz={opts.resample_hz:g}:from={sample_rate:g}")
         sample_rate = float(opts.resample_hz)
-        processing.append(f"resample:rate_hz={opts.resample_hz:g}")
         if "sample_rate_hz" in metadata:
             metadata["sample_rate_hz"] = sample_rate
     weld = Weld(

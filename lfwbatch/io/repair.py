@@ -193,32 +193,46 @@ def whole_multiple(fast_hz: float, slow_hz: float) -> bool:
     return round(ratio) >= 1 and abs(ratio - round(ratio)) <= SAME_RATE_TOLERANCE * ratio
 
 
+def recorded_rate(weld: Weld) -> float:
+    """The rate [Hz] ``weld`` was recorded at: its first resampling's ``from`` (``--resample``
+    on read, :func:`resample_weld`), else its own."""
+    for note in weld.processing:
+        if note.startswith("resample:") and ":from=" in note:
+            return float(note.rsplit(":from=", 1)[1])
+    return weld.sample_rate_hz
+
+
+def check_onto_rate(name: str, rate_hz: float, onto_hz: float, learnt: str) -> None:
+    """Raise a RecordingError, saying what to do, when a weld (``name``) at ``rate_hz`` [Hz]
+    cannot be compared with limits (``learnt``: which) learnt at ``onto_hz``: a slower rate,
+    or one that is no whole multiple of it. Interpolation invents the values between
+    recorded samples, slower recordings lose every oscillation's peaks, and at a rate that is
+    no whole multiple (10 kHz onto 2048 Hz) the mix of neighbours changes from sample to
+    sample, which the servo-drive and force residuals and the spike detector read as a fault
+    (docs/archives.md gives the measurement)."""
+    if rate_hz < onto_hz and not same_rate(rate_hz, onto_hz):
+        raise RecordingError(
+            f"{name}: recorded at {rate_hz:g} Hz, below the {onto_hz:g} Hz {learnt} were "
+            f"learnt at; a slower recording cannot be compared with them: use limits learnt "
+            f"from welds at {rate_hz:g} Hz (build them into another database), or record at "
+            "the database's rate"
+        )
+    if not whole_multiple(rate_hz, onto_hz):
+        raise RecordingError(
+            f"{name}: recorded at {rate_hz:g} Hz, which is not a whole multiple of the "
+            f"{onto_hz:g} Hz {learnt} were learnt at; resampled, every sample would fall "
+            "between two recorded ones and a healthy weld would trip the limits: use limits "
+            f"learnt from welds at {rate_hz:g} Hz (build them into another database), or "
+            f"export at a whole multiple of {onto_hz:g} Hz"
+        )
+
+
 def onto_rate(weld: Weld, rate_hz: float, learnt: str) -> Weld:
     """``weld`` brought onto the rate [Hz] its limits (``learnt``: which) were learnt at.
 
     A weld recorded at a whole multiple of that rate is decimated (:func:`resample_weld`:
     each new sample is a recorded one), which is what a recorder at that rate would have
-    taken. Any other rate is refused (a RecordingError saying what to do): between recorded
-    samples interpolation invents values, slower recordings lose every oscillation's peaks,
-    and at a rate that is no whole multiple (10 kHz onto 2048 Hz) the mix of neighbours
-    changes from sample to sample, which the servo-drive and force residuals and the spike
-    detector read as a fault (docs/archives.md gives the measurement).
-    """
-    if same_rate(weld.sample_rate_hz, rate_hz):
-        return weld
-    if weld.sample_rate_hz < rate_hz:
-        raise RecordingError(
-            f"{weld.source or weld.weld_id}: recorded at {weld.sample_rate_hz:g} Hz, below the "
-            f"{rate_hz:g} Hz {learnt} were learnt at; a slower recording cannot be compared "
-            f"with them: use limits learnt from welds at {weld.sample_rate_hz:g} Hz (build them "
-            "into another database), or record at the database's rate"
-        )
-    if not whole_multiple(weld.sample_rate_hz, rate_hz):
-        raise RecordingError(
-            f"{weld.source or weld.weld_id}: recorded at {weld.sample_rate_hz:g} Hz, which is "
-            f"not a whole multiple of the {rate_hz:g} Hz {learnt} were learnt at; resampled, "
-            "every sample would fall between two recorded ones and a healthy weld would trip "
-            f"the limits: use limits learnt from welds at {weld.sample_rate_hz:g} Hz (build "
-            f"them into another database), or export at a whole multiple of {rate_hz:g} Hz"
-        )
+    taken. Any other rate is refused (:func:`check_onto_rate`)."""
+    name = weld.source or str(weld.metadata.get("weld_id", "the weld"))
+    check_onto_rate(name, weld.sample_rate_hz, rate_hz, learnt)
     return resample_weld(weld, rate_hz)

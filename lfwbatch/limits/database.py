@@ -93,6 +93,18 @@ class ComponentLimits:
     spike_floor: Mapping[str, np.ndarray] = field(default_factory=dict)
     #: Median forging hold [s] of the accepted welds (NaN: a database built before it was kept).
     forging_s: float = float("nan")
+    #: Median oscillation frequency [Hz] of the accepted welds (NaN: a database built before
+    #: it was kept).
+    frequency_hz: float = float("nan")
+    #: Median rate [Hz] the accepted welds were recorded at, before any resampling on read
+    #: (NaN: a database built before it was kept; then taken as ``sample_rate_hz``).
+    recorded_at_hz: float = float("nan")
+
+    @property
+    def recorded_rate_hz(self) -> float:
+        """The rate [Hz] the accepted welds were recorded at (``sample_rate_hz`` if not kept)."""
+        return self.recorded_at_hz if np.isfinite(self.recorded_at_hz) else self.sample_rate_hz
+
     #: Machine ids of the accepted welds (None: not known for all of them, any machine fits).
     machines: tuple[str, ...] | None = None
 
@@ -283,7 +295,9 @@ class LimitsDatabase:
             envelopes=envelopes,
             sample_rate_hz=self.sample_rate_hz(component),
             spike_floor=spike_floor,
-            forging_s=_median_forging(entry["welds"]),
+            forging_s=_median(entry["welds"], "forging_s"),
+            frequency_hz=_median(entry["welds"], "frequency_hz"),
+            recorded_at_hz=_median(entry["welds"], "recorded_rate_hz"),
             machines=self.machines(component),
         )
 
@@ -681,9 +695,10 @@ def _write_manifest(
     _collect_garbage(path, manifest)
 
 
-def _median_forging(welds: list[dict[str, Any]]) -> float:
-    """Median forging hold [s] of the accepted welds' records that keep it (NaN: none)."""
-    held = [w["forging_s"] for w in welds if isinstance(w.get("forging_s"), int | float)]
+def _median(welds: list[dict[str, Any]], key: str) -> float:
+    """Median of ``key`` (``forging_s`` [s], ``frequency_hz`` [Hz]) over the accepted welds'
+    records that keep it (NaN: none)."""
+    held = [w[key] for w in welds if isinstance(w.get(key), int | float)]
     return float(np.median(held)) if held else float("nan")
 
 
@@ -702,6 +717,9 @@ def _record(
         rec["machine_id"] = s.machine_id
     if np.isfinite(s.forging_s):
         rec["forging_s"] = round(float(s.forging_s), 4)
+    for key in ("frequency_hz", "recorded_rate_hz"):
+        if np.isfinite(getattr(s, key)):
+            rec[key] = round(float(getattr(s, key)), 4)
     if added_at is not None:
         rec["added_at"] = added_at
     if reason is not None:

@@ -38,6 +38,10 @@ class WeldResiduals:
     residuals: Mapping[str, np.ndarray]
     phases: PhaseTimes
     machine_id: str | None = None  # the welder it was made on (metadata; None: not known)
+    frequency_hz: float = float("nan")  # its oscillation frequency [Hz] (NaN: not known)
+    recorded_rate_hz: float = float(
+        "nan"
+    )  # the rate [Hz] it was recorded at, before any resampling
 
 
 @dataclass(frozen=True, eq=False)
@@ -45,7 +49,8 @@ class WeldSummary:
     """A weld's contribution: ``envelopes[i, j]`` of signal i, kind j on the aligned grid
     (float32, un-margined) and ``rms``/``peak`` [signal unit] per signal, kind and phase;
     ``forging_s`` [s] how long its forging hold lasted (NaN: not known); ``machine_id`` the
-    welder it was made on (None: not known)."""
+    welder it was made on (None: not known); ``frequency_hz`` [Hz] its oscillation
+    frequency (NaN: not known); ``recorded_rate_hz`` [Hz] the rate it was recorded at."""
 
     weld_id: str
     component: str
@@ -57,6 +62,8 @@ class WeldSummary:
     build_key: dict[str, Any] = field(default_factory=dict)
     forging_s: float = float("nan")
     machine_id: str | None = None
+    frequency_hz: float = float("nan")
+    recorded_rate_hz: float = float("nan")
 
 
 def sample_rate(time_s: np.ndarray, where: str = "time_s") -> float:
@@ -123,4 +130,6 @@ def summarise(weld: WeldResiduals, settings: LimitSettings) -> WeldSummary:
         build_key=settings.build_key(),
         forging_s=float(np.diff(weld.phases["forging"])[0]) if "forging" in weld.phases else np.nan,
         machine_id=weld.machine_id,
+        frequency_hz=float(weld.frequency_hz),
+        recorded_rate_hz=float(weld.recorded_rate_hz),
     )

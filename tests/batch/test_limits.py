@@ -228,3 +228,12 @@ def test_diagnose_off_a_terminal_prints_whole_ids_and_paths(database, tmp_path):
     force = rec["signals"]["force_n"]
     assert 0 < force["peak_ratio"] < 1 and 0 <= force["peak_time_s"] <= weld.time_s[-1]
     assert set(rec["signals"]) >= {"position_m", "force_n", "actuator_p1_pa"}
+
+
+def test_the_welds_frequency_and_recorded_rate_are_kept(database):
+    """What diagnose checks a weld's recipe and recording against (lfwbatch.api)."""
+    root, _ = database
+    manifest = json.loads((root / "db" / "manifest.json").read_text())
+    welds = manifest["components"]["blisk-a"]["welds"]
+    assert all(w["recorded_rate_hz"] == 2048 for w in welds)
+    assert all(45 < w["frequency_hz"] < 55 for w in welds)

@@ -115,7 +115,7 @@ def test_repair_and_resample_are_applied_and_recorded(tmp_path, weld):
     with pytest.raises(RecordingError, match="drives the model"):  # it needs every sample
         read_weld(path)
     got = read_weld(path, read_options(repair=True, resample_hz=1024.0))
-    assert got.processing == ("repair:max_gap_s=0.02:filled=30", "resample:rate_hz=1024")
+    assert got.processing == ("repair:max_gap_s=0.02:filled=30", "resample:rate_hz=1024:from=2048")
     assert got.sample_rate_hz == 1024.0 and got.metadata["sample_rate_hz"] == 1024.0
     np.testing.assert_allclose(np.diff(got.time_s), 1 / 1024, rtol=0, atol=1e-12)  # [s]
     assert not np.isnan(got["forge_force_n"]).any()  # the model's input is filled

@@ -158,3 +158,39 @@ def test_a_weld_of_a_machine_the_limits_were_not_learnt_from_is_refused(limits, 
     assert "LF60-2" in note and "LF60-1" in note and "--any-machine" in note
     assert check_machine(of(None), one, "DB") is None  # the weld does not say
     assert check_machine(of("LF60-2"), limits, "DB") is None  # nor do the limits
+
+
+def test_a_weld_of_another_recipe_is_refused(limits, weld):
+    """A weld whose frequency is off its limits' welds' by more than 5 % is another recipe
+    (a blisk-b weld labelled blisk-a read as FC4, "Stop welding"); within it, diagnosed;
+    limits that do not know their welds' frequency, as before."""
+    from lfwbatch.api import check_frequency
+
+    def at(hz):
+        return dataclasses.replace(weld, metadata={**weld.metadata, "frequency_hz": hz})
+
+    learnt = dataclasses.replace(limits, frequency_hz=50.0)
+    check_frequency(at(51.5), learnt)
+    with pytest.raises(LimitsError, match=r"60 Hz.*50 Hz.*Is its component right"):
+        check_frequency(at(60.0), learnt)
+    check_frequency(at(60.0), dataclasses.replace(limits, frequency_hz=float("nan")))
+
+
+def test_resampling_on_read_does_not_make_a_slower_recording_comparable(limits, weld):
+    """A 1024 Hz recording read with --resample 2048 is still a 1024 Hz recording (read so,
+    a healthy weld was diagnosed FC4); a 4096 Hz one is decimated as before; limits learnt
+    from welds recorded at 2000 Hz and resampled take welds recorded and read alike."""
+    from lfwbatch.api import check_recorded_rate
+    from lfwbatch.errors import RecordingError
+
+    def read_from(hz):
+        note = f"resample:rate_hz=2048:from={hz:g}"
+        return dataclasses.replace(weld, processing=(*weld.processing, note))
+
+    with pytest.raises(RecordingError, match=r"--resample.*recorded at 1024 Hz"):
+        check_recorded_rate(read_from(1024), limits)
+    with pytest.raises(RecordingError, match=r"recorded at 2000 Hz"):
+        check_recorded_rate(read_from(2000), limits)
+    check_recorded_rate(read_from(4096), limits)
+    check_recorded_rate(weld, limits)  # not resampled: the rate check of diagnose as before
+    check_recorded_rate(read_from(2000), dataclasses.replace(limits, recorded_at_hz=2000.0))
