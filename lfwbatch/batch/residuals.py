@@ -27,14 +27,18 @@ def residuals(weld: Weld, model: dict[str, np.ndarray], machine: Machine) -> dic
 #: How long [s] before and after a sample ``--repair`` filled in an input the model's run
 #: is not judged: the model answers the filled stretch, not what the machine was given (a
 #: command filled 0.7 % off over 4 ms tripped the servo drive's limits), and its position
-#: and pressure loops settle within a few cycles of 50 Hz; before, for the zero-phase
-#: filters of the spike detector.
+#: and pressure loops settle within a few cycles of 50 Hz; before, a margin (the model is
+#: causal). This is the level detector's window; the spike detector's signal is 0 a further
+#: :func:`lfwbatch.limits.spike.reach_samples` (23 ms at 100 Hz) either side, the reach of
+#: its forward-backward high-pass (at 20 ms / 60 ms alone, 1.5 ms of command lost and filled
+#: in a healthy weld tripped it just outside: a false FC4).
 FILLED_BEFORE_S, FILLED_AFTER_S = 0.02, 0.06
 
 
 def near_filled(weld: Weld) -> np.ndarray | None:
     """The samples within :data:`FILLED_BEFORE_S` / :data:`FILLED_AFTER_S` of one that
-    ``--repair`` filled (``Weld.filled``), or None when none was."""
+    ``--repair`` filled (``Weld.filled``), or None when none was; their residuals are NaN,
+    which the spike detector widens by its filter's reach."""
     if weld.filled is None or not weld.filled.any():
         return None
     fs = weld.sample_rate_hz

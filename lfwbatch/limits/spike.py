@@ -12,6 +12,10 @@ time is the spike's time, and its envelope lines up with the level envelope on t
 aligned time base. A causal ``sosfilt`` would delay the spike by the filter's group delay
 (several ms at 100 Hz) and smear it. Running the filter twice squares its magnitude
 response: order 4 gives about -48 dB at 50 Hz, -36 dB at 60 Hz and -6 dB at the corner.
+
+Lost samples (NaN: lost in the recording, or unjudged near a ``--repair`` fill) are bridged
+by a straight line, which meets the residual in a kink: a step in the derivative, whose
+filtered response spreads both ways. The signal is 0 within :func:`reach_samples` of them.
 """
 
 from __future__ import annotations
@@ -22,6 +26,31 @@ import numpy as np
 
 from lfwbatch.dsp.filters import butter_highpass, pad_length, sosfiltfilt
 from lfwbatch.errors import LimitsError
+
+#: Fraction of its peak [1] below which the high-pass's forward-backward step response
+#: counts as died away (-60 dB): a kink in a 50 Hz residual then leaves about a tenth of
+#: that residual's own spike signal (passed at -48 dB).
+REACH_FRACTION = 1e-3
+
+
+@lru_cache(maxsize=32)
+def reach_samples(order: int, corner_hz: float, sample_rate_hz: float) -> int:
+    """Samples either side of a step in the derivative beyond which the forward-backward
+    high-pass (``corner_hz`` [Hz] at ``sample_rate_hz`` [Hz]) answers it below
+    :data:`REACH_FRACTION` of its peak: order 4 at 100 Hz, 23-26 ms at 1024-8192 Hz."""
+    half = int(np.ceil(50.0 * sample_rate_hz / corner_hz))  # 50 corner periods each side
+    step = np.zeros(2 * half)
+    step[half:] = 1.0
+    y = np.abs(sosfiltfilt(_highpass(order, corner_hz, sample_rate_hz), step))
+    above = np.flatnonzero(y >= REACH_FRACTION * y.max())
+    return int(max(above[-1] - half, half - 1 - above[0]))
+
+
+def _near(mask: np.ndarray, k: int) -> np.ndarray:
+    """``mask`` widened by ``k`` samples on each side."""
+    c = np.concatenate(([0], np.cumsum(mask)))
+    i = np.arange(mask.size)
+    return c[np.minimum(i + k + 1, mask.size)] - c[np.maximum(i - k, 0)] > 0
 
 
 @lru_cache(maxsize=32)
@@ -41,7 +70,8 @@ def spike_signal(
 
     The derivative is the central difference (as ``np.gradient``; at the two end samples
     the neighbouring one). NaN samples (lost data) are bridged by linear interpolation before
-    filtering and are 0 in the result, so they never trip.
+    filtering; the result is 0 at them and within :func:`reach_samples` of them, so neither
+    they nor the bridge's kinks ever trip.
     """
     r = np.asarray(residual, dtype=np.float64)
     if r.ndim != 1:
@@ -62,5 +92,6 @@ def spike_signal(
     # one-sided differences at the ends carry twice the noise of the central ones
     derivative[0], derivative[-1] = derivative[1], derivative[-2]
     out = np.abs(sosfiltfilt(sos, derivative))
-    out[lost] = 0.0
+    if lost.any():
+        out[_near(lost, reach_samples(int(order), float(corner_hz), float(sample_rate_hz)))] = 0.0
     return out

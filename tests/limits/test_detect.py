@@ -18,6 +18,7 @@ from lfwbatch.limits import (
     detect,
 )
 from lfwbatch.limits.detect import detect_signal, persist, required_samples, runs
+from lfwbatch.limits.spike import reach_samples, spike_signal
 
 from .synthetic import learnt_limits
 
@@ -149,6 +150,38 @@ def test_spike_detector_catches_a_small_spike_the_level_detector_misses(ripple_l
         ripple_limits.settings,
     )
     assert not d.tripped  # no false alarm on a held-out fault-free weld
+
+
+def test_a_stretch_left_out_near_a_fill_raises_no_spike_and_a_spike_after_it_trips(ripple_limits):
+    """``--repair``'s unjudged stretch (NaN 20 ms before to 60 ms after a filled sample) in a
+    50 Hz residual: bridged by a line, its kinks passed the forward-backward high-pass ~20 ms
+    either way and tripped the spike detector just outside (a false FC4 in healthy welds)."""
+    rng = np.random.default_rng(7)
+    for k in range(3):
+        weld, _ = ripple_weld(rng, 300 + k)
+        t, r = weld.time_s, weld.residuals["position_m"].copy()
+        gap = weld.phases["burn_off"][0] + 0.3 + 0.004 * k
+        r[(t >= gap - 0.02) & (t < gap + 0.0015 + 0.06)] = np.nan
+        d = detect_signal("position_m", r, t, weld.phases, ripple_limits, ripple_limits.settings)
+        assert not d.spike_trip.any() and not d.tripped
+        i0 = np.searchsorted(t, gap + 0.2)  # a real spike 0.14 s after the stretch still trips
+        r[i0 : i0 + 6] += 0.2
+        d = detect_signal("position_m", r, t, weld.phases, ripple_limits, ripple_limits.settings)
+        assert d.spike_detected and d.first_trip_s == pytest.approx(t[i0], abs=0.004)
+
+
+def test_the_spike_signal_is_0_within_its_filters_reach_of_lost_samples():
+    assert reach_samples(4, 100.0, 2048.0) == 47  # 23 ms: its step response below 1e-3
+    for fs in (1024.0, 4096.0, 8192.0):  # a time [s], about the same at any rate
+        assert reach_samples(4, 100.0, fs) / fs == pytest.approx(0.023, abs=0.004)
+    assert reach_samples(4, 50.0, 2048.0) == pytest.approx(2 * 47, abs=2)  # 1 / corner
+    sine = np.sin(2 * np.pi * 50 * np.arange(4096) / 2048.0)
+    r = sine.copy()
+    r[2000:2010] = np.nan
+    x = spike_signal(r, 2048.0)
+    assert not x[2000 - 47 : 2010 + 47].any() and x[2000 - 48] > 0 and x[2010 + 47] > 0
+    # the bridge's kinks: 39x the sine's own spike signal before (it sat just outside)
+    assert x[100:-100].max() <= 1.2 * spike_signal(sine, 2048.0)[100:-100].max()
 
 
 def test_detect_reports_unmonitored_signals_and_refuses_other_envelope_settings():
