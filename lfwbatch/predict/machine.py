@@ -9,8 +9,9 @@ Statuses (the ``--json`` ``status``):
   least :data:`MIN_PROGRESS` of the way to the limit) puts the crossing
   within the horizon: a fraction of the machine's history (default 20 %) in welds, or a
   number of days (default 30), whichever comes later (a warning is never given for less
-  than either);
-- ``ok``: neither, including machines with too short a history to forecast.
+  than either); or the limit would be learnt but the baseline itself trends (below);
+- ``ok``: neither, including machines with too short a history to forecast (until the
+  baseline is whole ``latest`` is None: there is no healthy reference to measure from).
 
 The limit (:class:`LimitSpec`): given by the site (``--limit`` or the machine sheet's
 ``[prediction] flow_difference_limit``) in l/min of the trended quantity (``trend_l_min``,
@@ -20,6 +21,14 @@ the flow difference's change from the baseline beyond its noise floor, see
 flow difference has clearly left the band the machine showed when healthy. A learnt limit
 is a departure limit, not the flow difference at which a valve goes unstable (that is known
 from experience, not from statistics): set the site's value once it is known.
+
+A limit is learnt only from a flat baseline: when the baseline's own drift
+(:func:`lfwbatch.predict.trend.baseline_drift`) is at least :data:`DRIFT_LIMIT` robust
+scatters, the valve was already wearing during those welds, their scatter holds the wear
+(on a synthetic wear trend the learnt limit came out 4 x the change at the instability), so
+no limit is learnt and the status is ``warning``: a site limit or a service-log entry after
+a valve change is needed. With a site limit the prediction goes on, with a note that the
+change is measured from a worn baseline and reads low.
 """
 
 from __future__ import annotations
@@ -41,6 +50,7 @@ from lfwbatch.predict.trend import (
     Baseline,
     TrendSettings,
     baseline,
+    baseline_drift,
     cusum,
     departure,
     trailing_median,
@@ -54,6 +64,11 @@ MIN_FORECAST_WELDS = 12
 #: the baseline to the limit [1]: extrapolating the observed change more than fourfold is
 #: speculation whatever the bootstrap says (it knows the noise, not the model's error).
 MIN_PROGRESS = 0.25
+#: A baseline that moved this many robust scatters over its welds trends [1]: one of 48
+#: independent welds moves about 0.6 (a standard deviation of 0.5 per component); measured
+#: on 16 wear-free synthetic machines 0.26-2.3, on 5 synthetic wear trends 33-100
+#: (docs/predict.md, section 4).
+DRIFT_LIMIT = 6.0
 STATUSES = ("ok", "warning", "out_of_limit")
 #: The per-weld components whose change from the baseline is trended.
 COMPONENTS = ("flow_diff_inphase_l_min", "flow_diff_quadrature_l_min")
@@ -141,9 +156,12 @@ class MachinePrediction:
     forecast: Forecast | None
     steps: tuple[int, ...]
     segment_start: int
+    baseline_drift: float | None
+    baseline_trending: bool
 
     def to_json(self) -> dict[str, Any]:
-        """The ``--json`` object of this machine (the issue's fields, exactly)."""
+        """The ``--json`` object of this machine (the issue's fields, then whether the
+        baseline trends and its drift [robust scatters], null until the baseline is whole)."""
         return {
             "machine_id": self.machine_id,
             "status": self.status,
@@ -153,6 +171,8 @@ class MachinePrediction:
             "forecast_interval": list(self.forecast_interval),
             "forecast_date": self.forecast_date,
             "message": self.message,
+            "baseline_trending": self.baseline_trending,
+            "baseline_drift": self.baseline_drift,
         }
 
 
@@ -175,7 +195,18 @@ def _welds_per_day(moments: Sequence[datetime]) -> float | None:
 
 
 def _message(status: str, p: dict[str, Any]) -> str:
-    """The notification of an ``out_of_limit`` or a ``warning`` machine."""
+    """The notification of an ``out_of_limit`` or a ``warning`` machine (``"trending"``:
+    the warning of a baseline that trends, with no site limit)."""
+    if status == "trending":
+        return (
+            f"No healthy limit can be learnt: the machine's first welds already drift (the valve "
+            f"A/B flow difference moved {p['drift']:.3g} robust scatters over the {p['welds']} "
+            f"baseline welds since {p['since']}; a baseline trends from {DRIFT_LIMIT:g}), so "
+            f"the valve may already be wearing (it is {p['latest']:.3g} l/min from that baseline "
+            "now); set the site's limit (--limit, or the machine sheet's [prediction] "
+            "flow_difference_limit) or, after a valve change, enter it in the service log "
+            "(--service-log) so the baseline restarts from the new valves"
+        )
     if status == "out_of_limit":
         return (
             f"Out of limit: valve A/B flow difference has moved {p['latest']:.3g} l/min from its "
@@ -221,6 +252,7 @@ def predict_machine(
     last_segment = ordered[-1]["segment"] if ordered else 0
     seg = [r for r in ordered if r["segment"] == last_segment]
     base: Baseline | None = None
+    drift: float | None = None
     for k in sorted({r["segment"] for r in ordered}):
         part = [r for r in ordered if r["segment"] == k]
         c1, c2 = (
@@ -229,6 +261,7 @@ def predict_machine(
         )
         change = departure(c1, c2, ts)
         base = baseline(change, ts)
+        drift = baseline_drift(np.array([r["weld_index"] for r in part]), c1, c2, ts)
         trend = trailing_median(change, ts.trend_window) - base.level
         for r, c, v in zip(part, change, trend, strict=True):
             r["change_l_min"] = float(c) if np.isfinite(c) else None
@@ -237,27 +270,42 @@ def predict_machine(
     usable = [r for r in seg if r.get("status") == "ok"]
     values = np.array([r["change_l_min"] for r in usable], dtype=float)
     base = base if usable else None  # the last segment's
+    drift = drift if usable else None
+    trending = drift is not None and drift >= DRIFT_LIMIT
     limit, source = _limit(settings.limit, sheet_limit, base, ts.baseline_welds)
-    latest = next((r["trend_l_min"] for r in reversed(seg) if r["trend_l_min"] is not None), None)
-    common = dict(machine_id=machine_id, limit=limit, limit_source=source, latest=latest,
-                  welds=ordered, baseline=base,
-                  segment_start=seg[0]["weld_index"] if seg else 0)  # fmt: skip
+    learnt = settings.limit.value is None and sheet_limit is None
+    if trending and learnt:
+        limit = None  # learnt from worn welds: wear, not health
+    whole = base is not None and base.welds >= ts.baseline_welds
+    trends = (r["trend_l_min"] for r in reversed(seg) if r["trend_l_min"] is not None)
+    latest = next(trends, None) if whole else None
     since = "its last service" if last_segment else "its first weld"
+    note = ""
+    if trending and not learnt:
+        note = (f"; note: its first welds already drift ({drift:.3g} robust scatters over the "
+                "baseline), so the change is measured from a worn baseline and reads low")  # fmt: skip
+    common = dict(machine_id=machine_id, limit=limit, limit_source=source, latest=latest,
+                  welds=ordered, baseline=base, baseline_drift=drift, baseline_trending=trending,
+                  segment_start=seg[0]["weld_index"] if seg else 0)  # fmt: skip
+    unforecast = dict(forecast_weld=None, forecast_interval=(None, None), forecast_date=None,
+                      forecast=None, steps=())  # fmt: skip
     needed = ts.baseline_welds + MIN_FORECAST_WELDS
     if latest is not None and limit is not None and latest >= limit:
         status = "out_of_limit"
-        msg = _message(status, {"latest": latest, "limit": limit})
-        return MachinePrediction(status=status, message=msg, forecast_weld=None,
-                                 forecast_interval=(None, None), forecast_date=None,
-                                 forecast=None, steps=(), **common)  # fmt: skip
+        msg = _message(status, {"latest": latest, "limit": limit}) + note
+        return MachinePrediction(status=status, message=msg, **unforecast, **common)
+    if trending and learnt:
+        msg = _message("trending", {"drift": drift, "welds": base.welds, "since": since,
+                                    "latest": latest})  # fmt: skip
+        return MachinePrediction(status="warning", message=msg, **unforecast, **common)
     if len(usable) < needed or limit is None:
         msg = (
             f"{len(usable)} usable weld(s) since {since}; a forecast needs at least {needed} "
             f"({ts.baseline_welds} for the healthy baseline)"
         )
-        return MachinePrediction(status="ok", message=msg, forecast_weld=None,
-                                 forecast_interval=(None, None), forecast_date=None,
-                                 forecast=None, steps=(), **common)  # fmt: skip
+        if not whole:
+            msg = "healthy baseline not complete yet, no change measured: " + msg
+        return MachinePrediction(status="ok", message=msg + note, **unforecast, **common)
     t = np.array([r["weld_index"] for r in usable], dtype=float)
     y = values - base.level
     z = y / base.sigma
@@ -310,7 +358,7 @@ def predict_machine(
         msg = head + tail
     return MachinePrediction(
         status=status,
-        message=msg,
+        message=msg + note,
         forecast_weld=weld,
         forecast_interval=interval,
         forecast_date=date_of(weld),

@@ -8,6 +8,12 @@ robust standard deviation ``1.4826 * MAD`` of those welds, is the yardstick of t
 of the learnt limit. A service restarts the baseline (new valves or a re-shimmed spool start
 from a new offset); nothing else does.
 
+A baseline is healthy only if it is flat: a valve already wearing during its first welds
+moves them, their scatter then holds the wear and a limit learnt from it is wear, not
+health. :func:`baseline_drift` measures how far the baseline moved: the Theil-Sen slope of
+each flow-difference component over the baseline welds times their span, in units of that
+component's robust scatter about the slope, combined as the length of the vector of both.
+
 The trended quantity is each weld's **change** from the baseline (:func:`departure`): the
 distance of its flow difference's components in phase and in quadrature with valve A's
 flow from their baseline medians [l/min]; the baseline level and scatter above are those
@@ -163,3 +169,33 @@ def departure(inphase: np.ndarray, quadrature: np.ndarray, settings: TrendSettin
     if first.size == 0:
         return np.full(c1.size, np.nan)
     return np.hypot(c1 - np.median(c1[first]), c2 - np.median(c2[first]))
+
+
+def baseline_drift(
+    t: np.ndarray, inphase: np.ndarray, quadrature: np.ndarray, settings: TrendSettings
+) -> float | None:
+    """How far the flow difference moved over the baseline welds [robust scatters]: per
+    component (in phase, in quadrature), the Theil-Sen slope over the first
+    ``baseline_welds`` usable welds times their span in welds (positions ``t``), divided by
+    the robust scatter (1.4826 x MAD) of the residuals about that slope; the length of the
+    vector of both. None until the baseline is whole.
+
+    For independent welds each component's figure has a standard deviation of about
+    sqrt(12 / n) (0.5 for 48 welds), so a flat baseline stays well under 1.
+    """
+    t = np.asarray(t, dtype=float)
+    c = np.column_stack([np.asarray(inphase, dtype=float), np.asarray(quadrature, dtype=float)])
+    ok = np.isfinite(t) & np.isfinite(c).all(axis=1)
+    first = np.nonzero(ok)[0][: settings.baseline_welds]
+    if first.size < settings.baseline_welds:
+        return None
+    t, c = t[first], c[first]
+    i, j = np.triu_indices(t.size, 1)
+    dt = t[j] - t[i]
+    keep = dt > 0
+    moved = []
+    for y in c.T:
+        slope = float(np.median((y[j] - y[i])[keep] / dt[keep]))
+        scatter = max(robust_sigma(y - slope * t), 1e-6 * abs(float(np.median(y))), 1e-9)
+        moved.append(slope * float(t[-1] - t[0]) / scatter)
+    return float(np.hypot(*moved))

@@ -16,7 +16,7 @@ import numpy as np
 import polars as pl
 from matplotlib.ticker import MaxNLocator
 
-from lfwbatch.predict.machine import MachinePrediction, PredictSettings
+from lfwbatch.predict.machine import DRIFT_LIMIT, MachinePrediction, PredictSettings
 from lfwbatch.report import figures as fg
 from lfwbatch.report.render import write_html
 
@@ -89,9 +89,15 @@ def _facts(m: MachinePrediction, settings: PredictSettings) -> list[tuple[str, s
     facts.append(("usable", str(sum(r["status"] == "ok" for r in m.welds))))
     if m.limit is not None:
         facts.append(("limit", f"{m.limit:.3g} l/min ({m.limit_source})"))
+    elif m.baseline_trending:
+        facts.append(("limit", "none: the baseline trends, so none is learnt; set the site's"))
     if m.baseline is not None and m.baseline.welds:
         facts.append(("baseline", f"noise floor {m.baseline.level:.2g} l/min, scatter "
                                   f"{m.baseline.sigma:.2g} l/min, {m.baseline.welds} welds"))  # fmt: skip
+    if m.baseline_drift is not None:
+        flat = "trending" if m.baseline_trending else "flat"
+        facts.append(("baseline drift", f"{m.baseline_drift:.2g} robust scatters ({flat}; "
+                                        f"trending from {DRIFT_LIMIT:g})"))  # fmt: skip
     if m.latest is not None:
         facts.append(("latest trend", f"{m.latest:.3g} l/min"))
     if m.forecast is not None:

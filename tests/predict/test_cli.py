@@ -8,12 +8,14 @@ import polars as pl
 import pytest
 from scipy.stats import spearmanr
 
+from lfwbatch.predict.machine import DRIFT_LIMIT
+
 from .conftest import STEADY_WELDS, WEAR_WELDS, drift_values
 
 COLUMNS = ["machine_id", "weld_id", "weld_index", "started_at", "component", "blisk_serial",
            "flow_diff_mean_l_min", "flow_diff_rms_l_min", "trend_l_min"]  # fmt: skip
 FIELDS = ["machine_id", "status", "limit", "latest", "forecast_weld", "forecast_interval",
-          "forecast_date", "message"]  # fmt: skip
+          "forecast_date", "message", "baseline_trending", "baseline_drift"]  # fmt: skip
 
 
 def test_predict_writes_its_files_and_json(predicted):
@@ -65,6 +67,9 @@ def test_statuses_drift_is_flagged_and_the_steady_machine_is_ok(predicted):
     doc = json.loads(predicted[1])
     by = {m["machine_id"]: m for m in doc["machines"]}
     assert by["M-STEADY"]["status"] == "ok"
+    # both baselines are flat (M-WEAR's drift starts after its 24 baseline welds)
+    assert not any(m["baseline_trending"] for m in doc["machines"])
+    assert all(0 <= m["baseline_drift"] < DRIFT_LIMIT / 2 for m in doc["machines"])
     assert by["M-WEAR"]["status"] in ("warning", "out_of_limit")
     assert by["M-WEAR"]["latest"] > by["M-WEAR"]["limit"] or by["M-WEAR"]["forecast_weld"]
 

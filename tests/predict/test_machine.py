@@ -188,3 +188,62 @@ def test_a_fit_at_the_limit_at_the_latest_weld_says_now_not_in_0_welds():
         {"ahead": 12, "low": 8, "high": 20, "date": "2024-03-01", "latest": 1.0, "limit": 1.3},
     )
     assert "in about 12 welds (between 8 and 20), around 2024-03-01" in later
+
+
+def test_a_baseline_that_already_trends_gives_no_learnt_limit_and_warns():
+    """A valve wearing from the first weld: a limit learnt from those welds is wear (the
+    field's wear trend: learnt 4 x the change at the instability, and "ok")."""
+    values = 1.3 + 0.01 * np.arange(100) + np.random.default_rng(4).normal(0, 0.02, 100)
+    p = predict_machine("M1", rows(values))
+    assert p.baseline_trending and p.baseline_drift > 10
+    assert p.status == "warning" and p.limit is None and p.forecast_weld is None
+    assert "first welds already drift" in p.message and "no healthy limit" in p.message.lower()
+    assert "--limit" in p.message and "[prediction]" in p.message and "service log" in p.message
+    doc = p.to_json()
+    assert doc["baseline_trending"] is True and doc["status"] == "warning"
+    assert doc["baseline_drift"] == p.baseline_drift
+    # with the site's limit the prediction goes on, saying the baseline is worn
+    site = predict_machine("M1", rows(values), settings=PredictSettings(limit=LimitSpec(0.9)))
+    assert site.limit == 0.9 and site.baseline_trending
+    assert site.status in ("warning", "out_of_limit") and "worn baseline" in site.message
+
+
+def test_flat_baselines_are_not_trending():
+    """Wear-free histories and wear that starts after the baseline: drift well under the
+    threshold (for independent welds its standard deviation is about 0.5 per component)."""
+    from lfwbatch.predict.machine import DRIFT_LIMIT
+
+    drifts = [predict_machine("M1", rows(growth(60, rate=0.0, seed=s))).baseline_drift
+              for s in range(30)]  # fmt: skip
+    assert max(drifts) < DRIFT_LIMIT / 3
+    p = predict_machine("M1", rows(growth(200)), settings=PredictSettings(limit=LimitSpec(2.0)))
+    assert not p.baseline_trending and p.status == "warning"
+    assert p.to_json()["baseline_trending"] is False
+
+
+def test_an_incomplete_baseline_measures_no_change():
+    """Before the baseline is whole there is no healthy reference: ``latest`` is None (it
+    read 0, "no change"), and the message says the baseline is not complete."""
+    for n in (1, 30, 47):
+        p = predict_machine("M1", rows(growth(n, seed=n)))
+        assert p.status == "ok" and p.latest is None and p.to_json()["latest"] is None
+        assert p.message.startswith("healthy baseline not complete yet, no change measured: ")
+        assert p.baseline_drift is None and not p.baseline_trending
+    whole = predict_machine("M1", rows(growth(50)))
+    assert whole.latest is not None and "not complete" not in whole.message
+
+
+def test_the_page_says_the_baseline_trends_and_gives_no_learnt_limit(tmp_path):
+    import polars as pl
+
+    from lfwbatch.batch.predict import BLISK_SCHEMA, FLOW_SCHEMA, blisk_rows
+    from lfwbatch.report.predict import write_predict_report
+
+    values = 1.3 + 0.01 * np.arange(80) + np.random.default_rng(5).normal(0, 0.02, 80)
+    p = predict_machine("M1", rows(values))
+    welds = pl.DataFrame([{k: r.get(k) for k in FLOW_SCHEMA} for r in p.welds], schema=FLOW_SCHEMA)
+    blisks = pl.DataFrame(blisk_rows(p), schema=BLISK_SCHEMA)
+    html = write_predict_report([p], welds, blisks, tmp_path / "p.html", PredictSettings())
+    text = html.read_text("utf-8")
+    assert "first welds already drift" in text and "healthy history" not in text
+    assert "none: the baseline trends" in text and "robust scatters (trending" in text
