@@ -79,3 +79,20 @@ def test_quadrature_of_a_cosine_is_its_sine():
     t = np.arange(4096) / 4096.0
     np.testing.assert_allclose(quadrature(np.cos(2 * np.pi * 37 * t)),
                                np.sin(2 * np.pi * 37 * t), atol=1e-12)  # fmt: skip
+
+
+def test_a_widened_mask_covers_each_true_sample_before_and_after_by_its_own_count():
+    from lfwbatch.dsp.masks import widen
+
+    rng = np.random.default_rng(5)
+    for _ in range(200):
+        n, before, after = (
+            int(rng.integers(1, 50)),
+            int(rng.integers(0, 6)),
+            int(rng.integers(0, 6)),
+        )
+        mask = rng.random(n) < 0.1
+        brute = np.zeros(n, dtype=bool)
+        for j in np.flatnonzero(mask):
+            brute[max(j - before, 0) : j + after + 1] = True
+        assert (widen(mask, before, after) == brute).all()

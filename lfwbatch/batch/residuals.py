@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from lfwbatch.channels import MODEL_OUTPUTS
+from lfwbatch.dsp.masks import widen
 from lfwbatch.io.weld import Weld
 from lfwbatch.machine import Machine
 
@@ -43,12 +44,7 @@ def near_filled(weld: Weld) -> np.ndarray | None:
         return None
     fs = weld.sample_rate_hz
     before, after = int(np.ceil(FILLED_BEFORE_S * fs)), int(np.ceil(FILLED_AFTER_S * fs))
-    n = len(weld.filled)
-    edges = np.zeros(n + 1, dtype=np.int64)
-    idx = np.flatnonzero(weld.filled)
-    np.add.at(edges, np.maximum(idx - before, 0), 1)
-    np.add.at(edges, np.minimum(idx + after + 1, n), -1)
-    return np.cumsum(edges[:-1]) > 0
+    return widen(np.asarray(weld.filled, dtype=bool), before, after)
 
 
 def model_view(model: dict[str, np.ndarray], machine: Machine, n: int) -> dict[str, np.ndarray]:

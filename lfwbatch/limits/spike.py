@@ -25,6 +25,7 @@ from functools import lru_cache
 import numpy as np
 
 from lfwbatch.dsp.filters import butter_highpass, pad_length, sosfiltfilt
+from lfwbatch.dsp.masks import widen
 from lfwbatch.errors import LimitsError
 
 #: Fraction of its peak [1] below which the high-pass's forward-backward step response
@@ -44,13 +45,6 @@ def reach_samples(order: int, corner_hz: float, sample_rate_hz: float) -> int:
     y = np.abs(sosfiltfilt(_highpass(order, corner_hz, sample_rate_hz), step))
     above = np.flatnonzero(y >= REACH_FRACTION * y.max())
     return int(max(above[-1] - half, half - 1 - above[0]))
-
-
-def _near(mask: np.ndarray, k: int) -> np.ndarray:
-    """``mask`` widened by ``k`` samples on each side."""
-    c = np.concatenate(([0], np.cumsum(mask)))
-    i = np.arange(mask.size)
-    return c[np.minimum(i + k + 1, mask.size)] - c[np.maximum(i - k, 0)] > 0
 
 
 @lru_cache(maxsize=32)
@@ -93,5 +87,6 @@ def spike_signal(
     derivative[0], derivative[-1] = derivative[1], derivative[-2]
     out = np.abs(sosfiltfilt(sos, derivative))
     if lost.any():
-        out[_near(lost, reach_samples(int(order), float(corner_hz), float(sample_rate_hz)))] = 0.0
+        reach = reach_samples(int(order), float(corner_hz), float(sample_rate_hz))
+        out[widen(lost, reach, reach)] = 0.0
     return out
