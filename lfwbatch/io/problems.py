@@ -50,6 +50,7 @@ KINDS: tuple[str, ...] = (
     "out_of_range",
     "unit_suspect",
     "flat_channel",
+    "reversed_channel",
     "phases",
     "incomplete_weld",
 )
