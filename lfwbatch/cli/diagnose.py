@@ -14,6 +14,10 @@ from lfwbatch.cli.output import Cell, print_table
 from lfwbatch.cli.progress import stage, weld_progress
 
 STYLE = {"healthy": "green", "fault": "bold red", "failed": "yellow", "duplicate": "dim"}
+#: The table's words for a status where the --json value reads wrongly to a technician
+#: ("failed" is the weld that could not be diagnosed, not a weld that failed), as the HTML
+#: report says it.
+LABEL = {"failed": "not diagnosed"}
 
 
 def exit_code(statuses: list[str]) -> int:
@@ -54,7 +58,8 @@ def command(
     action to take (thesis chapter 6).
 
     Exit code 1 if a fault was found in any weld (whatever else happened), else 2 if a weld
-    could not be diagnosed (bad input), else 0. --json prints one JSON object per weld
+    could not be diagnosed (bad input; "not diagnosed" in the table, status "failed" in
+    --json), else 0. --json prints one JSON object per weld
     (JSON Lines), the same exit code; its "signals" give, per signal, the peak |residual| /
     limit and the time [s] of that closest approach, to trend the margin to the limits
     over welds.
@@ -84,7 +89,8 @@ def command(
         print_table(
             ("weld", "status", "fault", "diagnosis", "action"),
             (
-                (str(rec["weld_id"] or rec["source"]), Cell(rec["status"], STYLE[rec["status"]]),
+                (str(rec["weld_id"] or rec["source"]),
+                 Cell(LABEL.get(rec["status"], rec["status"]), STYLE[rec["status"]]),
                  str(rec["fault_case"] or ""), rec["diagnosis"] or (rec.get("error") or ""),
                  rec["action"])
                 for rec in records

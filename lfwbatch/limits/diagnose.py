@@ -121,7 +121,8 @@ def signal_record(d: SignalDetection) -> dict[str, Any]:
 
     ``peak_ratio`` is the largest |residual| / limit (above 1: the limit was crossed) and
     ``peak_time_s`` [s] when it was reached, the closest approach when it stays below 1;
-    ``spike_peak_ratio`` and ``spike_peak_time_s`` the same for the spike detector.
+    ``spike_peak_ratio`` and ``spike_peak_time_s`` the same for the spike detector;
+    ``first_trip_phase`` the phase of the top-level ``first_trip_s`` (None: no fault).
     """
 
     def finite(x: float | None) -> float | None:
@@ -133,6 +134,7 @@ def signal_record(d: SignalDetection) -> dict[str, Any]:
         "peak_time_s": finite(d.peak_time_s),
         "spike_peak_ratio": finite(d.spike_peak_ratio),
         "spike_peak_time_s": finite(d.spike_peak_time_s),
+        "first_trip_phase": d.first_trip_phase if d.tripped else None,
     }
 
 

@@ -74,6 +74,8 @@ def test_a_weld_at_another_rate_is_resampled_or_refused(root, tmp_path):
     code, (rec,), _ = _diagnose(odd, "--limits", root / "db")
     assert code == 2 and rec["status"] == "failed"
     assert "recorded at 3000 Hz, which is not a whole multiple of the 2048 Hz" in rec["error"]
+    code, table, _ = invoke(["diagnose", odd, "--limits", root / "db"])
+    assert code == 2 and "not diagnosed" in table and "failed" not in table  # as the HTML says
     slow = write_weld(model_weld(73, seed=4, rate_hz=1000.0), tmp_path / "slow.parquet")
     code, (rec,), _ = _diagnose(slow, "--limits", root / "db")
     assert code == 2 and rec["status"] == "failed"

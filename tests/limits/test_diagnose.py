@@ -46,6 +46,7 @@ def test_healthy_record(limits):
         assert rec["peak_ratio"] == pytest.approx(ratio[k], rel=1e-5) and rec["peak_ratio"] < 1
         assert rec["peak_time_s"] == pytest.approx(w.time_s[k], abs=1e-6)
         assert rec["tripped"] is False and 0 <= rec["spike_peak_ratio"] < 1
+        assert rec["first_trip_phase"] is None
     assert record == {
         "weld_id": "W0300",
         "component": "blisk-a",
@@ -87,6 +88,7 @@ def test_fault_record_and_four_panel_arrays(limits):
     )
     onset = phases["forging"][0] + 0.3
     assert 0 <= record["first_trip_s"]["force_n"] - onset < 0.05  # within 50 ms of the onset
+    assert record["signals"]["force_n"]["first_trip_phase"] == "forging"  # as the text says
     assert [c["fault_case"] for c in record["candidates"]][0] == "fc2"
     assert {c["fault_case"] for c in record["candidates"]} == {"fc1", "fc2", "fc3", "fc4"}
     # the panels: residual, limit, trips and fault detection on the weld's time base
