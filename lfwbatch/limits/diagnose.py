@@ -200,6 +200,7 @@ def diagnose_residuals(
                 f"first the {where}; the closest known fault, {best.fault_case} ({name}), "
                 f"scores only {best.score:.2f}.{_transducer_hint(faulted)}"
             )
+    text += _unjudged_words(detections, time_s)
     return Diagnosis(
         component=limits.component,
         status=status,
@@ -216,6 +217,23 @@ def diagnose_residuals(
         time_s=np.asarray(time_s, dtype=np.float64),
         leading=leading,
         settings=settings,
+    )
+
+
+def _unjudged_words(detections: dict[str, SignalDetection], time_s: np.ndarray) -> str:
+    """The sentence that says which samples went unjudged (a NaN residual: lost in the
+    recording, or next to a gap ``--repair`` filled), so "within limits" is not read as
+    covering them; "" when every sample was judged."""
+    lost = {s: int(np.isnan(d.residual).sum()) for s, d in sorted(detections.items())}
+    lost = {s: n for s, n in lost.items() if n}
+    if not lost:
+        return ""
+    dt = float(np.median(np.diff(time_s))) if len(time_s) > 1 else 0.0
+    parts = [f"{n} samples ({1e3 * n * dt:.3g} ms) of the {label(s)}" for s, n in lost.items()]
+    more = f" and {len(parts) - 3} more signals" if len(parts) > 3 else ""
+    return (
+        f" Not judged: {', '.join(parts[:3])}{more}, lost in the recording or next to a gap "
+        "--repair filled."
     )
 
 

@@ -196,3 +196,18 @@ def test_resampling_on_read_does_not_make_a_slower_recording_comparable(limits, 
     check_recorded_rate(read_from(4096), limits)
     check_recorded_rate(weld, limits)  # not resampled: the rate check of diagnose as before
     check_recorded_rate(read_from(2000), dataclasses.replace(limits, recorded_at_hz=2000.0))
+
+
+def test_samples_that_went_unjudged_are_named_in_the_text(limits):
+    """A lost stretch of position (NaN residual) cannot trip: "within limits" must not be
+    read as covering it (a field review: 21 lost samples, no word of them)."""
+    w = sy.healthy_welds(1, seed=5, start=300)[0]
+    r = {s: v.copy() for s, v in w.residuals.items()}
+    r["position_m"][1000:1021] = np.nan
+    d = diagnose_residuals(r, w.time_s, w.phases, limits)
+    assert d.status == "healthy"
+    assert d.diagnosis.endswith(
+        "Not judged: 21 samples (10.3 ms) of the in-plane position, lost in the recording or "
+        "next to a gap --repair filled."
+    )
+    assert "Not judged" not in diagnose_residuals(w.residuals, w.time_s, w.phases, limits).diagnosis
