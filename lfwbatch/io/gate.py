@@ -35,8 +35,8 @@ from lfwbatch.io.options import ReadOptions
 from lfwbatch.io.phases import WeldPhases, detect_phases
 from lfwbatch.io.problems import Problems
 from lfwbatch.io.recording import load_recording
-from lfwbatch.io.validate import check_flat, default_machine
 from lfwbatch.io.signs import check_signs
+from lfwbatch.io.validate import check_flat, default_machine
 from lfwbatch.io.weld import Weld
 from lfwbatch.machine.sheet import Machine
 

@@ -120,7 +120,9 @@ def check_signs(
         r = correlation(weld, rel, span)
         if r is None or r * rel.sign > -REVERSED_CORRELATION:
             continue
-        against = f"{rel.reference} - {rel.reference_minus}" if rel.reference_minus else rel.reference
+        against = (
+            f"{rel.reference} - {rel.reference_minus}" if rel.reference_minus else rel.reference
+        )
         against = f"the velocity of {against}" if rel.velocity else against
         what = f"{rel.channel} - {rel.minus}" if rel.minus else rel.channel
         problems.add(

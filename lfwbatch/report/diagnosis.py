@@ -41,7 +41,7 @@ from lfwbatch.metrics.summary import signal_order
 from lfwbatch.report import figures as fg
 from lfwbatch.report.pages import page_names, pages_folder
 from lfwbatch.report.render import write_html
-from lfwbatch.report.units import display_scale, signal_label
+from lfwbatch.report.units import display_scale
 
 #: Points kept per plotted trace (min/max decimation).
 MAX_POINTS = 2000
@@ -176,7 +176,7 @@ def _weld_context(k: int, v: WeldView, figures: _Figures) -> dict:
             {
                 "anchor": anchor,
                 "signal": signal,
-                "label": signal_label(signal),
+                "label": _initial(label(signal)),
                 "tripped": det.tripped,
                 "peak_ratio": det.peak_ratio,
                 "spike_peak_ratio": det.spike_peak_ratio,
@@ -190,7 +190,7 @@ def _weld_context(k: int, v: WeldView, figures: _Figures) -> dict:
         "diagnosis": d.diagnosis,
         "action": d.action,
         "fault_case": d.fault_case,
-        "tripped": [signal_label(s) for s in d.tripped],
+        "tripped": [label(s) for s in d.tripped],
         "tripped_summary": tripped_summary(d),
         "crossings": crossings(d, v.time_s),
         "candidates": list(d.candidates),
@@ -249,7 +249,7 @@ def crossings(d: Diagnosis, time_s: np.ndarray) -> list[str]:
             if ratio > 1.0 and not faulted:
                 longest_ms = 1e3 * det.longest_trip_s(rate_hz, kind)
                 out.append(
-                    f"{label(signal).capitalize()} crossed {what} (peak {ratio:.2f} × the "
+                    f"{_initial(label(signal))} crossed {what} (peak {ratio:.2f} × the "
                     f"limit) for {longest_ms:.1f} ms, shorter than the "
                     f"{1e3 * persistence_s:g} ms persistence, so it is no fault."
                 )
@@ -261,7 +261,7 @@ def _row(det: SignalDetection, anchor: str, role: str | None) -> dict:
     return {
         "anchor": anchor,
         "signal": det.signal,
-        "label": signal_label(det.signal),
+        "label": _initial(label(det.signal)),
         "tripped": det.tripped,
         "role": role,
         "detectors": " + ".join(how),
@@ -359,14 +359,14 @@ def _signal_plot(v: WeldView, det: SignalDetection, figures: _Figures) -> fg.Plo
         ax[-1].set_xlim(float(t[0]), float(t[-1]))
     state = "FAULT" if det.tripped else "within limits"
     fig.suptitle(
-        fg.mpl_text(f"{signal_label(signal)} ({signal}): {state}, weld {v.weld_id}", 110),
+        fg.mpl_text(f"{_initial(label(signal))} ({signal}): {state}, weld {v.weld_id}", 110),
         fontsize=10,
         x=0.01,
         ha="left",
         color=fg.ALARM if det.tripped else "#1d232b",
     )
     alt = (
-        f"{signal_label(signal)} ({signal}) of weld {v.weld_id}, {state}: recording vs model, "
+        f"{_initial(label(signal))} ({signal}) of weld {v.weld_id}, {state}: recording vs model, "
         + (
             "residual with its limit, limit trips and fault detection"
             if steps
@@ -433,6 +433,12 @@ def _step(
     ax.set_yticks([0, 1])
     ax.set_ylabel(name, fontsize=8)
     ax.legend(loc="upper left", bbox_to_anchor=(1.0, 1.0), fontsize=7, frameon=False)
+
+
+def _initial(words: str) -> str:
+    """``words`` with a capital first letter, the rest as written ("actuator C1 pressure"
+    → "Actuator C1 pressure"; str.capitalize would lower the C)."""
+    return words[:1].upper() + words[1:]
 
 
 def _phase_spans(phases: dict[str, tuple[float, float]]) -> list[tuple[str, float, float]]:

@@ -386,3 +386,26 @@ def _escaped(text: str) -> str:
     from markupsafe import escape
 
     return str(escape(text))
+
+
+def test_the_report_names_signals_as_the_diagnosis_text_does(tmp_path, limits):
+    """One name per signal across the text, the trip table and the plot titles (a field
+    review found "actuator C1 pressure", "Actuator c1 pressure" and "In-plane C1 pressure"
+    for one signal): the diagnosis's words, with a capital first letter only."""
+    rng = np.random.default_rng(9)
+    t, phases, r = weld_15(rng, 103)
+    r = {s: r[s] for s in HEALTHY_SIGNALS}
+    quiet = diagnose_residuals(r, t, phases, limits).signals["actuator_p1_pa"]
+    fs = (t.size - 1) / (t[-1] - t[0])
+    k = int(np.searchsorted(t, phases["conditioning"][0] + 0.2))
+    width = int(0.022 * fs)
+    r["actuator_p1_pa"] = r["actuator_p1_pa"].copy()
+    r["actuator_p1_pa"][k : k + width] += 0.9 * quiet.limit[k : k + width] * np.sin(
+        np.pi * (np.arange(width) + 0.5) / width
+    )
+    d = diagnose_residuals(r, t, phases, limits)
+    write_diagnosis_report([view("W-names", t, phases, r, d)], tmp_path / "n.html")
+    page = (tmp_path / "n" / "W-names.html").read_text(encoding="utf-8")
+    assert d.status == "fault" and "actuator C1 pressure out of limits" in d.diagnosis
+    assert page.count("Actuator C1 pressure") >= 2  # the trip table and the plot's text
+    assert "Actuator c1" not in page and "In-plane C1 pressure" not in page
