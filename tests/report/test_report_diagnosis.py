@@ -400,8 +400,8 @@ def test_the_report_names_signals_as_the_diagnosis_text_does(tmp_path, limits):
     k = int(np.searchsorted(t, phases["conditioning"][0] + 0.2))
     width = int(0.022 * fs)
     r["actuator_p1_pa"] = r["actuator_p1_pa"].copy()
-    r["actuator_p1_pa"][k : k + width] += 0.9 * quiet.limit[k : k + width] * np.sin(
-        np.pi * (np.arange(width) + 0.5) / width
+    r["actuator_p1_pa"][k : k + width] += (
+        0.9 * quiet.limit[k : k + width] * np.sin(np.pi * (np.arange(width) + 0.5) / width)
     )
     d = diagnose_residuals(r, t, phases, limits)
     write_diagnosis_report([view("W-names", t, phases, r, d)], tmp_path / "n.html")
