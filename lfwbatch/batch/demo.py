@@ -9,7 +9,16 @@
 5. ``diagnose`` the held-out, faulty and wearing welds (JSON Lines + HTML fault report);
 6. compare each diagnosis with the truth the plant recorded (the tool itself never reads
    it). A wear-trend weld carries no fault, only wear: from the weld at which the plant's
-   forging hold goes unstable, finding FC2 (worn valves) is the right answer.
+   forging hold goes unstable, finding FC2 (worn valves) is the right answer;
+7. ``nightly`` over the whole archive (its ledger, results tables, valve-wear prediction
+   and morning page in ``DIR/nightly``);
+8. ``calibrate`` the sheet's assumed values to some of the fault-free welds
+   (``DIR/calibrated.toml`` when the held-out welds improve, ``DIR/calibration.html``);
+9. ``discover`` missing physics in the fault-free welds (``DIR/discover``): the synthetic
+   plant's nominal case conceals no effect, so "nothing beyond noise" is the right answer.
+
+Steps 8 and 9 take most of the time (minutes on two cores); ``DemoPlan(quick=True)``
+leaves them out.
 """
 
 from __future__ import annotations
@@ -17,7 +26,7 @@ from __future__ import annotations
 import json
 import shutil
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
@@ -44,7 +53,9 @@ class DemoPlan:
     n_held_out: int = 3
     n_per_component: int = 2  # fault-free welds of each other component (validation)
     n_wear: int = 4  # welds of the valve-wear trend (0: none)
+    n_calibrate: int = 6  # fault-free welds to calibrate on (a quarter held out)
     seed: int = 2026
+    quick: bool = False  # leave out calibrate and discover
 
 
 @dataclass(frozen=True)
@@ -56,6 +67,9 @@ class DemoResult:
     limits_welds: int
     screened_out: list[tuple[str, str]]
     outcomes: list[dict[str, Any]]  # per diagnosed weld: truth vs diagnosis
+    nightly: dict[str, Any]  # the run's summary (as nightly --json) and its page
+    calibration: dict[str, Any] | None  # calibrate --json's object and the paths (None: quick)
+    discovery: dict[str, Any] | None  # discover --json's object and the report (None: quick)
 
     @property
     def correct(self) -> int:
@@ -86,7 +100,8 @@ def run_demo(
     out = Path(out_dir)
     machine = load_machine()
     archive = out / "archive"
-    shutil.rmtree(archive, ignore_errors=True)  # the demo's own archive: never mix two runs
+    for own in (archive, out / "nightly", out / "discover"):  # never mix two runs
+        shutil.rmtree(own, ignore_errors=True)
     others = [c for c in machine.components if c != plan.component]
     sets = {"train": ("nominal", plan.n_train, plan.component)}
     sets["held-out"] = ("nominal", plan.n_held_out, plan.component)
@@ -145,12 +160,56 @@ def run_demo(
                 "action": rec["action"],
             }
         )
+    nightly = _nightly(archive, out, options, jobs, say)
+    calibration = discovery = None
+    if not plan.quick:
+        calibration = _calibrate(train[: plan.n_calibrate], out, options, jobs, say)
+        discovery = _discover(train, out, jobs, say)
     result = DemoResult(
         out, len(reports), len(bad), validation.summary, report.n_welds,
-        list(report.screened_out), outcomes,
+        list(report.screened_out), outcomes, nightly, calibration, discovery,
     )  # fmt: skip
     write_json(
-        {"outcomes": outcomes, "correct": result.correct, "validation": validation.summary},
+        {"outcomes": outcomes, "correct": result.correct, "validation": validation.summary,
+         "nightly": nightly, "calibration": calibration, "discovery": discovery},
         out / "demo_summary.json",
-    )
+    )  # fmt: skip
     return result
+
+
+def _nightly(
+    archive: Path, out: Path, options: SimulateOptions, jobs: int, say: Callable[[str], None]
+) -> dict[str, Any]:
+    """Step 7: the nightly run over the whole archive; its summary and page."""
+    from lfwbatch.nightly.run import run_night
+    from lfwbatch.nightly.weld import NightlyOptions
+
+    state = out / "nightly"
+    say(f"nightly: the whole archive -> {state / 'index.html'}")
+    night = NightlyOptions(str(state), options, str(out / "limits"))
+    summary, page = run_night(archive, night, jobs)
+    return {**asdict(summary), "page": str(page)}
+
+
+def _calibrate(
+    welds: list[str], out: Path, options: SimulateOptions, jobs: int, say: Callable[[str], None]
+) -> dict[str, Any]:
+    """Step 8: the sheet calibrated to ``welds``; calibrate --json's object and the paths."""
+    from lfwbatch.calibrate import CalibrateOptions, calibrate
+    from lfwbatch.calibrate.report import write_report
+
+    say(f"calibrate: {len(welds)} fault-free welds -> {out / 'calibrated.toml'}")
+    found = calibrate(welds, out / "calibrated.toml", CalibrateOptions(options, jobs=jobs), say=say)
+    page = write_report(found, out / "calibration.html")
+    return {**found.to_json(), "sheet": str(found.out), "report": str(page)}
+
+
+def _discover(welds: list[str], out: Path, jobs: int, say: Callable[[str], None]) -> dict[str, Any]:
+    """Step 9: missing-physics discovery on ``welds``; discover --json's object and report."""
+    from lfwbatch.discover import DiscoverOptions, discover
+    from lfwbatch.report.discover import write_report
+
+    say(f"discover: {len(welds)} fault-free welds -> {out / 'discover'}")
+    found = discover(welds, out / "discover", DiscoverOptions(jobs=jobs), say=say)
+    page = write_report(found, out / "discover" / "discover.html")
+    return {**found.to_json(), "report": str(page)}

@@ -5,13 +5,16 @@ from __future__ import annotations
 import json
 import sys
 from pathlib import Path
-from typing import Annotated
+from typing import TYPE_CHECKING, Annotated
 
 import typer
 
 from lfwbatch.cli import common
 from lfwbatch.cli.output import Cell, print_table
 from lfwbatch.cli.progress import stage
+
+if TYPE_CHECKING:
+    from lfwbatch.batch.demo import DemoResult
 
 
 def command(
@@ -29,17 +32,24 @@ def command(
     seed: Annotated[
         int, typer.Option("--seed", help="Seed of the synthetic archive.", metavar="SEED")
     ] = 2026,
+    quick: Annotated[
+        bool,
+        typer.Option("--quick", help="Leave out calibrate and discover (most of the time)."),
+    ] = False,
     json_out: common.JsonOpt = False,
 ) -> None:
     """Run the whole chain on a synthetic archive the tool makes itself.
 
-    synth, check, validate, limits build and diagnose; then each diagnosis is compared
-    with what the synthetic plant put in.
+    synth, check, validate, limits build and diagnose, each diagnosis compared with what
+    the synthetic plant put in; then the nightly run over the whole archive (ledger,
+    results tables, valve-wear prediction, morning page), calibrate and discover.
 
     Writes DIR/archive (welds and truth), DIR/validation/validation.html, DIR/limits,
-    DIR/diagnosis.html, DIR/diagnosis.jsonl and DIR/demo_summary.json. The table at the end
-    compares each diagnosis with the truth the plant recorded (the tool itself never reads
-    it). Exit code 0 when the chain ran.
+    DIR/diagnosis.html, DIR/diagnosis.jsonl, DIR/nightly/index.html (the morning page),
+    DIR/calibrated.toml (when the held-out welds improve) and DIR/calibration.html,
+    DIR/discover/discover.html and DIR/demo_summary.json. The table compares each diagnosis
+    with the truth the plant recorded (the tool itself never reads it). Exit code 0 when
+    the chain ran.
 
     Example: lfwbatch demo lfwbatch-demo --jobs 2
     """
@@ -47,13 +57,17 @@ def command(
     from lfwbatch.batch.demo import DemoPlan, run_demo  # plotting: imported on use
 
     result = run_demo(
-        out, DemoPlan(n_train=n_train, seed=seed), jobs=jobs,
+        out, DemoPlan(n_train=n_train, seed=seed, quick=quick), jobs=jobs,
         say=stage,
     )  # fmt: skip
     if json_out:
         sys.stdout.write(
-            json.dumps({"outcomes": result.outcomes, "correct": result.correct}) + "\n"
-        )
+            json.dumps(
+                {"outcomes": result.outcomes, "correct": result.correct,
+                 "nightly": result.nightly, "calibration": result.calibration,
+                 "discovery": result.discovery}
+            ) + "\n"
+        )  # fmt: skip
         return
     pos = result.validation_summary["signals"].get("position_m", {})
     common.out.print(
@@ -85,3 +99,38 @@ def command(
         highlight=False,
         markup=False,
     )
+    _print_rest(result)
+
+
+def _say(text: str) -> None:
+    common.out.print(text, highlight=False, markup=False, soft_wrap=True)
+
+
+def _print_rest(result: DemoResult) -> None:
+    """One line each for the nightly run, the calibration and the discovery."""
+    night = result.nightly
+    done = ", ".join(f"{n} {state}" for state, n in night["done"].items())
+    _say(
+        f"nightly: {night['files']} files ({done}; {night['not_diagnosed']} of the processed "
+        f"not diagnosed), {night['faults']} with a fault; morning page {night['page']}"
+    )
+    cal = result.calibration
+    if cal is not None:
+        told = [p["name"] for p in cal["parameters"] if p["identifiable"]]
+        better = sum(cal["nrmse_after"][k] < v for k, v in cal["nrmse_before"].items())
+        _say(
+            f"calibrate: {len(told)} of {len(cal['parameters'])} values identifiable from "
+            f"{len(cal['welds_fit'])} welds; held-out NRMSE better on {better} of "
+            f"{len(cal['nrmse_before'])} signals; "
+            + (f"wrote {cal['sheet']}" if cal["written"] else "no sheet written (no gain)")
+            + f"; report {cal['report']}"
+        )
+    found = result.discovery
+    if found is not None:
+        effects = ", ".join(f["effect"] for f in found["findings"])
+        verdict = (
+            f"found {effects}, which the nominal plant does not have: wrong"
+            if effects
+            else "nothing beyond noise: right, the nominal plant conceals no effect"
+        )
+        _say(f"discover: {verdict}; report {found['report']}")

@@ -105,37 +105,19 @@ def _run(
 ):
     from dataclasses import asdict
 
-    from lfwbatch.io.lock import LockHeld, folder_lock
-    from lfwbatch.nightly.run import (
-        check_inputs,
-        execute,
-        learn_limits,
-        prepare,
-        update_prediction,
-        write_morning_page,
-    )
+    from lfwbatch.io.lock import LockHeld
+    from lfwbatch.nightly.run import run_night
     from lfwbatch.nightly.weld import NightlyOptions
 
     sim = common.simulate_options(machine, *read)
     options = NightlyOptions(
         str(state), sim, str(limits) if limits else None, any_machine=any_machine
     )
-    check_inputs(archive, options, jobs, backend, scheduler)  # before the lock makes DIR
     try:
-        with folder_lock(state, what=f"the nightly state folder {state}"):
-            night = prepare(archive, options, jobs, backend)
-            stage(f"{night.summary.files} files in the archive, {night.todo} to process")
-            with weld_progress(night.todo, "nightly") as advance:
-                summary = execute(night, jobs, backend, scheduler, on_weld=advance)
-            if learn and limits:
-                stage("learning limits from the new healthy welds")
-                learn_limits(night, limits, jobs, backend, scheduler)
-            page = state / "index.html"
-            if night.changed or not page.exists():  # else the page already says it all
-                stage("updating the valve-wear prediction")
-                update_prediction(state, options)
-                stage("writing the morning page")
-                page = write_morning_page(state)
+        summary, page = run_night(
+            archive, options, jobs, backend, scheduler, learn=learn, say=stage,
+            progress=lambda n: weld_progress(n, "nightly"),
+        )  # fmt: skip
     except LockHeld as exc:
         common.err.print(f"[bold red]nightly:[/] {escape(str(exc))}", highlight=False)
         raise typer.Exit(EXIT_LOCKED) from None

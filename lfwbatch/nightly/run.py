@@ -24,6 +24,7 @@ import os
 import socket
 import time
 from collections.abc import Callable, Iterator
+from contextlib import AbstractContextManager, nullcontext
 from dataclasses import asdict, dataclass, field
 from datetime import UTC, datetime
 from pathlib import Path
@@ -604,3 +605,44 @@ def learn_limits(night: Night, limits: str | Path, jobs: int, backend: str, sche
             healthy, limits, night.options.sim, jobs=jobs, backend=backend, scheduler=scheduler
         )
     return healthy
+
+
+def _no_progress(_total: int) -> AbstractContextManager[Callable[..., None]]:
+    return nullcontext(lambda *_args, **_kw: None)
+
+
+def run_night(
+    archive: str | Path,
+    options: NightlyOptions,
+    jobs: int = 1,
+    backend: str = "loky",
+    scheduler: str | None = None,
+    learn: bool = False,
+    say: Callable[[str], None] = lambda _msg: None,
+    progress: Callable[[int], AbstractContextManager[Callable[..., None]]] = _no_progress,
+) -> tuple[RunSummary, Path]:
+    """One whole nightly run under the state folder's lock: :func:`prepare`, :func:`execute`,
+    with ``learn`` :func:`learn_limits`, then the prediction and the morning page (when
+    anything changed or there is no page yet). Returns the run's summary and the page's
+    path; raises :class:`~lfwbatch.io.lock.LockHeld` when another run holds the folder.
+    ``progress(n)`` gives the context of the n welds' progress, whose value is called once
+    per weld (with its ledger entry)."""
+    from lfwbatch.io.lock import folder_lock
+
+    check_inputs(archive, options, jobs, backend, scheduler)  # before the lock makes DIR
+    state = Path(options.state_dir)
+    with folder_lock(state, what=f"the nightly state folder {state}"):
+        night = prepare(archive, options, jobs, backend)
+        say(f"{night.summary.files} files in the archive, {night.todo} to process")
+        with progress(night.todo) as advance:
+            summary = execute(night, jobs, backend, scheduler, on_weld=advance)
+        if learn and options.limits:
+            say("learning limits from the new healthy welds")
+            learn_limits(night, options.limits, jobs, backend, scheduler)
+        page = state / PAGE_FILE
+        if night.changed or not page.exists():  # else the page already says it all
+            say("updating the valve-wear prediction")
+            update_prediction(state, options)
+            say("writing the morning page")
+            page = write_morning_page(state)
+    return summary, page
