@@ -553,15 +553,20 @@ def write_morning_page(
     state_dir: str | Path, drift_days: int = DRIFT_DAYS, now: datetime | None = None
 ) -> Path:
     """``STATE/index.html`` from the ledger and the results tables; the drift plot's window
-    ends at the latest on the UTC date of ``now`` (the run's time, default: now)."""
+    ends at the latest on the newest calendar date anywhere at ``now`` (the run's time,
+    default: now; :data:`~lfwbatch.report.morning.LATEST_OFFSET` ahead of UTC), since welds
+    are filed by their own local date: a weld made just after local midnight east of UTC is
+    on a date UTC has not reached."""
     from urllib.parse import quote
 
     from lfwbatch.nightly.tables import day_window
+    from lfwbatch.report.morning import LATEST_OFFSET
     from lfwbatch.report.morning import write_morning_page as write_page
     from lfwbatch.report.pages import page_names, pages_folder
 
     state = Path(state_dir)
-    today = (now or datetime.now(UTC)).astimezone(UTC).date()
+    now = (now or datetime.now(UTC)).astimezone(UTC)
+    today = (now + LATEST_OFFSET).date()
     ledger = Ledger(state)
     last = state / LAST_RUN_FILE
     run = json.loads(last.read_text()) if last.exists() else {}
@@ -586,7 +591,7 @@ def write_morning_page(
         state / PAGE_FILE, run, ledger.counts(), faults, problems, validation,
         welds=ledger.welds(),
         diagnosed=not diagnosis.is_empty() and (diagnosis["status"] != "failed").any(),
-        today=today, window=window, prediction=machines,
+        now=now, window=window, prediction=machines,
     )  # fmt: skip
 
 

@@ -12,7 +12,7 @@ counted on the page.
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
-from datetime import date
+from datetime import UTC, date, datetime, timedelta
 from pathlib import Path
 from typing import Any
 
@@ -72,23 +72,49 @@ def drift_plot(validation: pl.DataFrame, window: tuple[date, date]) -> fg.Plot |
     )
 
 
-def future_welds(validation: pl.DataFrame, today: date) -> str | None:
-    """What the page says of the welds dated after ``today`` (None without any)."""
+#: How far ahead of UTC a local clock can be (UTC+14, the Line Islands): the newest
+#: calendar date a weld made before the run can carry.
+LATEST_OFFSET = timedelta(hours=14)
+#: A weld stamped later than the run by more than this is "dated in the future": a wrong
+#: clock (days or years off), not a recorder a few minutes fast.
+CLOCK_SLACK = timedelta(hours=1)
+
+
+def _instant(stamp: str) -> datetime | None:
+    """``started_at`` as a UTC instant (naive: taken as UTC), None when it does not parse."""
+    try:
+        t = datetime.fromisoformat(stamp)
+    except (TypeError, ValueError):
+        return None
+    return t.replace(tzinfo=UTC) if t.tzinfo is None else t.astimezone(UTC)
+
+
+def future_welds(
+    validation: pl.DataFrame, now: datetime, window: tuple[date, date] | None = None
+) -> str | None:
+    """What the page says of the welds stamped more than :data:`CLOCK_SLACK` after ``now``
+    (the run's time; None without any), by their instant, not their local date; those
+    dated after the drift plot's ``window`` are not in it."""
     if validation.is_empty() or "started_at" not in validation.columns:
         return None
-    welds = (
-        validation.select("weld_id", "machine_id", pl.col("started_at").str.slice(0, 10))
-        .filter(pl.col("started_at") > today.isoformat())
-        .unique()
-    )
-    if welds.is_empty():
+    stamps = validation.select("weld_id", "machine_id", "started_at").unique()
+    late = [
+        r for r in stamps.iter_rows(named=True)
+        if (t := _instant(r["started_at"])) is not None and t > now + CLOCK_SLACK
+    ]  # fmt: skip
+    if not late:
         return None
-    n = welds["weld_id"].n_unique()
-    machines = ", ".join(sorted(welds["machine_id"].drop_nulls().unique()))
+    n = len({r["weld_id"] for r in late})
+    machines = ", ".join(sorted({r["machine_id"] for r in late if r["machine_id"] is not None}))
     on = f" on {machines}" if machines else ""
+    latest = max(late, key=lambda r: _instant(r["started_at"]))["started_at"][:10]
+    plotted = window is not None and any(
+        r["started_at"][:10] <= window[1].isoformat() for r in late
+    )
+    where = "some of them in the plot" if plotted else "left out of the plot"
     return (
         f"{n} weld{'s' if n > 1 else ''}{on} dated in the future (latest "
-        f"{welds['started_at'].max()}) left out of the plot: check the recorder's clock."
+        f"{latest}) {where}: check the recorder's clock."
     )
 
 
@@ -100,7 +126,7 @@ def write_morning_page(
     problems: Sequence[Mapping[str, Any]],
     validation: pl.DataFrame,
     diagnosed: bool,
-    today: date,
+    now: datetime,
     window: tuple[date, date] | None,
     prediction: Sequence[Mapping[str, Any]] = (),
     welds: int | None = None,
@@ -108,8 +134,8 @@ def write_morning_page(
     """Write the page; ``counts`` are files per state and ``welds`` the distinct welds
     processed (copies are files, not welds); ``faults`` are diagnosis rows (``href``: the link to the weld's
     report), ``problems`` ledger entries, ``validation`` the validation rows of the drift
-    plot's ``window`` (first, last day, None without rows) and later ones, ``today`` the
-    run's date."""
+    plot's ``window`` (first, last day, None without rows) and later ones, ``now`` the
+    run's time [UTC]."""
     return write_html(
         "morning.html",
         path,
@@ -121,7 +147,7 @@ def write_morning_page(
         problems=problems,
         drift=drift_plot(validation, window) if window else None,
         window=window,
-        future=future_welds(validation, today),
+        future=future_welds(validation, now, window),
         diagnosed=diagnosed,
         prediction=[{**m, "badge": BADGES.get(m["status"], "failed")} for m in prediction],
     )

@@ -20,7 +20,7 @@ from lfwbatch.report.diagnosis import WeldView, write_diagnosis_report
 
 #: Weld ids a browser would misread in an unencoded link: space, '#', '?', '%', non-ASCII.
 ODD_IDS = ("LF60-1 #7 Schweißung", "LF60-1 ?50% Naht")
-RUN = datetime(2024, 5, 6, 3, 0, tzinfo=UTC)
+RUN = datetime(2024, 5, 6, 22, 0, tzinfo=UTC)  # after the day's welds (08:00+02:00)
 
 
 def _page(state: Path, **kwargs) -> Path:
@@ -113,3 +113,22 @@ def test_the_drift_window_ends_at_the_newest_weld_of_an_archive_replayed_late(tm
     assert "1 weld on LF60-1 dated in the future (latest 2031-01-05)" in text
     _, text = _drift(_page(tmp_path, drift_days=3))
     assert "Welds dated 2024-05-03 to 2024-05-06." in text
+
+
+def test_a_weld_just_after_local_midnight_east_of_utc_is_not_in_the_future(tmp_path):
+    """A run at 23:15 UTC (01:15 in Central Europe in summer) files a weld of 00:30+02:00
+    under the next day, which UTC has not reached: it is in the plot and not "future";
+    a recorder a year ahead still is."""
+    run = datetime(2024, 5, 6, 23, 15, tzinfo=UTC)
+    _history(tmp_path, RUN.date())
+    rows = pl.DataFrame({
+        "weld_id": "W-night", "machine_id": "LF60-1", "signal": ["position_m", "force_n"],
+        "phase": "oscillation", "nrmse": 0.02, "started_at": "2024-05-07T00:30:00+02:00",
+    })  # fmt: skip
+    rows.write_parquet(_path(tmp_path, "validation", "W-night", "2024-05-07"))
+    _, text = _drift(_page(tmp_path, now=run))
+    assert "future" not in text
+    assert "Welds dated 2024-03-26 to 2024-05-07." in text  # the night's weld in the window
+    _validation(tmp_path, "W-clock", "2025-05-07", 0.9)
+    _, text = _drift(_page(tmp_path, now=run))
+    assert "1 weld on LF60-1 dated in the future (latest 2025-05-07) left out of the plot" in text
