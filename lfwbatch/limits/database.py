@@ -384,14 +384,11 @@ class LimitsDatabase:
             out[str(signal)] = values.reshape(len(part), grid.size)
         return out
 
-    def weld_summaries(self, component: str, *, statistics_only: bool = False) -> list[WeldSummary]:
-        """The stored welds of ``component``: aligned envelopes and statistics
-        (``statistics_only`` skips reading the envelopes, which are then empty)."""
+    def weld_summaries(self, component: str) -> list[WeldSummary]:
+        """The stored welds of ``component``: aligned envelopes and statistics."""
         entry = self.entry(component)
         grid = _check_grid(entry, self.path)
-        columns = ["component", "weld_id", "sha256", "signal", "kind", "rms", "peak"]
-        if not statistics_only:
-            columns.append("envelope")
+        columns = ["component", "weld_id", "sha256", "signal", "kind", "rms", "peak", "envelope"]
         frames = [self._read(name, columns) for name in entry["parts"]]
         if not frames:
             return []
@@ -536,7 +533,7 @@ def build_limits(
     if not candidates and not new_rejected and old is not None:
         return report
     need = settings.min_welds
-    reference = db.weld_summaries(component, statistics_only=True) if old is not None else []
+    reference = db.weld_summaries(component) if old is not None else []
     have = len(reference) + len(candidates)
     if have < need:
         raise LimitsError(
@@ -779,17 +776,13 @@ def _summaries_from_rows(rows: pl.DataFrame, grid: PhaseGrid) -> list[WeldSummar
     for (weld_id,), part in rows.group_by(["weld_id"], maintain_order=True):
         signals = tuple(sorted(set(part["signal"].to_list())))
         index = {s: i for i, s in enumerate(signals)}
-        with_env = "envelope" in part.columns
-        env = np.zeros((len(signals), len(KINDS), grid.size if with_env else 0), dtype=np.float32)
+        env = np.zeros((len(signals), len(KINDS), grid.size), dtype=np.float32)
         rms = np.full((len(signals), len(KINDS), len(PHASES)), np.nan)
         peak = np.full_like(rms, np.nan)
-        e = part["envelope"].to_numpy() if with_env else None
-        r, p = part["rms"].to_numpy(), part["peak"].to_numpy()
+        e, r, p = (part[c].to_numpy() for c in ("envelope", "rms", "peak"))
         for n, (signal, kind) in enumerate(zip(part["signal"], part["kind"], strict=True)):
             i, j = index[signal], kind_index[kind]
-            rms[i, j], peak[i, j] = r[n], p[n]
-            if e is not None:
-                env[i, j] = e[n]
+            rms[i, j], peak[i, j], env[i, j] = r[n], p[n], e[n]
         out.append(
             WeldSummary(
                 str(weld_id),

@@ -43,7 +43,14 @@ class LimitSettings:
     ``screen_min_spread``) is left out; a component needs ``min_welds`` accepted welds. The
     threshold is high because some 200 statistics are tested per weld and a MAD taken from
     8 welds is itself uncertain; the floor is high because fault-free welds differ by up to
-    9 times in their forging peaks, at the switch to load control.
+    9 times in their forging peaks, at the switch to load control. A weld is also left out
+    where its aligned envelope lies more than ``screen_envelope_z`` spreads above the
+    welds' median at each of ``screen_envelope_points`` consecutive points of a phase (1/16
+    of it by default; spread at least ``screen_envelope_spread`` in log scale: a point's
+    envelope scatters more than a phase's statistics, and fault-free transients jitter in
+    place; at most ``screen_envelope_max_spread``, so that welds scattering by decades
+    where their residual is numerical noise cannot hide a burst): a localized burst, such
+    as FC3's, that whole-phase statistics do not see.
 
     Hold, decay, margin and the screening floor were set with ``benchmarks/fdi.py`` on the
     synthetic plant (docs/fdi-benchmark.md): no false alarm in 300 held-out fault-free
@@ -68,12 +75,17 @@ class LimitSettings:
     min_welds: int = 8
     screen_z: float = 8.0
     screen_min_spread: float = 0.3
+    screen_envelope_z: float = 7.0
+    screen_envelope_spread: float = 0.8
+    screen_envelope_max_spread: float = 1.0
+    screen_envelope_points: int = 16
     min_score: float = 0.6
 
     def __post_init__(self) -> None:
         problems = []
         positive = ("decay_s", "spike_highpass_hz", "margin", "spike_margin", "screen_z")
-        positive += ("screen_min_spread",)
+        positive += ("screen_min_spread", "screen_envelope_z", "screen_envelope_spread")
+        positive += ("screen_envelope_max_spread",)
         for name in positive:
             value = getattr(self, name)
             if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
@@ -90,6 +102,18 @@ class LimitSettings:
             value = getattr(self, name)
             if not (isinstance(value, int | float) and 0 < value < 1):
                 problems.append(f"{name} must lie strictly between 0 and 1, got {value!r}")
+        low, high = self.screen_envelope_spread, self.screen_envelope_max_spread
+        if isinstance(low, int | float) and isinstance(high, int | float) and high < low:
+            problems.append(
+                f"screen_envelope_max_spread ({high!r}) must be >= screen_envelope_spread ({low!r})"
+            )
+        value = self.screen_envelope_points
+        if not (isinstance(value, int) and not isinstance(value, bool)
+                and 1 <= value <= self.points_per_phase):  # fmt: skip
+            problems.append(
+                f"screen_envelope_points must be an integer from 1 to points_per_phase "
+                f"({self.points_per_phase}), got {value!r}"
+            )
         value = self.spike_jitter_points
         if not (isinstance(value, int) and not isinstance(value, bool) and value >= 0):
             problems.append(f"spike_jitter_points must be an integer >= 0, got {value!r}")
