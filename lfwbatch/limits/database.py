@@ -67,6 +67,12 @@ SCHEMA_VERSION = 1
 #: Sample rate [Hz] assumed for databases written before the rate was recorded: the rate
 #: of the archives they were built from (contract: archives use 2048 Hz).
 ARCHIVE_RATE_HZ = 2048.0
+#: New welds are screened against this many of the component's accepted welds, the last
+#: added (with the new welds themselves): median and MAD over 64 welds are as robust as over
+#: more, and the envelopes read stay bounded (15 signals x 2 kinds x 7 phases x 256 points
+#: of float32 are 0.2 MB a weld; a database that nightly --learn grows by thousands of welds
+#: would otherwise be read whole at every run).
+SCREEN_REFERENCE = 64
 _REMOVED_REASON = "removed by the user (lfwbatch limits remove)"
 _EXCLUDED_REASON = "excluded by the user (--exclude)"
 
@@ -384,12 +390,15 @@ class LimitsDatabase:
             out[str(signal)] = values.reshape(len(part), grid.size)
         return out
 
-    def weld_summaries(self, component: str) -> list[WeldSummary]:
-        """The stored welds of ``component``: aligned envelopes and statistics."""
+    def weld_summaries(
+        self, component: str, weld_ids: Collection[str] | None = None
+    ) -> list[WeldSummary]:
+        """The stored welds of ``component`` (those of ``weld_ids`` only, read without the
+        others): aligned envelopes and statistics."""
         entry = self.entry(component)
         grid = _check_grid(entry, self.path)
         columns = ["component", "weld_id", "sha256", "signal", "kind", "rms", "peak", "envelope"]
-        frames = [self._read(name, columns) for name in entry["parts"]]
+        frames = [self._read(name, columns, weld_ids) for name in entry["parts"]]
         if not frames:
             return []
         return _summaries_from_rows(pl.concat(frames), grid)
@@ -400,10 +409,15 @@ class LimitsDatabase:
             self._envelopes = self._read(self.manifest["files"]["envelopes"])
         return self._envelopes
 
-    def _read(self, name: str, columns: list[str] | None = None) -> pl.DataFrame:
+    def _read(
+        self, name: str, columns: list[str] | None = None, weld_ids: Collection[str] | None = None
+    ) -> pl.DataFrame:
         file = inside(self.path, name)
         try:
-            return pl.read_parquet(file, columns=columns)
+            if weld_ids is None:
+                return pl.read_parquet(file, columns=columns)
+            rows = pl.scan_parquet(file).filter(pl.col("weld_id").is_in(list(weld_ids)))
+            return rows.select(columns or pl.all()).collect()
         except (OSError, pl.exceptions.PolarsError) as exc:
             raise LimitsError(
                 f"limits database {self.path} is incomplete or damaged ({name}: {exc}); "
@@ -533,7 +547,11 @@ def build_limits(
     if not candidates and not new_rejected and old is not None:
         return report
     need = settings.min_welds
-    reference = db.weld_summaries(component) if old is not None else []
+    reference = (
+        db.weld_summaries(component, [w["weld_id"] for w in old["welds"][-SCREEN_REFERENCE:]])
+        if old is not None
+        else []
+    )
     have = len(reference) + len(candidates)
     if have < need:
         raise LimitsError(

@@ -169,3 +169,28 @@ def test_envelope_persistence_must_fit_in_a_phase():
     with pytest.raises(LimitsError, match="screen_envelope_points must be an integer from 1 to "
                        r"points_per_phase \(64\), got 65"):  # fmt: skip
         LimitSettings(points_per_phase=64, screen_envelope_points=65)
+
+
+def test_new_welds_are_screened_against_the_last_welds_added_only(
+    tmp_path, quiet, settings, monkeypatch
+):
+    """A database that nightly --learn grows is not read whole at every run: new welds
+    meet the last SCREEN_REFERENCE welds added (here 9 of 12), and still the burst."""
+    from lfwbatch.limits import database
+
+    path = tmp_path / "db"
+    build_limits(path, quiet[:8], component="blisk-a", sheet_sha256=SHEET, model_sha256=MODEL)
+    build_limits(path, quiet[8:12], component="blisk-a", sheet_sha256=SHEET, model_sha256=MODEL)
+    monkeypatch.setattr(database, "SCREEN_REFERENCE", 9)
+    seen = []
+    real = database.screen
+    monkeypatch.setattr(
+        database,
+        "screen",
+        lambda new, ref, *a: seen.append([w.weld_id for w in ref]) or real(new, ref, *a),
+    )
+    report = build_limits(
+        path, quiet[12:], component="blisk-a", sheet_sha256=SHEET, model_sha256=MODEL
+    )
+    assert seen == [[w.weld_id for w in quiet[3:12]]]  # the last 9 added, in weld-id order
+    assert [w for w, _ in report.screened_out] == [quiet[12].weld_id]
