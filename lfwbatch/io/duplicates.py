@@ -29,7 +29,14 @@ import pyarrow.parquet as pq
 from lfwbatch.io.metadata import merge_metadata
 from lfwbatch.io.options import ReadOptions
 from lfwbatch.io.problems import ERROR, WARNING, Problem
-from lfwbatch.io.raw import PARQUET_METADATA_KEY, is_csv, sidecar_path
+from lfwbatch.io.raw import (
+    PARQUET_METADATA_KEY,
+    NotAFileError,
+    check_regular,
+    is_csv,
+    read_regular,
+    sidecar_path,
+)
 
 
 @dataclass(frozen=True)
@@ -79,8 +86,8 @@ def file_digest(path: Path) -> str:
     digest = hashlib.sha256()
     for part in (path, sidecar_path(path)) if is_csv(path) else (path,):
         try:
-            digest.update(part.read_bytes())
-        except OSError:
+            digest.update(read_regular(part))
+        except OSError:  # a named pipe included: never opened
             digest.update(b"\0unreadable")
     return digest.hexdigest()
 
@@ -89,7 +96,7 @@ def peek_weld_id(path: Path, options: ReadOptions) -> str | None:
     """The weld id the metadata of ``path`` gives (with the option's defaults), or None."""
     try:
         if is_csv(path):
-            meta = json.loads(sidecar_path(path).read_bytes())
+            meta = json.loads(read_regular(sidecar_path(path)))
         else:
             raw = (pq.read_schema(path).metadata or {}).get(PARQUET_METADATA_KEY)
             meta = json.loads(raw) if raw is not None else {}
@@ -113,6 +120,10 @@ def find_duplicates(paths: Sequence[str | Path], options: ReadOptions | None = N
     ids: dict[str, str] = {}
     for given in paths:
         path = str(given)
+        try:
+            check_regular(path)
+        except NotAFileError:  # the gate's to report (not_a_file), unopened
+            continue
         digest = file_digest(Path(path))
         if digest in first_of:
             copies[path] = first_of[digest]

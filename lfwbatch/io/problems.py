@@ -20,6 +20,7 @@ KINDS: tuple[str, ...] = (
     "corrupt_file",
     "unreadable_file",
     "bad_file_name",
+    "not_a_file",
     "truncated_file",
     "missing_sidecar",
     "bad_sidecar",

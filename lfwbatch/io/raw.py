@@ -9,7 +9,9 @@ from __future__ import annotations
 import csv
 import io
 import json
+import os
 import re
+import stat
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -267,9 +269,12 @@ def _read_csv(
     origin = f"sidecar {side.name}"
     metadata, reason, kind = None, None, "missing_metadata"
     try:
-        side_text = side.read_bytes()
+        side_text = read_regular(side)
     except FileNotFoundError:
         reason, kind = f"the CSV has no sidecar {side.name}", "missing_sidecar"
+    except NotAFileError as exc:
+        problems.add("bad_sidecar", f"sidecar {exc}", NOT_A_FILE_FIX)
+        reason = f"{origin} cannot be read"
     except OSError as exc:
         problems.add(
             "bad_sidecar", f"{origin} cannot be read: {exc.strerror}", "check its permissions"
@@ -286,6 +291,42 @@ def _read_csv(
 #: as UTF-8 text, so such a file is refused with what to do.
 BAD_NAME_TEXT = "the file name is not valid UTF-8 (shown with its odd bytes escaped)"
 BAD_NAME_FIX = "rename it to a UTF-8 name (e.g. `convmv -f latin1 -t utf-8 --notest FILE`)"
+
+
+#: What a path named like a weld file is when it is no regular file, by its ``stat`` mode.
+_NOT_FILES = (
+    (stat.S_ISFIFO, "named pipe (FIFO)"),
+    (stat.S_ISCHR, "character device"),
+    (stat.S_ISBLK, "block device"),
+    (stat.S_ISSOCK, "socket"),
+)
+NOT_A_FILE_FIX = "remove it or export the weld again"
+
+
+class NotAFileError(OSError):
+    """A path that is neither a regular file nor a folder; it was not opened (opening a named
+    pipe waits for a writer, so a night would hang on it)."""
+
+
+def check_regular(path: str | Path) -> None:
+    """Raise :class:`NotAFileError` when ``path`` is there but is no regular file or folder,
+    from ``stat`` alone; a path that cannot be stat'ed is left to the caller's open."""
+    try:
+        mode = os.stat(path).st_mode
+    except OSError:
+        return
+    if stat.S_ISREG(mode) or stat.S_ISDIR(mode):
+        return
+    kind = next((kind for test, kind in _NOT_FILES if test(mode)), "special file")
+    name = utf8_path(os.path.basename(os.fspath(path)))
+    raise NotAFileError(f"{name} is a {kind}, not a regular file; it was not opened")
+
+
+def read_regular(path: Path) -> bytes:
+    """The bytes of ``path``, refused unopened (:class:`NotAFileError`) when it is no
+    regular file."""
+    check_regular(path)
+    return path.read_bytes()
 
 
 def utf8_path(path: str) -> str:
@@ -326,7 +367,11 @@ def load_raw(
         problems.add("bad_file_name", BAD_NAME_TEXT, BAD_NAME_FIX)
         return None
     try:
+        check_regular(path)
         size = path.stat().st_size
+    except NotAFileError as exc:
+        problems.add("not_a_file", str(exc), NOT_A_FILE_FIX)
+        return None
     except OSError as exc:
         problems.add(*_unreadable(exc))
         return None

@@ -146,7 +146,9 @@ def read_weld(
 
 def find_weld_files(paths: Iterable[str | Path]) -> list[Path]:
     """Weld files among ``paths``: files as given, folders searched recursively for
-    ``*.parquet`` and ``*.csv`` (hidden names skipped), sorted; duplicates dropped."""
+    ``*.parquet`` and ``*.csv`` (hidden names skipped), sorted; duplicates dropped. Named
+    pipes, devices and sockets so named are listed too, for the gate to refuse
+    (``not_a_file``) instead of being left out."""
     out: list[Path] = []
     seen: set[Path] = set()
     for given in paths:
@@ -156,12 +158,13 @@ def find_weld_files(paths: Iterable[str | Path]) -> list[Path]:
                 f
                 for f in p.rglob("*")
                 if f.suffix.lower() in WELD_SUFFIXES
-                and f.is_file()
+                and f.exists()
+                and not f.is_dir()  # a named pipe too: the gate refuses it, unopened
                 and not any(part.startswith(".") for part in f.relative_to(p).parts)
             )
             if not found:
                 raise RecordingError(f"no weld files (*.parquet, *.csv) under {p}")
-        elif p.is_file():
+        elif p.exists():  # a file, or a named pipe or device the gate refuses unopened
             if p.suffix.lower() not in WELD_SUFFIXES:
                 raise RecordingError(f"{p} is not a weld file: expected a .parquet or .csv file")
             found = [p]

@@ -34,6 +34,7 @@ import polars as pl
 from lfwbatch.batch.loop import check_backend, start_workers
 from lfwbatch.batch.options import machine_for
 from lfwbatch.errors import LfwError, LimitsError, WriteError
+from lfwbatch.io.raw import NOT_A_FILE_FIX, NotAFileError
 from lfwbatch.io.store import remove_temp_files, write_json
 from lfwbatch.nightly.ledger import (
     FAILED,
@@ -76,6 +77,8 @@ DUPLICATE_ID = "duplicate_weld_id"
 SAME_CONTENT = "same content as "
 #: The reason kind of a file the run could not open (kind as ``check``'s).
 UNREADABLE = "unreadable_file"
+#: ... and of a path that is no regular file (``check``'s kind).
+NOT_A_FILE = "not_a_file"
 #: The limits database's manifest (lfwbatch.limits.database.MANIFEST).
 LIMITS_MANIFEST = "manifest.json"
 
@@ -142,6 +145,8 @@ def plan(
                 vanished.add(f.path)
                 continue
             sha, reason = "", f.problem
+        except NotAFileError as exc:  # a named pipe, device or socket: never opened
+            sha, reason = "", f"{NOT_A_FILE}: {exc}. Fix: {NOT_A_FILE_FIX}"
         except OSError as exc:
             sha, reason = (
                 "",

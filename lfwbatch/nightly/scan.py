@@ -9,7 +9,9 @@ says whether a weld is new, so a renamed or copied file is not new and an edited
 What a real archive holds besides weld files: links to folders are followed (each folder
 once, so a loop ends); the state folder, when it lies inside the archive, is not listed;
 a file that no command could read is listed with its ``problem`` (a name that is not
-UTF-8, a link to nothing), so the ledger says why instead of leaving it out.
+UTF-8, a link to nothing), so the ledger says why instead of leaving it out; a named pipe,
+device or socket is listed too and refused when hashed, unopened (opening a pipe waits for
+a writer: the night would hang).
 """
 
 from __future__ import annotations
@@ -20,7 +22,14 @@ from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
-from lfwbatch.io.raw import BAD_NAME_FIX, BAD_NAME_TEXT, is_csv, sidecar_path, utf8_path
+from lfwbatch.io.raw import (
+    BAD_NAME_FIX,
+    BAD_NAME_TEXT,
+    check_regular,
+    is_csv,
+    sidecar_path,
+    utf8_path,
+)
 from lfwbatch.io.recording import CSV_SUFFIXES, WELD_SUFFIXES
 
 CHUNK_BYTES = 1 << 20
@@ -112,12 +121,14 @@ def list_archive(root: str | Path, skip: str | Path | None = None) -> Iterator[A
 
 
 def file_sha256(path: str | Path) -> str:
-    """sha256 [hex] of a weld file's bytes, followed by its sidecar's for a CSV."""
+    """sha256 [hex] of a weld file's bytes, followed by its sidecar's for a CSV; a named pipe,
+    device or socket is not opened (:class:`~lfwbatch.io.raw.NotAFileError`)."""
     digest = hashlib.sha256()
     paths = [Path(path)]
     if is_csv(paths[0]) and sidecar_path(paths[0]).exists():
         paths.append(sidecar_path(paths[0]))
     for p in paths:
+        check_regular(p)
         with open(p, "rb") as fh:
             while chunk := fh.read(CHUNK_BYTES):
                 digest.update(chunk)

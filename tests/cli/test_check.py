@@ -217,6 +217,16 @@ def test_every_problem_is_listed_not_only_the_first(invoke, small, tmp_path):
         assert kind in kinds
 
 
+def test_a_named_pipe_exits_2_saying_what_it_is(invoke, tmp_path, pipes):
+    """Before: "no such file or folder" for a pipe that is there."""
+    pipes.make(tmp_path / "w.parquet")
+    code, out, err = invoke(["check", tmp_path / "w.parquet"])
+    assert code == 2 and "Traceback" not in err
+    assert "w.parquet is a named pipe (FIFO), not a regular file" in out
+    assert "what to do: remove it or export the weld again" in out
+    assert pipes.opened == set()
+
+
 @pytest.mark.parametrize("suffix", ["parquet", "csv"])
 def test_conformant_file_is_accepted(invoke, small, tmp_path, suffix):
     path = write_weld(small, tmp_path / f"w.{suffix}")

@@ -184,3 +184,25 @@ def test_a_name_that_is_not_utf8_and_a_file_without_permission_say_so(tmp_path, 
     problems = inspect_weld(good).problems
     assert [p.kind for p in problems.items] == ["unreadable_file"]
     assert "read access" in problems.items[0].fix
+
+
+def test_named_pipes_are_refused_unopened(tmp_path, pipes):
+    """A named pipe called like a weld file, or as a CSV's sidecar, is refused with what it
+    is, never opened (opening one waits for a writer: before, ``check`` hung on the sidecar
+    and called the pipe itself "no such file" or left it out of a folder)."""
+    write_weld(make_weld(), tmp_path / "ok.parquet")
+    pipes.make(tmp_path / "pipe.parquet")
+    csv = write_weld(make_weld(), tmp_path / "side.csv")
+    csv.with_suffix(".json").unlink()
+    pipes.make(csv.with_suffix(".json"))
+    reports = {Path(r.path).name: r for r in check_paths([tmp_path])}
+    assert reports["ok.parquet"].usable
+    (pipe,) = reports["pipe.parquet"].errors
+    assert pipe.kind == "not_a_file"
+    assert pipe.message.startswith("pipe.parquet is a named pipe (FIFO), not a regular file")
+    assert pipe.fix == "remove it or export the weld again"
+    side = reports["side.csv"].errors[0]
+    assert side.kind == "bad_sidecar" and side.message.startswith("sidecar side.json is a named")
+    (alone,) = check_paths([tmp_path / "pipe.parquet"])
+    assert [p.kind for p in alone.errors] == ["not_a_file"]
+    assert pipes.opened == set()

@@ -97,6 +97,30 @@ def test_names_that_are_not_utf8_and_links_to_nothing_are_quarantined_with_the_r
     assert code == 0 and run["unchanged"] == 3
 
 
+def test_named_pipes_are_quarantined_unopened(welds, tmp_path, pipes):
+    """A named pipe called like a weld file, or as a CSV's sidecar, is quarantined as
+    ``not_a_file`` with what to do, as ``check`` says it; before, hashing it hung the night
+    (opening a pipe waits for a writer)."""
+    archive = _archive(tmp_path, welds[:1])
+    pipes.make(archive / "pipe.parquet")
+    (archive / "side.csv").write_text("time_s\n0.0\n")
+    pipes.make(archive / "side.json")
+    state = tmp_path / "state"
+    code, run = nightly(archive, state)
+    assert code == 0, run
+    files = _files(state)
+    assert files[welds[0].name]["state"] == "processed"
+    for name, pipe in (("pipe.parquet", "pipe.parquet"), ("side.csv", "side.json")):
+        assert files[name]["state"] == "quarantined"
+        assert files[name]["reason"] == (
+            f"not_a_file: {pipe} is a named pipe (FIFO), not a regular file; it was not "
+            "opened. Fix: remove it or export the weld again"
+        )
+    code, run = nightly(archive, state)  # unchanged: not tried again
+    assert code == 0 and run["unchanged"] == 3
+    assert pipes.opened == set()
+
+
 def test_linked_folders_are_followed_once_and_the_state_folder_is_not_listed(welds, tmp_path):
     archive = tmp_path / "archive"
     day = tmp_path / "day"
