@@ -66,6 +66,10 @@ from lfwbatch.nightly.weld import (
 
 LAST_RUN_FILE = "last_run.json"
 LOG_FILE = "nightly.log"
+#: A log larger than this [B] at the start of a run is rotated to ``nightly.log.1``.
+LOG_MAX_BYTES = 16 << 20
+#: Rotated logs kept: ``nightly.log.1`` (the newest) to ``nightly.log.5``.
+LOG_KEEP = 5
 PAGE_FILE = "index.html"
 PREDICTION_FILE = "prediction.json"
 #: Days of validation results the morning page's drift plot shows.
@@ -457,6 +461,7 @@ def execute(
     by_path = {f.path: (f, sha, old) for f, sha, old in work.todo}
     claims = _claims(ledger, {f.path for f in night.found}, work)
     items = [(f.path, sha) for f, sha, _ in work.todo]
+    rotate_log(state / LOG_FILE)
     with open(state / LOG_FILE, "a", encoding="utf-8") as log:
         for chunk in _chunks(items, CHUNK):
             work_items = run_parallel(
@@ -498,6 +503,22 @@ def execute(
     summary.wall_s = time.perf_counter() - night.t0
     write_json(asdict(summary), state / LAST_RUN_FILE)
     return summary
+
+
+def rotate_log(log: Path) -> None:
+    """Rename ``log`` to ``log.1`` when it holds more than :data:`LOG_MAX_BYTES` [B], after
+    shifting ``log.1`` to ``log.2`` ... (``log.5``, :data:`LOG_KEEP`, is overwritten), each by
+    one ``os.replace``, so a cron host's log does not grow forever; under the run's lock."""
+    try:
+        if log.stat().st_size <= LOG_MAX_BYTES:
+            return
+    except FileNotFoundError:
+        return
+    for i in range(LOG_KEEP - 1, 0, -1):
+        older = log.with_name(f"{log.name}.{i}")
+        if older.exists():
+            os.replace(older, log.with_name(f"{log.name}.{i + 1}"))
+    os.replace(log, log.with_name(f"{log.name}.1"))
 
 
 def _log_line(entry: Entry, result: dict[str, Any]) -> str:

@@ -3,6 +3,7 @@ file never stops the night, and none is left out of the ledger."""
 
 from __future__ import annotations
 
+import json
 import os
 import shutil
 from pathlib import Path
@@ -119,6 +120,35 @@ def test_named_pipes_are_quarantined_unopened(welds, tmp_path, pipes):
     code, run = nightly(archive, state)  # unchanged: not tried again
     assert code == 0 and run["unchanged"] == 3
     assert pipes.opened == set()
+
+
+def test_a_full_log_is_rotated_at_the_start_of_a_run(welds, tmp_path):
+    """``nightly.log`` above 16 MiB becomes ``nightly.log.1`` (.1 becomes .2, ..., five
+    kept) and the run starts a new one; before, it grew forever on a cron host."""
+    archive = _archive(tmp_path, welds[:1])
+    state = tmp_path / "state"
+    code, _ = nightly(archive, tmp_path / "first")  # makes the state folder's files
+    assert code == 0
+    shutil.copytree(tmp_path / "first", state)
+    log = state / "nightly.log"
+    big = 16 * 2**20 + 1  # [B], sparse: nothing of it is written
+    os.truncate(log, big)
+    for i in range(1, 6):
+        (state / f"nightly.log.{i}").write_text(f"old {i}\n")
+    (archive / welds[0].name).unlink()
+    shutil.copy(welds[1], archive / welds[1].name)  # one weld for the new log
+    code, run = nightly(archive, state)
+    assert code == 0 and run["done"]["processed"] == 1, run
+    assert (state / "nightly.log.1").stat().st_size == big
+    assert [(state / f"nightly.log.{i}").read_text() for i in range(2, 6)] == [
+        f"old {i}\n" for i in range(1, 5)
+    ]
+    assert not (state / "nightly.log.6").exists()
+    (line,) = log.read_text().splitlines()
+    assert json.loads(line)["path"].endswith(welds[1].name)
+    code, _ = nightly(archive, state)  # a small log is left as it is
+    assert code == 0 and len(log.read_text().splitlines()) == 1
+    assert (state / "nightly.log.1").stat().st_size == big
 
 
 def test_linked_folders_are_followed_once_and_the_state_folder_is_not_listed(welds, tmp_path):
