@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -97,6 +98,18 @@ def test_the_cron_script_names_a_missing_setting_with_exit_2(tmp_path):
     dask = _cron({**env, "LFW_ARCHIVE": str(tmp_path), "LFW_BACKEND": "dask"})
     assert dask.returncode == 2 and "set LFW_SCHEDULER" in dask.stderr
     assert not (tmp_path / "state").exists()  # checked before any folder is made
+
+
+def test_the_dask_example_gives_its_workers_the_cron_runs_model_cache():
+    """The workers compile the model and nightly.sh does not start them: the example's
+    ``dask worker`` command sets XDG_CACHE_HOME to nightly.sh's default cache folder
+    (before, nothing: each worker compiled under its own HOME, or at every start)."""
+    header = (ROOT / "pipelines" / "nightly-dask.sh").read_text()
+    worker = re.search(r"on each worker host:(.*?)dask worker", header, re.S)
+    assert worker is not None and "XDG_CACHE_HOME=/var/lib/lfwbatch/state/cache" in worker[1]
+    script = SCRIPT.read_text()
+    assert "state=${LFW_STATE:-/var/lib/lfwbatch/state}" in script
+    assert "export XDG_CACHE_HOME=${LFW_CACHE_DIR:-$state/cache}" in script
 
 
 def test_a_dask_cluster_gives_the_results_of_a_local_run(tmp_path):
