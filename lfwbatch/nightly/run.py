@@ -35,6 +35,7 @@ import polars as pl
 from lfwbatch.batch.loop import check_backend, start_workers
 from lfwbatch.batch.options import machine_for
 from lfwbatch.errors import LfwError, LimitsError, WriteError
+from lfwbatch.io.raw import NOT_A_FILE_FIX, NotAFileError
 from lfwbatch.io.store import remove_temp_files, write_json
 from lfwbatch.nightly.ledger import (
     FAILED,
@@ -66,6 +67,10 @@ from lfwbatch.nightly.weld import (
 
 LAST_RUN_FILE = "last_run.json"
 LOG_FILE = "nightly.log"
+#: A log larger than this [B] at the start of a run is rotated to ``nightly.log.1``.
+LOG_MAX_BYTES = 16 << 20
+#: Rotated logs kept: ``nightly.log.1`` (the newest) to ``nightly.log.5``.
+LOG_KEEP = 5
 PAGE_FILE = "index.html"
 PREDICTION_FILE = "prediction.json"
 #: Days of validation results the morning page's drift plot shows.
@@ -77,6 +82,8 @@ DUPLICATE_ID = "duplicate_weld_id"
 SAME_CONTENT = "same content as "
 #: The reason kind of a file the run could not open (kind as ``check``'s).
 UNREADABLE = "unreadable_file"
+#: ... and of a path that is no regular file (``check``'s kind).
+NOT_A_FILE = "not_a_file"
 #: The limits database's manifest (lfwbatch.limits.database.MANIFEST).
 LIMITS_MANIFEST = "manifest.json"
 
@@ -143,6 +150,8 @@ def plan(
                 vanished.add(f.path)
                 continue
             sha, reason = "", f.problem
+        except NotAFileError as exc:  # a named pipe, device or socket: never opened
+            sha, reason = "", f"{NOT_A_FILE}: {exc}. Fix: {NOT_A_FILE_FIX}"
         except OSError as exc:
             sha, reason = (
                 "",
@@ -453,6 +462,7 @@ def execute(
     by_path = {f.path: (f, sha, old) for f, sha, old in work.todo}
     claims = _claims(ledger, {f.path for f in night.found}, work)
     items = [(f.path, sha) for f, sha, _ in work.todo]
+    rotate_log(state / LOG_FILE)
     with open(state / LOG_FILE, "a", encoding="utf-8") as log:
         for chunk in _chunks(items, CHUNK):
             work_items = run_parallel(
@@ -494,6 +504,22 @@ def execute(
     summary.wall_s = time.perf_counter() - night.t0
     write_json(asdict(summary), state / LAST_RUN_FILE)
     return summary
+
+
+def rotate_log(log: Path) -> None:
+    """Rename ``log`` to ``log.1`` when it holds more than :data:`LOG_MAX_BYTES` [B], after
+    shifting ``log.1`` to ``log.2`` ... (``log.5``, :data:`LOG_KEEP`, is overwritten), each by
+    one ``os.replace``, so a cron host's log does not grow forever; under the run's lock."""
+    try:
+        if log.stat().st_size <= LOG_MAX_BYTES:
+            return
+    except FileNotFoundError:
+        return
+    for i in range(LOG_KEEP - 1, 0, -1):
+        older = log.with_name(f"{log.name}.{i}")
+        if older.exists():
+            os.replace(older, log.with_name(f"{log.name}.{i + 1}"))
+    os.replace(log, log.with_name(f"{log.name}.1"))
 
 
 def _log_line(entry: Entry, result: dict[str, Any]) -> str:

@@ -3,6 +3,7 @@ file never stops the night, and none is left out of the ledger."""
 
 from __future__ import annotations
 
+import json
 import os
 import shutil
 from pathlib import Path
@@ -95,6 +96,59 @@ def test_names_that_are_not_utf8_and_links_to_nothing_are_quarantined_with_the_r
     assert "nowhere.parquet" in files["link.parquet"]["reason"]
     code, run = nightly(archive, state)  # unchanged: not read again
     assert code == 0 and run["unchanged"] == 3
+
+
+def test_named_pipes_are_quarantined_unopened(welds, tmp_path, pipes):
+    """A named pipe called like a weld file, or as a CSV's sidecar, is quarantined as
+    ``not_a_file`` with what to do, as ``check`` says it; before, hashing it hung the night
+    (opening a pipe waits for a writer)."""
+    archive = _archive(tmp_path, welds[:1])
+    pipes.make(archive / "pipe.parquet")
+    (archive / "side.csv").write_text("time_s\n0.0\n")
+    pipes.make(archive / "side.json")
+    state = tmp_path / "state"
+    code, run = nightly(archive, state)
+    assert code == 0, run
+    files = _files(state)
+    assert files[welds[0].name]["state"] == "processed"
+    for name, pipe in (("pipe.parquet", "pipe.parquet"), ("side.csv", "side.json")):
+        assert files[name]["state"] == "quarantined"
+        assert files[name]["reason"] == (
+            f"not_a_file: {pipe} is a named pipe (FIFO), not a regular file; it was not "
+            "opened. Fix: remove it or export the weld again"
+        )
+    code, run = nightly(archive, state)  # unchanged: not tried again
+    assert code == 0 and run["unchanged"] == 3
+    assert pipes.opened == set()
+
+
+def test_a_full_log_is_rotated_at_the_start_of_a_run(welds, tmp_path):
+    """``nightly.log`` above 16 MiB becomes ``nightly.log.1`` (.1 becomes .2, ..., five
+    kept) and the run starts a new one; before, it grew forever on a cron host."""
+    archive = _archive(tmp_path, welds[:1])
+    state = tmp_path / "state"
+    code, _ = nightly(archive, tmp_path / "first")  # makes the state folder's files
+    assert code == 0
+    shutil.copytree(tmp_path / "first", state)
+    log = state / "nightly.log"
+    big = 16 * 2**20 + 1  # [B], sparse: nothing of it is written
+    os.truncate(log, big)
+    for i in range(1, 6):
+        (state / f"nightly.log.{i}").write_text(f"old {i}\n")
+    (archive / welds[0].name).unlink()
+    shutil.copy(welds[1], archive / welds[1].name)  # one weld for the new log
+    code, run = nightly(archive, state)
+    assert code == 0 and run["done"]["processed"] == 1, run
+    assert (state / "nightly.log.1").stat().st_size == big
+    assert [(state / f"nightly.log.{i}").read_text() for i in range(2, 6)] == [
+        f"old {i}\n" for i in range(1, 5)
+    ]
+    assert not (state / "nightly.log.6").exists()
+    (line,) = log.read_text().splitlines()
+    assert json.loads(line)["path"].endswith(welds[1].name)
+    code, _ = nightly(archive, state)  # a small log is left as it is
+    assert code == 0 and len(log.read_text().splitlines()) == 1
+    assert (state / "nightly.log.1").stat().st_size == big
 
 
 def test_linked_folders_are_followed_once_and_the_state_folder_is_not_listed(welds, tmp_path):
