@@ -214,20 +214,27 @@ def test_unmonitored_signals_are_named_and_the_pages_stay_small(report, views):
     assert report.stat().st_size < 50_000
 
 
+def _bumped(limits, index: int, signal: str):
+    """(time_s, phases, residuals on HEALTHY_SIGNALS, rate [Hz]) of a fault-free weld whose
+    ``signal`` residual gets a smooth 22 ms bump of 0.9 times its limit in conditioning
+    (slow, so the spike detector stays quiet), which lifts its noise over the limit."""
+    t, phases, r = weld_15(np.random.default_rng(9), index)
+    r = {s: r[s] for s in HEALTHY_SIGNALS}
+    quiet = diagnose_residuals(r, t, phases, limits).signals[signal]
+    fs = (t.size - 1) / (t[-1] - t[0])
+    k = int(np.searchsorted(t, phases["conditioning"][0] + 0.2))
+    width = int(0.022 * fs)
+    bump = 0.9 * quiet.limit[k : k + width] * np.sin(np.pi * (np.arange(width) + 0.5) / width)
+    r[signal] = r[signal].copy()
+    r[signal][k : k + width] += bump
+    return t, phases, r, fs
+
+
 def test_a_healthy_weld_that_crossed_a_limit_says_why(tmp_path, limits):
     """A crossing shorter than the 3 ms persistence is no fault: the verdict says how long
     it lasted, counted here from the samples above the limit. The residual gets a smooth
     bump (slow, so the spike detector stays quiet) that lifts its noise over the limit."""
-    rng = np.random.default_rng(9)
-    t, phases, r = weld_15(rng, 102)
-    r = {s: r[s] for s in HEALTHY_SIGNALS}
-    quiet = diagnose_residuals(r, t, phases, limits).signals["force_n"]
-    fs = (t.size - 1) / (t[-1] - t[0])
-    k = int(np.searchsorted(t, phases["conditioning"][0] + 0.2))
-    width = int(0.022 * fs)  # 22 ms
-    bump = 0.9 * quiet.limit[k : k + width] * np.sin(np.pi * (np.arange(width) + 0.5) / width)
-    r["force_n"] = r["force_n"].copy()
-    r["force_n"][k : k + width] += bump
+    t, phases, r, fs = _bumped(limits, 102, "force_n")
     d = diagnose_residuals(r, t, phases, limits)
     above = np.abs(r["force_n"]) > d.signals["force_n"].limit
     edges = np.flatnonzero(np.diff(np.r_[0, above.astype(int), 0]))
@@ -392,17 +399,7 @@ def test_the_report_names_signals_as_the_diagnosis_text_does(tmp_path, limits):
     """One name per signal across the text, the trip table and the plot titles (a field
     review found "actuator C1 pressure", "Actuator c1 pressure" and "In-plane C1 pressure"
     for one signal): the diagnosis's words, with a capital first letter only."""
-    rng = np.random.default_rng(9)
-    t, phases, r = weld_15(rng, 103)
-    r = {s: r[s] for s in HEALTHY_SIGNALS}
-    quiet = diagnose_residuals(r, t, phases, limits).signals["actuator_p1_pa"]
-    fs = (t.size - 1) / (t[-1] - t[0])
-    k = int(np.searchsorted(t, phases["conditioning"][0] + 0.2))
-    width = int(0.022 * fs)
-    r["actuator_p1_pa"] = r["actuator_p1_pa"].copy()
-    r["actuator_p1_pa"][k : k + width] += (
-        0.9 * quiet.limit[k : k + width] * np.sin(np.pi * (np.arange(width) + 0.5) / width)
-    )
+    t, phases, r, _ = _bumped(limits, 103, "actuator_p1_pa")
     d = diagnose_residuals(r, t, phases, limits)
     write_diagnosis_report([view("W-names", t, phases, r, d)], tmp_path / "n.html")
     page = (tmp_path / "n" / "W-names.html").read_text(encoding="utf-8")
