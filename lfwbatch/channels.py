@@ -1,4 +1,4 @@
-"""The recording contract's channel names, units and roles (shared/contract/recording.md, v1)."""
+"""The recording contract's channel names, units and roles (docs/recording.md, v1)."""
 
 from __future__ import annotations
 

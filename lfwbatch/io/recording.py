@@ -1,4 +1,4 @@
-"""Reading and writing weld recordings (shared/contract/recording.md).
+"""Reading and writing weld recordings (docs/recording.md).
 
 ``read_weld`` turns a Parquet file (metadata under the schema key ``lfw``) or a CSV file with
 its JSON sidecar into a :class:`~lfwbatch.io.weld.Weld`: columns mapped and converted by the
