@@ -121,12 +121,19 @@ def _run(
     except LockHeld as exc:
         common.err.print(f"[bold red]nightly:[/] {escape(str(exc))}", highlight=False)
         raise typer.Exit(EXIT_LOCKED) from None
+    if summary.files == 0:  # exit 0 (the run finished), but cron's mail should say it
+        common.err.print(
+            f"nightly: no weld files (*.parquet, *.csv) under {escape(str(archive))}: is it "
+            "the right folder, and is the share mounted?", highlight=False,
+        )  # fmt: skip
     if json_out:
         sys.stdout.write(json.dumps({**asdict(summary), "page": str(page)}) + "\n")
     else:
         done = ", ".join(f"{n} {state_}" for state_, n in summary.done.items())
         if summary.not_diagnosed:
             done += f"; {summary.not_diagnosed} of the processed not diagnosed"
+        elif limits is None and summary.done["processed"]:
+            done += "; none diagnosed: no --limits given"
         common.out.print(
             f"{summary.files} files: {summary.unchanged} unchanged, {summary.copies} copies, "
             f"{sum(summary.done.values())} read now ({done}); {summary.faults} with a fault; "

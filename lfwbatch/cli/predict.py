@@ -82,7 +82,7 @@ def command(
     from lfwbatch.io.options import read_options
     from lfwbatch.io.recording import find_weld_files
     from lfwbatch.predict.forecast import ForecastSettings
-    from lfwbatch.predict.machine import Horizon, LimitSpec, PredictSettings
+    from lfwbatch.predict.machine import Horizon, LimitSpec, PredictSettings, status_label
     from lfwbatch.predict.service import read_service_log
     from lfwbatch.predict.trend import TrendSettings
 
@@ -128,7 +128,7 @@ def command(
             low, high = m["forecast_interval"]
             interval = "" if low is None else f"{low}-{'' if high is None else high}"
             rows.append((
-                m["machine_id"], m["status"], _num(m["latest"]), _num(m["limit"]),
+                m["machine_id"], status_label(m), _num(m["latest"]), _num(m["limit"]),
                 "" if m["forecast_weld"] is None else str(m["forecast_weld"]), interval,
                 m["forecast_date"] or "",
             ))  # fmt: skip

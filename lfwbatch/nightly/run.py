@@ -653,8 +653,8 @@ def run_night(
     progress: Callable[[int], AbstractContextManager[Callable[..., None]]] = _no_progress,
 ) -> tuple[RunSummary, Path]:
     """One whole nightly run under the state folder's lock: :func:`prepare`, :func:`execute`,
-    with ``learn`` :func:`learn_limits`, then the prediction and the morning page (when
-    anything changed or there is no page yet). Returns the run's summary and the page's
+    with ``learn`` :func:`learn_limits`, then the prediction (when anything changed) and
+    the morning page (every run: it says which run it follows). Returns the run's summary and the page's
     path; raises :class:`~lfwbatch.io.lock.LockHeld` when another run holds the folder.
     ``progress(n)`` gives the context of the n welds' progress, whose value is called once
     per weld (with its ledger entry)."""
@@ -670,10 +670,9 @@ def run_night(
         if learn and options.limits:
             say("learning limits from the new healthy welds")
             learn_limits(night, options.limits, jobs, backend, scheduler)
-        page = state / PAGE_FILE
-        if night.changed or not page.exists():  # else the page already says it all
+        if night.changed or not (state / PREDICTION_FILE).exists():
             say("updating the valve-wear prediction")
             update_prediction(state, options)
-            say("writing the morning page")
-            page = write_morning_page(state)
+        say("writing the morning page")  # every night: it names the run it follows
+        page = write_morning_page(state)
     return summary, page

@@ -35,7 +35,7 @@ from __future__ import annotations
 
 import math
 import re
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from datetime import datetime, timedelta
 from typing import Any
@@ -135,6 +135,19 @@ class PredictSettings:
     forecast: ForecastSettings = field(default_factory=ForecastSettings)
     horizon: Horizon = field(default_factory=Horizon)
     limit: LimitSpec = field(default_factory=LimitSpec)
+
+
+#: What a person reads for a status: ``ok`` without a measured change (the healthy
+#: baseline not yet whole) is no verdict, so it does not read "ok" beside worn valves.
+NO_FORECAST = "no forecast yet"
+
+
+def status_label(machine: Mapping[str, Any]) -> str:
+    """The words shown for a machine's ``--json`` object: its ``status`` with ``_`` as a
+    space, or :data:`NO_FORECAST` for ``ok`` while ``latest`` is null."""
+    if machine["status"] == "ok" and machine.get("latest") is None:
+        return NO_FORECAST
+    return str(machine["status"]).replace("_", " ")
 
 
 @dataclass(frozen=True)

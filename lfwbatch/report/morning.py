@@ -20,6 +20,7 @@ import numpy as np
 import polars as pl
 from matplotlib.ticker import FuncFormatter
 
+from lfwbatch.predict.machine import status_label
 from lfwbatch.report import figures as fg
 from lfwbatch.report.render import write_html
 
@@ -149,5 +150,14 @@ def write_morning_page(
         window=window,
         future=future_welds(validation, now, window),
         diagnosed=diagnosed,
-        prediction=[{**m, "badge": BADGES.get(m["status"], "failed")} for m in prediction],
+        prediction=[  # grey, not green, while there is no measured change
+            {
+                **m,
+                "badge": BADGES.get(m["status"], "failed")
+                if m.get("latest") is not None
+                else "failed",
+                "label": status_label(m),
+            }
+            for m in prediction
+        ],
     )

@@ -16,12 +16,16 @@ import numpy as np
 import polars as pl
 from matplotlib.ticker import MaxNLocator
 
-from lfwbatch.predict.machine import DRIFT_LIMIT, MachinePrediction, PredictSettings
+from lfwbatch.predict.machine import (
+    DRIFT_LIMIT,
+    MachinePrediction,
+    PredictSettings,
+    status_label,
+)
 from lfwbatch.report import figures as fg
 from lfwbatch.report.render import write_html
 
 CSS_STATUS = {"ok": "healthy", "warning": "warning", "out_of_limit": "fault"}
-HEADLINE = {"ok": "ok", "warning": "warning", "out_of_limit": "out of limit"}
 FORECAST = "#7b3294"
 
 
@@ -126,7 +130,7 @@ def write_predict_report(
                 "anchor": f"machine-{k + 1}",
                 "machine_id": m.machine_id,
                 "status": CSS_STATUS[m.status],
-                "headline": HEADLINE[m.status],
+                "headline": status_label(m.to_json()),
                 "message": m.message,
                 "facts": _facts(m, settings),
                 "weld_plot": _weld_plot(m) if m.welds else None,
@@ -134,7 +138,8 @@ def write_predict_report(
             }
         )
     unusable = welds.filter(pl.col("status") != "ok").sort("source").to_dicts()
-    counts = {HEADLINE[s]: sum(m.status == s for m in machines) for s in HEADLINE}
+    labels = [status_label(m.to_json()) for m in machines]
+    counts = {label: labels.count(label) for label in dict.fromkeys(labels)}
     return write_html(
         "predict.html", path, title=title, machines=views, unusable=unusable, counts=counts,
         welds=welds.height,

@@ -81,8 +81,14 @@ def test_every_file_ends_in_one_state_and_an_unchanged_archive_is_not_reread(arc
     code, again = nightly(archive, state)
     assert code == 0 and again["unchanged"] == 6 and again["new"] == 0
     assert sum(again["done"].values()) == 0
-    assert (state / "index.html").stat().st_mtime_ns == page  # nothing changed: page kept
-    assert status(state)["last_run"]["unchanged"] == 6  # but the run is recorded
+    assert status(state)["last_run"]["unchanged"] == 6  # the run is recorded
+    # and the page says which run it follows (a supervisor read the last night's as this one's)
+    text = (state / "index.html").read_text()
+    assert (state / "index.html").stat().st_mtime_ns != page
+    assert status(state)["last_run"]["started_at"] in text
+    assert "Faults found (0)" in text or "the last run read 0 new files" in text
+    # 3 welds: no healthy baseline, so no verdict on the valves (not a green "ok")
+    assert '<span class="badge failed">no forecast yet</span>' in text
 
 
 #: Runs the CLI, then names the heavy modules it imported (a night with nothing new
@@ -566,3 +572,14 @@ def test_the_counts_add_up_when_two_new_files_share_content(archive, tmp_path):
     assert code == 0 and run["copies"] == 1
     assert run["files"] == run["unchanged"] + run["copies"] + run["new"] + run["retried"]
     assert sum(run["done"].values()) == run["new"] + run["retried"]
+
+
+def test_an_empty_archive_and_a_run_without_limits_say_so(archive, tmp_path):
+    """Under cron both read as a quiet night: an unmounted share (no files at all, first
+    night) and welds that were never diagnosed (no --limits) are named on stderr/stdout."""
+    (tmp_path / "empty").mkdir()
+    code, _, stderr = invoke(["nightly", tmp_path / "empty", "--state", tmp_path / "s1"])
+    assert code == 0 and "no weld files (*.parquet, *.csv) under" in stderr
+    assert "is the share mounted?" in stderr
+    code, stdout, _ = invoke(["nightly", archive, "--state", tmp_path / "s2"])
+    assert code == 0 and "none diagnosed: no --limits given" in stdout
