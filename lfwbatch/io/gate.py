@@ -11,7 +11,8 @@ A recording is usable when it has no error (warnings are allowed):
 3. its weld-cycle phases can be found (which needs an oscillating command, so a
    two-sample recording is refused here, not simulated), and no required channel holds
    one value through that oscillation (a dead sensor, :func:`lfwbatch.io.validate.
-   check_flat`), and no channel reads with the opposite sign of what kinematics, energy
+   check_flat`), no in-plane force is too small to be in N (:func:`lfwbatch.io.validate.
+   check_force_units`: a column in kN), and no channel reads with the opposite sign of what kinematics, energy
    and the contract require (:mod:`lfwbatch.io.signs`);
 4. its metadata set points agree with the signal (:mod:`lfwbatch.io.crosscheck`: a
    mismatch is a warning and the measured value is used);
@@ -36,7 +37,7 @@ from lfwbatch.io.phases import WeldPhases, detect_phases
 from lfwbatch.io.problems import Problems
 from lfwbatch.io.recording import load_recording
 from lfwbatch.io.signs import check_signs
-from lfwbatch.io.validate import check_flat, default_machine
+from lfwbatch.io.validate import PhysicalLimits, check_flat, check_force_units, default_machine
 from lfwbatch.io.weld import Weld
 from lfwbatch.machine.sheet import Machine
 
@@ -85,6 +86,7 @@ def inspect_weld(
     if phases is not None:
         cmap = options.channel_map if options else None
         check_flat(weld.channels, problems, cmap)
+        check_force_units(weld.channels, problems, PhysicalLimits.from_machine(sheet), cmap)
         check_signs(weld, phases, problems, cmap)
         weld = cross_check(weld, phases, problems)
         check_complete(weld, phases, problems, describe_column("command_position_m", cmap))

@@ -7,7 +7,7 @@ not stop at the first) and is vectorised, since it runs on every weld that is re
 from __future__ import annotations
 
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from functools import lru_cache
 from typing import Any
 
@@ -32,6 +32,21 @@ SUPPLY_FACTOR = 1.5
 PRESSURE_FLOOR_SHARE = 0.01
 #: Channels limited by the actuator's stroke.
 STROKE_CHANNELS: tuple[str, ...] = ("command_position_m", "position_m", "stroke_m")
+#: A force channel whose largest value stays below this share of the actuator's force at
+#: supply pressure cannot come from a weld (friction and the resonator load reach a tenth of
+#: it and more: 86 kN at the least on the synthetic plant, against 8.4 kN): such a column is
+#: in kN labelled N [1].
+FORCE_FLOOR_SHARE = 0.01
+#: In-plane forces held to that floor.
+FORCE_CHANNELS: tuple[str, ...] = ("force_n", "resonator_load_n")
+#: A spool beyond this multiple of its half stroke is past its end stop [1].
+SPOOL_TRAVEL_FACTOR = 1.5
+#: A nitrogen piston beyond this multiple of the travel that the main piston's whole
+#: stroke displaces (its volume over the nitrogen piston's area) is off its scale: its
+#: pre-charge offset and the cylinder's length are not in the sheet, hence the margin [1].
+NITROGEN_TRAVEL_FACTOR = 10.0
+#: No burn-off (upset) of a blade onto a disc reaches this [m] (a few mm are usual).
+UPSET_MAX_M = 0.05
 
 
 @lru_cache(maxsize=1)
@@ -48,17 +63,38 @@ class PhysicalLimits:
     pressure_max_pa: float
     stroke_limit_m: float
     pressure_peak_min_pa: float = 0.0
+    force_peak_min_n: float = 0.0
+    #: {channel: (largest |value| [m], what bounds it)} of the other position channels.
+    travel_m: Mapping[str, tuple[float, str]] = field(default_factory=dict)
 
     @classmethod
     def from_machine(cls, machine: Machine | None = None) -> PhysicalLimits:
         """Pressure between absolute zero and 1.5 × supply; |position| within the actuator's
-        working stroke / 2 + buffer length."""
+        working stroke / 2 + buffer length; the spools, nitrogen pistons and upset within
+        their travel; the in-plane forces above their floor (the module's constants)."""
         m = machine if machine is not None else default_machine()
+        stroke = m.actuator.working_stroke / 2 + m.actuator.buffer_length
+        spool = SPOOL_TRAVEL_FACTOR * m.fourth_stage.half_stroke
+        nitrogen = (
+            NITROGEN_TRAVEL_FACTOR
+            * stroke
+            * m.resonator.piston_area
+            / (m.resonator.nitrogen_piston_area)
+        )
+        travel = {
+            "valve_a_spool_m": (spool, f"the 4th-stage spool's end stops ({SPOOL_TRAVEL_FACTOR:g} x its half stroke)"),
+            "valve_b_spool_m": (spool, f"the 4th-stage spool's end stops ({SPOOL_TRAVEL_FACTOR:g} x its half stroke)"),
+            "resonator_x1_m": (nitrogen, f"{NITROGEN_TRAVEL_FACTOR:g} x the nitrogen piston's travel for the whole stroke"),
+            "resonator_x2_m": (nitrogen, f"{NITROGEN_TRAVEL_FACTOR:g} x the nitrogen piston's travel for the whole stroke"),
+            "upset_m": (UPSET_MAX_M, "any burn-off"),
+        }  # fmt: skip
         return cls(
             pressure_min_pa=-m.fluid.atmospheric_pressure,
             pressure_max_pa=SUPPLY_FACTOR * m.supply.supply_pressure,
-            stroke_limit_m=m.actuator.working_stroke / 2 + m.actuator.buffer_length,
+            stroke_limit_m=stroke,
             pressure_peak_min_pa=PRESSURE_FLOOR_SHARE * m.supply.supply_pressure,
+            force_peak_min_n=FORCE_FLOOR_SHARE * m.supply.supply_pressure * m.actuator.piston_area,
+            travel_m=travel,
         )
 
 
@@ -157,7 +193,8 @@ def check_values(
     cmap: ChannelMap | None = None,
 ) -> None:
     """Infinite values, control_mode outside {0, 1}, pressures outside absolute zero ..
-    1.5 × supply, positions beyond the actuator's stroke."""
+    1.5 × supply (or too small to be Pa), positions beyond the actuator's stroke and the
+    other positions beyond their travel (forces: :func:`check_force_units`)."""
 
     def add(
         name: str, mask: np.ndarray, message: str, fix: str, kind: str = "out_of_range"
@@ -231,6 +268,40 @@ def check_values(
                     f"(working stroke / 2 + buffer), max |x| {np.abs(x[finite]).max():.6g} m",
                     "positions are in m: check the column's unit in the channel map (mm → 'mm')",
                 )
+        if name in limits.travel_m:
+            bound, what = limits.travel_m[name]
+            beyond = finite & (np.abs(x) > bound)
+            if beyond.any():
+                add(
+                    name,
+                    beyond,
+                    f"lie beyond {what}, +-{bound:.6g} m, max |x| {np.abs(x[finite]).max():.6g} m",
+                    "positions are in m: check the column's unit in the channel map (mm → 'mm')",
+                )
+
+
+def check_force_units(
+    channels: Mapping[str, np.ndarray],
+    problems: Problems,
+    limits: PhysicalLimits,
+    cmap: ChannelMap | None = None,
+) -> None:
+    """An in-plane force whose largest value stays below ``limits.force_peak_min_n`` is an
+    error (a column in kN labelled N); for welds whose command oscillates (the gate calls it
+    once the phases are found: a recording of the machine at rest carries no load)."""
+    for name in FORCE_CHANNELS:
+        x = channels.get(name)
+        finite = x[np.isfinite(x)] if x is not None else np.empty(0)
+        if finite.size == 0 or np.abs(finite).max() >= limits.force_peak_min_n:
+            continue
+        problems.add(
+            "unit_suspect",
+            f"the largest value is {np.abs(finite).max():.6g} N, below "
+            f"{limits.force_peak_min_n:.6g} N ({FORCE_FLOOR_SHARE:.0%} of the actuator's force "
+            "at supply pressure), which no weld shows: the column looks like kN, not N",
+            "set the column's unit in the channel map (--channels, unit = 'kN'), or export it in N",
+            where=describe_column(name, cmap),
+        )
 
 
 def check_flat(

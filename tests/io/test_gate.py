@@ -206,3 +206,31 @@ def test_named_pipes_are_refused_unopened(tmp_path, pipes):
     (alone,) = check_paths([tmp_path / "pipe.parquet"])
     assert [p.kind for p in alone.errors] == ["not_a_file"]
     assert pipes.opened == set()
+
+
+def _scaled(weld, name, factor):
+    return dataclasses.replace(weld, channels={**weld.channels, name: factor * weld[name]})
+
+
+@pytest.mark.parametrize(
+    ("channel", "factor", "kind", "text"),
+    [
+        ("force_n", 1e-3, "unit_suspect", "the column looks like kN, not N"),
+        ("resonator_load_n", 1e-3, "unit_suspect", "the column looks like kN, not N"),
+        ("valve_a_spool_m", 1e3, "out_of_range", "beyond the 4th-stage spool's end stops"),
+        ("resonator_x1_m", 1e3, "out_of_range", "the nitrogen piston's travel"),
+        ("upset_m", 1e3, "out_of_range", "beyond any burn-off"),
+    ],
+    ids=["force in kN", "resonator load in kN", "spool in mm", "nitrogen piston in mm",
+         "upset in mm"],
+)  # fmt: skip
+def test_a_force_in_kn_or_a_position_in_mm_is_refused(tmp_path, channel, factor, kind, text):
+    """A new user's export: force in kN, the spools, nitrogen pistons or upset in mm passed
+    check, and diagnose then said "Stop welding" (only the stroke and the pressures were
+    range-checked)."""
+    weld = make_weld()
+    if not weld.has(channel):
+        pytest.skip(f"the test weld has no {channel}")
+    (report,) = check_paths([write_weld(_scaled(weld, channel, factor), tmp_path / "w.parquet")])
+    assert [p.kind for p in report.errors] == [kind]
+    assert report.errors[0].where == f"column {channel}" and text in report.errors[0].message
