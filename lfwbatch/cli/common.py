@@ -105,6 +105,7 @@ def run(app: typer.Typer) -> int:
         return 130
     except usage as exc:
         exc.show()
+        _json_error(stdout, exc.format_message(), EXIT_BAD_INPUT)
         return EXIT_BAD_INPUT
     except abort:
         return EXIT_BAD_INPUT

@@ -99,6 +99,12 @@ def command(
         highlight=False,
         markup=False,
     )
+    if any(o["early"] for o in result.outcomes):
+        _say(
+            "early: a weld of the valve-wear trend before the weld at which the plant's forging "
+            "hold goes unstable, already diagnosed FC2 (worn valves): an early warning of the "
+            "wear, not a false alarm on a healthy machine"
+        )
     _print_rest(result)
 
 

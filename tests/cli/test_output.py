@@ -124,3 +124,14 @@ def test_an_internal_error_under_json_is_one_error_document(tmp_path, monkeypatc
     code, out, err = invoke(["nightly", "--status", "--state", tmp_path, "--json"])
     assert code == 2 and "internal error" in err
     assert json.loads(out) == {"error": "internal error: RuntimeError: boom", "exit_code": 2}
+
+
+def test_a_mistyped_option_under_json_is_one_error_document():
+    """A script's typo (--limit for --limits) gets the usage on stderr and one object on
+    stdout, as every other bad input under --json (a new user found only the usage)."""
+    code, out, err = invoke(["diagnose", "w.parquet", "--limit", "db", "--json"])
+    assert code == 2 and "No such option: --limit" in err
+    assert json.loads(out) == {
+        "error": "No such option: --limit (Possible options: --limits, --meta)",
+        "exit_code": 2,
+    }
