@@ -69,7 +69,8 @@ def drift_plot(validation: pl.DataFrame, window: tuple[date, date]) -> fg.Plot |
     return fg.embed(
         fig,
         "validation NRMSE per signal over the days the welds were made",
-        f"Welds dated {first} to {last}.",
+        f"Welds dated {first} to {last}: the {(window[1] - window[0]).days} days up to the "
+        "newest weld's date (older welds are in the state folder's results, not plotted).",
     )
 
 

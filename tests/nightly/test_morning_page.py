@@ -98,7 +98,7 @@ def test_a_weld_dated_in_the_future_is_left_out_of_the_drift_plot_and_named(tmp_
     plain, text = _drift(_page(tmp_path / "a"))
     image, future = _drift(_page(tmp_path / "b"))
     assert plain and image == plain  # the real history, as if the two welds were not there
-    assert "Welds dated 2024-03-25 to 2024-05-06." in text and "future" not in text
+    assert "Welds dated 2024-03-25 to 2024-05-06: the 42 days" in text and "future" not in text
     assert (
         "2 welds on LF60-9 dated in the future (latest 2031-01-05) left out of the plot: "
         "check the recorder's clock." in future
@@ -109,10 +109,10 @@ def test_the_drift_window_ends_at_the_newest_weld_of_an_archive_replayed_late(tm
     _history(tmp_path, RUN.date())
     _validation(tmp_path, "W-clock", "2031-01-05", 0.9)
     _, text = _drift(_page(tmp_path, now=datetime(2024, 9, 1, tzinfo=UTC)))
-    assert "Welds dated 2024-03-25 to 2024-05-06." in text  # not the empty days before today
+    assert "Welds dated 2024-03-25 to 2024-05-06: the 42 days" in text  # not today's empty days
     assert "1 weld on LF60-1 dated in the future (latest 2031-01-05)" in text
     _, text = _drift(_page(tmp_path, drift_days=3))
-    assert "Welds dated 2024-05-03 to 2024-05-06." in text
+    assert "Welds dated 2024-05-03 to 2024-05-06: the 3 days" in text
 
 
 def test_a_weld_just_after_local_midnight_east_of_utc_is_not_in_the_future(tmp_path):
@@ -128,7 +128,7 @@ def test_a_weld_just_after_local_midnight_east_of_utc_is_not_in_the_future(tmp_p
     rows.write_parquet(_path(tmp_path, "validation", "W-night", "2024-05-07"))
     _, text = _drift(_page(tmp_path, now=run))
     assert "future" not in text
-    assert "Welds dated 2024-03-26 to 2024-05-07." in text  # the night's weld in the window
+    assert "Welds dated 2024-03-26 to 2024-05-07: the 42 days" in text  # the night's weld in
     _validation(tmp_path, "W-clock", "2025-05-07", 0.9)
     _, text = _drift(_page(tmp_path, now=run))
     assert "1 weld on LF60-1 dated in the future (latest 2025-05-07) left out of the plot" in text
