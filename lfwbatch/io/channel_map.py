@@ -419,6 +419,12 @@ def describe_column(channel: str, cmap: ChannelMap | None) -> str:
     return f"column {column!r} ({channel}, {spec.unit})"
 
 
+def _column_list(columns: list[str], most: int = 30) -> str:
+    """The file's column names, quoted, the first ``most`` of them."""
+    shown = ", ".join(repr(c) for c in columns[:most])
+    return shown + (f", ... ({len(columns)} in all)" if len(columns) > most else "")
+
+
 def apply_channel_map(
     frame: pl.DataFrame, cmap: ChannelMap | None, problems: Problems, csv: bool = False
 ) -> tuple[np.ndarray | None, dict[str, np.ndarray]]:
@@ -445,12 +451,18 @@ def apply_channel_map(
         where = describe_column(name, cmap)
         if column not in frame.columns:
             if name in REQUIRED_CHANNELS:
+                fix = (
+                    f"the file has no column {column!r}: correct the map's column name for "
+                    f"{name} (the file's columns: {_column_list(frame.columns)})"
+                    if spec
+                    else f"export {name} [{ALL_CHANNELS[name]}], or map the export's column "
+                    "onto it in a channel map (--channels)"
+                )
                 problems.add(
                     "missing_column",
                     f"required channel {name} is missing"
                     + (f": no column {column!r}{via}" if spec else ""),
-                    f"export {name} [{ALL_CHANNELS[name]}], or map the export's column onto it "
-                    "in a channel map (--channels)",
+                    fix,
                     where=where,
                 )
             continue

@@ -122,6 +122,9 @@ def test_mapped_column_missing_names_the_map(tmp_path, weld):
     [p] = problems.errors
     assert p.kind == "missing_column"
     assert "no column 'P1 [bar]' (named in channel map plant.toml)" in p.message
+    # the map already names it: the fix is the map's name, and the file's columns say which
+    assert p.fix.startswith("the file has no column 'P1 [bar]': correct the map's column name")
+    assert "'P2 [bar]'" in p.fix and "map the export's column onto it" not in p.fix
 
 
 def test_unknown_unit_is_an_error_naming_map_column_and_known_units(tmp_path):
