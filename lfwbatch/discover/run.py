@@ -235,7 +235,7 @@ def discover(
     outdir.mkdir(parents=True, exist_ok=True)
     notes: list[str] = []
     earlier = sheet_calibrated(options.machine_path)
-    sheet, calibrated, recalibrate = _calibrate(train, outdir, options, say, notes, earlier)
+    sheet, calibrated, recalibrate, runs = _calibrate(train, outdir, options, say, notes, earlier)
     cands = library() if options.candidates is None else [candidate(c) for c in options.candidates]
     setup = Setup(sheet, tuple(dict.fromkeys(c.term for c in cands)), options.read)
     say("simulating every weld at the calibrated sheet")
@@ -246,7 +246,7 @@ def discover(
     accepted: list[tuple[Fit, Verdict, _State, _State, list[Cell], Scan]] = []
     unstable: list[tuple[Fit, Verdict, _State, _State, list[Cell], Scan]] = []
     left = list(cands)
-    runs = 0
+    runs += len(train) + len(held)  # the calibration's, then every weld at its sheet
     for _ in range(options.max_effects):
         cells = located(tr.cells)
         sig = [c for c in cells if c.significant]
@@ -367,14 +367,14 @@ def _calibrate(
     say,
     notes: list[str],
     earlier: tuple[str, ...] = (),
-) -> tuple[str | None, bool, tuple[str, ...]]:
+) -> tuple[str | None, bool, tuple[str, ...], int]:
     """Calibrate the sheet on the training welds; (sheet to use, whether calibrated, the
     calibrated model parameters a candidate's fit refits beside it: the identifiable ones
     of this calibration and ``earlier``, the values an earlier ``lfwbatch calibrate``
     wrote into the input sheet (:func:`sheet_calibrated`), components' recipe numbers left
-    out as they are no model parameters)."""
+    out as they are no model parameters; the calibration's model runs)."""
     if not options.calibrate_params or len(train) < 3:
-        return options.machine_path, False, ()
+        return options.machine_path, False, (), 0
     from lfwbatch.batch.simulate import SimulateOptions
     from lfwbatch.calibrate import CalibrateOptions, calibrate
 
@@ -390,7 +390,7 @@ def _calibrate(
         res = calibrate(train, path, copts, say=lambda line: say("  " + line))
     except LfwError as exc:
         notes.append(f"calibration skipped: {exc}")
-        return options.machine_path, False, earlier
+        return options.machine_path, False, earlier, 0
     notes.extend(res.notes)
     notes.append(
         f"calibration fitted {len(res.welds_fit)} of the {len(train)} training welds and "
@@ -398,9 +398,9 @@ def _calibrate(
         "whether its sheet is taken)"
     )
     if not res.written:
-        return options.machine_path, False, earlier
+        return options.machine_path, False, earlier, res.runs
     own = [p.name for p in res.parameters if p.fitted and not p.name.startswith("components.")]
-    return str(path), True, tuple(dict.fromkeys([*own, *earlier]))
+    return str(path), True, tuple(dict.fromkeys([*own, *earlier])), res.runs
 
 
 def sheet_calibrated(machine_path: str | None) -> tuple[str, ...]:

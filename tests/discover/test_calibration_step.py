@@ -18,11 +18,12 @@ def test_the_transducers_calibration_stays_in(monkeypatch, tmp_path: Path):
 
     monkeypatch.setattr(calibrate_package, "calibrate", fake_calibrate)
     notes: list[str] = []
-    sheet, calibrated, free = _calibrate(
+    sheet, calibrated, free, runs = _calibrate(
         ["a.parquet", "b.parquet", "c.parquet"], tmp_path, DiscoverOptions(), print, notes
     )
     assert seen["options"].transducers is False
     assert not calibrated and free == () and notes == ["calibration skipped: stop here"]
+    assert runs == 0
 
 
 def _calibrated_sheet(tmp_path: Path) -> Path:
@@ -56,26 +57,29 @@ def test_values_an_earlier_calibration_wrote_are_refitted_beside_a_candidate(
     opts = DiscoverOptions(machine_path=str(sheet))
     earlier = sheet_calibrated(opts.machine_path)
     got = _calibrate(["a", "b", "c"], tmp_path, opts, print, [], earlier)
-    assert got == (str(sheet), False, ("fluid.bulk_modulus", "weld.mu_max"))
+    assert got == (str(sheet), False, ("fluid.bulk_modulus", "weld.mu_max"), 0)
     fitted = [SimpleNamespace(name=n, fitted=f) for n, f in
               (("fourth_stage.flow_constant", True), ("fluid.bulk_modulus", True),
                ("components.cap.resonator_precharge_pa", True), ("pilot.delay", False))]  # fmt: skip
     monkeypatch.setattr(
         calibrate_package, "calibrate",
         lambda paths, out, options, say: SimpleNamespace(
-            notes=[], written=True, parameters=fitted, welds_fit=("a", "b"), welds_held_out=("c",)
+            notes=[], written=True, parameters=fitted, welds_fit=("a", "b"), welds_held_out=("c",),
+            runs=42,
         ),
     )  # fmt: skip
     own_and_earlier = ("fourth_stage.flow_constant", "fluid.bulk_modulus", "weld.mu_max")
     assert _calibrate(["a", "b", "c"], tmp_path, opts, print, [], earlier)[1:] == (
         True,
         own_and_earlier,
+        42,  # the calibration's model runs count among discovery's
     )
     no_calibration = DiscoverOptions(machine_path=str(sheet), calibrate_params=())
     assert _calibrate(["a", "b", "c"], tmp_path, no_calibration, print, [], earlier) == (
         str(sheet),
         False,
         (),
+        0,
     )
 
 
