@@ -129,6 +129,8 @@ def parameter_rows(parameters: Sequence[ParameterResult]) -> list[tuple[str, ...
     rows = []
     for p in parameters:
         interval = "–" if p.ci95 is None else f"{_si(p.ci95[0])} to {_si(p.ci95[1])}"
+        if p.ci95 is not None and p.stands_in_for:  # the welds' interval, the partner held
+            interval += f" given {', '.join(p.stands_in_for)} at the prior"
         verdict = "yes" if p.identifiable else ("stand-in" if p.stands_in_for else "no")
         rows.append((p.name, _si(p.prior), _si(p.value), interval, p.unit, verdict, p.reason))
     return rows

@@ -111,6 +111,7 @@ def test_the_calibration_table_keeps_every_name_and_reason_whole():
     assert lines[0].split("\t") == list(PARAMETER_COLUMNS)
     assert lines[1].split("\t")[:1] + lines[1].split("\t")[-2:] == [name, "yes", ""]
     assert lines[2].split("\t")[-2:] == ["stand-in", why]
+    assert lines[2].split("\t")[3].endswith(" given pilot.flow_constant at the prior")
     assert lines[3].split("\t")[3:6] == ["–", "1", "no"]
 
 
