@@ -576,9 +576,13 @@ def update_prediction(state_dir: str | Path, options: NightlyOptions) -> dict[st
 
 
 def write_morning_page(
-    state_dir: str | Path, drift_days: int = DRIFT_DAYS, now: datetime | None = None
+    state_dir: str | Path,
+    drift_days: int = DRIFT_DAYS,
+    now: datetime | None = None,
+    ledger: Ledger | None = None,
 ) -> Path:
-    """``STATE/index.html`` from the ledger and the results tables; the drift plot's window
+    """``STATE/index.html`` from the ledger (``ledger``, the run's own, or the state
+    folder's) and the results tables; the drift plot's window
     ends at the latest on the newest calendar date anywhere at ``now`` (the run's time,
     default: now; :data:`~lfwbatch.report.morning.LATEST_OFFSET` ahead of UTC), since welds
     are filed by their own local date: a weld made just after local midnight east of UTC is
@@ -593,7 +597,7 @@ def write_morning_page(
     state = Path(state_dir)
     now = (now or datetime.now(UTC)).astimezone(UTC)
     today = (now + LATEST_OFFSET).date()
-    ledger = Ledger(state)
+    ledger = ledger if ledger is not None else Ledger(state)
     last = state / LAST_RUN_FILE
     run = json.loads(last.read_text()) if last.exists() else {}
     diagnosis = read_table(state, DIAGNOSIS_TABLE)
@@ -617,7 +621,7 @@ def write_morning_page(
         state / PAGE_FILE, run, ledger.counts(), faults, problems, validation,
         welds=ledger.welds(),
         diagnosed=not diagnosis.is_empty() and (diagnosis["status"] != "failed").any(),
-        now=now, window=window, prediction=machines,
+        now=now, window=window, prediction=machines, cache_dir=state / "cache",
     )  # fmt: skip
 
 
@@ -674,5 +678,5 @@ def run_night(
             say("updating the valve-wear prediction")
             update_prediction(state, options)
         say("writing the morning page")  # every night: it names the run it follows
-        page = write_morning_page(state)
+        page = write_morning_page(state, ledger=night.ledger)
     return summary, page

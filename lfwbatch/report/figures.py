@@ -11,7 +11,6 @@ import base64
 import io
 import math
 import textwrap
-from dataclasses import dataclass
 from functools import cache
 
 import numpy as np
@@ -21,6 +20,7 @@ from matplotlib.figure import Figure
 from PIL import Image
 
 from lfwbatch.io.weld import Weld
+from lfwbatch.report.plot import Plot
 from lfwbatch.report.units import axis_label, display_scale
 
 #: Line colours: recording, model, and a third for limits or residuals.
@@ -31,17 +31,6 @@ ALARM = "#c0262d"
 DPI = 96
 #: Colours in an embedded PNG's palette.
 PALETTE = 128
-
-
-@dataclass(frozen=True)
-class Plot:
-    """One embedded picture: ``src`` a data URI, ``alt`` its text, size in CSS pixels."""
-
-    src: str
-    alt: str
-    width_px: int
-    height_px: int
-    caption: str = ""
 
 
 @cache

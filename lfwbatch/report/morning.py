@@ -11,17 +11,20 @@ counted on the page.
 
 from __future__ import annotations
 
+import hashlib
+import json
 from collections.abc import Mapping, Sequence
+from dataclasses import asdict
 from datetime import UTC, date, datetime, timedelta
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import polars as pl
-from matplotlib.ticker import FuncFormatter
 
+from lfwbatch.io.store import write_json
 from lfwbatch.predict.machine import status_label
-from lfwbatch.report import figures as fg
+from lfwbatch.report.plot import Plot
 from lfwbatch.report.render import write_html
 
 #: Signals drawn in the drift plot (the thesis's main validation signals).
@@ -32,11 +35,15 @@ DRIFT_SIGNALS = (
 BADGES = {"ok": "healthy", "warning": "failed", "out_of_limit": "fault"}
 
 
-def drift_plot(validation: pl.DataFrame, window: tuple[date, date]) -> fg.Plot | None:
+def drift_plot(validation: pl.DataFrame, window: tuple[date, date]) -> Plot | None:
     """Daily median oscillation NRMSE per signal over the welds dated in ``window``
     (first, last day); None without such rows."""
     if validation.is_empty() or "started_at" not in validation.columns:
         return None
+    from matplotlib.ticker import FuncFormatter  # on use: a quiet night takes its cache
+
+    from lfwbatch.report import figures as fg
+
     first, last = (d.isoformat() for d in window)
     daily = (
         validation.filter(pl.col("phase") == "oscillation", pl.col("signal").is_in(DRIFT_SIGNALS))
@@ -91,6 +98,27 @@ def _instant(stamp: str) -> datetime | None:
     return t.replace(tzinfo=UTC) if t.tzinfo is None else t.astimezone(UTC)
 
 
+def cached_drift_plot(
+    validation: pl.DataFrame, window: tuple[date, date], cache_dir: Path
+) -> Plot | None:
+    """:func:`drift_plot`, from ``cache_dir/drift-KEY.json`` when it was drawn from these
+    very rows and window (KEY: their hash), so a night that added no weld draws nothing
+    and imports no plotting; the file is derived state, replaced when stale."""
+    rows = validation.hash_rows(seed=0).to_numpy().tobytes() if not validation.is_empty() else b""
+    key = hashlib.sha256(f"{window}|{validation.columns}|".encode() + rows).hexdigest()[:24]
+    cache = Path(cache_dir) / f"drift-{key}.json"
+    try:
+        doc = json.loads(cache.read_text())
+        return None if doc is None else Plot(**doc)
+    except (OSError, ValueError, TypeError):
+        pass
+    plot = drift_plot(validation, window)
+    for old in Path(cache_dir).glob("drift-*.json"):
+        old.unlink(missing_ok=True)
+    write_json(None if plot is None else asdict(plot), cache)
+    return plot
+
+
 def future_welds(
     validation: pl.DataFrame, now: datetime, window: tuple[date, date] | None = None
 ) -> str | None:
@@ -132,12 +160,13 @@ def write_morning_page(
     window: tuple[date, date] | None,
     prediction: Sequence[Mapping[str, Any]] = (),
     welds: int | None = None,
+    cache_dir: Path | None = None,
 ) -> Path:
     """Write the page; ``counts`` are files per state and ``welds`` the distinct welds
     processed (copies are files, not welds); ``faults`` are diagnosis rows (``href``: the link to the weld's
     report), ``problems`` ledger entries, ``validation`` the validation rows of the drift
     plot's ``window`` (first, last day, None without rows) and later ones, ``now`` the
-    run's time [UTC]."""
+    run's time [UTC]; with ``cache_dir`` the drift plot is :func:`cached_drift_plot`'s."""
     return write_html(
         "morning.html",
         path,
@@ -147,7 +176,13 @@ def write_morning_page(
         welds=welds,
         faults=faults,
         problems=problems,
-        drift=drift_plot(validation, window) if window else None,
+        drift=(
+            None
+            if not window
+            else drift_plot(validation, window)
+            if cache_dir is None
+            else cached_drift_plot(validation, window, cache_dir)
+        ),  # fmt: skip
         window=window,
         future=future_welds(validation, now, window),
         diagnosed=diagnosed,

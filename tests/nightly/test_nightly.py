@@ -98,7 +98,7 @@ import json, sys
 from lfwbatch.cli import _register, app, common
 _register()
 common.run(app)
-heavy = ("scipy", "numba", "lfwbatch.sim", "lfwbatch.limits", "lfwbatch.api")
+heavy = ("scipy", "numba", "lfwbatch.sim", "lfwbatch.limits", "lfwbatch.api", "matplotlib")
 print(json.dumps([m for m in heavy if m in sys.modules]), file=sys.stderr)
 """
 
@@ -116,17 +116,22 @@ def probed_night(archive: Path, state: Path, *extra: str) -> tuple[dict, list[st
 
 
 def test_a_night_with_nothing_new_imports_neither_the_model_nor_scipy(archive, tmp_path):
+    """Nor matplotlib: its morning page (written every night) takes the drift plot drawn
+    the night before from the cache, since no weld changed it."""
     state = tmp_path / "state"
     assert nightly(archive, state)[0] == 0
+    page = (state / "index.html").read_text()
     run, heavy = probed_night(archive, state)
     assert run["unchanged"] == 6 and heavy == []
+    drift = page.split('id="drift"')[1].split("</section>")[0]
+    assert drift in (state / "index.html").read_text()  # the same plot, from the cache
 
 
 def test_with_workers_the_main_process_imports_neither_the_model_nor_scipy(archive, tmp_path):
     """With --jobs 2 the workers load the model (the check that it loads): the process
     that hashes the archive, keeps the ledger and writes the page does not pay for it."""
     run, heavy = probed_night(archive, tmp_path / "state", "--jobs", "2")
-    assert run["done"]["processed"] == 3 and heavy == []
+    assert run["done"]["processed"] == 3 and heavy == ["matplotlib"]  # the page's plot
 
 
 def test_two_workers_started_early_give_the_results_of_one_process(archive, tmp_path, monkeypatch):
