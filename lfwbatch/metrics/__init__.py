@@ -10,8 +10,7 @@ load the sine fits' kernels.
 
 from __future__ import annotations
 
-import importlib
-from typing import Any
+from lfwbatch.lazy import lazy_attributes
 
 #: Each public name and the module of this package that defines it.
 _HOMES = {
@@ -39,8 +38,4 @@ _HOMES = {
 __all__ = sorted(_HOMES)
 
 
-def __getattr__(name: str) -> Any:
-    home = _HOMES.get(name)
-    if home is None:
-        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-    return getattr(importlib.import_module(f"{__name__}.{home}"), name)
+__getattr__ = lazy_attributes(__name__, _HOMES)
