@@ -229,8 +229,6 @@ def test_a_force_in_kn_or_a_position_in_mm_is_refused(tmp_path, channel, factor,
     check, and diagnose then said "Stop welding" (only the stroke and the pressures were
     range-checked)."""
     weld = make_weld()
-    if not weld.has(channel):
-        pytest.skip(f"the test weld has no {channel}")
     (report,) = check_paths([write_weld(_scaled(weld, channel, factor), tmp_path / "w.parquet")])
     assert [p.kind for p in report.errors] == [kind]
     assert report.errors[0].where == f"column {channel}" and text in report.errors[0].message
