@@ -5,8 +5,9 @@ Self-contained and offline like every report. The validation drift plot shows, p
 the median over each day's welds of the oscillation-phase NRMSE against the date the welds
 were made, on a log scale, so that a slowly worsening fit stands out from weld-to-weld
 scatter. Its window (stated in its caption) ends at the newest weld date on or before
-the run's date; welds dated after it (a recorder with a wrong clock) are left out and
-counted on the page.
+the newest calendar date anywhere at the run's time; welds stamped after the run (a
+recorder with a wrong clock) are counted on the page. On a night that changed no weld the
+plot is taken from its cache (:func:`cached_drift_plot`), so the page costs no plotting.
 """
 
 from __future__ import annotations
