@@ -12,8 +12,8 @@ A recording is usable when it has no error (warnings are allowed):
    two-sample recording is refused here, not simulated), and no required channel holds
    one value through that oscillation (a dead sensor, :func:`lfwbatch.io.validate.
    check_flat`), no in-plane force is too small to be in N (:func:`lfwbatch.io.validate.
-   check_force_units`: a column in kN), and no channel reads with the opposite sign of what kinematics, energy
-   and the contract require (:mod:`lfwbatch.io.signs`);
+   check_force_units`: a column in kN), and no channel reads with the opposite sign of
+   what kinematics, energy and the contract require (:mod:`lfwbatch.io.signs`);
 4. its metadata set points agree with the signal (:mod:`lfwbatch.io.crosscheck`: a
    mismatch is a warning and the measured value is used);
 5. it holds the weld to its forging hold (:func:`check_complete`).
