@@ -20,9 +20,9 @@ what the rest of the run's CPU went to (start-up, scheduling, ledger, prediction
     python benchmarks/nightly.py [--n 500] [--jobs 2] [--out DIR]
 
 With ``--base TREE`` (another checkout, e.g. ``git worktree add /tmp/base REV``) it runs
-only (a') from scratch on N/2 welds, this tree and TREE alternately, twice each, and prints
-the CPU seconds per weld by stage of both side by side (best of two per stage), so that a
-change is compared at one load.
+only (a) from scratch on the N welds, this tree and TREE alternately, twice each, and
+prints both trees' wall times and welds per minute, and their CPU seconds per weld by
+stage side by side (best of two per stage), so that a change is compared at one load.
 """
 
 from __future__ import annotations
@@ -168,12 +168,14 @@ def row(label: str, wall: float, cpu: float, welds: int, rss: float, target: str
     print(f"{label:52s} {wall:8.1f} s {cpu:8.1f} s {rate} {rss:8.0f} {target:>22s}", flush=True)
 
 
-def side_by_side(half: Path, root: Path, jobs: int, base: Path) -> None:
-    """(a') from scratch with this tree and ``base`` alternately, twice each: CPU seconds
-    per weld by stage, the best of the two runs of each tree. Each tree diagnoses against
-    limits it built itself (limits name the model version they were built with)."""
+def side_by_side(archive: Path, root: Path, jobs: int, base: Path) -> None:
+    """From scratch on ``archive`` with this tree and ``base`` alternately, twice each: the
+    runs' wall times and welds per minute, and CPU seconds per weld by stage, the best of
+    the two runs of each tree. Each tree diagnoses against limits it built itself (limits
+    name the model version they were built with)."""
     best: dict[str, dict[str, float]] = {"this": {}, "base": {}}
     cpu: dict[str, list[float]] = {"this": [], "base": []}
+    walls: dict[str, list[float]] = {"this": [], "base": []}
     trees = (("this", ROOT), ("base", base))
     dbs = {}
     for name, tree in trees:
@@ -185,14 +187,19 @@ def side_by_side(half: Path, root: Path, jobs: int, base: Path) -> None:
         for name, tree in trees:
             state = root / f"state-{name}"
             shutil.rmtree(state, ignore_errors=True)
-            _, c, _, _ = night(half, state, dbs[name], jobs, tree)
+            w, c, _, _ = night(archive, state, dbs[name], jobs, tree)
             welds, total = stages(state / "nightly.log")
             cpu[name].append(c)
+            walls[name].append(w)
             for stage, seconds in total.items():
                 per = seconds / welds
                 best[name][stage] = min(best[name].get(stage, per), per)
-    print(f"(a') from scratch, {welds} welds, this tree vs {base}, alternately, twice each; "
+    print(f"from scratch, {welds} welds, this tree vs {base}, alternately, twice each; "
           f"load {os.getloadavg()[0]:.2f} after")  # fmt: skip
+    for name in ("this", "base"):
+        rates = ", ".join(f"{w:.1f} s ({60 * welds / w:.0f}/min)" for w in walls[name])
+        print(f"    wall [s], {name}: {rates}")
+    print(f"    best wall, this / base: {min(walls['this']) / min(walls['base']):.3f}")
     print(f"    {'stage':10s} {'this':>8s} {'base':>8s} {'this/base':>9s}   CPU per weld [s]")
     names = sorted(best["base"], key=lambda k: -best["base"][k])
     for stage in [*names, "all"]:
@@ -226,7 +233,7 @@ def main() -> None:
         for f in files:
             os.link(f, folder / f.name)
     if args.base:
-        side_by_side(half, root, args.jobs, args.base.resolve())
+        side_by_side(grown, root, args.jobs, args.base.resolve())
         return
     for state in (root / "state-half", root / "state"):
         shutil.rmtree(state, ignore_errors=True)

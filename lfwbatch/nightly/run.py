@@ -11,7 +11,10 @@
 3. Process the new welds in parallel (:func:`lfwbatch.batch.loop.run_parallel`: joblib
    loky, or a dask.distributed cluster), in chunks, each weld's results and its ledger entry
    written as it finishes, so memory does not grow with the archive.
-4. Fold the journal into the ledger, write ``last_run.json`` and the morning page.
+4. Fold the journal into the ledger, write ``last_run.json``, the valve-wear prediction and
+   the morning page. With the workers of step 3 still running (loky), the prediction and the
+   page's drift plot are made side by side in two of them (:func:`closing_step`): on 500
+   new welds they were 2.3 s of one core after the welds, a tenth of the run.
 
 Everything runs under the state folder's lock; a second run exits at once.
 """
@@ -26,13 +29,13 @@ import time
 from collections.abc import Callable, Iterator
 from contextlib import AbstractContextManager, nullcontext
 from dataclasses import asdict, dataclass, field
-from datetime import UTC, datetime
+from datetime import UTC, date, datetime
 from pathlib import Path
 from typing import Any
 
 import polars as pl
 
-from lfwbatch.batch.loop import check_backend, start_workers
+from lfwbatch.batch.loop import check_backend, run_parallel, start_workers
 from lfwbatch.batch.options import machine_for
 from lfwbatch.errors import LfwError, LimitsError, WriteError
 from lfwbatch.io.raw import NOT_A_FILE_FIX, NotAFileError
@@ -454,8 +457,6 @@ def execute(
     on_weld: Callable[[dict[str, Any]], None] | None = None,
 ) -> RunSummary:
     """Steps 3-4: process the planned welds, fold the journal, write ``last_run.json``."""
-    from lfwbatch.batch.loop import run_parallel
-
     state = Path(night.options.state_dir)
     ledger, summary, work = night.ledger, night.summary, night.plan
     remove_temp_files(state, before=time.time())  # left by a killed run
@@ -589,14 +590,11 @@ def write_morning_page(
     on a date UTC has not reached."""
     from urllib.parse import quote
 
-    from lfwbatch.nightly.tables import day_window
-    from lfwbatch.report.morning import LATEST_OFFSET
     from lfwbatch.report.morning import write_morning_page as write_page
     from lfwbatch.report.pages import page_names, pages_folder
 
     state = Path(state_dir)
     now = (now or datetime.now(UTC)).astimezone(UTC)
-    today = (now + LATEST_OFFSET).date()
     ledger = ledger if ledger is not None else Ledger(state)
     last = state / LAST_RUN_FILE
     run = json.loads(last.read_text()) if last.exists() else {}
@@ -615,14 +613,47 @@ def write_morning_page(
     )
     prediction = state / PREDICTION_FILE
     machines = json.loads(prediction.read_text())["machines"] if prediction.exists() else []
-    window = day_window(state, VALIDATION_TABLE, drift_days, today)
-    validation = read_table(state, VALIDATION_TABLE, since=window[0]) if window else pl.DataFrame()
+    window, validation = drift_rows(state, now, drift_days)
     return write_page(
         state / PAGE_FILE, run, ledger.counts(), faults, problems, validation,
         welds=ledger.welds(),
         diagnosed=not diagnosis.is_empty() and (diagnosis["status"] != "failed").any(),
         now=now, window=window, prediction=machines, cache_dir=state / "cache",
     )  # fmt: skip
+
+
+def drift_rows(
+    state: Path, now: datetime, drift_days: int = DRIFT_DAYS
+) -> tuple[tuple[date, date] | None, pl.DataFrame]:
+    """(window, validation rows from its first day on) of the morning page's drift plot
+    at ``now`` (see :func:`write_morning_page`); (None, empty) without validation rows."""
+    from lfwbatch.nightly.tables import day_window
+    from lfwbatch.report.morning import LATEST_OFFSET
+
+    today = (now.astimezone(UTC) + LATEST_OFFSET).date()
+    window = day_window(state, VALIDATION_TABLE, drift_days, today)
+    validation = read_table(state, VALIDATION_TABLE, since=window[0]) if window else pl.DataFrame()
+    return window, validation
+
+
+def closing_step(step: str, state_dir: str, options: NightlyOptions, now: datetime) -> None:
+    """One of the steps after the welds (a task of :func:`run_night`'s workers): the
+    valve-wear prediction (:data:`PREDICTION`, :func:`update_prediction`), or the drift
+    plot of the morning page at ``now`` drawn into its cache (:data:`DRIFT`), which the
+    page then takes."""
+    from lfwbatch.report.morning import cached_drift_plot
+
+    state = Path(state_dir)
+    if step == PREDICTION:
+        update_prediction(state, options)
+        return
+    window, validation = drift_rows(state, now)
+    if window:
+        cached_drift_plot(validation, window, state / "cache")
+
+
+#: The closing steps (:func:`closing_step`).
+PREDICTION, DRIFT = "prediction", "drift"
 
 
 def learn_limits(night: Night, limits: str | Path, jobs: int, backend: str, scheduler: str | None):
@@ -658,7 +689,8 @@ def run_night(
 ) -> tuple[RunSummary, Path]:
     """One whole nightly run under the state folder's lock: :func:`prepare`, :func:`execute`,
     with ``learn`` :func:`learn_limits`, then the prediction (when anything changed) and
-    the morning page (every run: it says which run it follows). Returns the run's summary and the page's
+    the morning page (every run: it says which run it follows), the prediction and the
+    page's drift plot side by side in the workers when the welds started them. Returns the run's summary and the page's
     path; raises :class:`~lfwbatch.io.lock.LockHeld` when another run holds the folder.
     ``progress(n)`` gives the context of the n welds' progress, whose value is called once
     per weld (with its ledger entry)."""
@@ -674,9 +706,18 @@ def run_night(
         if learn and options.limits:
             say("learning limits from the new healthy welds")
             learn_limits(night, options.limits, jobs, backend, scheduler)
+        now = datetime.now(UTC)
+        steps = []
         if night.changed or not (state / PREDICTION_FILE).exists():
             say("updating the valve-wear prediction")
-            update_prediction(state, options)
+            steps.append(PREDICTION)
+        if steps and night.todo and jobs != 1 and backend == "loky":
+            steps.append(DRIFT)  # beside the prediction, in the workers the welds left idle
+        side_by_side = jobs if len(steps) > 1 else 1
+        for _ in run_parallel(
+            steps, closing_step, (str(state), options, now), side_by_side, backend
+        ):
+            pass
         say("writing the morning page")  # every night: it names the run it follows
-        page = write_morning_page(state, ledger=night.ledger)
+        page = write_morning_page(state, ledger=night.ledger, now=now)
     return summary, page

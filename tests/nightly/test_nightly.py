@@ -128,10 +128,18 @@ def test_a_night_with_nothing_new_imports_neither_the_model_nor_scipy(archive, t
 
 
 def test_with_workers_the_main_process_imports_neither_the_model_nor_scipy(archive, tmp_path):
-    """With --jobs 2 the workers load the model (the check that it loads): the process
-    that hashes the archive, keeps the ledger and writes the page does not pay for it."""
+    """With --jobs 2 the workers load the model (the check that it loads), make the
+    prediction and draw the page's drift plot: the process that hashes the archive, keeps
+    the ledger and writes the page pays for none of it, and its page is one process's."""
     run, heavy = probed_night(archive, tmp_path / "state", "--jobs", "2")
-    assert run["done"]["processed"] == 3 and heavy == ["matplotlib"]  # the page's plot
+    assert run["done"]["processed"] == 3 and heavy == []
+    assert nightly(archive, tmp_path / "one")[0] == 0
+    for name in ("prediction.json", "index.html"):
+        two, one = ((tmp_path / s / name).read_text() for s in ("state", "one"))
+        if name == "index.html":  # the same plot and the same machines; the run's times differ
+            two, one = (t.split('id="drift"')[1].split("</section>")[0] for t in (two, one))
+            assert "data:image/png;base64," in two
+        assert two == one
 
 
 def test_two_workers_started_early_give_the_results_of_one_process(archive, tmp_path, monkeypatch):
