@@ -53,5 +53,8 @@ def _register() -> None:
 
 def main() -> None:
     """Console-script entry point."""
+    from lfwbatch.batch.heap import keep_freed_memory
+
+    keep_freed_memory()  # the batches' workers inherit it
     _register()
     sys.exit(common.run(app))

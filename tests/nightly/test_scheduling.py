@@ -107,6 +107,11 @@ def test_the_dask_example_gives_its_workers_the_cron_runs_model_cache():
     header = (ROOT / "pipelines" / "nightly-dask.sh").read_text()
     worker = re.search(r"on each worker host:(.*?)dask worker", header, re.S)
     assert worker is not None and "XDG_CACHE_HOME=/var/lib/lfwbatch/state/cache" in worker[1]
+    # and the heap settings lfwbatch gives its own workers
+    from lfwbatch.batch.heap import MMAP_THRESHOLD, TRIM_THRESHOLD
+
+    assert f"MALLOC_MMAP_THRESHOLD_={MMAP_THRESHOLD}" in worker[1]
+    assert f"MALLOC_TRIM_THRESHOLD_={TRIM_THRESHOLD}" in worker[1]
     script = SCRIPT.read_text()
     assert "state=${LFW_STATE:-/var/lib/lfwbatch/state}" in script
     assert "export XDG_CACHE_HOME=${LFW_CACHE_DIR:-$state/cache}" in script

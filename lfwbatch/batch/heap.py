@@ -1,0 +1,50 @@
+"""Keep freed memory in the heap (glibc), so that each weld's arrays reuse the last weld's.
+
+A weld's chain allocates and frees tens of arrays of 0.2-14 MB (its signals, the model's
+states at the controller's rate, the stacks of validation and diagnosis). glibc serves a
+block above its mmap threshold (128 KiB at first, raised by frees up to 32 MiB) from
+fresh pages and gives the heap's free top back to the kernel above its trim threshold, so
+each weld touched fresh pages again: about 2,400 page faults per weld, 9-13 ms of kernel
+time against 100-140 ms of user time (``/tmp`` loop of 40 welds through the nightly task,
+one process, 2026-12-24). With the mmap threshold at its maximum and the trim threshold
+at :data:`TRIM_THRESHOLD` a weld faults about 30 pages, and its user time falls too
+(fresh pages are also cold in the cache): 10-12 % less CPU per weld. The price is that a
+worker keeps its peak heap until it exits, which it does at the end of the batch.
+
+:func:`keep_freed_memory` sets this for the calling process (``mallopt``) and, through
+glibc's environment variables (read when a process starts), for the worker processes it
+starts; a value the user has set in the environment is left alone. Elsewhere than glibc
+it does nothing.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import os
+import sys
+
+#: Blocks below this [B] come from the heap: glibc's largest mmap threshold on 64-bit.
+MMAP_THRESHOLD = 32 << 20
+#: The heap's free top above this [B] goes back to the kernel.
+TRIM_THRESHOLD = 256 << 20
+#: mallopt(3) parameters and the environment variables glibc reads them from.
+_SETTINGS = (
+    (-3, "MALLOC_MMAP_THRESHOLD_", MMAP_THRESHOLD),  # M_MMAP_THRESHOLD
+    (-1, "MALLOC_TRIM_THRESHOLD_", TRIM_THRESHOLD),  # M_TRIM_THRESHOLD
+)
+
+
+def keep_freed_memory() -> None:
+    """Raise glibc's mmap and trim thresholds for this process and the processes it starts
+    (see the module); a no-op off Linux, off glibc, or where the user set them."""
+    if not sys.platform.startswith("linux"):
+        return
+    try:
+        mallopt = ctypes.CDLL(None).mallopt
+    except (OSError, AttributeError):  # not glibc
+        return
+    for param, name, value in _SETTINGS:
+        if name in os.environ:
+            continue
+        os.environ[name] = str(value)
+        mallopt(param, value)
