@@ -20,7 +20,8 @@ what the rest of the run's CPU went to (start-up, scheduling, ledger, prediction
     python benchmarks/nightly.py [--n 500] [--jobs 2] [--out DIR]
 
 With ``--base TREE`` (another checkout, e.g. ``git worktree add /tmp/base REV``) it runs
-only (a) from scratch on the N welds, this tree and TREE alternately, twice each, and
+only (a) from scratch on the N welds, this tree and TREE alternately, ``--rounds`` times
+each (2), and
 prints both trees' wall times and welds per minute, and their CPU seconds per weld by
 stage side by side (best of two per stage), so that a change is compared at one load.
 """
@@ -168,11 +169,12 @@ def row(label: str, wall: float, cpu: float, welds: int, rss: float, target: str
     print(f"{label:52s} {wall:8.1f} s {cpu:8.1f} s {rate} {rss:8.0f} {target:>22s}", flush=True)
 
 
-def side_by_side(archive: Path, root: Path, jobs: int, base: Path) -> None:
-    """From scratch on ``archive`` with this tree and ``base`` alternately, twice each: the
-    runs' wall times and welds per minute, and CPU seconds per weld by stage, the best of
-    the two runs of each tree. Each tree diagnoses against limits it built itself (limits
-    name the model version they were built with)."""
+def side_by_side(archive: Path, root: Path, jobs: int, base: Path, rounds: int = 2) -> None:
+    """From scratch on ``archive`` with this tree and ``base`` alternately, ``rounds`` times
+    each: the runs' wall times and welds per minute, and CPU seconds per weld by stage, the
+    best of each tree's runs. Each tree diagnoses against limits it built itself (limits
+    name the model version they were built with), after a night over the 20 extra welds
+    (untimed: what the limits build left to compile is compiled there)."""
     best: dict[str, dict[str, float]] = {"this": {}, "base": {}}
     cpu: dict[str, list[float]] = {"this": [], "base": []}
     walls: dict[str, list[float]] = {"this": [], "base": []}
@@ -183,7 +185,9 @@ def side_by_side(archive: Path, root: Path, jobs: int, base: Path) -> None:
         shutil.rmtree(dbs[name], ignore_errors=True)
         cli("limits", "build", str(root / "synth" / "train" / "welds"), "--out", str(dbs[name]),
             "--jobs", str(jobs), tree=tree)  # fmt: skip
-    for _ in range(2):
+        shutil.rmtree(root / f"state-{name}", ignore_errors=True)
+        night(root / "extra", root / f"state-{name}", dbs[name], jobs, tree)
+    for _ in range(rounds):
         for name, tree in trees:
             state = root / f"state-{name}"
             shutil.rmtree(state, ignore_errors=True)
@@ -194,7 +198,7 @@ def side_by_side(archive: Path, root: Path, jobs: int, base: Path) -> None:
             for stage, seconds in total.items():
                 per = seconds / welds
                 best[name][stage] = min(best[name].get(stage, per), per)
-    print(f"from scratch, {welds} welds, this tree vs {base}, alternately, twice each; "
+    print(f"from scratch, {welds} welds, this tree vs {base}, alternately, {rounds} times each; "
           f"load {os.getloadavg()[0]:.2f} after")  # fmt: skip
     for name in ("this", "base"):
         rates = ", ".join(f"{w:.1f} s ({60 * welds / w:.0f}/min)" for w in walls[name])
@@ -216,6 +220,7 @@ def main() -> None:
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--out", type=Path, default=None, help="work folder (kept, reused)")
     ap.add_argument("--base", type=Path, default=None, help="checkout to compare side by side")
+    ap.add_argument("--rounds", type=int, default=2, help="runs of each tree with --base")
     args = ap.parse_args()
     root = args.out or Path(tempfile.mkdtemp(prefix="lfw-nightly-"))
     archive, extra, db = prepare(root, args.n, args.jobs)
@@ -233,7 +238,7 @@ def main() -> None:
         for f in files:
             os.link(f, folder / f.name)
     if args.base:
-        side_by_side(grown, root, args.jobs, args.base.resolve())
+        side_by_side(grown, root, args.jobs, args.base.resolve(), args.rounds)
         return
     for state in (root / "state-half", root / "state"):
         shutil.rmtree(state, ignore_errors=True)
