@@ -81,14 +81,20 @@ class Duplicates:
         return None
 
 
-def file_digest(path: Path) -> str:
-    """sha256 of the file's bytes (and of its sidecar's, for a CSV)."""
+def file_digest(path: Path) -> str | None:
+    """sha256 of the file's bytes (and of its sidecar's, for a CSV: a missing sidecar counts
+    as empty), or None when a part cannot be read (nothing is known of its bytes, so it is
+    nobody's copy: two unreadable files are two problems for the gate, not one weld)."""
     digest = hashlib.sha256()
     for part in (path, sidecar_path(path)) if is_csv(path) else (path,):
         try:
             digest.update(read_regular(part))
+        except FileNotFoundError:
+            if part == path:
+                return None
+            digest.update(b"\0no sidecar")
         except OSError:  # a named pipe included: never opened
-            digest.update(b"\0unreadable")
+            return None
     return digest.hexdigest()
 
 
@@ -125,6 +131,8 @@ def find_duplicates(paths: Sequence[str | Path], options: ReadOptions | None = N
         except NotAFileError:  # the gate's to report (not_a_file), unopened
             continue
         digest = file_digest(Path(path))
+        if digest is None:  # unreadable: the gate's to report
+            continue
         if digest in first_of:
             copies[path] = first_of[digest]
             continue

@@ -121,6 +121,26 @@ def test_copies_are_warnings_and_clashing_ids_errors_for_those_files_only(tmp_pa
     assert f"byte-identical copy of {b1}, whose weld_id 'w-b'" in report.errors[-1].message
 
 
+def test_two_unreadable_files_are_not_copies_of_each_other(tmp_path, monkeypatch):
+    """Nothing is known of an unreadable file's bytes (before, every unreadable file had one
+    digest, so the second of two was called a copy of the first, and processed "as it")."""
+    import lfwbatch.io.duplicates as duplicates
+
+    a = write_weld(make_weld(seed=1, weld_id="w-a"), tmp_path / "a.parquet")
+    b = write_weld(make_weld(seed=2, weld_id="w-b"), tmp_path / "b.parquet")
+    ok = write_weld(make_weld(seed=3, weld_id="w-c"), tmp_path / "c.parquet")
+    read = duplicates.read_regular
+
+    def denied(path):
+        if Path(path) != ok:
+            raise PermissionError(13, "Permission denied", str(path))
+        return read(path)
+
+    monkeypatch.setattr(duplicates, "read_regular", denied)
+    dups = find_duplicates([a, b, ok])
+    assert dups.copies == {} and dups.problem(str(b)) is None
+
+
 def _european_csv(tmp_path, weld):
     path = write_weld(weld, tmp_path / "w.csv")
     lines = path.read_text().splitlines()
