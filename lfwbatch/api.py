@@ -149,6 +149,14 @@ def check_machine(
         return None
     learnt = ", ".join(machines)
     if not any_machine:
+        alike = [m for m in machines if _same_name(m, machine_id)]
+        if alike:  # one machine spelt two ways by two recorders or exports
+            raise LimitsError(
+                f"no limits for machine {machine_id} in {where} for {limits.component}: they "
+                f"were learnt from {alike[0]}, which differs only in letter case or spaces, "
+                "and machine ids are compared exactly; if they are one machine, make the "
+                f"exports' machine_id agree (or learn limits for {machine_id} too)"
+            )
         raise LimitsError(
             f"no limits for machine {machine_id} in {where} for {limits.component} (learnt "
             f"from {learnt}): build limits from fault-free welds of {machine_id} (`lfwbatch "
@@ -159,6 +167,11 @@ def check_machine(
         f"machine {machine_id}: diagnosed against the limits of {learnt} (--any-machine); "
         "machines differ, so a fault may be only the difference"
     )
+
+
+def _same_name(a: str, b: str) -> bool:
+    """Machine ids that differ only in letter case and spaces ("LF60-1", "lf60 -1")."""
+    return "".join(a.split()).casefold() == "".join(b.split()).casefold()
 
 
 #: A weld whose oscillation frequency is off that of its limits' welds by more than this

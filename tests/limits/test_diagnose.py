@@ -160,6 +160,10 @@ def test_a_weld_of_a_machine_the_limits_were_not_learnt_from_is_refused(limits, 
     assert "LF60-2" in note and "LF60-1" in note and "--any-machine" in note
     assert check_machine(of(None), one, "DB") is None  # the weld does not say
     assert check_machine(of("LF60-2"), limits, "DB") is None  # nor do the limits
+    with pytest.raises(LimitsError) as spelt:  # one machine, two spellings: say so
+        check_machine(of("lf60-1 "), one, "DB")
+    assert "learnt from LF60-1, which differs only in letter case or spaces" in str(spelt.value)
+    assert "make the exports' machine_id agree" in str(spelt.value)
 
 
 def test_a_weld_of_another_recipe_is_refused(limits, weld):
