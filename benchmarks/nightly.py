@@ -21,9 +21,9 @@ what the rest of the run's CPU went to (start-up, scheduling, ledger, prediction
 
 With ``--base TREE`` (another checkout, e.g. ``git worktree add /tmp/base REV``) it runs
 only (a) from scratch on the N welds, this tree and TREE alternately, ``--rounds`` times
-each (2), and
-prints both trees' wall times and welds per minute, and their CPU seconds per weld by
-stage side by side (best of two per stage), so that a change is compared at one load.
+each (2), and prints both trees' wall times and welds per minute, and their CPU seconds
+per weld by stage side by side (the best of the rounds per stage), so that a change is
+compared at one load.
 """
 
 from __future__ import annotations
@@ -222,6 +222,8 @@ def main() -> None:
     ap.add_argument("--base", type=Path, default=None, help="checkout to compare side by side")
     ap.add_argument("--rounds", type=int, default=2, help="runs of each tree with --base")
     args = ap.parse_args()
+    if args.rounds < 1:
+        ap.error("--rounds must be 1 or more")
     root = args.out or Path(tempfile.mkdtemp(prefix="lfw-nightly-"))
     archive, extra, db = prepare(root, args.n, args.jobs)
     print(f"{os.cpu_count()} cores, load {os.getloadavg()[0]:.2f} before; {args.n} welds of 6 s")

@@ -13,8 +13,8 @@ worker keeps its peak heap until it exits, which it does at the end of the batch
 
 :func:`keep_freed_memory` sets this for the calling process (``mallopt``) and, through
 glibc's environment variables (read when a process starts), for the worker processes it
-starts; a value the user has set in the environment is left alone. Elsewhere than glibc
-it does nothing.
+starts; a threshold the user has set in the environment (its variable, or
+``GLIBC_TUNABLES``) is left alone. Elsewhere than glibc it does nothing.
 """
 
 from __future__ import annotations
@@ -27,24 +27,27 @@ import sys
 MMAP_THRESHOLD = 32 << 20
 #: The heap's free top above this [B] goes back to the kernel.
 TRIM_THRESHOLD = 256 << 20
-#: mallopt(3) parameters and the environment variables glibc reads them from.
+#: mallopt(3) parameters, the environment variables glibc reads them from, and their
+#: names in ``GLIBC_TUNABLES``.
 _SETTINGS = (
-    (-3, "MALLOC_MMAP_THRESHOLD_", MMAP_THRESHOLD),  # M_MMAP_THRESHOLD
-    (-1, "MALLOC_TRIM_THRESHOLD_", TRIM_THRESHOLD),  # M_TRIM_THRESHOLD
+    (-3, "MALLOC_MMAP_THRESHOLD_", "glibc.malloc.mmap_threshold", MMAP_THRESHOLD),
+    (-1, "MALLOC_TRIM_THRESHOLD_", "glibc.malloc.trim_threshold", TRIM_THRESHOLD),
 )
 
 
 def keep_freed_memory() -> None:
     """Raise glibc's mmap and trim thresholds for this process and the processes it starts
-    (see the module); a no-op off Linux, off glibc, or where the user set them."""
+    (see the module); a no-op off Linux, off glibc (no ``mallopt``), or for a threshold the
+    user set (its environment variable, or ``GLIBC_TUNABLES``)."""
     if not sys.platform.startswith("linux"):
         return
     try:
         mallopt = ctypes.CDLL(None).mallopt
     except (OSError, AttributeError):  # not glibc
         return
-    for param, name, value in _SETTINGS:
-        if name in os.environ:
+    tunables = os.environ.get("GLIBC_TUNABLES", "")
+    for param, name, tunable, value in _SETTINGS:
+        if name in os.environ or f"{tunable}=" in tunables:
             continue
-        os.environ[name] = str(value)
-        mallopt(param, value)
+        if mallopt(param, value) == 1:  # 1: glibc took it
+            os.environ[name] = str(value)

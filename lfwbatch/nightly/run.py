@@ -711,13 +711,14 @@ def run_night(
         if night.changed or not (state / PREDICTION_FILE).exists():
             say("updating the valve-wear prediction")
             steps.append(PREDICTION)
+        args = (str(state), options, now)
         if steps and night.todo and jobs != 1 and backend == "loky":
             steps.append(DRIFT)  # beside the prediction, in the workers the welds left idle
-        side_by_side = jobs if len(steps) > 1 else 1
-        for _ in run_parallel(
-            steps, closing_step, (str(state), options, now), side_by_side, backend
-        ):
-            pass
+            for _ in run_parallel(steps, closing_step, args, jobs, backend, out_root=state):
+                pass
+        else:  # no idle workers of this machine (none started, threads, a cluster's)
+            for step in steps:
+                closing_step(step, *args)
         say("writing the morning page")  # every night: it names the run it follows
         page = write_morning_page(state, ledger=night.ledger, now=now)
     return summary, page

@@ -1,5 +1,6 @@
 """The heap keeps a weld's freed arrays for the next one: no fresh pages per weld."""
 
+import ctypes
 import os
 import subprocess
 import sys
@@ -9,7 +10,15 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[2]
 
-pytestmark = pytest.mark.skipif(not sys.platform.startswith("linux"), reason="glibc's malloc")
+
+def _glibc() -> bool:
+    try:
+        return sys.platform.startswith("linux") and hasattr(ctypes.CDLL(None), "mallopt")
+    except OSError:
+        return False
+
+
+pytestmark = pytest.mark.skipif(not _glibc(), reason="glibc's malloc")
 
 #: Page faults of the third of three "welds" (20 arrays of 2 MB made and freed) in a
 #: process that first runs PRELUDE.
@@ -51,3 +60,18 @@ def test_freed_arrays_are_reused_in_this_process_and_its_workers():
 
 def test_a_setting_of_the_user_is_kept():
     assert faults(KEEP, MALLOC_TRIM_THRESHOLD_="4096") > 5000
+    assert faults(KEEP, GLIBC_TUNABLES="glibc.malloc.trim_threshold=4096") > 5000
+    assert faults(CHILD, GLIBC_TUNABLES="glibc.malloc.trim_threshold=4096") > 5000
+
+
+def test_the_cli_keeps_freed_memory_for_its_workers(monkeypatch):
+    """``lfwbatch`` (the console script and ``python -m lfwbatch.cli``) sets it first."""
+    import lfwbatch.batch.heap as heap
+    from lfwbatch import cli
+
+    called = []
+    monkeypatch.setattr(heap, "keep_freed_memory", lambda: called.append(True))
+    monkeypatch.setattr(sys, "argv", ["lfwbatch", "--version"])
+    with pytest.raises(SystemExit) as done:
+        cli.main()
+    assert done.value.code == 0 and called == [True]

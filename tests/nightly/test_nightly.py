@@ -98,7 +98,8 @@ import json, sys
 from lfwbatch.cli import _register, app, common
 _register()
 common.run(app)
-heavy = ("scipy", "numba", "lfwbatch.sim", "lfwbatch.limits", "lfwbatch.api", "matplotlib")
+heavy = ("scipy", "numba", "lfwbatch.sim", "lfwbatch.limits", "lfwbatch.api", "matplotlib",
+         "lfwbatch.batch.predict")  # the valve-wear prediction's fit
 print(json.dumps([m for m in heavy if m in sys.modules]), file=sys.stderr)
 """
 
@@ -140,6 +141,18 @@ def test_with_workers_the_main_process_imports_neither_the_model_nor_scipy(archi
             two, one = (t.split('id="drift"')[1].split("</section>")[0] for t in (two, one))
             assert "data:image/png;base64," in two
         assert two == one
+
+
+def test_a_cluster_night_makes_its_closing_steps_here(tmp_path):
+    """On a dask night the prediction and the page are made in this process, which never
+    calls the cluster for them (before: through the dask backend without its scheduler,
+    so every dask night ended with exit 2 and no page)."""
+    (tmp_path / "archive").mkdir()
+    state = tmp_path / "state"
+    dask = ("--backend", "dask", "--scheduler", "tcp://127.0.0.1:1")  # nothing listens
+    code, run = nightly(tmp_path / "archive", state, *dask)
+    assert code == 0, run
+    assert (state / "index.html").exists() and (state / "prediction.json").exists()
 
 
 def test_two_workers_started_early_give_the_results_of_one_process(archive, tmp_path, monkeypatch):
