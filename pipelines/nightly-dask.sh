@@ -15,7 +15,7 @@
 # a worker whose HOME is not writable compiles at every start (a minute or more each).
 # The MALLOC_ settings are those lfwbatch gives its own workers (lfwbatch/batch/heap.py):
 # a weld's arrays reuse the last weld's memory instead of faulting in fresh pages (about
-# a tenth of the CPU per weld).
+# 8 % of the CPU per weld, measured).
 # then schedule this script from cron instead of nightly.sh, with LFW_SCHEDULER (the
 # scheduler's address, e.g. tcp://scheduler:8786) set in the environment or nightly.sh's
 # settings file; nightly.sh exits 2 naming it when it is not.

@@ -8,7 +8,7 @@ each weld touched fresh pages again: about 2,400 page faults per weld, 9-13 ms o
 time against 100-140 ms of user time (``/tmp`` loop of 40 welds through the nightly task,
 one process, 2026-12-24). With the mmap threshold at its maximum and the trim threshold
 at :data:`TRIM_THRESHOLD` a weld faults about 30 pages, and its user time falls too
-(fresh pages are also cold in the cache): 10-12 % less CPU per weld. The price is that a
+(fresh pages are also cold in the cache): 8-10 % less CPU per weld. The price is that a
 worker keeps its peak heap until it exits, which it does at the end of the batch.
 
 :func:`keep_freed_memory` sets this for the calling process (``mallopt``) and, through

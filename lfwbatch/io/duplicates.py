@@ -82,9 +82,10 @@ class Duplicates:
 
 
 def file_digest(path: Path) -> str | None:
-    """sha256 of the file's bytes (and of its sidecar's, for a CSV: a missing sidecar counts
-    as empty), or None when a part cannot be read (nothing is known of its bytes, so it is
-    nobody's copy: two unreadable files are two problems for the gate, not one weld)."""
+    """sha256 of the file's bytes (and of its sidecar's, for a CSV: a missing sidecar hashes
+    as a fixed marker), or None when a part cannot be read (nothing is known of its bytes,
+    so it is nobody's copy: two unreadable files are two problems for the gate, not one
+    weld)."""
     digest = hashlib.sha256()
     for part in (path, sidecar_path(path)) if is_csv(path) else (path,):
         try:

@@ -14,7 +14,7 @@
 4. Fold the journal into the ledger, write ``last_run.json``, the valve-wear prediction and
    the morning page. With the workers of step 3 still running (loky), the prediction and the
    page's drift plot are made side by side in two of them (:func:`closing_step`): on 500
-   new welds they were 2.3 s of one core after the welds, a tenth of the run.
+   new welds they were 1.7-2.4 s of one core after the welds, 5-8 % of the run.
 
 Everything runs under the state folder's lock; a second run exits at once.
 """
@@ -636,6 +636,10 @@ def drift_rows(
     return window, validation
 
 
+#: The closing steps (:func:`closing_step`).
+PREDICTION, DRIFT = "prediction", "drift"
+
+
 def closing_step(step: str, state_dir: str, options: NightlyOptions, now: datetime) -> None:
     """One of the steps after the welds (a task of :func:`run_night`'s workers): the
     valve-wear prediction (:data:`PREDICTION`, :func:`update_prediction`), or the drift
@@ -650,10 +654,6 @@ def closing_step(step: str, state_dir: str, options: NightlyOptions, now: dateti
     window, validation = drift_rows(state, now)
     if window:
         cached_drift_plot(validation, window, state / "cache")
-
-
-#: The closing steps (:func:`closing_step`).
-PREDICTION, DRIFT = "prediction", "drift"
 
 
 def learn_limits(night: Night, limits: str | Path, jobs: int, backend: str, scheduler: str | None):
@@ -690,8 +690,9 @@ def run_night(
     """One whole nightly run under the state folder's lock: :func:`prepare`, :func:`execute`,
     with ``learn`` :func:`learn_limits`, then the prediction (when anything changed) and
     the morning page (every run: it says which run it follows), the prediction and the
-    page's drift plot side by side in the workers when the welds started them. Returns the run's summary and the page's
-    path; raises :class:`~lfwbatch.io.lock.LockHeld` when another run holds the folder.
+    page's drift plot side by side in the workers when the welds started them. Returns the
+    run's summary and the page's path; raises :class:`~lfwbatch.io.lock.LockHeld` when
+    another run holds the folder.
     ``progress(n)`` gives the context of the n welds' progress, whose value is called once
     per weld (with its ledger entry)."""
     from lfwbatch.io.lock import folder_lock
