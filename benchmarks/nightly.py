@@ -17,7 +17,12 @@ before and after (the simulation alone, 20 welds in one process). Then (a)'s CPU
 seconds per weld by stage, from the workers' lines in the state folder's nightly.log, and
 what the rest of the run's CPU went to (start-up, scheduling, ledger, prediction, page).
 
-    python benchmarks/nightly.py [--n 500] [--jobs 2] [--out DIR]
+    python benchmarks/nightly.py [--n 500] [--jobs 2] [--out DIR] [--repeat 3]
+
+(a) runs ``--repeat`` times, from scratch each, one after the other; the best of them is
+the machine's speed (the host is shared: other work only ever slows a run, by up to a fifth
+within minutes), printed with the median and the slowest. The CPU per stage is the best
+run's.
 
 With ``--base TREE`` (another checkout, e.g. ``git worktree add /tmp/base REV``) it runs
 only (a) from scratch on the N welds, this tree and TREE alternately, ``--rounds`` times
@@ -33,6 +38,7 @@ import json
 import os
 import resource
 import shutil
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -221,9 +227,10 @@ def main() -> None:
     ap.add_argument("--out", type=Path, default=None, help="work folder (kept, reused)")
     ap.add_argument("--base", type=Path, default=None, help="checkout to compare side by side")
     ap.add_argument("--rounds", type=int, default=2, help="runs of each tree with --base")
+    ap.add_argument("--repeat", type=int, default=3, help="runs of (a), from scratch each")
     args = ap.parse_args()
-    if args.rounds < 1:
-        ap.error("--rounds must be 1 or more")
+    if args.rounds < 1 or args.repeat < 1:
+        ap.error("--rounds and --repeat must be 1 or more")
     root = args.out or Path(tempfile.mkdtemp(prefix="lfw-nightly-"))
     archive, extra, db = prepare(root, args.n, args.jobs)
     print(f"{os.cpu_count()} cores, load {os.getloadavg()[0]:.2f} before; {args.n} welds of 6 s")
@@ -246,11 +253,23 @@ def main() -> None:
         shutil.rmtree(state, ignore_errors=True)
     w, c, rss_half, _ = night(half, root / "state-half", db, args.jobs)
     row(f"(a') from scratch, {args.n // 2} welds", w, c, args.n // 2, rss_half, "")
-    w, c, rss, out = night(grown, root / "state", db, args.jobs)
-    row(f"(a) from scratch, {args.n} welds", w, c, args.n, rss, ">= 1000 welds/min")
-    if out["done"]["processed"] != args.n:  # a failed weld is not a weld processed
-        print(f"    NOT A VALID RUN: {out['done']} (see {root / 'state' / 'nightly.log'})")
-    scratch_cpu, (welds, cpu) = c, stages(root / "state" / "nightly.log")
+    runs, rss = [], 0.0  # (wall, CPU, (welds, CPU per stage)) of each (a) run; peak RSS
+    for k in range(args.repeat):
+        shutil.rmtree(root / "state", ignore_errors=True)
+        w, c, rss_k, out = night(grown, root / "state", db, args.jobs)
+        rss = max(rss, rss_k)
+        label = f"(a) from scratch, {args.n} welds" + (f", run {k + 1}" if args.repeat > 1 else "")
+        row(label, w, c, args.n, rss_k, ">= 1000 welds/min")
+        if out["done"]["processed"] != args.n:  # a failed weld is not a weld processed
+            print(f"    NOT A VALID RUN: {out['done']} (see {root / 'state' / 'nightly.log'})")
+        runs.append((w, c, stages(root / "state" / "nightly.log")))
+    walls = sorted(r[0] for r in runs)
+    if args.repeat > 1:
+        median = statistics.median(walls)
+        print(f"    (a) over {args.repeat} runs: best {60 * args.n / walls[0]:.0f} welds/min "
+              f"(the machine's speed: other work on the shared host only slows a run), "
+              f"median {60 * args.n / median:.0f}, slowest {60 * args.n / walls[-1]:.0f}")  # fmt: skip
+    _, scratch_cpu, (welds, cpu) = min(runs, key=lambda r: r[0])  # the stages of the best run
     print(f"{'peak memory: ' + f'{rss_half:.0f} MiB at {args.n // 2}, {rss:.0f} MiB at {args.n}':52s}"
           f"{'':>50s}{'<= 1.5 GB, flat':>22s}")  # fmt: skip
     for f in sorted(extra.glob("*.parquet")):

@@ -126,7 +126,7 @@ def third_stage_slew_time(p: np.ndarray, q: int = P.VALVE_A_PARAMS) -> float:
 
 @nb.njit(cache=True)
 def _resonator_mech_rhs(z, p, dz):
-    """Cage mass on the resonator alone (y, vy, 6 resonator states); no actuator, no weld."""
+    """Cage mass on the resonator alone (y, vy, the resonator's states); no actuator, no weld."""
     dz[0] = z[1]
     f_res = resonator_rates(z, 2, z[0], z[1], p, dz)
     dz[1] = -f_res / p[P.MOVING_MASS_KG]
@@ -140,7 +140,7 @@ def resonator_frequency(p: np.ndarray) -> float:
     f0 = np.empty(n)
     _resonator_mech_rhs(z0, p, f0)
     jac = np.empty((n, n))
-    scale = np.array([1e-6, 1e-4] + [1.0, 1.0, 1e-6, 1e-4, 1e-6, 1e-4])
+    scale = np.array([1e-6, 1e-4] + [1.0, 1.0, 1e-6, 1e-4, 1e-6, 1e-4, 1.0, 1.0])
     for j in range(n):
         z = z0.copy()
         z[j] += scale[j]

@@ -15,7 +15,7 @@ side f, with the exponential Runge-Kutta method ETDRK4 (Cox & Matthews, J. Compu
 hA (one augmented matrix exponential per pilot parameter set, :func:`pilot_propagators`),
 the other states by classical RK4, to which ETDRK4 reduces where L = 0. N's pilot rows are
 rank one (b times the drive), so a stage costs one right-hand side and a few 4x4 products.
-An implicit method would need a 34x34 Jacobian solve per step instead.
+An implicit method would need a 36x36 Jacobian solve per step instead.
 
 Accuracy against solve_ivp Radau at rtol 1e-8 on the unreduced equations, 0.55 s of contact
 and ramp up (tests/sim/test_reference.py), worst channel's RMS error as a share of its

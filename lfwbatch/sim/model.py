@@ -1,7 +1,7 @@
 """The in-plane model of thesis chapter 4, composed from its subsystems.
 
-State vector (34 numbers): valve A (12, see :mod:`lfwbatch.sim.valve`), valve B (12), the
-actuator (y [m], dy/dt [m/s], P1, P2 [Pa]) and the resonator (6, see
+State vector (36 numbers): valve A (12, see :mod:`lfwbatch.sim.valve`), valve B (12), the
+actuator (y [m], dy/dt [m/s], P1, P2 [Pa]) and the resonator (8, see
 :mod:`lfwbatch.sim.resonator`). The main resonator piston, the inner cage, the tooling and
 the actuator piston move as one rigid mass (4.2.5.3).
 

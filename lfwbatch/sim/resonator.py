@@ -8,6 +8,15 @@ P_gas + Patm = (P0 + Patm) * (V3/(V3 + A2*x))^n (eq 42). The oil volume follows 
 (the thesis uses the initial volume V in eq 40; the difference is below 0.1 %).
 The net inflow of a chamber is its flow in minus the rate its volume grows, so C1 gains
 A1*dy/dt + A2*dx1/dt (eq 38-40 with these conventions).
+
+Each nitrogen volume's pressure is a state, integrated from eq (42) differentiated in time,
+dP_gas/dt = -n (P_gas + Patm) A2 v / (V3 + A2 x), from P0 with the piston at rest at zero,
+instead of being evaluated from eq (42) at every right-hand side: the same law (eq 42 is
+the invariant of this rate), without the libm ``pow`` that was a sixth of the compiled
+loop's time (2 per call). The integrator's error in the invariant is measured in
+``tests/sim/test_physics.py``; on a 6 s weld the outputs moved by at most 5e-6 of each
+channel's std against the algebraic form, well inside the runner's own error against a
+Radau reference (docs/performance.md).
 """
 
 from __future__ import annotations
@@ -18,23 +27,23 @@ import numpy as np
 from lfwbatch.sim import params as P
 from lfwbatch.sim.hydraulics import chamber_rate
 
-PR1, PR2, XN1, VN1, XN2, VN2 = range(6)
-N_RESONATOR = 6
+PR1, PR2, XN1, VN1, XN2, VN2, PG1, PG2 = range(8)
+N_RESONATOR = 8
 
 
 @nb.njit(cache=True, inline="always")
-def gas_pressure(xn: float, p: np.ndarray) -> float:
-    """Nitrogen pressure (gauge) [Pa] at nitrogen-piston position xn [m], eq (42)."""
-    v3 = p[P.RES_V3_M3]
-    p0_abs = p[P.RES_P0_PA] + p[P.ATM_PA]
-    return p0_abs * (v3 / (v3 + p[P.RES_A2_M2] * xn)) ** p[P.RES_N] - p[P.ATM_PA]
+def gas_pressure_rate(pg: float, xn: float, vn: float, p: np.ndarray) -> float:
+    """dP_gas/dt [Pa/s] of a nitrogen volume at gauge pressure pg [Pa], piston at xn [m]
+    moving at vn [m/s]: eq (42) differentiated, -n (P_gas + Patm) A2 vn / (V3 + A2 xn)."""
+    a2 = p[P.RES_A2_M2]
+    return -p[P.RES_N] * (pg + p[P.ATM_PA]) * a2 * vn / (p[P.RES_V3_M3] + a2 * xn)
 
 
 @nb.njit(cache=True, inline="always")
 def resonator_rates(
     x: np.ndarray, o: int, y: float, vy: float, p: np.ndarray, dx: np.ndarray
 ) -> float:
-    """Rates of the resonator's 6 states at offset ``o``; returns the resonator load
+    """Rates of the resonator's 8 states at offset ``o``; returns the resonator load
     A1*(P1-P2) [N] that opposes +y (eq 43)."""
     a1 = p[P.RES_A1_M2]
     a2 = p[P.RES_A2_M2]
@@ -53,14 +62,17 @@ def resonator_rates(
         bulk, vol + a1 * y - a2 * x[o + XN2], -a1 * vy + a2 * x[o + VN2] + leak, pr2, cav, atm
     )
     dx[o + XN1] = x[o + VN1]
-    dx[o + VN1] = a2 * (gas_pressure(x[o + XN1], p) - pr1) / m2  # eq (41)
+    dx[o + VN1] = a2 * (x[o + PG1] - pr1) / m2  # eq (41)
     dx[o + XN2] = x[o + VN2]
-    dx[o + VN2] = a2 * (gas_pressure(x[o + XN2], p) - pr2) / m2
+    dx[o + VN2] = a2 * (x[o + PG2] - pr2) / m2
+    dx[o + PG1] = gas_pressure_rate(x[o + PG1], x[o + XN1], x[o + VN1], p)
+    dx[o + PG2] = gas_pressure_rate(x[o + PG2], x[o + XN2], x[o + VN2], p)
     return a1 * (pr1 - pr2)
 
 
 def resonator_initial(p: np.ndarray) -> np.ndarray:
-    """Oil at the pre-charge, nitrogen pistons at rest at zero: the gas balances the oil."""
+    """Oil and gas at the pre-charge, nitrogen pistons at rest at zero: the gas balances
+    the oil."""
     x = np.zeros(N_RESONATOR)
-    x[PR1] = x[PR2] = p[P.RES_P0_PA]
+    x[PR1] = x[PR2] = x[PG1] = x[PG2] = p[P.RES_P0_PA]
     return x

@@ -51,6 +51,35 @@ def test_every_component_resonator_is_tuned_near_its_weld_frequency(machine):
         assert f == pytest.approx(comp.frequency_hz, rel=0.10), comp.name
 
 
+def test_nitrogen_pressures_keep_the_polytropic_law_of_eq_42(blisk_a):
+    """The gas pressures are states integrated from eq (42)'s time derivative; integrated
+    tightly, (P_gas + Patm) * (V3 + A2 x)^n must stay at its pre-charge value while the cage
+    swings on the resonator (the pistons move by millimetres)."""
+    from scipy.integrate import solve_ivp
+
+    from lfwbatch.sim.checks import _resonator_mech_rhs
+    from lfwbatch.sim.resonator import PG1, PG2, XN1, XN2, resonator_initial
+
+    p = blisk_a
+    z0 = np.concatenate([[0.0, 0.5], resonator_initial(p)])  # the cage launched at 0.5 m/s
+
+    def f(_t, z):
+        dz = np.empty_like(z)
+        _resonator_mech_rhs(z, p, dz)
+        return dz
+
+    t = np.linspace(0.0, 0.2, 2001)
+    sol = solve_ivp(f, (0.0, 0.2), z0, method="DOP853", t_eval=t, rtol=1e-12, atol=1e-15)
+    assert sol.success
+    atm, v3, a2, n = p[P.ATM_PA], p[P.RES_V3_M3], p[P.RES_A2_M2], p[P.RES_N]
+    law = (p[P.RES_P0_PA] + atm) * v3**n
+    for pg, xn in ((PG1, XN1), (PG2, XN2)):
+        x = sol.y[2 + xn]
+        assert np.ptp(x) > 1e-3, "the nitrogen pistons hardly moved: the check says nothing"
+        invariant = (sol.y[2 + pg] + atm) * (v3 + a2 * x) ** n
+        assert np.max(np.abs(invariant / law - 1.0)) < 1e-9
+
+
 DENSE_HZ = 8192.0  # one output per controller sample
 
 

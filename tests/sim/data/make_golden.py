@@ -14,6 +14,13 @@ The trace run was re-recorded on 2026-12-17, when the command's natural cubic sp
 from ``scipy.interpolate.CubicSpline`` to :mod:`lfwbatch.dsp.spline` (to keep scipy's import
 off the diagnosis path): side by side, every output channel moved by at most 1.3e-14 of its
 largest value (rounding); the set-point run, which uses no spline, is unchanged.
+
+Both runs were re-recorded on 2026-12-25, when the nitrogen pressures became states
+integrated from eq (42)'s time derivative instead of eq (42) evaluated at every right-hand
+side (:mod:`lfwbatch.sim.resonator`): side by side, every output channel of both runs moved
+by at most 5.4e-6 of its standard deviation (the resonator pressures; the spools and the
+position by under 2e-8), against the runner's 5e-3 tolerance to a Radau reference
+(tests/sim/test_reference.py); tests/sim/test_physics.py checks the invariant itself.
 """
 
 from __future__ import annotations
