@@ -26,7 +26,7 @@ import json
 import os
 import socket
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Callable
 from contextlib import AbstractContextManager, nullcontext
 from dataclasses import asdict, dataclass, field
 from datetime import UTC, date, datetime
@@ -78,8 +78,6 @@ PAGE_FILE = "index.html"
 PREDICTION_FILE = "prediction.json"
 #: Days of validation results the morning page's drift plot shows.
 DRIFT_DAYS = 42
-#: Welds handed to the workers at once (bounds what is held in memory).
-CHUNK = 256
 DUPLICATE_ID = "duplicate_weld_id"
 #: The reason of a processed copy, before the original's path.
 SAME_CONTENT = "same content as "
@@ -322,11 +320,6 @@ def _claim_id(entry: Entry, claims: _Claims, state: Path) -> Entry:
     )  # fmt: skip
 
 
-def _chunks(items: list, size: int) -> Iterator[list]:
-    for start in range(0, len(items), size):
-        yield items[start : start + size]
-
-
 @dataclass(frozen=True)
 class LimitsState:
     """The run's limits database as the ledger keys it: the sha256 [hex] of its manifest,
@@ -465,39 +458,43 @@ def execute(
     items = [(f.path, sha) for f, sha, _ in work.todo]
     rotate_log(state / LOG_FILE)
     with open(state / LOG_FILE, "a", encoding="utf-8") as log:
-        for chunk in _chunks(items, CHUNK):
-            work_items = run_parallel(
-                chunk, process_item, (night.options,), jobs, backend, scheduler, state
-            )
-            for result in work_items:
-                if result.get("write_error"):  # every weld after it would fail alike
-                    work_items.close()  # the workers are stopped
-                    raise WriteError(
-                        f"the nightly run stopped: {result['reason']}. Nothing is lost: "
-                        f"free space or fix the permissions under {state}, then run again "
-                        "(it goes on where this run stopped)"
-                    )
-                f, sha, old = by_path[result["path"]]
-                entry = _entry(f, sha, result, old, night.limits, night.read_key)
-                if entry.state == FAILED and old is not None and old.undiagnosed:
-                    remove_results(state, sha)  # a failed weld has no results
-                entry = _claim_id(entry, claims, state)
-                ledger.record(entry)
-                for copy, copy_sha in work.waiting.get(sha, []):  # found in this run
-                    summary.copies += 1
-                    ledger.record(
-                        _copy_entry(copy, copy_sha, entry)
-                        if entry.state == PROCESSED
-                        else updated(entry, path=copy.path, reason=entry.reason)
-                    )
-                night.processed.append(entry)
-                summary.done[entry.state] += 1
-                summary.faults += entry.fault
-                summary.not_diagnosed += entry.undiagnosed
-                log.write(_log_line(entry, result))
-                log.flush()
-                if on_weld is not None:
-                    on_weld(asdict(entry))
+        # one stream of welds, no barrier between batches: a worker never waits for the other
+        # to finish a slow weld (a fault report); joblib dispatches a few ahead, so what is
+        # held in memory does not grow with the archive
+        work_items = (
+            run_parallel(items, process_item, (night.options,), jobs, backend, scheduler, state)
+            if items
+            else iter(())  # nothing to process: no workers, no cluster to reach
+        )
+        for result in work_items:
+            if result.get("write_error"):  # every weld after it would fail alike
+                work_items.close()  # the workers are stopped
+                raise WriteError(
+                    f"the nightly run stopped: {result['reason']}. Nothing is lost: "
+                    f"free space or fix the permissions under {state}, then run again "
+                    "(it goes on where this run stopped)"
+                )
+            f, sha, old = by_path[result["path"]]
+            entry = _entry(f, sha, result, old, night.limits, night.read_key)
+            if entry.state == FAILED and old is not None and old.undiagnosed:
+                remove_results(state, sha)  # a failed weld has no results
+            entry = _claim_id(entry, claims, state)
+            ledger.record(entry)
+            for copy, copy_sha in work.waiting.get(sha, []):  # found in this run
+                summary.copies += 1
+                ledger.record(
+                    _copy_entry(copy, copy_sha, entry)
+                    if entry.state == PROCESSED
+                    else updated(entry, path=copy.path, reason=entry.reason)
+                )
+            night.processed.append(entry)
+            summary.done[entry.state] += 1
+            summary.faults += entry.fault
+            summary.not_diagnosed += entry.undiagnosed
+            log.write(_log_line(entry, result))
+            log.flush()
+            if on_weld is not None:
+                on_weld(asdict(entry))
     if night.files_gone:
         _rename_originals(ledger, {f.path for f in night.found})
     ledger.compact(f.path for f in night.found)
