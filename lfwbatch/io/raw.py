@@ -76,7 +76,10 @@ def _parse_metadata(text: bytes | str, origin: str, problems: Problems) -> dict[
 
 def _read_parquet(path: Path, problems: Problems) -> RawRecording | None:
     try:
-        table = pq.ParquetFile(path).read()
+        # one thread: a weld file is a few column chunks, and arrow's pool cost a third more
+        # CPU (6.4-7.0 against 4.5-4.9 ms a file) for 0.5 ms less wall in one process; the
+        # batch commands run one reader per core
+        table = pq.ParquetFile(path).read(use_threads=False)
     except Exception as exc:  # pyarrow raises many types on damaged files
         problems.add(
             "corrupt_file",
