@@ -9,8 +9,8 @@
    file changes or the run reads files differently (``--repair``, ``--resample``, a channel
    map); everything else is new. Two new files with one content are processed once.
 3. Process the new welds in parallel (:func:`lfwbatch.batch.loop.run_parallel`: joblib
-   loky, or a dask.distributed cluster), in chunks, each weld's results and its ledger entry
-   written as it finishes, so memory does not grow with the archive.
+   loky, or a dask.distributed cluster), as one stream, each weld's results and its ledger
+   entry written as it finishes, so memory does not grow with the archive.
 4. Fold the journal into the ledger, write ``last_run.json``, the valve-wear prediction and
    the morning page. With the workers of step 3 still running (loky), the prediction and the
    page's drift plot are made side by side in two of them (:func:`closing_step`): on 500
@@ -21,12 +21,13 @@ Everything runs under the state folder's lock; a second run exits at once.
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import json
 import os
 import socket
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from contextlib import AbstractContextManager, nullcontext
 from dataclasses import asdict, dataclass, field
 from datetime import UTC, date, datetime
@@ -320,6 +321,11 @@ def _claim_id(entry: Entry, claims: _Claims, state: Path) -> Entry:
     )  # fmt: skip
 
 
+def _no_welds() -> Iterator[dict[str, Any]]:
+    """The results of a night with nothing to process."""
+    yield from ()
+
+
 @dataclass(frozen=True)
 class LimitsState:
     """The run's limits database as the ledger keys it: the sha256 [hex] of its manifest,
@@ -461,40 +467,40 @@ def execute(
         # one stream of welds, no barrier between batches: a worker never waits for the other
         # to finish a slow weld (a fault report); joblib dispatches a few ahead, so what is
         # held in memory does not grow with the archive
-        work_items = (
+        stream = (
             run_parallel(items, process_item, (night.options,), jobs, backend, scheduler, state)
             if items
-            else iter(())  # nothing to process: no workers, no cluster to reach
+            else _no_welds()  # nothing to process: no workers, no cluster to reach
         )
-        for result in work_items:
-            if result.get("write_error"):  # every weld after it would fail alike
-                work_items.close()  # the workers are stopped
-                raise WriteError(
-                    f"the nightly run stopped: {result['reason']}. Nothing is lost: "
-                    f"free space or fix the permissions under {state}, then run again "
-                    "(it goes on where this run stopped)"
-                )
-            f, sha, old = by_path[result["path"]]
-            entry = _entry(f, sha, result, old, night.limits, night.read_key)
-            if entry.state == FAILED and old is not None and old.undiagnosed:
-                remove_results(state, sha)  # a failed weld has no results
-            entry = _claim_id(entry, claims, state)
-            ledger.record(entry)
-            for copy, copy_sha in work.waiting.get(sha, []):  # found in this run
-                summary.copies += 1
-                ledger.record(
-                    _copy_entry(copy, copy_sha, entry)
-                    if entry.state == PROCESSED
-                    else updated(entry, path=copy.path, reason=entry.reason)
-                )
-            night.processed.append(entry)
-            summary.done[entry.state] += 1
-            summary.faults += entry.fault
-            summary.not_diagnosed += entry.undiagnosed
-            log.write(_log_line(entry, result))
-            log.flush()
-            if on_weld is not None:
-                on_weld(asdict(entry))
+        with contextlib.closing(stream) as work_items:  # the workers stop on any exit
+            for result in work_items:
+                if result.get("write_error"):  # every weld after it would fail alike
+                    raise WriteError(
+                        f"the nightly run stopped: {result['reason']}. Nothing is lost: "
+                        f"free space or fix the permissions under {state}, then run again "
+                        "(it goes on where this run stopped)"
+                    )
+                f, sha, old = by_path[result["path"]]
+                entry = _entry(f, sha, result, old, night.limits, night.read_key)
+                if entry.state == FAILED and old is not None and old.undiagnosed:
+                    remove_results(state, sha)  # a failed weld has no results
+                entry = _claim_id(entry, claims, state)
+                ledger.record(entry)
+                for copy, copy_sha in work.waiting.get(sha, []):  # found in this run
+                    summary.copies += 1
+                    ledger.record(
+                        _copy_entry(copy, copy_sha, entry)
+                        if entry.state == PROCESSED
+                        else updated(entry, path=copy.path, reason=entry.reason)
+                    )
+                night.processed.append(entry)
+                summary.done[entry.state] += 1
+                summary.faults += entry.fault
+                summary.not_diagnosed += entry.undiagnosed
+                log.write(_log_line(entry, result))
+                log.flush()
+                if on_weld is not None:
+                    on_weld(asdict(entry))
     if night.files_gone:
         _rename_originals(ledger, {f.path for f in night.found})
     ledger.compact(f.path for f in night.found)

@@ -31,7 +31,7 @@ import numpy as np
 from lfwbatch.sim import params as P
 from lfwbatch.sim.actuator import actuator_force, actuator_pressure_rates
 from lfwbatch.sim.hydraulics import clip, four_way_flows
-from lfwbatch.sim.resonator import N_RESONATOR, resonator_initial, resonator_rates
+from lfwbatch.sim.resonator import N_RESONATOR, PG1, PG2, resonator_initial, resonator_rates
 from lfwbatch.sim.valve import N_VALVE, X4, valve_initial, valve_rates
 from lfwbatch.sim.weld import external_load
 
@@ -57,7 +57,7 @@ N_OUTPUTS = len(OUTPUTS)
 #: Indices of the pressure states, checked for numerical blow-up by the runner.
 PRESSURE_STATES = np.array(
     [VALVE_A + i for i in (6, 7, 10, 11)] + [VALVE_B + i for i in (6, 7, 10, 11)]
-    + [P1, P2, RES, RES + 1],
+    + [P1, P2, RES, RES + 1, RES + PG1, RES + PG2],
     dtype=np.int64,
 )  # fmt: skip
 

@@ -13,10 +13,12 @@ Each nitrogen volume's pressure is a state, integrated from eq (42) differentiat
 dP_gas/dt = -n (P_gas + Patm) A2 v / (V3 + A2 x), from P0 with the piston at rest at zero,
 instead of being evaluated from eq (42) at every right-hand side: the same law (eq 42 is
 the invariant of this rate), without the libm ``pow`` that was a sixth of the compiled
-loop's time (2 per call). The integrator's error in the invariant is measured in
-``tests/sim/test_physics.py``; on a 6 s weld the outputs moved by at most 5e-6 of each
-channel's std against the algebraic form, well inside the runner's own error against a
-Radau reference (docs/performance.md).
+loop's time (2 per call). ``tests/sim/test_physics.py`` holds the invariant to 1e-9 with
+a tight solve_ivp and to 1e-6 over a whole 6 s weld in the runner, whose local error
+drifts it by about 7e-8 of the pressure per second (0.7 Pa at 6 s). Against the algebraic
+form the outputs moved by at most 5.4e-6 of each channel's std (the 1.45 s golden runs)
+and 5.0e-6 (a 6 s weld of the nightly benchmark's archive), well inside the runner's own
+error against a Radau reference (docs/performance.md).
 """
 
 from __future__ import annotations
@@ -70,9 +72,19 @@ def resonator_rates(
     return a1 * (pr1 - pr2)
 
 
+def gas_law(xn: float, p: np.ndarray) -> float:
+    """Nitrogen pressure (gauge) [Pa] at nitrogen-piston position xn [m] by eq (42) itself:
+    what the pressure states start from (any state that sets a piston's position must set
+    its gas pressure by it)."""
+    v3 = p[P.RES_V3_M3]
+    p0_abs = p[P.RES_P0_PA] + p[P.ATM_PA]
+    return float(p0_abs * (v3 / (v3 + p[P.RES_A2_M2] * xn)) ** p[P.RES_N] - p[P.ATM_PA])
+
+
 def resonator_initial(p: np.ndarray) -> np.ndarray:
-    """Oil and gas at the pre-charge, nitrogen pistons at rest at zero: the gas balances
-    the oil."""
+    """Oil at the pre-charge, nitrogen pistons at rest at zero, the gas on eq (42) there:
+    the gas balances the oil."""
     x = np.zeros(N_RESONATOR)
-    x[PR1] = x[PR2] = x[PG1] = x[PG2] = p[P.RES_P0_PA]
+    x[PR1] = x[PR2] = p[P.RES_P0_PA]
+    x[PG1], x[PG2] = gas_law(x[XN1], p), gas_law(x[XN2], p)
     return x

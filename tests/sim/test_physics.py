@@ -20,6 +20,7 @@ from lfwbatch.sim.checks import (
     three_stage_response,
 )
 from lfwbatch.sim.hydraulics import end_stop_force
+from lfwbatch.sim.inputs import SetPoints
 from lfwbatch.sim.integrate import rebound
 from lfwbatch.sim.model import THESIS_MODEL
 from lfwbatch.sim.run import run_inputs, setpoint_inputs
@@ -78,6 +79,40 @@ def test_nitrogen_pressures_keep_the_polytropic_law_of_eq_42(blisk_a):
         assert np.ptp(x) > 1e-3, "the nitrogen pistons hardly moved: the check says nothing"
         invariant = (sol.y[2 + pg] + atm) * (v3 + a2 * x) ** n
         assert np.max(np.abs(invariant / law - 1.0)) < 1e-9
+
+
+@nb.njit
+def measure_gas(x, u, fz, x_max, ps, p, ep, aux, dx, out):
+    """The thesis model's outputs with the nitrogen volumes' pressure states in place of
+    the resonator's oil pressures (so the runner's gas states can be read)."""
+    M.measure(x, u, fz, x_max, ps, p, ep, aux, dx, out)
+    out[M.O_RP1] = x[M.RES + 6]
+    out[M.O_RP2] = x[M.RES + 7]
+
+
+def test_the_runner_keeps_eq_42_over_a_whole_weld(machine, blisk_a, record_time):
+    """The compiled runner integrates the gas pressures with everything else at one step
+    per controller sample; over a whole 6 s weld they must stay on eq (42) of the nitrogen
+    pistons' positions (its local error drifts them by about 7e-8 of the pressure per s)."""
+    from lfwbatch.sim.resonator import PG1, PG2
+
+    assert (PG1, PG2) == (6, 7)
+    gas = dataclasses.replace(THESIS_MODEL, name="gas-states", measure=measure_gas)
+    c = machine.component("blisk-a")
+    sp = SetPoints(
+        c.frequency_hz, c.amplitude_m, c.contact_s, c.ramp_up_s, c.conditioning_s + c.burnoff_s,
+        c.ramp_down_s, c.forging_s, c.seating_force_n, c.friction_force_n, c.forge_force_n,
+        machine.forge.response_time_constant,
+    )  # fmt: skip
+    t = record_time(sp.duration_s)
+    res = run_inputs(gas, blisk_a, np.zeros(0), setpoint_inputs(sp, machine, t), t)
+    assert res.ok and sp.duration_s > 5.5
+    atm, v3, a2, n = blisk_a[P.ATM_PA], blisk_a[P.RES_V3_M3], blisk_a[P.RES_A2_M2], blisk_a[P.RES_N]
+    for pg, xn in (("resonator_p1_pa", "resonator_x1_m"), ("resonator_p2_pa", "resonator_x2_m")):
+        x = res.channels[xn]
+        assert np.ptp(x) > 1e-3
+        law = (blisk_a[P.RES_P0_PA] + atm) * (v3 / (v3 + a2 * x)) ** n
+        assert np.max(np.abs((res.channels[pg] + atm) / law - 1.0)) < 1e-6
 
 
 DENSE_HZ = 8192.0  # one output per controller sample
