@@ -23,6 +23,7 @@ from lfwbatch.sim.hydraulics import end_stop_force
 from lfwbatch.sim.inputs import SetPoints
 from lfwbatch.sim.integrate import rebound
 from lfwbatch.sim.model import THESIS_MODEL
+from lfwbatch.sim.resonator import PG1, PG2
 from lfwbatch.sim.run import run_inputs, setpoint_inputs
 
 from .conftest import short_recipe
@@ -59,7 +60,7 @@ def test_nitrogen_pressures_keep_the_polytropic_law_of_eq_42(blisk_a):
     from scipy.integrate import solve_ivp
 
     from lfwbatch.sim.checks import _resonator_mech_rhs
-    from lfwbatch.sim.resonator import PG1, PG2, XN1, XN2, resonator_initial
+    from lfwbatch.sim.resonator import XN1, XN2, resonator_initial
 
     p = blisk_a
     z0 = np.concatenate([[0.0, 0.5], resonator_initial(p)])  # the cage launched at 0.5 m/s
@@ -86,17 +87,14 @@ def measure_gas(x, u, fz, x_max, ps, p, ep, aux, dx, out):
     """The thesis model's outputs with the nitrogen volumes' pressure states in place of
     the resonator's oil pressures (so the runner's gas states can be read)."""
     M.measure(x, u, fz, x_max, ps, p, ep, aux, dx, out)
-    out[M.O_RP1] = x[M.RES + 6]
-    out[M.O_RP2] = x[M.RES + 7]
+    out[M.O_RP1] = x[M.RES + PG1]
+    out[M.O_RP2] = x[M.RES + PG2]
 
 
 def test_the_runner_keeps_eq_42_over_a_whole_weld(machine, blisk_a, record_time):
     """The compiled runner integrates the gas pressures with everything else at one step
     per controller sample; over a whole 6 s weld they must stay on eq (42) of the nitrogen
     pistons' positions (its local error drifts them by about 7e-8 of the pressure per s)."""
-    from lfwbatch.sim.resonator import PG1, PG2
-
-    assert (PG1, PG2) == (6, 7)
     gas = dataclasses.replace(THESIS_MODEL, name="gas-states", measure=measure_gas)
     c = machine.component("blisk-a")
     sp = SetPoints(
