@@ -144,6 +144,19 @@ def start_workers(
     return wait
 
 
+def release_workers() -> None:
+    """Let this machine's loky workers exit now, without waiting for them: a run with no
+    more work for them overlaps their exit (0.4 s of interpreter teardown each, numba's
+    and polars' modules) with its own last steps, instead of waiting for it at its own
+    exit. The next parallel batch of this process starts new workers. joblib has no
+    public handle on loky's reusable executor; without one this does nothing."""
+    from joblib.externals.loky import reusable_executor
+
+    executor = getattr(reusable_executor, "_executor", None)
+    if executor is not None:
+        executor.shutdown(wait=False)
+
+
 def _sweep_after_kill(root: Path | None) -> None:
     """Remove temp files of killed workers (waiting a moment for them to be gone)."""
     if root is None:

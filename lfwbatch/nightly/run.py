@@ -14,7 +14,9 @@
 4. Fold the journal into the ledger, write ``last_run.json``, the valve-wear prediction and
    the morning page. With the workers of step 3 still running (loky), the prediction and the
    page's drift plot are made side by side in two of them (:func:`closing_step`): on 500
-   new welds they were 1.7-2.4 s of one core after the welds, 5-8 % of the run.
+   new welds they were 1.7-2.4 s of one core after the welds, 5-8 % of the run. This
+   process meanwhile reads the rest of the page (:func:`page_inputs`), and lets the
+   workers exit while it writes the page.
 
 Everything runs under the state folder's lock; a second run exits at once.
 """
@@ -28,6 +30,7 @@ import os
 import socket
 import time
 from collections.abc import Callable, Iterator
+from concurrent.futures import ThreadPoolExecutor
 from contextlib import AbstractContextManager, nullcontext
 from dataclasses import asdict, dataclass, field
 from datetime import UTC, date, datetime
@@ -36,7 +39,7 @@ from typing import Any
 
 import polars as pl
 
-from lfwbatch.batch.loop import check_backend, run_parallel, start_workers
+from lfwbatch.batch.loop import check_backend, release_workers, run_parallel, start_workers
 from lfwbatch.batch.options import machine_for
 from lfwbatch.errors import LfwError, LimitsError, WriteError
 from lfwbatch.io.raw import NOT_A_FILE_FIX, NotAFileError
@@ -579,22 +582,27 @@ def update_prediction(state_dir: str | Path, options: NightlyOptions) -> dict[st
     return doc
 
 
-def write_morning_page(
+def page_inputs(
     state_dir: str | Path,
     drift_days: int = DRIFT_DAYS,
     now: datetime | None = None,
     ledger: Ledger | None = None,
-) -> Path:
-    """``STATE/index.html`` from the ledger (``ledger``, the run's own, or the state
-    folder's) and the results tables; the drift plot's window
-    ends at the latest on the newest calendar date anywhere at ``now`` (the run's time,
-    default: now; :data:`~lfwbatch.report.morning.LATEST_OFFSET` ahead of UTC), since welds
-    are filed by their own local date: a weld made just after local midnight east of UTC is
-    on a date UTC has not reached."""
+) -> dict[str, Any]:
+    """What the morning page shows besides the valve-wear prediction, read from the state
+    folder: the ledger (``ledger``, the run's own, or the state folder's), the last run
+    and the results tables, as keyword arguments of
+    :func:`lfwbatch.report.morning.write_morning_page`, whose template is compiled on the
+    way. None of it depends on the closing steps (:func:`closing_step`), so
+    :func:`run_night` reads it while its workers make them. The drift plot's window ends at
+    the latest on the newest calendar date anywhere at ``now`` (the run's time, default:
+    now; :data:`~lfwbatch.report.morning.LATEST_OFFSET` ahead of UTC), since welds are
+    filed by their own local date: a weld made just after local midnight east of UTC is on
+    a date UTC has not reached."""
     from urllib.parse import quote
 
-    from lfwbatch.report.morning import write_morning_page as write_page
+    from lfwbatch.report.morning import TEMPLATE
     from lfwbatch.report.pages import page_names, pages_folder
+    from lfwbatch.report.render import environment
 
     state = Path(state_dir)
     now = (now or datetime.now(UTC)).astimezone(UTC)
@@ -614,15 +622,33 @@ def write_morning_page(
         (asdict(e) for e in ledger.entries.values() if e.state != PROCESSED or e.undiagnosed),
         key=lambda e: e["path"],
     )
+    window, validation = drift_rows(state, now, drift_days)
+    environment().get_template(TEMPLATE)
+    return dict(
+        run=run, counts=ledger.counts(), faults=faults, problems=problems,
+        validation=validation, welds=ledger.welds(),
+        diagnosed=not diagnosis.is_empty() and (diagnosis["status"] != "failed").any(),
+        now=now, window=window, cache_dir=state / "cache",
+    )  # fmt: skip
+
+
+def write_morning_page(
+    state_dir: str | Path,
+    drift_days: int = DRIFT_DAYS,
+    now: datetime | None = None,
+    ledger: Ledger | None = None,
+    inputs: dict[str, Any] | None = None,
+) -> Path:
+    """``STATE/index.html`` from :func:`page_inputs` (``inputs``, or read now with
+    ``drift_days``, ``now`` and ``ledger``), the prediction and the drift plot's cache."""
+    from lfwbatch.report.morning import write_morning_page as write_page
+
+    state = Path(state_dir)
+    if inputs is None:
+        inputs = page_inputs(state, drift_days, now, ledger)
     prediction = state / PREDICTION_FILE
     machines = json.loads(prediction.read_text())["machines"] if prediction.exists() else []
-    window, validation = drift_rows(state, now, drift_days)
-    return write_page(
-        state / PAGE_FILE, run, ledger.counts(), faults, problems, validation,
-        welds=ledger.welds(),
-        diagnosed=not diagnosis.is_empty() and (diagnosis["status"] != "failed").any(),
-        now=now, window=window, prediction=machines, cache_dir=state / "cache",
-    )  # fmt: skip
+    return write_page(state / PAGE_FILE, **inputs, prediction=machines)
 
 
 def drift_rows(
@@ -648,12 +674,12 @@ def closing_step(step: str, state_dir: str, options: NightlyOptions, now: dateti
     valve-wear prediction (:data:`PREDICTION`, :func:`update_prediction`), or the drift
     plot of the morning page at ``now`` drawn into its cache (:data:`DRIFT`), which the
     page then takes."""
-    from lfwbatch.report.morning import cached_drift_plot
-
     state = Path(state_dir)
     if step == PREDICTION:
         update_prediction(state, options)
         return
+    from lfwbatch.report.morning import cached_drift_plot
+
     window, validation = drift_rows(state, now)
     if window:
         cached_drift_plot(validation, window, state / "cache")
@@ -693,7 +719,8 @@ def run_night(
     """One whole nightly run under the state folder's lock: :func:`prepare`, :func:`execute`,
     with ``learn`` :func:`learn_limits`, then the prediction (when anything changed) and
     the morning page (every run: it says which run it follows), the prediction and the
-    page's drift plot side by side in the workers when the welds started them. Returns the
+    page's drift plot side by side in the workers when the welds started them, the page's
+    tables read meanwhile in a thread of this process. Returns the
     run's summary and the page's path; raises :class:`~lfwbatch.io.lock.LockHeld` when
     another run holds the folder.
     ``progress(n)`` gives the context of the n welds' progress, whose value is called once
@@ -716,13 +743,16 @@ def run_night(
             say("updating the valve-wear prediction")
             steps.append(PREDICTION)
         args = (str(state), options, now)
-        if steps and night.todo and jobs != 1 and backend == "loky":
-            steps.append(DRIFT)  # beside the prediction, in the workers the welds left idle
-            for _ in run_parallel(steps, closing_step, args, jobs, backend, out_root=state):
-                pass
-        else:  # no idle workers of this machine (none started, threads, a cluster's)
-            for step in steps:
-                closing_step(step, *args)
-        say("writing the morning page")  # every night: it names the run it follows
-        page = write_morning_page(state, ledger=night.ledger, now=now)
+        with ThreadPoolExecutor(1) as reader:  # the page's tables, read beside the steps
+            inputs = reader.submit(page_inputs, state, now=now, ledger=night.ledger)
+            if steps and night.todo and jobs != 1 and backend == "loky":
+                steps.append(DRIFT)  # beside the prediction, in the workers the welds left idle
+                for _ in run_parallel(steps, closing_step, args, jobs, backend, out_root=state):
+                    pass
+                release_workers()  # their exit overlaps the page
+            else:  # no idle workers of this machine (none started, threads, a cluster's)
+                for step in steps:
+                    closing_step(step, *args)
+            say("writing the morning page")  # every night: it names the run it follows
+            page = write_morning_page(state, inputs=inputs.result())
     return summary, page

@@ -115,18 +115,24 @@ def _design(
     return np.column_stack(cols)
 
 
-def _robust_lstsq(x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, float, np.ndarray]:
-    """Huber IRLS: (coefficients, residual scale, weights)."""
+def _robust_lstsq(x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Huber IRLS of each row of ``y`` (rows x n; a bootstrap's replicates) on the one
+    design ``x`` (n x p): (coefficients, rows x p; residual scales, rows; weights, rows x n).
+    The rows are fitted together: ordinary least squares for all of them in one ``lstsq``,
+    then each reweighted step from its p x p normal equations, solved by pseudo-inverse
+    (the design's columns are scaled to order one, so squaring its condition costs no
+    digit that matters; a rank-deficient design gets lstsq's minimum-norm answer)."""
+    coef = np.linalg.lstsq(x, y.T, rcond=None)[0].T
+    scale = np.ones(y.shape[0])
     w = np.ones_like(y)
-    coef = np.linalg.lstsq(x, y, rcond=None)[0]
-    scale = 1.0
     for _ in range(IRLS_ITERATIONS):
-        r = y - x @ coef
-        scale = max(1.4826 * float(np.median(np.abs(r - np.median(r)))), 1e-12)
-        a = np.abs(r) / (HUBER_C * scale)
+        r = y - coef @ x.T
+        mad = np.median(np.abs(r - np.median(r, axis=1, keepdims=True)), axis=1)
+        scale = np.maximum(1.4826 * mad, 1e-12)
+        a = np.abs(r) / (HUBER_C * scale[:, None])
         w = np.where(a <= 1.0, 1.0, 1.0 / np.maximum(a, 1e-12))
-        sw = np.sqrt(w)
-        coef = np.linalg.lstsq(x * sw[:, None], y * sw, rcond=None)[0]
+        normal = np.einsum("np,bn,nq->bpq", x, w, x)
+        coef = np.einsum("bpq,bq->bp", np.linalg.pinv(normal), (w * y) @ x)
     return coef, scale, w
 
 
@@ -138,7 +144,7 @@ def _bic(x: np.ndarray, y: np.ndarray, coef: np.ndarray, w: np.ndarray) -> float
 
 def _fit(t, y, model, steps, t_scale, onset=None) -> tuple[Fit, float]:
     x = _design(t, model, steps, t_scale, onset)
-    coef, scale, w = _robust_lstsq(x, y)
+    coef, scale, w = (v[0] for v in _robust_lstsq(x, y[None, :]))
     extra = 0.0 if onset is None else np.log(t.size)  # the onset is one more parameter
     return Fit(model, steps, coef, scale, t_scale, onset), _bic(x, y, coef, w) + extra
 
@@ -279,9 +285,10 @@ def forecast(
     x = fit.design(t)
     hits: list[float] = []
     growing = 0
-    for _ in range(settings.bootstrap):
-        y_b = fitted + resid[_blocks(t.size, settings.block, rng)]
-        coef, _, _ = _robust_lstsq(x, y_b)
+    y_b = np.array(
+        [fitted + resid[_blocks(t.size, settings.block, rng)] for _ in range(settings.bootstrap)]
+    ).reshape(settings.bootstrap, t.size)
+    for coef in _robust_lstsq(x, y_b)[0]:  # the replicates refitted together
         rep = Fit(fit.model, fit.steps, coef, fit.scale, fit.t_scale, fit.onset)
         growing += rep.rate(now) > 0
         c = crossing(rep, limit, now, ahead)

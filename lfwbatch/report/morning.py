@@ -82,6 +82,8 @@ def drift_plot(validation: pl.DataFrame, window: tuple[date, date]) -> Plot | No
     )
 
 
+#: The page's template (``lfwbatch/report/templates``).
+TEMPLATE = "morning.html"
 #: How far ahead of UTC a local clock can be (UTC+14, the Line Islands): the newest
 #: calendar date a weld made before the run can carry.
 LATEST_OFFSET = timedelta(hours=14)
@@ -169,7 +171,7 @@ def write_morning_page(
     plot's ``window`` (first, last day, None without rows) and later ones, ``now`` the
     run's time [UTC]; with ``cache_dir`` the drift plot is :func:`cached_drift_plot`'s."""
     return write_html(
-        "morning.html",
+        TEMPLATE,
         path,
         title="lfwbatch nightly: the morning page",
         run=run,
