@@ -16,6 +16,7 @@ peak memory (max RSS of the run's processes) of (a) at N/2 and N welds, and the 
 before and after (the simulation alone, 20 welds in one process). Then (a)'s CPU
 seconds per weld by stage, from the workers' lines in the state folder's nightly.log, and
 what the rest of the run's CPU went to (start-up, scheduling, ledger, prediction, page).
+The trees are compiled to bytecode first, as an install is (:func:`compile_bytecode`).
 
     python benchmarks/nightly.py [--n 500] [--jobs 2] [--out DIR] [--repeat 3]
 
@@ -51,6 +52,15 @@ CLI = [sys.executable, "-m", "lfwbatch.cli"]
 
 def cli(*args: str, tree: Path = ROOT) -> subprocess.CompletedProcess:
     return subprocess.run([*CLI, *args], check=True, capture_output=True, text=True, cwd=tree)
+
+
+def compile_bytecode(tree: Path) -> None:
+    """Compile ``tree``'s package to bytecode, as installing it does (``pip install``
+    writes the ``.pyc`` files): with PYTHONDONTWRITEBYTECODE set (this machine sets it) a
+    checkout that was never compiled compiles every module again in every process, 0.15 s
+    of CPU each, which an installed package never pays."""
+    subprocess.run([sys.executable, "-m", "compileall", "-q", str(tree / "lfwbatch")],
+                   check=True, capture_output=True)  # fmt: skip
 
 
 def prepare(root: Path, n: int, jobs: int) -> tuple[Path, Path, Path]:
@@ -232,6 +242,8 @@ def main() -> None:
     if args.rounds < 1 or args.repeat < 1:
         ap.error("--rounds and --repeat must be 1 or more")
     root = args.out or Path(tempfile.mkdtemp(prefix="lfw-nightly-"))
+    for tree in (ROOT, args.base) if args.base else (ROOT,):
+        compile_bytecode(tree)
     archive, extra, db = prepare(root, args.n, args.jobs)
     print(f"{os.cpu_count()} cores, load {os.getloadavg()[0]:.2f} before; {args.n} welds of 6 s")
     before = host_speed(archive)

@@ -154,7 +154,7 @@ def release_workers() -> None:
 
     executor = getattr(reusable_executor, "_executor", None)
     if executor is not None:
-        executor.shutdown(wait=False)
+        executor.shutdown(wait=False, kill_workers=True)
 
 
 def _sweep_after_kill(root: Path | None) -> None:

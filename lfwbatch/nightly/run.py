@@ -15,7 +15,7 @@
    the morning page. With the workers of step 3 still running (loky), the prediction and the
    page's drift plot are made side by side in two of them (:func:`closing_step`): on 500
    new welds they were 1.7-2.4 s of one core after the welds, 5-8 % of the run. This
-   process meanwhile reads the rest of the page (:func:`page_inputs`), and lets the
+   process meanwhile reads what else the page shows (:func:`page_inputs`), and lets the
    workers exit while it writes the page.
 
 Everything runs under the state folder's lock; a second run exits at once.
@@ -582,22 +582,12 @@ def update_prediction(state_dir: str | Path, options: NightlyOptions) -> dict[st
     return doc
 
 
-def page_inputs(
-    state_dir: str | Path,
-    drift_days: int = DRIFT_DAYS,
-    now: datetime | None = None,
-    ledger: Ledger | None = None,
-) -> dict[str, Any]:
-    """What the morning page shows besides the valve-wear prediction, read from the state
-    folder: the ledger (``ledger``, the run's own, or the state folder's), the last run
-    and the results tables, as keyword arguments of
-    :func:`lfwbatch.report.morning.write_morning_page`, whose template is compiled on the
-    way. None of it depends on the closing steps (:func:`closing_step`), so
-    :func:`run_night` reads it while its workers make them. The drift plot's window ends at
-    the latest on the newest calendar date anywhere at ``now`` (the run's time, default:
-    now; :data:`~lfwbatch.report.morning.LATEST_OFFSET` ahead of UTC), since welds are
-    filed by their own local date: a weld made just after local midnight east of UTC is on
-    a date UTC has not reached."""
+def page_inputs(state_dir: str | Path, ledger: Ledger | None = None) -> dict[str, Any]:
+    """What the morning page shows of the ledger (``ledger``, the run's own, or the state
+    folder's), the last run and the diagnosis table, as keyword arguments of
+    :func:`lfwbatch.report.morning.write_morning_page`, its template compiled on the way.
+    The closing steps (:func:`closing_step`) change none of it, so :func:`run_night` reads
+    it while its workers make them."""
     from urllib.parse import quote
 
     from lfwbatch.report.morning import TEMPLATE
@@ -605,7 +595,6 @@ def page_inputs(
     from lfwbatch.report.render import environment
 
     state = Path(state_dir)
-    now = (now or datetime.now(UTC)).astimezone(UTC)
     ledger = ledger if ledger is not None else Ledger(state)
     last = state / LAST_RUN_FILE
     run = json.loads(last.read_text()) if last.exists() else {}
@@ -622,13 +611,10 @@ def page_inputs(
         (asdict(e) for e in ledger.entries.values() if e.state != PROCESSED or e.undiagnosed),
         key=lambda e: e["path"],
     )
-    window, validation = drift_rows(state, now, drift_days)
     environment().get_template(TEMPLATE)
     return dict(
-        run=run, counts=ledger.counts(), faults=faults, problems=problems,
-        validation=validation, welds=ledger.welds(),
+        run=run, counts=ledger.counts(), faults=faults, problems=problems, welds=ledger.welds(),
         diagnosed=not diagnosis.is_empty() and (diagnosis["status"] != "failed").any(),
-        now=now, window=window, cache_dir=state / "cache",
     )  # fmt: skip
 
 
@@ -639,16 +625,26 @@ def write_morning_page(
     ledger: Ledger | None = None,
     inputs: dict[str, Any] | None = None,
 ) -> Path:
-    """``STATE/index.html`` from :func:`page_inputs` (``inputs``, or read now with
-    ``drift_days``, ``now`` and ``ledger``), the prediction and the drift plot's cache."""
+    """``STATE/index.html`` from :func:`page_inputs` (``inputs``, or read now from
+    ``ledger``), the prediction and the validation table; the drift plot's window ends at
+    the latest on the newest calendar date anywhere at ``now`` (the run's time, default:
+    now; :data:`~lfwbatch.report.morning.LATEST_OFFSET` ahead of UTC), since welds are
+    filed by their own local date: a weld made just after local midnight east of UTC is on
+    a date UTC has not reached. The drift plot is taken from its cache when a closing step
+    drew it."""
     from lfwbatch.report.morning import write_morning_page as write_page
 
     state = Path(state_dir)
+    now = (now or datetime.now(UTC)).astimezone(UTC)
     if inputs is None:
-        inputs = page_inputs(state, drift_days, now, ledger)
+        inputs = page_inputs(state, ledger)
     prediction = state / PREDICTION_FILE
     machines = json.loads(prediction.read_text())["machines"] if prediction.exists() else []
-    return write_page(state / PAGE_FILE, **inputs, prediction=machines)
+    window, validation = drift_rows(state, now, drift_days)
+    return write_page(
+        state / PAGE_FILE, **inputs, validation=validation, now=now, window=window,
+        prediction=machines, cache_dir=state / "cache",
+    )  # fmt: skip
 
 
 def drift_rows(
@@ -744,7 +740,7 @@ def run_night(
             steps.append(PREDICTION)
         args = (str(state), options, now)
         with ThreadPoolExecutor(1) as reader:  # the page's tables, read beside the steps
-            inputs = reader.submit(page_inputs, state, now=now, ledger=night.ledger)
+            inputs = reader.submit(page_inputs, state, night.ledger)
             if steps and night.todo and jobs != 1 and backend == "loky":
                 steps.append(DRIFT)  # beside the prediction, in the workers the welds left idle
                 for _ in run_parallel(steps, closing_step, args, jobs, backend, out_root=state):
@@ -754,5 +750,5 @@ def run_night(
                 for step in steps:
                     closing_step(step, *args)
             say("writing the morning page")  # every night: it names the run it follows
-            page = write_morning_page(state, inputs=inputs.result())
+            page = write_morning_page(state, now=now, inputs=inputs.result())
     return summary, page
