@@ -12,11 +12,10 @@
    loky, or a dask.distributed cluster), as one stream, each weld's results and its ledger
    entry written as it finishes, so memory does not grow with the archive.
 4. Fold the journal into the ledger, write ``last_run.json``, the valve-wear prediction and
-   the morning page. With the workers of step 3 still running (loky), the prediction and the
-   page's drift plot are made side by side in two of them (:func:`closing_step`): on 500
-   new welds they were 1.7-2.4 s of one core after the welds, 5-8 % of the run. This
-   process meanwhile reads what else the page shows (:func:`page_inputs`), and lets the
-   workers exit while it writes the page.
+   the morning page. With the workers of step 3 still running (loky), the prediction is
+   made in one of them (this process imports none of the fit), while a thread of this
+   process reads what else the page shows (:func:`page_inputs`); the workers are then
+   stopped, their exit overlapping the page.
 
 Everything runs under the state folder's lock; a second run exits at once.
 """
@@ -582,12 +581,22 @@ def update_prediction(state_dir: str | Path, options: NightlyOptions) -> dict[st
     return doc
 
 
-def page_inputs(state_dir: str | Path, ledger: Ledger | None = None) -> dict[str, Any]:
-    """What the morning page shows of the ledger (``ledger``, the run's own, or the state
-    folder's), the last run and the diagnosis table, as keyword arguments of
-    :func:`lfwbatch.report.morning.write_morning_page`, its template compiled on the way.
-    The closing steps (:func:`closing_step`) change none of it, so :func:`run_night` reads
-    it while its workers make them."""
+def page_inputs(
+    state_dir: str | Path,
+    drift_days: int = DRIFT_DAYS,
+    now: datetime | None = None,
+    ledger: Ledger | None = None,
+) -> dict[str, Any]:
+    """What the morning page shows besides the valve-wear prediction, read from the state
+    folder: the ledger (``ledger``, the run's own, or the state folder's), the last run
+    and the results tables, as keyword arguments of
+    :func:`lfwbatch.report.morning.write_morning_page`, whose template is compiled on the
+    way. The prediction changes none of it, so :func:`run_night` reads it while a worker
+    makes the prediction. The drift plot's window ends at the latest on the newest calendar
+    date anywhere at ``now`` (the run's time, default: now;
+    :data:`~lfwbatch.report.morning.LATEST_OFFSET` ahead of UTC), since welds are filed by
+    their own local date: a weld made just after local midnight east of UTC is on a date
+    UTC has not reached."""
     from urllib.parse import quote
 
     from lfwbatch.report.morning import TEMPLATE
@@ -595,6 +604,7 @@ def page_inputs(state_dir: str | Path, ledger: Ledger | None = None) -> dict[str
     from lfwbatch.report.render import environment
 
     state = Path(state_dir)
+    now = (now or datetime.now(UTC)).astimezone(UTC)
     ledger = ledger if ledger is not None else Ledger(state)
     last = state / LAST_RUN_FILE
     run = json.loads(last.read_text()) if last.exists() else {}
@@ -611,10 +621,13 @@ def page_inputs(state_dir: str | Path, ledger: Ledger | None = None) -> dict[str
         (asdict(e) for e in ledger.entries.values() if e.state != PROCESSED or e.undiagnosed),
         key=lambda e: e["path"],
     )
+    window, validation = drift_rows(state, now, drift_days)
     environment().get_template(TEMPLATE)
     return dict(
-        run=run, counts=ledger.counts(), faults=faults, problems=problems, welds=ledger.welds(),
+        run=run, counts=ledger.counts(), faults=faults, problems=problems,
+        validation=validation, welds=ledger.welds(),
         diagnosed=not diagnosis.is_empty() and (diagnosis["status"] != "failed").any(),
+        now=now, window=window,
     )  # fmt: skip
 
 
@@ -625,26 +638,16 @@ def write_morning_page(
     ledger: Ledger | None = None,
     inputs: dict[str, Any] | None = None,
 ) -> Path:
-    """``STATE/index.html`` from :func:`page_inputs` (``inputs``, or read now from
-    ``ledger``), the prediction and the validation table; the drift plot's window ends at
-    the latest on the newest calendar date anywhere at ``now`` (the run's time, default:
-    now; :data:`~lfwbatch.report.morning.LATEST_OFFSET` ahead of UTC), since welds are
-    filed by their own local date: a weld made just after local midnight east of UTC is on
-    a date UTC has not reached. The drift plot is taken from its cache when a closing step
-    drew it."""
+    """``STATE/index.html`` from :func:`page_inputs` (``inputs``, or read now with
+    ``drift_days``, ``now`` and ``ledger``) and the valve-wear prediction."""
     from lfwbatch.report.morning import write_morning_page as write_page
 
     state = Path(state_dir)
-    now = (now or datetime.now(UTC)).astimezone(UTC)
     if inputs is None:
-        inputs = page_inputs(state, ledger)
+        inputs = page_inputs(state, drift_days, now, ledger)
     prediction = state / PREDICTION_FILE
     machines = json.loads(prediction.read_text())["machines"] if prediction.exists() else []
-    window, validation = drift_rows(state, now, drift_days)
-    return write_page(
-        state / PAGE_FILE, **inputs, validation=validation, now=now, window=window,
-        prediction=machines, cache_dir=state / "cache",
-    )  # fmt: skip
+    return write_page(state / PAGE_FILE, **inputs, prediction=machines)
 
 
 def drift_rows(
@@ -659,26 +662,6 @@ def drift_rows(
     window = day_window(state, VALIDATION_TABLE, drift_days, today)
     validation = read_table(state, VALIDATION_TABLE, since=window[0]) if window else pl.DataFrame()
     return window, validation
-
-
-#: The closing steps (:func:`closing_step`).
-PREDICTION, DRIFT = "prediction", "drift"
-
-
-def closing_step(step: str, state_dir: str, options: NightlyOptions, now: datetime) -> None:
-    """One of the steps after the welds (a task of :func:`run_night`'s workers): the
-    valve-wear prediction (:data:`PREDICTION`, :func:`update_prediction`), or the drift
-    plot of the morning page at ``now`` drawn into its cache (:data:`DRIFT`), which the
-    page then takes."""
-    state = Path(state_dir)
-    if step == PREDICTION:
-        update_prediction(state, options)
-        return
-    from lfwbatch.report.morning import cached_drift_plot
-
-    window, validation = drift_rows(state, now)
-    if window:
-        cached_drift_plot(validation, window, state / "cache")
 
 
 def learn_limits(night: Night, limits: str | Path, jobs: int, backend: str, scheduler: str | None):
@@ -714,10 +697,9 @@ def run_night(
 ) -> tuple[RunSummary, Path]:
     """One whole nightly run under the state folder's lock: :func:`prepare`, :func:`execute`,
     with ``learn`` :func:`learn_limits`, then the prediction (when anything changed) and
-    the morning page (every run: it says which run it follows), the prediction and the
-    page's drift plot side by side in the workers when the welds started them, the page's
-    tables read meanwhile in a thread of this process. Returns the
-    run's summary and the page's path; raises :class:`~lfwbatch.io.lock.LockHeld` when
+    the morning page (every run: it says which run it follows), the prediction in a worker
+    when the welds started them, the page's tables read meanwhile in a thread of this
+    process. Returns the run's summary and the page's path; raises :class:`~lfwbatch.io.lock.LockHeld` when
     another run holds the folder.
     ``progress(n)`` gives the context of the n welds' progress, whose value is called once
     per weld (with its ledger entry)."""
@@ -734,21 +716,20 @@ def run_night(
             say("learning limits from the new healthy welds")
             learn_limits(night, options.limits, jobs, backend, scheduler)
         now = datetime.now(UTC)
-        steps = []
-        if night.changed or not (state / PREDICTION_FILE).exists():
-            say("updating the valve-wear prediction")
-            steps.append(PREDICTION)
-        args = (str(state), options, now)
-        with ThreadPoolExecutor(1) as reader:  # the page's tables, read beside the steps
-            inputs = reader.submit(page_inputs, state, night.ledger)
-            if steps and night.todo and jobs != 1 and backend == "loky":
-                steps.append(DRIFT)  # beside the prediction, in the workers the welds left idle
-                for _ in run_parallel(steps, closing_step, args, jobs, backend, out_root=state):
-                    pass
+        with ThreadPoolExecutor(1) as reader:  # the page's tables, read beside the prediction
+            inputs = reader.submit(page_inputs, state, now=now, ledger=night.ledger)
+            if night.changed or not (state / PREDICTION_FILE).exists():
+                say("updating the valve-wear prediction")
+                if night.todo and jobs != 1 and backend == "loky":  # in an idle worker
+                    predicted = run_parallel(
+                        [str(state)], update_prediction, (options,), jobs, out_root=state
+                    )
+                    for _ in predicted:
+                        pass
+                else:  # no workers of this machine (none started, threads, a cluster's)
+                    update_prediction(state, options)
+            if night.todo and jobs != 1 and backend == "loky":
                 release_workers()  # their exit overlaps the page
-            else:  # no idle workers of this machine (none started, threads, a cluster's)
-                for step in steps:
-                    closing_step(step, *args)
             say("writing the morning page")  # every night: it names the run it follows
-            page = write_morning_page(state, now=now, inputs=inputs.result())
+            page = write_morning_page(state, inputs=inputs.result())
     return summary, page

@@ -6,25 +6,22 @@ the median over each day's welds of the oscillation-phase NRMSE against the date
 were made, on a log scale, so that a slowly worsening fit stands out from weld-to-weld
 scatter. Its window (stated in its caption) ends at the newest weld date on or before
 the newest calendar date anywhere at the run's time; welds stamped after the run (a
-recorder with a wrong clock) are counted on the page. On a night that changed no weld the
-plot is taken from its cache (:func:`cached_drift_plot`), so the page costs no plotting.
+recorder with a wrong clock) are counted on the page. The plot is an SVG written by
+:mod:`lfwbatch.report.linechart`, so the page imports no plotting library.
 """
 
 from __future__ import annotations
 
-import hashlib
-import json
+import base64
 from collections.abc import Mapping, Sequence
-from dataclasses import asdict
 from datetime import UTC, date, datetime, timedelta
 from pathlib import Path
 from typing import Any
 
-import numpy as np
 import polars as pl
 
-from lfwbatch.io.store import write_json
 from lfwbatch.predict.machine import status_label
+from lfwbatch.report.linechart import log_line_chart
 from lfwbatch.report.plot import Plot
 from lfwbatch.report.render import write_html
 
@@ -33,6 +30,8 @@ DRIFT_SIGNALS = (
     "position_m", "force_n", "actuator_p1_pa", "actuator_p2_pa", "resonator_p1_pa",
     "valve_a_spool_m", "valve_b_spool_m",
 )  # fmt: skip
+#: The drift plot's size [CSS px].
+DRIFT_SIZE_PX = (1056, 346)
 BADGES = {"ok": "healthy", "warning": "failed", "out_of_limit": "fault"}
 
 
@@ -41,10 +40,6 @@ def drift_plot(validation: pl.DataFrame, window: tuple[date, date]) -> Plot | No
     (first, last day); None without such rows."""
     if validation.is_empty() or "started_at" not in validation.columns:
         return None
-    from matplotlib.ticker import FuncFormatter  # on use: a quiet night takes its cache
-
-    from lfwbatch.report import figures as fg
-
     first, last = (d.isoformat() for d in window)
     daily = (
         validation.filter(pl.col("phase") == "oscillation", pl.col("signal").is_in(DRIFT_SIGNALS))
@@ -57,26 +52,23 @@ def drift_plot(validation: pl.DataFrame, window: tuple[date, date]) -> Plot | No
     )
     if daily.is_empty():
         return None
-    fig, axes = fg.new_figure(11.0, 3.6)
-    ax = axes[0, 0]
     days = sorted(set(daily["day"].to_list()))
     index = {d: i for i, d in enumerate(days)}
+    series = []
     for signal in DRIFT_SIGNALS:
         rows = daily.filter(pl.col("signal") == signal)
-        if rows.is_empty():
-            continue
-        x = np.array([index[d] for d in rows["day"].to_list()])
-        ax.plot(x, 100 * rows["nrmse"].to_numpy(), marker="o", markersize=3, label=signal)
-    ax.set_yscale("log")
-    ax.yaxis.set_major_formatter(FuncFormatter(lambda v, _pos: f"{v:g}"))
-    ax.yaxis.set_minor_formatter(FuncFormatter(lambda v, _pos: ""))
-    ax.set_ylabel("NRMSE, daily median [%]")
-    step = max(1, len(days) // 12)
-    ax.set_xticks(range(0, len(days), step), days[::step], rotation=30, ha="right")
-    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False)
-    return fg.embed(
-        fig,
+        if not rows.is_empty():
+            x = [index[d] for d in rows["day"].to_list()]
+            series.append((signal, x, (100 * rows["nrmse"]).to_list()))
+    width, height = DRIFT_SIZE_PX
+    svg = log_line_chart(
+        series, days, "NRMSE, daily median [%]", width, height, every=max(1, len(days) // 12)
+    )
+    return Plot(
+        "data:image/svg+xml;base64," + base64.b64encode(svg.encode()).decode("ascii"),
         "validation NRMSE per signal over the days the welds were made",
+        width,
+        height,
         f"Welds dated {first} to {last}: the {(window[1] - window[0]).days} days up to the "
         "newest weld's date (older welds are in the state folder's results, not plotted).",
     )
@@ -99,27 +91,6 @@ def _instant(stamp: str) -> datetime | None:
     except (TypeError, ValueError):
         return None
     return t.replace(tzinfo=UTC) if t.tzinfo is None else t.astimezone(UTC)
-
-
-def cached_drift_plot(
-    validation: pl.DataFrame, window: tuple[date, date], cache_dir: Path
-) -> Plot | None:
-    """:func:`drift_plot`, from ``cache_dir/drift-KEY.json`` when it was drawn from these
-    very rows and window (KEY: their hash), so a night that added no weld draws nothing
-    and imports no plotting; the file is derived state, replaced when stale."""
-    rows = validation.hash_rows(seed=0).to_numpy().tobytes() if not validation.is_empty() else b""
-    key = hashlib.sha256(f"{window}|{validation.columns}|".encode() + rows).hexdigest()[:24]
-    cache = Path(cache_dir) / f"drift-{key}.json"
-    try:
-        doc = json.loads(cache.read_text())
-        return None if doc is None else Plot(**doc)
-    except (OSError, ValueError, TypeError):
-        pass
-    plot = drift_plot(validation, window)
-    for old in Path(cache_dir).glob("drift-*.json"):
-        old.unlink(missing_ok=True)
-    write_json(None if plot is None else asdict(plot), cache)
-    return plot
 
 
 def future_welds(
@@ -163,13 +134,12 @@ def write_morning_page(
     window: tuple[date, date] | None,
     prediction: Sequence[Mapping[str, Any]] = (),
     welds: int | None = None,
-    cache_dir: Path | None = None,
 ) -> Path:
     """Write the page; ``counts`` are files per state and ``welds`` the distinct welds
     processed (copies are files, not welds); ``faults`` are diagnosis rows (``href``: the link to the weld's
     report), ``problems`` ledger entries, ``validation`` the validation rows of the drift
     plot's ``window`` (first, last day, None without rows) and later ones, ``now`` the
-    run's time [UTC]; with ``cache_dir`` the drift plot is :func:`cached_drift_plot`'s."""
+    run's time [UTC]."""
     return write_html(
         TEMPLATE,
         path,
@@ -179,13 +149,7 @@ def write_morning_page(
         welds=welds,
         faults=faults,
         problems=problems,
-        drift=(
-            None
-            if not window
-            else drift_plot(validation, window)
-            if cache_dir is None
-            else cached_drift_plot(validation, window, cache_dir)
-        ),  # fmt: skip
+        drift=drift_plot(validation, window) if window else None,
         window=window,
         future=future_welds(validation, now, window),
         diagnosed=diagnosed,

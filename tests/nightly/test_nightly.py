@@ -117,21 +117,21 @@ def probed_night(archive: Path, state: Path, *extra: str) -> tuple[dict, list[st
 
 
 def test_a_night_with_nothing_new_imports_neither_the_model_nor_scipy(archive, tmp_path):
-    """Nor matplotlib: its morning page (written every night) takes the drift plot drawn
-    the night before from the cache, since no weld changed it."""
+    """Nor matplotlib: its morning page (written every night) draws its drift plot as SVG
+    itself, the same plot as the night before's, since no weld changed it."""
     state = tmp_path / "state"
     assert nightly(archive, state)[0] == 0
     page = (state / "index.html").read_text()
     run, heavy = probed_night(archive, state)
     assert run["unchanged"] == 6 and heavy == []
     drift = page.split('id="drift"')[1].split("</section>")[0]
-    assert drift in (state / "index.html").read_text()  # the same plot, from the cache
+    assert drift in (state / "index.html").read_text()  # the same plot
 
 
 def test_with_workers_the_main_process_imports_neither_the_model_nor_scipy(archive, tmp_path):
-    """With --jobs 2 the workers load the model (the check that it loads), make the
-    prediction and draw the page's drift plot: the process that hashes the archive, keeps
-    the ledger and writes the page pays for none of it, and its page is one process's."""
+    """With --jobs 2 the workers load the model (the check that it loads) and make the
+    prediction: the process that hashes the archive, keeps the ledger and writes the page
+    (drift plot included) pays for none of it, and its page is one process's."""
     run, heavy = probed_night(archive, tmp_path / "state", "--jobs", "2")
     assert run["done"]["processed"] == 3 and heavy == []
     assert nightly(archive, tmp_path / "one")[0] == 0
@@ -139,7 +139,7 @@ def test_with_workers_the_main_process_imports_neither_the_model_nor_scipy(archi
         two, one = ((tmp_path / s / name).read_text() for s in ("state", "one"))
         if name == "index.html":  # the same plot and the same machines; the run's times differ
             two, one = (t.split('id="drift"')[1].split("</section>")[0] for t in (two, one))
-            assert "data:image/png;base64," in two
+            assert "data:image/svg+xml;base64," in two
         assert two == one
 
 
