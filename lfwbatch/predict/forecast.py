@@ -125,13 +125,15 @@ def _robust_lstsq(x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray,
     coef = np.linalg.lstsq(x, y.T, rcond=None)[0].T
     scale = np.ones(y.shape[0])
     w = np.ones_like(y)
+    n, p = x.shape
+    outer = (x[:, :, None] * x[:, None, :]).reshape(n, p * p)  # each row's x x^T
     for _ in range(IRLS_ITERATIONS):
         r = y - coef @ x.T
         mad = np.median(np.abs(r - np.median(r, axis=1, keepdims=True)), axis=1)
         scale = np.maximum(1.4826 * mad, 1e-12)
         a = np.abs(r) / (HUBER_C * scale[:, None])
         w = np.where(a <= 1.0, 1.0, 1.0 / np.maximum(a, 1e-12))
-        normal = np.einsum("np,bn,nq->bpq", x, w, x)
+        normal = (w @ outer).reshape(-1, p, p)  # X^T W X of every row, one product
         coef = np.einsum("bpq,bq->bp", np.linalg.pinv(normal), (w * y) @ x)
     return coef, scale, w
 
