@@ -145,11 +145,12 @@ def start_workers(
 
 
 def release_workers() -> None:
-    """Let this machine's loky workers exit now, without waiting for them: a run with no
-    more work for them overlaps their exit (0.4 s of interpreter teardown each, numba's
-    and polars' modules) with its own last steps, instead of waiting for it at its own
-    exit. The next parallel batch of this process starts new workers. joblib has no
-    public handle on loky's reusable executor; without one this does nothing."""
+    """Stop this machine's loky workers now, for a process whose batches are over: they
+    are killed, not asked to exit, so the process does not wait at its own exit for their
+    interpreters to tear down (0.4-0.5 s each with numba's and polars' modules loaded).
+    Only for idle workers: every task's results are written, atomically, before it
+    returns. A later batch of this process starts new workers. joblib has no public handle
+    on loky's reusable executor; without one this does nothing."""
     from joblib.externals.loky import reusable_executor
 
     executor = getattr(reusable_executor, "_executor", None)

@@ -105,6 +105,7 @@ def _run(
 ):
     from dataclasses import asdict
 
+    from lfwbatch.batch.loop import release_workers
     from lfwbatch.io.lock import LockHeld
     from lfwbatch.nightly.run import run_night
     from lfwbatch.nightly.weld import NightlyOptions
@@ -121,6 +122,8 @@ def _run(
     except LockHeld as exc:
         common.err.print(f"[bold red]nightly:[/] {escape(str(exc))}", highlight=False)
         raise typer.Exit(EXIT_LOCKED) from None
+    if jobs != 1 and backend == "loky":  # idle now: not waited for at exit (0.4 s each)
+        release_workers()
     if summary.files == 0:  # exit 0 (the run finished), but cron's mail should say it
         common.err.print(
             f"nightly: no weld files (*.parquet, *.csv) under {escape(str(archive))}: is it "

@@ -14,8 +14,9 @@
 4. Fold the journal into the ledger, write ``last_run.json``, the valve-wear prediction and
    the morning page. With the workers of step 3 still running (loky), the prediction is
    made in one of them (this process imports none of the fit), while a thread of this
-   process reads what else the page shows (:func:`page_inputs`); the workers are then
-   stopped, their exit overlapping the page.
+   process reads what else the page shows (:func:`page_inputs`). The ``nightly`` command
+   then stops the workers instead of waiting at its exit for their interpreters to tear
+   down (:func:`lfwbatch.batch.loop.release_workers`).
 
 Everything runs under the state folder's lock; a second run exits at once.
 """
@@ -38,7 +39,7 @@ from typing import Any
 
 import polars as pl
 
-from lfwbatch.batch.loop import check_backend, release_workers, run_parallel, start_workers
+from lfwbatch.batch.loop import check_backend, run_parallel, start_workers, stop_on_signals
 from lfwbatch.batch.options import machine_for
 from lfwbatch.errors import LfwError, LimitsError, WriteError
 from lfwbatch.io.raw import NOT_A_FILE_FIX, NotAFileError
@@ -647,7 +648,10 @@ def write_morning_page(
         inputs = page_inputs(state, drift_days, now, ledger)
     prediction = state / PREDICTION_FILE
     machines = json.loads(prediction.read_text())["machines"] if prediction.exists() else []
-    return write_page(state / PAGE_FILE, **inputs, prediction=machines)
+    page = write_page(state / PAGE_FILE, **inputs, prediction=machines)
+    for stale in (state / "cache").glob("drift-*.json"):  # earlier versions kept the plot here
+        stale.unlink(missing_ok=True)
+    return page
 
 
 def drift_rows(
@@ -708,7 +712,8 @@ def run_night(
     check_inputs(archive, options, jobs, backend, scheduler)  # before the lock makes DIR
     state = Path(options.state_dir)
     with folder_lock(state, what=f"the nightly state folder {state}"):
-        night = prepare(archive, options, jobs, backend)
+        with stop_on_signals():  # SIGTERM while the workers start: they are stopped too
+            night = prepare(archive, options, jobs, backend)
         say(f"{night.summary.files} files in the archive, {night.todo} to process")
         with progress(night.todo) as advance:
             summary = execute(night, jobs, backend, scheduler, on_weld=advance)
@@ -728,8 +733,6 @@ def run_night(
                         pass
                 else:  # no workers of this machine (none started, threads, a cluster's)
                     update_prediction(state, options)
-            if night.todo and jobs != 1 and backend == "loky":
-                release_workers()  # their exit overlaps the page
             say("writing the morning page")  # every night: it names the run it follows
             page = write_morning_page(state, inputs=inputs.result())
     return summary, page

@@ -49,6 +49,9 @@ MAX_STEPS = 3
 #: Huber tuning constant [robust standard deviations of the residuals].
 HUBER_C = 1.345
 IRLS_ITERATIONS = 6
+#: Values (replicates x welds) of the bootstrap refitted in one batch: 2 MiB per array of
+#: the IRLS, a few of them alive at once, whatever the segment's length.
+BATCH_VALUES = 1 << 18
 #: Onset positions tried for the "onset +" models.
 ONSET_GRID = 40
 #: Crossings searched up to this many times the segment's length ahead [1].
@@ -120,8 +123,10 @@ def _robust_lstsq(x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray,
     design ``x`` (n x p): (coefficients, rows x p; residual scales, rows; weights, rows x n).
     The rows are fitted together: ordinary least squares for all of them in one ``lstsq``,
     then each reweighted step from its p x p normal equations, solved by pseudo-inverse
-    (the design's columns are scaled to order one, so squaring its condition costs no
-    digit that matters; a rank-deficient design gets lstsq's minimum-norm answer)."""
+    (a rank-deficient design gets lstsq's minimum-norm answer). The designs here have
+    condition numbers up to about 1e4 (a late onset leaves its column small), so squaring
+    it in the normal equations leaves about 8 digits: the coefficients agree with a
+    row-by-row lstsq to 1e-10 (``tests/predict/test_forecast.py``)."""
     coef = np.linalg.lstsq(x, y.T, rcond=None)[0].T
     scale = np.ones(y.shape[0])
     w = np.ones_like(y)
@@ -287,10 +292,13 @@ def forecast(
     x = fit.design(t)
     hits: list[float] = []
     growing = 0
-    y_b = np.array(
-        [fitted + resid[_blocks(t.size, settings.block, rng)] for _ in range(settings.bootstrap)]
-    ).reshape(settings.bootstrap, t.size)
-    for coef in _robust_lstsq(x, y_b)[0]:  # the replicates refitted together
+    coefs = []
+    rows = max(1, BATCH_VALUES // t.size)  # replicates refitted together
+    for start in range(0, settings.bootstrap, rows):
+        count = min(rows, settings.bootstrap - start)
+        y_b = np.array([fitted + resid[_blocks(t.size, settings.block, rng)] for _ in range(count)])
+        coefs.extend(_robust_lstsq(x, y_b)[0])
+    for coef in coefs:
         rep = Fit(fit.model, fit.steps, coef, fit.scale, fit.t_scale, fit.onset)
         growing += rep.rate(now) > 0
         c = crossing(rep, limit, now, ahead)

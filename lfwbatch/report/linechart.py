@@ -23,23 +23,35 @@ INK = "#1d232b"
 #: Margins of the plotting area [px]: left, right (the legend), top, bottom (the x labels).
 MARGINS = (64, 190, 12, 78)
 FONT = "font-family:DejaVu Sans,Arial,sans-serif"
+#: Most value ticks on the axis (an 11 px label needs about 20 px).
+MAX_TICKS = 10
 
 
 def log_ticks(low: float, high: float) -> list[float]:
-    """Tick values [value units] between ``low`` and ``high`` (both > 0) on a log axis:
-    1, 2 and 5 times the powers of ten inside, or every digit when those are fewer than
-    two, or the ends themselves to two significant digits."""
+    """Tick values [value units] inside ``low``..``high`` (both > 0) on a log axis: 1, 2
+    and 5 times the powers of ten, or every digit when those are fewer than two, or the
+    ends rounded inward to the fewest significant digits that keep them apart; more than
+    :data:`MAX_TICKS` are thinned to every k-th power of ten."""
     first, last = math.floor(math.log10(low)), math.ceil(math.log10(high))
     for digits in ((1, 2, 5), tuple(range(1, 10))):
         ticks = [
             m * 10.0**k
             for k in range(first, last + 1)
             for m in digits
-            if low <= m * 10.0**k <= high * (1 + 1e-12)
+            if low <= m * 10.0**k <= high
         ]
+        if len(ticks) > MAX_TICKS:
+            decades = [10.0**k for k in range(first, last + 1) if low <= 10.0**k <= high]
+            return decades[:: -(-len(decades) // MAX_TICKS)]
         if len(ticks) >= 2:
             return ticks
-    return [float(f"{low:.2g}"), float(f"{high:.2g}")]
+    for significant in range(2, 16):
+        step = 10.0 ** (math.floor(math.log10(high)) - significant + 1)
+        ends = [math.ceil(low / step) * step, math.floor(high / step) * step]
+        ends = [float(f"{v:.{significant}g}") for v in ends]
+        if low <= ends[0] < ends[1] <= high:
+            return ends
+    return [low, high]
 
 
 def log_line_chart(

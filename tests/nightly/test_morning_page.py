@@ -132,3 +132,31 @@ def test_a_weld_just_after_local_midnight_east_of_utc_is_not_in_the_future(tmp_p
     _validation(tmp_path, "W-clock", "2025-05-07", 0.9)
     _, text = _drift(_page(tmp_path, now=run))
     assert "1 weld on LF60-1 dated in the future (latest 2025-05-07) left out of the plot" in text
+
+
+def test_the_drift_plot_draws_each_signal_over_its_days(tmp_path):
+    """The plot (an SVG of the page's own) has one line per signal with a point per day,
+    the days as labels, and a higher line for the signal with the higher NRMSE."""
+    import base64
+    import xml.etree.ElementTree as ET
+
+    for k, day in enumerate(("2024-05-03", "2024-05-04", "2024-05-05")):
+        rows = pl.DataFrame({
+            "weld_id": f"W{k}", "machine_id": "LF60-1", "signal": ["position_m", "force_n"],
+            "phase": "oscillation", "nrmse": [0.01 * (k + 1), 0.3], "started_at": f"{day}T08:00Z",
+        })  # fmt: skip
+        rows.write_parquet(_path(tmp_path, "validation", f"W{k}", day))
+    image, _ = _drift(_page(tmp_path))
+    assert image.startswith("data:image/svg+xml;base64,")
+    svg = ET.fromstring(base64.b64decode(image.split(",", 1)[1]))
+    ns = "{http://www.w3.org/2000/svg}"
+    lines = [
+        [tuple(map(float, xy.split(","))) for xy in p.get("points").split()]
+        for p in svg.iter(f"{ns}polyline")
+    ]
+    assert [len(line) for line in lines] == [3, 3]  # position_m, force_n (DRIFT_SIGNALS order)
+    position, force = lines
+    assert all(f[1] < p[1] for p, f in zip(position, force, strict=True))  # force higher up
+    assert position[0][1] > position[1][1] > position[2][1]  # position's NRMSE grows
+    texts = {t.text for t in svg.iter(f"{ns}text")}
+    assert {"2024-05-03", "2024-05-04", "2024-05-05", "position_m", "force_n"} <= texts

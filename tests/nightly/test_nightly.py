@@ -143,7 +143,7 @@ def test_with_workers_the_main_process_imports_neither_the_model_nor_scipy(archi
         assert two == one
 
 
-def test_a_cluster_night_makes_its_closing_steps_here(tmp_path):
+def test_a_cluster_night_makes_its_prediction_and_page_here(tmp_path):
     """On a dask night the prediction and the page are made in this process, which never
     calls the cluster for them (before: through the dask backend without its scheduler,
     so every dask night ended with exit 2 and no page)."""
@@ -609,3 +609,47 @@ def test_an_empty_archive_and_a_run_without_limits_say_so(archive, tmp_path):
     assert "is the share mounted?" in stderr
     code, stdout, _ = invoke(["nightly", archive, "--state", tmp_path / "s2"])
     assert code == 0 and "none diagnosed: no --limits given" in stdout
+
+
+def _loky_children(pid: int) -> set[int]:
+    """The live loky worker processes whose parent is ``pid``."""
+    found = set()
+    for proc in Path("/proc").iterdir():
+        try:
+            stat = (proc / "stat").read_text().rsplit(")", 1)[1].split()
+            cmd = (proc / "cmdline").read_bytes()
+        except (OSError, IndexError):
+            continue
+        if int(stat[1]) == pid and stat[0] != "Z" and b"LokyProcess" in cmd:
+            found.add(int(proc.name))
+    return found
+
+
+def _alive(pid: int) -> bool:
+    try:
+        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0] != "Z"
+    except OSError:
+        return False
+
+
+def test_sigterm_while_the_workers_start_stops_them_too(archive, tmp_path):
+    """SIGTERM as soon as the workers are started (they are loading the chain while the
+    archive is hashed): the run exits 143 and leaves no worker running (before, the main
+    process died at once and its two workers lived on, 190 MB each)."""
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    args = [sys.executable, "-m", "lfwbatch.cli", "nightly", str(archive), "--state",
+            str(tmp_path / "state"), "--jobs", "2"]  # fmt: skip
+    run = subprocess.Popen(args, cwd=ROOT, env=env, stdout=subprocess.DEVNULL,
+                           stderr=subprocess.PIPE)  # fmt: skip
+    deadline = time.monotonic() + 60
+    workers: set[int] = set()
+    while len(workers) < 2 and run.poll() is None and time.monotonic() < deadline:
+        workers = _loky_children(run.pid)
+        time.sleep(0.01)
+    assert len(workers) == 2, "the run's workers did not start"
+    run.send_signal(signal.SIGTERM)
+    assert run.wait(timeout=60) == 128 + signal.SIGTERM, run.stderr.read()
+    deadline = time.monotonic() + 20
+    while any(_alive(p) for p in workers) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    assert not any(_alive(p) for p in workers)

@@ -108,3 +108,60 @@ def test_departure_grows_with_wear_where_the_rms_would_first_fall():
     np.testing.assert_allclose(change, wear, atol=1e-12)
     rms = np.abs(c1)
     assert rms[48 + 30] < rms[0]  # the RMS dips
+
+
+def _huber_one_row(x, y, iterations=6, c=1.345):
+    """Huber IRLS of one series by weighted lstsq, step by step (the reference)."""
+    coef = np.linalg.lstsq(x, y, rcond=None)[0]
+    for _ in range(iterations):
+        r = y - x @ coef
+        scale = max(1.4826 * float(np.median(np.abs(r - np.median(r)))), 1e-12)
+        a = np.abs(r) / (c * scale)
+        sw = np.sqrt(np.where(a <= 1.0, 1.0, 1.0 / np.maximum(a, 1e-12)))
+        coef = np.linalg.lstsq(x * sw[:, None], y * sw, rcond=None)[0]
+    return coef
+
+
+@pytest.mark.parametrize("duplicate_step", [False, True])
+def test_the_replicates_fitted_together_are_each_one_fitted_alone(duplicate_step):
+    """The batched fit (normal equations of every row from one product) against weighted
+    lstsq row by row, on a quadratic with a late onset (the worst-conditioned design) and,
+    rank-deficient, two identical step columns (lstsq's minimum-norm split)."""
+    from lfwbatch.predict.forecast import _robust_lstsq
+
+    rng = np.random.default_rng(3)
+    t = np.arange(400.0)
+    u = np.maximum(t - 380.0, 0.0) / 400.0
+    cols = [np.ones_like(t), u, u * u, (t >= 200).astype(float)]
+    if duplicate_step:
+        cols.append((t >= 200).astype(float))
+    x = np.column_stack(cols)
+    y = 0.3 + 2.0 * u + 0.2 * (t >= 200) + rng.standard_t(3, (7, t.size)) * 0.05  # outliers
+    together = _robust_lstsq(x, y)[0]
+    alone = np.array([_huber_one_row(x, row) for row in y])
+    assert np.max(np.abs(together - alone)) <= 1e-8 * np.max(np.abs(alone))
+    # one row makes a batch of its own, whose products BLAS sums in another order: the
+    # same to the rounding that this design's conditioning (2e4, squared) allows
+    alone_in_batch = _robust_lstsq(x, y[:1])[0]
+    assert np.max(np.abs(alone_in_batch - together[:1])) <= 1e-8 * np.max(np.abs(alone))
+
+
+def test_the_bootstrap_does_not_depend_on_how_its_replicates_are_batched(monkeypatch):
+    """The same replicates (the seed's draws, in order) whatever the batch; a batch's size
+    changes only the products' rounding."""
+    import lfwbatch.predict.forecast as F
+
+    rng = np.random.default_rng(4)
+    t = np.arange(300.0)
+    y = 0.004 * t + rng.normal(0, 0.05, t.size)
+    settings = ForecastSettings(bootstrap=60, seed=2)
+    whole = forecast(t, y, 3.0, settings=settings)
+    monkeypatch.setattr(F, "BATCH_VALUES", 7 * t.size)  # 7 replicates a batch, the last 4
+    batched = forecast(t, y, 3.0, settings=settings)
+    assert [whole.weld, whole.low, whole.high] == pytest.approx(
+        [batched.weld, batched.low, batched.high], rel=1e-12
+    )
+    assert (whole.crossing_fraction, whole.growth_fraction) == (
+        batched.crossing_fraction,
+        batched.growth_fraction,
+    )

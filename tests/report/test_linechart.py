@@ -58,16 +58,31 @@ def test_tick_labels_sit_at_the_height_of_their_value():
     ("low", "high", "expect"),
     [
         (0.8, 60.0, [1.0, 2.0, 5.0, 10.0, 20.0, 50.0]),
-        (1.1, 1.9, [1.1, 1.9]),  # no tick inside: the ends
-        (2.5, 9.5, [5.0]),  # one 1-2-5 tick: every digit instead
+        (2.5, 9.5, [3.0, 4.0, 5.0, 6.0, 7.0, 8.0, 9.0]),  # one 1-2-5 tick: every digit
+        (1.15, 1.85, [1.2, 1.8]),  # no digit inside: the ends, rounded inward
+        (1e-4, 1e3, [1e-4, 1e-3, 1e-2, 0.1, 1.0, 10.0, 100.0, 1000.0]),  # crowded: decades
+        (1e-9, 1e9, [1e-9, 1e-7, 1e-5, 1e-3, 0.1, 10.0, 1e3, 1e5, 1e7, 1e9]),
     ],
 )
 def test_log_ticks(low, high, expect):
-    ticks = log_ticks(low, high)
-    if len(expect) == 1:
-        assert ticks == [3.0, 4.0, 5.0, 6.0, 7.0, 8.0, 9.0]
-    else:
-        assert ticks == pytest.approx(expect)
+    assert log_ticks(low, high) == pytest.approx(expect)
+
+
+@pytest.mark.parametrize(
+    "values", [[1.15, 1.85], [0.115, 0.118], [1e-4, 1e3], [0.3, 0.31], [2.0, 2.0], [0.5, 40.0]]
+)
+def test_every_tick_label_lies_inside_the_plotting_area(values):
+    """Whatever the values' range, the value axis is labelled (at least two ticks) and no
+    label falls outside the plotting area (rounded ends once did)."""
+    _, _, top, bottom = MARGINS
+    root = _chart([("a", list(range(len(values))), values)], labels=["d"] * len(values))
+    ys = [
+        float(t.get("y")) - 4.0
+        for t in root.iter(f"{SVG}text")
+        if t.get("text-anchor") == "end" and t.get("x") is not None
+    ]
+    assert 2 <= len(ys) <= 10
+    assert all(top <= y <= 300 - bottom for y in ys)
 
 
 def test_values_a_log_axis_cannot_show_are_left_out_and_text_is_escaped():
