@@ -126,7 +126,8 @@ def _robust_lstsq(x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray,
     (a rank-deficient design gets lstsq's minimum-norm answer). The designs here have
     condition numbers up to about 1e4 (a late onset leaves its column small), so squaring
     it in the normal equations leaves about 8 digits: the coefficients agree with a
-    row-by-row lstsq to 1e-10 (``tests/predict/test_forecast.py``)."""
+    row-by-row lstsq to 1e-8 of the largest (``tests/predict/test_forecast.py``; 1e-10
+    measured)."""
     coef = np.linalg.lstsq(x, y.T, rcond=None)[0].T
     scale = np.ones(y.shape[0])
     w = np.ones_like(y)

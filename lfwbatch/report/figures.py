@@ -7,7 +7,6 @@ recording goes through :func:`mpl_text` so that a ``$`` is not read as mathtext.
 
 from __future__ import annotations
 
-import base64
 import io
 import math
 import textwrap
@@ -20,7 +19,7 @@ from matplotlib.figure import Figure
 from PIL import Image
 
 from lfwbatch.io.weld import Weld
-from lfwbatch.report.plot import Plot
+from lfwbatch.report.plot import Plot, data_uri
 from lfwbatch.report.units import axis_label, display_scale
 
 #: Line colours: recording, model, and a third for limits or residuals.
@@ -112,9 +111,8 @@ def embed(fig: Figure, alt: str, caption: str = "", fmt: str = "png") -> Plot:
         mime = "image/svg+xml"
     else:
         raise ValueError(f"figure format must be 'png' or 'svg', got {fmt!r}")
-    data = base64.b64encode(buf.getvalue()).decode("ascii")
     width, height = fig.get_size_inches() * fig.dpi
-    return Plot(f"data:{mime};base64,{data}", alt, int(round(width)), int(round(height)), caption)
+    return Plot(data_uri(buf.getvalue(), mime), alt, int(round(width)), int(round(height)), caption)
 
 
 def overlay(

@@ -12,7 +12,6 @@ recorder with a wrong clock) are counted on the page. The plot is an SVG written
 
 from __future__ import annotations
 
-import base64
 from collections.abc import Mapping, Sequence
 from datetime import UTC, date, datetime, timedelta
 from pathlib import Path
@@ -22,7 +21,7 @@ import polars as pl
 
 from lfwbatch.predict.machine import status_label
 from lfwbatch.report.linechart import log_line_chart
-from lfwbatch.report.plot import Plot
+from lfwbatch.report.plot import Plot, data_uri
 from lfwbatch.report.render import write_html
 
 #: Signals drawn in the drift plot (the thesis's main validation signals).
@@ -65,7 +64,7 @@ def drift_plot(validation: pl.DataFrame, window: tuple[date, date]) -> Plot | No
         series, days, "NRMSE, daily median [%]", width, height, every=max(1, len(days) // 12)
     )
     return Plot(
-        "data:image/svg+xml;base64," + base64.b64encode(svg.encode()).decode("ascii"),
+        data_uri(svg.encode(), "image/svg+xml"),
         "validation NRMSE per signal over the days the welds were made",
         width,
         height,

@@ -3,6 +3,7 @@ made before without importing it)."""
 
 from __future__ import annotations
 
+import base64
 from dataclasses import dataclass
 
 
@@ -15,3 +16,9 @@ class Plot:
     width_px: int
     height_px: int
     caption: str = ""
+
+
+def data_uri(data: bytes, mime: str) -> str:
+    """``data`` as a base64 ``data:`` URI of type ``mime`` (the only images a report's
+    Content-Security-Policy allows)."""
+    return f"data:{mime};base64,{base64.b64encode(data).decode('ascii')}"
