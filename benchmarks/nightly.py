@@ -170,14 +170,16 @@ def out_welds(root: Path) -> int:
     return sum(1 for _ in (root / "state" / "results" / "flow").rglob("*.parquet"))
 
 
-def stages(log: Path) -> tuple[int, dict[str, float]]:
-    """(welds, CPU seconds per stage summed over them) of a state folder's nightly.log."""
+def stages(log: Path) -> tuple[int, dict[str, float], int]:
+    """(welds, CPU seconds per stage summed over them, welds with a fault report) of a state
+    folder's nightly.log."""
     lines = [json.loads(line) for line in log.read_text().splitlines()]
     total: dict[str, float] = {}
     for line in lines:
         for name, cpu in line.get("cpu_s", {}).items():
             total[name] = total.get(name, 0.0) + cpu
-    return len(lines), total
+    reports = sum(1 for line in lines if "report" in line.get("cpu_s", {}))
+    return len(lines), total, reports
 
 
 def row(label: str, wall: float, cpu: float, welds: int, rss: float, target: str) -> None:
@@ -208,7 +210,7 @@ def side_by_side(archive: Path, root: Path, jobs: int, base: Path, rounds: int =
             state = root / f"state-{name}"
             shutil.rmtree(state, ignore_errors=True)
             w, c, _, _ = night(archive, state, dbs[name], jobs, tree)
-            welds, total = stages(state / "nightly.log")
+            welds, total, _ = stages(state / "nightly.log")
             cpu[name].append(c)
             walls[name].append(w)
             for stage, seconds in total.items():
@@ -281,7 +283,7 @@ def main() -> None:
         print(f"    (a) over {args.repeat} runs: best {60 * args.n / walls[0]:.0f} welds/min "
               f"(the machine's speed: other work on the shared host only slows a run), "
               f"median {60 * args.n / median:.0f}, slowest {60 * args.n / walls[-1]:.0f}")  # fmt: skip
-    _, scratch_cpu, (welds, cpu) = min(runs, key=lambda r: r[0])  # the stages of the best run
+    _, scratch_cpu, (welds, cpu, reports) = min(runs, key=lambda r: r[0])  # the best run's
     print(f"{'peak memory: ' + f'{rss_half:.0f} MiB at {args.n // 2}, {rss:.0f} MiB at {args.n}':52s}"
           f"{'':>50s}{'<= 1.5 GB, flat':>22s}")  # fmt: skip
     for f in sorted(extra.glob("*.parquet")):
@@ -322,6 +324,9 @@ def main() -> None:
         f"    {'all':10s} {per_weld:7.3f} s; rest of the run's CPU (start-up, scheduling, "
         f"ledger, prediction, page): {scratch_cpu - per_weld * welds:.1f} s"
     )
+    if reports:
+        print(f"    fault reports: {reports}, {cpu['report'] / reports:.2f} s of CPU each "
+              "(a night pays this for every weld it finds faulty)")  # fmt: skip
     cores = os.cpu_count() or 1
     print(f"    floor on {cores} cores at this CPU per weld: {60 * cores / per_weld:.0f} welds/min")
     print(f"host speed after: the simulation alone {host_speed(archive):.4f} s per weld "

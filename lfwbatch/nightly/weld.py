@@ -43,7 +43,6 @@ class NightlyOptions:
     state_dir: str
     sim: SimulateOptions
     limits: str | None = None
-    fault_reports: bool = True
     any_machine: bool = False  # diagnose welds of machines the limits were not learnt from
 
 
@@ -140,7 +139,7 @@ def process_weld(path: str, sha256: str, options: NightlyOptions) -> dict[str, A
             write_parquet(table, result_path(options.state_dir, VALIDATION_TABLE, weld, sha256))
             write_parquet(flow, result_path(options.state_dir, FLOW_TABLE, weld, sha256))
         if record is not None:
-            if out["fault"] and options.fault_reports:
+            if out["fault"]:
                 with stage("report"):
                     out["report"] = str(_fault_report(found, path, sha256, options.state_dir))
             with stage("write"):

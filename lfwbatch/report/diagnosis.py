@@ -17,8 +17,9 @@ weld phases shaded. A signal whose spike detector (thesis 6.3.4) fired gets a fi
 with the detector's signal and its own limit; panels 3 and 4 show both detectors.
 
 Traces are thinned by min/max decimation (no spike is lost) and healthy signals are drawn
-lower, so a weld of 15 signals renders in a few seconds and the file stays small. Plots
-are drawn at the page's width.
+lower. The plots are SVG the report writes itself (:mod:`lfwbatch.report.timeplot`), at
+the page's width: a weld of 15 signals draws in a few tenths of a second of CPU, where
+matplotlib took 2.6-2.9 s.
 """
 
 from __future__ import annotations
@@ -28,36 +29,31 @@ from pathlib import Path
 from urllib.parse import quote
 
 import numpy as np
-from matplotlib.axes import Axes
-from matplotlib.collections import PolyCollection
-from matplotlib.figure import Figure
-from matplotlib.transforms import blended_transform_factory
 
 from lfwbatch.channels import PHASES
 from lfwbatch.errors import LfwError
 from lfwbatch.limits.detect import SignalDetection
 from lfwbatch.limits.diagnose import Diagnosis, label
 from lfwbatch.metrics.summary import signal_order
-from lfwbatch.report import figures as fg
 from lfwbatch.report.pages import page_names, pages_folder
+from lfwbatch.report.plot import ALARM, LIMIT, MODEL, RECORDING, Plot, data_uri
 from lfwbatch.report.render import write_html
+from lfwbatch.report.timeplot import INK, Band, Line, Panel, minmax_decimate, time_panels
 from lfwbatch.report.units import display_scale
 
 #: Points kept per plotted trace (min/max decimation).
 MAX_POINTS = 2000
-#: Figure sizes [in]: a tripped signal's panels, a healthy signal's (lower), a quiet
-#: signal's (never above a limit: no trip panels, whose lines would stay at 0); 12 in at
-#: 96 dpi is the page's content width (the stylesheet's 1240 px less the margins).
-TRIPPED_SIZE = (12.0, 6.4)
-HEALTHY_SIZE = (12.0, 4.4)
-QUIET_SIZE = (12.0, 3.3)
-#: Extra height [in] of the spike detector's panel.
-SPIKE_PANEL_IN = 1.3
-#: Fixed margins [in]: left (tick labels, y label), right (legends), top (title, phase
-#: names), bottom (time axis). Fixed rather than constrained layout: twice as fast.
-MARGINS_IN = (0.85, 1.55, 0.55, 0.5)
+#: Plot sizes [px]: a tripped signal's panels, a healthy signal's (lower), a quiet
+#: signal's (never above a limit: no trip panels, whose lines would stay at 0); 1152 px is
+#: the page's content width (the stylesheet's 1240 px less the margins).
+TRIPPED_SIZE = (1152, 614)
+HEALTHY_SIZE = (1152, 422)
+QUIET_SIZE = (1152, 317)
+#: Extra height [px] of the spike detector's panel.
+SPIKE_PANEL_PX = 125
+#: Longest plot title [characters] (the plot's width at its title's size).
+TITLE_CHARS = 150
 SPIKE = "#7b3294"
-PHASE_SHADE = "#eceff4"
 
 #: How each status is put to the operator.
 HEADLINES = {
@@ -105,9 +101,8 @@ def write_diagnosis_report(
     folder = pages_folder(path)
     names = page_names([v.weld_id for v in checked])
     welds = []
-    figures = _Figures()
     for k, (v, name) in enumerate(zip(checked, names, strict=True), start=1):
-        weld = _weld_context(k, v, figures)
+        weld = _weld_context(k, v)
         weld["href"] = f"{quote(folder.name)}/{quote(name)}"
         back = f"../{quote(path.name)}"
         write_html("diagnosis_weld.html", folder / name, title=f"Weld {v.weld_id}", weld=weld,
@@ -147,7 +142,7 @@ def _checked(v: WeldView) -> WeldView:
 
 
 # ------------------------------------------------------------------------------ context
-def _weld_context(k: int, v: WeldView, figures: _Figures) -> dict:
+def _weld_context(k: int, v: WeldView) -> dict:
     base = {
         "anchor": f"weld-{k}",
         "weld_id": v.weld_id,
@@ -181,7 +176,7 @@ def _weld_context(k: int, v: WeldView, figures: _Figures) -> dict:
                 "peak_ratio": det.peak_ratio,
                 "spike_peak_ratio": det.spike_peak_ratio,
                 "spike": det.spike_detected,
-                "plot": _signal_plot(v, det, figures),
+                "plot": _signal_plot(v, det),
             }
         )
     return {
@@ -283,45 +278,7 @@ def _facts(v: WeldView) -> list[tuple[str, str]]:
 
 
 # -------------------------------------------------------------------------------- plots
-class _Figures:
-    """The signal figures of one report, one per layout (tripped or not, with the trip
-    panels or not, with the spike panel or not), made on first use and cleared for the
-    next signal of that layout (:func:`~lfwbatch.report.figures.clear_data`): the pixels
-    are those of a new figure (``tests/report/test_report_diagnosis.py``), a figure's
-    set-up and its ticks are made once instead of per signal."""
-
-    def __init__(self) -> None:
-        self._made: dict[tuple[bool, bool, bool], tuple[Figure, np.ndarray]] = {}
-
-    def panels(self, tripped: bool, steps: bool, spike: bool) -> tuple[Figure, np.ndarray]:
-        """The figure and its column of axes for this layout, empty."""
-        key = (tripped, steps, spike)
-        if key in self._made:
-            fg.clear_data(self._made[key][0])
-        else:
-            self._made[key] = _new_panels(tripped, steps, spike)
-        return self._made[key]
-
-
-def _new_panels(tripped: bool, steps: bool, spike: bool) -> tuple[Figure, np.ndarray]:
-    width, height = TRIPPED_SIZE if tripped else HEALTHY_SIZE if steps else QUIET_SIZE
-    ratios = [3.0, 3.0] + ([1.2, 1.2] if steps else []) + ([2.2] if spike else [])
-    height += SPIKE_PANEL_IN if spike else 0.0
-    fig, axes = fg.new_figure(
-        width, height, nrows=len(ratios), sharex=True, height_ratios=ratios, layout=None
-    )
-    left, right, top, bottom = MARGINS_IN
-    fig.subplots_adjust(
-        left=left / width,
-        right=1.0 - right / width,
-        top=1.0 - top / height,
-        bottom=bottom / height,
-        hspace=0.2,
-    )
-    return fig, axes[:, 0]
-
-
-def _signal_plot(v: WeldView, det: SignalDetection, figures: _Figures) -> fg.Plot:
+def _signal_plot(v: WeldView, det: SignalDetection) -> Plot:
     """The panels of one signal on one time axis: recording vs model, the residual in its
     limits, then the level and the spike detector's trips and faults (left out for a quiet
     signal, one never above a limit: lines at 0 tell nothing), and the spike detector's
@@ -329,42 +286,36 @@ def _signal_plot(v: WeldView, det: SignalDetection, figures: _Figures) -> fg.Plo
     spike = det.spike_detected
     steps = bool(det.trip.any() or det.spike_trip.any())
     signal = det.signal
-    fig, ax = figures.panels(det.tripped, steps, spike)
     n = np.asarray(v.time_s).size
     series = [det.residual, det.limit, det.trip, det.fault, det.spike_trip, det.spike_fault]
     series += [det.spike_value, det.spike_limit] if spike else []
     overlay = signal in v.recording and signal in v.model
     if overlay:
         series += [np.broadcast_to(v.recording[signal], n), np.broadcast_to(v.model[signal], n)]
-    t, thin = fg.minmax_decimate(v.time_s, series, MAX_POINTS)
-
-    _signal_panel(ax[0], t, thin[-2:] if overlay else None, signal)
-    _residual_panel(ax[1], t, thin[0], thin[1], signal)
+    t, thin = minmax_decimate(v.time_s, series, MAX_POINTS)
+    marked = det.first_trip_s is not None
+    panels = [
+        _signal_panel(thin[-2:] if overlay else None, signal),
+        _residual_panel(thin[0], thin[1], signal, marked),
+    ]
+    ratios = [3.0, 3.0]
     if steps:
-        _step(ax[2], t, thin[2], thin[4], spike, "limit trip")
-        _step(ax[3], t, thin[3], thin[5], spike, "fault")
+        panels += [
+            _step(thin[2], thin[4], spike, "limit trip"),
+            _step(thin[3], thin[5], spike, "fault"),
+        ]
+        ratios += [1.2, 1.2]
     if spike:
-        _spike_panel(ax[-1], t, thin[6], thin[7], signal)
-    for a in ax:
-        _shade_phases(a, v.phases)
-        if det.first_trip_s is not None:
-            a.axvline(det.first_trip_s, color=fg.ALARM, linewidth=1.0, linestyle=":")
-    _label_phases(ax[0], v.phases)
-    if det.first_trip_s is not None:
-        ax[1].plot([], [], color=fg.ALARM, linewidth=1.0, linestyle=":", label="first fault")
-    for a in ax[:2].tolist() + ([ax[-1]] if spike else []):
-        a.legend(loc="upper left", bbox_to_anchor=(1.0, 1.0), fontsize=7, frameon=False)
-    ax[-1].set_xlabel("time [s]", fontsize=9)
-    if t.size >= 2 and t[-1] > t[0]:
-        ax[-1].set_xlim(float(t[0]), float(t[-1]))
+        panels.append(_spike_panel(thin[6], thin[7], signal))
+        ratios.append(2.2)
+    width, height = TRIPPED_SIZE if det.tripped else HEALTHY_SIZE if steps else QUIET_SIZE
+    height += SPIKE_PANEL_PX if spike else 0
     state = "FAULT" if det.tripped else "within limits"
-    fig.suptitle(
-        fg.mpl_text(f"{_initial(label(signal))} ({signal}): {state}, weld {v.weld_id}", 110),
-        fontsize=10,
-        x=0.01,
-        ha="left",
-        color=fg.ALARM if det.tripped else "#1d232b",
-    )
+    title = f"{_initial(label(signal))} ({signal}): {state}, weld {v.weld_id}"
+    svg = time_panels(
+        t, panels, ratios, (width, height), title[:TITLE_CHARS],
+        ALARM if det.tripped else INK, _phase_spans(v.phases), det.first_trip_s,
+    )  # fmt: skip
     alt = (
         f"{_initial(label(signal))} ({signal}) of weld {v.weld_id}, {state}: recording vs model, "
         + (
@@ -374,65 +325,61 @@ def _signal_plot(v: WeldView, det: SignalDetection, figures: _Figures) -> fg.Plo
         )
         + (", and the spike detector" if spike else "")
     )
-    return fg.embed(fig, alt)
+    return Plot(data_uri(svg.encode("utf-8"), "image/svg+xml"), alt, width, height)
 
 
-def _signal_panel(ax: Axes, t: np.ndarray, pair: list[np.ndarray] | None, signal: str) -> None:
+def _signal_panel(pair: list[np.ndarray] | None, signal: str) -> Panel:
     """Panel 1: recording vs model [display unit]."""
-    if pair is not None:
-        fg.overlay(ax, t, pair[0], pair[1], signal)
-        ax.set_xlabel("")
-    else:
-        ax.text(
-            0.5,
-            0.5,
-            "recording or model not available",
-            transform=ax.transAxes,
-            ha="center",
-            va="center",
-            fontsize=9,
-        )
-    ax.set_ylabel(f"signal [{display_scale(signal)[1]}]", fontsize=8)
-
-
-def _residual_panel(
-    ax: Axes, t: np.ndarray, residual: np.ndarray, limit: np.ndarray, signal: str
-) -> None:
-    """Panel 2: the residual within ± its limit [display unit]."""
     scale, unit = display_scale(signal)
-    ax.fill_between(
-        t, -limit * scale, limit * scale, color=fg.LIMIT, alpha=0.18, linewidth=0, label="± limit"
+    if pair is None:
+        return Panel([], f"signal [{unit}]", note="recording or model not available")
+    return Panel(
+        [
+            Line(pair[0] * scale, RECORDING, 0.9, "recording"),
+            Line(pair[1] * scale, MODEL, 0.9, "model", dash="4 2"),
+        ],
+        f"signal [{unit}]",
     )
-    ax.plot(t, limit * scale, color=fg.LIMIT, linewidth=0.7)
-    ax.plot(t, -limit * scale, color=fg.LIMIT, linewidth=0.7)
-    ax.plot(t, residual * scale, color="#222222", linewidth=0.6, label="residual")
-    ax.set_ylabel(f"residual [{unit}]", fontsize=8)
 
 
-def _spike_panel(
-    ax: Axes, t: np.ndarray, value: np.ndarray, limit: np.ndarray, signal: str
-) -> None:
+def _residual_panel(residual: np.ndarray, limit: np.ndarray, signal: str, marked: bool) -> Panel:
+    """Panel 2: the residual within ± its limit [display unit]; ``marked``: the legend
+    names the first fault's dotted line."""
+    scale, unit = display_scale(signal)
+    items: list[Line | Band] = [
+        Band(-limit * scale, limit * scale, LIMIT, 0.18, "± limit"),
+        Line(limit * scale, LIMIT, 0.7),
+        Line(-limit * scale, LIMIT, 0.7),
+        Line(residual * scale, "#222222", 0.6, "residual"),
+    ]
+    if marked:
+        items.append(Line(np.full(residual.shape, np.nan), ALARM, 1.0, "first fault", "1.5 2.5"))
+    return Panel(items, f"residual [{unit}]")
+
+
+def _spike_panel(value: np.ndarray, limit: np.ndarray, signal: str) -> Panel:
     """Panel 5: the spike detector's signal under its own limit [display unit / s]."""
     scale, unit = display_scale(signal)
-    ax.fill_between(t, 0, limit * scale, color=SPIKE, alpha=0.15, linewidth=0, label="spike limit")
-    ax.plot(t, value * scale, color=SPIKE, linewidth=0.6, label="spike detector")
     per_s = f"{unit}/s" if unit not in ("–", "") else "1/s"
-    ax.set_ylabel(f"spike detector [{per_s}]", fontsize=8)
-    ax.set_ylim(bottom=0.0)
+    return Panel(
+        [
+            Band(np.zeros_like(limit), limit * scale, SPIKE, 0.15, "spike limit"),
+            Line(value * scale, SPIKE, 0.6, "spike detector"),
+        ],
+        f"spike detector [{per_s}]",
+        bottom=0.0,
+    )
 
 
-def _step(
-    ax: Axes, t: np.ndarray, level: np.ndarray, spike: np.ndarray, show_spike: bool, name: str
-) -> None:
+def _step(level: np.ndarray, spike: np.ndarray, show_spike: bool, name: str) -> Panel:
     """A 0/1 panel: the level detector filled, the spike detector as a line."""
-    ax.fill_between(t, 0, level, color=fg.ALARM, alpha=0.55, linewidth=0, label=f"{name} (level)")
-    ax.plot(t, level, color=fg.ALARM, linewidth=0.6)
+    items: list[Line | Band] = [
+        Band(np.zeros_like(level), level, ALARM, 0.55, f"{name} (level)"),
+        Line(level, ALARM, 0.6),
+    ]
     if show_spike or spike.any():
-        ax.plot(t, spike, color=SPIKE, linewidth=0.8, label=f"{name} (spike)")
-    ax.set_ylim(-0.1, 1.25)
-    ax.set_yticks([0, 1])
-    ax.set_ylabel(name, fontsize=8)
-    ax.legend(loc="upper left", bbox_to_anchor=(1.0, 1.0), fontsize=7, frameon=False)
+        items.append(Line(spike, SPIKE, 0.8, f"{name} (spike)"))
+    return Panel(items, name, y_range=(-0.1, 1.25), y_ticks=(0.0, 1.0))
 
 
 def _initial(words: str) -> str:
@@ -443,44 +390,3 @@ def _initial(words: str) -> str:
 
 def _phase_spans(phases: dict[str, tuple[float, float]]) -> list[tuple[str, float, float]]:
     return [(p, float(phases[p][0]), float(phases[p][1])) for p in PHASES if p in phases]
-
-
-def _shade_phases(ax: Axes, phases: dict[str, tuple[float, float]]) -> None:
-    """Every other phase shaded and each boundary drawn, as two artists (fast to draw)."""
-    spans = _phase_spans(phases)
-    if not spans:
-        return
-    where = blended_transform_factory(ax.transData, ax.transAxes)
-    shaded = [[(lo, 0), (hi, 0), (hi, 1), (lo, 1)] for _, lo, hi in spans[1::2]]
-    ax.add_collection(
-        PolyCollection(
-            shaded, facecolors=PHASE_SHADE, edgecolors="none", transform=where, zorder=0
-        ),
-        autolim=False,
-    )
-    edges = [lo for _, lo, _ in spans[1:]]
-    ax.vlines(edges, 0, 1, colors="#aab2bd", linewidth=0.5, transform=where, zorder=0.5)
-
-
-def _label_phases(ax: Axes, phases: dict[str, tuple[float, float]]) -> None:
-    """Phase names above the top panel; a name too long for its phase is left out."""
-    spans = _phase_spans(phases)
-    if not spans:
-        return
-    t0, t1 = spans[0][1], spans[-1][2]
-    width_px = ax.figure.get_figwidth() * ax.figure.dpi * 0.8
-    where = blended_transform_factory(ax.transData, ax.transAxes)
-    for name, lo, hi in spans:
-        text = name.replace("_", " ")
-        if (hi - lo) / max(t1 - t0, 1e-12) * width_px < 5.5 * len(text):
-            continue
-        ax.text(
-            (lo + hi) / 2,
-            1.02,
-            text,
-            transform=where,
-            ha="center",
-            va="bottom",
-            fontsize=7,
-            color="#5b6573",
-        )

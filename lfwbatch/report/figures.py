@@ -8,7 +8,6 @@ recording goes through :func:`mpl_text` so that a ``$`` is not read as mathtext.
 from __future__ import annotations
 
 import io
-import math
 import textwrap
 from functools import cache
 
@@ -19,14 +18,10 @@ from matplotlib.figure import Figure
 from PIL import Image
 
 from lfwbatch.io.weld import Weld
-from lfwbatch.report.plot import Plot, data_uri
+from lfwbatch.report.plot import ALARM as ALARM  # the colours, for the reports' figures
+from lfwbatch.report.plot import LIMIT, MODEL, RECORDING, Plot, data_uri
 from lfwbatch.report.units import axis_label, display_scale
 
-#: Line colours: recording, model, and a third for limits or residuals.
-RECORDING = "#1f4e9c"
-MODEL = "#d95f02"
-LIMIT = "#2a9d3a"
-ALARM = "#c0262d"
 DPI = 96
 #: Colours in an embedded PNG's palette.
 PALETTE = 128
@@ -58,31 +53,14 @@ def new_figure(
     nrows: int = 1,
     ncols: int = 1,
     sharex: bool = False,
-    height_ratios: list[float] | None = None,
-    layout: str | None = "constrained",
 ) -> tuple[Figure, np.ndarray]:
-    """A figure with a grid of styled axes (always returned as a 2-D array);
-    ``height_ratios`` gives the rows' relative heights (equal by default), ``layout`` the
-    matplotlib layout engine (None: fixed margins set by the caller, much faster to draw)."""
-    fig = Figure(figsize=(width_in, height_in), dpi=DPI, layout=layout, facecolor="white")
-    axes = fig.subplots(nrows, ncols, sharex=sharex, squeeze=False, height_ratios=height_ratios)
+    """A figure with a grid of styled axes (always returned as a 2-D array), laid out by
+    matplotlib's constrained layout."""
+    fig = Figure(figsize=(width_in, height_in), dpi=DPI, layout="constrained", facecolor="white")
+    axes = fig.subplots(nrows, ncols, sharex=sharex, squeeze=False)
     for ax in axes.flat:
         style_axes(ax)
     return fig, axes
-
-
-def clear_data(fig: Figure) -> None:
-    """Take every artist a drawing added out of ``fig`` (lines, collections, texts, patches,
-    images, legends) so that it can be drawn again as if new: the axes keep their layout,
-    style and the tick objects (whose making is much of a figure's cost), and their limits
-    autoscale again from the next data."""
-    for ax in fig.axes:
-        for artist in [*ax.lines, *ax.collections, *ax.texts, *ax.patches, *ax.images]:
-            artist.remove()
-        if ax.legend_ is not None:
-            ax.legend_.remove()
-        ax.ignore_existing_data_limits = True
-        ax.set_autoscale_on(True)
 
 
 def style_axes(ax: Axes) -> None:
@@ -195,40 +173,3 @@ def band(ax: Axes, low: float, high: float, label: str) -> None:
     ax.axhspan(low, high, color=LIMIT, alpha=0.12, linewidth=0, label=label)
     for y in (low, high):
         ax.axhline(y, color=LIMIT, linewidth=0.9, linestyle="--")
-
-
-def minmax_decimate(
-    time_s: np.ndarray, series: list[np.ndarray], max_points: int = 2000
-) -> tuple[np.ndarray, list[np.ndarray]]:
-    """Thin traces sharing ``time_s`` [s] to at most ``max_points`` points each, for plotting.
-
-    The samples are cut into equal buckets; each bucket keeps its minimum and its maximum
-    (in the order they occur) at the bucket's first and last time, so no spike is lost,
-    however short. A bucket of NaN only stays NaN (a gap in the line). Traces that are
-    short enough come back unchanged (as float arrays).
-    """
-    t = np.asarray(time_s, dtype=np.float64)
-    ys = [np.asarray(y, dtype=np.float64) for y in series]
-    n = t.size
-    if n <= max_points:
-        return t, ys
-    k = math.ceil(n / (max_points // 2))  # samples per bucket
-    nb = math.ceil(n / k)
-    first = np.arange(nb) * k
-    t_out = np.empty(2 * nb)
-    t_out[0::2] = t[first]
-    t_out[1::2] = t[np.minimum(first + k - 1, n - 1)]
-    rows = np.arange(nb)
-    out = []
-    for y in ys:
-        grid = np.concatenate([y, np.full(nb * k - n, np.nan)]).reshape(nb, k)
-        nan = np.isnan(grid)
-        i_lo = np.where(nan, np.inf, grid).argmin(axis=1)
-        i_hi = np.where(nan, -np.inf, grid).argmax(axis=1)
-        lo, hi = grid[rows, i_lo], grid[rows, i_hi]
-        lo_first = i_lo <= i_hi
-        thin = np.empty(2 * nb)
-        thin[0::2] = np.where(lo_first, lo, hi)
-        thin[1::2] = np.where(lo_first, hi, lo)
-        out.append(thin)
-    return t_out, out

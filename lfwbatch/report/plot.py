@@ -6,6 +6,12 @@ from __future__ import annotations
 import base64
 from dataclasses import dataclass
 
+#: Line colours: recording, model, and a third for limits or residuals; alarms.
+RECORDING = "#1f4e9c"
+MODEL = "#d95f02"
+LIMIT = "#2a9d3a"
+ALARM = "#c0262d"
+
 
 @dataclass(frozen=True)
 class Plot:

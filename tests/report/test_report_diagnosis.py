@@ -8,8 +8,11 @@ against them. Recording = model + residual, with a plausible model waveform per 
 
 from __future__ import annotations
 
+import base64
 import dataclasses
 import re
+import subprocess
+import sys
 from urllib.parse import quote
 
 import numpy as np
@@ -22,14 +25,9 @@ from lfwbatch.limits import LimitSettings, build_limits, diagnose_residuals, ope
 from lfwbatch.limits.detect import required_samples
 from lfwbatch.limits.isolate import load_signatures
 from lfwbatch.report.browser import inspect_page
-from lfwbatch.report.diagnosis import (
-    WeldView,
-    _Figures,
-    _signal_plot,
-    write_diagnosis_report,
-)
-from lfwbatch.report.figures import minmax_decimate
+from lfwbatch.report.diagnosis import WeldView, _signal_plot, write_diagnosis_report
 from lfwbatch.report.pages import page_names, pages_folder
+from lfwbatch.report.timeplot import minmax_decimate
 from tests.limits import synthetic as sy
 
 SHEET, MODEL = "5" * 64, "m" * 64
@@ -163,7 +161,7 @@ def test_each_weld_page_has_its_verdict_trip_table_and_plots(report, views):
         page = Page(html)
         assert page.rows == ({"trips": n} if n else {})
         assert len(page.imgs) == n
-        assert all(i["src"].startswith("data:image/png;base64,") for i in page.imgs)
+        assert all(i["src"].startswith("data:image/svg+xml;base64,") for i in page.imgs)
         assert html.count(f'class="verdict {view.status}"') == 1
         assert '<a href="../faults.html" id="back">' in html
         assert all(u.startswith(("data:", "#", "../faults.html")) for u in page.urls)
@@ -210,7 +208,7 @@ def test_unmonitored_signals_are_named_and_the_pages_stay_small(report, views):
     assert re.findall(r"<code>([a-z0-9_]+)</code>", note) == unmonitored
     sizes = (N_SIGNALS, len(HEALTHY_SIGNALS), 0)
     for path, n in zip(weld_pages(report, views), sizes, strict=True):
-        assert path.stat().st_size < 100_000 * max(n, 1)  # bytes: thinned traces, palette PNGs
+        assert path.stat().st_size < 100_000 * max(n, 1)  # bytes: thinned, whole-pixel paths
     assert report.stat().st_size < 50_000
 
 
@@ -312,38 +310,72 @@ def test_a_rerun_overwrites_its_pages_and_removes_stale_ones(tmp_path, views):
     assert sorted(p.name for p in (tmp_path / "r").iterdir()) == ["W-bad.html"]
 
 
-def test_figures_drawn_again_are_those_of_new_figures(limits, views):
-    """A report draws every signal of a layout on one figure, cleared between signals: the
-    same PNG bytes as a new figure per signal, over the fault, the healthy weld and a
-    spike weld (tripped, healthy, quiet and spike layouts, in the report's order)."""
+def _svg(plot) -> str:
+    """The SVG text of a plot's data URI."""
+    return base64.b64decode(plot.src.split(",", 1)[1]).decode("utf-8")
+
+
+def test_every_layout_draws_its_panels(limits, views):
+    """A quiet signal (never above a limit) gets two panels, no trip panels (their lines
+    would stay at 0); one that crossed a limit, even without a fault, four; a spike fault
+    a fifth. Every plot is the page's width, and a tripped one is taller."""
     rng = np.random.default_rng(9)
     t, phases, r = weld_15(rng, 102)
     sy.fc4(t, phases, r)
     spiky = view("W-fc4", t, phases, r, diagnose_residuals(r, t, phases, limits))
-    assert any(d.spike_detected for d in spiky.diagnosis.signals.values())
-    shared = _Figures()
-    layouts = set()
+    seen = set()
     for v in (views[0], views[1], spiky):
         for det in v.diagnosis.signals.values():
+            plot = _signal_plot(v, det)
+            svg = _svg(plot)
             steps = bool(det.trip.any() or det.spike_trip.any())
-            layouts.add((det.tripped, steps, det.spike_detected))
-            assert _signal_plot(v, det, shared).src == _signal_plot(v, det, _Figures()).src
-    assert {(True, True, False), (False, False, False)} <= layouts
-    assert any(spike for *_, spike in layouts)
+            panels = 2 + 2 * steps + det.spike_detected
+            assert svg.count('<g class="panel"') == panels, det.signal
+            assert ("never above it" in plot.alt) == (not steps)
+            assert ("spike detector</text>" in svg) == det.spike_detected
+            assert plot.width_px == 1152 and f'height="{plot.height_px}"' in svg
+            assert ("FAULT" in svg.split("</text>")[0]) == det.tripped  # the title
+            seen.add((det.tripped, steps, det.spike_detected))
+    assert {(True, True, False), (False, True, False), (False, False, False)} <= seen
+    assert any(spike for *_, spike in seen)
 
 
-def test_a_quiet_signal_has_no_trip_panels(limits, views):
-    """A signal never above a limit is drawn without the limit-trip and fault panels (their
-    lines would stay at 0); one that crossed a limit, even without a fault, keeps them."""
-    quiet = [d for d in views[1].diagnosis.signals.values() if not d.trip.any()]
-    crossed = [d for d in views[0].diagnosis.signals.values() if d.trip.any()]
-    assert quiet and crossed
-    figures = _Figures()
-    cases = ((views[1], quiet[0], 2), (views[0], crossed[0], 4 + crossed[0].spike_detected))
-    for view_, det, panels in cases:
-        plot = _signal_plot(view_, det, figures)
-        assert len(figures.panels(det.tripped, panels > 2, det.spike_detected)[1]) == panels
-        assert ("never above it" in plot.alt) == (panels == 2)
+def test_a_plot_puts_each_value_at_its_tick(views):
+    """The residual panel's ±limit band and its y ticks share one scale: the band's outline
+    reaches the tick line of the limit's largest round value within a pixel."""
+    fault = views[0]
+    det = fault.diagnosis.signals["force_n"]
+    svg = _svg(_signal_plot(fault, det))
+    panel = svg.split('<g class="panel" data-panel="1">')[1].split("</g>")[0]
+    ticks = {
+        float(text): float(y)
+        for y, text in re.findall(
+            r'<text x="\d+" y="([\d.]+)" text-anchor="end"[^>]*>([-\d.e+]+)<', panel
+        )
+    }
+    assert len(ticks) >= 3
+    (v0, y0), (v1, y1) = sorted(ticks.items())[:2]
+    per_unit = (y0 - y1) / (v1 - v0)  # px per display unit (kN), y grows downwards
+    d = re.search(r'<path d="(M[^"]+)" fill="#2a9d3a"', panel).group(1)
+    steps = [int(v) for v in re.findall(r"-?\d+", d)]
+    ys = np.cumsum(steps[1::2])  # absolute y of each outline point (M's y first)
+    top = ys.min()  # the band's highest point [px]: + max(limit)
+    scale = 1e-3  # force_n in kN
+    expected = y0 - (det.limit.max() * scale - v0) * per_unit - 3.5  # tick text sits 3.5 px low
+    assert abs(top - expected) <= 1.5
+
+
+def test_plots_escape_their_text_and_leave_gaps_for_lost_samples(views):
+    fault = views[0]
+    det = fault.diagnosis.signals["force_n"]
+    residual = det.residual.copy()
+    residual[1000:1200] = np.nan
+    hostile = dataclasses.replace(fault, weld_id='<b>"x"</b>&')
+    svg = _svg(_signal_plot(hostile, dataclasses.replace(det, residual=residual)))
+    assert "<b>" not in svg and "&lt;b&gt;&quot;x&quot;&lt;/b&gt;&amp;" in svg
+    panel = svg.split('<g class="panel" data-panel="1">')[1].split("</g>")[0]
+    line = re.search(r'<path d="([^"]+)" fill="none" stroke="#222222"', panel).group(1)
+    assert line.count("M") == 2  # the residual broken at the lost samples
 
 
 def test_page_names_are_distinct_and_safe():
@@ -406,3 +438,11 @@ def test_the_report_names_signals_as_the_diagnosis_text_does(tmp_path, limits):
     assert d.status == "fault" and "actuator C1 pressure out of limits" in d.diagnosis
     assert page.count("Actuator C1 pressure") >= 2  # the trip table and the plot's text
     assert "Actuator c1" not in page and "In-plane C1 pressure" not in page
+
+
+def test_the_fault_report_does_not_import_matplotlib():
+    """Its plots are SVG it writes itself: a nightly worker that finds a fault does not pay
+    matplotlib's import (0.4 s) or its drawing (2.6-2.9 s for 15 signals)."""
+    probe = "import sys, lfwbatch.report.diagnosis; print('matplotlib' in sys.modules)"
+    done = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, check=True)
+    assert done.stdout.strip() == "False"
