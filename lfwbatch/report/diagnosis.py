@@ -18,8 +18,8 @@ with the detector's signal and its own limit; panels 3 and 4 show both detectors
 
 Traces are thinned by min/max decimation (no spike is lost) and healthy signals are drawn
 lower. The plots are SVG the report writes itself (:mod:`lfwbatch.report.timeplot`), at
-the page's width: a weld of 15 signals draws in a few tenths of a second of CPU, where
-matplotlib took 2.6-2.9 s.
+the page's width: a weld of 15 signals draws in 0.09-0.17 s of CPU, where matplotlib took
+2.6-2.9 s.
 """
 
 from __future__ import annotations
@@ -312,8 +312,10 @@ def _signal_plot(v: WeldView, det: SignalDetection) -> Plot:
     height += SPIKE_PANEL_PX if spike else 0
     state = "FAULT" if det.tripped else "within limits"
     title = f"{_initial(label(signal))} ({signal}): {state}, weld {v.weld_id}"
+    if len(title) > TITLE_CHARS:  # a long weld id, which the page's heading gives whole
+        title = title[: TITLE_CHARS - 1] + "…"
     svg = time_panels(
-        t, panels, ratios, (width, height), title[:TITLE_CHARS],
+        t, panels, ratios, (width, height), title,
         ALARM if det.tripped else INK, _phase_spans(v.phases), det.first_trip_s,
     )  # fmt: skip
     alt = (

@@ -11,18 +11,16 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from html import escape
+
+from lfwbatch.report.plot import GRID, INK, SVG_FONT, svg_text
 
 #: Line colours, in order (matplotlib's default colour cycle).
 COLOURS = (
     "#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b", "#e377c2", "#7f7f7f",
     "#bcbd22", "#17becf",
 )  # fmt: skip
-GRID = "#d9dde3"
-INK = "#1d232b"
 #: Margins of the plotting area [px]: left, right (the legend), top, bottom (the x labels).
 MARGINS = (64, 190, 12, 78)
-FONT = "font-family:DejaVu Sans,Arial,sans-serif"
 #: Most value ticks on the axis (an 11 px label needs about 20 px).
 MAX_TICKS = 10
 
@@ -88,7 +86,7 @@ def log_line_chart(
 
     out = [
         f'<svg xmlns="http://www.w3.org/2000/svg" width="{width_px}" height="{height_px}" '
-        f'viewBox="0 0 {width_px} {height_px}" style="{FONT};font-size:11px">',
+        f'viewBox="0 0 {width_px} {height_px}" style="{SVG_FONT};font-size:11px">',
         f'<rect width="{width_px}" height="{height_px}" fill="white"/>',
     ]
     for v in log_ticks(10.0**lo, 10.0**hi):
@@ -103,13 +101,13 @@ def log_line_chart(
                    f'stroke="{GRID}" stroke-width="0.8"/>')  # fmt: skip
         out.append(
             f'<text transform="translate({x + 4:.1f},{top + plot_h + 14}) rotate(-30)" '
-            f'text-anchor="end" fill="{INK}">{escape(x_labels[i])}</text>'
+            f'text-anchor="end" fill="{INK}">{svg_text(x_labels[i])}</text>'
         )
     out.append(f'<path d="M{left},{top}V{top + plot_h}H{left + plot_w}" fill="none" '
                f'stroke="{INK}" stroke-width="0.8"/>')  # fmt: skip
     mid = top + plot_h / 2
     out.append(f'<text transform="translate(16,{mid:.1f}) rotate(-90)" text-anchor="middle" '
-               f'fill="{INK}">{escape(y_label)}</text>')  # fmt: skip
+               f'fill="{INK}">{svg_text(y_label)}</text>')  # fmt: skip
     for k, (label, points) in enumerate(kept):
         colour = COLOURS[k % len(COLOURS)]
         xy = " ".join(f"{px(x):.1f},{py(y):.1f}" for x, y in points)
@@ -125,6 +123,6 @@ def log_line_chart(
         out.append(f'<line x1="{lx}" x2="{lx + 22}" y1="{ly}" y2="{ly}" stroke="{colour}" '
                    f'stroke-width="1.5"/><circle cx="{lx + 11}" cy="{ly}" r="2.5" '
                    f'fill="{colour}"/>')  # fmt: skip
-        out.append(f'<text x="{lx + 28}" y="{ly + 4}" fill="{INK}">{escape(label)}</text>')
+        out.append(f'<text x="{lx + 28}" y="{ly + 4}" fill="{INK}">{svg_text(label)}</text>')
     out.append("</svg>")
     return "\n".join(out)

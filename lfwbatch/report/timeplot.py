@@ -1,6 +1,6 @@
 """Panels stacked on one time axis, drawn as SVG text (no plotting library).
 
-The fault report draws every monitored signal of a faulty weld as four or five panels on
+The fault report draws every monitored signal of a faulty weld as two to five panels on
 one time axis (thesis figures 61-72). Drawn with matplotlib, 15 signals took 2.6-2.9 s of
 CPU per weld (text layout and the artists' Python machinery, not the pixels: matplotlib's
 own SVG output took as long), the work of 26 fault-free welds in the nightly run. Written
@@ -18,17 +18,13 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
-from html import escape
 
 import numpy as np
 
-from lfwbatch.report.plot import ALARM
+from lfwbatch.report.plot import ALARM, GRID, INK, SVG_FONT, svg_text
 
-INK = "#1d232b"
-GRID = "#d9dde3"
 PHASE_SHADE = "#eceff4"
 PHASE_EDGE = "#aab2bd"
-FONT = "font-family:DejaVu Sans,Arial,sans-serif"
 #: Margins [px]: left (tick labels, y label), right (legends), top (title, phase names),
 #: bottom (time axis).
 MARGINS = (82, 150, 52, 46)
@@ -61,14 +57,20 @@ class Band:
 @dataclass(frozen=True)
 class Panel:
     """One panel: its bands and lines (drawn in that order), its y label, and optionally a
-    fixed value range and ticks, or ``note``, a text in place of data."""
+    fixed value range (low < high) and ticks, or ``bottom``, the lowest value shown (the
+    range's top from the data; values below are cut off), or ``note``, a text in place of
+    data."""
 
     items: Sequence[Line | Band]
     y_label: str
     y_range: tuple[float, float] | None = None
     y_ticks: Sequence[float] | None = None
-    bottom: float | None = None  # lowest value shown, when the range comes from the data
+    bottom: float | None = None
     note: str | None = None
+
+    def __post_init__(self) -> None:
+        if self.y_range is not None and not self.y_range[0] < self.y_range[1]:
+            raise ValueError(f"panel {self.y_label!r}: y_range must rise, got {self.y_range}")
 
 
 def nice_ticks(low: float, high: float, most: int = 6) -> list[float]:
@@ -94,7 +96,7 @@ def tick_text(value: float, ticks: Sequence[float]) -> str:
     if step <= 0 or not math.isfinite(step):
         return f"{value:g}"
     decimals = -math.floor(math.log10(step))
-    if not math.isclose(step, round(step, max(decimals, 0)), rel_tol=1e-6):
+    if not math.isclose(step, round(step, decimals), rel_tol=1e-6):
         decimals += 1  # 2.5, 0.25, ...
     if largest >= 1e6 or largest < 1e-3:
         digits = math.floor(math.log10(largest)) + decimals + 1
@@ -178,22 +180,25 @@ def _subpath(x: np.ndarray, y: np.ndarray) -> str:
 
 
 def _value_range(panel: Panel) -> tuple[float, float]:
-    """The panel's shown values [display unit]: fixed, or the data's with a margin."""
+    """The panel's shown values [display unit]: fixed, or the data's with a 5 % margin (from
+    ``bottom`` up when it is set)."""
     if panel.y_range is not None:
         return panel.y_range
     parts = [np.asarray(a, dtype=np.float64) for item in panel.items
              for a in ((item.low, item.high) if isinstance(item, Band) else (item.y,))]  # fmt: skip
     values = np.concatenate([p[np.isfinite(p)] for p in parts]) if parts else np.empty(0)
+    if panel.bottom is not None:
+        low = panel.bottom
+        high = float(values.max()) if values.size else low
+        return (low, high + 0.05 * (high - low) if high > low else low + 1.0)
     if values.size == 0:
         return (0.0, 1.0)
     low, high = float(values.min()), float(values.max())
-    if panel.bottom is not None:
-        low = min(low, panel.bottom)
-    if high - low <= 1e-12 * max(abs(low), abs(high), 1e-300):
+    if high - low <= 1e-12 * max(abs(low), abs(high)):
         pad = 0.05 * abs(high) if high else 1.0
         return (low - pad, high + pad)
     pad = 0.05 * (high - low)
-    return (low - pad if panel.bottom is None else low, high + pad)
+    return (low - pad, high + pad)
 
 
 def time_panels(
@@ -208,43 +213,46 @@ def time_panels(
     marker_colour: str = ALARM,
 ) -> str:
     """An SVG document of ``panels`` stacked on the time axis ``time_s`` [s] (heights in
-    proportion to ``ratios``), ``size_px`` (width, height) [px]; the weld ``phases`` (name,
-    start_s, end_s) shaded every other one and named above the top panel where the name
-    fits; ``marker_s`` [s]: a dotted vertical line through every panel (the first fault)."""
+    proportion to ``ratios``, all positive), ``size_px`` (width, height) [px]; the weld
+    ``phases`` (name, start_s, end_s) shaded every other one and named above the top panel
+    where the name fits; ``marker_s`` [s]: a dotted vertical line through every panel (the
+    first fault)."""
+    if len(ratios) != len(panels) or not all(r > 0 for r in ratios):
+        raise ValueError(f"one positive height ratio per panel, got {list(ratios)}")
     width, height = size_px
     left, right, top, bottom = MARGINS
     plot_w = width - left - right
     total_h = height - top - bottom - GAP * (len(panels) - 1)
     t = np.asarray(time_s, dtype=np.float64)
     t0, t1 = (float(t[0]), float(t[-1])) if t.size >= 2 and t[-1] > t[0] else (0.0, 1.0)
-
-    def px(v: np.ndarray | float) -> np.ndarray | float:
-        return left + plot_w * (np.asarray(v) - t0) / (t1 - t0)
-
+    axis = _TimeAxis(t0, t1, left, plot_w)
+    spans = [(name, max(a, t0), min(b, t1)) for name, a, b in phases]  # clipped to the axis
     out = [
         f'<svg xmlns="http://www.w3.org/2000/svg" width="{width}" height="{height}" '
-        f'viewBox="0 0 {width} {height}" style="{FONT};font-size:10px">',
+        f'viewBox="0 0 {width} {height}" style="{SVG_FONT};font-size:10px">',
         f'<rect width="{width}" height="{height}" fill="white"/>',
-        f'<text x="10" y="18" style="font-size:13px" fill="{title_colour}">{escape(title)}</text>',
+        f'<text x="10" y="18" style="font-size:13px" fill="{title_colour}">'
+        f"{svg_text(title)}</text>",
     ]
     x_ticks = nice_ticks(t0, t1, 12)
     y = float(top)
     for k, (panel, ratio) in enumerate(zip(panels, ratios, strict=True)):
-        h = total_h * ratio / sum(ratios)
+        box = (y, total_h * ratio / sum(ratios))
+        values = _value_range(panel)
         out.append(f'<g class="panel" data-panel="{k}">')
-        out += _frame(panel, x_ticks, px, y, h, plot_w, phases)
-        out += _data(panel, t, px, y, h, plot_w)
+        out += _frame(panel, values, axis, box, x_ticks, spans)
+        out += _data(panel, values, axis, box, axis.px(t))
         if marker_s is not None and t0 <= marker_s <= t1:
-            xm = float(px(marker_s))
-            out.append(f'<line x1="{xm:.1f}" x2="{xm:.1f}" y1="{y:.1f}" y2="{y + h:.1f}" '
+            xm = axis.px(marker_s)
+            out.append(f'<line x1="{xm:.1f}" x2="{xm:.1f}" y1="{y:.1f}" y2="{y + box[1]:.1f}" '
                        f'stroke="{marker_colour}" stroke-dasharray="1.5 2.5"/>')  # fmt: skip
         out.append("</g>")
         if k == 0:
-            out += _phase_names(phases, px, y, t0, t1, plot_w)
-        y += h + GAP
+            out += _phase_names(spans, axis, y)
+        y += box[1] + GAP
     base = y - GAP
     for v in x_ticks:
-        out.append(f'<text x="{float(px(v)):.1f}" y="{base + 14:.1f}" text-anchor="middle" '
+        out.append(f'<text x="{axis.px(v):.1f}" y="{base + 14:.1f}" text-anchor="middle" '
                    f'fill="{INK}">{tick_text(v, x_ticks)}</text>')  # fmt: skip
     out.append(f'<text x="{left + plot_w / 2:.1f}" y="{base + 34:.1f}" text-anchor="middle" '
                f'style="font-size:11px" fill="{INK}">time [s]</text>')  # fmt: skip
@@ -252,21 +260,49 @@ def time_panels(
     return "\n".join(out)
 
 
-def _frame(panel, x_ticks, px, y, h, plot_w, phases) -> list[str]:
-    """Phase shading, grid, axes, y ticks and label, and the legend of one panel."""
-    left = MARGINS[0]
-    lo, hi = _value_range(panel)
+@dataclass(frozen=True)
+class _TimeAxis:
+    """Time ``t0``..``t1`` [s] across the plotting area from ``left``, ``width`` [px] wide."""
+
+    t0: float
+    t1: float
+    left: float
+    width: float
+
+    def px(self, t):
+        """The x [px] of times ``t`` [s] (a number or an array)."""
+        return self.left + self.width * (np.asarray(t, dtype=np.float64) - self.t0) / (
+            self.t1 - self.t0
+        )
+
+
+def _frame(
+    panel: Panel,
+    values: tuple[float, float],
+    axis: _TimeAxis,
+    box: tuple[float, float],
+    x_ticks: list[float],
+    spans: list[tuple[str, float, float]],
+) -> list[str]:
+    """Phase shading, grid, axes, y ticks and label, and the legend of one panel whose
+    values ``values`` (low, high) [display unit] span ``box`` (top, height) [px]."""
+    left, plot_w = axis.left, axis.width
+    (lo, hi), (y, h) = values, box
     out = []
-    for _, start, end in list(phases)[1::2]:
-        x0, x1 = float(px(start)), float(px(end))
-        out.append(f'<rect x="{x0:.1f}" y="{y:.1f}" width="{max(x1 - x0, 0):.1f}" '
-                   f'height="{h:.1f}" fill="{PHASE_SHADE}"/>')  # fmt: skip
-    for _, start, _ in list(phases)[1:]:
-        xe = float(px(start))
+    for _, start, end in spans[1::2]:
+        if end <= start:  # outside the axis
+            continue
+        x0, x1 = axis.px(start), axis.px(end)
+        out.append(f'<rect x="{x0:.1f}" y="{y:.1f}" width="{x1 - x0:.1f}" height="{h:.1f}" '
+                   f'fill="{PHASE_SHADE}"/>')  # fmt: skip
+    for _, start, end in spans[1:]:
+        if end <= start or start <= axis.t0:
+            continue
+        xe = axis.px(start)
         out.append(f'<line x1="{xe:.1f}" x2="{xe:.1f}" y1="{y:.1f}" y2="{y + h:.1f}" '
                    f'stroke="{PHASE_EDGE}" stroke-width="0.5"/>')  # fmt: skip
     for v in x_ticks:
-        xv = float(px(v))
+        xv = axis.px(v)
         out.append(f'<line x1="{xv:.1f}" x2="{xv:.1f}" y1="{y:.1f}" y2="{y + h:.1f}" '
                    f'stroke="{GRID}" stroke-width="0.6"/>')  # fmt: skip
     y_ticks = list(panel.y_ticks) if panel.y_ticks is not None else nice_ticks(lo, hi, 5)
@@ -279,10 +315,9 @@ def _frame(panel, x_ticks, px, y, h, plot_w, phases) -> list[str]:
     out.append(f'<path d="M{left} {y:.1f}V{y + h:.1f}H{left + plot_w}" fill="none" '
                f'stroke="{INK}" stroke-width="0.8"/>')  # fmt: skip
     out.append(f'<text transform="translate(16,{y + h / 2:.1f}) rotate(-90)" '
-               f'text-anchor="middle" fill="{INK}">{escape(panel.y_label)}</text>')  # fmt: skip
-    entries = [item for item in panel.items if item.label]
+               f'text-anchor="middle" fill="{INK}">{svg_text(panel.y_label)}</text>')  # fmt: skip
     lx = left + plot_w + 12
-    for k, item in enumerate(entries):
+    for k, item in enumerate(item for item in panel.items if item.label):
         ly = y + 8 + 15 * k
         if isinstance(item, Band):
             out.append(f'<rect x="{lx}" y="{ly - 5:.1f}" width="18" height="10" '
@@ -292,18 +327,21 @@ def _frame(panel, x_ticks, px, y, h, plot_w, phases) -> list[str]:
             out.append(f'<line x1="{lx}" x2="{lx + 18}" y1="{ly:.1f}" y2="{ly:.1f}" '
                        f'stroke="{item.colour}" stroke-width="{max(item.width, 1.0)}"{dash}/>')  # fmt: skip
         out.append(f'<text x="{lx + 24}" y="{ly + 3.5:.1f}" fill="{INK}">'
-                   f"{escape(item.label or '')}</text>")  # fmt: skip
+                   f"{svg_text(item.label)}</text>")  # fmt: skip
     return out
 
 
-def _data(panel, t, px, y, h, plot_w) -> list[str]:
-    """The panel's bands and lines, clipped to its plotting area, or its note."""
-    left = MARGINS[0]
+def _data(
+    panel: Panel, values: tuple[float, float], axis: _TimeAxis, box: tuple[float, float],
+    x: np.ndarray,
+) -> list[str]:  # fmt: skip
+    """The panel's bands and lines at ``x`` [px], clipped to its plotting area ``box`` (top,
+    height) [px] for ``values`` (low, high) [display unit], or its note."""
+    (lo, hi), (y, h) = values, box
+    left, plot_w = axis.left, axis.width
     if panel.note is not None:
         return [f'<text x="{left + plot_w / 2:.1f}" y="{y + h / 2:.1f}" text-anchor="middle" '
-                f'style="font-size:11px" fill="{INK}">{escape(panel.note)}</text>']  # fmt: skip
-    lo, hi = _value_range(panel)
-    x = px(t)
+                f'style="font-size:11px" fill="{INK}">{svg_text(panel.note)}</text>']  # fmt: skip
 
     def py(v: np.ndarray) -> np.ndarray:
         return y + h * (hi - np.asarray(v, dtype=np.float64)) / (hi - lo)
@@ -313,23 +351,27 @@ def _data(panel, t, px, y, h, plot_w) -> list[str]:
     for item in panel.items:
         if isinstance(item, Band):
             d = band_data(x, py(item.low), py(item.high))
-            out.append(f'<path d="{d}" fill="{item.colour}" fill-opacity="{item.opacity}"/>')
-        else:
+            if d:
+                out.append(f'<path d="{d}" fill="{item.colour}" fill-opacity="{item.opacity}"/>')
+            continue
+        d = path_data(x, py(item.y))
+        if d:  # a line with no finite value is a legend entry only
             dash = f' stroke-dasharray="{item.dash}"' if item.dash else ""
-            out.append(f'<path d="{path_data(x, py(item.y))}" fill="none" stroke="{item.colour}" '
+            out.append(f'<path d="{d}" fill="none" stroke="{item.colour}" '
                        f'stroke-width="{item.width}" stroke-linejoin="round"{dash}/>')  # fmt: skip
     out.append("</svg>")
     return out
 
 
-def _phase_names(phases, px, y, t0, t1, plot_w) -> list[str]:
-    """Phase names above the top panel; a name too long for its phase is left out."""
+def _phase_names(spans: list[tuple[str, float, float]], axis: _TimeAxis, y: float) -> list[str]:
+    """Phase names above the top panel, whose top is at ``y`` [px]; a name too long for its
+    phase is left out."""
     out = []
-    for name, start, end in phases:
+    for name, start, end in spans:
         text = name.replace("_", " ")
-        if (end - start) / max(t1 - t0, 1e-12) * plot_w < 5.5 * len(text):
+        if axis.px(end) - axis.px(start) < 5.5 * len(text):  # too short, or outside the axis
             continue
-        xm = float(px((start + end) / 2))
+        xm = axis.px((start + end) / 2)
         out.append(f'<text x="{xm:.1f}" y="{y - 4:.1f}" text-anchor="middle" '
-                   f'style="font-size:9px" fill="#5b6573">{escape(text)}</text>')  # fmt: skip
+                   f'style="font-size:9px" fill="#5b6573">{svg_text(text)}</text>')  # fmt: skip
     return out

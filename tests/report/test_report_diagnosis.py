@@ -25,10 +25,20 @@ from lfwbatch.limits import LimitSettings, build_limits, diagnose_residuals, ope
 from lfwbatch.limits.detect import required_samples
 from lfwbatch.limits.isolate import load_signatures
 from lfwbatch.report.browser import inspect_page
-from lfwbatch.report.diagnosis import WeldView, _signal_plot, write_diagnosis_report
+from lfwbatch.report.diagnosis import (
+    HEALTHY_SIZE,
+    QUIET_SIZE,
+    SPIKE_PANEL_PX,
+    TRIPPED_SIZE,
+    WeldView,
+    _signal_plot,
+    write_diagnosis_report,
+)
 from lfwbatch.report.pages import page_names, pages_folder
 from lfwbatch.report.timeplot import minmax_decimate
+from lfwbatch.report.units import display_scale
 from tests.limits import synthetic as sy
+from tests.report.test_timeplot import decode as decode_path
 
 SHEET, MODEL = "5" * 64, "m" * 64
 #: Signals the limits tests' generator lacks → the one whose residual recipe they borrow
@@ -333,7 +343,12 @@ def test_every_layout_draws_its_panels(limits, views):
             assert svg.count('<g class="panel"') == panels, det.signal
             assert ("never above it" in plot.alt) == (not steps)
             assert ("spike detector</text>" in svg) == det.spike_detected
-            assert plot.width_px == 1152 and f'height="{plot.height_px}"' in svg
+            tall = TRIPPED_SIZE if det.tripped else HEALTHY_SIZE if steps else QUIET_SIZE
+            assert (plot.width_px, plot.height_px) == (
+                tall[0],
+                tall[1] + SPIKE_PANEL_PX * det.spike_detected,
+            )
+            assert f'height="{plot.height_px}"' in svg
             assert ("FAULT" in svg.split("</text>")[0]) == det.tripped  # the title
             seen.add((det.tripped, steps, det.spike_detected))
     assert {(True, True, False), (False, True, False), (False, False, False)} <= seen
@@ -342,27 +357,23 @@ def test_every_layout_draws_its_panels(limits, views):
 
 def test_a_plot_puts_each_value_at_its_tick(views):
     """The residual panel's ±limit band and its y ticks share one scale: the band's outline
-    reaches the tick line of the limit's largest round value within a pixel."""
+    reaches +max(limit) at its top and -max(limit) at its bottom, each within a pixel of
+    where the tick lines put those values."""
     fault = views[0]
     det = fault.diagnosis.signals["force_n"]
     svg = _svg(_signal_plot(fault, det))
     panel = svg.split('<g class="panel" data-panel="1">')[1].split("</g>")[0]
-    ticks = {
-        float(text): float(y)
-        for y, text in re.findall(
-            r'<text x="\d+" y="([\d.]+)" text-anchor="end"[^>]*>([-\d.e+]+)<', panel
-        )
-    }
+    pattern = r'<text x="\d+" y="([\d.]+)" text-anchor="end"[^>]*>([-\d.e+]+)<'
+    ticks = sorted((float(v), float(y) - 3.5) for y, v in re.findall(pattern, panel))  # lines
     assert len(ticks) >= 3
-    (v0, y0), (v1, y1) = sorted(ticks.items())[:2]
-    per_unit = (y0 - y1) / (v1 - v0)  # px per display unit (kN), y grows downwards
+    (v0, y0), (v1, y1) = ticks[0], ticks[-1]
+    per_unit = (y0 - y1) / (v1 - v0)  # px per display unit, y growing downwards
+    assert per_unit > 0
     d = re.search(r'<path d="(M[^"]+)" fill="#2a9d3a"', panel).group(1)
-    steps = [int(v) for v in re.findall(r"-?\d+", d)]
-    ys = np.cumsum(steps[1::2])  # absolute y of each outline point (M's y first)
-    top = ys.min()  # the band's highest point [px]: + max(limit)
-    scale = 1e-3  # force_n in kN
-    expected = y0 - (det.limit.max() * scale - v0) * per_unit - 3.5  # tick text sits 3.5 px low
-    assert abs(top - expected) <= 1.5
+    ys = [y for points in decode_path(d) for _, y in points]
+    peak = det.limit.max() * display_scale("force_n")[0]
+    assert abs(min(ys) - (y0 - (peak - v0) * per_unit)) <= 1.0  # top: + max(limit)
+    assert abs(max(ys) - (y0 - (-peak - v0) * per_unit)) <= 1.0  # bottom: - max(limit)
 
 
 def test_plots_escape_their_text_and_leave_gaps_for_lost_samples(views):

@@ -37,7 +37,8 @@ def decode(d: str) -> list[list[tuple[int, int]]]:
 
 
 @pytest.mark.parametrize(("low", "high"), [(0.0, 6.05), (-23.7, 21.2), (1e-4, 3.3e-4), (-0.1, 1.25),
-                                           (199.3e5, 200.4e5), (-2e7, 2e7)])  # fmt: skip
+                                           (199.3e5, 200.4e5), (-2e7, 2e7), (-6e6, 6e6),
+                                           (-1e-3, -2e-4)])  # fmt: skip
 def test_ticks_are_round_inside_the_range_and_few(low, high):
     ticks = nice_ticks(low, high, 6)
     assert 2 <= len(ticks) <= 6
@@ -54,6 +55,8 @@ def test_tick_text_shows_what_the_step_needs():
     assert [tick_text(v, [0.0, 0.25, 0.5]) for v in (0.0, 0.25, 0.5)] == ["0.00", "0.25", "0.50"]
     assert tick_text(150.0, [100.0, 150.0, 200.0]) == "150"
     assert tick_text(1.5e7, [0.0, 5e6, 1e7, 1.5e7]) == "1.5e+07"
+    ticks = nice_ticks(-6e6, 6e6, 5)  # a step of 2.5e6
+    assert [tick_text(v, ticks) for v in ticks] == ["-5e+06", "-2.5e+06", "0", "2.5e+06", "5e+06"]
 
 
 def test_paths_keep_every_point_on_the_line_and_break_at_gaps():
@@ -74,6 +77,7 @@ def test_paths_keep_every_point_on_the_line_and_break_at_gaps():
                 and points[k][0] <= p[0] <= points[k + 1][0]
             ):
                 k += 1
+                assert k < len(points), f"{p} is not on the drawn line"
         assert points[-1] == original[-1] and points[0] == original[0]
 
 
@@ -103,3 +107,36 @@ def test_the_document_is_valid_svg_with_escaped_text():
     assert "recording or model not available" in texts
     assert svg.count('<g class="panel"') == 2
     assert svg.count('stroke-dasharray="1.5 2.5"') == 2  # the marker through both panels
+
+
+def test_phases_stay_inside_the_axis_and_bottom_cuts_below():
+    """A phase running past the axis is shaded only up to its end; a panel with ``bottom``
+    starts there, its values below cut off, and a constant signal still gets a range."""
+    t = np.linspace(1.0, 2.0, 200)
+    spike = Panel([Line(np.r_[-5.0, np.zeros(199)], "#7b3294", 0.6, "spike")], "s", bottom=0.0)
+    flat = Panel([Line(np.full(200, 3.0), "#222222")], "flat")
+    svg = time_panels(t, [spike, flat], [1.0, 1.0], (400, 300), "t",
+                      phases=[("a", 0.0, 1.2), ("b", 1.2, 3.0)])  # fmt: skip
+    root = ET.fromstring(svg)
+    shaded = [e for e in root.iter("{http://www.w3.org/2000/svg}rect")
+              if e.get("fill") == "#eceff4"]  # fmt: skip
+    assert shaded and all(
+        float(e.get("x")) + float(e.get("width")) <= 400 - 150 + 0.5 for e in shaded
+    )
+    first = svg.split('data-panel="0"')[1].split("</g>")[0]
+    labels = re.findall(r'text-anchor="end" fill="#1d232b">([^<]+)<', first)
+    assert float(labels[0]) == 0.0 and all(float(v) >= 0 for v in labels)
+    second = svg.split('data-panel="1"')[1].split("</g>")[0]
+    assert len(re.findall(r'text-anchor="end" fill="#1d232b">([^<]+)<', second)) >= 2
+
+
+def test_control_characters_are_dropped_and_bad_layouts_refused():
+    t = np.linspace(0.0, 1.0, 50)
+    svg = time_panels(t, [Panel([Line(t, "#222222", label="a\x01b")], "y")], [1.0], (400, 200),
+                      "weld \x07<x>")  # fmt: skip
+    ET.fromstring(svg)  # well-formed: the control characters are gone
+    assert "weld &lt;x&gt;" in svg and ">ab<" in svg
+    with pytest.raises(ValueError, match="y_range must rise"):
+        Panel([], "y", y_range=(1.0, 1.0))
+    with pytest.raises(ValueError, match="positive height ratio"):
+        time_panels(t, [Panel([], "y")], [0.0], (400, 200), "t")
