@@ -36,9 +36,9 @@ from lfwbatch.limits.detect import SignalDetection
 from lfwbatch.limits.diagnose import Diagnosis, label
 from lfwbatch.metrics.summary import signal_order
 from lfwbatch.report.pages import page_names, pages_folder
-from lfwbatch.report.plot import ALARM, LIMIT, MODEL, RECORDING, Plot, data_uri
+from lfwbatch.report.plot import ALARM, INK, LIMIT, MODEL, RECORDING, Plot, data_uri
 from lfwbatch.report.render import write_html
-from lfwbatch.report.timeplot import INK, Band, Line, Panel, minmax_decimate, time_panels
+from lfwbatch.report.timeplot import Band, Line, Panel, minmax_decimate, time_panels
 from lfwbatch.report.units import display_scale
 
 #: Points kept per plotted trace (min/max decimation).
