@@ -201,6 +201,12 @@ def main() -> None:
                 f"stand-in (not identifiable by itself) for {', '.join(p.stands_in_for)} "
                 f"({', '.join('moved' if n in truth else 'at sheet value' for n in p.stands_in_for)})"
             )
+        elif p.trades_with:
+            lo, hi = p.ci95
+            verdict = (
+                f"trade-off (not identifiable) with {', '.join(p.trades_with)}, fitted, ci95 "
+                f"[{lo:.4g}, {hi:.4g}] {'holds' if lo <= true <= hi else 'misses'} the truth"
+            )
         else:
             verdict = (
                 f"not identifiable ({'moved' if p.name in truth else 'at sheet value'}): "

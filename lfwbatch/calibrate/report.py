@@ -120,6 +120,7 @@ def write_report(result: CalibrationResult, path: str | Path) -> Path:
                 "name": p.name, "label": p.label, "unit": p.unit, "prior": p.prior,
                 "value": p.value, "ci95": p.ci95, "identifiable": p.identifiable,
                 "reason": p.reason, "stands_in_for": p.stands_in_for,
+                "trades_with": p.trades_with,
                 "change": p.value / p.prior - 1.0 if p.prior != 0 else None,
             }
         )  # fmt: skip

@@ -17,6 +17,10 @@
    per-weld means; a parameter that fails is put back at its prior and the others
    refitted from the Jacobian known (up to :data:`MAX_ROUNDS` fits), but for one that
    fails only by hanging on a held value, which stays fitted as that value's stand-in.
+   When all pass, the profile check (:mod:`lfwbatch.calibrate.profile`) moves each one the
+   others nearly explain by 10 % and refits the rest: it widens their intervals to what that
+   shows, and one the welds fit as well 10 % away is not identifiable (it trades off with
+   the parameter that moved most in its stead) but keeps its fitted value.
 4. The held-out welds are scored at the prior and at the calibrated values; the sheet is
    written only if the held-out objective improves.
 """
@@ -24,8 +28,9 @@
 from __future__ import annotations
 
 import datetime as dt
-from collections.abc import Callable, Sequence
-from dataclasses import dataclass, replace
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field, replace
+from functools import partial
 from pathlib import Path
 from typing import Any
 
@@ -55,6 +60,8 @@ from lfwbatch.calibrate.identifiability import (
     assess,
 )
 from lfwbatch.calibrate.layout import PER_WELD, Layout, weld_mean
+from lfwbatch.calibrate.profile import check as profile_check
+from lfwbatch.calibrate.profile import held_shift, with_held
 from lfwbatch.calibrate.sheet import Change, write_calibrated
 from lfwbatch.calibrate.split import Score, WeldRef, default_held_out, score, split
 from lfwbatch.errors import LfwError
@@ -103,18 +110,22 @@ class ParameterResult:
     #: The parameters held at their priors that this one was fitted in the stead of (rule
     #: 2-3 partners): not identifiable by itself, its value carries their combination.
     stands_in_for: tuple[str, ...] = ()
+    #: The fitted parameter it trades off with along a curved valley (the profile check:
+    #: the welds fit as well 10 % away): not identifiable, its value one point of the valley.
+    trades_with: tuple[str, ...] = ()
 
     @property
     def fitted(self) -> bool:
-        """Whether the value is the fit's (identifiable, or standing in for a partner)."""
-        return self.identifiable or bool(self.stands_in_for)
+        """Whether the value is the fit's (identifiable, standing in for a partner, or a
+        point of a valley it trades off along)."""
+        return self.identifiable or bool(self.stands_in_for) or bool(self.trades_with)
 
     def to_json(self) -> dict[str, Any]:
         return {
             "name": self.name, "prior": self.prior, "value": self.value,
             "ci95": None if self.ci95 is None else list(self.ci95), "unit": self.unit,
             "identifiable": self.identifiable, "reason": self.reason,
-            "stands_in_for": list(self.stands_in_for),
+            "stands_in_for": list(self.stands_in_for), "trades_with": list(self.trades_with),
         }  # fmt: skip
 
 
@@ -255,6 +266,9 @@ class _Rounds:
     reasons: dict[str, str]
     fits: list[FitResult]
     trades: frozenset[frozenset[str]] = frozenset()
+    #: Fitted, but the welds fit as well 10 % away (the profile check of the last round):
+    #: name -> (the parameter it trades off with, reason).
+    valley: Mapping[str, tuple[str, str]] = field(default_factory=dict)
 
     def stand_ins(self) -> dict[str, tuple[str, ...]]:
         """Fitted parameter -> the held values it was fitted in the stead of: its partners
@@ -281,6 +295,45 @@ def _family_check(p: P.Parameter, values: np.ndarray) -> str:
         f"better than the ±{100 * Z95 * PRIOR_SPREAD:.0f} % the sheet's assumed values are "
         f"taken to be off by: the welds disagree on it"
     )
+
+
+def _stacked_at(ev: Evaluator, xs: list[np.ndarray]) -> list[np.ndarray | None]:
+    """The stacked residual at each of ``xs`` (None where a weld fails)."""
+    return [stacked(evals) for evals in ev.evaluate(xs)]
+
+
+def _held_along_valley(
+    evaluator_for: Callable[[Layout], Evaluator],
+    fl: Layout,
+    fit: FitResult,
+    values: Mapping[str, np.ndarray],
+    held: Sequence[tuple[P.Parameter, tuple[str, ...]]],
+    columns: Mapping[str, np.ndarray],
+    last: Assessment,
+    tally: _Tally,
+) -> Assessment:
+    """``last`` with each interval's held part taken along the valley: every shared value
+    held at its prior (with the fitted parameters standing in for it) is moved by its
+    assumed error and the fitted ones refitted (:func:`lfwbatch.calibrate.profile.held_shift`;
+    on seed 23 a leakage held 23 % off moved the pilot damping by 7 %, which the tangent
+    put at 0.03 %)."""
+    n = len(fl.shared)
+    shifts, counted = [], []
+    for h, partners in held:
+        if h.name in PER_WELD or h.name not in columns:
+            continue
+        lay = Layout.of([*fl.params, h], fl.welds)
+        ev = evaluator_for(lay)
+        jac = np.column_stack([fit.jac[:, :n], columns[h.name], fit.jac[:, n:]])
+        shift = held_shift(
+            partial(_stacked_at, ev), lay.x(values), fit.residual, jac, n, *lay.bounds()
+        )
+        tally.add(ev)
+        shifts.append(shift[:n])
+        counted.append([q.name not in partners for q in fl.shared])
+    if not shifts:
+        return last
+    return with_held(last, np.column_stack(shifts), np.column_stack(counted))
 
 
 def _fit_rounds(
@@ -328,6 +381,7 @@ def _fit_rounds(
     old, r_start, j_old = lay, r0, j0
     fits, last = [], None
     trades: set[frozenset[str]] = set()
+    valley: dict[str, tuple[str, str]] = {}
     readmitted: dict[str, str] = {}  # name -> the reason it was held before
     for round_ in range(MAX_ROUNDS):
         fl = Layout.of(free, welds)
@@ -347,7 +401,6 @@ def _fit_rounds(
                     "their priors; leave them out of --params"
                 )
         fit = least_squares_fit(ev, x_start, lo, hi, (r_start, j_start))
-        tally.add(ev)
         fits.append(fit)
         values.update(fl.values(fit.x))
         columns.update(zip((p.name for p in fl.params), fl.collapse(fit.jac).T, strict=True))
@@ -374,6 +427,19 @@ def _fit_rounds(
             why = _family_check(p, values[p.name])
             if why:
                 failed[p.name] = why
+        valley = {}  # the last round's only
+        if not failed:
+            say(f"profiles {round_ + 1}: the fitted values moved 10 %, the others refitted")
+            last, valley = profile_check(
+                partial(_stacked_at, ev), fit.x, fit.residual, fit.jac, last, lo, hi,
+                [p.prior == 0 for p in shared],
+            )  # fmt: skip
+            held_params = [p for p in params if p not in free]
+            last = _held_along_valley(
+                evaluator_for, fl, fit, values, list(zip(held_params, stand_ins, strict=True)),
+                columns, last, tally,
+            )  # fmt: skip
+        tally.add(ev)
         reasons.update(failed)
         for p in free:
             if p.name in failed:
@@ -402,7 +468,7 @@ def _fit_rounds(
             last_word = last.reasons[i] if i is not None else ""  # type: ignore[union-attr]
             reasons[p.name] = readmitted.get(p.name) or last_word or "not refitted: no rounds left"
             values[p.name] = np.array([p.prior])
-    return _Rounds(values, last, reasons, fits, frozenset(trades))
+    return _Rounds(values, last, reasons, fits, frozenset(trades), valley)
 
 
 #: A held-out signal whose NRMSE the calibrated values raise by more than this share is
@@ -429,6 +495,14 @@ def _stand_in_note(partners: Sequence[str]) -> str:
         f"{' and '.join(partners)} (held at the prior, rules 2-3), so it was fitted in their "
         "stead and its value makes up for their priors' error: the sheet takes it so the "
         "model keeps the combination; its interval is the combination's, not its own"
+    )
+
+
+def _valley_note(why: str) -> str:
+    return (
+        f"not identifiable from these welds: {why}. It keeps its fitted value, one point of "
+        "that valley, with the interval the profile gives: the sheet takes it so the model "
+        "keeps the fit (held at its prior, such a value cost another signal its fit)"
     )
 
 
@@ -516,9 +590,13 @@ def calibrate(
                 note = _hangs_on_note(last.conditional[p.name], note)  # type: ignore[union-attr]
             elif partners:
                 note = _stand_in_note(partners)
+            trade = rounds.valley.get(p.name)
+            if trade is not None:
+                note = _valley_note(trade[1]) + (f"; {note}" if partners else "")
             results.append(
                 ParameterResult(p.name, p.label, p.prior, v, (v - Z95 * se, v + Z95 * se),
-                                p.unit, not partners, note, p.lower, p.upper, partners)
+                                p.unit, not partners and trade is None, note, p.lower, p.upper,
+                                partners, () if trade is None else (trade[0],))
             )  # fmt: skip
         else:
             results.append(
@@ -534,7 +612,13 @@ def calibrate(
     notes = worse_signals(before.nrmse, after.nrmse) if kept else []
     if written:
         changes = [
-            Change(next(p for p in params if p.name == r.name), r.value, r.ci95, r.stands_in_for)  # type: ignore[arg-type]
+            Change(
+                next(p for p in params if p.name == r.name),
+                r.value,
+                r.ci95,
+                r.stands_in_for,
+                r.trades_with,
+            )  # type: ignore[arg-type]
             for r in results
             if r.fitted
         ]

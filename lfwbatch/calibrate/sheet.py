@@ -47,16 +47,24 @@ class Change:
     value: float
     ci95: tuple[float, float]
     stands_in_for: tuple[str, ...] = ()
+    #: The fitted parameters it trades off with along a curved valley (not identifiable).
+    trades_with: tuple[str, ...] = ()
 
     def source(self, note: str) -> str:
         """The entry's ``source``: ``note`` ("calibrated from N welds on DATE"), and for a
-        stand-in what it stands in for, so that the sheet does not read as certain."""
-        if not self.stands_in_for:
-            return note
-        return (
-            f"{note}, standing in for {', '.join(self.stands_in_for)} (held at the prior): "
-            "not identifiable by itself, its value carries the combination the welds tell"
-        )
+        stand-in what it stands in for, for a point of a valley what it trades off with, so
+        that the sheet does not read as certain."""
+        if self.stands_in_for:
+            note = (
+                f"{note}, standing in for {', '.join(self.stands_in_for)} (held at the prior): "
+                "not identifiable by itself, its value carries the combination the welds tell"
+            )
+        if self.trades_with:
+            note = (
+                f"{note}; trades off with {', '.join(self.trades_with)} along a curved valley "
+                "(the welds fit as well 10 % away): not identifiable, one point of the valley"
+            )
+        return note
 
 
 def _toml(value: Any) -> str:

@@ -125,13 +125,19 @@ PARAMETER_COLUMNS = ("parameter", "prior", "value", "95 % interval", "unit", "id
 
 def parameter_rows(parameters: Sequence[ParameterResult]) -> list[tuple[str, ...]]:
     """One row per parameter [SI] (:data:`PARAMETER_COLUMNS`); ``identifiable`` is ``yes``,
-    ``no`` or ``stand-in`` (fitted in the stead of held values it cannot be told from)."""
+    ``no``, ``stand-in`` (fitted in the stead of held values it cannot be told from) or
+    ``trade-off`` (fitted, one point of a curved valley along which it trades off)."""
     rows = []
     for p in parameters:
         interval = "–" if p.ci95 is None else f"{_si(p.ci95[0])} to {_si(p.ci95[1])}"
         if p.ci95 is not None and p.stands_in_for:  # the welds' interval, the partner held
             interval += f" given {', '.join(p.stands_in_for)} at the prior"
-        verdict = "yes" if p.identifiable else ("stand-in" if p.stands_in_for else "no")
+        verdict = (
+            "yes" if p.identifiable
+            else "stand-in" if p.stands_in_for
+            else "trade-off" if p.trades_with
+            else "no"
+        )  # fmt: skip
         rows.append((p.name, _si(p.prior), _si(p.value), interval, p.unit, verdict, p.reason))
     return rows
 

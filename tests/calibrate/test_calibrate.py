@@ -47,8 +47,8 @@ def test_moved_parameters_are_recovered_and_held_out_welds_improve(moved, fitted
     for name in FITTED:
         p = by_name[name]
         assert set(p) == {"name", "prior", "value", "ci95", "unit", "identifiable", "reason",
-                          "stands_in_for"}  # fmt: skip
-        assert p["stands_in_for"] == []
+                          "stands_in_for", "trades_with"}  # fmt: skip
+        assert p["stands_in_for"] == [] and p["trades_with"] == []
         assert abs(p["prior"] / truth[name] - 1.0) >= 0.09  # the case moved it 10-30 %
         assert p["identifiable"], p["reason"]
         assert abs(p["value"] / truth[name] - 1.0) < 0.05, (name, p["value"], truth[name])
