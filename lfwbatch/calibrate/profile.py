@@ -52,6 +52,7 @@ PROFILE_MATCH = 1.1
 #: curvature undoes its linear interval; the others are not probed.
 VIF_LIMIT = 10.0
 
+#: Parameter vectors (scaled) -> their stacked residual vectors, None where a weld fails.
 Residuals = Callable[[list[np.ndarray]], list[np.ndarray | None]]
 
 
@@ -137,7 +138,6 @@ def profiles(
             start[i] += move
             p = _Point(i, move, start)
             p.x = _refit_step(jac, gram, p, r + jac[:, i] * move, lower, upper)
-            p.x[i] = start[i]
             dx = p.x - x
             predicted.append(float(dx @ gram @ dx + 2.0 * (jac.T @ r) @ dx))
             points.append(p)
@@ -162,6 +162,8 @@ def profiles(
             # Broyden's update from the last evaluated point (the solution at first)
             x_from, r_from = p.last if p.last is not None else (x, r)
             dx = p.x - x_from
+            if not np.any(dx):  # every refitted value on its bound: nothing left to step
+                continue
             jdx = jac @ dx + (np.column_stack(p.u) @ (np.column_stack(p.v).T @ dx) if p.u else 0.0)
             p.u.append((rk - r_from - jdx) / float(dx @ dx))
             p.v.append(dx)
@@ -195,17 +197,55 @@ def held_shift(
     return np.max([np.abs(q.shift) for q in sides.get(index, [])] or [np.zeros(len(x))], axis=0)
 
 
-def with_held(assessment: Assessment, shifts: np.ndarray, counted: np.ndarray) -> Assessment:
+def with_held(
+    assessment: Assessment,
+    shifts: np.ndarray,
+    counted: np.ndarray,
+    held: Sequence[str],
+    x: np.ndarray,
+    lower: np.ndarray,
+    upper: np.ndarray,
+    zero_prior: Sequence[bool],
+) -> Assessment:
     """``assessment`` with each identifiable parameter's held part widened to the root sum
-    of squares of ``shifts`` (parameters x held values, scaled, from :func:`held_shift`)
-    where ``counted`` (a stand-in's own held partner is not), if that is larger."""
+    of squares of ``shifts`` (parameters x ``held`` values, scaled, from :func:`held_shift`)
+    where ``counted`` (a stand-in's own held partner is not), if that is larger; ``x``,
+    ``lower``, ``upper`` the shared parameters' (scaled). One whose interval then fails rule
+    5 or 6 of :mod:`lfwbatch.calibrate.identifiability` only by the held part (the welds'
+    own parts pass) hangs on the held value that moves it most: fitted in that value's
+    stead (``conditional``), as the rules do with a held value's error along the tangent."""
     parts = assessment.se_parts.copy()
+    size = np.maximum(_sizes(x, zero_prior), 1e-300)
     fitted = [i for i, ok in enumerate(assessment.identifiable) if ok]
-    along = np.sqrt(np.sum(np.where(counted, shifts, 0.0) ** 2, axis=1))
+    effect = np.where(counted, shifts, 0.0)
+    along = np.sqrt(np.sum(effect**2, axis=1))
     parts[2, fitted] = np.fmax(parts[2, fitted], along[fitted])
     se = assessment.se.copy()
     se[fitted] = np.sqrt(np.fmax(parts[0, fitted], parts[1, fitted]) ** 2 + parts[2, fitted] ** 2)
-    return replace(assessment, se=se, se_parts=parts)
+    ok, reasons = list(assessment.identifiable), list(assessment.reasons)
+    conditional = dict(assessment.conditional)
+    for i in fitted:
+        half, span = Z95 * se[i], upper[i] - lower[i]
+        prior_half = Z95 * PRIOR_SPREAD * size[i]
+        data_half = Z95 * np.fmax(parts[0, i], parts[1, i])
+        if (2 * half <= span and half <= prior_half) or parts[2, i] < np.fmax(*parts[:2, i]):
+            continue
+        if 2 * data_half > span or data_half > prior_half:
+            continue  # the welds' own parts fail too: the rules hold such a one, not this
+        h = int(np.argmax(effect[i]))
+        conditional[assessment.names[i]] = held[h]
+        ok[i] = False
+        reasons[i] = (
+            f"95 % interval ±{100 * half / size[i]:.3g} % is no narrower than the "
+            f"±{100 * Z95 * PRIOR_SPREAD:.0f} % the sheet's assumed values are taken to be off "
+            f"by (or wider than its bounds): it hangs on {held[h]}, held at its prior: "
+            f"±{100 * PRIOR_SPREAD:.0f} % of that moves it by ±{100 * effect[i, h] / size[i]:.3g} % "
+            "along the valley"
+        )
+    return replace(
+        assessment, se=se, se_parts=parts, identifiable=tuple(ok), reasons=tuple(reasons),
+        conditional=conditional,
+    )  # fmt: skip
 
 
 def check(
@@ -221,33 +261,50 @@ def check(
     """Profile the identifiable shared parameters of ``assessment`` (the first columns of
     ``jac``; ``x``, ``r``, ``jac`` the fit's, bounds scaled) that the others nearly explain
     (:data:`VIF_LIMIT`). Returns the assessment with each scatter part widened to what its
-    profile implies (``se`` with it), and each one whose move stays inside the 95 % region
-    (‖r‖² rises by at most 1.96² s²k: the welds fit as well ±:data:`PROFILE_MOVE` away) as
-    name -> (the parameter that moved most in its stead, reason)."""
+    profile implies (at most to half its bounds' span either way), and each one whose move
+    stays inside the 95 % region (‖r‖² rises by at most 1.96² s²k: the welds fit as well
+    ±:data:`PROFILE_MOVE` away) marked not identifiable, with name -> (the parameter that
+    moved most in its stead, reason) for those."""
     names = assessment.names
     n = len(names)
-    size = np.where(np.asarray(zero_prior, dtype=bool), 1.0, np.abs(x[:n]))
+    size = np.maximum(_sizes(x[:n], zero_prior), 1e-300)
     vif = inflation_factors(jac)
     probe = [i for i in range(n) if assessment.identifiable[i] and vif[i] > VIF_LIMIT]
     sides = profiles(residuals, x, r, jac, probe, size, lower, upper)
     found = {i: min(both, key=lambda q: q.rise) for i, both in sides.items()}
-    s2k = float(r @ r) / max(len(r) - jac.shape[1], 1) * assessment.inflation
+    s2k = float(r @ r) / max(len(r) - n, 1) * assessment.inflation  # as identifiability's
     parts = assessment.se_parts.copy()
     for i, prof in found.items():
-        parts[0, i] = max(parts[0, i], prof.se(s2k))
+        parts[0, i] = max(parts[0, i], min(prof.se(s2k), (upper[i] - lower[i]) / (2 * Z95)))
     se = assessment.se.copy()
     se[probe] = np.sqrt(np.fmax(parts[0, probe], parts[1, probe]) ** 2 + parts[2, probe] ** 2)
     flat = {}
+    ok, reasons = list(assessment.identifiable), list(assessment.reasons)
     for i, prof in found.items():
         if prof.rise > Z95**2 * s2k:
             continue
         j = max((k for k in range(n) if k != i), key=lambda k: abs(prof.shift[k]) / size[k])
+        rise = (
+            f"‖r‖² rises by only {prof.rise / s2k:.2g} times the residual's scatter, inside the "
+            f"95 % region ({Z95**2:.2f})"
+            if prof.rise >= 0
+            else f"‖r‖² falls by {-prof.rise / s2k:.2g} times the residual's scatter (the fit's "
+            "point is not the lowest of the valley)"
+        )
         flat[names[i]] = (
             names[j],
             f"the welds fit as well with it {100 * prof.move / size[i]:+.0f} % from the fit "
             f"and the others refitted ({names[j]} {100 * prof.shift[j] / size[j]:+.3g} %): "
-            f"‖r‖² rises by only {max(prof.rise, 0.0) / s2k:.2g} times the residual's scatter, "
-            f"inside the 95 % region ({Z95**2:.2f}); it trades off with {names[j]} along a "
-            "curved valley that the Jacobian at the solution does not see",
+            f"{rise}; it trades off with {names[j]} along a curved valley that the Jacobian "
+            "at the solution does not see",
         )
-    return replace(assessment, se=se, se_parts=parts), flat
+        ok[i], reasons[i] = False, flat[names[i]][1]
+    widened = replace(
+        assessment, se=se, se_parts=parts, identifiable=tuple(ok), reasons=tuple(reasons)
+    )
+    return widened, flat
+
+
+def _sizes(x: np.ndarray, zero_prior: Sequence[bool]) -> np.ndarray:
+    """Each parameter's size in scaled units: |x|, or 1 for one scaled by its bound."""
+    return np.where(np.asarray(zero_prior, dtype=bool), 1.0, np.abs(x))

@@ -310,17 +310,19 @@ def _held_along_valley(
     held: Sequence[tuple[P.Parameter, tuple[str, ...]]],
     columns: Mapping[str, np.ndarray],
     last: Assessment,
+    zero_prior: Sequence[bool],
     tally: _Tally,
 ) -> Assessment:
     """``last`` with each interval's held part taken along the valley: every shared value
     held at its prior (with the fitted parameters standing in for it) is moved by its
-    assumed error and the fitted ones refitted (:func:`lfwbatch.calibrate.profile.held_shift`;
-    on seed 23 a leakage held 23 % off moved the pilot damping by 7 %, which the tangent
-    put at 0.03 %)."""
+    assumed error and the fitted ones refitted (:func:`lfwbatch.calibrate.profile.held_shift`:
+    on seed 23 the actuator leakage's ±15 % moves the pilot damping by 2.4 % along the
+    valley, by 0.03 % along the tangent), and rules 5-6 read the widened intervals
+    (:func:`lfwbatch.calibrate.profile.with_held`)."""
     n = len(fl.shared)
-    shifts, counted = [], []
+    shifts, counted, names = [], [], []
     for h, partners in held:
-        if h.name in PER_WELD or h.name not in columns:
+        if h.name in PER_WELD:
             continue
         lay = Layout.of([*fl.params, h], fl.welds)
         ev = evaluator_for(lay)
@@ -331,9 +333,14 @@ def _held_along_valley(
         tally.add(ev)
         shifts.append(shift[:n])
         counted.append([q.name not in partners for q in fl.shared])
+        names.append(h.name)
     if not shifts:
         return last
-    return with_held(last, np.column_stack(shifts), np.column_stack(counted))
+    lo, hi = fl.bounds()
+    return with_held(
+        last, np.column_stack(shifts), np.column_stack(counted), names, fit.x[:n], lo[:n],
+        hi[:n], zero_prior,
+    )  # fmt: skip
 
 
 def _fit_rounds(
@@ -427,19 +434,6 @@ def _fit_rounds(
             why = _family_check(p, values[p.name])
             if why:
                 failed[p.name] = why
-        valley = {}  # the last round's only
-        if not failed:
-            say(f"profiles {round_ + 1}: the fitted values moved 10 %, the others refitted")
-            last, valley = profile_check(
-                partial(_stacked_at, ev), fit.x, fit.residual, fit.jac, last, lo, hi,
-                [p.prior == 0 for p in shared],
-            )  # fmt: skip
-            held_params = [p for p in params if p not in free]
-            last = _held_along_valley(
-                evaluator_for, fl, fit, values, list(zip(held_params, stand_ins, strict=True)),
-                columns, last, tally,
-            )  # fmt: skip
-        tally.add(ev)
         reasons.update(failed)
         for p in free:
             if p.name in failed:
@@ -450,8 +444,20 @@ def _fit_rounds(
             if p.name in reasons and p.name not in readmitted
             and any(p.name in t and all(q in reasons for q in t) for t in trades)
         ]  # fmt: skip
-        if not failed and not back:
+        if not failed and not back:  # the last round: the profile check
+            say(f"profiles {round_ + 1}: the fitted values moved 10 %, the others refitted")
+            zero = [p.prior == 0 for p in shared]
+            last, valley = profile_check(
+                partial(_stacked_at, ev), fit.x, fit.residual, fit.jac, last, lo, hi, zero
+            )
+            held_params = [p for p in params if p not in free]
+            last = _held_along_valley(
+                evaluator_for, fl, fit, values, list(zip(held_params, stand_ins, strict=True)),
+                columns, last, zero, tally,
+            )  # fmt: skip
+            tally.add(ev)
             break
+        tally.add(ev)
         for p in back:
             readmitted[p.name] = reasons.pop(p.name)
         free = [p for p in params if p.name not in reasons]
@@ -464,7 +470,8 @@ def _fit_rounds(
         if p.name in reasons or p.name in PER_WELD:
             continue
         i = last.names.index(p.name) if last is not None and p.name in last.names else None
-        if i is None or not (last.identifiable[i] or p.name in last.conditional):  # type: ignore[union-attr]
+        kept = i is not None and (last.identifiable[i] or p.name in last.conditional)  # type: ignore[union-attr]
+        if not kept and p.name not in valley:
             last_word = last.reasons[i] if i is not None else ""  # type: ignore[union-attr]
             reasons[p.name] = readmitted.get(p.name) or last_word or "not refitted: no rounds left"
             values[p.name] = np.array([p.prior])
@@ -615,10 +622,10 @@ def calibrate(
             Change(
                 next(p for p in params if p.name == r.name),
                 r.value,
-                r.ci95,
+                r.ci95,  # type: ignore[arg-type]
                 r.stands_in_for,
                 r.trades_with,
-            )  # type: ignore[arg-type]
+            )
             for r in results
             if r.fitted
         ]

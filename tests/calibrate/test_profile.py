@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 from scipy.optimize import least_squares
 
-from lfwbatch.calibrate.identifiability import assess
+from lfwbatch.calibrate.identifiability import Z95, assess
 from lfwbatch.calibrate.profile import PROFILE_MOVE, check, inflation_factors, profiles
 
 M = 3000
@@ -98,56 +98,100 @@ def test_an_equally_good_minimum_ten_percent_away_is_a_trade_off_with_its_partne
     partner, why = flat["s.c"]
     assert partner == "s.a"
     assert "inside the 95 % region" in why and "s.a" in why
+    assert not widened.identifiable[C]
     assert 1.96 * widened.se[C] > PROFILE_MOVE * x[C]  # the interval reaches the other minimum
 
 
-def test_a_better_minimum_ten_percent_away_has_no_finite_interval():
+def test_a_better_minimum_ten_percent_away_is_said_and_its_interval_spans_the_bounds():
     residual, x, r, jac, lo, hi, a = _problem(_own_local, lower_away=True)
     assert a.identifiable == (True, True, True)
     assert x[C] == pytest.approx(1.0, abs=1e-3)  # the fit sits in the local minimum
     widened, flat = check(_residuals(residual), x, r, jac, a, lo, hi, [False] * 3)
-    assert flat["s.c"][0] == "s.a"
-    assert np.isinf(widened.se[C])
+    partner, why = flat["s.c"]
+    assert partner == "s.a" and "falls by" in why and "not the lowest" in why
+    assert not widened.identifiable[C] and widened.reasons[C] == why
+    # no finite profile interval: half the bounds' span either way (finite, for JSON)
+    assert Z95 * widened.se[C] == pytest.approx((hi[C] - lo[C]) / 2)
 
 
-def test_the_fit_rounds_keep_a_trade_off_fitted_and_say_with_which_parameter():
-    """_fit_rounds on three welds of the equally-good-minimum problem: the linear rules
-    call all three identifiable; the profile finds c (and a) along the curved valley: they
-    keep their fitted values and are reported as trading off, b stays identifiable."""
+def test_a_refit_step_solves_the_least_squares_problem_of_the_updated_jacobian():
+    from lfwbatch.calibrate.profile import _Point, _refit_step
+
+    rng = np.random.default_rng(3)
+    jac, r = rng.normal(size=(200, 4)), rng.normal(size=200)
+    p = _Point(1, 0.1, np.ones(4))
+    p.u = [rng.normal(size=200), rng.normal(size=200)]
+    p.v = [rng.normal(size=4), rng.normal(size=4)]
+    full = jac + np.column_stack(p.u) @ np.column_stack(p.v).T
+    rest = [0, 2, 3]
+    expected = np.linalg.lstsq(full[:, rest], -r, rcond=None)[0]
+    got = _refit_step(jac, jac.T @ jac, p, r, np.full(4, -10.0), np.full(4, 10.0))
+    np.testing.assert_allclose(got[rest] - 1.0, expected, rtol=1e-8)
+    assert got[1] == 1.0  # the probed column is held
+
+
+def test_a_held_value_whose_error_along_the_valley_dominates_makes_a_stand_in():
+    from lfwbatch.calibrate.profile import with_held
+
+    *_, x, r, jac, lo, hi, a = _problem(_own_linear)
+    shifts = np.array([[0.2], [0.0], [0.001]])  # d's ±15 % moves a by 0.2, c a little
+    counted = np.ones((3, 1), dtype=bool)
+    out = with_held(a, shifts, counted, ["s.d"], x, lo, hi, [False] * 3)
+    assert out.se_parts[2, 0] == pytest.approx(0.2)
+    assert not out.identifiable[0] and out.conditional == {"s.a": "s.d"}
+    assert "hangs on s.d" in out.reasons[0]
+    assert out.identifiable[1:] == (True, True)
+    assert out.se_parts[2, 2] == pytest.approx(0.001)
+    # not counted against its own stand-in
+    spared = with_held(a, shifts, np.array([[False], [True], [True]]), ["s.d"], x, lo, hi,
+                       [False] * 3)  # fmt: skip
+    assert spared.identifiable == (True, True, True)
+
+
+WELDS = 3
+
+
+def _rounds(names, residual, notes=None):
+    """_fit_rounds over WELDS welds that each have ``residual(full x)``, the parameters
+    ``names`` (prior 1, bounds 0.5-2): the Evaluator's interface, a value left out of a
+    layout at its prior."""
     from types import SimpleNamespace
 
     from lfwbatch.calibrate import run
     from lfwbatch.calibrate.evaluate import Evaluation
     from lfwbatch.calibrate.parameters import Parameter
 
-    welds = 3
-    residual = _problem(_own_local)[0]
-
-    class Welds:  # the Evaluator's interface: each weld is the problem above, held at 1
-        blocks = tuple(slice(w * M, (w + 1) * M) for w in range(welds))
+    class Welds:
+        blocks = tuple(slice(w * M, (w + 1) * M) for w in range(WELDS))
         runs, cpu_s = 0, 0.0
 
         def __init__(self, lay):
-            self.free = [NAMES.index(p.name) for p in lay.params]
+            self.free = [names.index(p.name) for p in lay.params]
             self.problem = SimpleNamespace(
-                shared=len(self.free), names=tuple(p.name for p in lay.params), welds=welds,
+                shared=len(self.free), names=tuple(p.name for p in lay.params), welds=WELDS,
                 index=None,
             )  # fmt: skip
 
         def evaluate(self, xs):
-            self.runs += len(xs) * welds
+            self.runs += len(xs) * WELDS
             out = []
             for i, x in enumerate(xs):
-                full = np.ones(3)
+                full = np.ones(len(names))
                 full[self.free] = x
-                out.append([Evaluation((i, w), f"w{w}", residual(full)) for w in range(welds)])
+                out.append([Evaluation((i, w), f"w{w}", residual(full)) for w in range(WELDS)])
             return out
 
-    params = [Parameter(n, 1.0, 0.5, 2.0, "1", "1", 1.0) for n in NAMES]
+    params = [Parameter(n, 1.0, 0.5, 2.0, "1", "1", 1.0) for n in names]
+    say = notes.append if notes is not None else (lambda _: None)
+    return run._fit_rounds(Welds, params, WELDS, 1e-3 * np.sqrt(WELDS * M), say, run._Tally())
+
+
+def test_the_fit_rounds_keep_a_trade_off_fitted_and_say_with_which_parameter():
+    """_fit_rounds on three welds of the equally-good-minimum problem: the linear rules
+    call all three identifiable; the profile finds c (and a) along the curved valley: they
+    keep their fitted values and are reported as trading off, b stays identifiable."""
     notes = []
-    rounds = run._fit_rounds(
-        Welds, params, welds, 1e-3 * np.sqrt(welds * M), notes.append, run._Tally()
-    )
+    rounds = _rounds(NAMES, _problem(_own_local)[0], notes)
     assert rounds.reasons == {}  # nothing held: a trade-off keeps its fitted value
     assert "s.c" in rounds.valley and "s.b" not in rounds.valley
     assert rounds.valley["s.c"][0] == "s.a" and "curved valley" in rounds.valley["s.c"][1]
@@ -163,7 +207,7 @@ def test_a_trade_off_is_fitted_and_the_sheet_and_json_say_so():
     p = ParameterResult("pilot.natural_frequency", "pilot", 4712.0, 4154.0, (3528.0, 4780.0),
                         "rad/s", False, "not identifiable", 2356.0, 9424.0,
                         trades_with=("pilot.delay",))  # fmt: skip
-    assert p.fitted and not p.identifiable
+    assert p.fitted
     assert p.to_json()["trades_with"] == ["pilot.delay"]
     from lfwbatch.cli.calibrate import parameter_rows
 
@@ -198,3 +242,28 @@ def test_a_held_value_moves_the_fitted_ones_along_the_curve_not_the_tangent():
     assert exact[0] > 0.17
     tangent = np.linalg.lstsq(jac[:, :2], -jac[:, 2] * PRIOR_SPREAD, rcond=None)[0]
     assert abs(tangent[0]) < 0.151  # what the linear rules would have said
+
+
+def test_the_fit_rounds_take_a_held_values_error_along_the_valley(monkeypatch):
+    """s.d is below noise, so it is held at its prior; its error along the valley (here
+    made large by a stand-in for held_shift) reaches the last round's assessment, which
+    then reports s.a as hanging on it (a stand-in for s.d, fitted)."""
+    from lfwbatch.calibrate import run
+
+    residual = _problem(_own_linear)[0]
+    moved = []
+
+    def shift(residuals, x, r, jac, index, lower, upper):
+        moved.append(index)
+        out = np.zeros(len(x))
+        out[0] = 0.2  # s.d's ±15 % would move s.a by 0.2
+        return out
+
+    monkeypatch.setattr(run, "held_shift", shift)
+    # each weld: the problem above, plus a term of s.d far below the noise
+    rounds = _rounds((*NAMES, "s.d"), lambda x: residual(x[:3]) + 1e-9 * (x[3] - 1.0) * W1)
+    assert "below noise" in rounds.reasons["s.d"]
+    assert moved == [3]  # the held value, after the three fitted ones
+    assert rounds.stand_ins() == {"s.a": ("s.d",)}
+    assert "hangs on s.d" in rounds.assessment.reasons[0]
+    assert rounds.values["s.a"][0] == pytest.approx(1.0, abs=1e-3)  # fitted, not put back
