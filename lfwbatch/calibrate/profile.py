@@ -42,8 +42,10 @@ from lfwbatch.calibrate.identifiability import PRIOR_SPREAD, Z95, Assessment
 #: Move of a probed parameter, as a share of its size: the "tens of percent" a real
 #: machine differs from its sheet start at 10 %, twice the 5 % the issue asks calibration for.
 PROFILE_MOVE = 0.1
-#: Gauss-Newton steps of the refit at each moved value, after the linear prediction.
-PROFILE_STEPS = 3
+#: Gauss-Newton steps of the refit at each moved value, after the linear prediction: on
+#: seed 23 three left the pilot damping's refit short of the valley (‖r‖² 61 times the
+#: scatter above the fit, 10 % away); six and ten both found it flat.
+PROFILE_STEPS = 6
 #: A prediction whose rise of ‖r‖² is within this factor of the linear model's needs no steps.
 PROFILE_MATCH = 1.1
 

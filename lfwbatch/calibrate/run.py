@@ -316,8 +316,8 @@ def _held_along_valley(
     """``last`` with each interval's held part taken along the valley: every shared value
     held at its prior (with the fitted parameters standing in for it) is moved by its
     assumed error and the fitted ones refitted (:func:`lfwbatch.calibrate.profile.held_shift`:
-    on seed 23 the actuator leakage's ±15 % moves the pilot damping by 2.4 % along the
-    valley, by 0.03 % along the tangent), and rules 5-6 read the widened intervals
+    on seed 23, with three refit steps, the actuator leakage's ±15 % moved the pilot damping
+    by 2.4 % along the valley, by 0.03 % along the tangent), and rules 5-6 read the widened intervals
     (:func:`lfwbatch.calibrate.profile.with_held`)."""
     n = len(fl.shared)
     shifts, counted, names = [], [], []
