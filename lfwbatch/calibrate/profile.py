@@ -233,16 +233,20 @@ def with_held(
         if (2 * half <= span and half <= prior_half) or parts[2, i] < np.fmax(*parts[:2, i]):
             continue
         if 2 * data_half > span or data_half > prior_half:
-            continue  # the welds' own parts fail too: the rules hold such a one, not this
+            continue  # not only the held part: left to the rules
         h = int(np.argmax(effect[i]))
         conditional[assessment.names[i]] = held[h]
         ok[i] = False
+        limit = (
+            "wider than its bounds"
+            if 2 * half > span
+            else f"no narrower than the ±{100 * Z95 * PRIOR_SPREAD:.0f} % the sheet's assumed "
+            "values are taken to be off by"
+        )
         reasons[i] = (
-            f"95 % interval ±{100 * half / size[i]:.3g} % is no narrower than the "
-            f"±{100 * Z95 * PRIOR_SPREAD:.0f} % the sheet's assumed values are taken to be off "
-            f"by (or wider than its bounds): it hangs on {held[h]}, held at its prior: "
-            f"±{100 * PRIOR_SPREAD:.0f} % of that moves it by ±{100 * effect[i, h] / size[i]:.3g} % "
-            "along the valley"
+            f"95 % interval ±{100 * half / size[i]:.3g} % is {limit}: it hangs on {held[h]}, "
+            f"held at its prior: ±{100 * PRIOR_SPREAD:.0f} % of that moves it by "
+            f"±{100 * effect[i, h] / size[i]:.3g} % along the valley"
         )
     return replace(
         assessment, se=se, se_parts=parts, identifiable=tuple(ok), reasons=tuple(reasons),
