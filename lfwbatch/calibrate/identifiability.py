@@ -116,6 +116,12 @@ def inflation(residual: np.ndarray, blocks: Sequence[slice]) -> float:
     return total / weight if weight else 1.0
 
 
+def sizes(x: np.ndarray, zero_prior: Sequence[bool]) -> np.ndarray:
+    """Each parameter's size in scaled units: |x|, or 1 for one scaled by its bound (a
+    zero prior)."""
+    return np.where(np.asarray(zero_prior, dtype=bool), 1.0, np.abs(x))
+
+
 def gram_svd(jac: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Singular values (descending) and right singular vectors (rows) of ``jac`` from its
     n x n Gram matrix JᵀJ: an SVD of the m x n matrix costs m·n² per call (2 s for 128 000
@@ -235,7 +241,7 @@ def assess(
     ``zero_prior``: per name, whether its prior is zero (x scaled by its bound, size 1)."""
     n = len(names)
     zero = np.zeros(n, dtype=bool) if not len(zero_prior) else np.asarray(zero_prior, bool)
-    size = np.where(zero, 1.0, np.abs(x))
+    size = sizes(x, zero)
     pct = ["% of its bound" if z else "%" for z in zero]
     reasons = [""] * n
     k = inflation(residual, blocks)
@@ -308,7 +314,7 @@ def assess(
     cond, rank = np.nan, 0
     if active:
         parts[:, active] = interval_parts(jac[:, active], residual, blocks, k, *held(active)[1:])
-        se_all[active] = _total(parts[:, active])
+        se_all[active] = total(parts[:, active])
         sv, _ = _normalised_svd(jac[:, active])
         cond = float(sv[0] / sv[-1]) if sv[-1] > 0 else np.inf
         rank = int(np.sum(sv > sv[0] * 1e-10))
@@ -392,7 +398,7 @@ def interval_parts(
     return np.vstack([scatter, welds, held])
 
 
-def _total(parts: np.ndarray) -> np.ndarray:
+def total(parts: np.ndarray) -> np.ndarray:
     """se = √(max(scatter, weld-to-weld)² + held²): the scatter and the jackknife estimate
     one error two ways (the larger is kept); a held value's error adds to it."""
     return np.sqrt(np.fmax(parts[0], parts[1]) ** 2 + parts[2] ** 2)
@@ -420,7 +426,7 @@ def _too_wide(
     held_names, held_jac, counted = held
     parts = interval_parts(jac[:, active], residual, blocks, k, held_jac, counted)
     span, prior_half = upper[active] - lower[active], Z95 * PRIOR_SPREAD * size[active]
-    half = Z95 * _total(parts)
+    half = Z95 * total(parts)
     over = np.fmax(2.0 * half / span, half / prior_half)
     over[[active.index(i) for i in skip]] = 0.0
     worst = int(np.argmax(over))

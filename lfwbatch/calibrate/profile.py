@@ -37,7 +37,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from lfwbatch.calibrate.identifiability import PRIOR_SPREAD, Z95, Assessment
+from lfwbatch.calibrate.identifiability import PRIOR_SPREAD, Z95, Assessment, sizes, total
 
 #: Move of a probed parameter, as a share of its size: the "tens of percent" a real
 #: machine differs from its sheet start at 10 %, twice the 5 % the issue asks calibration for.
@@ -217,13 +217,13 @@ def with_held(
     own parts pass) hangs on the held value that moves it most: fitted in that value's
     stead (``conditional``), as the rules do with a held value's error along the tangent."""
     parts = assessment.se_parts.copy()
-    size = np.maximum(_sizes(x, zero_prior), 1e-300)
+    size = np.maximum(sizes(x, zero_prior), 1e-300)
     fitted = [i for i, ok in enumerate(assessment.identifiable) if ok]
     effect = np.where(counted, shifts, 0.0)
     along = np.sqrt(np.sum(effect**2, axis=1))
     parts[2, fitted] = np.fmax(parts[2, fitted], along[fitted])
     se = assessment.se.copy()
-    se[fitted] = np.sqrt(np.fmax(parts[0, fitted], parts[1, fitted]) ** 2 + parts[2, fitted] ** 2)
+    se[fitted] = total(parts[:, fitted])
     ok, reasons = list(assessment.identifiable), list(assessment.reasons)
     conditional = dict(assessment.conditional)
     for i in fitted:
@@ -273,7 +273,7 @@ def check(
     moved most in its stead, reason) for those."""
     names = assessment.names
     n = len(names)
-    size = np.maximum(_sizes(x[:n], zero_prior), 1e-300)
+    size = np.maximum(sizes(x[:n], zero_prior), 1e-300)
     vif = inflation_factors(jac)
     probe = [i for i in range(n) if assessment.identifiable[i] and vif[i] > VIF_LIMIT]
     sides = profiles(residuals, x, r, jac, probe, size, lower, upper)
@@ -283,7 +283,7 @@ def check(
     for i, prof in found.items():
         parts[0, i] = max(parts[0, i], min(prof.se(s2k), (upper[i] - lower[i]) / (2 * Z95)))
     se = assessment.se.copy()
-    se[probe] = np.sqrt(np.fmax(parts[0, probe], parts[1, probe]) ** 2 + parts[2, probe] ** 2)
+    se[probe] = total(parts[:, probe])
     flat = {}
     ok, reasons = list(assessment.identifiable), list(assessment.reasons)
     for i, prof in found.items():
@@ -309,8 +309,3 @@ def check(
         assessment, se=se, se_parts=parts, identifiable=tuple(ok), reasons=tuple(reasons)
     )
     return widened, flat
-
-
-def _sizes(x: np.ndarray, zero_prior: Sequence[bool]) -> np.ndarray:
-    """Each parameter's size in scaled units: |x|, or 1 for one scaled by its bound."""
-    return np.where(np.asarray(zero_prior, dtype=bool), 1.0, np.abs(x))
