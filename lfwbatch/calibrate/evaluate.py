@@ -83,6 +83,8 @@ class Problem:
     welds: int = 1
     #: Whether the transducers' own calibration is taken out (:mod:`~lfwbatch.calibrate.transducers`).
     transducers: bool = True
+    #: Whether the residual has the high bands too (:mod:`~lfwbatch.calibrate.residual`).
+    full_band: bool = False
 
     @property
     def shared(self) -> int:
@@ -134,7 +136,9 @@ def residual_task(
         return Evaluation(key, path, None, str(exc))
     if not result.ok:
         return Evaluation(key, path, None, f"simulation failed: {result.reason}")
-    r, transducers = weld_residual(prep.plan, result.channels, machine_of(prep.weld))
+    r, transducers = weld_residual(
+        prep.plan, result.channels, machine_of(prep.weld), problem.full_band
+    )
     if not np.all(np.isfinite(r)):
         return Evaluation(key, path, None, "simulation gave non-finite outputs")
     return Evaluation(

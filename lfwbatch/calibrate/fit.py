@@ -5,7 +5,7 @@ The welds are evaluated in parallel (joblib, or dask through the same backend sw
 parameter vector, so a Jacobian of n parameters over W welds is n·W independent runs.
 
 Jacobian: forward differences at a relative step of :data:`FD_STEP` in the scaled
-parameters (1 % of the prior). The core is a fixed-step deterministic integrator (one
+parameters (1 % of the prior; :data:`FULL_BAND_FD_STEP` for the full-band objective). The core is a fixed-step deterministic integrator (one
 ETDRK4 step per controller sample, no error control, no adaptive step), so its outputs
 are smooth functions of the parameters: a difference quotient carries no step-selection
 noise, and rounding noise is ~1e-16 relative, so the model's own accuracy would allow
@@ -48,6 +48,13 @@ from lfwbatch.calibrate.transducers import without_calibration
 from lfwbatch.errors import LfwError
 
 FD_STEP = 1e-2
+#: The step of the full-band objective (:mod:`lfwbatch.calibrate.residual`), fitted from
+#: values already close: its accelerometer band is linear in the bulk modulus over a few
+#: tenths of a percent, not over 1 %. Measured on a blisk-a weld of the moved plant at its
+#: calibrated values (norm of the band's difference quotient at steps 1e-2 / 1e-3 / 1e-4):
+#: bulk modulus 4.04 / 3.38 / 3.31, weld mu_max 0.226 / 0.0342 / 0.0343, cage mass 0.535
+#: / 0.498 / 0.500.
+FULL_BAND_FD_STEP = 1e-3
 #: Residual evaluations (not counting Jacobians) the optimiser may use in one pass.
 MAX_NFEV = 30
 #: Relative change of x and of the cost at which a pass of ``least_squares`` stops.
@@ -157,7 +164,8 @@ def jacobian(
     machine's welds share, it also moves the other welds' rows of those channels, by
     about 1/W as much; that coupling is left out.)"""
     problem, blocks = evaluator.problem, evaluator.blocks
-    steps = FD_STEP * np.maximum(1.0, np.abs(x))
+    step = FULL_BAND_FD_STEP if problem.full_band else FD_STEP
+    steps = step * np.maximum(1.0, np.abs(x))
     steps = np.where(x + steps > upper, -steps, steps)
     groups = [[i] for i in range(problem.shared)] + [
         [problem.index(k, w) for w in range(problem.welds)]
@@ -176,7 +184,7 @@ def jacobian(
             bad = next(e for e in evals if e.residual is None)
             raise CalibrationError(
                 f"cannot differentiate with respect to {problem.names[g]}: weld "
-                f"{bad.path} fails 1 % away from x = {x[group[0]]:.4g}: {bad.reason}; "
+                f"{bad.path} fails {100 * step:.2g} % away from x = {x[group[0]]:.4g}: {bad.reason}; "
                 "narrow its bounds or leave it out of --params"
             )
         if len(group) == 1 and g < problem.shared:

@@ -59,10 +59,12 @@ class Layout:
         start = n + (i - n) * self.welds
         return list(range(start, start + self.welds))
 
-    def problem(self, options: SimulateOptions, transducers: bool = True) -> Problem:
+    def problem(
+        self, options: SimulateOptions, transducers: bool = True, full_band: bool = False
+    ) -> Problem:
         return Problem(
             options, tuple(p.name for p in self.params), tuple(p.scale for p in self.params),
-            tuple(p.name for p in self.per_weld), self.welds, transducers,
+            tuple(p.name for p in self.per_weld), self.welds, transducers, full_band,
         )  # fmt: skip
 
     def x(self, values: Mapping[str, np.ndarray]) -> np.ndarray:

@@ -29,7 +29,22 @@ position of 1.5 mm weigh alike, and a long weld weighs as much as a short one. T
   still average over the weld's hundreds of periods;
 - the transducers' own calibration (gain and zero of each channel that no controller
   reads, per machine) is fitted and taken out before the optimiser sees the vector
-  (:mod:`lfwbatch.calibrate.transducers`).
+  (:mod:`lfwbatch.calibrate.transducers`);
+- with ``full_band``, the rest of each :data:`FULL_BAND_SIGNALS` signal (recording − model
+  minus its low-passed part, taken at about :data:`FULL_BAND_RATE_HZ`, normalised alike, so
+  that the two bands' squares add up to the signal's whole NRMSE/std squared) follows the
+  low band. The accelerometer's band above 200 Hz holds the weld's harmonics near the
+  actuator's oil-column resonance (about 450 Hz on the LF60 sheet, where the 9th harmonic
+  of a 50 Hz weld carries a quarter of the recorded acceleration's power above 200 Hz),
+  whose amplitude and phase there measure the oil's stiffness: on the 14-weld moved plant
+  a bulk modulus 0.16 % off, which the low band cannot see (its objective moves by 0.25 %
+  of itself, not monotonically, over ±0.6 %), raised the acceleration's NRMSE on 12
+  independent welds from 0.78 % to 0.95 %, and that band's NRMSE is lowest within 0.02 %
+  of the true bulk modulus, a smooth valley at least ±0.6 % wide. Calibration fits it
+  after its first round, from values the low band has brought that close
+  (:mod:`lfwbatch.calibrate.run`). Not the spools (they ring near 2 kHz) and not the
+  pressures (the band moves them by 0.01 point of their std where the acceleration's moves
+  by 1.9).
 
 Only the recording fixes the scales, never the model, so the objective is a smooth
 function of the parameters. NaN samples (lost samples) are left out.
@@ -61,12 +76,17 @@ PHASE_WEIGHTS: dict[str, float] = {**{p: 1.0 for p in PHASES}, "contact": 0.5}
 RESIDUAL_RATE_HZ = 256.0
 CUTOFF_HZ = 200.0
 FILTER_ORDER = 4
+#: Signals whose band above :data:`CUTOFF_HZ` the full-band objective adds (module docstring).
+FULL_BAND_SIGNALS: tuple[str, ...] = ("acceleration_m_s2",)
+#: Rate [Hz] that band is taken at (the nearest whole fraction of the weld's rate): its
+#: squares average over the weld like the low band's, at four times as many samples.
+FULL_BAND_RATE_HZ = 1024.0
 
 
-def decimation(sample_rate_hz: float) -> int:
+def decimation(sample_rate_hz: float, rate_hz: float = RESIDUAL_RATE_HZ) -> int:
     """Every how many samples of a weld recorded at ``sample_rate_hz`` [Hz] the residual
-    is taken: the whole number nearest to reaching :data:`RESIDUAL_RATE_HZ`, at least 1."""
-    return max(1, round(sample_rate_hz / RESIDUAL_RATE_HZ))
+    is taken: the whole number nearest to reaching ``rate_hz`` [Hz], at least 1."""
+    return max(1, round(sample_rate_hz / rate_hz))
 
 
 def sensor_noise(machine: Machine, signal: str) -> float:
@@ -81,89 +101,130 @@ def sensor_noise(machine: Machine, signal: str) -> float:
 
 
 @dataclass(frozen=True, eq=False)
+class Band:
+    """One signal's samples in the residual: where (``index`` into the weld), the
+    recording's filtered part there (``actual``) and the per-sample factor ``factor``
+    (weight / (scale · √N); 0 at lost samples)."""
+
+    index: np.ndarray
+    actual: np.ndarray
+    factor: np.ndarray
+
+
+@dataclass(frozen=True, eq=False)
 class ResidualPlan:
-    """How one weld's residual vector is made: the samples used (``index``), each signal's
-        recording there and its per-sample factor (weight / (scale · √N)); ``noise_norm`` is
-        the norm that the sheet's sensor noise alone would give (same normalisation; white noise,
-    not low-passed: an upper bound); ``sos`` the low-pass filter; ``phase`` the index (in
-    :data:`lfwbatch.channels.PHASES`) of the phase each sample of ``index`` lies in."""
+    """How one weld's residual vector is made: each signal's low band (``low``, below the
+    low-pass ``sos``) and, for :data:`FULL_BAND_SIGNALS`, the rest (``high``);
+    ``noise_norm`` is the norm that the sheet's sensor noise alone would give the low
+    band, ``high_noise_norm`` the high bands (same normalisation; white noise, not
+    filtered: an upper bound); ``phase`` the index (in :data:`lfwbatch.channels.PHASES`)
+    of the phase each low-band sample lies in."""
 
     weld_id: str
     signals: tuple[str, ...]
-    index: np.ndarray
-    actual: Mapping[str, np.ndarray]
-    factor: Mapping[str, np.ndarray]
+    low: Mapping[str, Band]
+    high: Mapping[str, Band]
     noise_norm: float
+    high_noise_norm: float
     sos: np.ndarray
     phase: np.ndarray
 
-    def smooth(self, x: np.ndarray) -> np.ndarray:
-        """``x`` (full rate) low-passed and taken at ``index``."""
-        return sosfiltfilt(self.sos, x)[self.index]
-
-    @property
-    def size(self) -> int:
-        return sum(len(self.factor[s]) for s in self.signals)
+    def size(self, full_band: bool = False) -> int:
+        """Length of the vector (with the high bands when ``full_band``)."""
+        bands = [*self.low.values(), *(self.high.values() if full_band else ())]
+        return sum(len(b.index) for b in bands)
 
     def phase_labels(self) -> np.ndarray:
-        """The phase index of every entry of the residual vector, in its order."""
+        """The phase index of every entry of the low-band vector, in its order."""
         return np.tile(self.phase, len(self.signals))
 
     def slices(self) -> dict[str, slice]:
-        """Where each signal sits in the vector."""
+        """Where each signal's low band sits in the vector."""
         out, start = {}, 0
         for s in self.signals:
-            out[s] = slice(start, start + len(self.factor[s]))
-            start += len(self.factor[s])
+            out[s] = slice(start, start + len(self.low[s].index))
+            start += len(self.low[s].index)
         return out
+
+
+def _band(
+    filled: np.ndarray, valid: np.ndarray, index: np.ndarray, weight: np.ndarray, scale: float
+) -> Band:
+    """The :class:`Band` of ``filled`` (one band of a recording, full rate) at ``index``."""
+    ok = valid[index]
+    return Band(
+        index,
+        np.where(ok, filled[index], 0.0),
+        np.where(ok, np.sqrt(weight / int(ok.sum())) / scale, 0.0),
+    )
 
 
 def plan_residuals(weld: Weld, phases: WeldPhases, machine: Machine) -> ResidualPlan:
     """The :class:`ResidualPlan` of a recorded weld (see module docstring)."""
-    index = np.arange(0, len(weld.time_s), decimation(weld.sample_rate_hz))
-    sos = butter(FILTER_ORDER, CUTOFF_HZ, fs=weld.sample_rate_hz, output="sos")
+    rate = weld.sample_rate_hz
+    index = np.arange(0, len(weld.time_s), decimation(rate))
+    fine = np.arange(0, len(weld.time_s), decimation(rate, FULL_BAND_RATE_HZ))
+    sos = butter(FILTER_ORDER, CUTOFF_HZ, fs=rate, output="sos")
+    phase_w = np.array([PHASE_WEIGHTS[p] for p in PHASES])
     phase = phases.phase_index(weld.time_s[index])
-    phase_w = np.array([PHASE_WEIGHTS[p] for p in PHASES])[phase]
-    signals, actual, factor = [], {}, {}
-    noise2 = 0.0
+    fine_w = phase_w[phases.phase_index(weld.time_s[fine])]
+    signals, low, high = [], {}, {}
+    noise2 = high2 = 0.0
     for s in MODEL_OUTPUTS:
         if not weld.has(s):
             continue
         full = np.asarray(weld[s], dtype=np.float64)
         scale = float(np.nanstd(full))
         finite = np.isfinite(full)
-        valid = finite[index]
-        if not (scale > 0 and np.isfinite(scale)) or not valid.any():
+        if not (scale > 0 and np.isfinite(scale)) or not finite[index].any():
             continue
         filled = np.interp(weld.time_s, weld.time_s[finite], full[finite])
-        w = SIGNAL_WEIGHTS[s] * phase_w
-        n = int(valid.sum())
+        below = sosfiltfilt(sos, filled)
         signals.append(s)
-        actual[s] = np.where(valid, sosfiltfilt(sos, filled)[index], 0.0)
-        factor[s] = np.where(valid, np.sqrt(w / n) / scale, 0.0)
-        noise2 += float(np.sum(w[valid]) / n) * (sensor_noise(machine, s) / scale) ** 2
+        low[s] = _band(below, finite, index, SIGNAL_WEIGHTS[s] * phase_w[phase], scale)
+        noise2 += _noise2(low[s], sensor_noise(machine, s))
+        if s in FULL_BAND_SIGNALS and finite[fine].any():
+            high[s] = _band(filled - below, finite, fine, SIGNAL_WEIGHTS[s] * fine_w, scale)
+            high2 += _noise2(high[s], sensor_noise(machine, s))
     return ResidualPlan(
-        weld.weld_id, tuple(signals), index, actual, factor, float(np.sqrt(noise2)), sos, phase
-    )
+        weld.weld_id, tuple(signals), low, high, float(np.sqrt(noise2)), float(np.sqrt(high2)),
+        sos, phase,
+    )  # fmt: skip
+
+
+def _noise2(band: Band, noise: float) -> float:
+    """The squared norm white noise of rms ``noise`` [the signal's unit] gives ``band``."""
+    return float(np.sum((band.factor * noise) ** 2))
 
 
 def residual_vector(plan: ResidualPlan, model: Mapping[str, np.ndarray]) -> np.ndarray:
-    """Normalised recording − model of every planned signal, concatenated."""
+    """Normalised recording − model of every planned signal's low band, concatenated."""
     return weld_residual(plan, model, "")[0]
 
 
 def weld_residual(
-    plan: ResidualPlan, model: Mapping[str, np.ndarray], machine_id: str
+    plan: ResidualPlan, model: Mapping[str, np.ndarray], machine_id: str, full_band: bool = False
 ) -> tuple[np.ndarray, TransducerColumns]:
-    """The residual vector and the columns that the transducers' calibration of the weld's
-    machine ``machine_id`` is fitted on (:mod:`lfwbatch.calibrate.transducers`)."""
-    smooth = {s: plan.smooth(np.asarray(model[s])) for s in plan.signals}
-    residual = np.concatenate([(plan.actual[s] - smooth[s]) * plan.factor[s] for s in plan.signals])
+    """The residual vector (the low bands, then with ``full_band`` the high bands) and the
+    columns that the transducers' calibration of the weld's machine ``machine_id`` is
+    fitted on (:mod:`lfwbatch.calibrate.transducers`; a high band's rows have the gain's
+    column alone: a zero is constant, all below the low-pass)."""
+    bands, highs = [], []
+    for s in plan.signals:
+        m = np.asarray(model[s], dtype=np.float64)
+        below = sosfiltfilt(plan.sos, m)
+        bands.append((s, plan.low[s], below[plan.low[s].index], True))
+        if full_band and s in plan.high:
+            highs.append((s, plan.high[s], (m - below)[plan.high[s].index], False))
+    bands += highs  # after every low band (:meth:`ResidualPlan.slices`)
+    residual = np.concatenate([(b.actual - m) * b.factor for _, b, m, _ in bands])
     columns = np.zeros((2, len(residual)))
-    spans = []
-    for s, sl in plan.slices().items():
+    spans, start = [], 0
+    for s, band, m, zero in bands:
+        stop = start + len(band.index)
         if s in CALIBRATED_CHANNELS:
-            columns[0, sl] = smooth[s] * plan.factor[s]
-            columns[1, sl] = plan.factor[s]
-            spans.append((s, sl.start, sl.stop))
+            columns[0, start:stop] = m * band.factor
+            columns[1, start:stop] = band.factor if zero else 0.0
+            spans.append((s, start, stop))
+        start = stop
     return residual, TransducerColumns(columns, tuple(spans), machine_id)

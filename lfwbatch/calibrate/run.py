@@ -17,12 +17,15 @@
    per-weld means; a parameter that fails is put back at its prior and the others
    refitted from the Jacobian known (up to :data:`MAX_ROUNDS` fits), but for one that
    fails only by hanging on a held value, which stays fitted as that value's stand-in.
-   When all pass, the profile check (:mod:`lfwbatch.calibrate.profile`) moves each one the
+   The rounds after the first fit the full-band objective (the accelerometer's band above
+   the low-pass added, :mod:`lfwbatch.calibrate.residual`), from a fresh Jacobian of every
+   parameter at a finer step where the first round's low band left the values, so the rules
+   that decide read it. When all pass on it, the profile check (:mod:`lfwbatch.calibrate.profile`) moves each one the
    others nearly explain by 10 % and refits the rest: it widens their intervals to what that
    shows, and one the welds fit as well 10 % away is not identifiable (it trades off with
    the parameter that moved most in its stead) but keeps its fitted value.
 4. The held-out welds are scored at the prior and at the calibrated values; the sheet is
-   written only if the held-out objective improves.
+   written only if the held-out objective (the full band's, when the fit had it) improves.
 """
 
 from __future__ import annotations
@@ -32,7 +35,7 @@ from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from functools import partial
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 from threadpoolctl import threadpool_limits
@@ -91,6 +94,10 @@ class CalibrateOptions:
     #: (:mod:`lfwbatch.calibrate.transducers`); off where what follows reads the
     #: recordings as they are (missing-physics discovery).
     transducers: bool = True
+    #: Fit the accelerometer's band above the low-pass too, in a last round
+    #: (:mod:`lfwbatch.calibrate.residual`); off where what follows locates mismatches by
+    #: band itself (missing-physics discovery).
+    full_band: bool = True
 
 
 @dataclass(frozen=True)
@@ -303,7 +310,7 @@ def _stacked_at(ev: Evaluator, xs: list[np.ndarray]) -> list[np.ndarray | None]:
 
 
 def _held_along_valley(
-    evaluator_for: Callable[[Layout], Evaluator],
+    evaluator_for: Callable[..., Evaluator],
     fl: Layout,
     fit: FitResult,
     values: Mapping[str, np.ndarray],
@@ -312,6 +319,7 @@ def _held_along_valley(
     last: Assessment,
     zero_prior: Sequence[bool],
     tally: _Tally,
+    full_band: bool,
 ) -> Assessment:
     """``last`` with each interval's held part taken along the valley: every shared value
     held at its prior (with the fitted parameters standing in for it) is moved by its
@@ -325,7 +333,7 @@ def _held_along_valley(
         if h.name in PER_WELD:
             continue
         lay = Layout.of([*fl.params, h], fl.welds)
-        ev = evaluator_for(lay)
+        ev = evaluator_for(lay, full_band)
         jac = np.column_stack([fit.jac[:, :n], columns[h.name], fit.jac[:, n:]])
         shift = held_shift(
             partial(_stacked_at, ev), lay.x(values), fit.residual, jac, n, *lay.bounds()
@@ -343,19 +351,31 @@ def _held_along_valley(
     )  # fmt: skip
 
 
+class Noise(NamedTuple):
+    """The norm the sheet's sensor noise alone gives the fit welds' residual: the low
+    bands', and with the high bands (:class:`lfwbatch.calibrate.residual.ResidualPlan`)."""
+
+    low: float
+    full: float
+
+
 def _fit_rounds(
-    evaluator_for: Callable[[Layout], Evaluator],
+    evaluator_for: Callable[..., Evaluator],
     params: list[P.Parameter],
     welds: int,
-    noise_norm: float,
+    noise: Noise,
     say: Callable[[str], None],
     tally: _Tally,
+    full_band: bool = False,
 ) -> _Rounds:
     """Prune at the prior, fit, re-assess (module docstring). Every fit starts from the
     Jacobian already known (the prior's for the first, the last fit's columns for a
     refit), so a round costs one fresh Jacobian at its solution besides the optimiser's
-    residuals."""
+    residuals. With ``full_band``, the rounds after the first fit the full-band objective
+    (``evaluator_for(layout, True)``), from a Jacobian of every parameter at the first
+    round's values, so the rules that decide and the profile check read that one."""
     reasons: dict[str, str] = {}
+    band = False  # whether the rounds fit the full band now
     lay = Layout.of(params, welds)
     ev = evaluator_for(lay)
     x0 = lay.x({})
@@ -372,7 +392,7 @@ def _fit_rounds(
     xs = np.array([p.x(p.prior) for p in lay.params])
     a0 = assess(
         one, r0, ev.blocks, [p.name for p in lay.params], xs, *P.x_bounds(list(lay.params)),
-        noise_norm, False, zero_prior=[p.prior == 0 for p in lay.params],
+        noise.low, False, zero_prior=[p.prior == 0 for p in lay.params],
     )  # fmt: skip
     for p, why in zip(lay.params, a0.reasons, strict=True):
         if why.startswith(BELOW_NOISE):
@@ -396,8 +416,9 @@ def _fit_rounds(
             [j_old[:, old.columns(p)] if p in old.params else columns[p.name][:, None]
              for p in fl.params]
         )  # fmt: skip
-        say(f"fit {round_ + 1}: {', '.join(p.name for p in fl.params)}")
-        ev = evaluator_for(fl)
+        say(f"fit {round_ + 1}{' (full band)' if band else ''}: "
+            f"{', '.join(p.name for p in fl.params)}")  # fmt: skip
+        ev = evaluator_for(fl, band)
         lo, hi = fl.bounds()
         x_start = np.clip(fl.x(values), lo, hi)
         if r_start is None:
@@ -420,7 +441,7 @@ def _fit_rounds(
         n = len(shared)
         last = assess(
             fl.profiled(fit.jac[:, :n], fit.jac, fit.blocks), fit.residual, fit.blocks,
-            [p.name for p in shared], fit.x[:n], lo[:n], hi[:n], noise_norm,
+            [p.name for p in shared], fit.x[:n], lo[:n], hi[:n], noise.full if band else noise.low,
             fixed=Fixed(tuple(held), fl.profiled(held_cols, fit.jac, fit.blocks), stand_ins),
             zero_prior=[p.prior == 0 for p in shared],
         )  # fmt: skip
@@ -444,7 +465,7 @@ def _fit_rounds(
             if p.name in reasons and p.name not in readmitted
             and any(p.name in t and all(q in reasons for q in t) for t in trades)
         ]  # fmt: skip
-        if not failed and not back:  # the last round: the profile check
+        if not failed and not back and band == full_band:  # the last round: profiles
             say(f"profiles {round_ + 1}: the fitted values moved 10 %, the others refitted")
             zero = [p.prior == 0 for p in shared]
             last, valley = profile_check(
@@ -453,7 +474,7 @@ def _fit_rounds(
             held_params = [p for p in params if p not in free]
             last = _held_along_valley(
                 evaluator_for, fl, fit, values, list(zip(held_params, stand_ins, strict=True)),
-                columns, last, zero, tally,
+                columns, last, zero, tally, band,
             )  # fmt: skip
             tally.add(ev)
             break
@@ -462,6 +483,10 @@ def _fit_rounds(
             readmitted[p.name] = reasons.pop(p.name)
         free = [p for p in params if p.name not in reasons]
         old, r_start, j_old = fl, None, fit.jac
+        if full_band and not band:  # the rounds after the first fit the full band
+            band = True
+            r_start, j_old, old = _full_band_start(evaluator_for, params, welds, values, say, tally)
+            columns.update(zip((p.name for p in old.params), old.collapse(j_old).T, strict=True))
         if not free:
             break
     # the rounds ran out with a readmitted parameter not refitted, or held again in the
@@ -476,6 +501,29 @@ def _fit_rounds(
             reasons[p.name] = readmitted.get(p.name) or last_word or "not refitted: no rounds left"
             values[p.name] = np.array([p.prior])
     return _Rounds(values, last, reasons, fits, frozenset(trades), valley)
+
+
+def _full_band_start(
+    evaluator_for: Callable[..., Evaluator],
+    params: list[P.Parameter],
+    welds: int,
+    values: Mapping[str, np.ndarray],
+    say: Callable[[str], None],
+    tally: _Tally,
+) -> tuple[np.ndarray, np.ndarray, Layout]:
+    """The full-band residual at ``values`` and its Jacobian over every parameter (held
+    ones too: the rules read their columns), for the round that fits the full band."""
+    every = Layout.of(params, welds)
+    ev = evaluator_for(every, True)
+    lo, hi = every.bounds()
+    x = np.clip(every.x(values), lo, hi)
+    r = stacked(ev.evaluate([x])[0])
+    if r is None:
+        raise CalibrationError("the welds cannot be simulated at the values the low band fitted")
+    say(f"Jacobian of the full band: {len(params)} parameters x {welds} welds")
+    jac = jacobian(ev, x, r, lo, hi)
+    tally.add(ev)
+    return r, jac, every
 
 
 #: A held-out signal whose NRMSE the calibrated values raise by more than this share is
@@ -551,17 +599,19 @@ def calibrate(
     fit_refs, held_refs = split(refs, k)
     components = {r.component for r in fit_refs}
     params = P.resolve(machine, P.requested(options.params, components), components)
-    noise = float(np.sqrt(sum(preps[r.path].plan.noise_norm ** 2 for r in fit_refs)))
+    plans = [preps[r.path].plan for r in fit_refs]
+    full_band = options.full_band and all(p.high for p in plans)
+    noise = Noise(
+        float(np.sqrt(sum(p.noise_norm**2 for p in plans))),
+        float(np.sqrt(sum(p.noise_norm**2 + p.high_noise_norm**2 for p in plans))),
+    )
 
-    blocks, start = [], 0
-    for r in fit_refs:
-        blocks.append(slice(start, start + preps[r.path].plan.size))
-        start += preps[r.path].plan.size
-
-    def evaluator_for(lay: Layout) -> Evaluator:
+    def evaluator_for(lay: Layout, full: bool = False) -> Evaluator:
+        sizes = np.cumsum([0] + [p.size(full) for p in plans])
         return Evaluator(
-            [r.path for r in fit_refs], lay.problem(options.simulate, options.transducers),
-            options.jobs, options.backend, options.scheduler, blocks=tuple(blocks),
+            [r.path for r in fit_refs], lay.problem(options.simulate, options.transducers, full),
+            options.jobs, options.backend, options.scheduler,
+            blocks=tuple(slice(a, b) for a, b in zip(sizes[:-1], sizes[1:], strict=True)),
         )  # fmt: skip
 
     tally = _Tally()
@@ -569,7 +619,7 @@ def calibrate(
     # With OpenBLAS's two threads beside them, JᵀJ of the 128 000 x 21 Jacobian took
     # 0.30 s of CPU, with one 0.006 s (the assessment makes dozens of them)
     with threadpool_limits(limits=1):
-        rounds = _fit_rounds(evaluator_for, params, len(fit_refs), noise, say, tally)
+        rounds = _fit_rounds(evaluator_for, params, len(fit_refs), noise, say, tally, full_band)
     last, reasons, fits = rounds.assessment, rounds.reasons, rounds.fits
     kept = {n: float(np.mean(v)) for n, v in rounds.values.items() if n not in reasons}
     stand_ins = rounds.stand_ins()
@@ -613,8 +663,8 @@ def calibrate(
             )  # fmt: skip
     held = [preps[r.path] for r in held_refs]
     say(f"scoring {len(held)} held-out welds")
-    before = score(held, machine, {}, options.simulate, options.transducers)
-    after = score(held, machine, kept, options.simulate, options.transducers)
+    before = score(held, machine, {}, options.simulate, options.transducers, full_band)
+    after = score(held, machine, kept, options.simulate, options.transducers, full_band)
     written = bool(kept) and after.objective < before.objective
     notes = worse_signals(before.nrmse, after.nrmse) if kept else []
     if written:

@@ -94,9 +94,11 @@ def score(
     values: Mapping[str, float],
     options: SimulateOptions,
     transducers: bool = True,
+    full_band: bool = False,
 ) -> Score:
     """Run every weld at ``values`` and score it; a failed run is an error naming it.
-    ``transducers``: the objective with the transducers' calibration taken out."""
+    ``transducers``: the objective with the transducers' calibration taken out;
+    ``full_band``: with the high bands (:mod:`lfwbatch.calibrate.residual`)."""
     err2: Counter[str] = Counter()
     act2: Counter[str] = Counter()
     residuals, calibration = [], []
@@ -105,7 +107,7 @@ def score(
         result = model_at(prep.weld, machine, values, options, prep.forging_start_s)
         if not result.ok:
             raise LfwError(f"weld {prep.weld.weld_id}: simulation failed: {result.reason}")
-        r, columns = weld_residual(prep.plan, result.channels, machine_of(prep.weld))
+        r, columns = weld_residual(prep.plan, result.channels, machine_of(prep.weld), full_band)
         residuals.append(r)
         calibration.append(columns)
         runs.append(result)

@@ -385,6 +385,9 @@ def _calibrate(
         params=options.calibrate_params,
         jobs=options.jobs,
         transducers=False,  # discovery reads the recordings as they are (docs/discover.md)
+        # and locates the mismatch above the low-pass itself: fitted there, the parameters
+        # would take up what a concealed effect leaves in the accelerometer's high band
+        full_band=False,
     )
     try:
         res = calibrate(train, path, copts, say=lambda line: say("  " + line))

@@ -164,3 +164,18 @@ def test_a_weld_at_another_rate_is_screened_on_the_others_rate(tmp_path):
     paths = [*files[1:], str(fast)]
     accepted, dropped = screen_welds(paths, CalibrateOptions(simulate=SimulateOptions()), print)
     assert dropped == [] and sorted(accepted) == sorted(paths)
+
+
+def test_the_fits_after_the_first_see_the_accelerometers_full_band(moved, tmp_path):
+    from lfwbatch.calibrate import calibrate
+
+    files, _, prior = moved
+    said: dict[bool, list[str]] = {True: [], False: []}
+    for full, lines in said.items():
+        options = CalibrateOptions(
+            SimulateOptions(machine_path=str(prior)), params=FITTED, held_out=1, full_band=full
+        )
+        calibrate(files, tmp_path / f"{full}.toml", options, say=lines.append)
+    assert any(line.startswith("Jacobian of the full band") for line in said[True])
+    assert any(line.startswith("fit 2 (full band)") for line in said[True])
+    assert not any("full band" in line for line in said[False])

@@ -151,10 +151,11 @@ def test_a_held_value_whose_error_along_the_valley_dominates_makes_a_stand_in():
 WELDS = 3
 
 
-def _rounds(names, residual, notes=None):
+def _rounds(names, residual, notes=None, high=None):
     """_fit_rounds over WELDS welds that each have ``residual(full x)``, the parameters
     ``names`` (prior 1, bounds 0.5-2): the Evaluator's interface, a value left out of a
-    layout at its prior."""
+    layout at its prior. With ``high`` (full x -> more rows), the full-band rounds are on
+    and a full-band evaluator appends those rows."""
     from types import SimpleNamespace
 
     from lfwbatch.calibrate import run
@@ -162,15 +163,19 @@ def _rounds(names, residual, notes=None):
     from lfwbatch.calibrate.parameters import Parameter
 
     class Welds:
-        blocks = tuple(slice(w * M, (w + 1) * M) for w in range(WELDS))
         runs, cpu_s = 0, 0.0
 
-        def __init__(self, lay):
+        def __init__(self, lay, full=False):
             self.free = [names.index(p.name) for p in lay.params]
             self.problem = SimpleNamespace(
                 shared=len(self.free), names=tuple(p.name for p in lay.params), welds=WELDS,
-                index=None,
+                index=None, full_band=full,
             )  # fmt: skip
+            rows = M + (len(high(np.ones(len(names)))) if full else 0)
+            self.blocks = tuple(slice(w * rows, (w + 1) * rows) for w in range(WELDS))
+
+        def rows(self, x):
+            return np.concatenate([residual(x), high(x)]) if self.problem.full_band else residual(x)
 
         def evaluate(self, xs):
             self.runs += len(xs) * WELDS
@@ -178,12 +183,13 @@ def _rounds(names, residual, notes=None):
             for i, x in enumerate(xs):
                 full = np.ones(len(names))
                 full[self.free] = x
-                out.append([Evaluation((i, w), f"w{w}", residual(full)) for w in range(WELDS)])
+                out.append([Evaluation((i, w), f"w{w}", self.rows(full)) for w in range(WELDS)])
             return out
 
     params = [Parameter(n, 1.0, 0.5, 2.0, "1", "1", 1.0) for n in names]
     say = notes.append if notes is not None else (lambda _: None)
-    return run._fit_rounds(Welds, params, WELDS, 1e-3 * np.sqrt(WELDS * M), say, run._Tally())
+    noise = run.Noise(1e-3 * np.sqrt(WELDS * M), 1e-3 * np.sqrt(WELDS * M))
+    return run._fit_rounds(Welds, params, WELDS, noise, say, run._Tally(), high is not None)
 
 
 def test_the_fit_rounds_keep_a_trade_off_fitted_and_say_with_which_parameter():
@@ -267,3 +273,25 @@ def test_the_fit_rounds_take_a_held_values_error_along_the_valley(monkeypatch):
     assert rounds.stand_ins() == {"s.a": ("s.d",)}
     assert "hangs on s.d" in rounds.assessment.reasons[0]
     assert rounds.values["s.a"][0] == pytest.approx(1.0, abs=1e-3)  # fitted, not put back
+
+
+def test_the_last_round_fits_the_full_band_where_the_low_band_is_biased():
+    """c's low band is lowest 1 % off (a bias, as the bulk modulus's from the sensors'
+    calibration) and tells it weakly; the full band's extra rows tell it strongly at 1.
+    The rounds end on the full band: c at 1, where the low band alone leaves it at 1.01."""
+
+    def low(x):
+        a, b, c = x
+        return (a - 1.0) * U + EPS_B * (b - 1.0) * W1 + 0.05 * (c - 1.01) * W2 + NOISE
+
+    def high(x):
+        return 2.0 * (x[2] - 1.0) * V
+
+    notes = []
+    alone = _rounds(NAMES, low)
+    full = _rounds(NAMES, low, notes, high=high)
+    assert alone.values["s.c"][0] == pytest.approx(1.01, abs=1e-3)
+    assert full.values["s.c"][0] == pytest.approx(1.0, abs=1e-4)
+    assert full.reasons == {} and alone.reasons == {}
+    assert any(n.startswith("Jacobian of the full band") for n in notes)
+    assert any("(full band)" in n for n in notes)

@@ -31,6 +31,6 @@ def test_the_residual_has_one_length_whatever_the_recording_rate():
     sizes = {}
     for rate in (1000.0, 2048.0, 5000.0):
         weld = model_weld(0, rate_hz=rate)
-        sizes[rate] = plan_residuals(weld, detect_phases(weld), machine).size
+        sizes[rate] = plan_residuals(weld, detect_phases(weld), machine).size()
     assert sizes[1000.0] == pytest.approx(sizes[2048.0], rel=0.05)
     assert sizes[5000.0] == pytest.approx(sizes[2048.0], rel=0.05)

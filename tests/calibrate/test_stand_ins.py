@@ -61,7 +61,7 @@ def test_a_parameter_that_hangs_on_a_held_value_stays_fitted_through_the_rounds(
     noise = [rng.normal(0.0, 1e-4, m) for _ in range(welds)]
 
     class Linear:  # the Evaluator's interface on r_w(x) = A_w (x - truth) + noise_w
-        problem = SimpleNamespace(shared=3, names=names, welds=welds, index=None)
+        problem = SimpleNamespace(shared=3, names=names, welds=welds, index=None, full_band=False)
         blocks = tuple(slice(w * m, (w + 1) * m) for w in range(welds))
         runs, cpu_s = 0, 0.0
 
@@ -86,8 +86,9 @@ def test_a_parameter_that_hangs_on_a_held_value_stays_fitted_through_the_rounds(
     monkeypatch.setattr(run, "assess", hangs)
     params = [Parameter(n, 1.0, 0.5, 2.0, "1", "1", 1.0) for n in names]
     rounds = run._fit_rounds(
-        lambda lay: Linear(), params, welds, 1e-4 * np.sqrt(welds * m), lambda _: None, run._Tally()
-    )
+        lambda lay, full=False: Linear(), params, welds, run.Noise(*[1e-4 * np.sqrt(welds * m)] * 2),
+        lambda _: None, run._Tally(),
+    )  # fmt: skip
     assert "c.v" not in rounds.reasons
     np.testing.assert_allclose([rounds.values[n][0] for n in names], truth, rtol=1e-4)
     assert rounds.stand_ins() == {"c.v": ("h.v",)}
