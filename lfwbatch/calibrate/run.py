@@ -15,7 +15,8 @@
    flow gain, r = 0.96) was then left at a prior 15 % off. At the solution all six rules
    are applied to the shared parameters (per-weld ones profiled out) and rule 6 to the
    per-weld means; a parameter that fails is put back at its prior and the others
-   refitted from the Jacobian known (up to :data:`MAX_ROUNDS` fits), but for one that
+   refitted from the Jacobian known (up to :data:`MAX_ROUNDS` rounds, and a last refit
+   when the last round holds one), but for one that
    fails only by hanging on a held value, which stays fitted as that value's stand-in.
    The rounds after the first fit the full-band objective (the accelerometer's band above
    the low-pass added, :mod:`lfwbatch.calibrate.residual`), from a fresh Jacobian of every
@@ -479,6 +480,11 @@ def _fit_rounds(
             tally.add(ev)
             break
         tally.add(ev)
+        if round_ == MAX_ROUNDS - 1 and failed:
+            refit = _refit_without(evaluator_for, fl, fit, values, band, reasons, say, tally)
+            if refit is not None:
+                fits.append(refit)
+            break
         for p in back:
             readmitted[p.name] = reasons.pop(p.name)
         free = [p for p in params if p.name not in reasons]
@@ -501,6 +507,43 @@ def _fit_rounds(
             reasons[p.name] = readmitted.get(p.name) or last_word or "not refitted: no rounds left"
             values[p.name] = np.array([p.prior])
     return _Rounds(values, last, reasons, fits, frozenset(trades), valley)
+
+
+def _refit_without(
+    evaluator_for: Callable[..., Evaluator],
+    fl: Layout,
+    fit: FitResult,
+    values: dict[str, np.ndarray],
+    band: bool,
+    reasons: Mapping[str, str],
+    say: Callable[[str], None],
+    tally: _Tally,
+) -> FitResult | None:
+    """The rounds ran out with parameters just held: the others of ``fl`` refitted once
+    more with them at their priors (``values`` updated), so that the sheet never pairs a
+    value put back at its prior with values fitted beside it free (the first version of the
+    full-band rounds did: on seed 23 the pilot's natural frequency went back 26 % off beside
+    a damping fitted with it free, and the servo drive's NRMSE on independent welds went to
+    13.7 times the true values'). Their intervals stay the last assessment's, made with the
+    held ones free: no narrower than with them held. None if nothing is left to fit or the
+    welds fail there (the values then stay as they were)."""
+    rest = [p for p in fl.params if p.name not in reasons]
+    if not rest:
+        return None
+    lay = Layout.of(rest, fl.welds)
+    ev = evaluator_for(lay, band)
+    lo, hi = lay.bounds()
+    x = np.clip(lay.x(values), lo, hi)
+    r = stacked(ev.evaluate([x])[0])
+    if r is None:
+        tally.add(ev)
+        return None
+    say(f"fit without {', '.join(p.name for p in fl.params if p.name in reasons)}: no rounds left")
+    jac = np.column_stack([fit.jac[:, fl.columns(p)] for p in lay.params])
+    out = least_squares_fit(ev, x, lo, hi, (r, jac))
+    values.update(lay.values(out.x))
+    tally.add(ev)
+    return out
 
 
 def _full_band_start(
