@@ -46,7 +46,7 @@ from scipy.signal import sosfiltfilt
 from lfwbatch.batch.simulate import SimulateOptions
 from lfwbatch.calibrate import CalibrateOptions, calibrate
 from lfwbatch.calibrate.evaluate import model_at, prepared
-from lfwbatch.calibrate.residual import CUTOFF_HZ, residual_vector
+from lfwbatch.calibrate.residual import CUTOFF_HZ, residual_vector, weld_residual
 from lfwbatch.calibrate.split import Score, score
 from lfwbatch.machine import load_machine
 from lfwbatch.synth.archive import synthesize, write_specs
@@ -142,20 +142,26 @@ def fd_check(path: Path) -> None:
     machine = load_machine()
     prep = prepared(str(path), options)
 
-    def r(values: dict[str, float]) -> np.ndarray:
+    def r(values: dict[str, float], high: bool) -> np.ndarray:
         run = model_at(prep.weld, machine, values, options, prep.forging_start_s)
-        return residual_vector(prep.plan, run.channels)
+        if not high:
+            return residual_vector(prep.plan, run.channels)
+        return weld_residual(prep.plan, run.channels, "", True)[0][prep.plan.size() :]
 
-    print(f"\nfinite differences on weld {prep.weld.weld_id} (norm of dr/dx, x = value/prior):")
+    print(f"\nfinite differences on weld {prep.weld.weld_id} (norm of dr/dx, x = value/prior), "
+          "of the low bands and of the accelerometer's band above the low-pass:")  # fmt: skip
     for key in FD_KEYS:
         section, field = key.split(".")
         prior = float(getattr(getattr(machine, section), field))
-        r0 = r({})
-        row = []
-        for h in (1e-1, 1e-2, 1e-3, 1e-4, 1e-5, 1e-6):
-            row.append(f"{h:.0e}: {np.linalg.norm(r({key: prior * (1 + h)}) - r0) / h:.4g}")
-        central = (r({key: prior * 1.01}) - r({key: prior * 0.99})) / 0.02
-        print(f"  {key:36s} " + "  ".join(row) + f"  central 1e-2: {np.linalg.norm(central):.4g}")
+        for high in (False, True):
+            r0 = r({}, high)
+            row = []
+            for h in (1e-1, 1e-2, 1e-3, 1e-4, 1e-5, 1e-6):
+                dr = r({key: prior * (1 + h)}, high) - r0
+                row.append(f"{h:.0e}: {np.linalg.norm(dr) / h:.4g}")
+            central = (r({key: prior * 1.01}, high) - r({key: prior * 0.99}, high)) / 0.02
+            print(f"  {key:36s} {'high' if high else 'low ':4s} " + "  ".join(row)
+                  + f"  central 1e-2: {np.linalg.norm(central):.4g}")  # fmt: skip
 
 
 def main() -> None:
@@ -258,8 +264,8 @@ def main() -> None:
         f"{'PASS' if worst <= TARGET_NRMSE_RATIO else 'MISS'}"
     )
     split = [bands(held, sc) for sc in (result.after, true_score, sample_score)]
-    print(f"\nthe same NRMSE below / above the fit's {CUTOFF_HZ:.0f} Hz low-pass (the objective "
-          "sees only the part below):")  # fmt: skip
+    print(f"\nthe same NRMSE below / above the fit's {CUTOFF_HZ:.0f} Hz low-pass (the first fit "
+          "sees only the part below; the later ones the acceleration's part above too):")  # fmt: skip
     print(f"{'signal':20s} {'calibrated':>17s} {'true':>17s} {'true, fit mu':>17s} "
           f"{'cal/true below':>15s}")  # fmt: skip
     for s in split[0]:

@@ -5,7 +5,9 @@ The welds are evaluated in parallel (joblib, or dask through the same backend sw
 parameter vector, so a Jacobian of n parameters over W welds is n·W independent runs.
 
 Jacobian: forward differences at a relative step of :data:`FD_STEP` in the scaled
-parameters (1 % of the prior; :data:`FULL_BAND_FD_STEP` for the full-band objective). The core is a fixed-step deterministic integrator (one
+parameters (1 % of the prior; :data:`FULL_BAND_FD_STEP` for the full-band objective, which
+is fitted only from values the low band has brought close, so that a slope on the small
+scale is the one it needs). The core is a fixed-step deterministic integrator (one
 ETDRK4 step per controller sample, no error control, no adaptive step), so its outputs
 are smooth functions of the parameters: a difference quotient carries no step-selection
 noise, and rounding noise is ~1e-16 relative, so the model's own accuracy would allow
@@ -51,9 +53,10 @@ FD_STEP = 1e-2
 #: The step of the full-band objective (:mod:`lfwbatch.calibrate.residual`), fitted from
 #: values already close: its accelerometer band is linear in the bulk modulus over a few
 #: tenths of a percent, not over 1 %. Measured on a blisk-a weld of the moved plant at its
-#: calibrated values (norm of the band's difference quotient at steps 1e-2 / 1e-3 / 1e-4):
-#: bulk modulus 4.04 / 3.38 / 3.31, weld mu_max 0.226 / 0.0342 / 0.0343, cage mass 0.535
-#: / 0.498 / 0.500.
+#: calibrated values (norm of the band's difference quotient at steps 1e-2 / 1e-3 / 1e-4;
+#: ad hoc, as ``benchmarks/calibrate.py`` prints it at the prior): bulk modulus 4.04 /
+#: 3.38 / 3.31, weld mu_max 0.226 / 0.0342 / 0.0343, cage mass 0.535 / 0.498 / 0.500. The
+#: low bands' quotients at 1e-3 are within 8 % of those at 1e-4 (bulk modulus 0.361 / 0.389).
 FULL_BAND_FD_STEP = 1e-3
 #: Residual evaluations (not counting Jacobians) the optimiser may use in one pass.
 MAX_NFEV = 30
@@ -113,6 +116,17 @@ class Evaluator:
                 self.on_runs(self.runs)
         if not self.blocks and out and all(e.residual is not None for e in out[0]):  # type: ignore[union-attr]
             self.blocks = blocks_of(out[0])  # type: ignore[arg-type]
+        for row in out:
+            for block, e in zip(self.blocks, row, strict=False):
+                if (
+                    e is not None
+                    and e.residual is not None
+                    and len(e.residual) != block.stop - block.start
+                ):
+                    raise CalibrationError(
+                        f"weld {e.path}: its residual has {len(e.residual)} entries where the "
+                        f"plan has {block.stop - block.start} (a bug: please report it)"
+                    )
         return out  # type: ignore[return-value]
 
 

@@ -31,9 +31,10 @@ position of 1.5 mm weigh alike, and a long weld weighs as much as a short one. T
   reads, per machine) is fitted and taken out before the optimiser sees the vector
   (:mod:`lfwbatch.calibrate.transducers`);
 - with ``full_band``, the rest of each :data:`FULL_BAND_SIGNALS` signal (recording − model
-  minus its low-passed part, taken at about :data:`FULL_BAND_RATE_HZ`, normalised alike, so
-  that the two bands' squares add up to the signal's whole NRMSE/std squared) follows the
-  low band. The accelerometer's band above 200 Hz holds the weld's harmonics near the
+  up to :data:`FULL_BAND_TOP_HZ` minus its low-passed part, taken at about :data:`FULL_BAND_RATE_HZ`, normalised alike, so
+  that the two bands' squares add up to the signal's whole NRMSE/std squared, away from the
+  cutoff: the zero-phase filter and its complement count an error at 200 Hz by half and
+  one at 250 Hz by 0.78, together) follows the low band. The accelerometer's band above 200 Hz holds the weld's harmonics near the
   actuator's oil-column resonance (about 450 Hz on the LF60 sheet, where the 9th harmonic
   of a 50 Hz weld carries a quarter of the recorded acceleration's power above 200 Hz),
   whose amplitude and phase there measure the oil's stiffness: on the 14-weld moved plant
@@ -81,6 +82,9 @@ FULL_BAND_SIGNALS: tuple[str, ...] = ("acceleration_m_s2",)
 #: Rate [Hz] that band is taken at (the nearest whole fraction of the weld's rate): its
 #: squares average over the weld like the low band's, at four times as many samples.
 FULL_BAND_RATE_HZ = 1024.0
+#: Upper edge [Hz] of that band, whatever the recording's rate (a recording at 5 kHz would
+#: otherwise bring the spool loops' ringing near 2 kHz into it).
+FULL_BAND_TOP_HZ = 1000.0
 
 
 def decimation(sample_rate_hz: float, rate_hz: float = RESIDUAL_RATE_HZ) -> int:
@@ -114,7 +118,7 @@ class Band:
 @dataclass(frozen=True, eq=False)
 class ResidualPlan:
     """How one weld's residual vector is made: each signal's low band (``low``, below the
-    low-pass ``sos``) and, for :data:`FULL_BAND_SIGNALS`, the rest (``high``);
+    low-pass ``sos``) and, for :data:`FULL_BAND_SIGNALS`, the rest up to ``top`` (``high``);
     ``noise_norm`` is the norm that the sheet's sensor noise alone would give the low
     band, ``high_noise_norm`` the high bands (same normalisation; white noise, not
     filtered: an upper bound); ``phase`` the index (in :data:`lfwbatch.channels.PHASES`)
@@ -127,6 +131,9 @@ class ResidualPlan:
     noise_norm: float
     high_noise_norm: float
     sos: np.ndarray
+    #: The high band's upper edge (:data:`FULL_BAND_TOP_HZ`), None where the recording's
+    #: Nyquist rate is already near it.
+    top: np.ndarray | None
     phase: np.ndarray
 
     def size(self, full_band: bool = False) -> int:
@@ -135,16 +142,8 @@ class ResidualPlan:
         return sum(len(b.index) for b in bands)
 
     def phase_labels(self) -> np.ndarray:
-        """The phase index of every entry of the low-band vector, in its order."""
+        """The phase index of every entry of the vector's low bands, in their order."""
         return np.tile(self.phase, len(self.signals))
-
-    def slices(self) -> dict[str, slice]:
-        """Where each signal's low band sits in the vector."""
-        out, start = {}, 0
-        for s in self.signals:
-            out[s] = slice(start, start + len(self.low[s].index))
-            start += len(self.low[s].index)
-        return out
 
 
 def _band(
@@ -165,6 +164,11 @@ def plan_residuals(weld: Weld, phases: WeldPhases, machine: Machine) -> Residual
     index = np.arange(0, len(weld.time_s), decimation(rate))
     fine = np.arange(0, len(weld.time_s), decimation(rate, FULL_BAND_RATE_HZ))
     sos = butter(FILTER_ORDER, CUTOFF_HZ, fs=rate, output="sos")
+    top = (
+        butter(FILTER_ORDER, FULL_BAND_TOP_HZ, fs=rate, output="sos")
+        if rate > 2.2 * FULL_BAND_TOP_HZ
+        else None
+    )
     phase_w = np.array([PHASE_WEIGHTS[p] for p in PHASES])
     phase = phases.phase_index(weld.time_s[index])
     fine_w = phase_w[phases.phase_index(weld.time_s[fine])]
@@ -184,11 +188,12 @@ def plan_residuals(weld: Weld, phases: WeldPhases, machine: Machine) -> Residual
         low[s] = _band(below, finite, index, SIGNAL_WEIGHTS[s] * phase_w[phase], scale)
         noise2 += _noise2(low[s], sensor_noise(machine, s))
         if s in FULL_BAND_SIGNALS and finite[fine].any():
-            high[s] = _band(filled - below, finite, fine, SIGNAL_WEIGHTS[s] * fine_w, scale)
+            upto = filled if top is None else sosfiltfilt(top, filled)
+            high[s] = _band(upto - below, finite, fine, SIGNAL_WEIGHTS[s] * fine_w, scale)
             high2 += _noise2(high[s], sensor_noise(machine, s))
     return ResidualPlan(
         weld.weld_id, tuple(signals), low, high, float(np.sqrt(noise2)), float(np.sqrt(high2)),
-        sos, phase,
+        sos, top, phase,
     )  # fmt: skip
 
 
@@ -209,22 +214,23 @@ def weld_residual(
     columns that the transducers' calibration of the weld's machine ``machine_id`` is
     fitted on (:mod:`lfwbatch.calibrate.transducers`; a high band's rows have the gain's
     column alone: a zero is constant, all below the low-pass)."""
-    bands, highs = [], []
+    bands, highs = [], []  # (signal, band, the model's part there, whether a zero shows)
     for s in plan.signals:
-        m = np.asarray(model[s], dtype=np.float64)
-        below = sosfiltfilt(plan.sos, m)
+        full = np.asarray(model[s], dtype=np.float64)
+        below = sosfiltfilt(plan.sos, full)
         bands.append((s, plan.low[s], below[plan.low[s].index], True))
         if full_band and s in plan.high:
-            highs.append((s, plan.high[s], (m - below)[plan.high[s].index], False))
-    bands += highs  # after every low band (:meth:`ResidualPlan.slices`)
-    residual = np.concatenate([(b.actual - m) * b.factor for _, b, m, _ in bands])
+            upto = full if plan.top is None else sosfiltfilt(plan.top, full)
+            highs.append((s, plan.high[s], (upto - below)[plan.high[s].index], False))
+    bands += highs  # after every low band (:meth:`ResidualPlan.phase_labels`)
+    residual = np.concatenate([(b.actual - part) * b.factor for _, b, part, _ in bands])
     columns = np.zeros((2, len(residual)))
     spans, start = [], 0
-    for s, band, m, zero in bands:
+    for s, band, part, has_zero in bands:
         stop = start + len(band.index)
         if s in CALIBRATED_CHANNELS:
-            columns[0, start:stop] = m * band.factor
-            columns[1, start:stop] = band.factor if zero else 0.0
+            columns[0, start:stop] = part * band.factor
+            columns[1, start:stop] = band.factor if has_zero else 0.0
             spans.append((s, start, stop))
         start = stop
     return residual, TransducerColumns(columns, tuple(spans), machine_id)

@@ -20,8 +20,8 @@
    fails only by hanging on a held value, which stays fitted as that value's stand-in.
    The rounds after the first fit the full-band objective (the accelerometer's band above
    the low-pass added, :mod:`lfwbatch.calibrate.residual`), from a fresh Jacobian of every
-   parameter at a finer step where the first round's low band left the values, so the rules
-   that decide read it. When all pass on it, the profile check (:mod:`lfwbatch.calibrate.profile`) moves each one the
+   parameter at a finer step where the first round's low band left the values; the rules of
+   those rounds read it (what the prune and the first round held stays held). When all pass on it, the profile check (:mod:`lfwbatch.calibrate.profile`) moves each one the
    others nearly explain by 10 % and refits the rest: it widens their intervals to what that
    shows, and one the welds fit as well 10 % away is not identifiable (it trades off with
    the parameter that moved most in its stead) but keeps its fitted value.
@@ -95,8 +95,8 @@ class CalibrateOptions:
     #: (:mod:`lfwbatch.calibrate.transducers`); off where what follows reads the
     #: recordings as they are (missing-physics discovery).
     transducers: bool = True
-    #: Fit the accelerometer's band above the low-pass too, in a last round
-    #: (:mod:`lfwbatch.calibrate.residual`); off where what follows locates mismatches by
+    #: Fit the accelerometer's band above the low-pass too, in every round after the
+    #: first (:mod:`lfwbatch.calibrate.residual`); off where what follows locates mismatches by
     #: band itself (missing-physics discovery).
     full_band: bool = True
 
@@ -311,7 +311,7 @@ def _stacked_at(ev: Evaluator, xs: list[np.ndarray]) -> list[np.ndarray | None]:
 
 
 def _held_along_valley(
-    evaluator_for: Callable[..., Evaluator],
+    evaluator_for: Callable[[Layout, bool], Evaluator],
     fl: Layout,
     fit: FitResult,
     values: Mapping[str, np.ndarray],
@@ -361,7 +361,7 @@ class Noise(NamedTuple):
 
 
 def _fit_rounds(
-    evaluator_for: Callable[..., Evaluator],
+    evaluator_for: Callable[[Layout, bool], Evaluator],
     params: list[P.Parameter],
     welds: int,
     noise: Noise,
@@ -374,11 +374,14 @@ def _fit_rounds(
     refit), so a round costs one fresh Jacobian at its solution besides the optimiser's
     residuals. With ``full_band``, the rounds after the first fit the full-band objective
     (``evaluator_for(layout, True)``), from a Jacobian of every parameter at the first
-    round's values, so the rules that decide and the profile check read that one."""
+    round's values: the rules of those rounds and the profile check read it. What the prune
+    at the prior and the first round held stays held (judged on the low band, where the
+    values were too far for the full band's 450 Hz phase), but for the trade-off partners
+    that come back."""
     reasons: dict[str, str] = {}
-    band = False  # whether the rounds fit the full band now
+    on_full_band = False  # whether the rounds fit the full band now
     lay = Layout.of(params, welds)
-    ev = evaluator_for(lay)
+    ev = evaluator_for(lay, False)
     x0 = lay.x({})
     lo, hi = lay.bounds()
     first = ev.evaluate([x0])[0]
@@ -417,9 +420,9 @@ def _fit_rounds(
             [j_old[:, old.columns(p)] if p in old.params else columns[p.name][:, None]
              for p in fl.params]
         )  # fmt: skip
-        say(f"fit {round_ + 1}{' (full band)' if band else ''}: "
+        say(f"fit {round_ + 1}{' (full band)' if on_full_band else ''}: "
             f"{', '.join(p.name for p in fl.params)}")  # fmt: skip
-        ev = evaluator_for(fl, band)
+        ev = evaluator_for(fl, on_full_band)
         lo, hi = fl.bounds()
         x_start = np.clip(fl.x(values), lo, hi)
         if r_start is None:
@@ -442,7 +445,7 @@ def _fit_rounds(
         n = len(shared)
         last = assess(
             fl.profiled(fit.jac[:, :n], fit.jac, fit.blocks), fit.residual, fit.blocks,
-            [p.name for p in shared], fit.x[:n], lo[:n], hi[:n], noise.full if band else noise.low,
+            [p.name for p in shared], fit.x[:n], lo[:n], hi[:n], noise.full if on_full_band else noise.low,
             fixed=Fixed(tuple(held), fl.profiled(held_cols, fit.jac, fit.blocks), stand_ins),
             zero_prior=[p.prior == 0 for p in shared],
         )  # fmt: skip
@@ -466,7 +469,7 @@ def _fit_rounds(
             if p.name in reasons and p.name not in readmitted
             and any(p.name in t and all(q in reasons for q in t) for t in trades)
         ]  # fmt: skip
-        if not failed and not back and band == full_band:  # the last round: profiles
+        if not failed and not back and on_full_band == full_band:  # the last round: profiles
             say(f"profiles {round_ + 1}: the fitted values moved 10 %, the others refitted")
             zero = [p.prior == 0 for p in shared]
             last, valley = profile_check(
@@ -475,13 +478,15 @@ def _fit_rounds(
             held_params = [p for p in params if p not in free]
             last = _held_along_valley(
                 evaluator_for, fl, fit, values, list(zip(held_params, stand_ins, strict=True)),
-                columns, last, zero, tally, band,
+                columns, last, zero, tally, on_full_band,
             )  # fmt: skip
             tally.add(ev)
             break
         tally.add(ev)
         if round_ == MAX_ROUNDS - 1 and failed:
-            refit = _refit_without(evaluator_for, fl, fit, values, band, reasons, say, tally)
+            refit = _refit_without(
+                evaluator_for, fl, fit, values, on_full_band, reasons, say, tally
+            )
             if refit is not None:
                 fits.append(refit)
             break
@@ -489,12 +494,12 @@ def _fit_rounds(
             readmitted[p.name] = reasons.pop(p.name)
         free = [p for p in params if p.name not in reasons]
         old, r_start, j_old = fl, None, fit.jac
-        if full_band and not band:  # the rounds after the first fit the full band
-            band = True
-            r_start, j_old, old = _full_band_start(evaluator_for, params, welds, values, say, tally)
-            columns.update(zip((p.name for p in old.params), old.collapse(j_old).T, strict=True))
         if not free:
             break
+        if full_band and not on_full_band:  # the rounds after the first fit the full band
+            on_full_band = True
+            r_start, j_old, old = _full_band_start(evaluator_for, params, welds, values, say, tally)
+            columns.update(zip((p.name for p in old.params), old.collapse(j_old).T, strict=True))
     # the rounds ran out with a readmitted parameter not refitted, or held again in the
     # last assessment: it stays held
     for p in params:
@@ -510,11 +515,11 @@ def _fit_rounds(
 
 
 def _refit_without(
-    evaluator_for: Callable[..., Evaluator],
+    evaluator_for: Callable[[Layout, bool], Evaluator],
     fl: Layout,
     fit: FitResult,
     values: dict[str, np.ndarray],
-    band: bool,
+    full_band: bool,
     reasons: Mapping[str, str],
     say: Callable[[str], None],
     tally: _Tally,
@@ -525,13 +530,13 @@ def _refit_without(
     full-band rounds did: on seed 23 the pilot's natural frequency went back 26 % off beside
     a damping fitted with it free, and the servo drive's NRMSE on independent welds went to
     13.7 times the true values'). Their intervals stay the last assessment's, made with the
-    held ones free: no narrower than with them held. None if nothing is left to fit or the
-    welds fail there (the values then stay as they were)."""
+    held ones free: no narrower than with them held. None if nothing is left to fit or a
+    weld fails there, which leaves the others at the values fitted beside the held ones."""
     rest = [p for p in fl.params if p.name not in reasons]
     if not rest:
         return None
     lay = Layout.of(rest, fl.welds)
-    ev = evaluator_for(lay, band)
+    ev = evaluator_for(lay, full_band)
     lo, hi = lay.bounds()
     x = np.clip(lay.x(values), lo, hi)
     r = stacked(ev.evaluate([x])[0])
@@ -547,7 +552,7 @@ def _refit_without(
 
 
 def _full_band_start(
-    evaluator_for: Callable[..., Evaluator],
+    evaluator_for: Callable[[Layout, bool], Evaluator],
     params: list[P.Parameter],
     welds: int,
     values: Mapping[str, np.ndarray],
@@ -560,9 +565,14 @@ def _full_band_start(
     ev = evaluator_for(every, True)
     lo, hi = every.bounds()
     x = np.clip(every.x(values), lo, hi)
-    r = stacked(ev.evaluate([x])[0])
+    first = ev.evaluate([x])[0]
+    r = stacked(first)
     if r is None:
-        raise CalibrationError("the welds cannot be simulated at the values the low band fitted")
+        bad = next(e for e in first if e.residual is None)
+        raise CalibrationError(
+            f"weld {bad.path} cannot be simulated at the values the first fit reached: "
+            f"{bad.reason}; narrow the bounds or leave the parameters out of --params"
+        )
     say(f"Jacobian of the full band: {len(params)} parameters x {welds} welds")
     jac = jacobian(ev, x, r, lo, hi)
     tally.add(ev)

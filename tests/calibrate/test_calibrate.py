@@ -167,15 +167,17 @@ def test_a_weld_at_another_rate_is_screened_on_the_others_rate(tmp_path):
 
 
 def test_the_fits_after_the_first_see_the_accelerometers_full_band(moved, tmp_path):
+    """The first fit's residual is every fit weld's low bands; the later fits' also their
+    accelerometer bands above the low-pass (what the evaluator computed, not what it said)."""
     from lfwbatch.calibrate import calibrate
 
     files, _, prior = moved
-    said: dict[bool, list[str]] = {True: [], False: []}
-    for full, lines in said.items():
-        options = CalibrateOptions(
-            SimulateOptions(machine_path=str(prior)), params=FITTED, held_out=1, full_band=full
-        )
-        calibrate(files, tmp_path / f"{full}.toml", options, say=lines.append)
-    assert any(line.startswith("Jacobian of the full band") for line in said[True])
-    assert any(line.startswith("fit 2 (full band)") for line in said[True])
-    assert not any("full band" in line for line in said[False])
+    sim = SimulateOptions(machine_path=str(prior))
+    options = CalibrateOptions(sim, params=FITTED, held_out=1)
+    result = calibrate(files, tmp_path / "cal.toml", options)
+    plans = [prepared(str(f), sim).plan for f in files]
+    fit = [p for p in plans if p.weld_id in result.welds_fit]
+    assert len(result.fits) >= 2
+    assert len(result.fits[0].residual) == sum(p.size() for p in fit)
+    for later in result.fits[1:]:
+        assert len(later.residual) == sum(p.size(True) for p in fit) > sum(p.size() for p in fit)

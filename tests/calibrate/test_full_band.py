@@ -34,11 +34,16 @@ def weld_and_plan():
     return weld, plan_residuals(weld, detect_phases(weld), load_machine())
 
 
+def _low(plan):
+    """Where SIGNAL's low band sits in the weld's vector (the signals' low bands in order)."""
+    start = sum(len(plan.low[s].index) for s in plan.signals[: plan.signals.index(SIGNAL)])
+    return slice(start, start + len(plan.low[SIGNAL].index))
+
+
 def _rows(plan, model, full_band=True):
     """(low rows, high rows) of SIGNAL in the weld's vector."""
     r, _ = weld_residual(plan, model, "", full_band)
-    sl = plan.slices()[SIGNAL]
-    return r[sl], r[plan.size() :]
+    return r[_low(plan)], r[plan.size() :]
 
 
 def _with_error(weld, hz, amplitude):
@@ -51,10 +56,13 @@ def _outputs(weld):
     return [s for s in MODEL_OUTPUTS if weld.has(s)]
 
 
-def test_only_the_accelerometer_has_a_high_band(weld_and_plan):
-    _, plan = weld_and_plan
-    assert set(plan.high) == set(FULL_BAND_SIGNALS) == {SIGNAL}
-    assert plan.size(True) > plan.size() > 0
+def test_only_the_accelerometer_has_a_high_band_at_about_a_kilohertz(weld_and_plan):
+    weld, plan = weld_and_plan
+    assert FULL_BAND_SIGNALS == (SIGNAL,) and set(plan.high) == {SIGNAL}
+    # at 1024 Hz over the weld, where the low bands are taken at 256 Hz
+    high = len(plan.high[SIGNAL].index)
+    assert high == pytest.approx(len(weld.time_s) * 1024 / weld.sample_rate_hz, rel=0.01)
+    assert plan.size(True) - plan.size() == high
 
 
 def test_an_error_counts_in_its_own_band_with_the_weight_of_its_size(weld_and_plan):
@@ -77,8 +85,35 @@ def test_an_error_counts_in_its_own_band_with_the_weight_of_its_size(weld_and_pl
 
 def test_without_the_full_band_the_vector_is_the_low_band(weld_and_plan):
     weld, plan = weld_and_plan
-    r, _ = weld_residual(plan, _with_error(weld, 450.0, 1.0), "", False)
-    assert len(r) == plan.size()
+    model = _with_error(weld, 450.0, 1.0)
+    low, _ = weld_residual(plan, model, "", False)
+    full, _ = weld_residual(plan, model, "", True)
+    np.testing.assert_array_equal(low, full[: len(low)])
+    assert len(full) - len(low) == len(plan.high[SIGNAL].index)
+
+
+def test_a_zero_error_is_taken_out_of_the_low_band_and_leaves_the_high_band_alone(weld_and_plan):
+    weld, plan = weld_and_plan
+    model = {s: np.asarray(weld[s], dtype=float) for s in _outputs(weld)}
+    model[SIGNAL] = model[SIGNAL] + 0.01 * float(np.std(weld[SIGNAL]))  # the zero 1 % off
+    r, columns = weld_residual(plan, model, "LF60-1", True)
+    (clean,) = without_calibration([r], [columns])
+    high = slice(plan.size(), plan.size(True))
+    assert np.linalg.norm(r[_low(plan)]) > 1e-4
+    assert np.linalg.norm(clean[_low(plan)]) < 1e-3 * np.linalg.norm(r[_low(plan)])
+    # a constant has nothing above the low-pass: no zero is fitted into the high band
+    assert np.linalg.norm(clean[high]) < 1e-3 * np.linalg.norm(r[_low(plan)])
+
+
+def test_at_five_kilohertz_the_high_band_stops_at_a_kilohertz():
+    weld = model_weld(0, rate_hz=5000.0)
+    plan = plan_residuals(weld, detect_phases(weld), load_machine())
+    model = _with_error(weld, 1800.0, 0.02 * float(np.std(weld[SIGNAL])))  # spool-ring range
+    _, high = _rows(plan, model)
+    _, kept = _rows(plan, _with_error(weld, 450.0, 0.02 * float(np.std(weld[SIGNAL]))))
+    # the zero-phase order-4 Butterworth at 1 kHz passes 1/(1 + 1.8^8) = 0.9 % of an
+    # 1800 Hz amplitude (the weld's two ends aside, where the sinusoid starts and stops)
+    assert np.linalg.norm(high[20:-20]) < 0.015 * np.linalg.norm(kept)
 
 
 def test_one_gain_per_channel_takes_a_gain_error_out_of_both_bands(weld_and_plan):
@@ -87,7 +122,7 @@ def test_one_gain_per_channel_takes_a_gain_error_out_of_both_bands(weld_and_plan
     model[SIGNAL] = model[SIGNAL] / 1.004  # the accelerometer reads 0.4 % high
     r, columns = weld_residual(plan, model, "LF60-1", True)
     (clean,) = without_calibration([r], [columns])
-    sl = plan.slices()[SIGNAL]
+    sl = _low(plan)
     high = slice(plan.size(), plan.size(True))
     assert np.linalg.norm(r[high]) > 1e-4
     assert np.linalg.norm(clean[high]) < 1e-3 * np.linalg.norm(r[high])

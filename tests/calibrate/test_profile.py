@@ -151,7 +151,7 @@ def test_a_held_value_whose_error_along_the_valley_dominates_makes_a_stand_in():
 WELDS = 3
 
 
-def _rounds(names, residual, notes=None, high=None):
+def _rounds(names, residual, notes=None, high=None, full_noise=None):
     """_fit_rounds over WELDS welds that each have ``residual(full x)``, the parameters
     ``names`` (prior 1, bounds 0.5-2): the Evaluator's interface, a value left out of a
     layout at its prior. With ``high`` (full x -> more rows), the full-band rounds are on
@@ -188,7 +188,8 @@ def _rounds(names, residual, notes=None, high=None):
 
     params = [Parameter(n, 1.0, 0.5, 2.0, "1", "1", 1.0) for n in names]
     say = notes.append if notes is not None else (lambda _: None)
-    noise = run.Noise(1e-3 * np.sqrt(WELDS * M), 1e-3 * np.sqrt(WELDS * M))
+    low_noise = 1e-3 * np.sqrt(WELDS * M)
+    noise = run.Noise(low_noise, low_noise if full_noise is None else full_noise)
     return run._fit_rounds(Welds, params, WELDS, noise, say, run._Tally(), high is not None)
 
 
@@ -295,6 +296,10 @@ def test_the_last_round_fits_the_full_band_where_the_low_band_is_biased():
     assert full.reasons == {} and alone.reasons == {}
     assert any(n.startswith("Jacobian of the full band") for n in notes)
     assert any("(full band)" in n for n in notes)
+    # the full-band rounds judge against the full band's noise, the first against the low's
+    deaf = _rounds(NAMES, low, high=high, full_noise=1e6)
+    assert set(deaf.reasons) == set(NAMES)
+    assert all("below noise" in why for why in deaf.reasons.values())
 
 
 def test_when_the_rounds_run_out_the_others_are_refitted_without_the_one_just_held(monkeypatch):
