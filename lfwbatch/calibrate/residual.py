@@ -215,9 +215,9 @@ def weld_residual(
     fitted on (:mod:`lfwbatch.calibrate.transducers`; a high band's rows have the gain's
     column alone: a zero is constant, all below the low-pass)."""
     bands, highs = [], []  # (signal, band, the model's part there, whether a zero shows)
-    for s in plan.signals:
-        full = np.asarray(model[s], dtype=np.float64)
-        below = sosfiltfilt(plan.sos, full)
+    stack = np.array([np.asarray(model[s], dtype=np.float64) for s in plan.signals])
+    filtered = sosfiltfilt(plan.sos, stack, axis=-1)  # one call: its set-up dominates
+    for s, full, below in zip(plan.signals, stack, filtered, strict=True):
         bands.append((s, plan.low[s], below[plan.low[s].index], True))
         if full_band and s in plan.high:
             upto = full if plan.top is None else sosfiltfilt(plan.top, full)
