@@ -157,6 +157,17 @@ class FitResult:
     wall_s: float
 
 
+def stacked_at(evaluator: Evaluator, x: np.ndarray, failure: str) -> np.ndarray:
+    """The stacked residual at ``x``; a weld that fails there is an error naming it, its
+    reason and ``failure`` (what the point is and what to do)."""
+    evals = evaluator.evaluate([x])[0]
+    r = stacked(evals)
+    if r is None:
+        bad = next(e for e in evals if e.residual is None)
+        raise CalibrationError(f"weld {bad.path} cannot be simulated {failure}: {bad.reason}")
+    return r
+
+
 def blocks_of(evals: list[Evaluation]) -> tuple[slice, ...]:
     out, start = [], 0
     for e in evals:
@@ -341,13 +352,7 @@ def least_squares_fit(
     t0 = time.perf_counter()
     runs0 = evaluator.runs
     if start is None:
-        first = evaluator.evaluate([x0])[0]
-        r_first = stacked(first)
-        if r_first is None:
-            bad = next(e for e in first if e.residual is None)
-            raise CalibrationError(
-                f"weld {bad.path} cannot be simulated at the start: {bad.reason}"
-            )
+        r_first = stacked_at(evaluator, x0, "at the start")
         jac0 = jacobian(evaluator, x0, r_first, lower, upper)
     else:
         r_first, jac0 = start

@@ -54,6 +54,7 @@ from lfwbatch.calibrate.fit import (
     jacobian,
     least_squares_fit,
     stacked,
+    stacked_at,
 )
 from lfwbatch.calibrate.identifiability import (
     BELOW_NOISE,
@@ -384,11 +385,7 @@ def _fit_rounds(
     ev = evaluator_for(lay, False)
     x0 = lay.x({})
     lo, hi = lay.bounds()
-    first = ev.evaluate([x0])[0]
-    r0 = stacked(first)
-    if r0 is None:
-        bad = next(e for e in first if e.residual is None)
-        raise CalibrationError(f"weld {bad.path}: {bad.reason}")
+    r0 = stacked_at(ev, x0, "at the prior")
     say(f"Jacobian at the prior: {len(params)} parameters x {welds} welds")
     j0 = jacobian(ev, x0, r0, lo, hi)
     tally.add(ev)
@@ -565,14 +562,7 @@ def _full_band_start(
     ev = evaluator_for(every, True)
     lo, hi = every.bounds()
     x = np.clip(every.x(values), lo, hi)
-    first = ev.evaluate([x])[0]
-    r = stacked(first)
-    if r is None:
-        bad = next(e for e in first if e.residual is None)
-        raise CalibrationError(
-            f"weld {bad.path} cannot be simulated at the values the first fit reached: "
-            f"{bad.reason}; narrow the bounds or leave the parameters out of --params"
-        )
+    r = stacked_at(ev, x, "at the values the first fit reached (narrow the bounds)")
     say(f"Jacobian of the full band: {len(params)} parameters x {welds} welds")
     jac = jacobian(ev, x, r, lo, hi)
     tally.add(ev)

@@ -306,26 +306,17 @@ def test_when_the_rounds_run_out_the_others_are_refitted_without_the_one_just_he
     """c fails in the only round allowed: it goes back to its prior (1, the truth 1.1) and
     a and b are refitted without it (a + b·c = 2.1 then wants a = 1.1), not left at the
     values fitted beside it free (a = 1), which pair with no sheet the welds fit."""
-    import dataclasses
-
     from lfwbatch.calibrate import run
+    from tests.calibrate.forced import forcing
 
-    real = run.assess
-
-    def fails_c(*args, **kwargs):
-        a = real(*args, **kwargs)
-        if not kwargs.get("fixed") or "s.c" not in a.names:  # at the prior: as it is
-            return a
-        i = a.names.index("s.c")
-        ok = tuple(v and j != i for j, v in enumerate(a.identifiable))
-        why = tuple("forced" if j == i else w for j, w in enumerate(a.reasons))
-        return dataclasses.replace(a, identifiable=ok, reasons=why)
+    forcing(monkeypatch, "s.c", lambda a, i: {
+        "reasons": tuple("forced" if j == i else w for j, w in enumerate(a.reasons))
+    })  # fmt: skip
 
     def residual(x):
         a, b, c = x
         return (a + b * c - 2.1) * U + EPS_B * (b - 1.0) * W1 + EPS_C * (c - 1.1) * W2 + NOISE
 
-    monkeypatch.setattr(run, "assess", fails_c)
     monkeypatch.setattr(run, "MAX_ROUNDS", 1)
     notes = []
     rounds = _rounds(NAMES, residual, notes)

@@ -46,7 +46,6 @@ def test_a_parameter_that_hangs_on_a_held_value_stays_fitted_through_the_rounds(
     """_fit_rounds on a linear problem whose assessment calls ``c.v`` conditional (it hangs
     on a held value): ``c.v`` keeps its fitted value (the truth, 1.2 of its prior) and is
     reported as a stand-in, instead of going back to its prior with a reason."""
-    import dataclasses
     from types import SimpleNamespace
 
     import numpy as np
@@ -54,6 +53,7 @@ def test_a_parameter_that_hangs_on_a_held_value_stays_fitted_through_the_rounds(
     from lfwbatch.calibrate import run
     from lfwbatch.calibrate.evaluate import Evaluation
     from lfwbatch.calibrate.parameters import Parameter
+    from tests.calibrate.forced import forcing
 
     rng = np.random.default_rng(7)
     names, truth, welds, m = ("a.v", "b.v", "c.v"), np.array([0.9, 1.1, 1.2]), 3, 400
@@ -73,17 +73,7 @@ def test_a_parameter_that_hangs_on_a_held_value_stays_fitted_through_the_rounds(
                 for i, x in enumerate(xs)
             ]  # fmt: skip
 
-    real = run.assess
-
-    def hangs(*args, **kwargs):
-        a = real(*args, **kwargs)
-        if not kwargs.get("fixed") or "c.v" not in a.names:  # at the prior: as it is
-            return a
-        i = a.names.index("c.v")
-        ok = tuple(v and j != i for j, v in enumerate(a.identifiable))
-        return dataclasses.replace(a, identifiable=ok, conditional={"c.v": "h.v"})
-
-    monkeypatch.setattr(run, "assess", hangs)
+    forcing(monkeypatch, "c.v", lambda a, i: {"conditional": {"c.v": "h.v"}})
     params = [Parameter(n, 1.0, 0.5, 2.0, "1", "1", 1.0) for n in names]
     rounds = run._fit_rounds(
         lambda lay, full=False: Linear(), params, welds, run.Noise(*[1e-4 * np.sqrt(welds * m)] * 2),
