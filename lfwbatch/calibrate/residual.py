@@ -31,10 +31,11 @@ position of 1.5 mm weigh alike, and a long weld weighs as much as a short one. T
   reads, per machine) is fitted and taken out before the optimiser sees the vector
   (:mod:`lfwbatch.calibrate.transducers`);
 - with ``full_band``, the rest of each :data:`FULL_BAND_SIGNALS` signal (recording − model
-  up to :data:`FULL_BAND_TOP_HZ` minus its low-passed part, taken at about :data:`FULL_BAND_RATE_HZ`, normalised alike, so
-  that the two bands' squares add up to the signal's whole NRMSE/std squared, away from the
-  cutoff: the zero-phase filter and its complement count an error at 200 Hz by half and
-  one at 250 Hz by 0.78, together) follows the low band. The accelerometer's band above 200 Hz holds the weld's harmonics near the
+  up to :data:`FULL_BAND_TOP_HZ` minus its low-passed part, taken at about
+  :data:`FULL_BAND_RATE_HZ`, normalised alike, so that the two bands' squares add up to
+  the signal's whole NRMSE/std squared away from the cutoff: the zero-phase filter and its
+  complement together count an error at 200 Hz by half, one at 250 Hz by 0.78) follows the
+  low band. The accelerometer's band above 200 Hz holds the weld's harmonics near the
   actuator's oil-column resonance (about 450 Hz on the LF60 sheet, where the 9th harmonic
   of a 50 Hz weld carries a quarter of the recorded acceleration's power above 200 Hz),
   whose amplitude and phase there measure the oil's stiffness: on the 14-weld moved plant

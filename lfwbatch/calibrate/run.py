@@ -20,8 +20,9 @@
    fails only by hanging on a held value, which stays fitted as that value's stand-in.
    The rounds after the first fit the full-band objective (the accelerometer's band above
    the low-pass added, :mod:`lfwbatch.calibrate.residual`), from a fresh Jacobian of every
-   parameter at a finer step where the first round's low band left the values; the rules of
-   those rounds read it (what the prune and the first round held stays held). When all pass on it, the profile check (:mod:`lfwbatch.calibrate.profile`) moves each one the
+   parameter at a finer step where the first round's low band left the values; the rules
+   of those rounds read it (what the prune and the first round held stays held). When all
+   pass on it, the profile check (:mod:`lfwbatch.calibrate.profile`) moves each one the
    others nearly explain by 10 % and refits the rest: it widens their intervals to what that
    shows, and one the welds fit as well 10 % away is not identifiable (it trades off with
    the parameter that moved most in its stead) but keeps its fitted value.
@@ -442,7 +443,8 @@ def _fit_rounds(
         n = len(shared)
         last = assess(
             fl.profiled(fit.jac[:, :n], fit.jac, fit.blocks), fit.residual, fit.blocks,
-            [p.name for p in shared], fit.x[:n], lo[:n], hi[:n], noise.full if on_full_band else noise.low,
+            [p.name for p in shared], fit.x[:n], lo[:n], hi[:n],
+            noise.full if on_full_band else noise.low,
             fixed=Fixed(tuple(held), fl.profiled(held_cols, fit.jac, fit.blocks), stand_ins),
             zero_prior=[p.prior == 0 for p in shared],
         )  # fmt: skip
