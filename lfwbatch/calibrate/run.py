@@ -307,7 +307,7 @@ def _family_check(p: P.Parameter, values: np.ndarray) -> str:
     )
 
 
-def _stacked_at(ev: Evaluator, xs: list[np.ndarray]) -> list[np.ndarray | None]:
+def _stacked_each(ev: Evaluator, xs: list[np.ndarray]) -> list[np.ndarray | None]:
     """The stacked residual at each of ``xs`` (None where a weld fails)."""
     return [stacked(evals) for evals in ev.evaluate(xs)]
 
@@ -339,7 +339,7 @@ def _held_along_valley(
         ev = evaluator_for(lay, full_band)
         jac = np.column_stack([fit.jac[:, :n], columns[h.name], fit.jac[:, n:]])
         shift = held_shift(
-            partial(_stacked_at, ev), lay.x(values), fit.residual, jac, n, *lay.bounds()
+            partial(_stacked_each, ev), lay.x(values), fit.residual, jac, n, *lay.bounds()
         )
         tally.add(ev)
         shifts.append(shift[:n])
@@ -472,7 +472,7 @@ def _fit_rounds(
             say(f"profiles {round_ + 1}: the fitted values moved 10 %, the others refitted")
             zero = [p.prior == 0 for p in shared]
             last, valley = profile_check(
-                partial(_stacked_at, ev), fit.x, fit.residual, fit.jac, last, lo, hi, zero
+                partial(_stacked_each, ev), fit.x, fit.residual, fit.jac, last, lo, hi, zero
             )
             held_params = [p for p in params if p not in free]
             last = _held_along_valley(
