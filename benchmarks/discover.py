@@ -14,7 +14,10 @@ discover`` runs on the weld files only; this script alone reads truth/ to score 
 - share explained: of the located mismatch energy on the held-out welds;
 - held-out NRMSE of the most affected signal before -> after, and the part of it the effect
   causes: NRMSE on the effect welds minus NRMSE of the same model on the twin nominal welds
-  (target: down by at least half);
+  (target: down by at least half); beside it the same with contact and forging compared
+  by spectrum, as discovery locates (a hunting in forging that the model has, but not in
+  step with the recording, can only grow the sample-wise NRMSE: the plant's own friction
+  values do that too);
 - fitted parameter vs truth (target: within 25 %); wall time (target: 10 min, 12 welds);
 - what each phase with at least a tenth of a fit's information alone makes of the
   candidate's magnitude, as a ratio to the fit (rule 6 of ``lfwbatch.discover.accept``),
@@ -53,6 +56,7 @@ import numpy as np
 from lfwbatch.calibrate import CalibrateOptions, calibrate
 from lfwbatch.discover import DiscoverOptions, discover, engine
 from lfwbatch.discover.library import library
+from lfwbatch.discover.locate import pooled_nrmse, weld_cells
 from lfwbatch.discover.run import CALIBRATE_PARAMS, split_welds
 from lfwbatch.io.recording import find_weld_files
 from lfwbatch.machine import Machine, load_machine
@@ -132,6 +136,19 @@ def _nrmse(paths, values, setup, signal) -> float:
         e2 += float(np.sum((a[ok] - m[ok]) ** 2))
         a2 += float(np.sum(a[ok] ** 2))
     return float(np.sqrt(e2 / a2))
+
+
+def _nrmse_by_spectrum(paths, values, setup, signal) -> float:
+    """The same with contact and forging compared by spectrum, as discovery locates
+    (:func:`lfwbatch.discover.locate.pooled_nrmse`)."""
+    machine = engine.model_for(setup).machine
+    welds, cells = [], []
+    for p in paths:
+        prep = engine.weld(p, setup)
+        run = engine.run(p, values, setup)
+        welds.append(prep.weld)
+        cells.append(weld_cells(prep.weld, prep.phases, run.channels, machine))
+    return pooled_nrmse(welds, cells)[signal]
 
 
 def _sindy(train, held, setup, values, signal) -> tuple[float, float] | str:
@@ -235,7 +252,8 @@ def main() -> None:
     cases = [] if args.skip_nominal else ["nominal"]
     cases += [f"effect-{e}" for e in args.effects.split(",") if e]
     header = ("archive", "expected", "named top-1", "ok", "explained", "signal", "NRMSE before->after",
-              "effect part before->after", "param fit / truth", "wall s", "cpu s", "sindy before->after",
+              "effect part before->after",
+              "by spectrum in contact/forging: before->after (effect part)", "param fit / truth", "wall s", "cpu s", "sindy before->after",
               "also named", "phases / fit")  # fmt: skip
     print(" | ".join(header))
     for case in cases:
@@ -293,6 +311,8 @@ def main() -> None:
             )
             floor = _nrmse(twins, {}, base_setup, sig)
             b, a = f.nrmse_before[sig], f.nrmse_after[sig]
+            spec_floor = _nrmse_by_spectrum(twins, {}, base_setup, sig)
+            sb, sa = f.nrmse_by_spectrum_before[sig], f.nrmse_by_spectrum_after[sig]
             name, truth_of = TRUTH.get(plant, (None, None))
             fitted = f.parameters.get(name, {}).get("value") if name else None
             truth = truth_of(_truth_entries(folder)) if truth_of else None
@@ -302,10 +322,12 @@ def main() -> None:
                 sindy if isinstance(sindy, str) else f"{100 * sindy[0]:.1f}->{100 * sindy[1]:.1f} %"
             )
             row += [f"{100 * f.share_explained:.0f} %", sig, f"{100 * b:.1f}->{100 * a:.1f} %",
-                    f"{100 * (b - floor):.1f}->{100 * (a - floor):.1f} %", ratio]  # fmt: skip
+                    f"{100 * (b - floor):.1f}->{100 * (a - floor):.1f} %",
+                    f"{100 * sb:.1f}->{100 * sa:.1f} % ({100 * (sb - spec_floor):.1f}->"
+                    f"{100 * (sa - spec_floor):.1f} %)", ratio]  # fmt: skip
         else:
             sindy_txt = "-"
-            row += ["-", f.signal if f else "-", "-", "-", "-"]
+            row += ["-", f.signal if f else "-", "-", "-", "-", "-"]
         row += [f"{wall:.0f}", f"{cpu:.0f}", sindy_txt, _also_named(res, expected), _phases(res)]
         print(" | ".join(row), flush=True)
     print(f"load: {os.getloadavg()}")

@@ -4,8 +4,10 @@ Discovery composes one model with every candidate term (:meth:`Model.with_terms`
 values at zero: the model as the sheet gives it), so that switching a candidate on changes
 values only and never compiles a new composition. Each worker reads a weld once
 (:func:`lfwbatch.calibrate.evaluate.prepared`: the usability gate, phases, the residual
-plan) and keeps it; a task sends a path and a few values and gets the normalised residual
-vector (:mod:`lfwbatch.calibrate.residual`) back, in the order given, for any ``jobs``.
+plan) and keeps it; a task sends a path and a few values and gets discovery's residual
+vector (:func:`lfwbatch.discover.phase_free.objective`: the calibration's normalised
+residual with contact and forging compared by spectrum) back, in the order given, for
+any ``jobs``.
 """
 
 from __future__ import annotations
@@ -18,7 +20,7 @@ import numpy as np
 
 from lfwbatch.batch.simulate import SimulateOptions
 from lfwbatch.calibrate.evaluate import Prepared, prepared
-from lfwbatch.calibrate.residual import residual_vector
+from lfwbatch.discover.phase_free import objective
 from lfwbatch.errors import LfwError
 from lfwbatch.io.options import ReadOptions
 from lfwbatch.sim.run import SimResult, simulate_weld
@@ -71,7 +73,7 @@ def _task(path: str, values: dict[str, float], setup: Setup) -> np.ndarray | Non
         return None
     if not result.ok:
         return None
-    r = residual_vector(weld(path, setup).plan, result.channels)
+    r = objective(weld(path, setup).plan, result.channels)
     return r if np.all(np.isfinite(r)) else None
 
 

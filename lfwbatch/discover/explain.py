@@ -3,7 +3,7 @@
 Ranking (:func:`scan`): each candidate's magnitude is set, one at a time, to a few values
 on a grid from its probe value up (both signs where its bounds allow), every training weld
 is simulated there, and the candidate's score is the largest share of the training
-objective (the normalised residual of :mod:`lfwbatch.calibrate.residual`) that one grid
+objective (:func:`lfwbatch.discover.phase_free.objective`) that one grid
 value removes. The signature is the model's own response to the term, never typed in. The
 per-weld sums of squares are kept, so the bootstrap can re-rank without simulating again.
 

@@ -7,9 +7,11 @@ f0 (``fundamental-amplitude``: the part in phase with the model's own fundamenta
 amplitude error; ``fundamental-phase``: the part in quadrature, a phase error) and its
 harmonics 2..:data:`N_HARMONICS` f0 (``harmonics``; contact and forging, which do not
 oscillate, have no fundamental or harmonics). What is left is split by frequency at
-:data:`HIGH_BAND_HZ`: ``broadband`` below, ``high-band`` above. A cell's energy is its
+:data:`HIGH_BAND_HZ`: ``broadband`` below, ``high-band`` above; in contact and forging,
+where nothing is commanded to oscillate, that rest is compared by the magnitude of its
+spectrum, not sample by sample (:mod:`lfwbatch.discover.phase_free`). A cell's energy is its
 mean square times the phase's share of the weld, so all cells of a signal add up to its
-NRMSE/std squared.
+NRMSE/std squared (at most that where contact and forging are compared by spectrum).
 
 Where in the stroke (oscillating phases): the residual energy density where the model's
 stroke is near its ends (``end-of-stroke``: beyond :data:`STROKE_QUANTILE` of |x|, which is
@@ -33,6 +35,7 @@ import numpy as np
 
 from lfwbatch.calibrate.residual import sensor_noise
 from lfwbatch.channels import MODEL_OUTPUTS, OSCILLATION_PHASES, PHASES
+from lfwbatch.discover.phase_free import magnitude_difference
 from lfwbatch.dsp.noise import white_noise_rms
 from lfwbatch.io.phases import WeldPhases
 from lfwbatch.io.weld import Weld
@@ -114,7 +117,11 @@ def _segment(fit: _Fit, r: np.ndarray, m: np.ndarray, fs: float) -> dict[str, fl
         across = (rc * np.conj(u)).imag
         out["fundamental-amplitude"] = along * along / 2
         out["fundamental-phase"] = across * across / 2
-    rest = r - a @ coef
+    if "fundamental" in kinds:
+        rest = r - a @ coef
+    else:  # a held phase: the rest compared by spectrum (lfwbatch.discover.phase_free)
+        rec = r + m
+        rest = magnitude_difference(rec - a @ (fit.pinv @ rec), m - a @ (fit.pinv @ m), fs)
     spec = np.fft.rfft(rest)
     freqs = np.fft.rfftfreq(n, 1.0 / fs)
     high = spec.copy()
@@ -246,6 +253,23 @@ def located(welds: Sequence[WeldCells]) -> list[Cell]:
                           float(spread[j]), float(noise[j]), sig))  # fmt: skip
     cells.sort(key=lambda c: -c.energy)
     return cells
+
+
+def pooled_nrmse(welds: Sequence[Weld], cells: Sequence[WeldCells]) -> dict[str, float]:
+    """Pooled NRMSE (thesis eq 1, a fraction) per signal over ``welds`` as located: the sum
+    of each weld's ``cells`` of the signal, so the driven phases sample by sample and
+    contact and forging by spectrum. A hunting that the model has but not in step with the
+    recording counts as matched here, and as twice its error sample by sample."""
+    err2: dict[str, float] = {}
+    act2: dict[str, float] = {}
+    for weld, wc in zip(welds, cells, strict=True):
+        for s in dict.fromkeys(k[0] for k in wc.energy):
+            a = np.asarray(weld[s], dtype=float)
+            ok = np.isfinite(a)
+            energy = sum(v for k, v in wc.energy.items() if k[0] == s)  # of the variance
+            err2[s] = err2.get(s, 0.0) + energy * float(np.var(a[ok])) * len(a)
+            act2[s] = act2.get(s, 0.0) + float(np.sum(a[ok] ** 2))
+    return {s: float(np.sqrt(err2[s] / act2[s])) for s in err2 if act2[s] > 0}
 
 
 def stroke_location(welds: Sequence[WeldCells], signal: str) -> str:

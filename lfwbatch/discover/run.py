@@ -30,16 +30,24 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from lfwbatch.calibrate.residual import residual_vector
 from lfwbatch.calibrate.sheet import CALIBRATED_FROM
 from lfwbatch.discover import engine
 from lfwbatch.discover.accept import Verdict, contradicting, explained_share, verdict
 from lfwbatch.discover.engine import Setup
 from lfwbatch.discover.explain import Fit, Scan, fit, nuisance, scan
 from lfwbatch.discover.library import Candidate, candidate, library
-from lfwbatch.discover.locate import Cell, WeldCells, located, stroke_location, weld_cells
+from lfwbatch.discover.locate import (
+    Cell,
+    WeldCells,
+    located,
+    pooled_nrmse,
+    stroke_location,
+    weld_cells,
+)
+from lfwbatch.discover.phase_free import objective
 from lfwbatch.errors import LfwError
 from lfwbatch.io.options import ReadOptions
+from lfwbatch.io.weld import Weld
 from lfwbatch.sim.value import load_model
 
 if TYPE_CHECKING:
@@ -119,6 +127,9 @@ class Finding:
     nrmse_before: dict[str, float]
     nrmse_after: dict[str, float]
     stability: float
+    #: The same with contact and forging compared by spectrum (:func:`lfwbatch.discover.locate.pooled_nrmse`).
+    nrmse_by_spectrum_before: dict[str, float] = field(default_factory=dict)
+    nrmse_by_spectrum_after: dict[str, float] = field(default_factory=dict)
     values: dict[str, float] = field(default_factory=dict)
     verdict: str = ""
     #: (held-out Prepared weld, model run before, model run after) for the report.
@@ -135,6 +146,8 @@ class Finding:
             "effect": self.effect, "explanation": self.explanation,
             "parameters": self.parameters, "nrmse_before": self.nrmse_before,
             "nrmse_after": self.nrmse_after, "stability": self.stability,
+            "nrmse_by_spectrum_before": self.nrmse_by_spectrum_before,
+            "nrmse_by_spectrum_after": self.nrmse_by_spectrum_after,
         }  # fmt: skip
 
 
@@ -189,6 +202,11 @@ def _nrmse(paths: Sequence[str], runs: Sequence[Any], setup: Setup) -> dict[str,
     return {s: float(np.sqrt(err2[s] / act2[s])) for s in err2 if act2[s] > 0}
 
 
+def _welds(paths: Sequence[str], setup: Setup) -> list[Weld]:
+    """The welds at ``paths`` as read once per process."""
+    return [engine.weld(p, setup).weld for p in paths]
+
+
 class _State:
     """The model's current values and its runs, residuals and cells per weld."""
 
@@ -207,7 +225,7 @@ class _State:
         for p, r in zip(paths, self.runs, strict=True):
             prep = engine.weld(p, setup)
             self.cells.append(weld_cells(prep.weld, prep.phases, r.channels, machine))
-            self.res.append(residual_vector(prep.plan, r.channels))
+            self.res.append(objective(prep.plan, r.channels))
         self.sse = np.array([float(v @ v) for v in self.res])
 
 
@@ -505,6 +523,8 @@ def _findings(accepted, held: list[str], setup: Setup, seed: int) -> list[Findin
                 _nrmse(held, before.runs, setup),
                 _nrmse(held, after.runs, setup),
                 _chosen_share(scans, c.effect, counts),
+                pooled_nrmse(_welds(held, setup), before.cells),
+                pooled_nrmse(_welds(held, setup), after.cells),
                 f.values,
                 v.reason,
                 (engine.weld(held[0], setup), before.runs[0], after.runs[0]),
@@ -521,6 +541,7 @@ def _unexplained(tr: _State, ho: _State, held: list[str], setup: Setup, seed: in
         return []
     counts = _bootstrap(len(tr.cells), seed)
     nr = _nrmse(held, ho.runs, setup)
+    by_spectrum = pooled_nrmse(_welds(held, setup), ho.cells)
     out = []
     for c in cells:
         key = (c.signal, c.phase, c.kind)
@@ -544,6 +565,8 @@ def _unexplained(tr: _State, ho: _State, held: list[str], setup: Setup, seed: in
                 nr,
                 nr,
                 hits / len(counts),
+                by_spectrum,
+                by_spectrum,
                 example=(engine.weld(held[0], setup), ho.runs[0], ho.runs[0]),
             )
         )

@@ -88,7 +88,9 @@ def _row(f: Finding) -> dict:
         ],
         "nrmse": [
             {"signal": s, "label": signal_label(s), "before": f.nrmse_before[s],
-             "after": f.nrmse_after.get(s)}
+             "after": f.nrmse_after.get(s),
+             "spectrum_before": f.nrmse_by_spectrum_before.get(s),
+             "spectrum_after": f.nrmse_by_spectrum_after.get(s)}
             for s in signals
         ],
         "plot": _overlay(f),

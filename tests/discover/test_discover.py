@@ -43,6 +43,10 @@ def test_a_concealed_supply_drop_is_named_and_fitted(found, supply_drop):
     assert lo < fitted < hi
     worst = max(f.nrmse_before, key=lambda s: f.nrmse_before[s] - f.nrmse_after[s])
     assert f.nrmse_after[worst] < f.nrmse_before[worst]
+    # nothing hunts here: compared by spectrum in contact and forging, the same verdict
+    doc = result.to_json()["findings"][0]
+    assert doc["nrmse_by_spectrum_after"][worst] < doc["nrmse_by_spectrum_before"][worst]
+    assert doc["nrmse_by_spectrum_before"][worst] <= f.nrmse_before[worst] * 1.001
     assert UNCALIBRATED_NOTE in result.notes  # the packaged sheet: calibrate first, it says
 
 
@@ -74,3 +78,4 @@ def test_the_page_overlays_each_finding_before_and_after(found, tmp_path):
     page = write_report(result, tmp_path / "discover.html").read_text()
     assert "supply-pressure-drop: recording, old and new model on held-out weld" in page
     assert page.count("data:image/png;base64,") >= 2  # heat map and the overlay
+    assert "by spectrum in contact and forging" in page

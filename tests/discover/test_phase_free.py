@@ -1,0 +1,122 @@
+"""Contact and forging compared by spectrum: a hunting out of step with the recording is no
+mismatch, one the model lacks is; the objective keeps only their offset and trend there."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from lfwbatch.calibrate.residual import plan_residuals, residual_vector
+from lfwbatch.channels import PHASES
+from lfwbatch.discover.locate import pooled_nrmse, weld_cells
+from lfwbatch.discover.phase_free import HELD_PHASES, objective
+from lfwbatch.io.phases import detect_phases
+from lfwbatch.machine import load_machine
+from tests.modelwelds import model_weld
+
+SIGNAL = "force_n"
+HUNT_HZ = 23.0  # a hunting of the load loop, well inside the low-pass
+
+
+@pytest.fixture(scope="module")
+def weld():
+    return model_weld(0, noise=False)
+
+
+def _with(weld, signal, extra):
+    ch = dict(weld.channels)
+    ch[signal] = weld[signal] + extra
+    return type(weld)(weld.time_s, ch, weld.metadata, weld.sample_rate_hz)
+
+
+def _hunt(weld, phases, amplitude, phase_rad):
+    """A sinusoidal hunting of ``amplitude`` [N] in forging only."""
+    t = weld.time_s
+    forging = phases.mask("forging", t)
+    return np.where(forging, amplitude * np.sin(2 * np.pi * HUNT_HZ * t + phase_rad), 0.0)
+
+
+def _forging_energy(weld, phases, model):
+    cells = weld_cells(weld, phases, model, load_machine()).energy
+    return sum(v for (s, ph, _), v in cells.items() if s == SIGNAL and ph == "forging")
+
+
+def test_a_hunting_out_of_step_is_no_mismatch_and_a_missing_one_is(weld):
+    """Recording hunts at A; a model that hunts at A a third of a period late leaves (almost)
+    nothing in forging, one that does not hunt leaves A^2/2 (in units of the variance, times
+    the phase's share), one that hunts at A/2 leaves (A/2)^2/2. Sample by sample the late
+    one would leave |e^{i 2pi/3} - 1|^2 A^2/2 = 3 A^2/2. The difference of two spectra's
+    magnitudes is never larger than that of the spectra (triangle inequality), and the
+    forging's own load change shares the band a little, so the lack shows slightly below
+    A^2/2 (0.94 of it measured)."""
+    phases = detect_phases(weld)
+    base = {k: np.asarray(v) for k, v in weld.channels.items()}
+    a = 0.2 * float(np.std(weld[SIGNAL]))
+    rec = _with(weld, SIGNAL, _hunt(weld, phases, a, 0.0))
+    frac = phases.mask("forging", weld.time_s).mean()
+    unit = (a / np.std(rec[SIGNAL])) ** 2 / 2 * frac  # A^2/2 as an energy
+    late = {**base, SIGNAL: base[SIGNAL] + _hunt(weld, phases, a, 2 * np.pi / 3)}
+    half = {**base, SIGNAL: base[SIGNAL] + _hunt(weld, phases, a / 2, 1.0)}
+    assert _forging_energy(rec, phases, late) < 0.03 * unit
+    assert 0.9 * unit < _forging_energy(rec, phases, base) <= unit
+    assert _forging_energy(rec, phases, half) == pytest.approx(0.25 * unit, rel=0.1)
+
+
+def test_the_driven_phases_are_still_compared_sample_by_sample(weld):
+    """The same late oscillation in conditioning is a mismatch of its full size, 3 A^2/2."""
+    phases = detect_phases(weld)
+    base = {k: np.asarray(v) for k, v in weld.channels.items()}
+    t = weld.time_s
+    cond = phases.mask("conditioning", t)
+    a = 0.2 * float(np.std(weld[SIGNAL]))
+    rec = _with(weld, SIGNAL, np.where(cond, a * np.sin(2 * np.pi * HUNT_HZ * t), 0.0))
+    late = {**base, SIGNAL: base[SIGNAL] + np.where(cond, a * np.sin(2 * np.pi * HUNT_HZ * t
+                                                                     + 2 * np.pi / 3), 0.0)}  # fmt: skip
+    cells = weld_cells(rec, phases, late, load_machine()).energy
+    got = sum(v for (s, ph, _), v in cells.items() if s == SIGNAL and ph == "conditioning")
+    expect = 1.5 * a**2 * cond.mean() / np.std(rec[SIGNAL]) ** 2
+    assert got == pytest.approx(expect, rel=0.05)
+
+
+def test_the_objective_keeps_offset_and_trend_of_the_held_phases_only(weld):
+    """In forging the objective's rows are the residual's least-squares offset and trend:
+    a ramp (offset + trend) keeps all of itself, a hunting on top adds almost nothing (its
+    projection on a line over 14 periods; sample by sample it doubles the rows' norm); the
+    driven phases' rows are the calibration's residual unchanged."""
+    phases = detect_phases(weld)
+    base = {k: np.asarray(v) for k, v in weld.channels.items()}
+    t = weld.time_s
+    forging = phases.mask("forging", t)
+    t0, t1 = t[forging][0], t[forging][-1]
+    ramp = np.where(forging, 3e3 + 2e3 * (t - t0) / (t1 - t0), 0.0)
+    hunt = _hunt(weld, phases, 0.2 * float(np.std(weld[SIGNAL])), 0.0)
+    hunting = plan_residuals(_with(weld, SIGNAL, ramp + hunt), phases, load_machine())
+    ramp_only = plan_residuals(_with(weld, SIGNAL, ramp), phases, load_machine())
+    labels = hunting.phase_labels()
+    held = np.isin(labels, HELD_PHASES)
+    got, plain = objective(hunting, base), residual_vector(hunting, base)
+    np.testing.assert_array_equal(got[~held], plain[~held])
+    rows = labels == PHASES.index("forging")
+    want, ramp_plain = objective(ramp_only, base)[rows], residual_vector(ramp_only, base)[rows]
+    assert np.linalg.norm(want - ramp_plain) < 0.01 * np.linalg.norm(ramp_plain)
+    assert np.linalg.norm(got[rows] - want) < 0.1 * np.linalg.norm(want)
+    assert np.linalg.norm(plain[rows] - ramp_plain) > 1.5 * np.linalg.norm(ramp_plain)
+
+
+def test_pooled_nrmse_is_eq_1_where_nothing_hunts_and_ignores_an_out_of_step_hunting(weld):
+    """An error in conditioning only gives thesis eq 1's sqrt(sum e^2 / sum a^2) computed
+    directly; the same plus a model hunting out of step in forging gives the same value."""
+    phases = detect_phases(weld)
+    base = {k: np.asarray(v) for k, v in weld.channels.items()}
+    t = weld.time_s
+    cond = phases.mask("conditioning", t)
+    a = 0.2 * float(np.std(weld[SIGNAL]))
+    err = np.where(cond, 0.5 * a + a * np.sin(2 * np.pi * HUNT_HZ * t), 0.0)
+    hunt = _hunt(weld, phases, a, 0.0)
+    rec = _with(weld, SIGNAL, err + hunt)
+    late = {**base, SIGNAL: base[SIGNAL] + _hunt(weld, phases, a, 2 * np.pi / 3)}
+    direct = np.sqrt(np.sum(err**2) / np.sum(rec[SIGNAL] ** 2))
+    got = pooled_nrmse([rec], [weld_cells(rec, phases, late, load_machine())])[SIGNAL]
+    assert got == pytest.approx(direct, rel=0.02)
+    sample_wise = np.sqrt(np.sum((rec[SIGNAL] - late[SIGNAL]) ** 2) / np.sum(rec[SIGNAL] ** 2))
+    assert sample_wise > 1.2 * direct
