@@ -139,11 +139,14 @@ def _print(result: DiscoveryResult) -> None:
             f"{k.split('.')[-1]}={v['value']:.4g} {v['unit']}" for k, v in f.parameters.items()
         )
         before, after = f.nrmse_before.get(f.signal), f.nrmse_after.get(f.signal)
+        spectral = f.nrmse_by_spectrum_before.get(f.signal), f.nrmse_by_spectrum_after.get(f.signal)
         rows.append({
             "effect": f.effect + (" (uncertain)" if f.uncertain else ""),
             "signal": f.signal, "phase": f.phase, "kind": f.kind, "where": f.where,
             "share": f"{100 * f.share:.0f} %",
             "NRMSE before -> after": "-" if before is None else f"{100 * before:.1f} -> {100 * after:.1f} %",
+            "by spectrum in contact, forging": "-" if None in spectral
+            else f"{100 * spectral[0]:.1f} -> {100 * spectral[1]:.1f} %",
             "stability": f"{f.stability:.2f}", "parameters": params or "-",
         })  # fmt: skip
     if not rows:
