@@ -96,6 +96,12 @@ def write_model_welds(
     ]
 
 
+def with_added(weld: Weld, signal: str, extra: np.ndarray) -> Weld:
+    """A copy with ``extra`` (the signal's unit, one value per sample) added to ``signal``."""
+    return Weld(weld.time_s, {**weld.channels, signal: weld[signal] + extra}, weld.metadata,
+                weld.sample_rate_hz)  # fmt: skip
+
+
 def with_forging_oscillation(weld: Weld, amplitude_n: float, freq_hz: float = 30.0) -> Weld:
     """A copy with a force oscillation in the forging hold (an FC2-like footprint)."""
     _, _, t_forge = clean_run()

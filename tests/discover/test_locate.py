@@ -8,18 +8,12 @@ import pytest
 from lfwbatch.discover.locate import Cell, WeldCells, located, weld_cells
 from lfwbatch.io.phases import detect_phases
 from lfwbatch.machine import load_machine
-from tests.modelwelds import model_weld
+from tests.modelwelds import model_weld, with_added
 
 
 @pytest.fixture(scope="module")
 def weld():
     return model_weld(0, noise=False)
-
-
-def _with(weld, signal, extra):
-    ch = dict(weld.channels)
-    ch[signal] = weld[signal] + extra
-    return type(weld)(weld.time_s, ch, weld.metadata, weld.sample_rate_hz)
 
 
 def test_offset_and_amplitude_error_land_in_their_kinds(weld):
@@ -40,7 +34,7 @@ def test_offset_and_amplitude_error_land_in_their_kinds(weld):
     unit = design @ cs / np.hypot(*cs)
     extra = np.zeros_like(t)
     extra[cond] = std * (0.2 + 0.1 * unit)
-    rec = _with(weld, s, extra)
+    rec = with_added(weld, s, extra)
     cells = weld_cells(rec, phases, model, load_machine()).energy
     k = (std / np.std(rec[s])) ** 2  # energies are in units of the recording's variance
     assert cells[(s, "conditioning", "offset")] == pytest.approx(0.04 * frac * k, rel=1e-3)
@@ -57,7 +51,7 @@ def test_cells_of_a_signal_add_up_to_its_nrmse_squared(weld):
     rng = np.random.default_rng(1)
     s = "actuator_p1_pa"
     extra = rng.normal(0, 1e5, len(weld.time_s)) + 3e4
-    rec = _with(weld, s, extra)
+    rec = with_added(weld, s, extra)
     cells = weld_cells(rec, phases, model, load_machine()).energy
     total = sum(v for (sig, _, _), v in cells.items() if sig == s)
     expect = np.mean(extra**2) / np.std(rec[s]) ** 2
@@ -91,7 +85,7 @@ def test_noise_floor_is_the_recordings_own_noise(weld):
     s = "force_n"
     sigma = 2500.0  # N; the sheet's load cell says 161 N
     rng = np.random.default_rng(3)
-    rec = _with(weld, s, rng.normal(0.0, sigma, weld.time_s.size))
+    rec = with_added(weld, s, rng.normal(0.0, sigma, weld.time_s.size))
     cells = weld_cells(rec, phases, model, load_machine())
     frac = phases.mask("conditioning", weld.time_s).sum() / weld.time_s.size
     band = 1.0 - HIGH_BAND_HZ / (weld.sample_rate_hz / 2)

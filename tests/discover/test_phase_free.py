@@ -12,7 +12,7 @@ from lfwbatch.discover.locate import pooled_nrmse, weld_cells
 from lfwbatch.discover.phase_free import HELD_PHASES, objective
 from lfwbatch.io.phases import detect_phases
 from lfwbatch.machine import load_machine
-from tests.modelwelds import model_weld
+from tests.modelwelds import model_weld, with_added
 
 SIGNAL = "force_n"
 HUNT_HZ = 23.0  # a hunting of the load loop, well inside the low-pass
@@ -21,12 +21,6 @@ HUNT_HZ = 23.0  # a hunting of the load loop, well inside the low-pass
 @pytest.fixture(scope="module")
 def weld():
     return model_weld(0, noise=False)
-
-
-def _with(weld, signal, extra):
-    ch = dict(weld.channels)
-    ch[signal] = weld[signal] + extra
-    return type(weld)(weld.time_s, ch, weld.metadata, weld.sample_rate_hz)
 
 
 def _hunt(weld, phases, amplitude, phase_rad):
@@ -52,7 +46,7 @@ def test_a_hunting_out_of_step_is_no_mismatch_and_a_missing_one_is(weld):
     phases = detect_phases(weld)
     base = {k: np.asarray(v) for k, v in weld.channels.items()}
     a = 0.2 * float(np.std(weld[SIGNAL]))
-    rec = _with(weld, SIGNAL, _hunt(weld, phases, a, 0.0))
+    rec = with_added(weld, SIGNAL, _hunt(weld, phases, a, 0.0))
     frac = phases.mask("forging", weld.time_s).mean()
     unit = (a / np.std(rec[SIGNAL])) ** 2 / 2 * frac  # A^2/2 as an energy
     late = {**base, SIGNAL: base[SIGNAL] + _hunt(weld, phases, a, 2 * np.pi / 3)}
@@ -69,7 +63,7 @@ def test_the_driven_phases_are_still_compared_sample_by_sample(weld):
     t = weld.time_s
     cond = phases.mask("conditioning", t)
     a = 0.2 * float(np.std(weld[SIGNAL]))
-    rec = _with(weld, SIGNAL, np.where(cond, a * np.sin(2 * np.pi * HUNT_HZ * t), 0.0))
+    rec = with_added(weld, SIGNAL, np.where(cond, a * np.sin(2 * np.pi * HUNT_HZ * t), 0.0))
     late = {**base, SIGNAL: base[SIGNAL] + np.where(cond, a * np.sin(2 * np.pi * HUNT_HZ * t
                                                                      + 2 * np.pi / 3), 0.0)}  # fmt: skip
     cells = weld_cells(rec, phases, late, load_machine()).energy
@@ -90,8 +84,8 @@ def test_the_objective_keeps_offset_and_trend_of_the_held_phases_only(weld):
     t0, t1 = t[forging][0], t[forging][-1]
     ramp = np.where(forging, 3e3 + 2e3 * (t - t0) / (t1 - t0), 0.0)
     hunt = _hunt(weld, phases, 0.2 * float(np.std(weld[SIGNAL])), 0.0)
-    hunting = plan_residuals(_with(weld, SIGNAL, ramp + hunt), phases, load_machine())
-    ramp_only = plan_residuals(_with(weld, SIGNAL, ramp), phases, load_machine())
+    hunting = plan_residuals(with_added(weld, SIGNAL, ramp + hunt), phases, load_machine())
+    ramp_only = plan_residuals(with_added(weld, SIGNAL, ramp), phases, load_machine())
     labels = hunting.phase_labels()
     held = np.isin(labels, HELD_PHASES)
     got, plain = objective(hunting, base), residual_vector(hunting, base)
@@ -113,7 +107,7 @@ def test_pooled_nrmse_is_eq_1_where_nothing_hunts_and_ignores_an_out_of_step_hun
     a = 0.2 * float(np.std(weld[SIGNAL]))
     err = np.where(cond, 0.5 * a + a * np.sin(2 * np.pi * HUNT_HZ * t), 0.0)
     hunt = _hunt(weld, phases, a, 0.0)
-    rec = _with(weld, SIGNAL, err + hunt)
+    rec = with_added(weld, SIGNAL, err + hunt)
     late = {**base, SIGNAL: base[SIGNAL] + _hunt(weld, phases, a, 2 * np.pi / 3)}
     direct = np.sqrt(np.sum(err**2) / np.sum(rec[SIGNAL] ** 2))
     got = pooled_nrmse([rec], [weld_cells(rec, phases, late, load_machine())])[SIGNAL]
