@@ -136,8 +136,6 @@ class ResidualPlan:
     #: Nyquist rate is already near it.
     top: np.ndarray | None
     phase: np.ndarray
-    #: The low bands' sample rate [Hz] (about :data:`RESIDUAL_RATE_HZ`).
-    rate_hz: float
 
     def size(self, full_band: bool = False) -> int:
         """Length of the vector (with the high bands when ``full_band``)."""
@@ -196,7 +194,7 @@ def plan_residuals(weld: Weld, phases: WeldPhases, machine: Machine) -> Residual
             high2 += _noise2(high[s], sensor_noise(machine, s))
     return ResidualPlan(
         weld.weld_id, tuple(signals), low, high, float(np.sqrt(noise2)), float(np.sqrt(high2)),
-        sos, top, phase, rate / decimation(rate),
+        sos, top, phase,
     )  # fmt: skip
 
 

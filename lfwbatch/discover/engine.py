@@ -6,8 +6,8 @@ values only and never compiles a new composition. Each worker reads a weld once
 (:func:`lfwbatch.calibrate.evaluate.prepared`: the usability gate, phases, the residual
 plan) and keeps it; a task sends a path and a few values and gets discovery's residual
 vector (:func:`lfwbatch.discover.phase_free.objective`: the calibration's normalised
-residual with contact and forging compared by spectrum) back, in the order given, for
-any ``jobs``.
+residual, contact and forging reduced to their offset and trend) back, in the order
+given, for any ``jobs``.
 """
 
 from __future__ import annotations

@@ -35,6 +35,7 @@ import numpy as np
 from lfwbatch.channels import PHASES
 from lfwbatch.discover.engine import Setup, residuals, weld
 from lfwbatch.discover.library import Candidate
+from lfwbatch.discover.phase_free import independent_rows
 
 #: Grid factors of the probe value the scan tries.
 GRID = (1.0, 4.0, 16.0)
@@ -240,8 +241,8 @@ class Fit:
     ci95: tuple[tuple[float, float], ...]
     sse_before: float
     sse_after: float
-    #: Residual samples of the training welds, each independent (taken at about 256 Hz,
-    #: below twice the 200 Hz low-pass: :mod:`lfwbatch.calibrate.residual`).
+    #: Independent values of the training welds' residuals
+    #: (:func:`lfwbatch.discover.phase_free.independent_rows`).
     n_independent: int
     evaluations: int
     recalibrated: Mapping[str, float] = field(default_factory=dict)
@@ -317,9 +318,10 @@ def fit(
         n_eval[0] += 1
     ci = _intervals(res.jac, res.fun, sizes, scale)
     labels = [weld(p, setup).plan.phase_labels() for p in paths]
+    n_independent = sum(independent_rows(weld(p, setup).plan) for p in paths)
     phases = by_phase(res.jac, res.fun, sizes, labels, float(res.x[0]))
     return Fit(c, tuple(float(v) for v in x), tuple((float(v - h), float(v + h)) for v, h in zip(x, ci, strict=True)),
-               float(np.sum(s.base)), sse_after, int(len(res.fun)), n_eval[0], recal, phases)  # fmt: skip
+               float(np.sum(s.base)), sse_after, n_independent, n_eval[0], recal, phases)  # fmt: skip
 
 
 def _recalibrated(

@@ -90,11 +90,13 @@ class _Fit:
     a: np.ndarray
     pinv: np.ndarray
     kinds: np.ndarray
+    #: Whether the phase is driven (compared sample by sample) or held (by spectrum).
+    oscillating: bool
 
     @classmethod
     def of(cls, t: np.ndarray, f0: float, oscillating: bool) -> _Fit:
         a, kinds = _design(t, f0, oscillating)
-        return cls(a, np.linalg.pinv(a), np.array(kinds))
+        return cls(a, np.linalg.pinv(a), np.array(kinds), oscillating)
 
 
 def _segment(fit: _Fit, r: np.ndarray, m: np.ndarray, fs: float) -> dict[str, float]:
@@ -117,7 +119,7 @@ def _segment(fit: _Fit, r: np.ndarray, m: np.ndarray, fs: float) -> dict[str, fl
         across = (rc * np.conj(u)).imag
         out["fundamental-amplitude"] = along * along / 2
         out["fundamental-phase"] = across * across / 2
-    if "fundamental" in kinds:
+    if fit.oscillating:
         rest = r - a @ coef
     else:  # a held phase: the rest compared by spectrum (lfwbatch.discover.phase_free)
         rec = r + m
@@ -256,10 +258,11 @@ def located(welds: Sequence[WeldCells]) -> list[Cell]:
 
 
 def pooled_nrmse(welds: Sequence[Weld], cells: Sequence[WeldCells]) -> dict[str, float]:
-    """Pooled NRMSE (thesis eq 1, a fraction) per signal over ``welds`` as located: the sum
-    of each weld's ``cells`` of the signal, so the driven phases sample by sample and
-    contact and forging by spectrum. A hunting that the model has but not in step with the
-    recording counts as matched here, and as twice its error sample by sample."""
+    """Pooled NRMSE (a fraction; thesis eq 1 but as located) per signal over ``welds``:
+    the sum of each weld's ``cells`` of the signal, so the driven phases sample by sample
+    and contact and forging by spectrum; phases shorter than :data:`MIN_SAMPLES` are left
+    out. A hunting that the model has but not in step with the recording counts as matched
+    here, and as twice its error sample by sample."""
     err2: dict[str, float] = {}
     act2: dict[str, float] = {}
     for weld, wc in zip(welds, cells, strict=True):

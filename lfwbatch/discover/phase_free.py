@@ -18,12 +18,15 @@ So discovery treats those phases, the *held* ones, in two ways:
   spectrum matched the recording's up to phase would leave, ``irfft((|R| − |M|) e^{i∠R})``
   (:func:`magnitude_difference`). It is zero when the model hunts at the recording's
   amplitude and frequency at any phase, and the recording's own when the model does not
-  move (never more: the magnitudes of two spectra differ by at most the spectra do). A
+  move (never more: the magnitudes of two spectra differ by at most the spectra do; "zero"
+  up to the leakage of a phase that holds no whole number of periods). A
   finite record of a broadband motion has a spectrum whose bins scatter by their own size
   (a periodogram's do), so |R|² and |M|² are averaged over :data:`SMOOTH_HZ` first, as a
-  Welch estimate would. Measured (same 2 welds, true values, forging 2 s at 256 Hz): the
-  objective with the held phases compared bin by bin fell 47-52 %, averaged over 4.5 Hz
-  83-90 %, over 13.5 Hz 87-95 %; 5 Hz still keeps a hunting at 20 Hz apart from one at 30.
+  Welch estimate would. The bins are 1/T apart, T the phase's duration, whatever the rate.
+  Measured (same 2 held-out and 2 training welds, true values, forging about 2 s, so 0.5 Hz
+  bins, in an objective that compared the held phases this way): it fell 47-52 % bin by
+  bin, 83-90 % averaged over 4.5 Hz, 87-95 % over 13.5 Hz; over 5 Hz a hunting at 20 Hz
+  still stands apart from one at 30 (tests/discover/test_phase_free.py).
 - **Fitting and judging** a candidate (:func:`objective`) keep only their coherent part:
   the least-squares offset and linear trend of recording − model, sample by sample (a
   transducer zero, a resonator offset, a slow load change). The rest is the self-excited
@@ -49,7 +52,8 @@ from lfwbatch.channels import OSCILLATION_PHASES, PHASES
 
 #: Width [Hz] over which the power spectra are averaged before they are compared.
 SMOOTH_HZ = 5.0
-#: Indices (into :data:`lfwbatch.channels.PHASES`) of the phases compared by spectrum.
+#: Indices (into :data:`lfwbatch.channels.PHASES`) of the held phases, where nothing is
+#: commanded to oscillate (contact, forging).
 HELD_PHASES: tuple[int, ...] = tuple(i for i, p in enumerate(PHASES) if p not in OSCILLATION_PHASES)
 
 
@@ -62,24 +66,35 @@ def trend(n: int) -> np.ndarray:
 def magnitude_difference(recording: np.ndarray, model: np.ndarray, rate_hz: float) -> np.ndarray:
     """``irfft((|R| − |M|) e^{i∠R})``: what is left of ``recording`` − ``model`` (one
     phase sampled at ``rate_hz``, no offset or trend left in either) when their spectra are
-    compared up to phase, |R|² and |M|² each averaged over :data:`SMOOTH_HZ` first."""
+    compared up to phase, |R|² and |M|² each averaged over :data:`SMOOTH_HZ` first (an odd
+    number of bins, centred; the mean, bin 0, left out: it was taken out with the trend)."""
     r, m = np.fft.rfft(recording), np.fft.rfft(model)
-    width = max(1, round(SMOOTH_HZ * len(recording) / rate_hz))
+    width = 2 * (round(SMOOTH_HZ * len(recording) / rate_hz) // 2) + 1
 
     def smooth(spectrum: np.ndarray) -> np.ndarray:  # the filter's rounding can go below 0
-        return np.sqrt(
-            np.maximum(uniform_filter1d(np.abs(spectrum) ** 2, width, mode="nearest"), 0.0)
-        )
+        power = uniform_filter1d(np.abs(spectrum) ** 2, width, mode="nearest")
+        return np.sqrt(np.maximum(power, 0.0))
 
-    smooth_r, smooth_m = smooth(r), smooth(m)
-    return np.fft.irfft((smooth_r - smooth_m) * np.exp(1j * np.angle(r)), len(recording))
+    difference = smooth(r) - smooth(m)
+    difference[0] = 0.0
+    return np.fft.irfft(difference * np.exp(1j * np.angle(r)), len(recording))
 
 
-def coherent(residual: np.ndarray) -> np.ndarray:
-    """The least-squares offset and linear trend of ``residual`` (one held phase)."""
+def coherent(residual: np.ndarray, ok: np.ndarray) -> np.ndarray:
+    """The least-squares offset and linear trend of ``residual`` (one held phase), fitted
+    on the rows ``ok``; the others (lost samples) stay 0."""
     a = trend(len(residual))
-    coef, *_ = np.linalg.lstsq(a, residual, rcond=None)
-    return a @ coef
+    out = np.zeros_like(residual)
+    if ok.any():
+        coef, *_ = np.linalg.lstsq(a[ok], residual[ok], rcond=None)
+        out[ok] = a[ok] @ coef
+    return out
+
+
+def _held_rows(plan: ResidualPlan) -> list[np.ndarray]:
+    """The row indices (into one signal's low band) of each held phase the weld has."""
+    rows = [np.flatnonzero(plan.phase == i) for i in HELD_PHASES]
+    return [r for r in rows if len(r)]
 
 
 def objective(plan: ResidualPlan, channels: Mapping[str, np.ndarray]) -> np.ndarray:
@@ -87,9 +102,24 @@ def objective(plan: ResidualPlan, channels: Mapping[str, np.ndarray]) -> np.ndar
     (:func:`lfwbatch.calibrate.residual.residual_vector`, same rows, order and weights),
     each held phase's rows of each signal reduced to their :func:`coherent` part."""
     residual = residual_vector(plan, channels)
-    rows = [np.flatnonzero(plan.phase == i) for i in HELD_PHASES]
-    for start in range(0, len(residual), len(plan.phase)):  # one low band per signal
-        seg = residual[start : start + len(plan.phase)]  # a view: replaced in place
-        for held in (r for r in rows if len(r) > 2):
-            seg[held] = coherent(seg[held])
+    n = len(plan.phase)  # every low band has one row per residual sample
+    held = _held_rows(plan)
+    for k, s in enumerate(plan.signals):
+        seg = residual[k * n : (k + 1) * n]  # a view: replaced in place
+        ok = plan.low[s].factor > 0
+        for rows in held:
+            seg[rows] = coherent(seg[rows], ok[rows])
     return residual
+
+
+def independent_rows(plan: ResidualPlan) -> int:
+    """How many independent values :func:`objective` gives: each kept driven-phase row
+    (taken at about 256 Hz, below twice the 200 Hz low-pass) and two (offset, trend) per
+    held phase and signal."""
+    held = _held_rows(plan)
+    driven = ~np.isin(plan.phase, HELD_PHASES)
+    total = 0
+    for s in plan.signals:
+        ok = plan.low[s].factor > 0
+        total += int(np.sum(ok & driven)) + sum(min(2, int(np.sum(ok[r]))) for r in held)
+    return total

@@ -494,6 +494,7 @@ def _findings(accepted, held: list[str], setup: Setup, seed: int) -> list[Findin
     """A finding per accepted effect: the located cell it explains most, its parameters,
     held-out NRMSE before and after it, and how often resamples choose it."""
     out = []
+    held_welds = _welds(held, setup)
     for f, v, before, after, sig, scans in accepted:
         counts = _bootstrap(len(scans[0].base), seed)
         keys = [(c.signal, c.phase, c.kind) for c in sig]
@@ -523,8 +524,8 @@ def _findings(accepted, held: list[str], setup: Setup, seed: int) -> list[Findin
                 _nrmse(held, before.runs, setup),
                 _nrmse(held, after.runs, setup),
                 _chosen_share(scans, c.effect, counts),
-                pooled_nrmse(_welds(held, setup), before.cells),
-                pooled_nrmse(_welds(held, setup), after.cells),
+                pooled_nrmse(held_welds, before.cells),
+                pooled_nrmse(held_welds, after.cells),
                 f.values,
                 v.reason,
                 (engine.weld(held[0], setup), before.runs[0], after.runs[0]),

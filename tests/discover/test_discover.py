@@ -47,6 +47,9 @@ def test_a_concealed_supply_drop_is_named_and_fitted(found, supply_drop):
     doc = result.to_json()["findings"][0]
     assert doc["nrmse_by_spectrum_after"][worst] < doc["nrmse_by_spectrum_before"][worst]
     assert doc["nrmse_by_spectrum_before"][worst] <= f.nrmse_before[worst] * 1.001
+    assert any(
+        abs(doc["nrmse_by_spectrum_before"][s] - v) > 1e-6 for s, v in f.nrmse_before.items()
+    )
     assert UNCALIBRATED_NOTE in result.notes  # the packaged sheet: calibrate first, it says
 
 
@@ -79,3 +82,5 @@ def test_the_page_overlays_each_finding_before_and_after(found, tmp_path):
     assert "supply-pressure-drop: recording, old and new model on held-out weld" in page
     assert page.count("data:image/png;base64,") >= 2  # heat map and the overlay
     assert "by spectrum in contact and forging" in page
+    f = result.findings[0]
+    assert f"{100 * f.nrmse_by_spectrum_after[f.signal]:.1f} %" in page

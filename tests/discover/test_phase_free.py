@@ -9,7 +9,7 @@ import pytest
 from lfwbatch.calibrate.residual import plan_residuals, residual_vector
 from lfwbatch.channels import PHASES
 from lfwbatch.discover.locate import pooled_nrmse, weld_cells
-from lfwbatch.discover.phase_free import HELD_PHASES, objective
+from lfwbatch.discover.phase_free import HELD_PHASES, independent_rows, objective
 from lfwbatch.io.phases import detect_phases
 from lfwbatch.machine import load_machine
 from tests.modelwelds import model_weld, with_added
@@ -23,16 +23,20 @@ def weld():
     return model_weld(0, noise=False)
 
 
-def _hunt(weld, phases, amplitude, phase_rad):
-    """A sinusoidal hunting of ``amplitude`` [N] in forging only."""
+def _hunt(weld, phases, amplitude, phase_rad, freq_hz=HUNT_HZ, phase="forging"):
+    """A sinusoidal hunting of ``amplitude`` [N] in ``phase`` only."""
     t = weld.time_s
-    forging = phases.mask("forging", t)
-    return np.where(forging, amplitude * np.sin(2 * np.pi * HUNT_HZ * t + phase_rad), 0.0)
+    inside = phases.mask(phase, t)
+    return np.where(inside, amplitude * np.sin(2 * np.pi * freq_hz * t + phase_rad), 0.0)
 
 
-def _forging_energy(weld, phases, model):
+def _forging_energy(weld, phases, model, phase="forging"):
     cells = weld_cells(weld, phases, model, load_machine()).energy
-    return sum(v for (s, ph, _), v in cells.items() if s == SIGNAL and ph == "forging")
+    return sum(v for (s, ph, _), v in cells.items() if s == SIGNAL and ph == phase)
+
+
+def test_the_held_phases_are_contact_and_forging():
+    assert [PHASES[i] for i in HELD_PHASES] == ["contact", "forging"]
 
 
 def test_a_hunting_out_of_step_is_no_mismatch_and_a_missing_one_is(weld):
@@ -54,6 +58,21 @@ def test_a_hunting_out_of_step_is_no_mismatch_and_a_missing_one_is(weld):
     assert _forging_energy(rec, phases, late) < 0.03 * unit
     assert 0.9 * unit < _forging_energy(rec, phases, base) <= unit
     assert _forging_energy(rec, phases, half) == pytest.approx(0.25 * unit, rel=0.1)
+
+
+def test_a_hunting_at_another_frequency_is_a_mismatch_of_both(weld):
+    """Recording at 20 Hz, model at 30 Hz (the same amplitude): two lines the 5 Hz average
+    keeps apart, so the energy is both lines', 2 x A^2/2; in contact as in forging."""
+    phases = detect_phases(weld)
+    base = {k: np.asarray(v) for k, v in weld.channels.items()}
+    a = 0.2 * float(np.std(weld[SIGNAL]))
+    for phase in ("forging", "contact"):
+        rec = with_added(weld, SIGNAL, _hunt(weld, phases, a, 0.0, 20.0, phase))
+        other = {**base, SIGNAL: base[SIGNAL] + _hunt(weld, phases, a, 0.0, 30.0, phase)}
+        late = {**base, SIGNAL: base[SIGNAL] + _hunt(weld, phases, a, 2.0, 20.0, phase)}
+        unit = (a / np.std(rec[SIGNAL])) ** 2 / 2 * phases.mask(phase, weld.time_s).mean()
+        assert _forging_energy(rec, phases, other, phase) == pytest.approx(2 * unit, rel=0.1)
+        assert _forging_energy(rec, phases, late, phase) < 0.05 * unit
 
 
 def test_the_driven_phases_are_still_compared_sample_by_sample(weld):
@@ -90,6 +109,7 @@ def test_the_objective_keeps_offset_and_trend_of_the_held_phases_only(weld):
     held = np.isin(labels, HELD_PHASES)
     got, plain = objective(hunting, base), residual_vector(hunting, base)
     np.testing.assert_array_equal(got[~held], plain[~held])
+    assert held.any() and set(labels[held]) == {PHASES.index("contact"), PHASES.index("forging")}
     rows = labels == PHASES.index("forging")
     want, ramp_plain = objective(ramp_only, base)[rows], residual_vector(ramp_only, base)[rows]
     assert np.linalg.norm(want - ramp_plain) < 0.01 * np.linalg.norm(ramp_plain)
@@ -114,3 +134,39 @@ def test_pooled_nrmse_is_eq_1_where_nothing_hunts_and_ignores_an_out_of_step_hun
     assert got == pytest.approx(direct, rel=0.02)
     sample_wise = np.sqrt(np.sum((rec[SIGNAL] - late[SIGNAL]) ** 2) / np.sum(rec[SIGNAL] ** 2))
     assert sample_wise > 1.2 * direct
+
+
+def test_lost_samples_in_a_held_phase_stay_out_of_its_offset_and_trend(weld):
+    """A fifth of forging lost (NaN) in the recording: those rows stay 0, and the offset and
+    trend are the ones the kept rows give (the same ramp, every sample kept)."""
+    phases = detect_phases(weld)
+    base = {k: np.asarray(v) for k, v in weld.channels.items()}
+    t = weld.time_s
+    forging = phases.mask("forging", t)
+    t0, t1 = t[forging][0], t[forging][-1]
+    ramp = np.where(forging, 3e3 + 2e3 * (t - t0) / (t1 - t0), 0.0)
+    full = with_added(weld, SIGNAL, ramp)
+    lost = np.flatnonzero(forging)[: forging.sum() // 5]
+    gappy = with_added(full, SIGNAL, np.zeros_like(t))
+    gappy.channels[SIGNAL][lost] = np.nan
+    plan_full = plan_residuals(full, phases, load_machine())
+    plan_gap = plan_residuals(gappy, phases, load_machine())
+    k = plan_gap.signals.index(SIGNAL)
+    n = len(plan_gap.phase)
+    rows = np.flatnonzero(plan_gap.phase == PHASES.index("forging"))
+    gap = objective(plan_gap, base)[k * n : (k + 1) * n][rows]
+    whole = objective(plan_full, base)[k * n : (k + 1) * n][rows]
+    kept = plan_gap.low[SIGNAL].factor[rows] > 0
+    assert (~kept).sum() > 10 and np.all(gap[~kept] == 0.0)
+    # the kept rows' factor differs (fewer samples, another std): compare the shapes
+    scale = plan_gap.low[SIGNAL].factor[rows][kept][0] / plan_full.low[SIGNAL].factor[rows][0]
+    np.testing.assert_allclose(
+        gap[kept], scale * whole[kept], rtol=0.01, atol=1e-3 * np.abs(whole).max()
+    )
+
+
+def test_independent_rows_count_two_per_held_phase_and_signal(weld):
+    phases = detect_phases(weld)
+    plan = plan_residuals(weld, phases, load_machine())
+    driven = int(np.sum(~np.isin(plan.phase, HELD_PHASES)))
+    assert independent_rows(plan) == len(plan.signals) * (driven + 2 * 2)
