@@ -35,6 +35,14 @@ def _forging_energy(weld, phases, model, phase="forging"):
     return sum(v for (s, ph, _), v in cells.items() if s == SIGNAL and ph == phase)
 
 
+def _forging_ramp(weld, phases):
+    """A load change in forging only: 3 kN rising to 5 kN [N]."""
+    t = weld.time_s
+    forging = phases.mask("forging", t)
+    t0, t1 = t[forging][0], t[forging][-1]
+    return np.where(forging, 3e3 + 2e3 * (t - t0) / (t1 - t0), 0.0)
+
+
 def test_the_held_phases_are_contact_and_forging():
     assert [PHASES[i] for i in HELD_PHASES] == ["contact", "forging"]
 
@@ -98,10 +106,7 @@ def test_the_objective_keeps_offset_and_trend_of_the_held_phases_only(weld):
     driven phases' rows are the calibration's residual unchanged."""
     phases = detect_phases(weld)
     base = {k: np.asarray(v) for k, v in weld.channels.items()}
-    t = weld.time_s
-    forging = phases.mask("forging", t)
-    t0, t1 = t[forging][0], t[forging][-1]
-    ramp = np.where(forging, 3e3 + 2e3 * (t - t0) / (t1 - t0), 0.0)
+    ramp = _forging_ramp(weld, phases)
     hunt = _hunt(weld, phases, 0.2 * float(np.std(weld[SIGNAL])), 0.0)
     hunting = plan_residuals(with_added(weld, SIGNAL, ramp + hunt), phases, load_machine())
     ramp_only = plan_residuals(with_added(weld, SIGNAL, ramp), phases, load_machine())
@@ -141,13 +146,11 @@ def test_lost_samples_in_a_held_phase_stay_out_of_its_offset_and_trend(weld):
     trend are the ones the kept rows give (the same ramp, every sample kept)."""
     phases = detect_phases(weld)
     base = {k: np.asarray(v) for k, v in weld.channels.items()}
-    t = weld.time_s
-    forging = phases.mask("forging", t)
-    t0, t1 = t[forging][0], t[forging][-1]
-    ramp = np.where(forging, 3e3 + 2e3 * (t - t0) / (t1 - t0), 0.0)
+    forging = phases.mask("forging", weld.time_s)
+    ramp = _forging_ramp(weld, phases)
     full = with_added(weld, SIGNAL, ramp)
     lost = np.flatnonzero(forging)[: forging.sum() // 5]
-    gappy = with_added(full, SIGNAL, np.zeros_like(t))
+    gappy = with_added(full, SIGNAL, np.zeros_like(weld.time_s))
     gappy.channels[SIGNAL][lost] = np.nan
     plan_full = plan_residuals(full, phases, load_machine())
     plan_gap = plan_residuals(gappy, phases, load_machine())
