@@ -170,8 +170,12 @@ def main() -> None:
     ap.add_argument("--n", type=int, default=8)
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--jobs", type=int, default=2)
-    ap.add_argument("--held-out", type=int, default=None,
-                    help="welds held out (default: calibrate's own, a quarter)")
+    ap.add_argument(
+        "--held-out",
+        type=int,
+        default=None,
+        help="welds held out (default: calibrate's own, a quarter)",
+    )
     ap.add_argument("--independent", type=int, default=12, help="welds of the same plant")
     ap.add_argument("--params", default=None, help="as calibrate's --params (NAME,...; +NAME)")
     ap.add_argument("--no-fd", action="store_true", help="skip the finite-difference check")
