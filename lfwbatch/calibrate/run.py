@@ -72,7 +72,7 @@ from lfwbatch.calibrate.sheet import Change, write_calibrated
 from lfwbatch.calibrate.split import Score, WeldRef, default_held_out, score, split
 from lfwbatch.errors import LfwError
 from lfwbatch.io.phases import detect_phases
-from lfwbatch.io.repair import onto_rate, same_rate
+from lfwbatch.io.repair import onto_rate, same_rate, whole_multiple
 from lfwbatch.limits.screening import screen
 from lfwbatch.limits.settings import LimitSettings
 from lfwbatch.limits.summary import WeldResiduals, summarise
@@ -167,6 +167,8 @@ class CalibrationResult:
     notes: tuple[str, ...]
     #: CPU time [s] of the fit's model runs (summed over the workers).
     cpu_s: float = 0.0
+    #: (file, why) of each byte-identical copy of another file, processed once as that file.
+    copies: tuple[tuple[str, str], ...] = ()
 
     def to_json(self) -> dict[str, Any]:
         return {
@@ -177,6 +179,7 @@ class CalibrationResult:
             "welds_held_out": list(self.welds_held_out),
             "written": self.written,
             "welds_dropped": [{"weld_id": w, "reason": r} for w, r in self.dropped],
+            "files_duplicate": [{"file": f, "reason": r} for f, r in self.copies],
         }
 
 
@@ -205,31 +208,56 @@ def _screen_task(
         return path, None, str(exc), 0.0
 
 
+def _rate_reason(rate_hz: float, common_hz: float) -> str:
+    """Why a weld at ``rate_hz`` [Hz] cannot be screened beside welds at ``common_hz`` [Hz],
+    and what to do."""
+    how = "slower than" if rate_hz < common_hz else "no whole multiple of"
+    return (
+        f"recorded at {rate_hz:g} Hz, {how} the {common_hz:g} Hz of most of the welds: it "
+        "cannot be brought onto their rate, and a residual's spread per sample depends on "
+        "the rate, so screening cannot compare it with them. Fix: calibrate the welds at "
+        f"{rate_hz:g} Hz on their own, or export this one at {common_hz:g} Hz or a whole "
+        "multiple of it"
+    )
+
+
 def screen_welds(
-    paths: Sequence[str], options: CalibrateOptions, say: Callable[[str], None]
+    paths: Sequence[str],
+    options: CalibrateOptions,
+    say: Callable[[str], None],
+    copies: list[tuple[str, str]] | None = None,
 ) -> tuple[list[str], list[tuple[str, str]]]:
     """(accepted paths, [(weld id, reason)] dropped); bad welds are one error. Welds are
     compared on one sample rate, their most common (the others decimated onto it, as
-    ``limits build`` does): a residual's spread per sample depends on the rate."""
+    ``limits build`` does; one that cannot be is a bad weld): a residual's spread per sample
+    depends on the rate. A byte-identical copy of another file is processed once, as that
+    file; ``copies`` receives (path, why) of each."""
+    copies = [] if copies is None else copies
+
+    def skipped(path: str, status: str, reason: str) -> tuple[str, Any, str, float]:
+        if status == "duplicate":
+            copies.append((path, reason))
+        return path, None, f"{status}: {reason}", 0.0
 
     def batch(items: list[str], rate: float | None) -> list[tuple[str, Any, str, float]]:
         return list(
             run_batch(
-                items, _screen_task, (options.simulate, rate),
-                lambda path, status, reason: (path, None, f"{status}: {reason}", 0.0),
+                items, _screen_task, (options.simulate, rate), skipped,
                 read=options.simulate.read, jobs=options.jobs, backend=options.backend,
                 scheduler=options.scheduler,
             )
         )  # fmt: skip
 
     found = batch(list(paths), None)
+    found = [f for f in found if f[0] not in dict(copies)]
     rates = [f[3] for f in found if f[1] is not None]
     if rates:
         common = learning_rate(rates)
-        redo = [f[0] for f in found if f[1] is not None and not same_rate(f[3], common)]
-        if redo:  # a weld that cannot be brought onto it is compared at its own rate
-            again = {f[0]: f for f in batch(redo, common) if f[1] is not None}
-            found = [again.get(f[0], f) for f in found]
+        other = [f for f in found if f[1] is not None and not same_rate(f[3], common)]
+        redo = [f[0] for f in other if f[3] > common and whole_multiple(f[3], common)]
+        again = {f[0]: f for f in batch(redo, common)} if redo else {}
+        cannot = {f[0]: (f[0], None, _rate_reason(f[3], common), 0.0) for f in other}
+        found = [again.get(f[0], cannot.get(f[0], f)) for f in found]
     found.sort(key=lambda f: f[0])
     bad = [f"{path}: {reason}" for path, summary, reason, _ in found if summary is None]
     if bad:
@@ -634,7 +662,8 @@ def calibrate(
     if options.params is not None:  # unknown names before any simulation
         P.resolve(machine, P.requested(options.params, machine.components), machine.components)
     say(f"screening {len(files)} welds at the prior")
-    accepted, dropped = screen_welds(files, options, say)
+    copies: list[tuple[str, str]] = []
+    accepted, dropped = screen_welds(files, options, say, copies)
     preps = {path: prepared(path, options.simulate) for path in accepted}
     refs = [
         WeldRef(path, p.weld.weld_id, p.weld.component, str(p.weld.metadata.get("started_at", "")))
@@ -736,5 +765,5 @@ def calibrate(
     return CalibrationResult(
         tuple(results), before, after, tuple(r.weld_id for r in fit_refs),
         tuple(r.weld_id for r in held_refs), tuple(dropped), written, Path(out), last,
-        tuple(fits), tally.runs, example, tuple(notes), tally.cpu_s,
+        tuple(fits), tally.runs, example, tuple(notes), tally.cpu_s, tuple(copies),
     )  # fmt: skip

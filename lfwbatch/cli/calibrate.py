@@ -101,7 +101,9 @@ def command(
         scheduler=scheduler,
     )
     result = calibrate(files, out, options, say=stage)
-    for weld_id, reason in result.dropped:  # a message, not progress: cron logs keep it
+    for path, reason in result.copies:  # a message, not progress: cron logs keep it
+        common.err.print(f"duplicate: {escape(path)}: {escape(reason)}", highlight=False)
+    for weld_id, reason in result.dropped:
         common.err.print(
             f"dropped weld {escape(weld_id)}: not fault-free: {escape(reason)}", highlight=False
         )

@@ -40,7 +40,8 @@ def test_moved_parameters_are_recovered_and_held_out_welds_improve(moved, fitted
     _, truth, prior = moved
     doc, _, _ = fitted
     assert set(doc) == {"parameters", "nrmse_before", "nrmse_after", "welds_fit",
-                        "welds_held_out", "written", "welds_dropped"}  # fmt: skip
+                        "welds_held_out", "written", "welds_dropped",
+                        "files_duplicate"}  # fmt: skip
     assert doc["welds_dropped"] == []  # every weld of the archive is fault-free
     by_name = {p["name"]: p for p in doc["parameters"]}
     assert set(by_name) == set(FITTED)
@@ -164,6 +165,39 @@ def test_a_weld_at_another_rate_is_screened_on_the_others_rate(tmp_path):
     paths = [*files[1:], str(fast)]
     accepted, dropped = screen_welds(paths, CalibrateOptions(simulate=SimulateOptions()), print)
     assert dropped == [] and sorted(accepted) == sorted(paths)
+
+
+def test_a_weld_at_a_rate_no_whole_multiple_of_the_others_is_named_not_dropped(tmp_path):
+    """A healthy weld at 5 kHz among 2048 Hz welds cannot be decimated onto their rate;
+    screened at its own rate it was dropped as "not fault-free" (servo-drive spike detector
+    79 x the median). It is now a weld that cannot be used, named with both rates."""
+    from lfwbatch.io.recording import read_weld, write_weld
+    from lfwbatch.io.repair import resample_weld
+    from lfwbatch.synth.archive import synthesize
+
+    report = synthesize(
+        tmp_path, "nominal", n=4, seed=11, component="blisk-a", duration_scale=SHORT
+    )
+    files = [str(w.weld_path) for w in report.welds]
+    odd = write_weld(resample_weld(read_weld(files[0]), 5000.0), tmp_path / "odd.parquet")
+    options = CalibrateOptions(simulate=SimulateOptions())
+    with pytest.raises(LfwError, match="cannot be used") as caught:
+        screen_welds([*files[1:], str(odd)], options, print)
+    assert f"{odd}: recorded at 5000 Hz, no whole multiple of the 2048 Hz" in str(caught.value)
+
+
+def test_a_byte_identical_copy_is_screened_once_and_said(with_fault, tmp_path):
+    """A copy of a weld was a weld that "cannot be used" (exit 2) while its message said it
+    is processed once; it now is, and the copy is reported."""
+    nominal, _ = with_fault
+    copy = tmp_path / "copy.parquet"
+    copy.write_bytes(Path(nominal[0]).read_bytes())
+    copies: list[tuple[str, str]] = []
+    paths = [str(p) for p in [*nominal, copy]]
+    accepted, dropped = screen_welds(paths, CalibrateOptions(), print, copies)
+    assert sorted(accepted) == sorted(str(p) for p in nominal) and dropped == []
+    assert copies == [(str(copy), f"byte-identical copy of {nominal[0]}; it is processed "
+                       "once, as that file")]  # fmt: skip
 
 
 def test_the_fits_after_the_first_see_the_accelerometers_full_band(moved, tmp_path):
