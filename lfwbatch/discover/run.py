@@ -240,18 +240,14 @@ def discover(
     (see module docstring). ``say`` gets progress lines, ``tick`` the number of runs done."""
     files = sorted(str(p) for p in paths)
     outdir = Path(out)
-    if len(files) < MIN_WELDS:
-        raise LfwError(
-            f"discovery needs at least {MIN_WELDS} welds (two to train on, one held out); "
-            f"got {len(files)}"
-        )
+    _enough(len(files))
     for c in options.candidates or ():
         candidate(c)  # an unknown id: one error before any weld is read
-    fit_refs, held_refs = split_welds(files, options)
+    notes: list[str] = []
+    fit_refs, held_refs = split_welds(files, options, notes)
     train = [r.path for r in fit_refs]
     held = [r.path for r in held_refs]
     outdir.mkdir(parents=True, exist_ok=True)
-    notes: list[str] = []
     earlier = sheet_calibrated(options.machine_path)
     sheet, calibrated, recalibrate, runs = _calibrate(train, outdir, options, say, notes, earlier)
     cands = library() if options.candidates is None else [candidate(c) for c in options.candidates]
@@ -351,18 +347,40 @@ def _unexplained_text(c: Cell) -> str:
     return f"{text}; {hint}" if hint else text
 
 
+def _enough(n: int) -> None:
+    """Refuse fewer than :data:`MIN_WELDS` welds (``n``)."""
+    if n < MIN_WELDS:
+        raise LfwError(
+            f"discovery needs at least {MIN_WELDS} welds (two to train on, one held out); got {n}"
+        )
+
+
 def split_welds(
-    files: Sequence[str], options: DiscoverOptions
+    files: Sequence[str], options: DiscoverOptions, notes: list[str] | None = None
 ) -> tuple[list[WeldRef], list[WeldRef]]:
     """(training welds, held-out welds) of ``files`` as discovery splits them
     (:func:`lfwbatch.calibrate.split.split`, ``options.held_out`` or a quarter held out);
-    a broken sheet or any unusable weld is an error naming each."""
+    a broken sheet or any unusable weld is an error naming each. Copies and clashing weld
+    ids are found as in every batch (:mod:`lfwbatch.io.duplicates`): a byte-identical copy
+    is left out (said in ``notes``), a weld id another file has with other content is an
+    unusable weld."""
     from lfwbatch.calibrate.split import WeldRef, default_held_out, split
+    from lfwbatch.io.duplicates import find_duplicates
+    from lfwbatch.io.problems import Problems
 
     base_setup = Setup(options.machine_path, (), options.read)
     engine.model_for(base_setup)  # a broken sheet: one error before any weld
+    dups = find_duplicates(files, options.read)
     problems, refs = [], []
     for p in files:
+        problem = dups.problem(p)
+        if problem is not None and problem.is_error:
+            problems.append(f"{p}: {Problems(p, [problem]).error()}")
+            continue
+        if problem is not None:
+            if notes is not None:
+                notes.append(f"duplicate: {p}: {problem.message}")
+            continue
         try:
             w = engine.weld(p, base_setup).weld
         except LfwError as exc:
@@ -374,6 +392,7 @@ def split_welds(
             f"{len(problems)} weld(s) cannot be used; fix or leave them out:\n  "
             + "\n  ".join(problems)
         )
+    _enough(len(refs))
     k = options.held_out if options.held_out is not None else default_held_out(len(refs))
     return split(refs, k)
 

@@ -62,3 +62,27 @@ def test_a_lost_sample_burst_is_repaired_on_request(nominal, tmp_path):
     assert code == 2 and "--repair-max-gap" in stderr
     code, _, stderr = invoke([*args, "--repair", "--repair-max-gap", "0.05"])
     assert code == 0, stderr
+
+
+def test_a_copy_is_used_once_and_a_clashing_weld_id_exits_2(nominal, tmp_path):
+    """A byte-identical copy was a second weld: the same weld trained on and held out; two
+    files of one weld id with other content were both used."""
+    from lfwbatch.discover.run import DiscoverOptions, split_welds
+
+    copy = tmp_path / "copy.parquet"
+    copy.write_bytes(nominal[0].read_bytes())
+    notes: list[str] = []
+    train, held = split_welds(sorted(str(p) for p in [*nominal, copy]), DiscoverOptions(), notes)
+    assert sorted(r.path for r in [*train, *held]) == sorted(str(p) for p in nominal)
+    assert notes == [f"duplicate: {copy}: byte-identical copy of {nominal[0]}; it is "
+                     "processed once, as that file"]  # fmt: skip
+    weld = read_weld(nominal[1])
+    clash = write_weld(
+        dataclasses.replace(
+            weld, metadata={**weld.metadata, "weld_id": read_weld(nominal[0]).weld_id}
+        ),
+        tmp_path / "clash.parquet",
+    )
+    code, _, stderr = invoke(["discover", *nominal, clash, "--out", tmp_path / "o"])
+    assert code == 2 and f"{clash}: recording {clash} has 1 problem(s)" in stderr
+    assert "is also the weld_id of" in stderr
