@@ -434,8 +434,13 @@ def _calibrate(
     notes.extend(res.notes)
     notes.append(
         f"calibration fitted {len(res.welds_fit)} of the {len(train)} training welds and "
-        f"scored the other {len(res.welds_held_out)} (its own held-out check, which decides "
-        "whether its sheet is taken)"
+        f"scored {len(res.welds_held_out)} (its own held-out check, which decides whether "
+        "its sheet is taken)"
+    )
+    notes.extend(
+        f"calibration screened out training weld {weld_id} as not fault-free: {reason}; "
+        "discovery still uses it (give it fault-free welds: leave it out if it is faulty)"
+        for weld_id, reason in res.dropped
     )
     if not res.written:
         return options.machine_path, False, earlier, res.runs

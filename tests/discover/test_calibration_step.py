@@ -65,7 +65,7 @@ def test_values_an_earlier_calibration_wrote_are_refitted_beside_a_candidate(
         calibrate_package, "calibrate",
         lambda paths, out, options, say: SimpleNamespace(
             notes=[], written=True, parameters=fitted, welds_fit=("a", "b"), welds_held_out=("c",),
-            runs=42,
+            runs=42, dropped=(),
         ),
     )  # fmt: skip
     own_and_earlier = ("fourth_stage.flow_constant", "fluid.bulk_modulus", "weld.mu_max")
@@ -96,3 +96,23 @@ def test_an_unexplained_offset_names_a_transducer_zero_as_the_other_cause():
     phase = Cell("servo_drive", "burn_off", "fundamental-phase", 0.01, 0.2, 1e-4, 1e-5, True)
     assert "misses a fundamental-phase error" in _unexplained_text(phase)
     assert "transducer" not in _unexplained_text(phase)
+
+
+def test_a_weld_the_calibration_screened_out_is_said(monkeypatch, tmp_path: Path):
+    """Calibration drops a weld that stands out; discovery goes on with every training weld
+    and said nothing of it ("fitted 3 of the 5 training welds and scored the other 1")."""
+    from types import SimpleNamespace
+
+    def fake_calibrate(paths, out, options, say):
+        return SimpleNamespace(
+            notes=(), welds_fit=("a", "b"), welds_held_out=("c",), written=False, runs=9,
+            dropped=(("d", "force_n residual RMS in forging is 40 times the median"),),
+        )  # fmt: skip
+
+    monkeypatch.setattr(calibrate_package, "calibrate", fake_calibrate)
+    notes: list[str] = []
+    files = ["a.parquet", "b.parquet", "c.parquet", "d.parquet"]
+    _calibrate(files, tmp_path, DiscoverOptions(), print, notes)
+    assert notes[0].startswith("calibration fitted 2 of the 4 training welds and scored 1 ")
+    assert notes[1].startswith("calibration screened out training weld d as not fault-free: ")
+    assert "discovery still uses it" in notes[1]
