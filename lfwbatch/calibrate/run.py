@@ -70,9 +70,10 @@ from lfwbatch.calibrate.profile import check as profile_check
 from lfwbatch.calibrate.profile import held_shift, with_held
 from lfwbatch.calibrate.sheet import Change, write_calibrated
 from lfwbatch.calibrate.split import Score, WeldRef, default_held_out, score, split
-from lfwbatch.errors import LfwError
+from lfwbatch.errors import LfwError, WriteError
 from lfwbatch.io.phases import detect_phases
 from lfwbatch.io.repair import onto_rate, same_rate, whole_multiple
+from lfwbatch.io.store import check_writable
 from lfwbatch.limits.screening import screen
 from lfwbatch.limits.settings import LimitSettings
 from lfwbatch.limits.summary import WeldResiduals, summarise
@@ -661,6 +662,9 @@ def calibrate(
         )
     if options.params is not None:  # unknown names before any simulation
         P.resolve(machine, P.requested(options.params, machine.components), machine.components)
+    if Path(out).is_dir():
+        raise WriteError(f"--out: {out} is a folder: give the file to write (CALIBRATED.toml)")
+    check_writable(Path(out).parent, "--out")  # before the fit, not after it
     say(f"screening {len(files)} welds at the prior")
     copies: list[tuple[str, str]] = []
     accepted, dropped = screen_welds(files, options, say, copies)

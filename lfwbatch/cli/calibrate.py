@@ -90,6 +90,10 @@ def command(
             "default set); lfwbatch calibrate --help lists them"
         )
     files = find_weld_files(welds)
+    if report is not None:
+        from lfwbatch.io.store import check_writable
+
+        check_writable(report.parent, "--report")  # before the fit, not after it
     options = CalibrateOptions(
         simulate=common.simulate_options(
             machine, channels, meta, repair, repair_max_gap, resample, measured_supply

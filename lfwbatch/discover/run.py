@@ -47,6 +47,7 @@ from lfwbatch.discover.locate import (
 from lfwbatch.discover.phase_free import objective
 from lfwbatch.errors import LfwError
 from lfwbatch.io.options import ReadOptions
+from lfwbatch.io.store import check_writable
 from lfwbatch.io.weld import Weld
 from lfwbatch.sim.value import load_model
 
@@ -247,7 +248,7 @@ def discover(
     fit_refs, held_refs = split_welds(files, options, notes)
     train = [r.path for r in fit_refs]
     held = [r.path for r in held_refs]
-    outdir.mkdir(parents=True, exist_ok=True)
+    check_writable(outdir, "--out")  # before the runs, not after them
     earlier = sheet_calibrated(options.machine_path)
     sheet, calibrated, recalibrate, runs = _calibrate(train, outdir, options, say, notes, earlier)
     cands = library() if options.candidates is None else [candidate(c) for c in options.candidates]

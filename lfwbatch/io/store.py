@@ -213,6 +213,26 @@ def remove_temp_files(root: str | Path, *, before: float | None = None) -> list[
     return removed
 
 
+def check_writable(folder: str | Path, option: str) -> Path:
+    """Create ``folder`` and write a temporary file into it, or raise a WriteError saying
+    which folder and what to do (``option``: the option that named it); before a long run
+    that writes there only at its end. Returns the folder."""
+    path = Path(folder)
+    if path.exists() and not path.is_dir():
+        raise WriteError(f"{option}: {path} is a file, not a folder: give another {option}")
+    probe = path / f".write-check{TEMP_MARK}{os.getpid()}-{threading.get_ident()}"
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+        probe.touch()
+        probe.unlink()
+    except OSError as exc:
+        raise WriteError(
+            f"{option}: cannot write into the folder {path}: {exc.strerror or exc}; give "
+            f"another {option} or make the folder writable"
+        ) from None
+    return path
+
+
 def atomic_write_bytes(path: str | Path, data: bytes) -> Path:
     """Write ``data`` to ``path`` atomically; returns the path."""
     try:

@@ -134,6 +134,24 @@ def test_a_weld_that_fails_at_the_prior_exits_2_naming_it(moved, tmp_path):
     assert str(files[0]) in err
 
 
+def test_an_unwritable_out_exits_2_before_any_simulation(moved, tmp_path, monkeypatch):
+    """--out (or --report) in a folder that cannot be written failed only after the fit,
+    minutes later, with "cannot create folder"."""
+    import lfwbatch.calibrate.run as run
+
+    def never(*_args, **_kwargs):
+        raise AssertionError("screened before the output was checked")
+
+    monkeypatch.setattr(run, "screen_welds", never)
+    files, _, prior = moved
+    (tmp_path / "file").write_text("x")
+    for args in (["--out", tmp_path / "file" / "c.toml"], ["--out", tmp_path],
+                 ["--out", tmp_path / "c.toml", "--report", tmp_path / "file" / "r.html"]):  # fmt: skip
+        code, _, err = invoke(["calibrate", *files, "--machine", prior, *args])
+        assert code == 2, err
+        assert "internal error" not in err and ("--out: " in err or "--report: " in err)
+
+
 def test_a_faulty_weld_is_screened_out_with_its_reason(with_fault):
     nominal, faulty = with_fault
     say = []

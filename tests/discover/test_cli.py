@@ -86,3 +86,11 @@ def test_a_copy_is_used_once_and_a_clashing_weld_id_exits_2(nominal, tmp_path):
     code, _, stderr = invoke(["discover", *nominal, clash, "--out", tmp_path / "o"])
     assert code == 2 and f"{clash}: recording {clash} has 1 problem(s)" in stderr
     assert "is also the weld_id of" in stderr
+
+
+def test_an_out_that_is_a_file_exits_2_naming_it(nominal, tmp_path):
+    """It was an internal error (FileExistsError)."""
+    (tmp_path / "file").write_text("x")
+    code, _, stderr = invoke(["discover", *nominal, "--out", tmp_path / "file", "--no-calibrate"])
+    assert code == 2 and "internal error" not in stderr
+    assert f"--out: {tmp_path / 'file'} is a file, not a folder" in stderr

@@ -37,6 +37,16 @@ def test_failed_write_keeps_the_old_file(tmp_path):
     assert [p.name for p in tmp_path.iterdir()] == ["a.bin"]
 
 
+def test_check_writable_makes_the_folder_and_names_a_bad_one(tmp_path):
+    folder = store.check_writable(tmp_path / "a" / "b", "--out")
+    assert folder.is_dir() and list(folder.iterdir()) == []  # the probe is gone
+    (tmp_path / "file").write_text("x")
+    with pytest.raises(LfwError, match=r"--out: .*file is a file, not a folder: give another"):
+        store.check_writable(tmp_path / "file", "--out")
+    with pytest.raises(LfwError, match=r"--report: cannot write into the folder .*file/sub"):
+        store.check_writable(tmp_path / "file" / "sub", "--report")
+
+
 def test_write_parquet_from_polars_and_arrow_with_metadata(tmp_path):
     frame = pl.DataFrame({"weld_id": ["a", "b"], "nrmse": [0.1, 0.2]})
     p1 = store.write_parquet(frame, tmp_path / "x.parquet", {"lfw_results": "1"})
