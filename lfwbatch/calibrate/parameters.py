@@ -184,7 +184,7 @@ def resolve(machine: Machine, names: Iterable[str], components: Collection[str])
     and is refused, as is a zero prior without bounds (it cannot be scaled: give the entry
     a value or bounds).
     """
-    params, unknown, problems = [], [], []
+    params, unknown, problems, sheet = [], [], [], []
     for name in expand(names, components):
         try:
             si, unit, own_unit, factor, bounds = _entry(machine, name)
@@ -197,7 +197,7 @@ def resolve(machine: Machine, names: Iterable[str], components: Collection[str])
                 problems.append(f"{name}: no weld of component {comp!r} in the set")
                 continue
         if not math.isfinite(si) or (si == 0 and bounds is None):
-            problems.append(
+            sheet.append(
                 f"{name}: prior is {si}; a zero prior cannot be scaled without bounds "
                 "(give the entry bounds = [low, high])"
             )
@@ -207,7 +207,10 @@ def resolve(machine: Machine, names: Iterable[str], components: Collection[str])
             ok = isinstance(bounds, list) and len(bounds) == 2
             ok = ok and all(isinstance(b, int | float) and not isinstance(b, bool) for b in bounds)
             if not ok or not bounds[0] < si * factor < bounds[1]:
-                problems.append(f"{name}: bounds must be [low, high] around the value")
+                sheet.append(
+                    f"{name}: bounds = {bounds!r} must be [low, high] in {own_unit} with low < "
+                    f"{si * factor:g} (the value) < high; correct them in the sheet"
+                )
                 continue
             lower, upper = bounds[0] / factor, bounds[1] / factor
         label = {**CANDIDATES, **TERM_CANDIDATES}.get(
@@ -221,8 +224,11 @@ def resolve(machine: Machine, names: Iterable[str], components: Collection[str])
             f"terms.ID.key ({', '.join(TERM_CANDIDATES)}); +NAME adds NAME to the defaults, "
             f"which are {', '.join(CANDIDATES)}, {WILDCARD}{PRECHARGE_KEY}"
         )
-    if problems:
-        raise LfwError("--params: " + "; ".join(problems))
+    messages = ["--params: " + "; ".join(problems)] if problems else []
+    if sheet:  # the sheet's entries, not the names asked for (the default set has no --params)
+        messages.append(f"machine sheet {machine.source}: " + "; ".join(sheet))
+    if messages:
+        raise (LfwError if problems else MachineSheetError)("; ".join(messages))
     return params
 
 

@@ -660,8 +660,8 @@ def calibrate(
             f"calibration needs at least {MIN_WELDS} fault-free welds (screening compares "
             f"them and one is held out); got {len(files)}"
         )
-    if options.params is not None:  # unknown names before any simulation
-        P.resolve(machine, P.requested(options.params, machine.components), machine.components)
+    # unknown names and the sheet's bad bounds before any simulation
+    P.resolve(machine, P.requested(options.params, machine.components), machine.components)
     if Path(out).is_dir():
         raise WriteError(f"--out: {out} is a folder: give the file to write (CALIBRATED.toml)")
     check_writable(Path(out).parent, "--out")  # before the fit, not after it

@@ -81,6 +81,28 @@ def test_parameter_names_bounds_and_scaling():
     assert "actuator.coulomb_friction: prior is 0.0" in text
 
 
+def test_bad_bounds_are_the_sheets_fault_named_with_the_sheet(tmp_path):
+    """The default set has no --params, and the message began "--params:" all the same,
+    naming neither the sheet nor the bounds given."""
+    from lfwbatch.errors import MachineSheetError
+
+    text = load_machine().text.replace(
+        'value_si = 0.9e9, unit_si = "Pa",', 'value_si = 0.9e9, unit_si = "Pa", bounds = [2, 1],'
+    )
+    sheet = tmp_path / "site.toml"
+    sheet.write_text(text)
+    m = load_machine(sheet)
+    with pytest.raises(MachineSheetError) as info:
+        resolve(m, requested(None, {"cap"}), {"cap"})
+    assert str(info.value) == (
+        f"machine sheet {m.source}: fluid.bulk_modulus: bounds = [2, 1] must be [low, high] in "
+        "GPa with low < 0.9 (the value) < high; correct them in the sheet"
+    )
+    with pytest.raises(LfwError, match=r"^--params: unknown parameter\(s\) fluid.nope.*; "
+                       r"machine sheet .*site.toml: fluid.bulk_modulus: bounds"):  # fmt: skip
+        resolve(m, ["fluid.nope", "fluid.bulk_modulus"], {"cap"})
+
+
 def _refs(spec: str) -> list[WeldRef]:
     return [
         WeldRef(f"{i}.parquet", f"w{i}", c, f"2024-01-0{i + 1}T08:00") for i, c in enumerate(spec)
