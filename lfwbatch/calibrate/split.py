@@ -1,7 +1,7 @@
 """The held-out split and the score of a parameter set on welds the fit never saw.
 
 Split (deterministic, independent of the order the files are given in): the welds are put
-in time order (``started_at``, then ``weld_id``); the ``K`` held-out welds are then taken
+in time order (``started_at`` as an instant, whatever its UTC offset, then ``weld_id``); the ``K`` held-out welds are then taken
 one at a time as the latest weld of the component that has most welds left in the fit set
 (ties: the component's name), never a component's last fit weld, so every held-out weld's
 component is also fitted (its pre-charge is then calibrated). Holding out the latest welds
@@ -16,9 +16,11 @@ sheet is written.
 
 from __future__ import annotations
 
+import math
 from collections import Counter
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from datetime import datetime
 
 import numpy as np
 
@@ -41,6 +43,17 @@ class WeldRef:
     started_at: str
 
 
+def time_order(weld: WeldRef) -> tuple[float, str]:
+    """Sort key of ``weld``: its start as a UTC instant [s], then its id. The text of
+    ``started_at`` does not sort in time when the offsets differ (``+02:00`` in summer,
+    ``+01:00`` in winter, ``Z``); one that is no ISO 8601 time goes first."""
+    try:
+        instant = datetime.fromisoformat(weld.started_at).timestamp()
+    except ValueError:
+        instant = -math.inf
+    return instant, weld.weld_id
+
+
 def default_held_out(n: int) -> int:
     """A quarter of the welds, at least one."""
     return max(1, n // 4)
@@ -48,7 +61,7 @@ def default_held_out(n: int) -> int:
 
 def split(welds: Sequence[WeldRef], k: int) -> tuple[list[WeldRef], list[WeldRef]]:
     """(fit, held out), each in time order (see module docstring)."""
-    ordered = sorted(welds, key=lambda w: (w.started_at, w.weld_id))
+    ordered = sorted(welds, key=time_order)
     if k < 1 or k >= len(ordered):
         raise LfwError(
             f"--held-out must be between 1 and {len(ordered) - 1} for {len(ordered)} welds, got {k}"
@@ -75,7 +88,7 @@ def split(welds: Sequence[WeldRef], k: int) -> tuple[list[WeldRef], list[WeldRef
         pick = next(w for w in reversed(fit) if w.component == choices[0])
         fit.remove(pick)
         held.append(pick)
-    return fit, sorted(held, key=lambda w: (w.started_at, w.weld_id))
+    return fit, sorted(held, key=time_order)
 
 
 @dataclass(frozen=True, eq=False)

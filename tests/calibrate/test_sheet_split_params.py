@@ -123,6 +123,20 @@ def test_held_out_split_is_deterministic_and_keeps_every_component_fitted():
         split(refs, 0)
 
 
+def test_the_latest_weld_is_held_out_whatever_the_utc_offsets():
+    """started_at was sorted as text: on the night the clocks go back, 02:15+01:00 (01:15
+    UTC) sorted before 02:30+02:00 (00:30 UTC), and the earlier weld was held out as the
+    latest."""
+    refs = [
+        WeldRef("c.parquet", "c", "a", "2024-10-27T01:00:00+02:00"),
+        WeldRef("a.parquet", "a", "a", "2024-10-27T02:30:00+02:00"),
+        WeldRef("b.parquet", "b", "a", "2024-10-27T02:15:00+01:00"),
+        WeldRef("z.parquet", "z", "a", "2024-10-27T00:50:00Z"),
+    ]
+    fit, held = split(refs, 1)
+    assert [w.weld_id for w in held] == ["b"] and [w.weld_id for w in fit] == ["c", "a", "z"]
+
+
 def test_a_terms_parameter_has_a_zero_prior_scaled_by_its_bound_and_its_table_is_added(tmp_path):
     m = load_machine()
     (gain,) = resolve(m, ["terms.sensor-gain.position_gain"], {"cap"})
