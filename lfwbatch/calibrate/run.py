@@ -203,6 +203,7 @@ def _screen_task(
         w = WeldResiduals(
             weld.weld_id, weld.component, "", weld.time_s,
             residuals(weld, result.channels, machine), detect_phases(weld).boundaries,
+            machine_id=weld.machine_id,
         )  # fmt: skip
         return path, summarise(w, LimitSettings()), "", weld.sample_rate_hz
     except LfwError as exc:
@@ -220,6 +221,26 @@ def _rate_reason(rate_hz: float, common_hz: float) -> str:
         f"{rate_hz:g} Hz on their own, or export this one at {common_hz:g} Hz or a whole "
         "multiple of it"
     )
+
+
+def _one_machine(found: Sequence[tuple[str, Any, str, float]]) -> None:
+    """Refuse welds (screening's ``found``) of more than one welder (``machine_id``): a
+    calibrated sheet describes one, and screened together one machine's welds stood out as
+    "not fault-free"; the message names the files of all but the most common machine."""
+    files: dict[str, list[str]] = {}
+    for path, summary, *_ in found:
+        if summary.machine_id is not None:
+            files.setdefault(summary.machine_id, []).append(path)
+    if len(files) > 1:
+        most = max(sorted(files), key=lambda m: len(files[m]))
+        each = "; ".join(
+            f"{m}: {len(f)} weld(s)" + ("" if m == most else f" ({', '.join(f)})")
+            for m, f in sorted(files.items())
+        )
+        raise LfwError(
+            f"the welds are of {len(files)} machines ({each}): a calibrated sheet describes "
+            "one welder. Fix: calibrate the welds of each machine_id on their own"
+        )
 
 
 def screen_welds(
@@ -266,6 +287,7 @@ def screen_welds(
             f"{len(bad)} weld(s) cannot be used; fix or leave them out:\n  " + "\n  ".join(bad)
         )
     summaries = [f[1] for f in found]
+    _one_machine(found)
     settings = replace(LimitSettings(), min_welds=MIN_WELDS)
     verdicts = screen(summaries, [], settings, component="(all components)")
     accepted, dropped = [], []

@@ -218,6 +218,30 @@ def test_a_byte_identical_copy_is_screened_once_and_said(with_fault, tmp_path):
                        "once, as that file")]  # fmt: skip
 
 
+def test_welds_of_two_machines_exit_2_naming_the_fewer(with_fault, tmp_path):
+    """A sheet describes one welder; screened together, two fault-free welds of LF60-2 among
+    three of LF60-1 were dropped as "not fault-free" (servo drive 28 x the median)."""
+    import dataclasses
+
+    from lfwbatch.io.recording import read_weld, write_weld
+
+    nominal, _ = with_fault
+    weld = read_weld(nominal[0])
+    other = write_weld(
+        dataclasses.replace(
+            weld, metadata={**weld.metadata, "machine_id": "LF60-9", "weld_id": "other"}
+        ),
+        tmp_path / "other.parquet",
+    )
+    with pytest.raises(LfwError) as caught:
+        screen_welds([*(str(p) for p in nominal), str(other)], CalibrateOptions(), print)
+    assert str(caught.value) == (
+        f"the welds are of 2 machines (LF60-1: 3 weld(s); LF60-9: 1 weld(s) ({other})): a "
+        "calibrated sheet describes one welder. Fix: calibrate the welds of each machine_id "
+        "on their own"
+    )
+
+
 def test_the_fits_after_the_first_see_the_accelerometers_full_band(moved, tmp_path):
     """The first fit's residual is every fit weld's low bands; the later fits' also their
     accelerometer bands above the low-pass (what the evaluator computed, not what it said)."""
