@@ -299,9 +299,17 @@ def screen_welds(
     if len(accepted) < MIN_WELDS:
         raise LfwError(
             f"only {len(accepted)} fault-free weld(s) left after screening; calibration needs "
-            f"at least {MIN_WELDS}"
+            f"at least {MIN_WELDS}: {_dropped_text(dropped)}"
         )
     return accepted, dropped
+
+
+def _dropped_text(dropped: Sequence[tuple[str, str]]) -> str:
+    """The welds screening ``dropped`` ((weld id, reason)) in words, for an error that
+    stops the command before they are printed."""
+    return f"screening dropped {len(dropped)} weld(s) as not fault-free: " + "; ".join(
+        f"{weld_id}: {reason}" for weld_id, reason in dropped
+    )
 
 
 @dataclass
@@ -696,7 +704,12 @@ def calibrate(
         for path, p in preps.items()
     ]
     k = options.held_out if options.held_out is not None else default_held_out(len(refs))
-    fit_refs, held_refs = split(refs, k)
+    try:
+        fit_refs, held_refs = split(refs, k)
+    except LfwError as exc:  # "for N welds": say which of the files given are not counted
+        if not dropped:
+            raise
+        raise LfwError(f"{exc} ({_dropped_text(dropped)})") from None
     components = {r.component for r in fit_refs}
     params = P.resolve(machine, P.requested(options.params, components), components)
     plans = [preps[r.path].plan for r in fit_refs]

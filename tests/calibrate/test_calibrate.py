@@ -164,6 +164,23 @@ def test_a_faulty_weld_is_screened_out_with_its_reason(with_fault):
         screen_welds([str(p) for p in [*nominal[:2], faulty]], options, say.append)
 
 
+def test_an_error_after_screening_names_the_welds_it_dropped(with_fault, tmp_path):
+    """Too few welds left, or a --held-out too large for those left, stopped the command
+    before the dropped welds were printed: "for 3 welds" of 4 given, none named."""
+    from lfwbatch.calibrate import calibrate
+
+    nominal, faulty = with_fault
+    with pytest.raises(LfwError) as caught:
+        screen_welds([str(p) for p in [*nominal[:2], faulty]], CalibrateOptions(), print)
+    assert "screening dropped 1 weld(s) as not fault-free: " in str(caught.value)
+    assert str(faulty) in str(caught.value)
+    with pytest.raises(LfwError) as caught:
+        calibrate([*nominal, faulty], tmp_path / "c.toml", CalibrateOptions(held_out=3))
+    text = str(caught.value)
+    assert text.startswith("--held-out must be between 1 and 2 for 3 welds, got 3 (screening ")
+    assert str(faulty) in text
+
+
 def test_a_weld_at_another_rate_is_screened_on_the_others_rate(tmp_path):
     """Screening compares residual statistics whose spread per sample depends on the rate:
     a healthy weld recorded at twice the rate was dropped as "not fault-free" (servo-drive
