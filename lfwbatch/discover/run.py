@@ -30,6 +30,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from lfwbatch.batch.loop import check_backend
 from lfwbatch.calibrate.sheet import CALIBRATED_FROM
 from lfwbatch.discover import engine
 from lfwbatch.discover.accept import Verdict, contradicting, explained_share, verdict
@@ -242,6 +243,7 @@ def discover(
     files = sorted(str(p) for p in paths)
     outdir = Path(out)
     _enough(len(files))
+    check_backend(options.jobs, "loky")  # --jobs 0 ran on one core without a word
     for c in options.candidates or ():
         candidate(c)  # an unknown id: one error before any weld is read
     notes: list[str] = []

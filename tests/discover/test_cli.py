@@ -94,3 +94,8 @@ def test_an_out_that_is_a_file_exits_2_naming_it(nominal, tmp_path):
     code, _, stderr = invoke(["discover", *nominal, "--out", tmp_path / "file", "--no-calibrate"])
     assert code == 2 and "internal error" not in stderr
     assert f"--out: {tmp_path / 'file'} is a file, not a folder" in stderr
+
+
+def test_jobs_0_exits_2_as_in_every_command(nominal, tmp_path):
+    code, _, stderr = invoke(["discover", *nominal, "--out", tmp_path / "o", "--jobs", "0"])
+    assert code == 2 and "--jobs must be 1 or more (or -1 for every core), got 0" in stderr
