@@ -69,7 +69,14 @@ from lfwbatch.calibrate.layout import PER_WELD, Layout, weld_mean
 from lfwbatch.calibrate.profile import check as profile_check
 from lfwbatch.calibrate.profile import held_shift, with_held
 from lfwbatch.calibrate.sheet import Change, write_calibrated
-from lfwbatch.calibrate.split import Score, WeldRef, default_held_out, score, split
+from lfwbatch.calibrate.split import (
+    Score,
+    WeldRef,
+    default_held_out,
+    one_machine,
+    score,
+    split,
+)
 from lfwbatch.errors import LfwError, WriteError
 from lfwbatch.io.phases import detect_phases
 from lfwbatch.io.repair import onto_rate, same_rate, whole_multiple
@@ -223,26 +230,6 @@ def _rate_reason(rate_hz: float, common_hz: float) -> str:
     )
 
 
-def _one_machine(found: Sequence[tuple[str, Any, str, float]]) -> None:
-    """Refuse welds (screening's ``found``) of more than one welder (``machine_id``): a
-    calibrated sheet describes one, and screened together one machine's welds stood out as
-    "not fault-free"; the message names the files of all but the most common machine."""
-    files: dict[str, list[str]] = {}
-    for path, summary, *_ in found:
-        if summary.machine_id is not None:
-            files.setdefault(summary.machine_id, []).append(path)
-    if len(files) > 1:
-        most = max(sorted(files), key=lambda m: len(files[m]))
-        each = "; ".join(
-            f"{m}: {len(f)} weld(s)" + ("" if m == most else f" ({', '.join(f)})")
-            for m, f in sorted(files.items())
-        )
-        raise LfwError(
-            f"the welds are of {len(files)} machines ({each}): a calibrated sheet describes "
-            "one welder. Fix: calibrate the welds of each machine_id on their own"
-        )
-
-
 def screen_welds(
     paths: Sequence[str],
     options: CalibrateOptions,
@@ -287,7 +274,7 @@ def screen_welds(
             f"{len(bad)} weld(s) cannot be used; fix or leave them out:\n  " + "\n  ".join(bad)
         )
     summaries = [f[1] for f in found]
-    _one_machine(found)
+    one_machine({f[0]: f[1].machine_id for f in found}, "calibrate")
     settings = replace(LimitSettings(), min_welds=MIN_WELDS)
     verdicts = screen(summaries, [], settings, component="(all components)")
     accepted, dropped = [], []

@@ -54,6 +54,27 @@ def time_order(weld: WeldRef) -> tuple[float, str]:
     return instant, weld.weld_id
 
 
+def one_machine(machines: Mapping[str, str | None], command: str) -> None:
+    """Refuse welds (file -> ``machine_id``, None: not known) of more than one welder: a
+    calibrated sheet describes one (screened together, one machine's fault-free welds
+    stood out as "not fault-free"). The message names the files of all but the most common
+    machine and asks to run ``command`` on each machine's welds."""
+    files: dict[str, list[str]] = {}
+    for path, machine in machines.items():
+        if machine is not None:
+            files.setdefault(machine, []).append(path)
+    if len(files) > 1:
+        most = max(sorted(files), key=lambda m: len(files[m]))
+        each = "; ".join(
+            f"{m}: {len(f)} weld(s)" + ("" if m == most else f" ({', '.join(f)})")
+            for m, f in sorted(files.items())
+        )
+        raise LfwError(
+            f"the welds are of {len(files)} machines ({each}): a calibrated sheet describes "
+            f"one welder. Fix: {command} the welds of each machine_id on their own"
+        )
+
+
 def default_held_out(n: int) -> int:
     """A quarter of the welds, at least one."""
     return max(1, n // 4)

@@ -366,15 +366,15 @@ def split_welds(
     a broken sheet or any unusable weld is an error naming each. Copies and clashing weld
     ids are found as in every batch (:mod:`lfwbatch.io.duplicates`): a byte-identical copy
     is left out (said in ``notes``), a weld id another file has with other content is an
-    unusable weld."""
-    from lfwbatch.calibrate.split import WeldRef, default_held_out, split
+    unusable weld; so are welds of more than one machine (:func:`one_machine`)."""
+    from lfwbatch.calibrate.split import WeldRef, default_held_out, one_machine, split
     from lfwbatch.io.duplicates import find_duplicates
     from lfwbatch.io.problems import Problems
 
     base_setup = Setup(options.machine_path, (), options.read)
     engine.model_for(base_setup)  # a broken sheet: one error before any weld
     dups = find_duplicates(files, options.read)
-    problems, refs = [], []
+    problems, refs, machines = [], [], {}
     for p in files:
         problem = dups.problem(p)
         if problem is not None and problem.is_error:
@@ -390,11 +390,13 @@ def split_welds(
             problems.append(f"{p}: {exc}")
             continue
         refs.append(WeldRef(p, w.weld_id, w.component, str(w.metadata.get("started_at", ""))))
+        machines[p] = w.machine_id
     if problems:
         raise LfwError(
             f"{len(problems)} weld(s) cannot be used; fix or leave them out:\n  "
             + "\n  ".join(problems)
         )
+    one_machine(machines, "discover")
     _enough(len(refs))
     k = options.held_out if options.held_out is not None else default_held_out(len(refs))
     return split(refs, k)

@@ -99,3 +99,18 @@ def test_an_out_that_is_a_file_exits_2_naming_it(nominal, tmp_path):
 def test_jobs_0_exits_2_as_in_every_command(nominal, tmp_path):
     code, _, stderr = invoke(["discover", *nominal, "--out", tmp_path / "o", "--jobs", "0"])
     assert code == 2 and "--jobs must be 1 or more (or -1 for every core), got 0" in stderr
+
+
+def test_welds_of_two_machines_exit_2(nominal, tmp_path):
+    """Discovery writes one machine's sheet; on welds of two its calibration was skipped
+    and the machines' difference reported as an unexplained mismatch."""
+    weld = read_weld(nominal[0])
+    other = write_weld(
+        dataclasses.replace(
+            weld, metadata={**weld.metadata, "machine_id": "LF60-9", "weld_id": "other"}
+        ),
+        tmp_path / "other.parquet",
+    )
+    code, _, stderr = invoke(["discover", *nominal, other, "--out", tmp_path / "o"])
+    assert code == 2 and f"LF60-9: 1 weld(s) ({other})" in stderr
+    assert "Fix: discover the welds of each machine_id on their own" in stderr
