@@ -90,6 +90,10 @@ def command(
             "default set); lfwbatch calibrate --help lists them"
         )
     files = find_weld_files(welds)
+    if report is not None:
+        from lfwbatch.io.store import check_writable
+
+        check_writable(report.parent, "--report")  # before the fit, not after it
     options = CalibrateOptions(
         simulate=common.simulate_options(
             machine, channels, meta, repair, repair_max_gap, resample, measured_supply
@@ -101,7 +105,9 @@ def command(
         scheduler=scheduler,
     )
     result = calibrate(files, out, options, say=stage)
-    for weld_id, reason in result.dropped:  # a message, not progress: cron logs keep it
+    for path, reason in result.copies:  # a message, not progress: cron logs keep it
+        common.err.print(f"duplicate: {escape(path)}: {escape(reason)}", highlight=False)
+    for weld_id, reason in result.dropped:
         common.err.print(
             f"dropped weld {escape(weld_id)}: not fault-free: {escape(reason)}", highlight=False
         )

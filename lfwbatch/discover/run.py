@@ -30,6 +30,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from lfwbatch.batch.loop import check_backend
 from lfwbatch.calibrate.sheet import CALIBRATED_FROM
 from lfwbatch.discover import engine
 from lfwbatch.discover.accept import Verdict, contradicting, explained_share, verdict
@@ -47,6 +48,7 @@ from lfwbatch.discover.locate import (
 from lfwbatch.discover.phase_free import objective
 from lfwbatch.errors import LfwError
 from lfwbatch.io.options import ReadOptions
+from lfwbatch.io.store import check_writable
 from lfwbatch.io.weld import Weld
 from lfwbatch.sim.value import load_model
 
@@ -240,18 +242,15 @@ def discover(
     (see module docstring). ``say`` gets progress lines, ``tick`` the number of runs done."""
     files = sorted(str(p) for p in paths)
     outdir = Path(out)
-    if len(files) < MIN_WELDS:
-        raise LfwError(
-            f"discovery needs at least {MIN_WELDS} welds (two to train on, one held out); "
-            f"got {len(files)}"
-        )
+    _enough(len(files))
+    check_backend(options.jobs, "loky")  # --jobs 0 ran on one core without a word
     for c in options.candidates or ():
         candidate(c)  # an unknown id: one error before any weld is read
-    fit_refs, held_refs = split_welds(files, options)
+    notes: list[str] = []
+    fit_refs, held_refs = split_welds(files, options, notes)
     train = [r.path for r in fit_refs]
     held = [r.path for r in held_refs]
-    outdir.mkdir(parents=True, exist_ok=True)
-    notes: list[str] = []
+    check_writable(outdir, "--out")  # before the runs, not after them
     earlier = sheet_calibrated(options.machine_path)
     sheet, calibrated, recalibrate, runs = _calibrate(train, outdir, options, say, notes, earlier)
     cands = library() if options.candidates is None else [candidate(c) for c in options.candidates]
@@ -351,29 +350,54 @@ def _unexplained_text(c: Cell) -> str:
     return f"{text}; {hint}" if hint else text
 
 
+def _enough(n: int) -> None:
+    """Refuse fewer than :data:`MIN_WELDS` welds (``n``)."""
+    if n < MIN_WELDS:
+        raise LfwError(
+            f"discovery needs at least {MIN_WELDS} welds (two to train on, one held out); got {n}"
+        )
+
+
 def split_welds(
-    files: Sequence[str], options: DiscoverOptions
+    files: Sequence[str], options: DiscoverOptions, notes: list[str] | None = None
 ) -> tuple[list[WeldRef], list[WeldRef]]:
     """(training welds, held-out welds) of ``files`` as discovery splits them
     (:func:`lfwbatch.calibrate.split.split`, ``options.held_out`` or a quarter held out);
-    a broken sheet or any unusable weld is an error naming each."""
-    from lfwbatch.calibrate.split import WeldRef, default_held_out, split
+    a broken sheet or any unusable weld is an error naming each. Copies and clashing weld
+    ids are found as in every batch (:mod:`lfwbatch.io.duplicates`): a byte-identical copy
+    is left out (said in ``notes``), a weld id another file has with other content is an
+    unusable weld; so are welds of more than one machine (:func:`one_machine`)."""
+    from lfwbatch.calibrate.split import WeldRef, default_held_out, one_machine, split
+    from lfwbatch.io.duplicates import find_duplicates
+    from lfwbatch.io.problems import Problems
 
     base_setup = Setup(options.machine_path, (), options.read)
     engine.model_for(base_setup)  # a broken sheet: one error before any weld
-    problems, refs = [], []
+    dups = find_duplicates(files, options.read)
+    problems, refs, machines = [], [], {}
     for p in files:
+        problem = dups.problem(p)
+        if problem is not None and problem.is_error:
+            problems.append(f"{p}: {Problems(p, [problem]).error()}")
+            continue
+        if problem is not None:
+            if notes is not None:
+                notes.append(f"duplicate: {p}: {problem.message}")
+            continue
         try:
             w = engine.weld(p, base_setup).weld
         except LfwError as exc:
             problems.append(f"{p}: {exc}")
             continue
         refs.append(WeldRef(p, w.weld_id, w.component, str(w.metadata.get("started_at", ""))))
+        machines[p] = w.machine_id
     if problems:
         raise LfwError(
             f"{len(problems)} weld(s) cannot be used; fix or leave them out:\n  "
             + "\n  ".join(problems)
         )
+    one_machine(machines, "discover")
+    _enough(len(refs))
     k = options.held_out if options.held_out is not None else default_held_out(len(refs))
     return split(refs, k)
 
@@ -415,8 +439,13 @@ def _calibrate(
     notes.extend(res.notes)
     notes.append(
         f"calibration fitted {len(res.welds_fit)} of the {len(train)} training welds and "
-        f"scored the other {len(res.welds_held_out)} (its own held-out check, which decides "
-        "whether its sheet is taken)"
+        f"scored {len(res.welds_held_out)} (its own held-out check, which decides whether "
+        "its sheet is taken)"
+    )
+    notes.extend(
+        f"calibration screened out training weld {weld_id} as not fault-free: {reason}; "
+        "discovery still uses it (give it fault-free welds: leave it out if it is faulty)"
+        for weld_id, reason in res.dropped
     )
     if not res.written:
         return options.machine_path, False, earlier, res.runs

@@ -40,7 +40,8 @@ def test_moved_parameters_are_recovered_and_held_out_welds_improve(moved, fitted
     _, truth, prior = moved
     doc, _, _ = fitted
     assert set(doc) == {"parameters", "nrmse_before", "nrmse_after", "welds_fit",
-                        "welds_held_out", "written", "welds_dropped"}  # fmt: skip
+                        "welds_held_out", "written", "welds_dropped",
+                        "files_duplicate"}  # fmt: skip
     assert doc["welds_dropped"] == []  # every weld of the archive is fault-free
     by_name = {p["name"]: p for p in doc["parameters"]}
     assert set(by_name) == set(FITTED)
@@ -133,6 +134,24 @@ def test_a_weld_that_fails_at_the_prior_exits_2_naming_it(moved, tmp_path):
     assert str(files[0]) in err
 
 
+def test_an_unwritable_out_exits_2_before_any_simulation(moved, tmp_path, monkeypatch):
+    """--out (or --report) in a folder that cannot be written failed only after the fit,
+    minutes later, with "cannot create folder"."""
+    import lfwbatch.calibrate.run as run
+
+    def never(*_args, **_kwargs):
+        raise AssertionError("screened before the output was checked")
+
+    monkeypatch.setattr(run, "screen_welds", never)
+    files, _, prior = moved
+    (tmp_path / "file").write_text("x")
+    for args in (["--out", tmp_path / "file" / "c.toml"], ["--out", tmp_path],
+                 ["--out", tmp_path / "c.toml", "--report", tmp_path / "file" / "r.html"]):  # fmt: skip
+        code, _, err = invoke(["calibrate", *files, "--machine", prior, *args])
+        assert code == 2, err
+        assert "internal error" not in err and ("--out: " in err or "--report: " in err)
+
+
 def test_a_faulty_weld_is_screened_out_with_its_reason(with_fault):
     nominal, faulty = with_fault
     say = []
@@ -143,6 +162,23 @@ def test_a_faulty_weld_is_screened_out_with_its_reason(with_fault):
     assert str(faulty) in dropped[0][1]
     with pytest.raises(LfwError, match="only 2 fault-free weld"):
         screen_welds([str(p) for p in [*nominal[:2], faulty]], options, say.append)
+
+
+def test_an_error_after_screening_names_the_welds_it_dropped(with_fault, tmp_path):
+    """Too few welds left, or a --held-out too large for those left, stopped the command
+    before the dropped welds were printed: "for 3 welds" of 4 given, none named."""
+    from lfwbatch.calibrate import calibrate
+
+    nominal, faulty = with_fault
+    with pytest.raises(LfwError) as caught:
+        screen_welds([str(p) for p in [*nominal[:2], faulty]], CalibrateOptions(), print)
+    assert "screening dropped 1 weld(s) as not fault-free: " in str(caught.value)
+    assert str(faulty) in str(caught.value)
+    with pytest.raises(LfwError) as caught:
+        calibrate([*nominal, faulty], tmp_path / "c.toml", CalibrateOptions(held_out=3))
+    text = str(caught.value)
+    assert text.startswith("--held-out must be between 1 and 2 for 3 welds, got 3 (screening ")
+    assert str(faulty) in text
 
 
 def test_a_weld_at_another_rate_is_screened_on_the_others_rate(tmp_path):
@@ -164,6 +200,63 @@ def test_a_weld_at_another_rate_is_screened_on_the_others_rate(tmp_path):
     paths = [*files[1:], str(fast)]
     accepted, dropped = screen_welds(paths, CalibrateOptions(simulate=SimulateOptions()), print)
     assert dropped == [] and sorted(accepted) == sorted(paths)
+
+
+def test_a_weld_at_a_rate_no_whole_multiple_of_the_others_is_named_not_dropped(tmp_path):
+    """A healthy weld at 5 kHz among 2048 Hz welds cannot be decimated onto their rate;
+    screened at its own rate it was dropped as "not fault-free" (servo-drive spike detector
+    79 x the median). It is now a weld that cannot be used, named with both rates."""
+    from lfwbatch.io.recording import read_weld, write_weld
+    from lfwbatch.io.repair import resample_weld
+    from lfwbatch.synth.archive import synthesize
+
+    report = synthesize(
+        tmp_path, "nominal", n=4, seed=11, component="blisk-a", duration_scale=SHORT
+    )
+    files = [str(w.weld_path) for w in report.welds]
+    odd = write_weld(resample_weld(read_weld(files[0]), 5000.0), tmp_path / "odd.parquet")
+    options = CalibrateOptions(simulate=SimulateOptions())
+    with pytest.raises(LfwError, match="cannot be used") as caught:
+        screen_welds([*files[1:], str(odd)], options, print)
+    assert f"{odd}: recorded at 5000 Hz, no whole multiple of the 2048 Hz" in str(caught.value)
+
+
+def test_a_byte_identical_copy_is_screened_once_and_said(with_fault, tmp_path):
+    """A copy of a weld was a weld that "cannot be used" (exit 2) while its message said it
+    is processed once; it now is, and the copy is reported."""
+    nominal, _ = with_fault
+    copy = tmp_path / "copy.parquet"
+    copy.write_bytes(Path(nominal[0]).read_bytes())
+    copies: list[tuple[str, str]] = []
+    paths = [str(p) for p in [*nominal, copy]]
+    accepted, dropped = screen_welds(paths, CalibrateOptions(), print, copies)
+    assert sorted(accepted) == sorted(str(p) for p in nominal) and dropped == []
+    assert copies == [(str(copy), f"byte-identical copy of {nominal[0]}; it is processed "
+                       "once, as that file")]  # fmt: skip
+
+
+def test_welds_of_two_machines_exit_2_naming_the_fewer(with_fault, tmp_path):
+    """A sheet describes one welder; screened together, two fault-free welds of LF60-2 among
+    three of LF60-1 were dropped as "not fault-free" (servo drive 28 x the median)."""
+    import dataclasses
+
+    from lfwbatch.io.recording import read_weld, write_weld
+
+    nominal, _ = with_fault
+    weld = read_weld(nominal[0])
+    other = write_weld(
+        dataclasses.replace(
+            weld, metadata={**weld.metadata, "machine_id": "LF60-9", "weld_id": "other"}
+        ),
+        tmp_path / "other.parquet",
+    )
+    with pytest.raises(LfwError) as caught:
+        screen_welds([*(str(p) for p in nominal), str(other)], CalibrateOptions(), print)
+    assert str(caught.value) == (
+        f"the welds are of 2 machines (LF60-1: 3 weld(s); LF60-9: 1 weld(s) ({other})): a "
+        "calibrated sheet describes one welder. Fix: calibrate the welds of each machine_id "
+        "on their own"
+    )
 
 
 def test_the_fits_after_the_first_see_the_accelerometers_full_band(moved, tmp_path):

@@ -81,6 +81,28 @@ def test_parameter_names_bounds_and_scaling():
     assert "actuator.coulomb_friction: prior is 0.0" in text
 
 
+def test_bad_bounds_are_the_sheets_fault_named_with_the_sheet(tmp_path):
+    """The default set has no --params, and the message began "--params:" all the same,
+    naming neither the sheet nor the bounds given."""
+    from lfwbatch.errors import MachineSheetError
+
+    text = load_machine().text.replace(
+        'value_si = 0.9e9, unit_si = "Pa",', 'value_si = 0.9e9, unit_si = "Pa", bounds = [2, 1],'
+    )
+    sheet = tmp_path / "site.toml"
+    sheet.write_text(text)
+    m = load_machine(sheet)
+    with pytest.raises(MachineSheetError) as info:
+        resolve(m, requested(None, {"cap"}), {"cap"})
+    assert str(info.value) == (
+        f"machine sheet {m.source}: fluid.bulk_modulus: bounds = [2, 1] must be [low, high] in "
+        "GPa with low < 0.9 (the value) < high; correct them in the sheet"
+    )
+    with pytest.raises(LfwError, match=r"^--params: unknown parameter\(s\) fluid.nope.*; "
+                       r"machine sheet .*site.toml: fluid.bulk_modulus: bounds"):  # fmt: skip
+        resolve(m, ["fluid.nope", "fluid.bulk_modulus"], {"cap"})
+
+
 def _refs(spec: str) -> list[WeldRef]:
     return [
         WeldRef(f"{i}.parquet", f"w{i}", c, f"2024-01-0{i + 1}T08:00") for i, c in enumerate(spec)
@@ -99,6 +121,20 @@ def test_held_out_split_is_deterministic_and_keeps_every_component_fitted():
         split(_refs("aabc"), 2)
     with pytest.raises(LfwError, match="--held-out must be between 1 and"):
         split(refs, 0)
+
+
+def test_the_latest_weld_is_held_out_whatever_the_utc_offsets():
+    """started_at was sorted as text: on the night the clocks go back, 02:15+01:00 (01:15
+    UTC) sorted before 02:30+02:00 (00:30 UTC), and the earlier weld was held out as the
+    latest."""
+    refs = [
+        WeldRef("c.parquet", "c", "a", "2024-10-27T01:00:00+02:00"),
+        WeldRef("a.parquet", "a", "a", "2024-10-27T02:30:00+02:00"),
+        WeldRef("b.parquet", "b", "a", "2024-10-27T02:15:00+01:00"),
+        WeldRef("z.parquet", "z", "a", "2024-10-27T00:50:00Z"),
+    ]
+    fit, held = split(refs, 1)
+    assert [w.weld_id for w in held] == ["b"] and [w.weld_id for w in fit] == ["c", "a", "z"]
 
 
 def test_a_terms_parameter_has_a_zero_prior_scaled_by_its_bound_and_its_table_is_added(tmp_path):
