@@ -1,17 +1,18 @@
 """The held-out split and the score of a parameter set on welds the fit never saw.
 
 Split (deterministic, independent of the order the files are given in): the welds are put
-in time order (``started_at`` as an instant, whatever its UTC offset, then ``weld_id``); the ``K`` held-out welds are then taken
-one at a time as the latest weld of the component that has most welds left in the fit set
-(ties: the component's name), never a component's last fit weld, so every held-out weld's
-component is also fitted (its pre-charge is then calibrated). Holding out the latest welds
-scores the calibration as it will be used: on welds made after it.
+in time order (``started_at`` as an instant, whatever its UTC offset, then ``weld_id``);
+the ``K`` held-out welds are then taken one at a time as the latest weld of the component
+that has most welds left in the fit set (ties: the component's name), never a component's
+last fit weld, so every held-out weld's component is also fitted (its pre-charge is then
+calibrated). Holding out the latest welds scores the calibration as it will be used: on
+welds made after it.
 
 Score: NRMSE per signal (thesis eq 1, RMS(recording − model) / RMS(recording), as
-:func:`lfwbatch.metrics.nrmse`) over all samples of the held-out welds pooled, and the fit's own objective (sum of squares of the normalised
-residual vector, :mod:`lfwbatch.calibrate.residual`, the held-out welds' transducer
-calibration taken out as the fit's is) on them, which decides whether the calibrated
-sheet is written.
+:func:`lfwbatch.metrics.nrmse`) over all samples of the held-out welds pooled, and the
+fit's own objective (sum of squares of the normalised residual vector,
+:mod:`lfwbatch.calibrate.residual`, the held-out welds' transducer calibration taken out
+as the fit's is) on them, which decides whether the calibrated sheet is written.
 """
 
 from __future__ import annotations
