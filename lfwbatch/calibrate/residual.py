@@ -28,8 +28,8 @@ position of 1.5 mm weigh alike, and a long weld weighs as much as a short one. T
   of squares needs no Nyquist rate: the harmonics above 128 Hz alias, but their squares
   still average over the weld's hundreds of periods;
 - the transducers' own calibration (gain and zero of each channel that no controller
-  reads, and the zero of the spool LVDTs, per machine) is fitted and taken out before the
-  optimiser sees the vector (:mod:`lfwbatch.calibrate.transducers`);
+  reads, per machine) is fitted and taken out before the optimiser sees the vector
+  (:mod:`lfwbatch.calibrate.transducers`);
 - with ``full_band``, the rest of each :data:`FULL_BAND_SIGNALS` signal (recording − model
   up to :data:`FULL_BAND_TOP_HZ` minus its low-passed part, taken at about
   :data:`FULL_BAND_RATE_HZ`, normalised alike, so that the two bands' squares add up to
@@ -60,7 +60,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.signal import butter, sosfiltfilt
 
-from lfwbatch.calibrate.transducers import CALIBRATED_CHANNELS, ZEROED_CHANNELS, TransducerColumns
+from lfwbatch.calibrate.transducers import CALIBRATED_CHANNELS, TransducerColumns
 from lfwbatch.channels import MODEL_OUTPUTS, PHASES
 from lfwbatch.io.phases import WeldPhases
 from lfwbatch.io.weld import Weld
@@ -229,8 +229,8 @@ def weld_residual(
     spans, start = [], 0
     for s, band, part, has_zero in bands:
         stop = start + len(band.index)
-        if s in CALIBRATED_CHANNELS or s in ZEROED_CHANNELS:
-            columns[0, start:stop] = part * band.factor if s in CALIBRATED_CHANNELS else 0.0
+        if s in CALIBRATED_CHANNELS:
+            columns[0, start:stop] = part * band.factor
             columns[1, start:stop] = band.factor if has_zero else 0.0
             spans.append((s, start, stop))
         start = stop

@@ -23,18 +23,7 @@ the load cell's change the weld itself (the physics term ``sensor-gain``), the 4
 spool LVDTs close the valves' own analog loops (and carry what tells the pilot's
 parameters apart: with their gains free, the pilot's natural frequency and delay ended
 14 % and 32 % off on the moved plant), and the force and servo-drive channels are made
-by the controller.
-
-The spool LVDTs' zero is taken out all the same (:data:`ZEROED_CHANNELS`, a zero and no
-gain). A constant difference between the recorded and the modelled spool position says
-nothing about the valve's dynamics. The recorded spool is the valve electronics' monitor
-output, whose zero is its own; and a zero error inside the loop shows as a constant too,
-because the outer loop brings the spool back to its hydraulic null. The pilot's dynamics
-bend to it all the same. On the 14-weld moved plant of seed 2, the recorded zeros were
--2.0 and -1.4 µm, about the channel's noise. With them, the fit put the pilot's natural
-frequency 10-11 % high (the welds' two splits, ci95 ±3.6 % in one). With the same archive
-made with those two zeros at 0 (nothing else changed; a ``/tmp`` experiment of
-2026-12-25), the pilot's natural frequency and damping both came out 2.7 % low. ``resonator_load_n`` is A1 · (P1 − P2), two calibrated pressures, so
+by the controller. ``resonator_load_n`` is A1 · (P1 − P2), two calibrated pressures, so
 it gets a gain and zero of its own too. Missing-physics discovery calibrates without this
 (``CalibrateOptions.transducers``): its later steps read the recordings as they are.
 """
@@ -50,8 +39,6 @@ from lfwbatch.channels import UNREAD_TRANSDUCERS
 
 #: The channels whose gain and zero are taken out: every transducer no controller reads.
 CALIBRATED_CHANNELS: tuple[str, ...] = UNREAD_TRANSDUCERS
-#: The channels whose zero alone is taken out: the spool LVDTs, which the valves' loops read.
-ZEROED_CHANNELS: tuple[str, ...] = ("valve_a_spool_m", "valve_b_spool_m")
 #: Largest transducer gain error [1] taken out: 1 %, twice the 0.25-0.5 % accuracy class
 #: of industrial pressure transducers and LVDTs; a larger error is a fault of its own, and
 #: a wider limit lets the parameters wander further along a gain-like valley.
@@ -90,12 +77,9 @@ def without_calibration(
 
 
 def _gain_and_zero(a: np.ndarray, r: np.ndarray) -> tuple[float, float]:
-    """Least-squares (g, o) of ``r ≈ a @ [g, o]`` with ``|g| <= GAIN_LIMIT``; a zero alone
-    where the gain's column is empty (:data:`ZEROED_CHANNELS`)."""
-    if not np.any(a[:, 1]):
+    """Least-squares (g, o) of ``r ≈ a @ [g, o]`` with ``|g| <= GAIN_LIMIT``."""
+    if not (np.any(a[:, 0]) and np.any(a[:, 1])):
         return 0.0, 0.0
-    if not np.any(a[:, 0]):
-        return 0.0, float(a[:, 1] @ r / (a[:, 1] @ a[:, 1]))
     (gain, zero), *_ = np.linalg.lstsq(a, r, rcond=None)
     if abs(gain) > GAIN_LIMIT:
         gain = float(np.clip(gain, -GAIN_LIMIT, GAIN_LIMIT))

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import numpy as np
 
-from lfwbatch.calibrate.residual import Band, ResidualPlan, weld_residual
 from lfwbatch.calibrate.transducers import GAIN_LIMIT, TransducerColumns, without_calibration
 
 
@@ -72,28 +71,3 @@ def test_a_gain_beyond_the_limit_stays_in_the_residual():
     assert np.linalg.norm(after[:n]) > 0.5 * (gain - GAIN_LIMIT) / gain * np.linalg.norm(
         r[:n] - np.mean(r[:n])
     )
-
-
-def _planned(model: dict[str, np.ndarray], recorded: dict[str, np.ndarray]):
-    """(residual, columns) of lfwbatch.calibrate.residual.weld_residual itself, on a plan
-    with an identity filter and every sample kept."""
-    n = len(next(iter(model.values())))
-    low = {
-        s: Band(np.arange(n), recorded[s], np.full(n, 1.0 / (np.std(recorded[s]) * np.sqrt(n))))
-        for s in model
-    }
-    identity = np.array([[1.0, 0.0, 0.0, 1.0, 0.0, 0.0]])
-    plan = ResidualPlan("w", tuple(model), low, {}, 0.0, 0.0, identity, None, np.zeros(n, int))
-    return weld_residual(plan, model, "LF60-1")
-
-
-def test_a_spool_lvdt_loses_its_zero_and_keeps_its_gain():
-    """The valves' loops read the spool LVDTs: their gain is the model's to explain, but a
-    constant between recording and model is the monitor output's zero."""
-    m = _signals(np.random.default_rng(4))["x"]
-    for gain, zero in ((0.0, -2e-6), (0.004, -2e-6)):
-        rec = {"valve_a_spool_m": (1 + gain) * m + zero}
-        r, cols = _planned({"valve_a_spool_m": m}, rec)
-        (after,) = without_calibration([r], [cols])
-        left = after / cols.columns[1]  # what is left [m]
-        np.testing.assert_allclose(left, gain * (m - np.mean(m)), rtol=0, atol=1e-12)
