@@ -16,7 +16,11 @@ The rules never use recipe durations (real welds end burn-off on upset, not on a
   *Ramp down* likewise from the last 90 % and last 10 % crossings.
 - *Forging* starts at the switch to load control (``control_mode`` rising to 1 after ramp
   up) where ``control_mode`` is recorded and the switch comes after the ramp-down start;
-  otherwise where the ramp-down line reaches 0. Ramp down ends where forging starts.
+  otherwise where the command stops moving for good (the first sample of its last constant
+  run: the controller's command is digital and holds still in load control) when that lies
+  within one period of where the ramp-down line reaches 0, and else there. The line alone
+  ends 2.2 ms late on a synthetic weld, and the model's late switch made a false loose-wire
+  (fc3) trip in ``diagnose``. Ramp down ends where forging starts.
 - *Burn-off* starts where the upset rate, a centred difference of ``upset_m`` over
   ``W = max(5 periods, 50 ms)``, first reaches half the steady burn-off rate and then stays
   at or above it for at least ``W`` (or to the ramp-down start). The steady burn-off rate is
@@ -263,6 +267,17 @@ def _burn_off_start(
 _FOUND: weakref.WeakKeyDictionary[Weld, WeldPhases] = weakref.WeakKeyDictionary()
 
 
+def _command_still(t: np.ndarray, c: np.ndarray, amp: float, line_s: float, f: float) -> float:
+    """Where the command ``c`` stops moving for good [s]: the first sample of its last run
+    within a millionth of ``amp`` of its final value, if that lies within one period of
+    ``line_s`` (the ramp-down line's 0, returned otherwise: a noisy command never holds)."""
+    moving = np.flatnonzero(np.abs(c - c[-1]) > 1e-6 * amp)
+    if not moving.size or moving[-1] + 1 >= len(t):
+        return line_s
+    still = float(t[moving[-1] + 1])
+    return still if abs(still - line_s) <= 1.0 / f else line_s
+
+
 def detect_phases(weld: Weld) -> WeldPhases:
     """The weld-cycle phases of ``weld`` by the rules of this module's docstring (found
     once per weld object).
@@ -303,7 +318,9 @@ def _detect(weld: Weld) -> WeldPhases:
     rd0 = clip(rd0, ru1)
     rd1 = clip(rd1, rd0)
     switch = _load_control_switch(weld, t, ru1, rd0, notes)
-    if switch is not None:
+    if switch is None:
+        rd1 = clip(_command_still(t, c, amp, rd1, f), rd0)
+    else:
         if abs(switch - rd1) > 1.0 / f:
             notes.append(
                 f"the switch to load control ({switch:.4g} s) is {switch - rd1:+.3g} s from the "

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -55,6 +57,20 @@ def test_forging_from_the_command_when_control_mode_is_absent(factors):
     weld = make_weld(cycle=cycle, control_mode=False, ramp_metadata=False, seed=3)
     phases = detect_phases(weld)
     np.testing.assert_allclose(phases.edges, _true_edges(cycle), rtol=0, atol=1 / 50)  # 1 period
+    # forging starts where the digital command holds still: within one sample, not the
+    # ramp-down line's 2.5-2.8 ms (a late switch in the model trips a false loose wire)
+    assert abs(phases.edges[5] - cycle.edges()[5]) < 1.0 / weld.sample_rate_hz
+
+
+def test_a_command_that_never_holds_still_falls_back_to_the_ramp_down_line():
+    cycle = Cycle()
+    weld = make_weld(cycle=cycle, control_mode=False, ramp_metadata=False, seed=3)
+    c = np.asarray(weld["command_position_m"], dtype=np.float64)
+    noisy = c + np.random.default_rng(0).normal(0.0, 1e-7, len(c))  # an analogue command
+    weld = dataclasses.replace(weld, channels={**weld.channels, "command_position_m": noisy})
+    forging = detect_phases(weld).edges[5]
+    assert abs(forging - cycle.edges()[5]) < 1 / 50  # one period, as the line gives
+    assert abs(forging - cycle.edges()[5]) > 1.0 / weld.sample_rate_hz  # not the still point
 
 
 @pytest.mark.parametrize("factors", FACTORS[:3])
