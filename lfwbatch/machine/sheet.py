@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import copy
 import dataclasses
+import functools
 import hashlib
 import json
 import math
@@ -629,11 +630,34 @@ def _parse_section(section: str, cls: type, table: Any, problems: list[str]) -> 
     values = {}
     for key in names:
         if key not in table:
-            problems.append(f"{section}.{key}: missing key")
+            problems.append(f"{section}.{key}: missing key{_packaged_hint(section, key)}")
             values[key] = math.nan
         else:
             values[key] = _entry_value(section, key, table[key], problems)
     return cls(**values)
+
+
+@functools.cache
+def _packaged_sections() -> dict[str, Any]:
+    """The packaged LF60 sheet's tables (parsed once)."""
+    text = resources.files("lfwbatch.machine").joinpath(DEFAULT_SHEET).read_text("utf-8")
+    return tomllib.loads(text)
+
+
+def _packaged_hint(section: str, key: str) -> str:
+    """What to do about a missing ``section.key``: add it, as the packaged sheet has it."""
+    entry = _packaged_sections().get(section, {}).get(key)
+    if not isinstance(entry, dict) or "value" not in entry:
+        return f"; add it to [{section}] (see {DEFAULT_SHEET}, the packaged sheet)"
+    fields = ", ".join(
+        f"{name} = {json.dumps(entry[name])}"
+        for name in ("value", "unit", "value_si", "unit_si")
+        if name in entry
+    )
+    return (
+        f"; add it to [{section}], for example as the packaged {DEFAULT_SHEET} has it: "
+        f'{key} = {{ {fields}, source = "..." }}'
+    )
 
 
 def _parse_valve_overrides(

@@ -150,3 +150,19 @@ def test_a_changed_component_number_is_written_back_and_nothing_else_moves(tmp_p
         (a, b) for a, b in zip(sheet_text(m).splitlines(), text.splitlines(), strict=True) if a != b
     ]
     assert changed == [("resonator_precharge_pa = 15.7e5", "resonator_precharge_pa = 1900000.0")]
+
+
+@pytest.mark.parametrize(
+    ("section", "key"), [("fluid", "bulk_modulus"), ("actuator", "piston_mass"), ("pilot", "delay")]
+)
+def test_a_missing_key_says_what_to_add_and_the_line_it_gives_loads(raw, section, key):
+    bad = copy.deepcopy(raw)
+    bad[section].pop(key)
+    with pytest.raises(MachineSheetError) as info:
+        parse_sheet(bad, source="bad.toml")
+    hint = str(info.value).split("has it: ", 1)[1].strip()
+    fixed = copy.deepcopy(bad)
+    fixed[section].update(tomllib.loads(hint))  # the suggested line, pasted into [section]
+    assert getattr(getattr(parse_sheet(fixed), section), key) == getattr(
+        getattr(parse_sheet(raw), section), key
+    )
