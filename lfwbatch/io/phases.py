@@ -19,8 +19,9 @@ The rules never use recipe durations (real welds end burn-off on upset, not on a
   otherwise where the command stops moving for good (the first sample of its last constant
   run: the controller's command is digital and holds still in load control) when that lies
   within one period of where the ramp-down line reaches 0, and else there. The line alone
-  ends 2.2 ms late on a synthetic weld, and the model's late switch made a false loose-wire
-  (fc3) trip in ``diagnose``. Ramp down ends where forging starts.
+  ends 2.2 ms late on a synthetic weld (2.5-2.8 ms on the tests' factory welds), and the
+  model's late switch made a false loose-wire (fc3) trip in ``diagnose``. Ramp down ends
+  where forging starts.
 - *Burn-off* starts where the upset rate, a centred difference of ``upset_m`` over
   ``W = max(5 periods, 50 ms)``, first reaches half the steady burn-off rate and then stays
   at or above it for at least ``W`` (or to the ramp-down start). The steady burn-off rate is

@@ -637,11 +637,15 @@ def _parse_section(section: str, cls: type, table: Any, problems: list[str]) -> 
     return cls(**values)
 
 
+def _packaged_text() -> str:
+    """The packaged LF60 sheet's TOML text."""
+    return resources.files("lfwbatch.machine").joinpath(DEFAULT_SHEET).read_text("utf-8")
+
+
 @functools.cache
 def _packaged_sections() -> dict[str, Any]:
     """The packaged LF60 sheet's tables (parsed once)."""
-    text = resources.files("lfwbatch.machine").joinpath(DEFAULT_SHEET).read_text("utf-8")
-    return tomllib.loads(text)
+    return tomllib.loads(_packaged_text())
 
 
 def _packaged_hint(section: str, key: str) -> str:
@@ -808,7 +812,7 @@ def parse_sheet(raw: dict[str, Any], source: str = "<sheet>", text: str = "") ->
 def load_machine(path: str | Path | None = None) -> Machine:
     """Load a machine sheet from ``path``, or the packaged LF60 sheet when ``path`` is None."""
     if path is None:
-        text = resources.files("lfwbatch.machine").joinpath(DEFAULT_SHEET).read_text("utf-8")
+        text = _packaged_text()
         source = DEFAULT_SHEET
     else:
         p = Path(path)
